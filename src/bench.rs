@@ -1,0 +1,144 @@
+//! `surfcast bench`: load, normals and upload times, then frame times over a
+//! full turn at tilt 90 (the spin changes every frame, so nothing carries
+//! over), for the GPU with and without read-back and for the CPU reference.
+
+use crate::cli::BenchArgs;
+use crate::cpu_render;
+use crate::frame::Frame;
+use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::scene::{load_input, Scene, Stopwatch};
+use crate::view::RenderParams;
+use anyhow::Result;
+use std::time::Instant;
+
+/// Median, minimum and maximum in milliseconds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Summary {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+pub fn summarize(mut ms: Vec<f64>) -> Summary {
+    if ms.is_empty() {
+        return Summary::default();
+    }
+    ms.sort_by(|a, b| a.total_cmp(b));
+    let n = ms.len();
+    let median = if n % 2 == 1 {
+        ms[n / 2]
+    } else {
+        0.5 * (ms[n / 2 - 1] + ms[n / 2])
+    };
+    Summary {
+        median,
+        min: ms[0],
+        max: ms[n - 1],
+    }
+}
+
+fn frame_params(size: u32, i: u32, frames: u32) -> RenderParams {
+    RenderParams {
+        tilt_deg: 90.0,
+        spin_deg: 360.0 * i as f32 / frames.max(1) as f32,
+        size: Some(size),
+        ..Default::default()
+    }
+}
+
+fn time_frames(
+    frames: u32,
+    size: u32,
+    mut f: impl FnMut(&RenderParams) -> Result<()>,
+) -> Result<Summary> {
+    let mut ms = Vec::with_capacity(frames as usize);
+    for i in 0..frames {
+        let p = frame_params(size, i, frames);
+        let start = Instant::now();
+        f(&p)?;
+        ms.push(start.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok(summarize(ms))
+}
+
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let mut opts = args.input.options();
+    opts.upsample = args.upsample.max(1);
+    let mut sw = Stopwatch::start();
+    let input = load_input(&opts)?;
+    let read_ms = sw.lap().as_secs_f64() * 1e3;
+    let dims = input.labels.dims;
+    let scene = Scene::prepare(input, opts.normals, opts.ignore_spacing);
+    let normals_ms = sw.lap().as_secs_f64() * 1e3;
+    let ctx = GpuContext::new()?;
+    let mut renderer = GpuRenderer::new(&ctx, &scene)?;
+    ctx.wait()?;
+    let upload_ms = sw.lap().as_secs_f64() * 1e3;
+    eprintln!(
+        "volume {} x {} x {}, {} normals, image {s} x {s}, {} frames, GPU {}",
+        dims.nx,
+        dims.ny,
+        dims.nz,
+        opts.normals,
+        args.frames,
+        ctx.adapter,
+        s = args.size
+    );
+    // One untimed frame compiles the pipeline's code paths and makes the targets.
+    renderer.render(&ctx, &scene, &frame_params(args.size, 0, 1), true)?;
+    let gpu = time_frames(args.frames, args.size, |p| {
+        renderer.render(&ctx, &scene, p, true)
+    })?;
+    let mut frame = Frame::new(0, 0);
+    let gpu_rb = time_frames(args.frames, args.size, |p| {
+        renderer.render(&ctx, &scene, p, true)?;
+        renderer.read_back(&ctx, &mut frame)
+    })?;
+    let plain = if args.no_skip_too {
+        Some(time_frames(args.frames, args.size, |p| {
+            renderer.render(&ctx, &scene, p, false)
+        })?)
+    } else {
+        None
+    };
+    let cpu = time_frames(args.cpu_frames, args.size, |p| {
+        cpu_render::render_into(&scene, p, true, &mut frame);
+        Ok(())
+    })?;
+    let texture_bytes = renderer.texture_bytes();
+    let line = |name: &str, s: &Summary| {
+        eprintln!(
+            "{name:>28}: median {:8.2} ms  (min {:.2}, max {:.2})",
+            s.median, s.min, s.max
+        )
+    };
+    eprintln!("{:>28}: {read_ms:8.1} ms", "read");
+    eprintln!("{:>28}: {normals_ms:8.1} ms", "normals");
+    eprintln!("{:>28}: {upload_ms:8.1} ms", "GPU set-up + upload");
+    line("GPU frame", &gpu);
+    line("GPU frame + read-back", &gpu_rb);
+    if let Some(p) = &plain {
+        line("GPU frame, no skipping", p);
+    }
+    line(&format!("CPU frame ({} frames)", args.cpu_frames), &cpu);
+    eprintln!(
+        "{:>28}: {texture_bytes} ({:.1} MiB)",
+        "GPU texture bytes",
+        texture_bytes as f64 / (1 << 20) as f64
+    );
+    if args.json {
+        let mut json = format!(
+            "{{\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",
+            gpu.median, gpu.min, gpu.max, gpu_rb.median, cpu.median
+        );
+        if let Some(p) = &plain {
+            json += &format!(",\"gpu_frame_no_skip_ms\":{:.3}", p.median);
+        }
+        json += &format!(
+            ",\"size\":{},\"frames\":{},\"dims\":[{},{},{}]}}",
+            args.size, args.frames, dims.nx, dims.ny, dims.nz
+        );
+        println!("{json}");
+    }
+    Ok(())
+}

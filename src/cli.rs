@@ -1,0 +1,284 @@
+//! The command line: `render`, `info`, `bench` and `view`, sharing one set of
+//! input options and one set of view options that map onto
+//! [`InputOptions`] and [`RenderParams`].
+
+use crate::scene::InputOptions;
+use crate::view::{RenderParams, Shading};
+use crate::volume::ReadLimits;
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "surfcast",
+    version,
+    about = "Fast surface rendering of labelled 3D volumes"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render a view to PNG.
+    Render(RenderArgs),
+    /// Print dimensions, voxel size, type, value range and labels.
+    Info(InfoArgs),
+    /// Measure load, normals, upload and frame times.
+    Bench(BenchArgs),
+    /// Open the interactive viewer.
+    View(ViewerArgs),
+}
+
+/// Options that say what to load.
+#[derive(Args, Debug, Clone)]
+pub struct InputArgs {
+    /// Label volume (.scn, .scn.gz, .nii, .nii.gz), or an intensity volume with --threshold.
+    pub input: PathBuf,
+    /// Intensity scene of the same size, for --normals scene.
+    #[arg(long, value_name = "FILE")]
+    pub scene: Option<PathBuf>,
+    /// Make labels from the input's intensities: label k for values in [Tk, Tk+1).
+    #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_negative_numbers = true)]
+    pub threshold: Option<Vec<f64>>,
+    /// Normal estimation: object (distance transform) or scene (intensity gradient).
+    #[arg(long, default_value = "object", value_name = "object|scene")]
+    pub normals: crate::normals::NormalMethod,
+    /// Hide these labels.
+    #[arg(long, value_name = "L,...", value_parser = parse_labels)]
+    pub hide: Option<Vec<u16>>,
+    /// Show only these labels.
+    #[arg(long, value_name = "L,...", value_parser = parse_labels)]
+    pub show: Option<Vec<u16>>,
+    /// Names and colours: ITK-SNAP label description, or MRIcron .lut (names from the .txt beside it).
+    #[arg(long, value_name = "FILE")]
+    pub colors: Option<PathBuf>,
+    /// Treat voxels as unit cubes, as the original report does.
+    #[arg(long)]
+    pub ignore_spacing: bool,
+    /// Largest volume a reader accepts, in MiB of voxel data.
+    #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
+    pub max_memory: u64,
+}
+
+fn parse_thresholds(s: &str) -> Result<Vec<f64>, String> {
+    crate::labels::parse_thresholds(s).map_err(|e| e.to_string())
+}
+
+fn parse_labels(s: &str) -> Result<Vec<u16>, String> {
+    crate::objects::parse_label_list(s).map_err(|e| e.to_string())
+}
+
+impl InputArgs {
+    pub fn options(&self) -> InputOptions {
+        InputOptions {
+            input: self.input.clone(),
+            scene: self.scene.clone(),
+            threshold: self.threshold.clone(),
+            normals: self.normals,
+            hide: self.hide.clone().unwrap_or_default(),
+            show: self.show.clone().unwrap_or_default(),
+            colors: self.colors.clone(),
+            ignore_spacing: self.ignore_spacing,
+            limits: ReadLimits {
+                max_voxel_bytes: self.max_memory.saturating_mul(1 << 20),
+            },
+            upsample: 1,
+        }
+    }
+}
+
+/// Options that say how to look at it.
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// Rotation about x, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub tilt: f32,
+    /// Rotation about y, degrees.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub spin: f32,
+    /// Image side in pixels (default: the volume's diagonal in voxels).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub size: Option<u32>,
+    /// Magnification (1 = the whole volume fits).
+    #[arg(long, default_value_t = 1.0)]
+    pub zoom: f32,
+    /// Ambient coefficient.
+    #[arg(long, default_value_t = Shading::default().ka)]
+    pub ka: f32,
+    /// Diffuse coefficient.
+    #[arg(long, default_value_t = Shading::default().kd)]
+    pub kd: f32,
+    /// Specular coefficient.
+    #[arg(long, default_value_t = Shading::default().ks)]
+    pub ks: f32,
+    /// Specular exponent.
+    #[arg(long, default_value_t = Shading::default().ns)]
+    pub ns: f32,
+    /// Turn depth shading off.
+    #[arg(long)]
+    pub no_depth: bool,
+    /// Stretch the image to the full 0..255 range.
+    #[arg(long)]
+    pub normalize: bool,
+}
+
+impl ViewArgs {
+    pub fn params(&self) -> RenderParams {
+        RenderParams {
+            tilt_deg: self.tilt,
+            spin_deg: self.spin,
+            size: self.size,
+            zoom: self.zoom,
+            shading: Shading {
+                ka: self.ka,
+                kd: self.kd,
+                ks: self.ks,
+                ns: self.ns,
+                depth: !self.no_depth,
+            },
+            normalize: self.normalize,
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Output PNG.
+    #[arg(short, long, default_value = "render.png")]
+    pub output: PathBuf,
+    /// Also write a 16-bit PNG of the label under each pixel.
+    #[arg(long, value_name = "IDS.png")]
+    pub ids: Option<PathBuf>,
+    /// Use the CPU reference renderer.
+    #[arg(long, conflicts_with = "gpu")]
+    pub cpu: bool,
+    /// Require the GPU (no fallback to the CPU renderer).
+    #[arg(long)]
+    pub gpu: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// Volume file.
+    pub input: PathBuf,
+    /// Largest volume a reader accepts, in MiB of voxel data.
+    #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
+    pub max_memory: u64,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Image side.
+    #[arg(long, default_value_t = 512)]
+    pub size: u32,
+    /// Frames to render (the spin turns 360/frames degrees a frame).
+    #[arg(long, default_value_t = 36)]
+    pub frames: u32,
+    /// Frames for the CPU renderer (it is slower).
+    #[arg(long, default_value_t = 6)]
+    pub cpu_frames: u32,
+    /// Upsample the volume by this factor on every axis first.
+    #[arg(long, default_value_t = 1)]
+    pub upsample: usize,
+    /// Also time the plain traversal, without empty-space skipping.
+    #[arg(long)]
+    pub no_skip_too: bool,
+    /// Print one JSON object on one line.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ViewerArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+}
+
+/// The `surfcast render ...` command line that reproduces a view.
+pub fn render_command_line(
+    opts: &InputOptions,
+    params: &RenderParams,
+    hidden: &[u16],
+    output: &str,
+) -> String {
+    let q = |p: &std::path::Path| shell_quote(&p.display().to_string());
+    let mut s = format!("surfcast render {}", q(&opts.input));
+    if let Some(scene) = &opts.scene {
+        s += &format!(" --scene {}", q(scene));
+    }
+    if let Some(t) = &opts.threshold {
+        s += &format!(
+            " --threshold {}",
+            t.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+    }
+    if opts.normals != crate::normals::NormalMethod::Object {
+        s += &format!(" --normals {}", opts.normals);
+    }
+    if let Some(c) = &opts.colors {
+        s += &format!(" --colors {}", q(c));
+    }
+    if !hidden.is_empty() {
+        s += &format!(
+            " --hide {}",
+            hidden
+                .iter()
+                .map(|l| l.to_string())
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+    }
+    if opts.ignore_spacing {
+        s += " --ignore-spacing";
+    }
+    let d = RenderParams::default();
+    let sh = &params.shading;
+    s += &format!(" --tilt {} --spin {}", params.tilt_deg, params.spin_deg);
+    if let Some(size) = params.size {
+        s += &format!(" --size {size}");
+    }
+    if params.zoom != d.zoom {
+        s += &format!(" --zoom {}", params.zoom);
+    }
+    for (name, v, dv) in [
+        ("ka", sh.ka, d.shading.ka),
+        ("kd", sh.kd, d.shading.kd),
+        ("ks", sh.ks, d.shading.ks),
+        ("ns", sh.ns, d.shading.ns),
+    ] {
+        if v != dv {
+            s += &format!(" --{name} {}", v);
+        }
+    }
+    if !sh.depth {
+        s += " --no-depth";
+    }
+    if params.normalize {
+        s += " --normalize";
+    }
+    s + &format!(" -o {}", shell_quote(output))
+}
+
+fn shell_quote(s: &str) -> String {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}

@@ -1,0 +1,122 @@
+//! What the subcommands do: `render`, `info` and (in [`crate::bench`])
+//! `bench`. Each prints its stage times on stderr.
+
+use crate::cli::{InfoArgs, RenderArgs};
+use crate::cpu_render;
+use crate::frame::Frame;
+use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::io::read_volume;
+use crate::labels::LabelVolume;
+use crate::scene::{load_scene, Scene, Stopwatch};
+use crate::view::RenderParams;
+use crate::volume::ReadLimits;
+use anyhow::Result;
+use std::time::Duration;
+
+fn report(stage: &str, d: Duration) {
+    eprintln!("{stage:>12}: {:8.1} ms", d.as_secs_f64() * 1e3);
+}
+
+/// Renders with the GPU, or the CPU reference when asked or when no GPU is
+/// usable (unless the GPU is required).
+pub fn render_frame(
+    scene: &Scene,
+    params: &RenderParams,
+    cpu: bool,
+    require_gpu: bool,
+    mut report: impl FnMut(&str, Duration),
+) -> Result<Frame> {
+    let mut sw = Stopwatch::start();
+    if !cpu {
+        let gpu = GpuContext::new().and_then(|ctx| GpuRenderer::new(&ctx, scene).map(|r| (ctx, r)));
+        match gpu {
+            Ok((ctx, mut renderer)) => {
+                report("GPU set-up", sw.lap());
+                renderer.render(&ctx, scene, params, true)?;
+                report("render", sw.lap());
+                let mut frame = Frame::new(0, 0);
+                renderer.read_back(&ctx, &mut frame)?;
+                report("read-back", sw.lap());
+                return Ok(frame);
+            }
+            Err(e) if !require_gpu => {
+                eprintln!("surfcast: warning: {e:#}; falling back to the CPU renderer");
+                sw.lap();
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    let frame = cpu_render::render(scene, params, true);
+    report("render (CPU)", sw.lap());
+    Ok(frame)
+}
+
+pub fn render(args: &RenderArgs) -> Result<()> {
+    let total = Stopwatch::start();
+    let opts = args.input.options();
+    let scene = load_scene(&opts, report)?;
+    let params = args.view.params();
+    let mut frame = render_frame(&scene, &params, args.cpu, args.gpu, report)?;
+    let mut sw = Stopwatch::start();
+    if params.normalize {
+        frame.normalize();
+    }
+    frame.write_png(&args.output)?;
+    if let Some(ids) = &args.ids {
+        frame.write_ids(ids)?;
+    }
+    report("write", sw.lap());
+    let mut total = total;
+    report("total", total.lap());
+    eprintln!(
+        "wrote {} ({} x {})",
+        args.output.display(),
+        frame.width,
+        frame.height
+    );
+    Ok(())
+}
+
+pub fn info(args: &InfoArgs) -> Result<()> {
+    let limits = ReadLimits {
+        max_voxel_bytes: args.max_memory.saturating_mul(1 << 20),
+    };
+    let vol = read_volume(&args.input, &limits)?;
+    let d = vol.dims;
+    let s = vol.spacing;
+    let (lo, hi) = vol.samples.range();
+    println!("file:        {}", args.input.display());
+    println!("dimensions:  {} x {} x {}", d.nx, d.ny, d.nz);
+    println!("voxel size:  {} x {} x {} mm", s[0], s[1], s[2]);
+    println!(
+        "box:         {:.1} x {:.1} x {:.1} mm",
+        d.nx as f32 * s[0],
+        d.ny as f32 * s[1],
+        d.nz as f32 * s[2]
+    );
+    println!("data type:   {}", vol.samples.type_name());
+    println!("value range: {lo} .. {hi}");
+    match LabelVolume::from_volume(&vol) {
+        Ok(lv) => {
+            let stats = lv.stats();
+            let present: Vec<_> = stats
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.count > 0)
+                .collect();
+            if present.len() > 1000 {
+                println!(
+                    "labels:      {} distinct values (an intensity volume? use --threshold)",
+                    present.len()
+                );
+            } else {
+                println!("labels:      {} (label: voxels)", present.len());
+                for (l, s) in present {
+                    println!("  {l:>6}: {}", s.count);
+                }
+            }
+        }
+        Err(e) => println!("labels:      none ({e})"),
+    }
+    Ok(())
+}

@@ -1,0 +1,102 @@
+//! A rendered frame: RGBA pixels and the label of the first hit per pixel,
+//! as both renderers produce it, plus the finishing steps shared by `render`,
+//! `bench` and the viewer's "Save PNG".
+
+use anyhow::Result;
+use std::path::Path;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// RGBA8, row-major, rows going down; background is opaque black.
+    pub rgba: Vec<u8>,
+    /// Label of the first hit per pixel, 0 where the ray hits nothing.
+    pub ids: Vec<u16>,
+}
+
+impl Frame {
+    pub fn new(width: u32, height: u32) -> Self {
+        let n = width as usize * height as usize;
+        let mut rgba = vec![0u8; n * 4];
+        rgba.chunks_exact_mut(4).for_each(|p| p[3] = 255);
+        Self {
+            width,
+            height,
+            rgba,
+            ids: vec![0; n],
+        }
+    }
+
+    /// Stretches the image so its brightest channel reaches 255 (the report's
+    /// "for better visualisation"; background stays 0).
+    pub fn normalize(&mut self) {
+        let max = self
+            .rgba
+            .chunks_exact(4)
+            .flat_map(|p| [p[0], p[1], p[2]])
+            .max()
+            .unwrap_or(0);
+        if max == 0 || max == 255 {
+            return;
+        }
+        let scale = 255.0 / max as f32;
+        for p in self.rgba.chunks_exact_mut(4) {
+            for c in &mut p[..3] {
+                *c = (*c as f32 * scale).round().min(255.0) as u8;
+            }
+        }
+    }
+
+    /// Grey value per pixel (mean of R, G, B), for comparisons.
+    pub fn luma(&self) -> Vec<f32> {
+        self.rgba
+            .chunks_exact(4)
+            .map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0)
+            .collect()
+    }
+
+    pub fn write_png(&self, path: &Path) -> Result<()> {
+        crate::io::png::write_rgba(path, self.width, self.height, &self.rgba)
+    }
+
+    pub fn write_ids(&self, path: &Path) -> Result<()> {
+        crate::io::png::write_gray16(path, self.width, self.height, &self.ids)
+    }
+}
+
+/// How far two frames are apart: mean absolute difference of the grey
+/// values and the fraction of pixels that differ by more than 3 levels in
+/// any channel.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameDiff {
+    pub mean_abs: f64,
+    pub frac_over_3: f64,
+    pub ids_differ: usize,
+}
+
+pub fn compare(a: &Frame, b: &Frame) -> FrameDiff {
+    assert_eq!(
+        (a.width, a.height),
+        (b.width, b.height),
+        "frames of different sizes"
+    );
+    let n = a.ids.len().max(1);
+    let mut sum = 0u64;
+    let mut over = 0usize;
+    for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
+        let d: Vec<u32> = (0..3)
+            .map(|c| (p[c] as i32 - q[c] as i32).unsigned_abs())
+            .collect();
+        sum += d.iter().sum::<u32>() as u64;
+        if d.iter().any(|&x| x > 3) {
+            over += 1;
+        }
+    }
+    let ids_differ = a.ids.iter().zip(&b.ids).filter(|(x, y)| x != y).count();
+    FrameDiff {
+        mean_abs: sum as f64 / (3 * n) as f64,
+        frac_over_3: over as f64 / n as f64,
+        ids_differ,
+    }
+}

@@ -1,0 +1,598 @@
+//! The GPU renderer: the label, normal and occupancy textures, the object
+//! buffer, and one compute pass per frame (`shaders/render.wgsl`) writing a
+//! colour and a label-id storage texture. `render` reads them back; the
+//! viewer shows the colour texture directly.
+
+use super::GpuContext;
+use crate::frame::Frame;
+use crate::occupancy::{COARSE_SHIFT, FINE_SHIFT};
+use crate::scene::Scene;
+use crate::view::{RenderParams, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
+use anyhow::{bail, Result};
+use bytemuck::{Pod, Zeroable};
+
+pub const SHADER_SOURCE: &str = include_str!("../../shaders/render.wgsl");
+const WORKGROUP: u32 = 8;
+
+/// The shader's `Uniforms`, field for field.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable, Debug)]
+pub struct Uniforms {
+    origin: [f32; 4],
+    du: [f32; 4],
+    dv: [f32; 4],
+    dir: [f32; 4],
+    inv_dir: [f32; 4],
+    to_viewer: [f32; 4],
+    shading: [f32; 4],
+    depth: [f32; 4],
+    dims: [i32; 4],
+    step: [i32; 4],
+    box_lo: [i32; 4],
+    box_hi: [i32; 4],
+    image: [u32; 4],
+    blocks: [u32; 4],
+}
+
+impl Uniforms {
+    pub fn new(g: &ViewGeometry, params: &RenderParams, scene: &Scene, skip: bool) -> Self {
+        let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
+        let i4 = |v: [i32; 3]| [v[0], v[1], v[2], 0];
+        let s = &params.shading;
+        // With nothing visible, an empty box makes every ray miss at once.
+        let (lo, hi) = scene.occupancy.visible_box.unwrap_or(([1; 3], [0; 3]));
+        Self {
+            origin: v4(g.origin),
+            du: v4(g.du),
+            dv: v4(g.dv),
+            dir: v4(g.dir),
+            inv_dir: v4(g.inv_dir),
+            to_viewer: v4(g.to_viewer),
+            shading: [s.ka, s.kd, s.ks, s.ns],
+            depth: [
+                g.depth_scale,
+                DEPTH_MIN,
+                s.depth as u32 as f32,
+                AMBIENT_LIGHT,
+            ],
+            dims: i4(g.dims),
+            step: i4(g.step),
+            box_lo: i4(lo),
+            box_hi: i4(hi),
+            image: [
+                g.width,
+                g.height,
+                skip as u32,
+                (g.dims[0] + g.dims[1] + g.dims[2]) as u32 + 8,
+            ],
+            blocks: [FINE_SHIFT, COARSE_SHIFT, 0, 0],
+        }
+    }
+}
+
+/// Output textures and read-back buffers for one image size.
+struct Targets {
+    width: u32,
+    height: u32,
+    color: wgpu::Texture,
+    color_view: wgpu::TextureView,
+    ids: wgpu::Texture,
+    bind_group: wgpu::BindGroup,
+    color_readback: wgpu::Buffer,
+    ids_readback: wgpu::Buffer,
+    padded_row: u32,
+}
+
+/// Textures a scene lives in on the GPU.
+struct SceneTextures {
+    label: wgpu::TextureView,
+    normal: wgpu::TextureView,
+    fine: wgpu::Texture,
+    fine_view: wgpu::TextureView,
+    coarse: wgpu::Texture,
+    coarse_view: wgpu::TextureView,
+    objects: wgpu::Buffer,
+    bytes: u64,
+}
+
+pub struct GpuRenderer {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    uniforms: wgpu::Buffer,
+    scene: SceneTextures,
+    targets: Option<Targets>,
+}
+
+fn texture_entry(
+    binding: u32,
+    sample_type: wgpu::TextureSampleType,
+    dim: wgpu::TextureViewDimension,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Texture {
+            sample_type,
+            view_dimension: dim,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::WriteOnly,
+            format,
+            view_dimension: wgpu::TextureViewDimension::D2,
+        },
+        count: None,
+    }
+}
+
+fn upload_3d(
+    ctx: &GpuContext,
+    label: &str,
+    dims: [usize; 3],
+    format: wgpu::TextureFormat,
+    texel_bytes: u32,
+    data: &[u8],
+) -> wgpu::Texture {
+    let size = wgpu::Extent3d {
+        width: dims[0] as u32,
+        height: dims[1] as u32,
+        depth_or_array_layers: dims[2] as u32,
+    };
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    write_3d(ctx, &texture, dims, texel_bytes, data);
+    texture
+}
+
+fn write_3d(
+    ctx: &GpuContext,
+    texture: &wgpu::Texture,
+    dims: [usize; 3],
+    texel_bytes: u32,
+    data: &[u8],
+) {
+    let size = wgpu::Extent3d {
+        width: dims[0] as u32,
+        height: dims[1] as u32,
+        depth_or_array_layers: dims[2] as u32,
+    };
+    // Upload a slab of slices at a time to bound the staging memory.
+    let slice_bytes = dims[0] * dims[1] * texel_bytes as usize;
+    let slices_per_write = ((64usize << 20) / slice_bytes.max(1)).max(1);
+    let mut z = 0;
+    while z < dims[2] {
+        let n = slices_per_write.min(dims[2] - z);
+        ctx.queue.write_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d {
+                    x: 0,
+                    y: 0,
+                    z: z as u32,
+                },
+                aspect: wgpu::TextureAspect::All,
+            },
+            &data[z * slice_bytes..(z + n) * slice_bytes],
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(dims[0] as u32 * texel_bytes),
+                rows_per_image: Some(dims[1] as u32),
+            },
+            wgpu::Extent3d {
+                depth_or_array_layers: n as u32,
+                ..size
+            },
+        );
+        z += n;
+    }
+}
+
+impl GpuRenderer {
+    /// Uploads the scene. Fails with a clear message when the volume is
+    /// larger than the adapter's 3D texture limit.
+    pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
+        let dims = scene.dims();
+        if dims.iter().any(|&d| d > limit) {
+            bail!(
+                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
+                dims[0], dims[1], dims[2], ctx.adapter
+            );
+        }
+        ctx.checked("creating the renderer", || Self::create(ctx, scene))
+    }
+
+    fn create(ctx: &GpuContext, scene: &Scene) -> Self {
+        let device = &ctx.device;
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("render.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
+        });
+        use wgpu::TextureSampleType as S;
+        use wgpu::TextureViewDimension as D;
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("surfcast bind group layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                texture_entry(1, S::Uint, D::D3),
+                texture_entry(2, S::Float { filterable: false }, D::D3),
+                texture_entry(3, S::Uint, D::D3),
+                texture_entry(4, S::Uint, D::D3),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 5,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                storage_entry(6, wgpu::TextureFormat::Rgba8Unorm),
+                storage_entry(7, wgpu::TextureFormat::R32Uint),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("surfcast pipeline layout"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("surfcast render"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("uniforms"),
+            size: std::mem::size_of::<Uniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let scene = Self::upload_scene(ctx, scene);
+        Self {
+            pipeline,
+            layout,
+            uniforms,
+            scene,
+            targets: None,
+        }
+    }
+
+    fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
+        let dims = scene.dims();
+        let labels = &scene.labels.labels;
+        let (label_tex, label_bytes) = if scene.labels.max_label <= 255 {
+            let bytes: Vec<u8> = labels.iter().map(|&l| l as u8).collect();
+            (
+                upload_3d(
+                    ctx,
+                    "label_texture",
+                    dims,
+                    wgpu::TextureFormat::R8Uint,
+                    1,
+                    &bytes,
+                ),
+                bytes.len() as u64,
+            )
+        } else {
+            let bytes: &[u8] = bytemuck::cast_slice(labels);
+            (
+                upload_3d(
+                    ctx,
+                    "label_texture",
+                    dims,
+                    wgpu::TextureFormat::R16Uint,
+                    2,
+                    bytes,
+                ),
+                bytes.len() as u64,
+            )
+        };
+        let normal_bytes: &[u8] = bytemuck::cast_slice(&scene.normals.encoded);
+        let normal_tex = upload_3d(
+            ctx,
+            "normal_texture",
+            dims,
+            wgpu::TextureFormat::Rg8Snorm,
+            2,
+            normal_bytes,
+        );
+        let occ = &scene.occupancy;
+        let fine = upload_3d(
+            ctx,
+            "occupancy_fine",
+            occ.fine_dims,
+            wgpu::TextureFormat::R8Uint,
+            1,
+            &occ.fine,
+        );
+        let coarse = upload_3d(
+            ctx,
+            "occupancy_coarse",
+            occ.coarse_dims,
+            wgpu::TextureFormat::R8Uint,
+            1,
+            &occ.coarse,
+        );
+        let packed = scene.packed_objects();
+        let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("objects"),
+            size: (packed.len().max(1) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue
+            .write_buffer(&objects, 0, bytemuck::cast_slice(packed));
+        let bytes =
+            label_bytes + normal_bytes.len() as u64 + (occ.fine.len() + occ.coarse.len()) as u64;
+        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
+        SceneTextures {
+            label: view(&label_tex),
+            normal: view(&normal_tex),
+            fine_view: view(&fine),
+            coarse_view: view(&coarse),
+            fine,
+            coarse,
+            objects,
+            bytes,
+        }
+    }
+
+    /// Bytes of GPU textures holding the scene.
+    pub fn texture_bytes(&self) -> u64 {
+        self.scene.bytes
+    }
+
+    /// Re-uploads colours, visibility and occupancy after the object table
+    /// changed (call [`Scene::objects_changed`] first).
+    pub fn update_objects(&self, ctx: &GpuContext, scene: &Scene) {
+        ctx.queue.write_buffer(
+            &self.scene.objects,
+            0,
+            bytemuck::cast_slice(scene.packed_objects()),
+        );
+        let occ = &scene.occupancy;
+        write_3d(ctx, &self.scene.fine, occ.fine_dims, 1, &occ.fine);
+        write_3d(ctx, &self.scene.coarse, occ.coarse_dims, 1, &occ.coarse);
+    }
+
+    fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
+        if self
+            .targets
+            .as_ref()
+            .is_some_and(|t| (t.width, t.height) == (width, height))
+        {
+            return;
+        }
+        let device = &ctx.device;
+        let make = |label, format| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::STORAGE_BINDING
+                    | wgpu::TextureUsages::TEXTURE_BINDING
+                    | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        };
+        let color = make("out_color", wgpu::TextureFormat::Rgba8Unorm);
+        let ids = make("out_ids", wgpu::TextureFormat::R32Uint);
+        let color_view = color.create_view(&Default::default());
+        let ids_view = ids.create_view(&Default::default());
+        let s = &self.scene;
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("surfcast bind group"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.uniforms.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&s.label),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&s.normal),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&s.fine_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&s.coarse_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: s.objects.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: wgpu::BindingResource::TextureView(&color_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 7,
+                    resource: wgpu::BindingResource::TextureView(&ids_view),
+                },
+            ],
+        });
+        let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let readback = |label| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: padded_row as u64 * height as u64,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            })
+        };
+        self.targets = Some(Targets {
+            width,
+            height,
+            color_readback: readback("color readback"),
+            ids_readback: readback("ids readback"),
+            color,
+            color_view,
+            ids,
+            bind_group,
+            padded_row,
+        });
+    }
+
+    /// Encodes one frame into `encoder` (the caller submits). The output
+    /// textures are (re)made when the size changes.
+    pub fn encode(
+        &mut self,
+        ctx: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        scene: &Scene,
+        params: &RenderParams,
+        skip: bool,
+    ) {
+        let g = scene.geometry(params);
+        self.ensure_targets(ctx, g.width, g.height);
+        let u = Uniforms::new(&g, params, scene, skip);
+        ctx.queue
+            .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
+        let t = self.targets.as_ref().expect("targets were just made");
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("surfcast render"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &t.bind_group, &[]);
+        pass.dispatch_workgroups(g.width.div_ceil(WORKGROUP), g.height.div_ceil(WORKGROUP), 1);
+    }
+
+    /// Renders a frame and waits for the GPU, without reading it back.
+    pub fn render(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        params: &RenderParams,
+        skip: bool,
+    ) -> Result<()> {
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        self.encode(ctx, &mut encoder, scene, params, skip);
+        ctx.queue.submit([encoder.finish()]);
+        ctx.wait()
+    }
+
+    /// The colour output of the last frame (for the viewer).
+    pub fn color_view(&self) -> Option<&wgpu::TextureView> {
+        self.targets.as_ref().map(|t| &t.color_view)
+    }
+
+    /// Copies the last frame back into `frame` (resized if needed).
+    pub fn read_back(&self, ctx: &GpuContext, frame: &mut Frame) -> Result<()> {
+        let Some(t) = &self.targets else {
+            bail!("nothing has been rendered yet")
+        };
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        let extent = wgpu::Extent3d {
+            width: t.width,
+            height: t.height,
+            depth_or_array_layers: 1,
+        };
+        for (tex, buf) in [(&t.color, &t.color_readback), (&t.ids, &t.ids_readback)] {
+            encoder.copy_texture_to_buffer(
+                tex.as_image_copy(),
+                wgpu::TexelCopyBufferInfo {
+                    buffer: buf,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: 0,
+                        bytes_per_row: Some(t.padded_row),
+                        rows_per_image: Some(t.height),
+                    },
+                },
+                extent,
+            );
+        }
+        ctx.queue.submit([encoder.finish()]);
+        for buf in [&t.color_readback, &t.ids_readback] {
+            buf.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+        }
+        ctx.wait()?;
+        if (frame.width, frame.height) != (t.width, t.height) {
+            *frame = Frame::new(t.width, t.height);
+        }
+        let row = t.width as usize * 4;
+        {
+            let color = t
+                .color_readback
+                .get_mapped_range(..)
+                .map_err(|e| anyhow::anyhow!("cannot map the colour read-back: {e}"))?;
+            let ids = t
+                .ids_readback
+                .get_mapped_range(..)
+                .map_err(|e| anyhow::anyhow!("cannot map the id read-back: {e}"))?;
+            for y in 0..t.height as usize {
+                let src = y * t.padded_row as usize;
+                frame.rgba[y * row..(y + 1) * row].copy_from_slice(&color[src..src + row]);
+                let id_row: &[u32] = bytemuck::cast_slice(&ids[src..src + row]);
+                for (d, &s) in frame.ids[y * t.width as usize..(y + 1) * t.width as usize]
+                    .iter_mut()
+                    .zip(id_row)
+                {
+                    *d = s as u16;
+                }
+            }
+        }
+        t.color_readback.unmap();
+        t.ids_readback.unmap();
+        Ok(())
+    }
+
+    /// Renders and reads back a new frame.
+    pub fn render_frame(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        params: &RenderParams,
+        skip: bool,
+    ) -> Result<Frame> {
+        self.render(ctx, scene, params, skip)?;
+        let mut frame = Frame::new(0, 0);
+        self.read_back(ctx, &mut frame)?;
+        Ok(frame)
+    }
+}

@@ -1,0 +1,25 @@
+//! surfcast: fast surface rendering of labelled 3D volumes.
+//!
+//! The pipeline: [`io`] reads a volume into a [`volume::Volume`]; [`labels`]
+//! makes a label map; [`normals`] estimates surface normals once per volume;
+//! [`occupancy`] records which blocks hold which labels; a [`scene::Scene`]
+//! holds all of it. [`view`] turns [`view::RenderParams`] into ray geometry,
+//! which the GPU renderer ([`gpu`], `shaders/render.wgsl`) and the CPU
+//! reference ([`cpu_render`], [`trace`]) both draw into a [`frame::Frame`].
+//! [`cli`], [`commands`], [`bench`] and [`viewer`] are the front ends.
+
+pub mod bench;
+pub mod cli;
+pub mod commands;
+pub mod cpu_render;
+pub mod frame;
+pub mod gpu;
+pub mod io;
+pub mod labels;
+pub mod normals;
+pub mod objects;
+pub mod occupancy;
+pub mod scene;
+pub mod trace;
+pub mod view;
+pub mod volume;

@@ -1,0 +1,484 @@
+//! Per-voxel surface normals, computed once per volume (multi-threaded) and
+//! stored octahedrally in two signed bytes, as the GPU's `rg8snorm` normal
+//! texture reads them.
+//!
+//! Only border voxels (an object voxel with a 6-neighbour of another label;
+//! outside the volume counts as background) get a normal; the first voxel a
+//! ray hits is always one. Two estimators, both over the ball of radius 3:
+//! - `Object`: gradient of the exact Euclidean distance transform of each
+//!   object (computed separably and truncated where it can no longer matter),
+//!   signed: voxels outside the object count minus their distance to it, so
+//!   the field is smooth across the surface instead of clamped at zero;
+//! - `Scene`: gradient of the intensity, turned to point out of the object.
+//!
+//! Both work in millimetres: offsets are scaled by the voxel size and the sum
+//! is corrected by the ball's (diagonal) second-moment matrix, so anisotropic
+//! voxels do not tilt the normals. Where an estimate vanishes or points into
+//! the object, fallbacks guarantee a unit normal that points out.
+
+use crate::labels::LabelVolume;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Radius of the gradient ball, in voxels.
+pub const RADIUS: i32 = 3;
+
+/// Which estimator to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum NormalMethod {
+    #[default]
+    Object,
+    Scene,
+}
+
+impl std::str::FromStr for NormalMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "object" => Ok(NormalMethod::Object),
+            "scene" => Ok(NormalMethod::Scene),
+            _ => Err(format!("unknown normal method {s:?} (object or scene)")),
+        }
+    }
+}
+
+impl std::fmt::Display for NormalMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            NormalMethod::Object => "object",
+            NormalMethod::Scene => "scene",
+        })
+    }
+}
+
+/// Encodes a unit vector octahedrally into two snorm bytes, choosing the
+/// rounding of each component that decodes closest to `n`.
+pub fn encode_octahedral(n: Vec3) -> [i8; 2] {
+    let n = n / (n.x.abs() + n.y.abs() + n.z.abs());
+    let (mut x, mut y) = (n.x, n.y);
+    if n.z < 0.0 {
+        let (ox, oy) = (x, y);
+        x = (1.0 - oy.abs()) * sign(ox);
+        y = (1.0 - ox.abs()) * sign(oy);
+    }
+    let target = decode_octahedral_f(x, y);
+    let (fx, fy) = ((x * 127.0).floor(), (y * 127.0).floor());
+    let mut best = ([0i8; 2], -2.0f32);
+    for cx in [fx, fx + 1.0] {
+        for cy in [fy, fy + 1.0] {
+            let c = [cx.clamp(-127.0, 127.0) as i8, cy.clamp(-127.0, 127.0) as i8];
+            let d = decode_octahedral(c).dot(target);
+            if d > best.1 {
+                best = (c, d);
+            }
+        }
+    }
+    best.0
+}
+
+#[inline]
+fn sign(v: f32) -> f32 {
+    if v >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+fn decode_octahedral_f(x: f32, y: f32) -> Vec3 {
+    let z = 1.0 - x.abs() - y.abs();
+    let (mut x, mut y) = (x, y);
+    if z < 0.0 {
+        let (ox, oy) = (x, y);
+        x = (1.0 - oy.abs()) * sign(ox);
+        y = (1.0 - ox.abs()) * sign(oy);
+    }
+    Vec3::new(x, y, z).normalize()
+}
+
+/// Decodes two snorm bytes exactly as the shader does (`rg8snorm` gives
+/// `max(c / 127, -1)`).
+#[inline]
+pub fn decode_octahedral(c: [i8; 2]) -> Vec3 {
+    decode_octahedral_f(
+        (c[0] as f32 / 127.0).max(-1.0),
+        (c[1] as f32 / 127.0).max(-1.0),
+    )
+}
+
+/// The per-volume normal field.
+pub struct Normals {
+    /// Octahedral code per voxel (zero for voxels that are not on a border).
+    pub encoded: Vec<[i8; 2]>,
+    pub method: NormalMethod,
+    /// How many border voxels took each path: the estimate, the label
+    /// gradient, the thin-structure direction or empty-neighbour sum, a
+    /// single face direction.
+    pub fallbacks: [u64; 4],
+}
+
+/// One offset of the gradient ball.
+struct BallOffset {
+    d: [i32; 3],
+    /// Unit vector of the offset in mm.
+    unit: Vec3,
+}
+
+fn ball(spacing: [f32; 3]) -> (Vec<BallOffset>, Vec3) {
+    let s = Vec3::from(spacing);
+    let mut out = Vec::new();
+    let mut moment = Vec3::ZERO;
+    for dz in -RADIUS..=RADIUS {
+        for dy in -RADIUS..=RADIUS {
+            for dx in -RADIUS..=RADIUS {
+                let r2 = dx * dx + dy * dy + dz * dz;
+                if r2 == 0 || r2 > RADIUS * RADIUS {
+                    continue;
+                }
+                let mm = Vec3::new(dx as f32, dy as f32, dz as f32) * s;
+                let len = mm.length();
+                // Diagonal of sum(mm mm^T / |mm|): a linear field's gradient g
+                // sums to moment * g, so dividing by it recovers g.
+                moment += mm * mm / len;
+                out.push(BallOffset {
+                    d: [dx, dy, dz],
+                    unit: mm / len,
+                });
+            }
+        }
+    }
+    (out, moment)
+}
+
+/// Squared distance (mm^2) from each voxel to the nearest voxel of another
+/// label (outside the volume counts as another label), exact up to `cap`
+/// mm and clamped to `cap^2` beyond. The separable passes stay exact for
+/// several labels because a voxel of another label contributes 0 to a
+/// partial minimum, so each pass masks by "same label as the output voxel".
+pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) -> Vec<f32> {
+    let d = lv.dims;
+    let (nx, ny, nz) = (d.nx, d.ny, d.nz);
+    let cap2 = cap * cap;
+    let lab = &lv.labels;
+    // Pass x: distance along the row to the nearest other label.
+    let mut g = vec![0f32; d.len()];
+    g.par_chunks_mut(nx)
+        .zip(lab.par_chunks(nx))
+        .for_each(|(out, row)| {
+            let dx = spacing[0];
+            let mut last: i64 = -1; // position of the last voxel of another label (or the face)
+            for x in 0..nx {
+                if x > 0 && row[x] != row[x - 1] {
+                    last = x as i64 - 1;
+                }
+                out[x] = (x as i64 - last) as f32 * dx;
+            }
+            let mut next = nx as i64;
+            for x in (0..nx).rev() {
+                if x + 1 < nx && row[x] != row[x + 1] {
+                    next = x as i64 + 1;
+                }
+                let v = ((next - x as i64) as f32 * dx).min(out[x]);
+                out[x] = (v * v).min(cap2);
+            }
+        });
+    // Passes y and z: windowed minimum of masked partial distances.
+    let pass = |src: &[f32], stride: usize, n: usize, step: f32, out: &mut [f32]| {
+        let k_max = ((cap / step).ceil() as i64).min(n as i64);
+        let plane = nx * ny;
+        out.par_chunks_mut(plane)
+            .enumerate()
+            .for_each(|(z, out_plane)| {
+                for y in 0..ny {
+                    let row_at = z * plane + y * nx;
+                    let pos = if stride == nx { y } else { z } as i64;
+                    let out_row = &mut out_plane[y * nx..(y + 1) * nx];
+                    out_row.copy_from_slice(&src[row_at..row_at + nx]);
+                    let here = &lab[row_at..row_at + nx];
+                    for k in -k_max..=k_max {
+                        if k == 0 {
+                            continue;
+                        }
+                        let c = (k as f32 * step) * (k as f32 * step);
+                        if c >= cap2 {
+                            continue;
+                        }
+                        let p = pos + k;
+                        if p < 0 || p >= n as i64 {
+                            // Outside the volume: another label at distance |k|.
+                            for v in out_row.iter_mut() {
+                                *v = v.min(c);
+                            }
+                            continue;
+                        }
+                        let at = (row_at as i64 + k * stride as i64) as usize;
+                        let (other, other_lab) = (&src[at..at + nx], &lab[at..at + nx]);
+                        for x in 0..nx {
+                            let v = if other_lab[x] == here[x] {
+                                other[x]
+                            } else {
+                                0.0
+                            };
+                            out_row[x] = out_row[x].min(v + c);
+                        }
+                    }
+                }
+            });
+    };
+    let mut h = vec![0f32; d.len()];
+    pass(&g, nx, ny, spacing[1], &mut h);
+    pass(&h, nx * ny, nz, spacing[2], &mut g);
+    g
+}
+
+/// Computes the normals of every border voxel.
+///
+/// `scene` is the intensity volume (same voxel order) for `Scene`; `spacing`
+/// is the voxel size to work in (all ones to ignore it).
+pub fn compute(
+    lv: &LabelVolume,
+    method: NormalMethod,
+    scene: Option<&[f32]>,
+    spacing: [f32; 3],
+) -> Normals {
+    let d = lv.dims;
+    let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
+    let (ball, moment) = ball(spacing);
+    let lab = &lv.labels;
+    let max_spacing = spacing.iter().cloned().fold(0.0, f32::max);
+    let object_field = match method {
+        NormalMethod::Object => {
+            let mut d2 =
+                distance_to_other_label(lv, spacing, (RADIUS + 1) as f32 * max_spacing * 1.01);
+            d2.par_iter_mut().for_each(|v| *v = v.sqrt());
+            Some(d2)
+        }
+        NormalMethod::Scene => None,
+    };
+    let scene_outside = scene
+        .map(|s| s.iter().cloned().fold(f32::INFINITY, f32::min))
+        .unwrap_or(0.0);
+    let half_voxel = 0.5 * spacing.iter().cloned().fold(f32::INFINITY, f32::min);
+    let plane = d.nx * d.ny;
+    let linear: Vec<isize> = ball
+        .iter()
+        .map(|b| b.d[0] as isize + b.d[1] as isize * nx as isize + b.d[2] as isize * plane as isize)
+        .collect();
+    let axes = [
+        Vec3::X,
+        Vec3::NEG_X,
+        Vec3::Y,
+        Vec3::NEG_Y,
+        Vec3::Z,
+        Vec3::NEG_Z,
+    ];
+
+    let mut encoded = vec![[0i8; 2]; d.len()];
+    let fallbacks = encoded
+        .par_chunks_mut(plane)
+        .enumerate()
+        .map(|(z, out)| {
+            let z = z as i32;
+            let mut counts = [0u64; 4];
+            for y in 0..ny {
+                for x in 0..nx {
+                    let i = (x + nx * (y + ny * z)) as usize;
+                    let l = lab[i];
+                    if l == 0 {
+                        continue;
+                    }
+                    let label_at = |x: i32, y: i32, z: i32| -> Option<u16> {
+                        if x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz {
+                            None
+                        } else {
+                            Some(lab[(x + nx * (y + ny * z)) as usize])
+                        }
+                    };
+                    // Which 6-neighbours are of another label.
+                    let nb = [
+                        (1, 0, 0),
+                        (-1, 0, 0),
+                        (0, 1, 0),
+                        (0, -1, 0),
+                        (0, 0, 1),
+                        (0, 0, -1),
+                    ];
+                    let mut open = [false; 6];
+                    for (k, (dx, dy, dz)) in nb.iter().enumerate() {
+                        open[k] = label_at(x + dx, y + dy, z + dz) != Some(l);
+                    }
+                    if !open.iter().any(|&o| o) {
+                        continue;
+                    }
+                    let points_out =
+                        |n: Vec3| open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 1e-6);
+                    let inside = x >= RADIUS
+                        && y >= RADIUS
+                        && z >= RADIUS
+                        && x < nx - RADIUS
+                        && y < ny - RADIUS
+                        && z < nz - RADIUS;
+                    // One pass over the ball: the estimate and the label gradient.
+                    let mut est = Vec3::ZERO;
+                    let mut out_dir = Vec3::ZERO;
+                    for (b, &off) in ball.iter().zip(&linear) {
+                        let q = if inside {
+                            Some((i as isize + off) as usize)
+                        } else {
+                            let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
+                            (qx >= 0 && qy >= 0 && qz >= 0 && qx < nx && qy < ny && qz < nz)
+                                .then(|| (qx + nx * (qy + ny * qz)) as usize)
+                        };
+                        let same = q.is_some_and(|q| lab[q] == l);
+                        if !same {
+                            out_dir += b.unit;
+                        }
+                        match (&object_field, scene) {
+                            (Some(dist), _) => {
+                                // Signed distance: positive inside, minus the
+                                // distance to the object outside it.
+                                // Distances run between voxel centres; the surface
+                                // lies half a voxel before the first outside one.
+                                let dq = match q {
+                                    Some(q) if same => dist[q] - half_voxel,
+                                    Some(q) => half_voxel - dist[q],
+                                    None => {
+                                        half_voxel
+                                            - outside_distance(
+                                                [x + b.d[0], y + b.d[1], z + b.d[2]],
+                                                [nx, ny, nz],
+                                                spacing,
+                                            )
+                                    }
+                                };
+                                est += (dq - (dist[i] - half_voxel)) * b.unit;
+                            }
+                            (None, Some(s)) => {
+                                let iq = q.map_or(scene_outside, |q| s[q]);
+                                est += (iq - s[i]) * b.unit;
+                            }
+                            (None, None) => {}
+                        }
+                    }
+                    // Distance and brightness grow into the object: the
+                    // outward normal is minus the gradient.
+                    let mut n = -(est / moment);
+                    if method == NormalMethod::Scene && n.dot(out_dir) < 0.0 {
+                        n = -n;
+                    }
+                    let out_dir = out_dir / moment;
+                    let open_sum: Vec3 = open
+                        .iter()
+                        .zip(&axes)
+                        .filter(|(o, _)| **o)
+                        .map(|(_, a)| *a)
+                        .sum();
+                    let (normal, stage) = if n.length_squared() > 1e-12 && points_out(n) {
+                        (n, 0)
+                    } else if out_dir.length_squared() > 1e-12 && points_out(out_dir) {
+                        (out_dir, 1)
+                    } else if let Some(n) = thin_normal(
+                        &ball,
+                        |b| {
+                            let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
+                            qx >= 0
+                                && qy >= 0
+                                && qz >= 0
+                                && qx < nx
+                                && qy < ny
+                                && qz < nz
+                                && lab[(qx + nx * (qy + ny * qz)) as usize] == l
+                        },
+                        spacing,
+                    )
+                    .map(|n| if points_out(n) { n } else { -n })
+                    .filter(|&n| points_out(n))
+                    {
+                        (n, 2)
+                    } else if open_sum.length_squared() > 0.5 {
+                        (open_sum, 2)
+                    } else {
+                        (axes[open.iter().position(|&o| o).unwrap()], 3)
+                    };
+                    counts[stage] += 1;
+                    out[(x + nx * y) as usize] = encode_octahedral(normal.normalize());
+                }
+            }
+            counts
+        })
+        .reduce(
+            || [0u64; 4],
+            |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]],
+        );
+    Normals {
+        encoded,
+        method,
+        fallbacks,
+    }
+}
+
+/// For thin structures, whose gradients cancel: the direction in which the
+/// object's voxels in the ball spread least (the smallest eigenvector of
+/// their scatter matrix, found by power iteration on its complement).
+fn thin_normal(
+    ball: &[BallOffset],
+    same: impl Fn(&BallOffset) -> bool,
+    spacing: [f32; 3],
+) -> Option<Vec3> {
+    let s = Vec3::from(spacing);
+    let mut c = glam::Mat3::ZERO;
+    for b in ball.iter().filter(|b| same(b)) {
+        let d = Vec3::new(b.d[0] as f32, b.d[1] as f32, b.d[2] as f32) * s;
+        c += glam::Mat3::from_cols(d * d.x, d * d.y, d * d.z);
+    }
+    let trace = c.x_axis.x + c.y_axis.y + c.z_axis.z;
+    if trace <= 0.0 {
+        return None;
+    }
+    let m = glam::Mat3::from_diagonal(Vec3::splat(trace)) - c;
+    let mut v = Vec3::new(0.577, 0.578, 0.579);
+    for _ in 0..32 {
+        v = (m * v).normalize_or_zero();
+        if v == Vec3::ZERO {
+            return None;
+        }
+    }
+    Some(v)
+}
+
+/// Distance (mm) from a point outside the volume to the volume's voxels:
+/// the object it borders reaches the face, so this is its distance to it.
+fn outside_distance(q: [i32; 3], n: [i32; 3], spacing: [f32; 3]) -> f32 {
+    let mut d2 = 0.0;
+    for a in 0..3 {
+        let excess = if q[a] < 0 {
+            -q[a]
+        } else {
+            (q[a] - (n[a] - 1)).max(0)
+        };
+        d2 += (excess as f32 * spacing[a]).powi(2);
+    }
+    d2.sqrt()
+}
+
+/// True when `p` (in bounds) is a border voxel: an object voxel with a
+/// 6-neighbour of another label or outside the volume.
+pub fn is_border(lv: &LabelVolume, p: [usize; 3]) -> bool {
+    let d = lv.dims;
+    let l = lv.get(p[0], p[1], p[2]);
+    if l == 0 {
+        return false;
+    }
+    let n = [d.nx, d.ny, d.nz];
+    (0..3).any(|a| {
+        let mut lo = p;
+        let mut hi = p;
+        (p[a] == 0 || {
+            lo[a] -= 1;
+            lv.get(lo[0], lo[1], lo[2]) != l
+        }) || (p[a] + 1 == n[a] || {
+            hi[a] += 1;
+            lv.get(hi[0], hi[1], hi[2]) != l
+        })
+    })
+}

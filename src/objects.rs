@@ -1,0 +1,165 @@
+//! The object table: per label a name, a colour, visibility and voxel count.
+//! It is plain state shared by the renderers, the command line and the viewer.
+
+use crate::io::colors::LabelEntry;
+use crate::labels::LabelStats;
+
+/// One object (label) of the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Object {
+    pub label: u16,
+    pub name: String,
+    pub color: [u8; 3],
+    pub visible: bool,
+    pub voxels: u64,
+}
+
+/// Objects indexed by label; entry 0 is the background and is never drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectTable {
+    pub objects: Vec<Object>,
+}
+
+/// Well-separated colours for the first labels; later ones walk the hue
+/// circle by the golden angle.
+const PALETTE: [[u8; 3]; 12] = [
+    [235, 190, 160],
+    [245, 240, 225],
+    [110, 170, 235],
+    [230, 100, 90],
+    [120, 200, 110],
+    [190, 130, 220],
+    [250, 205, 80],
+    [80, 200, 200],
+    [240, 140, 190],
+    [170, 120, 80],
+    [150, 150, 240],
+    [200, 220, 120],
+];
+
+/// The default colour of `label` when `n_objects` objects are present.
+pub fn default_color(label: u16, n_objects: usize) -> [u8; 3] {
+    if n_objects <= 1 {
+        return [255, 255, 255];
+    }
+    let i = label as usize;
+    if (1..=PALETTE.len()).contains(&i) {
+        return PALETTE[i - 1];
+    }
+    let h = (i as f32 * 137.507_77).rem_euclid(360.0) / 60.0;
+    let (s, v) = (0.55, 0.95);
+    let c = v * s;
+    let x = c * (1.0 - ((h % 2.0) - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    [(r + m) * 255.0, (g + m) * 255.0, (b + m) * 255.0].map(|v| v.round() as u8)
+}
+
+impl ObjectTable {
+    /// A table for the labels in `stats` (indexed by label), default colours,
+    /// every present object visible.
+    pub fn new(stats: &[LabelStats]) -> Self {
+        let n_objects = stats.iter().skip(1).filter(|s| s.count > 0).count();
+        let objects = stats
+            .iter()
+            .enumerate()
+            .map(|(l, s)| Object {
+                label: l as u16,
+                name: format!("label {l}"),
+                color: default_color(l as u16, n_objects),
+                visible: l > 0 && s.count > 0,
+                voxels: s.count,
+            })
+            .collect();
+        Self { objects }
+    }
+
+    /// Labels 1.. that occur in the volume.
+    pub fn present(&self) -> impl Iterator<Item = &Object> {
+        self.objects.iter().skip(1).filter(|o| o.voxels > 0)
+    }
+
+    pub fn get(&self, label: u16) -> Option<&Object> {
+        self.objects.get(label as usize)
+    }
+
+    #[inline]
+    pub fn is_visible(&self, label: u16) -> bool {
+        self.objects.get(label as usize).is_some_and(|o| o.visible)
+    }
+
+    /// Applies names, colours and visibility from a colour table.
+    pub fn apply_color_table(&mut self, entries: &[LabelEntry]) {
+        for e in entries {
+            if let Some(o) = self.objects.get_mut(e.label as usize) {
+                if e.label == 0 {
+                    continue;
+                }
+                if let Some(n) = &e.name {
+                    o.name = n.clone();
+                }
+                o.color = e.color;
+                o.visible = e.visible && o.voxels > 0;
+            }
+        }
+    }
+
+    /// Hides the given labels.
+    pub fn hide(&mut self, labels: &[u16]) {
+        for &l in labels {
+            if let Some(o) = self.objects.get_mut(l as usize) {
+                o.visible = false;
+            }
+        }
+    }
+
+    /// Shows only the given labels.
+    pub fn show_only(&mut self, labels: &[u16]) {
+        for o in self.objects.iter_mut().skip(1) {
+            o.visible = o.voxels > 0 && labels.contains(&o.label);
+        }
+    }
+
+    pub fn set_all_visible(&mut self, visible: bool) {
+        for o in self.objects.iter_mut().skip(1) {
+            o.visible = visible && o.voxels > 0;
+        }
+    }
+
+    /// Visibility per label, as the occupancy structure needs it.
+    pub fn visibility(&self) -> Vec<bool> {
+        self.objects.iter().map(|o| o.visible).collect()
+    }
+
+    /// Per label: RGB in the low 24 bits, bit 24 set when visible (the GPU
+    /// object buffer; the CPU renderer reads the same words).
+    pub fn packed(&self) -> Vec<u32> {
+        self.objects
+            .iter()
+            .map(|o| {
+                o.color[0] as u32
+                    | (o.color[1] as u32) << 8
+                    | (o.color[2] as u32) << 16
+                    | (o.visible as u32) << 24
+            })
+            .collect()
+    }
+}
+
+/// Parses `L[,L...]` label lists.
+pub fn parse_label_list(text: &str) -> anyhow::Result<Vec<u16>> {
+    text.split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<u16>()
+                .map_err(|_| anyhow::anyhow!("{t:?} is not a label (0..65535)"))
+        })
+        .collect()
+}

@@ -1,0 +1,224 @@
+//! A prepared scene: the label volume, its normals, the object table and the
+//! occupancy structure, built once per volume and read by both renderers.
+//! Loading follows the input options every front end shares.
+
+use crate::io::{colors::read_color_table, read_volume};
+use crate::labels::{LabelStats, LabelVolume};
+use crate::normals::{self, NormalMethod, Normals};
+use crate::objects::ObjectTable;
+use crate::occupancy::Occupancy;
+use crate::trace::TraceData;
+use crate::view::{RenderParams, ViewGeometry};
+use crate::volume::ReadLimits;
+use anyhow::{bail, Result};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Input options shared by `render`, `view`, `bench` and `info`.
+#[derive(Clone, Debug, Default)]
+pub struct InputOptions {
+    pub input: PathBuf,
+    /// Intensity scene of the same size (for scene normals).
+    pub scene: Option<PathBuf>,
+    /// Make labels from the input's intensities.
+    pub threshold: Option<Vec<f64>>,
+    pub normals: NormalMethod,
+    pub hide: Vec<u16>,
+    pub show: Vec<u16>,
+    pub colors: Option<PathBuf>,
+    /// Treat voxels as unit cubes (as the original report does).
+    pub ignore_spacing: bool,
+    pub limits: ReadLimits,
+    /// Nearest-neighbour upsampling factor (benchmarks).
+    pub upsample: usize,
+}
+
+/// The volumes as read: labels, the intensity scene if any, the colour table.
+pub struct LoadedInput {
+    pub labels: LabelVolume,
+    pub intensity: Option<Vec<f32>>,
+    pub objects: ObjectTable,
+    pub stats: Vec<LabelStats>,
+}
+
+impl LoadedInput {
+    /// Wraps volumes made in memory (phantoms, tests), with default objects.
+    pub fn from_labels(labels: LabelVolume, intensity: Option<Vec<f32>>) -> Self {
+        let stats = labels.stats();
+        let objects = ObjectTable::new(&stats);
+        Self {
+            labels,
+            intensity,
+            objects,
+            stats,
+        }
+    }
+}
+
+/// Reads the input, the optional scene and colour table, and applies
+/// thresholds and visibility options.
+pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
+    let mut vol = read_volume(&opts.input, &opts.limits)?;
+    if opts.upsample > 1 {
+        vol = vol.upsample(opts.upsample);
+    }
+    let (labels, mut intensity) = match &opts.threshold {
+        Some(t) => {
+            let labels = LabelVolume::from_thresholds(&vol, t)
+                .map_err(|e| e.context(opts.input.display().to_string()))?;
+            (labels, Some(vol.samples.to_f32()))
+        }
+        None => (
+            LabelVolume::from_volume(&vol)
+                .map_err(|e| e.context(opts.input.display().to_string()))?,
+            None,
+        ),
+    };
+    drop(vol);
+    if let Some(path) = &opts.scene {
+        let mut s = read_volume(path, &opts.limits)?;
+        if opts.upsample > 1 {
+            s = s.upsample(opts.upsample);
+        }
+        if s.dims != labels.dims {
+            bail!(
+                "{}: the scene is {} x {} x {} voxels but the label volume {} is {} x {} x {}",
+                path.display(),
+                s.dims.nx,
+                s.dims.ny,
+                s.dims.nz,
+                opts.input.display(),
+                labels.dims.nx,
+                labels.dims.ny,
+                labels.dims.nz
+            );
+        }
+        intensity = Some(s.samples.to_f32());
+    }
+    if opts.normals == NormalMethod::Scene && intensity.is_none() {
+        bail!("--normals scene needs an intensity volume: give --scene FILE or --threshold");
+    }
+    let stats = labels.stats();
+    let mut objects = ObjectTable::new(&stats);
+    if let Some(path) = &opts.colors {
+        objects.apply_color_table(&read_color_table(path)?);
+    }
+    for &l in opts.hide.iter().chain(&opts.show) {
+        if objects.get(l).is_none_or(|o| o.voxels == 0 || l == 0) {
+            bail!("label {l} is not present in {}", opts.input.display());
+        }
+    }
+    if !opts.show.is_empty() {
+        objects.show_only(&opts.show);
+    }
+    objects.hide(&opts.hide);
+    Ok(LoadedInput {
+        labels,
+        intensity,
+        objects,
+        stats,
+    })
+}
+
+/// Everything the renderers read, fixed per volume except the object table.
+pub struct Scene {
+    pub labels: LabelVolume,
+    /// Voxel size the scene works in (ones when spacing is ignored).
+    pub spacing: [f32; 3],
+    pub intensity: Option<Vec<f32>>,
+    pub normals: Normals,
+    pub objects: ObjectTable,
+    pub stats: Vec<LabelStats>,
+    pub occupancy: Occupancy,
+    /// `objects.packed()`, kept in step by [`Scene::objects_changed`].
+    packed_objects: Vec<u32>,
+}
+
+impl Scene {
+    /// Computes normals and the occupancy structure.
+    pub fn prepare(input: LoadedInput, method: NormalMethod, ignore_spacing: bool) -> Scene {
+        let spacing = if ignore_spacing {
+            [1.0; 3]
+        } else {
+            input.labels.spacing
+        };
+        let normals = normals::compute(&input.labels, method, input.intensity.as_deref(), spacing);
+        Self::with_normals(input, normals, spacing)
+    }
+
+    /// Assembles a scene from normals computed elsewhere (the viewer's
+    /// background thread).
+    pub fn with_normals(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
+        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility());
+        let packed_objects = input.objects.packed();
+        Scene {
+            labels: input.labels,
+            spacing,
+            intensity: input.intensity,
+            normals,
+            objects: input.objects,
+            stats: input.stats,
+            occupancy,
+            packed_objects,
+        }
+    }
+
+    /// Call after changing `objects` (colours or visibility).
+    pub fn objects_changed(&mut self) {
+        let packed = self.objects.packed();
+        let visibility_changed = packed
+            .iter()
+            .zip(&self.packed_objects)
+            .any(|(a, b)| (a ^ b) & (1 << 24) != 0);
+        self.packed_objects = packed;
+        if visibility_changed {
+            self.occupancy.update(&self.objects.visibility());
+        }
+    }
+
+    pub fn packed_objects(&self) -> &[u32] {
+        &self.packed_objects
+    }
+
+    pub fn dims(&self) -> [usize; 3] {
+        self.labels.dims.as_array()
+    }
+
+    pub fn geometry(&self, params: &RenderParams) -> ViewGeometry {
+        ViewGeometry::new(self.dims(), self.spacing, params)
+    }
+
+    pub fn trace_data(&self) -> TraceData<'_> {
+        TraceData {
+            labels: &self.labels.labels,
+            normals: &self.normals.encoded,
+            occupancy: &self.occupancy,
+            objects: &self.packed_objects,
+        }
+    }
+}
+
+/// Wall-clock time of one stage, for the stage report on stderr.
+pub struct Stopwatch(Instant);
+
+impl Stopwatch {
+    pub fn start() -> Self {
+        Self(Instant::now())
+    }
+    pub fn lap(&mut self) -> Duration {
+        let now = Instant::now();
+        let d = now - self.0;
+        self.0 = now;
+        d
+    }
+}
+
+/// Loads and prepares a scene, reporting each stage's time to `report`.
+pub fn load_scene(opts: &InputOptions, mut report: impl FnMut(&str, Duration)) -> Result<Scene> {
+    let mut sw = Stopwatch::start();
+    let input = load_input(opts)?;
+    report("read", sw.lap());
+    let scene = Scene::prepare(input, opts.normals, opts.ignore_spacing);
+    report("normals", sw.lap());
+    Ok(scene)
+}

@@ -1,0 +1,174 @@
+//! The view: render parameters (one struct for the shader, the CPU reference,
+//! the command line and the viewer) and the camera maths that turns them into
+//! per-frame ray geometry in voxel space.
+//!
+//! Orientation (for an LPS+ volume, image rows going down): tilt 0, spin 0
+//! looks along +z from below with the face up; tilt 90 is a front view with
+//! the head up; tilt 90, spin 90 a side view with the face on the left.
+
+use glam::{Mat3, Vec3};
+
+/// Phong and depth-shading constants (defaults from SPEC.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shading {
+    pub ka: f32,
+    pub kd: f32,
+    pub ks: f32,
+    pub ns: f32,
+    /// Depth shading on or off.
+    pub depth: bool,
+}
+
+impl Default for Shading {
+    fn default() -> Self {
+        Self {
+            ka: 0.1,
+            kd: 0.7,
+            ks: 0.2,
+            ns: 5.0,
+            depth: true,
+        }
+    }
+}
+
+/// Ambient light intensity `La`.
+pub const AMBIENT_LIGHT: f32 = 1.0;
+/// Depth shading at the far end of the ramp.
+pub const DEPTH_MIN: f32 = 0.2;
+
+/// Everything that can change from one frame to the next.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderParams {
+    pub tilt_deg: f32,
+    pub spin_deg: f32,
+    /// Image side in pixels; `None` is the volume's diagonal.
+    pub size: Option<u32>,
+    /// Magnification about the volume centre (1 = the whole volume fits).
+    pub zoom: f32,
+    pub shading: Shading,
+    /// Stretch the finished image to the full 0..255 range.
+    pub normalize: bool,
+}
+
+impl Default for RenderParams {
+    fn default() -> Self {
+        Self {
+            tilt_deg: 0.0,
+            spin_deg: 0.0,
+            size: None,
+            zoom: 1.0,
+            shading: Shading::default(),
+            normalize: false,
+        }
+    }
+}
+
+/// The default image side: the box diagonal in units of the smallest voxel
+/// side (for cubic voxels, ceil(sqrt(nx^2 + ny^2 + nz^2))).
+pub fn default_size(dims: [usize; 3], spacing: [f32; 3]) -> u32 {
+    let s_min = spacing.iter().cloned().fold(f32::INFINITY, f32::min) as f64;
+    let diag2: f64 = (0..3)
+        .map(|a| (dims[a] as f64 * spacing[a] as f64 / s_min).powi(2))
+        .sum();
+    // Guard against 0.999999 above an integer diagonal.
+    (diag2.sqrt() - 1e-9).ceil().max(1.0) as u32
+}
+
+/// Rotation from view space (x right, y down, z into the screen) to the
+/// volume's LPS+ axes.
+pub fn view_rotation(tilt_deg: f32, spin_deg: f32) -> Mat3 {
+    Mat3::from_rotation_x(-tilt_deg.to_radians()) * Mat3::from_rotation_y(-spin_deg.to_radians())
+}
+
+/// Per-frame ray geometry. Rays are parallel: pixel `(u, v)` starts at
+/// `origin + (u + 0.5) * du + (v + 0.5) * dv` (voxel coordinates, voxel `i`
+/// covering `[i, i + 1)`) and moves by `dir` voxels per mm; the ray
+/// parameter `t` is the distance in mm from the viewing plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewGeometry {
+    pub width: u32,
+    pub height: u32,
+    pub dims: [i32; 3],
+    pub origin: Vec3,
+    pub du: Vec3,
+    pub dv: Vec3,
+    pub dir: Vec3,
+    /// `1 / dir` per axis, or a huge value where the axis is not crossed.
+    pub inv_dir: Vec3,
+    /// Sign of `dir` per axis (0 where the ray never crosses that axis).
+    pub step: [i32; 3],
+    /// Unit vector from the surface to the observer, in mm space.
+    pub to_viewer: Vec3,
+    /// Depth-shading scale: depth fraction = t * depth_scale.
+    pub depth_scale: f32,
+}
+
+/// Below this a direction component is treated as zero (the ray never
+/// crosses planes of that axis).
+const PARALLEL_EPS: f32 = 1e-7;
+/// Stands in for infinity, which WGSL does not promise to handle.
+pub const FAR: f32 = 1e30;
+
+impl ViewGeometry {
+    /// `spacing` is the voxel size the scene works in (all ones when
+    /// spacing is ignored).
+    pub fn new(dims: [usize; 3], spacing: [f32; 3], params: &RenderParams) -> Self {
+        let s = Vec3::from(spacing);
+        let s_min = s.min_element();
+        let natural = default_size(dims, spacing);
+        let width = params.size.unwrap_or(natural).max(1);
+        let zoom = if params.zoom.is_finite() && params.zoom > 0.0 {
+            params.zoom
+        } else {
+            1.0
+        };
+        let pixel_mm = s_min * natural as f32 / width as f32 / zoom;
+        // The viewing plane sits half the diagonal in front of the centre, so
+        // the whole box is in front of it.
+        let plane_mm = 0.5 * natural as f32 * s_min;
+        let r = view_rotation(params.tilt_deg, params.spin_deg);
+        let centre = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) * 0.5;
+        let half = 0.5 * width as f32 * pixel_mm;
+        let to_voxels = |mm: Vec3| mm / s;
+        let origin = centre + to_voxels(r * Vec3::new(-half, -half, -plane_mm));
+        let du = to_voxels(r * Vec3::new(pixel_mm, 0.0, 0.0));
+        let dv = to_voxels(r * Vec3::new(0.0, pixel_mm, 0.0));
+        let forward = r * Vec3::Z;
+        let mut dir = to_voxels(forward);
+        let mut step = [0i32; 3];
+        let mut inv = [FAR; 3];
+        for a in 0..3 {
+            if dir[a].abs() < PARALLEL_EPS {
+                dir[a] = 0.0;
+            } else {
+                step[a] = if dir[a] > 0.0 { 1 } else { -1 };
+                inv[a] = 1.0 / dir[a];
+            }
+        }
+        Self {
+            width,
+            height: width,
+            dims: dims.map(|d| d as i32),
+            origin,
+            du,
+            dv,
+            dir,
+            inv_dir: Vec3::from(inv),
+            step,
+            to_viewer: -forward.normalize(),
+            depth_scale: 1.0 / (natural as f32 * s_min),
+        }
+    }
+
+    /// Ray origin of pixel `(u, v)`; the GPU evaluates the same expression.
+    #[inline]
+    pub fn ray_origin(&self, u: u32, v: u32) -> Vec3 {
+        let fu = u as f32 + 0.5;
+        let fv = v as f32 + 0.5;
+        Vec3::new(
+            self.origin.x + fu * self.du.x + fv * self.dv.x,
+            self.origin.y + fu * self.du.y + fv * self.dv.y,
+            self.origin.z + fu * self.du.z + fv * self.dv.z,
+        )
+    }
+}

@@ -1,0 +1,219 @@
+//! In-memory volumes: dimensions, voxel size and samples, in LPS+ voxel order
+//! (x fastest, then y, then z; x towards the patient's left, y posterior,
+//! z superior). Every reader in [`crate::io`] produces a [`Volume`].
+
+use anyhow::{bail, Result};
+
+/// Default cap on the bytes of voxel data a reader will accept (4 GiB).
+pub const DEFAULT_MAX_VOXEL_BYTES: u64 = 4 << 30;
+
+/// Largest side accepted on any axis; far past any scanner, small enough that
+/// index arithmetic in `i32` (as the shader uses) cannot overflow.
+pub const MAX_SIDE: u64 = 1 << 16;
+
+/// Limits applied to every header before anything is allocated.
+#[derive(Clone, Copy, Debug)]
+pub struct ReadLimits {
+    pub max_voxel_bytes: u64,
+}
+
+impl Default for ReadLimits {
+    fn default() -> Self {
+        Self {
+            max_voxel_bytes: DEFAULT_MAX_VOXEL_BYTES,
+        }
+    }
+}
+
+/// Volume dimensions in voxels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dims {
+    pub nx: usize,
+    pub ny: usize,
+    pub nz: usize,
+}
+
+impl Dims {
+    pub fn new(nx: usize, ny: usize, nz: usize) -> Self {
+        Self { nx, ny, nz }
+    }
+    pub fn len(&self) -> usize {
+        self.nx * self.ny * self.nz
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    pub fn as_array(&self) -> [usize; 3] {
+        [self.nx, self.ny, self.nz]
+    }
+    #[inline]
+    pub fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        x + self.nx * (y + self.ny * z)
+    }
+    /// Checked conversion from header values: every side in 1..=MAX_SIDE and
+    /// `voxels * bytes_per_voxel` within the limits. Returns the byte count.
+    pub fn checked(
+        sides: [i64; 3],
+        bytes_per_voxel: u64,
+        limits: &ReadLimits,
+    ) -> Result<(Dims, u64)> {
+        for (axis, &n) in ["x", "y", "z"].iter().zip(&sides) {
+            if n < 1 || n as u64 > MAX_SIDE {
+                bail!("dimension {axis} = {n} is out of range (1..={MAX_SIDE})");
+            }
+        }
+        let voxels = sides[0] as u64 * sides[1] as u64 * sides[2] as u64;
+        let bytes = voxels * bytes_per_voxel;
+        if bytes > limits.max_voxel_bytes {
+            bail!(
+                "{} x {} x {} voxels need {} MiB, over the memory limit of {} MiB (raise it with --max-memory)",
+                sides[0],
+                sides[1],
+                sides[2],
+                bytes >> 20,
+                limits.max_voxel_bytes >> 20
+            );
+        }
+        Ok((
+            Dims::new(sides[0] as usize, sides[1] as usize, sides[2] as usize),
+            bytes,
+        ))
+    }
+}
+
+/// Checks that voxel sizes are finite and positive.
+pub fn check_spacing(spacing: [f32; 3]) -> Result<()> {
+    for (axis, s) in ["x", "y", "z"].iter().zip(spacing) {
+        if !(s.is_finite() && s > 0.0) {
+            bail!("voxel size along {axis} is {s}, it must be a finite positive number of mm");
+        }
+    }
+    Ok(())
+}
+
+/// Voxel samples, in the type the file stored them (a few types are widened).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Samples {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+    I16(Vec<i16>),
+    I32(Vec<i32>),
+    F32(Vec<f32>),
+}
+
+impl Samples {
+    pub fn len(&self) -> usize {
+        match self {
+            Samples::U8(v) => v.len(),
+            Samples::U16(v) => v.len(),
+            Samples::I16(v) => v.len(),
+            Samples::I32(v) => v.len(),
+            Samples::F32(v) => v.len(),
+        }
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Samples::U8(_) => "uint8",
+            Samples::U16(_) => "uint16",
+            Samples::I16(_) => "int16",
+            Samples::I32(_) => "int32",
+            Samples::F32(_) => "float32",
+        }
+    }
+    /// Value at `i` as `f32` (exact for every integer type but large int32).
+    #[inline]
+    pub fn get_f32(&self, i: usize) -> f32 {
+        match self {
+            Samples::U8(v) => v[i] as f32,
+            Samples::U16(v) => v[i] as f32,
+            Samples::I16(v) => v[i] as f32,
+            Samples::I32(v) => v[i] as f32,
+            Samples::F32(v) => v[i],
+        }
+    }
+    /// All values as `f32`, for intensity processing.
+    pub fn to_f32(&self) -> Vec<f32> {
+        (0..self.len()).map(|i| self.get_f32(i)).collect()
+    }
+    /// Minimum and maximum value (NaN values are ignored).
+    pub fn range(&self) -> (f64, f64) {
+        let mut lo = f64::INFINITY;
+        let mut hi = f64::NEG_INFINITY;
+        for i in 0..self.len() {
+            let v = self.get_f32(i) as f64;
+            if v < lo {
+                lo = v;
+            }
+            if v > hi {
+                hi = v;
+            }
+        }
+        (lo, hi)
+    }
+    /// Builds samples from a reordered copy: `out[o] = self[map(o)]`.
+    pub fn gather(&self, src_index: &[usize]) -> Samples {
+        fn g<T: Copy>(v: &[T], idx: &[usize]) -> Vec<T> {
+            idx.iter().map(|&i| v[i]).collect()
+        }
+        match self {
+            Samples::U8(v) => Samples::U8(g(v, src_index)),
+            Samples::U16(v) => Samples::U16(g(v, src_index)),
+            Samples::I16(v) => Samples::I16(g(v, src_index)),
+            Samples::I32(v) => Samples::I32(g(v, src_index)),
+            Samples::F32(v) => Samples::F32(g(v, src_index)),
+        }
+    }
+}
+
+/// A scalar volume: dimensions, voxel size in mm, samples in LPS+ order.
+#[derive(Clone, Debug)]
+pub struct Volume {
+    pub dims: Dims,
+    pub spacing: [f32; 3],
+    pub samples: Samples,
+}
+
+impl Volume {
+    pub fn new(dims: Dims, spacing: [f32; 3], samples: Samples) -> Self {
+        assert_eq!(
+            dims.len(),
+            samples.len(),
+            "samples do not match the dimensions"
+        );
+        Self {
+            dims,
+            spacing,
+            samples,
+        }
+    }
+
+    /// Nearest-neighbour upsampling by an integer factor on every axis (for
+    /// benchmarks on larger volumes); voxel size shrinks by the same factor.
+    pub fn upsample(&self, factor: usize) -> Volume {
+        if factor <= 1 {
+            return self.clone();
+        }
+        let d = self.dims;
+        let out = Dims::new(d.nx * factor, d.ny * factor, d.nz * factor);
+        let mut src = Vec::with_capacity(out.len());
+        for z in 0..out.nz {
+            for y in 0..out.ny {
+                let row = d.index(0, y / factor, z / factor);
+                src.extend((0..out.nx).map(|x| row + x / factor));
+            }
+        }
+        let f = factor as f32;
+        Volume::new(
+            out,
+            [
+                self.spacing[0] / f,
+                self.spacing[1] / f,
+                self.spacing[2] / f,
+            ],
+            self.samples.gather(&src),
+        )
+    }
+}

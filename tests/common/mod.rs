@@ -1,0 +1,65 @@
+//! Shared test helpers: synthetic phantoms, the real data folder, and a GPU
+//! context that is required in CI and skipped (loudly) elsewhere.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use surfcast::gpu::GpuContext;
+use surfcast::labels::LabelVolume;
+use surfcast::normals::NormalMethod;
+use surfcast::scene::{LoadedInput, Scene};
+use surfcast::volume::Dims;
+
+/// `../shared/data`, if present.
+pub fn data_dir() -> Option<PathBuf> {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    if d.join("cranium_labels.scn").exists() {
+        Some(d)
+    } else {
+        eprintln!("SKIPPED: ../shared/data is not present; real-data checks did not run");
+        None
+    }
+}
+
+/// A GPU context on lavapipe or a real GPU. In CI (CI=true) a missing
+/// adapter fails the test; elsewhere the test is skipped with a message.
+pub fn gpu() -> Option<GpuContext> {
+    match GpuContext::new() {
+        Ok(ctx) => Some(ctx),
+        Err(e) if std::env::var("CI").is_ok_and(|v| v == "true") => {
+            panic!("no GPU adapter in CI: {e:#}")
+        }
+        Err(e) => {
+            eprintln!("SKIPPED: GPU part of this test ({e:#})");
+            None
+        }
+    }
+}
+
+/// A label volume from a function of the voxel centre.
+pub fn phantom(n: [usize; 3], spacing: [f32; 3], f: impl Fn(f32, f32, f32) -> u16) -> LabelVolume {
+    let dims = Dims::new(n[0], n[1], n[2]);
+    let mut labels = Vec::with_capacity(dims.len());
+    for z in 0..n[2] {
+        for y in 0..n[1] {
+            for x in 0..n[0] {
+                labels.push(f(x as f32 + 0.5, y as f32 + 0.5, z as f32 + 0.5));
+            }
+        }
+    }
+    LabelVolume::new(dims, spacing, labels)
+}
+
+pub fn scene_of(lv: LabelVolume, method: NormalMethod, intensity: Option<Vec<f32>>) -> Scene {
+    Scene::prepare(LoadedInput::from_labels(lv, intensity), method, false)
+}
+
+/// Reads `../shared/data/NAME` as a label scene, if present.
+pub fn real_scene(name: &str, method: NormalMethod) -> Option<Scene> {
+    let dir = data_dir()?;
+    let opts = surfcast::scene::InputOptions {
+        input: dir.join(name),
+        normals: method,
+        ..Default::default()
+    };
+    Some(surfcast::scene::load_scene(&opts, |_, _| {}).expect("real data loads"))
+}
