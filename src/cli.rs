@@ -41,16 +41,16 @@ pub struct InputArgs {
     pub scene: Option<PathBuf>,
     /// Make labels from the input's intensities: label k for values in [Tk, Tk+1).
     #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_negative_numbers = true)]
-    pub threshold: Option<Vec<f64>>,
+    pub threshold: Option<List<f64>>,
     /// Normal estimation: object (distance transform) or scene (intensity gradient).
     #[arg(long, default_value = "object", value_name = "object|scene")]
     pub normals: crate::normals::NormalMethod,
     /// Hide these labels.
     #[arg(long, value_name = "L,...", value_parser = parse_labels)]
-    pub hide: Option<Vec<u16>>,
+    pub hide: Option<List<u16>>,
     /// Show only these labels.
     #[arg(long, value_name = "L,...", value_parser = parse_labels)]
-    pub show: Option<Vec<u16>>,
+    pub show: Option<List<u16>>,
     /// Names and colours: ITK-SNAP label description, or MRIcron .lut (names from the .txt beside it).
     #[arg(long, value_name = "FILE")]
     pub colors: Option<PathBuf>,
@@ -62,12 +62,16 @@ pub struct InputArgs {
     pub max_memory: u64,
 }
 
-fn parse_thresholds(s: &str) -> Result<Vec<f64>, String> {
-    crate::labels::parse_thresholds(s).map_err(|e| e.to_string())
+/// A comma-separated list given as one argument (`--hide 1,2`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct List<T>(pub Vec<T>);
+
+fn parse_thresholds(s: &str) -> Result<List<f64>, String> {
+    crate::labels::parse_thresholds(s).map(List).map_err(|e| e.to_string())
 }
 
-fn parse_labels(s: &str) -> Result<Vec<u16>, String> {
-    crate::objects::parse_label_list(s).map_err(|e| e.to_string())
+fn parse_labels(s: &str) -> Result<List<u16>, String> {
+    crate::objects::parse_label_list(s).map(List).map_err(|e| e.to_string())
 }
 
 impl InputArgs {
@@ -75,10 +79,10 @@ impl InputArgs {
         InputOptions {
             input: self.input.clone(),
             scene: self.scene.clone(),
-            threshold: self.threshold.clone(),
+            threshold: self.threshold.clone().map(|l| l.0),
             normals: self.normals,
-            hide: self.hide.clone().unwrap_or_default(),
-            show: self.show.clone().unwrap_or_default(),
+            hide: self.hide.clone().map(|l| l.0).unwrap_or_default(),
+            show: self.show.clone().map(|l| l.0).unwrap_or_default(),
             colors: self.colors.clone(),
             ignore_spacing: self.ignore_spacing,
             limits: ReadLimits {

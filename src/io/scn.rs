@@ -89,7 +89,7 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) ->
             bail!("file is truncated: the header says {} x {} x {} voxels of {} bits ({bytes} bytes), the file holds {have}", h.dims.nx, h.dims.ny, h.dims.nz, h.bits);
         }
         if have > bytes {
-            bail!("file holds {have} bytes of voxel data but the header says {bytes} (wrong dimensions in the header?)");
+            bail!("file holds more voxel data ({have} bytes) than the header says ({bytes}; wrong dimensions in the header?)");
         }
     }
     let raw = read_payload(&mut r, bytes, true)?;

@@ -1,0 +1,141 @@
+//! The command line end to end: the binary on small files the tests write.
+
+use std::path::Path;
+use std::process::Command;
+use surfcast::io::scn;
+use surfcast::volume::{Dims, Samples, Volume};
+
+fn surfcast(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+/// Two cubes (labels 1 and 2) in a 24^3 uint8 volume, and an intensity
+/// version of it (100 and 200).
+fn write_phantoms(dir: &Path) -> (String, String) {
+    let d = Dims::new(24, 24, 24);
+    let mut labels = vec![0u8; d.len()];
+    for z in 0..24 {
+        for y in 0..24 {
+            for x in 0..24 {
+                if (4..12).contains(&x) && (4..20).contains(&y) && (4..20).contains(&z) {
+                    labels[d.index(x, y, z)] = 1;
+                }
+                if (14..20).contains(&x) && (4..20).contains(&y) && (4..20).contains(&z) {
+                    labels[d.index(x, y, z)] = 2;
+                }
+            }
+        }
+    }
+    let intensity: Vec<u16> = labels.iter().map(|&l| l as u16 * 100).collect();
+    let lp = dir.join("labels.scn");
+    let ip = dir.join("ct.scn");
+    scn::write(std::fs::File::create(&lp).unwrap(), &Volume::new(d, [1.0, 1.0, 2.0], Samples::U8(labels))).unwrap();
+    scn::write(std::fs::File::create(&ip).unwrap(), &Volume::new(d, [1.0, 1.0, 2.0], Samples::U16(intensity))).unwrap();
+    (lp.display().to_string(), ip.display().to_string())
+}
+
+fn read_ids(path: &Path) -> (u32, u32, Vec<u16>) {
+    let img = image::open(path).unwrap();
+    assert_eq!(img.color(), image::ColorType::L16, "ids must be 16-bit greyscale");
+    let g = img.to_luma16();
+    (g.width(), g.height(), g.into_raw())
+}
+
+#[test]
+fn render_writes_png_and_ids_with_negative_angles() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let out = dir.path().join("out.png");
+    let ids = dir.path().join("ids.png");
+    let (code, _, err) = surfcast(&["render", &labels, "--tilt", "-30", "--spin", "-10", "--size", "96", "-o", out.to_str().unwrap(), "--ids", ids.to_str().unwrap(), "--cpu"]);
+    assert_eq!(code, 0, "{err}");
+    for stage in ["read", "normals", "render", "write"] {
+        assert!(err.contains(stage), "stage {stage} missing from: {err}");
+    }
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (96, 96));
+    let (w, h, id_values) = read_ids(&ids);
+    assert_eq!((w, h), (96, 96));
+    assert!(id_values.contains(&1) && id_values.contains(&2));
+    assert!(id_values.iter().all(|&i| i <= 2));
+    // --hide removes the label from the id image.
+    let (code, _, err) = surfcast(&["render", &labels, "--spin", "-10", "--size", "64", "--hide", "2", "-o", out.to_str().unwrap(), "--ids", ids.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (_, _, id_values) = read_ids(&ids);
+    assert!(id_values.contains(&1) && !id_values.contains(&2));
+    // No temporary files are left beside the outputs.
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp")).collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn default_size_follows_the_box_diagonal() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let out = dir.path().join("d.png");
+    let (code, _, err) = surfcast(&["render", &labels, "-o", out.to_str().unwrap(), "--cpu"]);
+    assert_eq!(code, 0, "{err}");
+    // 24 x 24 x 48 mm box in 1 mm units: ceil(sqrt(24^2 + 24^2 + 48^2)) = 59.
+    assert_eq!(image::open(&out).unwrap().width(), 59);
+    let (code, _, err) = surfcast(&["render", &labels, "-o", out.to_str().unwrap(), "--cpu", "--ignore-spacing"]);
+    assert_eq!(code, 0, "{err}");
+    // Unit voxels: ceil(sqrt(3 * 24^2)) = 42.
+    assert_eq!(image::open(&out).unwrap().width(), 42);
+}
+
+#[test]
+fn threshold_scene_and_info() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, ct) = write_phantoms(dir.path());
+    let ids_a = dir.path().join("a.png");
+    let ids_b = dir.path().join("b.png");
+    let out = dir.path().join("o.png");
+    let o = out.to_str().unwrap();
+    // Thresholds 50,150 on the intensity reproduce the label map.
+    let (code, _, err) = surfcast(&["render", &ct, "--threshold", "50,150", "--size", "64", "-o", o, "--ids", ids_a.to_str().unwrap(), "--normals", "scene"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = surfcast(&["render", &labels, "--scene", &ct, "--normals", "scene", "--size", "64", "-o", o, "--ids", ids_b.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(read_ids(&ids_a).2, read_ids(&ids_b).2);
+    let (code, stdout, _) = surfcast(&["info", &labels]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("24 x 24 x 24"), "{stdout}");
+    assert!(stdout.contains("1 x 1 x 2 mm"), "{stdout}");
+    assert!(stdout.contains("uint8"), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6}: {}", 1, 8 * 16 * 16)), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6}: {}", 2, 6 * 16 * 16)), "{stdout}");
+}
+
+fn assert_clean_error(args: &[&str], needles: &[&str]) {
+    let (code, _, err) = surfcast(args);
+    assert_ne!(code, 0, "{args:?} should fail");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: {n:?} missing from {err:?}");
+    }
+    assert_eq!(err.trim().lines().filter(|l| l.contains("error")).count(), 1, "one error line: {err}");
+}
+
+#[test]
+fn bad_input_gives_one_clear_error_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let o = dir.path().join("x.png");
+    let o = o.to_str().unwrap();
+    let bytes = std::fs::read(&labels).unwrap();
+    let cut = dir.path().join("cut.scn");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert_clean_error(&["render", cut.to_str().unwrap(), "-o", o], &["cut.scn", "truncated"]);
+    assert_clean_error(&["info", cut.to_str().unwrap()], &["cut.scn", "truncated"]);
+    assert_clean_error(&["render", "/nonexistent/volume.scn", "-o", o], &["/nonexistent/volume.scn"]);
+    assert_clean_error(&["render", &labels, "--show", "7", "-o", o], &["label 7 is not present"]);
+    assert_clean_error(&["render", &labels, "--normals", "scene", "-o", o], &["--scene"]);
+    assert_clean_error(&["render", &labels, "-o", "/nonexistent-dir/out.png", "--cpu"], &["/nonexistent-dir/out.png"]);
+    // A scene of another size.
+    let small = dir.path().join("small.scn");
+    scn::write(std::fs::File::create(&small).unwrap(), &Volume::new(Dims::new(4, 4, 4), [1.0; 3], Samples::U8(vec![0; 64]))).unwrap();
+    assert_clean_error(&["render", &labels, "--scene", small.to_str().unwrap(), "-o", o], &["small.scn", "4 x 4 x 4", "24 x 24 x 24"]);
+    assert_clean_error(&["render", &labels, "--threshold", "5,abc", "-o", o], &["abc"]);
+    assert_clean_error(&["render", &labels, "--threshold", "5,2", "-o", o], &["increase"]);
+}

@@ -1,0 +1,95 @@
+//! Empty-space skipping must not change a single pixel: frames with and
+//! without it are identical, on the CPU and on the GPU.
+
+mod common;
+use common::*;
+use surfcast::cpu_render;
+use surfcast::gpu::renderer::GpuRenderer;
+use surfcast::normals::NormalMethod;
+use surfcast::scene::Scene;
+use surfcast::view::RenderParams;
+
+fn angles() -> Vec<(f32, f32)> {
+    vec![(0.0, 0.0), (90.0, 0.0), (90.0, 90.0), (45.0, 45.0), (33.3, -71.7), (-120.0, 17.0), (90.0, 45.0), (12.5, 180.0)]
+}
+
+fn assert_identical(scene: &Scene, what: &str, size: u32) {
+    let gpu = gpu().map(|ctx| {
+        let r = GpuRenderer::new(&ctx, scene).unwrap();
+        (ctx, r)
+    });
+    let mut gpu = gpu;
+    for (tilt, spin) in angles() {
+        let p = RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(size), ..Default::default() };
+        let plain = cpu_render::render(scene, &p, false);
+        let skip = cpu_render::render(scene, &p, true);
+        assert!(plain.ids.iter().any(|&i| i != 0), "{what}: something is visible");
+        assert_eq!(plain, skip, "{what}: CPU skipping changed the image at tilt {tilt} spin {spin}");
+        if let Some((ctx, r)) = &mut gpu {
+            let plain = r.render_frame(ctx, scene, &p, false).unwrap();
+            let skip = r.render_frame(ctx, scene, &p, true).unwrap();
+            let differ = plain.ids.iter().zip(&skip.ids).filter(|(a, b)| a != b).count();
+            assert_eq!(differ, 0, "{what}: GPU skipping changed {differ} ids at tilt {tilt} spin {spin}");
+            assert!(plain.rgba == skip.rgba, "{what}: GPU skipping changed colours at tilt {tilt} spin {spin}");
+        }
+    }
+}
+
+/// A deterministic pseudo-random sparse volume: isolated voxels and small
+/// clusters are where a wrong jump would show.
+fn speckle(n: [usize; 3], density: u32) -> surfcast::labels::LabelVolume {
+    phantom(n, [1.0; 3], |x, y, z| {
+        // A hash of the voxel position, as a stateless random source.
+        let mut h = (x as u32).wrapping_mul(73_856_093) ^ (y as u32).wrapping_mul(19_349_663) ^ (z as u32).wrapping_mul(83_492_791);
+        h ^= h >> 13;
+        h = h.wrapping_mul(0x5bd1_e995);
+        h ^= h >> 15;
+        if h % 1000 < density {
+            (1 + (h >> 10) % 5) as u16
+        } else {
+            0
+        }
+    })
+}
+
+#[test]
+fn skipping_is_exact_on_sparse_random_voxels() {
+    let scene = scene_of(speckle([70, 53, 41], 2), NormalMethod::Object, None);
+    assert_identical(&scene, "speckle", 160);
+}
+
+#[test]
+fn skipping_is_exact_with_hidden_objects() {
+    let mut scene = scene_of(speckle([64, 64, 64], 3), NormalMethod::Object, None);
+    scene.objects.hide(&[1, 3]);
+    scene.objects_changed();
+    assert_identical(&scene, "speckle, 1 and 3 hidden", 128);
+}
+
+#[test]
+fn skipping_is_exact_on_the_real_ct_and_atlas() {
+    if let Some(mut scene) = real_scene("cranium_labels.scn", NormalMethod::Object) {
+        assert_identical(&scene, "cranium", 256);
+        scene.objects.show_only(&[2]);
+        scene.objects_changed();
+        assert_identical(&scene, "cranium bone", 256);
+    }
+    if let Some(mut scene) = real_scene("aal.nii.gz", NormalMethod::Object) {
+        scene.objects.hide(&(1..=40).collect::<Vec<u16>>());
+        scene.objects_changed();
+        assert_identical(&scene, "aal, 1..40 hidden", 256);
+    }
+}
+
+#[test]
+fn nothing_visible_renders_background() {
+    let mut scene = scene_of(speckle([32, 32, 32], 5), NormalMethod::Object, None);
+    scene.objects.set_all_visible(false);
+    scene.objects_changed();
+    let p = RenderParams { tilt_deg: 20.0, spin_deg: 30.0, size: Some(64), ..Default::default() };
+    assert!(cpu_render::render(&scene, &p, true).ids.iter().all(|&i| i == 0));
+    if let Some(ctx) = gpu() {
+        let mut r = GpuRenderer::new(&ctx, &scene).unwrap();
+        assert!(r.render_frame(&ctx, &scene, &p, true).unwrap().ids.iter().all(|&i| i == 0));
+    }
+}
