@@ -24,18 +24,22 @@ struct Uniforms {
     box_hi: vec4<i32>,
     // width, height, skip (1/0), max steps
     image: vec4<u32>,
-    // fine shift, coarse shift
+    // block shift, block grid size x, y
     blocks: vec4<u32>,
+    // dispatched pixels: x0, y0, x1, y1 (exclusive)
+    region: vec4<u32>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var label_texture: texture_3d<u32>;
 @group(0) @binding(2) var normal_texture: texture_3d<f32>;
-@group(0) @binding(3) var occupancy_fine: texture_3d<u32>;
-@group(0) @binding(4) var occupancy_coarse: texture_3d<u32>;
-@group(0) @binding(5) var<storage, read> objects: array<u32>;
-@group(0) @binding(6) var out_color: texture_storage_2d<rgba8unorm, write>;
-@group(0) @binding(7) var out_ids: texture_storage_2d<r32uint, write>;
+// Per block, Chebyshev distance in blocks to one holding a visible object.
+// Four blocks a word, x fastest (a buffer load is cheaper than a 3D
+// texture load on software Vulkan).
+@group(0) @binding(3) var<storage, read> block_distance: array<u32>;
+@group(0) @binding(4) var<storage, read> objects: array<u32>;
+@group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
+@group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
 
 const FAR: f32 = 1e30;
 
@@ -62,64 +66,55 @@ struct Slab {
 }
 
 fn slab(lo: vec3<i32>, hi: vec3<i32>) -> Slab {
-    var r = Slab(true, 0.0, FAR, 0u);
-    for (var a = 0u; a < 3u; a++) {
-        if u.step[a] == 0 {
-            if o[a] < f32(lo[a]) || o[a] >= f32(hi[a]) {
-                r.hit = false;
-            }
-            continue;
-        }
-        let ta = cross(a, lo[a]);
-        let tb = cross(a, hi[a]);
-        let near = select(tb, ta, ta < tb);
-        let far = select(ta, tb, ta < tb);
-        if near > r.t0 {
-            r.t0 = near;
-            r.axis = a;
-        }
-        r.t1 = min(r.t1, far);
+    let moving = u.step.xyz != vec3<i32>(0);
+    let ta = cross3(lo);
+    let tb = cross3(hi);
+    let near = select(vec3<f32>(-FAR), min(ta, tb), moving);
+    let far = select(vec3<f32>(FAR), max(ta, tb), moving);
+    // A ray parallel to an axis must lie within that axis' extent.
+    let within = moving | ((o >= vec3<f32>(lo)) & (o < vec3<f32>(hi)));
+    let t0 = max(max(near.x, near.y), max(near.z, 0.0));
+    let t1 = min(min(far.x, far.y), far.z);
+    // The entry axis: the first whose near crossing is the (positive) entry.
+    var axis = 0u;
+    if near.x == t0 && near.x > 0.0 {
+        axis = 0u;
+    } else if near.y == t0 && near.y > 0.0 {
+        axis = 1u;
+    } else if near.z == t0 && near.z > 0.0 {
+        axis = 2u;
     }
-    if !(r.t0 <= r.t1) {
-        r.hit = false;
-    }
-    return r;
+    return Slab(all(within) && t0 <= t1, t0, t1, axis);
+}
+
+// Crossing times of planes k, per axis.
+fn cross3(k: vec3<i32>) -> vec3<f32> {
+    return (vec3<f32>(k) - o) * u.inv_dir.xyz;
 }
 
 // The voxel the plain traversal is in right after crossing plane k of axis
-// a at time te (crossings ordered by time, then axis).
-fn advance(v_in: vec3<i32>, te: f32, a: u32, k: i32) -> vec3<i32> {
-    var v = v_in;
-    let sa = u.step[a];
-    v[a] = select(k - 1, k, sa > 0);
-    for (var b = 0u; b < 3u; b++) {
-        let sb = u.step[b];
-        if b == a || sb == 0 {
-            continue;
-        }
-        let guess = i32(floor(o[b] + u.dir[b] * te));
-        var g = select(min(guess, v[b]), max(guess, v[b]), sb > 0);
-        for (var i = 0; i < 4; i++) {
-            let t = cross(b, g + select(0, 1, sb > 0));
-            if t < te || (t == te && b < a) {
-                g += sb;
-            } else {
-                break;
-            }
-        }
-        for (var i = 0; i < 4; i++) {
-            if g == v[b] {
-                break;
-            }
-            let t = cross(b, g + select(0, 1, sb < 0));
-            if t < te || (t == te && b < a) {
-                break;
-            }
-            g -= sb;
-        }
-        v[b] = g;
-    }
-    return v;
+// a at time te (crossings are ordered by time, then axis): a guess from the
+// ray position, corrected by one step either way against the exact
+// crossing times. All three axes at once.
+fn advance(v: vec3<i32>, te: f32, a: u32, k: i32) -> vec3<i32> {
+    let s = u.step.xyz;
+    let up = s > vec3<i32>(0);
+    let axis = vec3<u32>(0u, 1u, 2u);
+    let other = (axis != vec3<u32>(a)) & (s != vec3<i32>(0));
+    let lower = axis < vec3<u32>(a);
+    let tev = vec3<f32>(te);
+    let guess = vec3<i32>(floor(o + u.dir.xyz * te));
+    var g = select(min(guess, v), max(guess, v), up);
+    let t_next = cross3(g + select(vec3<i32>(0), vec3<i32>(1), up));
+    let fwd = other & ((t_next < tev) | ((t_next == tev) & lower));
+    g = g + select(vec3<i32>(0), s, fwd);
+    let t_prev = cross3(g + select(vec3<i32>(1), vec3<i32>(0), up));
+    let back = other & (g != v) & !((t_prev < tev) | ((t_prev == tev) & lower));
+    g = g - select(vec3<i32>(0), s, back);
+    // The crossed axis lands on the plane; selects rather than out[a],
+    // which would be a per-lane scatter on SIMD implementations.
+    let on_plane = select(vec3<i32>(k - 1), vec3<i32>(k), up);
+    return select(select(v, g, other), on_plane, axis == vec3<u32>(a));
 }
 
 struct Exit {
@@ -128,18 +123,19 @@ struct Exit {
     k: i32,
 }
 
-fn block_exit(v: vec3<i32>, shift: u32) -> Exit {
-    var e = Exit(FAR, 0u, 0);
-    for (var a = 0u; a < 3u; a++) {
-        let s = u.step[a];
-        if s == 0 {
-            continue;
-        }
-        let k = ((v[a] >> shift) + select(0, 1, s > 0)) << shift;
-        let t = cross(a, k);
-        if t < e.t {
-            e = Exit(t, a, k);
-        }
+// The exit crossing of the cube of blocks of 2^shift voxels, radius blocks
+// around the block holding v.
+fn cube_exit(v: vec3<i32>, shift: u32, radius: i32) -> Exit {
+    let s = u.step.xyz;
+    let block = v >> vec3<u32>(shift);
+    let k = select(block - vec3<i32>(radius), block + vec3<i32>(radius + 1), s > vec3<i32>(0)) << vec3<u32>(shift);
+    let t = select(vec3<f32>(FAR), cross3(k), s != vec3<i32>(0));
+    var e = Exit(t.x, 0u, k.x);
+    if t.y < e.t {
+        e = Exit(t.y, 1u, k.y);
+    }
+    if t.z < e.t {
+        e = Exit(t.z, 2u, k.z);
     }
     return e;
 }
@@ -152,7 +148,8 @@ struct Hit {
 }
 
 fn visible(label: u32) -> bool {
-    return label != 0u && label < arrayLength(&objects) && (objects[label] & 0x1000000u) != 0u;
+    // The object buffer has an entry for every label up to the largest.
+    return label != 0u && (objects[label] & 0x1000000u) != 0u;
 }
 
 fn trace() -> Hit {
@@ -166,7 +163,8 @@ fn trace() -> Hit {
     }
     var v = clamp(vec3<i32>(floor(o + u.dir.xyz * box.t0)), vec3<i32>(0), n - vec3<i32>(1));
     if box.t0 > 0.0 {
-        v[box.axis] = select(n[box.axis] - 1, 0, s[box.axis] > 0);
+        let entry_face = select(n - vec3<i32>(1), vec3<i32>(0), s > vec3<i32>(0));
+        v = select(v, entry_face, vec3<u32>(0u, 1u, 2u) == vec3<u32>(box.axis));
     }
     var t = box.t0;
     var t_end = FAR;
@@ -185,38 +183,27 @@ fn trace() -> Hit {
         }
     }
     var tmax = next_cross(v);
-    var coarse = vec3<i32>(-1);
-    var fine = vec3<i32>(-1);
-    let fine_shift = u.blocks.x;
-    let coarse_shift = u.blocks.y;
+    // The last block found to hold a visible object.
+    var occupied = vec3<i32>(-1);
+    let shift = u.blocks.x;
     for (var i = 0u; i < u.image.w; i++) {
         if any(v < vec3<i32>(0)) || any(v >= n) || t > t_end {
             return miss;
         }
         if skip {
-            let cb = v >> vec3<u32>(coarse_shift);
-            let fb = v >> vec3<u32>(fine_shift);
-            var empty_shift = 0u;
-            if any(cb != coarse) {
-                if textureLoad(occupancy_coarse, cb, 0).r != 0u {
-                    coarse = cb;
+            let block = v >> vec3<u32>(shift);
+            if any(block != occupied) {
+                let bi = u32(block.x) + u.blocks.y * (u32(block.y) + u.blocks.z * u32(block.z));
+                let d = (block_distance[bi >> 2u] >> ((bi & 3u) * 8u)) & 255u;
+                if d == 0u {
+                    occupied = block;
                 } else {
-                    empty_shift = coarse_shift;
+                    let e = cube_exit(v, shift, i32(d) - 1);
+                    v = advance(v, e.t, e.axis, e.k);
+                    t = e.t;
+                    tmax = next_cross(v);
+                    continue;
                 }
-            }
-            if empty_shift == 0u && any(fb != fine) {
-                if textureLoad(occupancy_fine, fb, 0).r != 0u {
-                    fine = fb;
-                } else {
-                    empty_shift = fine_shift;
-                }
-            }
-            if empty_shift != 0u {
-                let e = block_exit(v, empty_shift);
-                v = advance(v, e.t, e.axis, e.k);
-                t = e.t;
-                tmax = next_cross(v);
-                continue;
             }
         }
         let label = textureLoad(label_texture, v, 0).r;
@@ -267,14 +254,17 @@ fn phong(cos_theta: f32, depth: f32) -> f32 {
 
 @compute @workgroup_size(8, 8, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if gid.x >= u.image.x || gid.y >= u.image.y {
+    // Only the region whose rays can meet the visible objects is
+    // dispatched; the rest of the image was cleared to background.
+    let pixel = u.region.xy + gid.xy;
+    if any(pixel >= u.region.zw) {
         return;
     }
-    let fu = f32(gid.x) + 0.5;
-    let fv = f32(gid.y) + 0.5;
+    let fu = f32(pixel.x) + 0.5;
+    let fv = f32(pixel.y) + 0.5;
     o = u.origin.xyz + fu * u.du.xyz + fv * u.dv.xyz;
     let hit = trace();
-    let px = vec2<i32>(gid.xy);
+    let px = vec2<i32>(pixel);
     if !hit.found {
         textureStore(out_color, px, vec4<f32>(0.0, 0.0, 0.0, 1.0));
         textureStore(out_ids, px, vec4<u32>(0u));

@@ -25,16 +25,8 @@ pub fn summarize(mut ms: Vec<f64>) -> Summary {
     }
     ms.sort_by(|a, b| a.total_cmp(b));
     let n = ms.len();
-    let median = if n % 2 == 1 {
-        ms[n / 2]
-    } else {
-        0.5 * (ms[n / 2 - 1] + ms[n / 2])
-    };
-    Summary {
-        median,
-        min: ms[0],
-        max: ms[n - 1],
-    }
+    let median = if n % 2 == 1 { ms[n / 2] } else { 0.5 * (ms[n / 2 - 1] + ms[n / 2]) };
+    Summary { median, min: ms[0], max: ms[n - 1] }
 }
 
 fn frame_params(size: u32, i: u32, frames: u32) -> RenderParams {
@@ -46,11 +38,7 @@ fn frame_params(size: u32, i: u32, frames: u32) -> RenderParams {
     }
 }
 
-fn time_frames(
-    frames: u32,
-    size: u32,
-    mut f: impl FnMut(&RenderParams) -> Result<()>,
-) -> Result<Summary> {
+fn time_frames(frames: u32, size: u32, mut f: impl FnMut(&RenderParams) -> Result<()>) -> Result<Summary> {
     let mut ms = Vec::with_capacity(frames as usize);
     for i in 0..frames {
         let p = frame_params(size, i, frames);
@@ -84,20 +72,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ctx.adapter,
         s = args.size
     );
-    // One untimed frame compiles the pipeline's code paths and makes the targets.
-    renderer.render(&ctx, &scene, &frame_params(args.size, 0, 1), true)?;
-    let gpu = time_frames(args.frames, args.size, |p| {
-        renderer.render(&ctx, &scene, p, true)
-    })?;
+    // Warm up until frame times settle: a software driver may still be
+    // compiling or caching the shader in the background for a while.
+    let warm_start = Instant::now();
+    let (mut best, mut settled, mut i) = (f64::MAX, 0, 0);
+    while settled < 5 && warm_start.elapsed().as_secs() < 10 {
+        let start = Instant::now();
+        renderer.render(&ctx, &scene, &frame_params(args.size, i, 36), true)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        best = best.min(ms);
+        settled = if ms < 2.0 * best { settled + 1 } else { 0 };
+        i += 1;
+    }
+    let gpu = time_frames(args.frames, args.size, |p| renderer.render(&ctx, &scene, p, true))?;
     let mut frame = Frame::new(0, 0);
     let gpu_rb = time_frames(args.frames, args.size, |p| {
         renderer.render(&ctx, &scene, p, true)?;
         renderer.read_back(&ctx, &mut frame)
     })?;
     let plain = if args.no_skip_too {
-        Some(time_frames(args.frames, args.size, |p| {
-            renderer.render(&ctx, &scene, p, false)
-        })?)
+        Some(time_frames(args.frames, args.size, |p| renderer.render(&ctx, &scene, p, false))?)
     } else {
         None
     };
@@ -107,10 +101,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     })?;
     let texture_bytes = renderer.texture_bytes();
     let line = |name: &str, s: &Summary| {
-        eprintln!(
-            "{name:>28}: median {:8.2} ms  (min {:.2}, max {:.2})",
-            s.median, s.min, s.max
-        )
+        eprintln!("{name:>28}: median {:8.2} ms  (min {:.2}, max {:.2})", s.median, s.min, s.max)
     };
     eprintln!("{:>28}: {read_ms:8.1} ms", "read");
     eprintln!("{:>28}: {normals_ms:8.1} ms", "normals");
@@ -121,11 +112,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         line("GPU frame, no skipping", p);
     }
     line(&format!("CPU frame ({} frames)", args.cpu_frames), &cpu);
-    eprintln!(
-        "{:>28}: {texture_bytes} ({:.1} MiB)",
-        "GPU texture bytes",
-        texture_bytes as f64 / (1 << 20) as f64
-    );
+    eprintln!("{:>28}: {texture_bytes} ({:.1} MiB)", "GPU texture bytes", texture_bytes as f64 / (1 << 20) as f64);
     if args.json {
         let mut json = format!(
             "{{\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",

@@ -9,11 +9,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "surfcast",
-    version,
-    about = "Fast surface rendering of labelled 3D volumes"
-)]
+#[command(name = "surfcast", version, about = "Fast surface rendering of labelled 3D volumes")]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -85,9 +81,7 @@ impl InputArgs {
             show: self.show.clone().map(|l| l.0).unwrap_or_default(),
             colors: self.colors.clone(),
             ignore_spacing: self.ignore_spacing,
-            limits: ReadLimits {
-                max_voxel_bytes: self.max_memory.saturating_mul(1 << 20),
-            },
+            limits: ReadLimits { max_voxel_bytes: self.max_memory.saturating_mul(1 << 20) },
             upsample: 1,
         }
     }
@@ -135,13 +129,7 @@ impl ViewArgs {
             spin_deg: self.spin,
             size: self.size,
             zoom: self.zoom,
-            shading: Shading {
-                ka: self.ka,
-                kd: self.kd,
-                ks: self.ks,
-                ns: self.ns,
-                depth: !self.no_depth,
-            },
+            shading: Shading { ka: self.ka, kd: self.kd, ks: self.ks, ns: self.ns, depth: !self.no_depth },
             normalize: self.normalize,
         }
     }
@@ -209,25 +197,14 @@ pub struct ViewerArgs {
 }
 
 /// The `surfcast render ...` command line that reproduces a view.
-pub fn render_command_line(
-    opts: &InputOptions,
-    params: &RenderParams,
-    hidden: &[u16],
-    output: &str,
-) -> String {
+pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &[u16], output: &str) -> String {
     let q = |p: &std::path::Path| shell_quote(&p.display().to_string());
     let mut s = format!("surfcast render {}", q(&opts.input));
     if let Some(scene) = &opts.scene {
         s += &format!(" --scene {}", q(scene));
     }
     if let Some(t) = &opts.threshold {
-        s += &format!(
-            " --threshold {}",
-            t.iter()
-                .map(|v| v.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        );
+        s += &format!(" --threshold {}", t.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(","));
     }
     if opts.normals != crate::normals::NormalMethod::Object {
         s += &format!(" --normals {}", opts.normals);
@@ -236,14 +213,7 @@ pub fn render_command_line(
         s += &format!(" --colors {}", q(c));
     }
     if !hidden.is_empty() {
-        s += &format!(
-            " --hide {}",
-            hidden
-                .iter()
-                .map(|l| l.to_string())
-                .collect::<Vec<_>>()
-                .join(",")
-        );
+        s += &format!(" --hide {}", hidden.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(","));
     }
     if opts.ignore_spacing {
         s += " --ignore-spacing";
@@ -277,10 +247,7 @@ pub fn render_command_line(
 }
 
 fn shell_quote(s: &str) -> String {
-    if !s.is_empty()
-        && s.chars()
-            .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c))
-    {
+    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c)) {
         s.to_string()
     } else {
         format!("'{}'", s.replace('\'', "'\\''"))

@@ -68,19 +68,12 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     report("write", sw.lap());
     let mut total = total;
     report("total", total.lap());
-    eprintln!(
-        "wrote {} ({} x {})",
-        args.output.display(),
-        frame.width,
-        frame.height
-    );
+    eprintln!("wrote {} ({} x {})", args.output.display(), frame.width, frame.height);
     Ok(())
 }
 
 pub fn info(args: &InfoArgs) -> Result<()> {
-    let limits = ReadLimits {
-        max_voxel_bytes: args.max_memory.saturating_mul(1 << 20),
-    };
+    let limits = ReadLimits { max_voxel_bytes: args.max_memory.saturating_mul(1 << 20) };
     let vol = read_volume(&args.input, &limits)?;
     let d = vol.dims;
     let s = vol.spacing;
@@ -88,27 +81,15 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     println!("file:        {}", args.input.display());
     println!("dimensions:  {} x {} x {}", d.nx, d.ny, d.nz);
     println!("voxel size:  {} x {} x {} mm", s[0], s[1], s[2]);
-    println!(
-        "box:         {:.1} x {:.1} x {:.1} mm",
-        d.nx as f32 * s[0],
-        d.ny as f32 * s[1],
-        d.nz as f32 * s[2]
-    );
+    println!("box:         {:.1} x {:.1} x {:.1} mm", d.nx as f32 * s[0], d.ny as f32 * s[1], d.nz as f32 * s[2]);
     println!("data type:   {}", vol.samples.type_name());
     println!("value range: {lo} .. {hi}");
     match LabelVolume::from_volume(&vol) {
         Ok(lv) => {
             let stats = lv.stats();
-            let present: Vec<_> = stats
-                .iter()
-                .enumerate()
-                .filter(|(_, s)| s.count > 0)
-                .collect();
+            let present: Vec<_> = stats.iter().enumerate().filter(|(_, s)| s.count > 0).collect();
             if present.len() > 1000 {
-                println!(
-                    "labels:      {} distinct values (an intensity volume? use --threshold)",
-                    present.len()
-                );
+                println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
             } else {
                 println!("labels:      {} (label: voxels)", present.len());
                 for (l, s) in present {

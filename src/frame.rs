@@ -20,23 +20,13 @@ impl Frame {
         let n = width as usize * height as usize;
         let mut rgba = vec![0u8; n * 4];
         rgba.chunks_exact_mut(4).for_each(|p| p[3] = 255);
-        Self {
-            width,
-            height,
-            rgba,
-            ids: vec![0; n],
-        }
+        Self { width, height, rgba, ids: vec![0; n] }
     }
 
     /// Stretches the image so its brightest channel reaches 255 (the report's
     /// "for better visualisation"; background stays 0).
     pub fn normalize(&mut self) {
-        let max = self
-            .rgba
-            .chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .max()
-            .unwrap_or(0);
+        let max = self.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).max().unwrap_or(0);
         if max == 0 || max == 255 {
             return;
         }
@@ -50,10 +40,7 @@ impl Frame {
 
     /// Grey value per pixel (mean of R, G, B), for comparisons.
     pub fn luma(&self) -> Vec<f32> {
-        self.rgba
-            .chunks_exact(4)
-            .map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0)
-            .collect()
+        self.rgba.chunks_exact(4).map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0).collect()
     }
 
     pub fn write_png(&self, path: &Path) -> Result<()> {
@@ -76,27 +63,17 @@ pub struct FrameDiff {
 }
 
 pub fn compare(a: &Frame, b: &Frame) -> FrameDiff {
-    assert_eq!(
-        (a.width, a.height),
-        (b.width, b.height),
-        "frames of different sizes"
-    );
+    assert_eq!((a.width, a.height), (b.width, b.height), "frames of different sizes");
     let n = a.ids.len().max(1);
     let mut sum = 0u64;
     let mut over = 0usize;
     for (p, q) in a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)) {
-        let d: Vec<u32> = (0..3)
-            .map(|c| (p[c] as i32 - q[c] as i32).unsigned_abs())
-            .collect();
+        let d: Vec<u32> = (0..3).map(|c| (p[c] as i32 - q[c] as i32).unsigned_abs()).collect();
         sum += d.iter().sum::<u32>() as u64;
         if d.iter().any(|&x| x > 3) {
             over += 1;
         }
     }
     let ids_differ = a.ids.iter().zip(&b.ids).filter(|(x, y)| x != y).count();
-    FrameDiff {
-        mean_abs: sum as f64 / (3 * n) as f64,
-        frac_over_3: over as f64 / n as f64,
-        ids_differ,
-    }
+    FrameDiff { mean_abs: sum as f64 / (3 * n) as f64, frac_over_3: over as f64 / n as f64, ids_differ }
 }

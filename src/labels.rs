@@ -27,12 +27,7 @@ impl LabelVolume {
     pub fn new(dims: Dims, spacing: [f32; 3], labels: Vec<u16>) -> Self {
         assert_eq!(dims.len(), labels.len());
         let max_label = labels.iter().copied().max().unwrap_or(0);
-        Self {
-            dims,
-            spacing,
-            labels,
-            max_label,
-        }
+        Self { dims, spacing, labels, max_label }
     }
 
     /// Interprets a volume's samples as labels: integers in 0..=65535.
@@ -53,10 +48,7 @@ impl LabelVolume {
                 v.iter().map(|&x| x as u16).collect()
             }
             Samples::F32(v) => {
-                if let Some(bad) = v
-                    .iter()
-                    .find(|&&x| !(x.fract() == 0.0 && (0.0..=65535.0).contains(&x)))
-                {
+                if let Some(bad) = v.iter().find(|&&x| !(x.fract() == 0.0 && (0.0..=65535.0).contains(&x))) {
                     bail!("not a label volume: it holds the value {bad}, not an integer in 0..65535 (use --threshold for an intensity volume)");
                 }
                 v.iter().map(|&x| x as u16).collect()
@@ -93,11 +85,7 @@ impl LabelVolume {
     /// Count and bounding box per label, indexed by label (0..=max_label).
     pub fn stats(&self) -> Vec<LabelStats> {
         let d = self.dims;
-        let empty = LabelStats {
-            count: 0,
-            min: [u32::MAX; 3],
-            max: [0; 3],
-        };
+        let empty = LabelStats { count: 0, min: [u32::MAX; 3], max: [0; 3] };
         let mut stats = vec![empty; self.max_label as usize + 1];
         let mut i = 0;
         for z in 0..d.nz as u32 {

@@ -100,10 +100,7 @@ fn decode_octahedral_f(x: f32, y: f32) -> Vec3 {
 /// `max(c / 127, -1)`).
 #[inline]
 pub fn decode_octahedral(c: [i8; 2]) -> Vec3 {
-    decode_octahedral_f(
-        (c[0] as f32 / 127.0).max(-1.0),
-        (c[1] as f32 / 127.0).max(-1.0),
-    )
+    decode_octahedral_f((c[0] as f32 / 127.0).max(-1.0), (c[1] as f32 / 127.0).max(-1.0))
 }
 
 /// The per-volume normal field.
@@ -140,10 +137,7 @@ fn ball(spacing: [f32; 3]) -> (Vec<BallOffset>, Vec3) {
                 // Diagonal of sum(mm mm^T / |mm|): a linear field's gradient g
                 // sums to moment * g, so dividing by it recovers g.
                 moment += mm * mm / len;
-                out.push(BallOffset {
-                    d: [dx, dy, dz],
-                    unit: mm / len,
-                });
+                out.push(BallOffset { d: [dx, dy, dz], unit: mm / len });
             }
         }
     }
@@ -162,68 +156,60 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
     let lab = &lv.labels;
     // Pass x: distance along the row to the nearest other label.
     let mut g = vec![0f32; d.len()];
-    g.par_chunks_mut(nx)
-        .zip(lab.par_chunks(nx))
-        .for_each(|(out, row)| {
-            let dx = spacing[0];
-            let mut last: i64 = -1; // position of the last voxel of another label (or the face)
-            for x in 0..nx {
-                if x > 0 && row[x] != row[x - 1] {
-                    last = x as i64 - 1;
-                }
-                out[x] = (x as i64 - last) as f32 * dx;
+    g.par_chunks_mut(nx).zip(lab.par_chunks(nx)).for_each(|(out, row)| {
+        let dx = spacing[0];
+        let mut last: i64 = -1; // position of the last voxel of another label (or the face)
+        for x in 0..nx {
+            if x > 0 && row[x] != row[x - 1] {
+                last = x as i64 - 1;
             }
-            let mut next = nx as i64;
-            for x in (0..nx).rev() {
-                if x + 1 < nx && row[x] != row[x + 1] {
-                    next = x as i64 + 1;
-                }
-                let v = ((next - x as i64) as f32 * dx).min(out[x]);
-                out[x] = (v * v).min(cap2);
+            out[x] = (x as i64 - last) as f32 * dx;
+        }
+        let mut next = nx as i64;
+        for x in (0..nx).rev() {
+            if x + 1 < nx && row[x] != row[x + 1] {
+                next = x as i64 + 1;
             }
-        });
+            let v = ((next - x as i64) as f32 * dx).min(out[x]);
+            out[x] = (v * v).min(cap2);
+        }
+    });
     // Passes y and z: windowed minimum of masked partial distances.
     let pass = |src: &[f32], stride: usize, n: usize, step: f32, out: &mut [f32]| {
         let k_max = ((cap / step).ceil() as i64).min(n as i64);
         let plane = nx * ny;
-        out.par_chunks_mut(plane)
-            .enumerate()
-            .for_each(|(z, out_plane)| {
-                for y in 0..ny {
-                    let row_at = z * plane + y * nx;
-                    let pos = if stride == nx { y } else { z } as i64;
-                    let out_row = &mut out_plane[y * nx..(y + 1) * nx];
-                    out_row.copy_from_slice(&src[row_at..row_at + nx]);
-                    let here = &lab[row_at..row_at + nx];
-                    for k in -k_max..=k_max {
-                        if k == 0 {
-                            continue;
+        out.par_chunks_mut(plane).enumerate().for_each(|(z, out_plane)| {
+            for y in 0..ny {
+                let row_at = z * plane + y * nx;
+                let pos = if stride == nx { y } else { z } as i64;
+                let out_row = &mut out_plane[y * nx..(y + 1) * nx];
+                out_row.copy_from_slice(&src[row_at..row_at + nx]);
+                let here = &lab[row_at..row_at + nx];
+                for k in -k_max..=k_max {
+                    if k == 0 {
+                        continue;
+                    }
+                    let c = (k as f32 * step) * (k as f32 * step);
+                    if c >= cap2 {
+                        continue;
+                    }
+                    let p = pos + k;
+                    if p < 0 || p >= n as i64 {
+                        // Outside the volume: another label at distance |k|.
+                        for v in out_row.iter_mut() {
+                            *v = v.min(c);
                         }
-                        let c = (k as f32 * step) * (k as f32 * step);
-                        if c >= cap2 {
-                            continue;
-                        }
-                        let p = pos + k;
-                        if p < 0 || p >= n as i64 {
-                            // Outside the volume: another label at distance |k|.
-                            for v in out_row.iter_mut() {
-                                *v = v.min(c);
-                            }
-                            continue;
-                        }
-                        let at = (row_at as i64 + k * stride as i64) as usize;
-                        let (other, other_lab) = (&src[at..at + nx], &lab[at..at + nx]);
-                        for x in 0..nx {
-                            let v = if other_lab[x] == here[x] {
-                                other[x]
-                            } else {
-                                0.0
-                            };
-                            out_row[x] = out_row[x].min(v + c);
-                        }
+                        continue;
+                    }
+                    let at = (row_at as i64 + k * stride as i64) as usize;
+                    let (other, other_lab) = (&src[at..at + nx], &lab[at..at + nx]);
+                    for x in 0..nx {
+                        let v = if other_lab[x] == here[x] { other[x] } else { 0.0 };
+                        out_row[x] = out_row[x].min(v + c);
                     }
                 }
-            });
+            }
+        });
     };
     let mut h = vec![0f32; d.len()];
     pass(&g, nx, ny, spacing[1], &mut h);
@@ -235,12 +221,7 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
 ///
 /// `scene` is the intensity volume (same voxel order) for `Scene`; `spacing`
 /// is the voxel size to work in (all ones to ignore it).
-pub fn compute(
-    lv: &LabelVolume,
-    method: NormalMethod,
-    scene: Option<&[f32]>,
-    spacing: [f32; 3],
-) -> Normals {
+pub fn compute(lv: &LabelVolume, method: NormalMethod, scene: Option<&[f32]>, spacing: [f32; 3]) -> Normals {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
     let (ball, moment) = ball(spacing);
@@ -248,30 +229,20 @@ pub fn compute(
     let max_spacing = spacing.iter().cloned().fold(0.0, f32::max);
     let object_field = match method {
         NormalMethod::Object => {
-            let mut d2 =
-                distance_to_other_label(lv, spacing, (RADIUS + 1) as f32 * max_spacing * 1.01);
+            let mut d2 = distance_to_other_label(lv, spacing, (RADIUS + 1) as f32 * max_spacing * 1.01);
             d2.par_iter_mut().for_each(|v| *v = v.sqrt());
             Some(d2)
         }
         NormalMethod::Scene => None,
     };
-    let scene_outside = scene
-        .map(|s| s.iter().cloned().fold(f32::INFINITY, f32::min))
-        .unwrap_or(0.0);
+    let scene_outside = scene.map(|s| s.iter().cloned().fold(f32::INFINITY, f32::min)).unwrap_or(0.0);
     let half_voxel = 0.5 * spacing.iter().cloned().fold(f32::INFINITY, f32::min);
     let plane = d.nx * d.ny;
     let linear: Vec<isize> = ball
         .iter()
         .map(|b| b.d[0] as isize + b.d[1] as isize * nx as isize + b.d[2] as isize * plane as isize)
         .collect();
-    let axes = [
-        Vec3::X,
-        Vec3::NEG_X,
-        Vec3::Y,
-        Vec3::NEG_Y,
-        Vec3::Z,
-        Vec3::NEG_Z,
-    ];
+    let axes = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
 
     let mut encoded = vec![[0i8; 2]; d.len()];
     let fallbacks = encoded
@@ -295,14 +266,7 @@ pub fn compute(
                         }
                     };
                     // Which 6-neighbours are of another label.
-                    let nb = [
-                        (1, 0, 0),
-                        (-1, 0, 0),
-                        (0, 1, 0),
-                        (0, -1, 0),
-                        (0, 0, 1),
-                        (0, 0, -1),
-                    ];
+                    let nb = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)];
                     let mut open = [false; 6];
                     for (k, (dx, dy, dz)) in nb.iter().enumerate() {
                         open[k] = label_at(x + dx, y + dy, z + dz) != Some(l);
@@ -310,8 +274,7 @@ pub fn compute(
                     if !open.iter().any(|&o| o) {
                         continue;
                     }
-                    let points_out =
-                        |n: Vec3| open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 1e-6);
+                    let points_out = |n: Vec3| open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 1e-6);
                     let inside = x >= RADIUS
                         && y >= RADIUS
                         && z >= RADIUS
@@ -367,12 +330,7 @@ pub fn compute(
                         n = -n;
                     }
                     let out_dir = out_dir / moment;
-                    let open_sum: Vec3 = open
-                        .iter()
-                        .zip(&axes)
-                        .filter(|(o, _)| **o)
-                        .map(|(_, a)| *a)
-                        .sum();
+                    let open_sum: Vec3 = open.iter().zip(&axes).filter(|(o, _)| **o).map(|(_, a)| *a).sum();
                     let (normal, stage) = if n.length_squared() > 1e-12 && points_out(n) {
                         (n, 0)
                     } else if out_dir.length_squared() > 1e-12 && points_out(out_dir) {
@@ -406,25 +364,14 @@ pub fn compute(
             }
             counts
         })
-        .reduce(
-            || [0u64; 4],
-            |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]],
-        );
-    Normals {
-        encoded,
-        method,
-        fallbacks,
-    }
+        .reduce(|| [0u64; 4], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]);
+    Normals { encoded, method, fallbacks }
 }
 
 /// For thin structures, whose gradients cancel: the direction in which the
 /// object's voxels in the ball spread least (the smallest eigenvector of
 /// their scatter matrix, found by power iteration on its complement).
-fn thin_normal(
-    ball: &[BallOffset],
-    same: impl Fn(&BallOffset) -> bool,
-    spacing: [f32; 3],
-) -> Option<Vec3> {
+fn thin_normal(ball: &[BallOffset], same: impl Fn(&BallOffset) -> bool, spacing: [f32; 3]) -> Option<Vec3> {
     let s = Vec3::from(spacing);
     let mut c = glam::Mat3::ZERO;
     for b in ball.iter().filter(|b| same(b)) {
@@ -451,11 +398,7 @@ fn thin_normal(
 fn outside_distance(q: [i32; 3], n: [i32; 3], spacing: [f32; 3]) -> f32 {
     let mut d2 = 0.0;
     for a in 0..3 {
-        let excess = if q[a] < 0 {
-            -q[a]
-        } else {
-            (q[a] - (n[a] - 1)).max(0)
-        };
+        let excess = if q[a] < 0 { -q[a] } else { (q[a] - (n[a] - 1)).max(0) };
         d2 += (excess as f32 * spacing[a]).powi(2);
     }
     d2.sqrt()

@@ -144,10 +144,7 @@ impl ObjectTable {
         self.objects
             .iter()
             .map(|o| {
-                o.color[0] as u32
-                    | (o.color[1] as u32) << 8
-                    | (o.color[2] as u32) << 16
-                    | (o.visible as u32) << 24
+                o.color[0] as u32 | (o.color[1] as u32) << 8 | (o.color[2] as u32) << 16 | (o.visible as u32) << 24
             })
             .collect()
     }
@@ -156,10 +153,6 @@ impl ObjectTable {
 /// Parses `L[,L...]` label lists.
 pub fn parse_label_list(text: &str) -> anyhow::Result<Vec<u16>> {
     text.split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<u16>()
-                .map_err(|_| anyhow::anyhow!("{t:?} is not a label (0..65535)"))
-        })
+        .map(|t| t.trim().parse::<u16>().map_err(|_| anyhow::anyhow!("{t:?} is not a label (0..65535)")))
         .collect()
 }

@@ -1,30 +1,33 @@
-//! Empty-space skipping: which blocks of the volume hold a visible object.
+//! Empty-space skipping: how far each block of the volume is from a block
+//! holding a visible object.
 //!
-//! Per fine block (2^FINE_SHIFT voxels a side) the set of labels it holds is
-//! recorded once per volume; when visibility changes, the two occupancy
-//! levels (fine, and coarse blocks of 2^COARSE_SHIFT voxels) and the bounding
-//! box of the visible objects are rebuilt from those sets, which is cheap.
+//! Per block (2^BLOCK_SHIFT voxels a side) the set of labels it holds is
+//! recorded once per volume. From those sets and the current visibility we
+//! derive, cheaply, the Chebyshev distance in blocks from every block to the
+//! nearest block with a visible label (0 for such a block, capped at
+//! MAX_BLOCK_DISTANCE) and the bounding box of the visible objects. A ray in
+//! a block at distance d > 0 may jump to the exit of the cube of blocks of
+//! radius d - 1 around it: every voxel in that cube is empty.
 
 use crate::labels::{LabelStats, LabelVolume};
 use rayon::prelude::*;
 
-pub const FINE_SHIFT: u32 = 2;
-pub const COARSE_SHIFT: u32 = 4;
+pub const BLOCK_SHIFT: u32 = 1;
+/// Distances are stored in a byte and capped here (blocks).
+pub const MAX_BLOCK_DISTANCE: u8 = 32;
 
-/// Occupancy grids and the visible bounding box.
+/// Block distances and the visible bounding box.
 #[derive(Clone, Debug)]
 pub struct Occupancy {
-    pub fine_dims: [usize; 3],
-    pub coarse_dims: [usize; 3],
-    /// Labels held by each fine block: `block_labels[block_start[b]..block_start[b + 1]]`.
+    pub block_dims: [usize; 3],
+    /// Labels held by each block: `block_labels[block_start[b]..block_start[b + 1]]`.
     block_start: Vec<u32>,
     block_labels: Vec<u16>,
     /// Per label, its bounding box (inclusive), if present.
     label_boxes: Vec<Option<([i32; 3], [i32; 3])>>,
-    /// 1 where a fine block holds a visible object.
-    pub fine: Vec<u8>,
-    /// 1 where a coarse block holds a visible object.
-    pub coarse: Vec<u8>,
+    /// Per block, Chebyshev distance (blocks) to the nearest block holding a
+    /// visible object: 0 for such a block.
+    pub distance: Vec<u8>,
     /// Bounding box of the visible objects: min inclusive, max exclusive.
     pub visible_box: Option<([i32; 3], [i32; 3])>,
 }
@@ -36,29 +39,20 @@ fn blocks(n: usize, shift: u32) -> usize {
 impl Occupancy {
     pub fn build(lv: &LabelVolume, stats: &[LabelStats], visible: &[bool]) -> Self {
         let d = lv.dims;
-        let b = 1usize << FINE_SHIFT;
-        let fine_dims = [
-            blocks(d.nx, FINE_SHIFT),
-            blocks(d.ny, FINE_SHIFT),
-            blocks(d.nz, FINE_SHIFT),
-        ];
-        let coarse_dims = [
-            blocks(d.nx, COARSE_SHIFT),
-            blocks(d.ny, COARSE_SHIFT),
-            blocks(d.nz, COARSE_SHIFT),
-        ];
-        // One slab of fine blocks per task; each block's label set is tiny.
-        let per_slab: Vec<Vec<Vec<u16>>> = (0..fine_dims[2])
+        let b = 1usize << BLOCK_SHIFT;
+        let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
+        // One slab of blocks per task; each block's label set is tiny.
+        let per_slab: Vec<Vec<Vec<u16>>> = (0..block_dims[2])
             .into_par_iter()
             .map(|bz| {
-                let mut sets = vec![Vec::<u16>::new(); fine_dims[0] * fine_dims[1]];
+                let mut sets = vec![Vec::<u16>::new(); block_dims[0] * block_dims[1]];
                 for z in bz * b..((bz + 1) * b).min(d.nz) {
                     for y in 0..d.ny {
                         let row = &lv.labels[d.index(0, y, z)..d.index(0, y, z) + d.nx];
-                        let set_row = (y >> FINE_SHIFT) * fine_dims[0];
+                        let set_row = (y >> BLOCK_SHIFT) * block_dims[0];
                         let mut prev = (usize::MAX, u16::MAX);
                         for (x, &l) in row.iter().enumerate() {
-                            let bi = set_row + (x >> FINE_SHIFT);
+                            let bi = set_row + (x >> BLOCK_SHIFT);
                             if l == 0 || prev == (bi, l) {
                                 continue;
                             }
@@ -73,7 +67,7 @@ impl Occupancy {
                 sets
             })
             .collect();
-        let mut block_start = Vec::with_capacity(fine_dims.iter().product::<usize>() + 1);
+        let mut block_start = Vec::with_capacity(block_dims.iter().product::<usize>() + 1);
         let mut block_labels = Vec::new();
         for sets in per_slab {
             for set in sets {
@@ -82,75 +76,97 @@ impl Occupancy {
             }
         }
         block_start.push(block_labels.len() as u32);
-        let label_boxes = stats
-            .iter()
-            .map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32))))
-            .collect();
-        let mut occ = Self {
-            fine_dims,
-            coarse_dims,
-            block_start,
-            block_labels,
-            label_boxes,
-            fine: Vec::new(),
-            coarse: Vec::new(),
-            visible_box: None,
-        };
+        let label_boxes =
+            stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
+        let mut occ =
+            Self { block_dims, block_start, block_labels, label_boxes, distance: Vec::new(), visible_box: None };
         occ.update(visible);
         occ
     }
 
-    /// Rebuilds the occupancy levels and visible box for new visibility
+    /// Rebuilds the block distances and the visible box for new visibility
     /// (`visible[label]`).
     pub fn update(&mut self, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
-        let n_fine = self.fine_dims.iter().product::<usize>();
-        self.fine = (0..n_fine)
+        let n_blocks = self.block_dims.iter().product::<usize>();
+        let far = MAX_BLOCK_DISTANCE;
+        let occupied: Vec<u8> = (0..n_blocks)
             .into_par_iter()
             .map(|b| {
-                let set = &self.block_labels
-                    [self.block_start[b] as usize..self.block_start[b + 1] as usize];
-                set.iter().any(|&l| is_vis(l)) as u8
+                let set = &self.block_labels[self.block_start[b] as usize..self.block_start[b + 1] as usize];
+                if set.iter().any(|&l| is_vis(l)) {
+                    0
+                } else {
+                    far
+                }
             })
             .collect();
-        let [cx, cy, cz] = self.coarse_dims;
-        let [fx, fy, _] = self.fine_dims;
-        let ratio = COARSE_SHIFT - FINE_SHIFT;
-        let mut coarse = vec![0u8; cx * cy * cz];
-        for (b, &o) in self.fine.iter().enumerate() {
-            if o != 0 {
-                let (x, y, z) = (b % fx, (b / fx) % fy, b / (fx * fy));
-                coarse[(x >> ratio) + cx * ((y >> ratio) + cy * (z >> ratio))] = 1;
-            }
-        }
-        self.coarse = coarse;
+        self.distance = chebyshev_distance(occupied, self.block_dims, far);
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
         for (l, b) in self.label_boxes.iter().enumerate() {
             if let (Some((lo, hi)), true) = (b, l > 0 && is_vis(l as u16)) {
                 let hi_ex = hi.map(|v| v + 1);
                 bbox = Some(match bbox {
                     None => (*lo, hi_ex),
-                    Some((a, c)) => (
-                        [0, 1, 2].map(|i| a[i].min(lo[i])),
-                        [0, 1, 2].map(|i| c[i].max(hi_ex[i])),
-                    ),
+                    Some((a, c)) => ([0, 1, 2].map(|i| a[i].min(lo[i])), [0, 1, 2].map(|i| c[i].max(hi_ex[i]))),
                 });
             }
         }
         self.visible_box = bbox;
     }
 
+    /// Distance of block `b` (block coordinates, in range).
     #[inline]
-    pub fn fine_at(&self, b: [i32; 3]) -> bool {
-        self.fine[b[0] as usize
-            + self.fine_dims[0] * (b[1] as usize + self.fine_dims[1] * b[2] as usize)]
-            != 0
+    pub fn distance_at(&self, b: [i32; 3]) -> u8 {
+        self.distance[b[0] as usize + self.block_dims[0] * (b[1] as usize + self.block_dims[1] * b[2] as usize)]
     }
+}
 
-    #[inline]
-    pub fn coarse_at(&self, b: [i32; 3]) -> bool {
-        self.coarse[b[0] as usize
-            + self.coarse_dims[0] * (b[1] as usize + self.coarse_dims[1] * b[2] as usize)]
-            != 0
+/// Chebyshev (L-infinity) distance transform of a grid whose cells are 0
+/// (occupied) or `cap`, capped at `cap`: one windowed min-of-max pass per
+/// axis, which is exact because the L-infinity distance separates.
+fn chebyshev_distance(mut grid: Vec<u8>, dims: [usize; 3], cap: u8) -> Vec<u8> {
+    let [nx, ny, nz] = dims;
+    let strides = [1, nx, nx * ny];
+    for axis in 0..3 {
+        let (n, stride) = (dims[axis], strides[axis]);
+        let src = grid.clone();
+        // Lines along `axis`: start index of each.
+        let starts: Vec<usize> = (0..nz)
+            .flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, z))))
+            .filter(|&(x, y, z)| [x, y, z][axis] == 0)
+            .map(|(x, y, z)| x + nx * (y + ny * z))
+            .collect();
+        let out: Vec<(usize, Vec<u8>)> = starts
+            .par_iter()
+            .map(|&start| {
+                let line: Vec<u8> = (0..n).map(|i| src[start + i * stride]).collect();
+                let mut res = line.clone();
+                for (i, r) in res.iter_mut().enumerate() {
+                    for k in 1..(*r as usize).min(n) {
+                        let lo = i.checked_sub(k).map(|j| line[j]);
+                        let hi = line.get(i + k).copied();
+                        let best = lo.into_iter().chain(hi).min();
+                        if let Some(m) = best {
+                            let cand = m.max(k as u8);
+                            if cand < *r {
+                                *r = cand;
+                            }
+                        }
+                        if k as u8 >= *r {
+                            break;
+                        }
+                    }
+                }
+                (start, res)
+            })
+            .collect();
+        for (start, res) in out {
+            for (i, v) in res.into_iter().enumerate() {
+                grid[start + i * stride] = v;
+            }
+        }
     }
+    let _ = cap;
+    grid
 }

@@ -46,12 +46,7 @@ impl LoadedInput {
     pub fn from_labels(labels: LabelVolume, intensity: Option<Vec<f32>>) -> Self {
         let stats = labels.stats();
         let objects = ObjectTable::new(&stats);
-        Self {
-            labels,
-            intensity,
-            objects,
-            stats,
-        }
+        Self { labels, intensity, objects, stats }
     }
 }
 
@@ -64,15 +59,11 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
     }
     let (labels, mut intensity) = match &opts.threshold {
         Some(t) => {
-            let labels = LabelVolume::from_thresholds(&vol, t)
-                .map_err(|e| e.context(opts.input.display().to_string()))?;
+            let labels =
+                LabelVolume::from_thresholds(&vol, t).map_err(|e| e.context(opts.input.display().to_string()))?;
             (labels, Some(vol.samples.to_f32()))
         }
-        None => (
-            LabelVolume::from_volume(&vol)
-                .map_err(|e| e.context(opts.input.display().to_string()))?,
-            None,
-        ),
+        None => (LabelVolume::from_volume(&vol).map_err(|e| e.context(opts.input.display().to_string()))?, None),
     };
     drop(vol);
     if let Some(path) = &opts.scene {
@@ -112,12 +103,7 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
         objects.show_only(&opts.show);
     }
     objects.hide(&opts.hide);
-    Ok(LoadedInput {
-        labels,
-        intensity,
-        objects,
-        stats,
-    })
+    Ok(LoadedInput { labels, intensity, objects, stats })
 }
 
 /// Everything the renderers read, fixed per volume except the object table.
@@ -137,11 +123,7 @@ pub struct Scene {
 impl Scene {
     /// Computes normals and the occupancy structure.
     pub fn prepare(input: LoadedInput, method: NormalMethod, ignore_spacing: bool) -> Scene {
-        let spacing = if ignore_spacing {
-            [1.0; 3]
-        } else {
-            input.labels.spacing
-        };
+        let spacing = if ignore_spacing { [1.0; 3] } else { input.labels.spacing };
         let normals = normals::compute(&input.labels, method, input.intensity.as_deref(), spacing);
         Self::with_normals(input, normals, spacing)
     }
@@ -166,10 +148,7 @@ impl Scene {
     /// Call after changing `objects` (colours or visibility).
     pub fn objects_changed(&mut self) {
         let packed = self.objects.packed();
-        let visibility_changed = packed
-            .iter()
-            .zip(&self.packed_objects)
-            .any(|(a, b)| (a ^ b) & (1 << 24) != 0);
+        let visibility_changed = packed.iter().zip(&self.packed_objects).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;
         if visibility_changed {
             self.occupancy.update(&self.objects.visibility());

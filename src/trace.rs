@@ -9,7 +9,7 @@
 //! the same crossing times `(k - o) * inv_dir`.
 
 use crate::normals::decode_octahedral;
-use crate::occupancy::{Occupancy, COARSE_SHIFT, FINE_SHIFT};
+use crate::occupancy::{Occupancy, BLOCK_SHIFT};
 use crate::view::{Shading, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use glam::Vec3;
 
@@ -34,9 +34,7 @@ pub struct TraceData<'a> {
 impl TraceData<'_> {
     #[inline]
     fn visible(&self, label: u16) -> bool {
-        self.objects
-            .get(label as usize)
-            .is_some_and(|w| w & (1 << 24) != 0)
+        self.objects.get(label as usize).is_some_and(|w| w & (1 << 24) != 0)
     }
 }
 
@@ -84,10 +82,12 @@ impl Ray<'_> {
     }
 
     /// Moves `v` to the voxel the plain traversal is in right after the
-    /// crossing of plane `k` of axis `a` at time `te`.
+    /// crossing of plane `k` of axis `a` at time `te`: a guess from the ray
+    /// position, corrected by one step either way against the exact
+    /// crossing times (the guess is off by at most one voxel, and only
+    /// within rounding of a plane).
     fn advance(&self, v: &mut [i32; 3], te: f32, a: usize, k: i32) {
         let step = self.g.step;
-        v[a] = if step[a] > 0 { k } else { k - 1 };
         for b in 0..3 {
             if b == a || step[b] == 0 {
                 continue;
@@ -95,39 +95,31 @@ impl Ray<'_> {
             // Crossings of axis b come first when earlier, or at the same
             // time on a lower axis.
             let before = |t: f32| t < te || (t == te && b < a);
+            let up = step[b] > 0;
             let guess = (self.o[b] + self.g.dir[b] * te).floor() as i32;
-            let mut g = if step[b] > 0 {
-                guess.max(v[b])
-            } else {
-                guess.min(v[b])
-            };
-            for _ in 0..4 {
-                if before(self.cross(b, g + (step[b] > 0) as i32)) {
-                    g += step[b];
-                } else {
-                    break;
-                }
+            let mut g = if up { guess.max(v[b]) } else { guess.min(v[b]) };
+            if before(self.cross(b, g + up as i32)) {
+                g += step[b];
             }
-            for _ in 0..4 {
-                if g == v[b] || before(self.cross(b, g + (step[b] < 0) as i32)) {
-                    break;
-                }
+            if g != v[b] && !before(self.cross(b, g + !up as i32)) {
                 g -= step[b];
             }
             v[b] = g;
         }
+        v[a] = if step[a] > 0 { k } else { k - 1 };
     }
 
-    /// The exit crossing (time, axis, plane) of the block of `2^shift`
-    /// voxels holding `v`.
+    /// The exit crossing (time, axis, plane) of the cube of blocks of
+    /// `2^shift` voxels, `radius` blocks around the block holding `v`.
     #[inline]
-    fn block_exit(&self, v: &[i32; 3], shift: u32) -> (f32, usize, i32) {
+    fn cube_exit(&self, v: &[i32; 3], shift: u32, radius: i32) -> (f32, usize, i32) {
         let mut best = (crate::view::FAR, 0usize, 0i32);
         for a in 0..3 {
             if self.g.step[a] == 0 {
                 continue;
             }
-            let k = ((v[a] >> shift) + (self.g.step[a] > 0) as i32) << shift;
+            let block = v[a] >> shift;
+            let k = if self.g.step[a] > 0 { (block + radius + 1) << shift } else { (block - radius) << shift };
             let t = self.cross(a, k);
             if t < best.0 {
                 best = (t, a, k);
@@ -140,10 +132,7 @@ impl Ray<'_> {
 /// Traces one ray from `origin` (voxel coordinates). With `skip`, empty
 /// blocks and space outside the visible objects' box are jumped over.
 pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Option<Hit> {
-    let ray = Ray {
-        o: origin.to_array(),
-        g,
-    };
+    let ray = Ray { o: origin.to_array(), g };
     let n = g.dims;
     let (t0, _, entry_axis) = ray.slab([0; 3], n)?;
     let mut v = [0i32; 3];
@@ -151,11 +140,7 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
         v[a] = ((ray.o[a] + g.dir[a] * t0).floor() as i32).clamp(0, n[a] - 1);
     }
     if t0 > 0.0 {
-        v[entry_axis] = if g.step[entry_axis] > 0 {
-            0
-        } else {
-            n[entry_axis] - 1
-        };
+        v[entry_axis] = if g.step[entry_axis] > 0 { 0 } else { n[entry_axis] - 1 };
     }
     let mut t = t0;
     let mut t_end = crate::view::FAR;
@@ -173,39 +158,29 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
     for a in 0..3 {
         tmax[a] = ray.next_cross(a, v[a]);
     }
-    let mut coarse = [-1i32; 3];
-    let mut fine = [-1i32; 3];
+    // The last block found to hold a visible object: no need to look again
+    // while the ray stays in it.
+    let mut occupied = [-1i32; 3];
     let max_steps = (n[0] + n[1] + n[2]) as usize + 8;
     for _ in 0..max_steps {
         if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) || t > t_end {
             return None;
         }
         if skip {
-            let cb = v.map(|c| c >> COARSE_SHIFT);
-            let fb = v.map(|c| c >> FINE_SHIFT);
-            let mut empty_shift = None;
-            if cb != coarse {
-                if data.occupancy.coarse_at(cb) {
-                    coarse = cb;
+            let block = v.map(|c| c >> BLOCK_SHIFT);
+            if block != occupied {
+                let d = data.occupancy.distance_at(block);
+                if d == 0 {
+                    occupied = block;
                 } else {
-                    empty_shift = Some(COARSE_SHIFT);
+                    let (te, a, k) = ray.cube_exit(&v, BLOCK_SHIFT, d as i32 - 1);
+                    ray.advance(&mut v, te, a, k);
+                    t = te;
+                    for b in 0..3 {
+                        tmax[b] = ray.next_cross(b, v[b]);
+                    }
+                    continue;
                 }
-            }
-            if empty_shift.is_none() && fb != fine {
-                if data.occupancy.fine_at(fb) {
-                    fine = fb;
-                } else {
-                    empty_shift = Some(FINE_SHIFT);
-                }
-            }
-            if let Some(shift) = empty_shift {
-                let (te, a, k) = ray.block_exit(&v, shift);
-                ray.advance(&mut v, te, a, k);
-                t = te;
-                for b in 0..3 {
-                    tmax[b] = ray.next_cross(b, v[b]);
-                }
-                continue;
             }
         }
         let i = v[0] as usize + n[0] as usize * (v[1] as usize + n[1] as usize * v[2] as usize);
@@ -238,16 +213,8 @@ pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -
     let i = v[0] as usize + n[0] as usize * (v[1] as usize + n[1] as usize * v[2] as usize);
     let normal = decode_octahedral(data.normals[i]);
     let word = data.objects[hit.label as usize];
-    let color = Vec3::new(
-        (word & 255) as f32,
-        ((word >> 8) & 255) as f32,
-        ((word >> 16) & 255) as f32,
-    ) / 255.0;
-    let light = phong(
-        normal.dot(g.to_viewer).abs(),
-        hit.t * g.depth_scale,
-        shading,
-    );
+    let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
+    let light = phong(normal.dot(g.to_viewer).abs(), hit.t * g.depth_scale, shading);
     let c = (color * light).clamp(Vec3::ZERO, Vec3::ONE) * 255.0;
     [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
 }
@@ -256,11 +223,7 @@ pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -
 /// fraction `depth` (0 at the viewing plane, 1 a diagonal away).
 #[inline]
 pub fn phong(cos: f32, depth: f32, s: &Shading) -> f32 {
-    let d = if s.depth {
-        DEPTH_MIN + (1.0 - DEPTH_MIN) * (1.0 - depth)
-    } else {
-        1.0
-    };
+    let d = if s.depth { DEPTH_MIN + (1.0 - DEPTH_MIN) * (1.0 - depth) } else { 1.0 };
     let diffuse = cos.max(0.0);
     let cos2 = 2.0 * cos * cos - 1.0;
     let specular = if cos2 > 0.0 { cos2.powf(s.ns) } else { 0.0 };

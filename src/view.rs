@@ -21,13 +21,7 @@ pub struct Shading {
 
 impl Default for Shading {
     fn default() -> Self {
-        Self {
-            ka: 0.1,
-            kd: 0.7,
-            ks: 0.2,
-            ns: 5.0,
-            depth: true,
-        }
+        Self { ka: 0.1, kd: 0.7, ks: 0.2, ns: 5.0, depth: true }
     }
 }
 
@@ -52,14 +46,7 @@ pub struct RenderParams {
 
 impl Default for RenderParams {
     fn default() -> Self {
-        Self {
-            tilt_deg: 0.0,
-            spin_deg: 0.0,
-            size: None,
-            zoom: 1.0,
-            shading: Shading::default(),
-            normalize: false,
-        }
+        Self { tilt_deg: 0.0, spin_deg: 0.0, size: None, zoom: 1.0, shading: Shading::default(), normalize: false }
     }
 }
 
@@ -67,9 +54,7 @@ impl Default for RenderParams {
 /// side (for cubic voxels, ceil(sqrt(nx^2 + ny^2 + nz^2))).
 pub fn default_size(dims: [usize; 3], spacing: [f32; 3]) -> u32 {
     let s_min = spacing.iter().cloned().fold(f32::INFINITY, f32::min) as f64;
-    let diag2: f64 = (0..3)
-        .map(|a| (dims[a] as f64 * spacing[a] as f64 / s_min).powi(2))
-        .sum();
+    let diag2: f64 = (0..3).map(|a| (dims[a] as f64 * spacing[a] as f64 / s_min).powi(2)).sum();
     // Guard against 0.999999 above an integer diagonal.
     (diag2.sqrt() - 1e-9).ceil().max(1.0) as u32
 }
@@ -101,6 +86,8 @@ pub struct ViewGeometry {
     pub to_viewer: Vec3,
     /// Depth-shading scale: depth fraction = t * depth_scale.
     pub depth_scale: f32,
+    /// Voxel size (mm) the geometry was built for.
+    pub spacing: Vec3,
 }
 
 /// Below this a direction component is treated as zero (the ray never
@@ -117,11 +104,7 @@ impl ViewGeometry {
         let s_min = s.min_element();
         let natural = default_size(dims, spacing);
         let width = params.size.unwrap_or(natural).max(1);
-        let zoom = if params.zoom.is_finite() && params.zoom > 0.0 {
-            params.zoom
-        } else {
-            1.0
-        };
+        let zoom = if params.zoom.is_finite() && params.zoom > 0.0 { params.zoom } else { 1.0 };
         let pixel_mm = s_min * natural as f32 / width as f32 / zoom;
         // The viewing plane sits half the diagonal in front of the centre, so
         // the whole box is in front of it.
@@ -157,7 +140,35 @@ impl ViewGeometry {
             step,
             to_viewer: -forward.normalize(),
             depth_scale: 1.0 / (natural as f32 * s_min),
+            spacing: s,
         }
+    }
+
+    /// Pixels whose rays can meet the box `[lo, hi)` (voxel coordinates):
+    /// `[u0, v0, u1, v1)`, from the projection of its corners with a pixel
+    /// of margin; `None` when it is off screen.
+    pub fn screen_rect(&self, lo: [i32; 3], hi: [i32; 3]) -> Option<[u32; 4]> {
+        let (du_mm, dv_mm) = (self.du * self.spacing, self.dv * self.spacing);
+        let o_mm = self.origin * self.spacing;
+        let (mut a0, mut a1, mut b0, mut b1) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+        for corner in 0..8 {
+            let c = Vec3::new(
+                if corner & 1 == 0 { lo[0] } else { hi[0] } as f32,
+                if corner & 2 == 0 { lo[1] } else { hi[1] } as f32,
+                if corner & 4 == 0 { lo[2] } else { hi[2] } as f32,
+            );
+            let rel = c * self.spacing - o_mm;
+            let (a, b) = (rel.dot(du_mm) / du_mm.length_squared() - 0.5, rel.dot(dv_mm) / dv_mm.length_squared() - 0.5);
+            (a0, a1, b0, b1) = (a0.min(a), a1.max(a), b0.min(b), b1.max(b));
+        }
+        let clamp = |v: f32, n: u32| v.clamp(0.0, n as f32) as u32;
+        let r = [
+            clamp(a0.floor() - 1.0, self.width),
+            clamp(b0.floor() - 1.0, self.height),
+            clamp(a1.ceil() + 2.0, self.width),
+            clamp(b1.ceil() + 2.0, self.height),
+        ];
+        (r[0] < r[2] && r[1] < r[3]).then_some(r)
     }
 
     /// Ray origin of pixel `(u, v)`; the GPU evaluates the same expression.

@@ -19,9 +19,7 @@ pub struct ReadLimits {
 
 impl Default for ReadLimits {
     fn default() -> Self {
-        Self {
-            max_voxel_bytes: DEFAULT_MAX_VOXEL_BYTES,
-        }
+        Self { max_voxel_bytes: DEFAULT_MAX_VOXEL_BYTES }
     }
 }
 
@@ -52,11 +50,7 @@ impl Dims {
     }
     /// Checked conversion from header values: every side in 1..=MAX_SIDE and
     /// `voxels * bytes_per_voxel` within the limits. Returns the byte count.
-    pub fn checked(
-        sides: [i64; 3],
-        bytes_per_voxel: u64,
-        limits: &ReadLimits,
-    ) -> Result<(Dims, u64)> {
+    pub fn checked(sides: [i64; 3], bytes_per_voxel: u64, limits: &ReadLimits) -> Result<(Dims, u64)> {
         for (axis, &n) in ["x", "y", "z"].iter().zip(&sides) {
             if n < 1 || n as u64 > MAX_SIDE {
                 bail!("dimension {axis} = {n} is out of range (1..={MAX_SIDE})");
@@ -74,10 +68,7 @@ impl Dims {
                 limits.max_voxel_bytes >> 20
             );
         }
-        Ok((
-            Dims::new(sides[0] as usize, sides[1] as usize, sides[2] as usize),
-            bytes,
-        ))
+        Ok((Dims::new(sides[0] as usize, sides[1] as usize, sides[2] as usize), bytes))
     }
 }
 
@@ -178,16 +169,8 @@ pub struct Volume {
 
 impl Volume {
     pub fn new(dims: Dims, spacing: [f32; 3], samples: Samples) -> Self {
-        assert_eq!(
-            dims.len(),
-            samples.len(),
-            "samples do not match the dimensions"
-        );
-        Self {
-            dims,
-            spacing,
-            samples,
-        }
+        assert_eq!(dims.len(), samples.len(), "samples do not match the dimensions");
+        Self { dims, spacing, samples }
     }
 
     /// Nearest-neighbour upsampling by an integer factor on every axis (for
@@ -206,14 +189,6 @@ impl Volume {
             }
         }
         let f = factor as f32;
-        Volume::new(
-            out,
-            [
-                self.spacing[0] / f,
-                self.spacing[1] / f,
-                self.spacing[2] / f,
-            ],
-            self.samples.gather(&src),
-        )
+        Volume::new(out, [self.spacing[0] / f, self.spacing[1] / f, self.spacing[2] / f], self.samples.gather(&src))
     }
 }

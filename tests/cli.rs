@@ -7,7 +7,11 @@ use surfcast::volume::{Dims, Samples, Volume};
 
 fn surfcast(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 /// Two cubes (labels 1 and 2) in a 24^3 uint8 volume, and an intensity
@@ -48,7 +52,21 @@ fn render_writes_png_and_ids_with_negative_angles() {
     let (labels, _) = write_phantoms(dir.path());
     let out = dir.path().join("out.png");
     let ids = dir.path().join("ids.png");
-    let (code, _, err) = surfcast(&["render", &labels, "--tilt", "-30", "--spin", "-10", "--size", "96", "-o", out.to_str().unwrap(), "--ids", ids.to_str().unwrap(), "--cpu"]);
+    let (code, _, err) = surfcast(&[
+        "render",
+        &labels,
+        "--tilt",
+        "-30",
+        "--spin",
+        "-10",
+        "--size",
+        "96",
+        "-o",
+        out.to_str().unwrap(),
+        "--ids",
+        ids.to_str().unwrap(),
+        "--cpu",
+    ]);
     assert_eq!(code, 0, "{err}");
     for stage in ["read", "normals", "render", "write"] {
         assert!(err.contains(stage), "stage {stage} missing from: {err}");
@@ -60,12 +78,29 @@ fn render_writes_png_and_ids_with_negative_angles() {
     assert!(id_values.contains(&1) && id_values.contains(&2));
     assert!(id_values.iter().all(|&i| i <= 2));
     // --hide removes the label from the id image.
-    let (code, _, err) = surfcast(&["render", &labels, "--spin", "-10", "--size", "64", "--hide", "2", "-o", out.to_str().unwrap(), "--ids", ids.to_str().unwrap()]);
+    let (code, _, err) = surfcast(&[
+        "render",
+        &labels,
+        "--spin",
+        "-10",
+        "--size",
+        "64",
+        "--hide",
+        "2",
+        "-o",
+        out.to_str().unwrap(),
+        "--ids",
+        ids.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     let (_, _, id_values) = read_ids(&ids);
     assert!(id_values.contains(&1) && !id_values.contains(&2));
     // No temporary files are left beside the outputs.
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
     assert!(leftovers.is_empty());
 }
 
@@ -93,9 +128,35 @@ fn threshold_scene_and_info() {
     let out = dir.path().join("o.png");
     let o = out.to_str().unwrap();
     // Thresholds 50,150 on the intensity reproduce the label map.
-    let (code, _, err) = surfcast(&["render", &ct, "--threshold", "50,150", "--size", "64", "-o", o, "--ids", ids_a.to_str().unwrap(), "--normals", "scene"]);
+    let (code, _, err) = surfcast(&[
+        "render",
+        &ct,
+        "--threshold",
+        "50,150",
+        "--size",
+        "64",
+        "-o",
+        o,
+        "--ids",
+        ids_a.to_str().unwrap(),
+        "--normals",
+        "scene",
+    ]);
     assert_eq!(code, 0, "{err}");
-    let (code, _, err) = surfcast(&["render", &labels, "--scene", &ct, "--normals", "scene", "--size", "64", "-o", o, "--ids", ids_b.to_str().unwrap()]);
+    let (code, _, err) = surfcast(&[
+        "render",
+        &labels,
+        "--scene",
+        &ct,
+        "--normals",
+        "scene",
+        "--size",
+        "64",
+        "-o",
+        o,
+        "--ids",
+        ids_b.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(read_ids(&ids_a).2, read_ids(&ids_b).2);
     let (code, stdout, _) = surfcast(&["info", &labels]);
@@ -134,8 +195,15 @@ fn bad_input_gives_one_clear_error_line() {
     assert_clean_error(&["render", &labels, "-o", "/nonexistent-dir/out.png", "--cpu"], &["/nonexistent-dir/out.png"]);
     // A scene of another size.
     let small = dir.path().join("small.scn");
-    scn::write(std::fs::File::create(&small).unwrap(), &Volume::new(Dims::new(4, 4, 4), [1.0; 3], Samples::U8(vec![0; 64]))).unwrap();
-    assert_clean_error(&["render", &labels, "--scene", small.to_str().unwrap(), "-o", o], &["small.scn", "4 x 4 x 4", "24 x 24 x 24"]);
+    scn::write(
+        std::fs::File::create(&small).unwrap(),
+        &Volume::new(Dims::new(4, 4, 4), [1.0; 3], Samples::U8(vec![0; 64])),
+    )
+    .unwrap();
+    assert_clean_error(
+        &["render", &labels, "--scene", small.to_str().unwrap(), "-o", o],
+        &["small.scn", "4 x 4 x 4", "24 x 24 x 24"],
+    );
     assert_clean_error(&["render", &labels, "--threshold", "5,abc", "-o", o], &["abc"]);
     assert_clean_error(&["render", &labels, "--threshold", "5,2", "-o", o], &["increase"]);
 }

@@ -30,11 +30,8 @@ fn check_ball(spacing: [f32; 3], params: RenderParams, method: NormalMethod) {
     let s = Vec3::from(spacing);
     let c_mm = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * s * 0.5;
     let r_mm = 64.0 * spacing[0];
-    let lv = phantom(n, spacing, |x, y, z| {
-        ((Vec3::new(x, y, z) * s - c_mm).length() < r_mm) as u16
-    });
-    let intensity = (method == NormalMethod::Scene)
-        .then(|| lv.labels.iter().map(|&l| l as f32 * 1000.0).collect());
+    let lv = phantom(n, spacing, |x, y, z| ((Vec3::new(x, y, z) * s - c_mm).length() < r_mm) as u16);
+    let intensity = (method == NormalMethod::Scene).then(|| lv.labels.iter().map(|&l| l as f32 * 1000.0).collect());
     let scene = scene_of(lv, method, intensity);
     let g = scene.geometry(&params);
     for (who, frame) in both(&scene, &params) {
@@ -62,8 +59,7 @@ fn check_ball(spacing: [f32; 3], params: RenderParams, method: NormalMethod) {
                 let h = (r_mm * r_mm - r2).sqrt();
                 let t_hit = tc - h;
                 let cos = h / r_mm;
-                let expected =
-                    255.0 * phong(cos, t_hit * g.depth_scale, &params.shading).clamp(0.0, 1.0);
+                let expected = 255.0 * phong(cos, t_hit * g.depth_scale, &params.shading).clamp(0.0, 1.0);
                 let got = frame.rgba[px * 4] as f32;
                 let err = (got - expected).abs();
                 signed += (got - expected) as f64;
@@ -77,68 +73,35 @@ fn check_ball(spacing: [f32; 3], params: RenderParams, method: NormalMethod) {
         }
         let mean = sum / count as f64;
         eprintln!("{who} ball {spacing:?} {method}: {count} px, mean |err| {mean:.2}, worst {worst:.1}, over 8: {over8}, bias {:.2}, silhouette misses {silhouette_miss}", signed / count as f64);
-        assert_eq!(
-            silhouette_miss, 0,
-            "{who}: hit/miss wrong away from the silhouette"
-        );
+        assert_eq!(silhouette_miss, 0, "{who}: hit/miss wrong away from the silhouette");
         // Voxel normals carry a few degrees of staircase noise, which the
         // sharp specular term turns into a few grey levels; a wrong formula,
         // depth ramp or normal shows as a bias or a large mean.
         let bias = signed / count as f64;
         assert!(bias.abs() < 1.0, "{who}: biased by {bias} grey levels");
         assert!(mean < 3.5, "{who}: mean error {mean}");
-        assert!(
-            (over8 as f64) < 0.05 * count as f64,
-            "{who}: {over8} of {count} pixels off by more than 8"
-        );
+        assert!((over8 as f64) < 0.05 * count as f64, "{who}: {over8} of {count} pixels off by more than 8");
     }
 }
 
 #[test]
 fn ball_matches_the_analytic_sphere() {
     check_ball([1.0; 3], RenderParams::default(), NormalMethod::Object);
-    check_ball(
-        [1.0; 3],
-        RenderParams {
-            tilt_deg: 30.0,
-            spin_deg: -50.0,
-            ..Default::default()
-        },
-        NormalMethod::Object,
-    );
+    check_ball([1.0; 3], RenderParams { tilt_deg: 30.0, spin_deg: -50.0, ..Default::default() }, NormalMethod::Object);
 }
 
 #[test]
 fn ball_with_scene_normals_matches_the_analytic_sphere() {
-    check_ball(
-        [1.0; 3],
-        RenderParams {
-            tilt_deg: 60.0,
-            spin_deg: 20.0,
-            ..Default::default()
-        },
-        NormalMethod::Scene,
-    );
+    check_ball([1.0; 3], RenderParams { tilt_deg: 60.0, spin_deg: 20.0, ..Default::default() }, NormalMethod::Scene);
 }
 
 #[test]
 fn anisotropic_ball_is_round_and_shaded_right() {
     // 1 x 1 x 2 mm voxels: the ball must still be round on screen.
+    check_ball([1.0, 1.0, 2.0], RenderParams { tilt_deg: 90.0, ..Default::default() }, NormalMethod::Object);
     check_ball(
         [1.0, 1.0, 2.0],
-        RenderParams {
-            tilt_deg: 90.0,
-            ..Default::default()
-        },
-        NormalMethod::Object,
-    );
-    check_ball(
-        [1.0, 1.0, 2.0],
-        RenderParams {
-            tilt_deg: 45.0,
-            spin_deg: 30.0,
-            ..Default::default()
-        },
+        RenderParams { tilt_deg: 45.0, spin_deg: 30.0, ..Default::default() },
         NormalMethod::Object,
     );
 }
@@ -160,19 +123,13 @@ fn nearer_object_wins_and_hiding_reveals_the_one_behind() {
     let centre = |f: &Frame| f.ids[(g.height / 2 * g.width + g.width / 2) as usize];
     for (who, f) in both(&scene, &p) {
         assert_eq!(centre(&f), 1, "{who}: the near object must be in front");
-        assert!(
-            !f.ids.contains(&2),
-            "{who}: the far object is fully hidden behind the near one"
-        );
+        assert!(!f.ids.contains(&2), "{who}: the far object is fully hidden behind the near one");
     }
     scene.objects.hide(&[1]);
     scene.objects_changed();
     for (who, f) in both(&scene, &p) {
         assert_eq!(centre(&f), 2, "{who}: hiding 1 reveals 2");
-        assert!(
-            !f.ids.contains(&1),
-            "{who}: a hidden object must not be drawn"
-        );
+        assert!(!f.ids.contains(&1), "{who}: a hidden object must not be drawn");
     }
     // And the near object is brighter (depth shading).
     scene.objects.set_all_visible(true);
@@ -210,16 +167,11 @@ fn assert_normals_point_out(scene: &Scene) {
                         let mut q = p;
                         q[a] += s;
                         let outside = q[a] < 0 || q[a] >= [d.nx, d.ny, d.nz][a] as i64;
-                        let other =
-                            outside || lv.get(q[0] as usize, q[1] as usize, q[2] as usize) != l;
+                        let other = outside || lv.get(q[0] as usize, q[1] as usize, q[2] as usize) != l;
                         other && n[a] * s as f32 > 1e-3
                     })
                 });
-                assert!(
-                    out,
-                    "normal {n:?} at {:?} does not point out of label {l}",
-                    [x, y, z]
-                );
+                assert!(out, "normal {n:?} at {:?} does not point out of label {l}", [x, y, z]);
                 checked += 1;
             }
         }
@@ -237,11 +189,7 @@ fn one_voxel_plate_has_no_holes() {
     let scene = scene_of(lv, NormalMethod::Object, None);
     assert_normals_point_out(&scene);
     for (tilt, spin) in [(90.0, -45.0), (90.0, -40.0), (80.0, -50.0), (90.0, 135.0)] {
-        let p = RenderParams {
-            tilt_deg: tilt,
-            spin_deg: spin,
-            ..Default::default()
-        };
+        let p = RenderParams { tilt_deg: tilt, spin_deg: spin, ..Default::default() };
         let g = scene.geometry(&p);
         for (who, f) in both(&scene, &p) {
             let mut holes = 0;
@@ -285,10 +233,7 @@ fn slab_touching_a_face_is_lit_on_that_face() {
     let d = scene.labels.dims;
     for (x, y) in [(5, 40), (20, 30), (42, 8)] {
         let n = decode_octahedral(scene.normals.encoded[d.index(x, y, 0)]);
-        assert!(
-            n.z < -0.99,
-            "face normal at ({x}, {y}, 0) is {n:?}, expected -z"
-        );
+        assert!(n.z < -0.99, "face normal at ({x}, {y}, 0) is {n:?}, expected -z");
     }
     let p = RenderParams::default();
     let g = scene.geometry(&p);
@@ -321,28 +266,16 @@ fn default_size_is_the_diagonal_and_size_keeps_everything_in_view() {
     let lv = phantom([30, 40, 50], [1.0; 3], |_, _, _| 1);
     let scene = scene_of(lv, NormalMethod::Object, None);
     let g = scene.geometry(&RenderParams::default());
-    assert_eq!(
-        g.width,
-        ((30f64 * 30.0 + 40.0 * 40.0 + 50.0 * 50.0).sqrt()).ceil() as u32
-    );
+    assert_eq!(g.width, ((30f64 * 30.0 + 40.0 * 40.0 + 50.0 * 50.0).sqrt()).ceil() as u32);
     // A full box seen from any angle at any size: no hit touches the image edge.
     for size in [64, 200] {
         for (tilt, spin) in [(0.0, 0.0), (35.0, 60.0), (90.0, 90.0), (-120.0, 10.0)] {
-            let p = RenderParams {
-                tilt_deg: tilt,
-                spin_deg: spin,
-                size: Some(size),
-                ..Default::default()
-            };
+            let p = RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(size), ..Default::default() };
             let f = cpu_render::render(&scene, &p, true);
             assert_eq!(f.width, size);
-            let edge_hits = (0..size)
-                .filter(|&i| f.ids[i as usize] != 0 || f.ids[((size - 1) * size + i) as usize] != 0)
-                .count();
-            assert_eq!(
-                edge_hits, 0,
-                "volume clipped at size {size}, tilt {tilt}, spin {spin}"
-            );
+            let edge_hits =
+                (0..size).filter(|&i| f.ids[i as usize] != 0 || f.ids[((size - 1) * size + i) as usize] != 0).count();
+            assert_eq!(edge_hits, 0, "volume clipped at size {size}, tilt {tilt}, spin {spin}");
             assert!(f.ids.iter().filter(|&&i| i == 1).count() as f64 > 0.1 * (size * size) as f64);
         }
     }

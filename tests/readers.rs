@@ -45,7 +45,8 @@ fn scn_round_trips_8_16_32_bits_plain_and_gzip() {
     for samples in [Samples::U8(u8s), Samples::U16(u16s), Samples::I32(i32s)] {
         let vol = Volume::new(dims, [0.5, 0.75, 1.5], samples);
         let bytes = scn_bytes(&vol);
-        for (format, data) in [(Format::Scn { gzip: false }, bytes.clone()), (Format::Scn { gzip: true }, gzip(&bytes))] {
+        for (format, data) in [(Format::Scn { gzip: false }, bytes.clone()), (Format::Scn { gzip: true }, gzip(&bytes))]
+        {
             let back = read_volume_bytes(&data, format, &limits()).unwrap();
             assert_eq!(back.dims, dims);
             assert_eq!(back.spacing, [0.5, 0.75, 1.5]);
@@ -133,11 +134,21 @@ fn marker_of(vol: &Volume) -> [usize; 3] {
 fn nifti_is_reoriented_to_lps() {
     let marker = [1, 2, 3];
     // RAS identity: i goes right, j anterior; LPS wants both reversed.
-    let v = read_volume_bytes(&marked_nifti([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]], marker), Format::Nifti { gzip: false }, &limits()).unwrap();
+    let v = read_volume_bytes(
+        &marked_nifti([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]], marker),
+        Format::Nifti { gzip: false },
+        &limits(),
+    )
+    .unwrap();
     assert_eq!(v.dims, Dims::new(4, 5, 6));
     assert_eq!(marker_of(&v), [4 - 1 - 1, 5 - 1 - 2, 3]);
     // Already LPS (x flipped, y flipped in RAS terms), anisotropic.
-    let v = read_volume_bytes(&marked_nifti([[-0.5, 0.0, 0.0, 0.0], [0.0, -2.0, 0.0, 0.0], [0.0, 0.0, 3.0, 0.0]], marker), Format::Nifti { gzip: true }.into_plain(), &limits()).unwrap();
+    let v = read_volume_bytes(
+        &marked_nifti([[-0.5, 0.0, 0.0, 0.0], [0.0, -2.0, 0.0, 0.0], [0.0, 0.0, 3.0, 0.0]], marker),
+        Format::Nifti { gzip: true }.into_plain(),
+        &limits(),
+    )
+    .unwrap();
     assert_eq!(marker_of(&v), marker);
     assert_eq!(v.spacing, [0.5, 2.0, 3.0]);
     // Permuted: i is superior, j is left, k is posterior (a sagittal-ish stack).
@@ -165,16 +176,20 @@ fn nifti_data_types_and_scaling() {
     let id = [[-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]];
     let vals: Vec<f32> = (0..8).map(|i| i as f32).collect();
     let f32_bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
-    let v = read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 16, &f32_bytes), Format::Nifti { gzip: false }, &limits()).unwrap();
+    let v =
+        read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 16, &f32_bytes), Format::Nifti { gzip: false }, &limits())
+            .unwrap();
     assert_eq!(v.samples, Samples::F32(vals.clone()));
     // Integer-valued floats are labels; fractional ones are not.
     assert_eq!(LabelVolume::from_volume(&v).unwrap().labels, (0..8).collect::<Vec<u16>>());
     let frac: Vec<u8> = vals.iter().flat_map(|v| (v + 0.5).to_le_bytes()).collect();
-    let v = read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 16, &frac), Format::Nifti { gzip: false }, &limits()).unwrap();
+    let v = read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 16, &frac), Format::Nifti { gzip: false }, &limits())
+        .unwrap();
     assert!(err_of(LabelVolume::from_volume(&v)).contains("not an integer"));
     // int16 with negative values and uint16.
     let i16s: Vec<u8> = (0..8i16).flat_map(|v| (v - 4).to_le_bytes()).collect();
-    let v = read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 4, &i16s), Format::Nifti { gzip: false }, &limits()).unwrap();
+    let v = read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 4, &i16s), Format::Nifti { gzip: false }, &limits())
+        .unwrap();
     assert_eq!(v.samples, Samples::I16((0..8).map(|v| v - 4).collect()));
     // scl_slope and scl_inter apply.
     let mut b = nifti::write_bytes([2, 2, 2], id, 2, &[0, 1, 2, 3, 4, 5, 6, 7]);

@@ -24,7 +24,14 @@ fn gpu_matches_cpu(scene: &surfcast::scene::Scene, what: &str) {
         let cpu = cpu_render::render(scene, &p, true);
         let gpu = r.render_frame(&ctx, scene, &p, true).unwrap();
         let d = compare(&gpu, &cpu);
-        eprintln!("{what} tilt {} spin {}: mean |diff| {:.4}, over 3: {:.4} %, ids differ {}", p.tilt_deg, p.spin_deg, d.mean_abs, d.frac_over_3 * 100.0, d.ids_differ);
+        eprintln!(
+            "{what} tilt {} spin {}: mean |diff| {:.4}, over 3: {:.4} %, ids differ {}",
+            p.tilt_deg,
+            p.spin_deg,
+            d.mean_abs,
+            d.frac_over_3 * 100.0,
+            d.ids_differ
+        );
         assert!(d.mean_abs <= 1.0, "{what}: mean difference {}", d.mean_abs);
         assert!(d.frac_over_3 <= 0.01, "{what}: {} % of pixels differ by more than 3", d.frac_over_3 * 100.0);
         assert!(gpu.ids.iter().filter(|&&i| i != 0).count() > 20_000, "{what}: the head is in view");
@@ -105,8 +112,14 @@ fn the_three_orientations_of_the_spec() {
         // x and y, 0.957/1.5 voxels in z); at 256 pixels it is larger.
         let scale = surfcast::view::default_size(scene.dims(), *s) as f64 / 256.0;
         let expect = |axis: usize| scale * s[0].min(s[2]) as f64 / s[axis] as f64;
-        assert!((sc - col_sign * expect(col_axis)).abs() < 0.02, "tilt {tilt} spin {spin}: columns move axis {col_axis} by {sc} voxels a pixel");
-        assert!((sr - row_sign * expect(row_axis)).abs() < 0.02, "tilt {tilt} spin {spin}: rows move axis {row_axis} by {sr} voxels a pixel");
+        assert!(
+            (sc - col_sign * expect(col_axis)).abs() < 0.02,
+            "tilt {tilt} spin {spin}: columns move axis {col_axis} by {sc} voxels a pixel"
+        );
+        assert!(
+            (sr - row_sign * expect(row_axis)).abs() < 0.02,
+            "tilt {tilt} spin {spin}: rows move axis {row_axis} by {sr} voxels a pixel"
+        );
     }
     // Anatomy, not just axes: in the front view the nose is the nearest
     // point and lies in the middle columns, in the lower half of the head.

@@ -10,7 +10,8 @@ fn every_wgsl_file_validates() {
             continue;
         }
         let src = std::fs::read_to_string(&path).unwrap();
-        let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
@@ -21,6 +22,7 @@ fn every_wgsl_file_validates() {
 
 #[test]
 fn the_renderer_uses_the_shader_on_disk() {
-    let on_disk = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render.wgsl")).unwrap();
+    let on_disk =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render.wgsl")).unwrap();
     assert_eq!(surfcast::gpu::renderer::SHADER_SOURCE, on_disk);
 }

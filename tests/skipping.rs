@@ -10,7 +10,16 @@ use surfcast::scene::Scene;
 use surfcast::view::RenderParams;
 
 fn angles() -> Vec<(f32, f32)> {
-    vec![(0.0, 0.0), (90.0, 0.0), (90.0, 90.0), (45.0, 45.0), (33.3, -71.7), (-120.0, 17.0), (90.0, 45.0), (12.5, 180.0)]
+    vec![
+        (0.0, 0.0),
+        (90.0, 0.0),
+        (90.0, 90.0),
+        (45.0, 45.0),
+        (33.3, -71.7),
+        (-120.0, 17.0),
+        (90.0, 45.0),
+        (12.5, 180.0),
+    ]
 }
 
 fn assert_identical(scene: &Scene, what: &str, size: u32) {
@@ -40,7 +49,9 @@ fn assert_identical(scene: &Scene, what: &str, size: u32) {
 fn speckle(n: [usize; 3], density: u32) -> surfcast::labels::LabelVolume {
     phantom(n, [1.0; 3], |x, y, z| {
         // A hash of the voxel position, as a stateless random source.
-        let mut h = (x as u32).wrapping_mul(73_856_093) ^ (y as u32).wrapping_mul(19_349_663) ^ (z as u32).wrapping_mul(83_492_791);
+        let mut h = (x as u32).wrapping_mul(73_856_093)
+            ^ (y as u32).wrapping_mul(19_349_663)
+            ^ (z as u32).wrapping_mul(83_492_791);
         h ^= h >> 13;
         h = h.wrapping_mul(0x5bd1_e995);
         h ^= h >> 15;

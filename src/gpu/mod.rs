@@ -8,8 +8,7 @@ use anyhow::{anyhow, bail, Result};
 use std::sync::{Arc, Mutex};
 
 /// What to install when no adapter is found.
-pub const NO_ADAPTER_HELP: &str =
-    "no usable GPU adapter with compute support was found; install a Vulkan driver \
+pub const NO_ADAPTER_HELP: &str = "no usable GPU adapter with compute support was found; install a Vulkan driver \
 (on Debian or Ubuntu, the software one: `sudo apt-get install mesa-vulkan-drivers libvulkan1`)";
 
 /// A device and queue, with a record of errors reported outside any scope.
@@ -24,8 +23,7 @@ pub struct GpuContext {
 /// Backends to try: `WGPU_BACKEND` if set, else Vulkan (and Metal/DX12 on
 /// their platforms). GL is left out: lavapipe's GL has no compute.
 pub fn backends() -> wgpu::Backends {
-    wgpu::Backends::from_env()
-        .unwrap_or(wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12)
+    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12)
 }
 
 impl GpuContext {
@@ -40,14 +38,9 @@ impl GpuContext {
         }))
         .map_err(|e| anyhow!("{NO_ADAPTER_HELP} ({e})"))?;
         let info = adapter.get_info();
-        let (device, queue) =
-            pollster::block_on(adapter.request_device(&device_descriptor(&adapter)))
-                .map_err(|e| anyhow!("cannot open the GPU device {}: {e}", info.name))?;
-        Ok(Self::from_device(
-            device,
-            queue,
-            format!("{} ({:?})", info.name, info.backend),
-        ))
+        let (device, queue) = pollster::block_on(adapter.request_device(&device_descriptor(&adapter)))
+            .map_err(|e| anyhow!("cannot open the GPU device {}: {e}", info.name))?;
+        Ok(Self::from_device(device, queue, format!("{} ({:?})", info.name, info.backend)))
     }
 
     /// Wraps a device created elsewhere (eframe's, in the viewer).
@@ -60,17 +53,10 @@ impl GpuContext {
         let lost = errors.clone();
         device.set_device_lost_callback(move |reason, msg| {
             if reason != wgpu::DeviceLostReason::Destroyed {
-                lost.lock()
-                    .unwrap()
-                    .push(format!("GPU device lost ({reason:?}): {msg}"));
+                lost.lock().unwrap().push(format!("GPU device lost ({reason:?}): {msg}"));
             }
         });
-        Self {
-            device,
-            queue,
-            adapter,
-            errors,
-        }
+        Self { device, queue, adapter, errors }
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes and fails
@@ -100,9 +86,7 @@ impl GpuContext {
 
     /// Waits for all submitted work.
     pub fn wait(&self) -> Result<()> {
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| anyhow!("GPU wait failed: {e}"))?;
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU wait failed: {e}"))?;
         self.check("waiting for the GPU")
     }
 }

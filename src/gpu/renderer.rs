@@ -5,7 +5,7 @@
 
 use super::GpuContext;
 use crate::frame::Frame;
-use crate::occupancy::{COARSE_SHIFT, FINE_SHIFT};
+use crate::occupancy::BLOCK_SHIFT;
 use crate::scene::Scene;
 use crate::view::{RenderParams, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use anyhow::{bail, Result};
@@ -32,6 +32,7 @@ pub struct Uniforms {
     box_hi: [i32; 4],
     image: [u32; 4],
     blocks: [u32; 4],
+    region: [u32; 4],
 }
 
 impl Uniforms {
@@ -41,6 +42,7 @@ impl Uniforms {
         let s = &params.shading;
         // With nothing visible, an empty box makes every ray miss at once.
         let (lo, hi) = scene.occupancy.visible_box.unwrap_or(([1; 3], [0; 3]));
+        let bd = scene.occupancy.block_dims;
         Self {
             origin: v4(g.origin),
             du: v4(g.du),
@@ -49,25 +51,25 @@ impl Uniforms {
             inv_dir: v4(g.inv_dir),
             to_viewer: v4(g.to_viewer),
             shading: [s.ka, s.kd, s.ks, s.ns],
-            depth: [
-                g.depth_scale,
-                DEPTH_MIN,
-                s.depth as u32 as f32,
-                AMBIENT_LIGHT,
-            ],
+            depth: [g.depth_scale, DEPTH_MIN, s.depth as u32 as f32, AMBIENT_LIGHT],
             dims: i4(g.dims),
             step: i4(g.step),
             box_lo: i4(lo),
             box_hi: i4(hi),
-            image: [
-                g.width,
-                g.height,
-                skip as u32,
-                (g.dims[0] + g.dims[1] + g.dims[2]) as u32 + 8,
-            ],
-            blocks: [FINE_SHIFT, COARSE_SHIFT, 0, 0],
+            image: [g.width, g.height, skip as u32, (g.dims[0] + g.dims[1] + g.dims[2]) as u32 + 8],
+            blocks: [BLOCK_SHIFT, bd[0] as u32, bd[1] as u32, 0],
+            region: region(g, scene, skip),
         }
     }
+}
+
+/// The pixels to dispatch: with skipping, those whose rays can meet the
+/// visible objects' box (the rest is background); else the whole image.
+fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
+    if !skip {
+        return [0, 0, g.width, g.height];
+    }
+    scene.occupancy.visible_box.and_then(|(lo, hi)| g.screen_rect(lo, hi)).unwrap_or([0; 4])
 }
 
 /// Output textures and read-back buffers for one image size.
@@ -81,16 +83,16 @@ struct Targets {
     color_readback: wgpu::Buffer,
     ids_readback: wgpu::Buffer,
     padded_row: u32,
+    /// Opaque black colour rows and zero id rows, `padded_row` apart.
+    background: wgpu::Buffer,
+    zeros: wgpu::Buffer,
 }
 
 /// Textures a scene lives in on the GPU.
 struct SceneTextures {
     label: wgpu::TextureView,
     normal: wgpu::TextureView,
-    fine: wgpu::Texture,
-    fine_view: wgpu::TextureView,
-    coarse: wgpu::Texture,
-    coarse_view: wgpu::TextureView,
+    distance: wgpu::Buffer,
     objects: wgpu::Buffer,
     bytes: u64,
 }
@@ -111,10 +113,19 @@ fn texture_entry(
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Texture {
-            sample_type,
-            view_dimension: dim,
-            multisampled: false,
+        ty: wgpu::BindingType::Texture { sample_type, view_dimension: dim, multisampled: false },
+        count: None,
+    }
+}
+
+fn storage_buffer_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only: true },
+            has_dynamic_offset: false,
+            min_binding_size: None,
         },
         count: None,
     }
@@ -141,11 +152,7 @@ fn upload_3d(
     texel_bytes: u32,
     data: &[u8],
 ) -> wgpu::Texture {
-    let size = wgpu::Extent3d {
-        width: dims[0] as u32,
-        height: dims[1] as u32,
-        depth_or_array_layers: dims[2] as u32,
-    };
+    let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some(label),
         size,
@@ -160,18 +167,8 @@ fn upload_3d(
     texture
 }
 
-fn write_3d(
-    ctx: &GpuContext,
-    texture: &wgpu::Texture,
-    dims: [usize; 3],
-    texel_bytes: u32,
-    data: &[u8],
-) {
-    let size = wgpu::Extent3d {
-        width: dims[0] as u32,
-        height: dims[1] as u32,
-        depth_or_array_layers: dims[2] as u32,
-    };
+fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, dims: [usize; 3], texel_bytes: u32, data: &[u8]) {
+    let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
     // Upload a slab of slices at a time to bound the staging memory.
     let slice_bytes = dims[0] * dims[1] * texel_bytes as usize;
     let slices_per_write = ((64usize << 20) / slice_bytes.max(1)).max(1);
@@ -182,11 +179,7 @@ fn write_3d(
             wgpu::TexelCopyTextureInfo {
                 texture,
                 mip_level: 0,
-                origin: wgpu::Origin3d {
-                    x: 0,
-                    y: 0,
-                    z: z as u32,
-                },
+                origin: wgpu::Origin3d { x: 0, y: 0, z: z as u32 },
                 aspect: wgpu::TextureAspect::All,
             },
             &data[z * slice_bytes..(z + n) * slice_bytes],
@@ -195,12 +188,22 @@ fn write_3d(
                 bytes_per_row: Some(dims[0] as u32 * texel_bytes),
                 rows_per_image: Some(dims[1] as u32),
             },
-            wgpu::Extent3d {
-                depth_or_array_layers: n as u32,
-                ..size
-            },
+            wgpu::Extent3d { depth_or_array_layers: n as u32, ..size },
         );
         z += n;
+    }
+}
+
+/// Writes bytes to a buffer, padded with zeros to a multiple of four.
+fn write_padded(ctx: &GpuContext, buffer: &wgpu::Buffer, bytes: &[u8]) {
+    let whole = bytes.len() / 4 * 4;
+    if whole > 0 {
+        ctx.queue.write_buffer(buffer, 0, &bytes[..whole]);
+    }
+    if whole < bytes.len() {
+        let mut tail = [0u8; 4];
+        tail[..bytes.len() - whole].copy_from_slice(&bytes[whole..]);
+        ctx.queue.write_buffer(buffer, whole as u64, &tail);
     }
 }
 
@@ -242,20 +245,10 @@ impl GpuRenderer {
                 },
                 texture_entry(1, S::Uint, D::D3),
                 texture_entry(2, S::Float { filterable: false }, D::D3),
-                texture_entry(3, S::Uint, D::D3),
-                texture_entry(4, S::Uint, D::D3),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 5,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: true },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                storage_entry(6, wgpu::TextureFormat::Rgba8Unorm),
-                storage_entry(7, wgpu::TextureFormat::R32Uint),
+                storage_buffer_entry(3),
+                storage_buffer_entry(4),
+                storage_entry(5, wgpu::TextureFormat::Rgba8Unorm),
+                storage_entry(6, wgpu::TextureFormat::R32Uint),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -278,13 +271,7 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         let scene = Self::upload_scene(ctx, scene);
-        Self {
-            pipeline,
-            layout,
-            uniforms,
-            scene,
-            targets: None,
-        }
+        Self { pipeline, layout, uniforms, scene, targets: None }
     }
 
     fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
@@ -292,57 +279,21 @@ impl GpuRenderer {
         let labels = &scene.labels.labels;
         let (label_tex, label_bytes) = if scene.labels.max_label <= 255 {
             let bytes: Vec<u8> = labels.iter().map(|&l| l as u8).collect();
-            (
-                upload_3d(
-                    ctx,
-                    "label_texture",
-                    dims,
-                    wgpu::TextureFormat::R8Uint,
-                    1,
-                    &bytes,
-                ),
-                bytes.len() as u64,
-            )
+            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R8Uint, 1, &bytes), bytes.len() as u64)
         } else {
             let bytes: &[u8] = bytemuck::cast_slice(labels);
-            (
-                upload_3d(
-                    ctx,
-                    "label_texture",
-                    dims,
-                    wgpu::TextureFormat::R16Uint,
-                    2,
-                    bytes,
-                ),
-                bytes.len() as u64,
-            )
+            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R16Uint, 2, bytes), bytes.len() as u64)
         };
         let normal_bytes: &[u8] = bytemuck::cast_slice(&scene.normals.encoded);
-        let normal_tex = upload_3d(
-            ctx,
-            "normal_texture",
-            dims,
-            wgpu::TextureFormat::Rg8Snorm,
-            2,
-            normal_bytes,
-        );
+        let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_bytes);
         let occ = &scene.occupancy;
-        let fine = upload_3d(
-            ctx,
-            "occupancy_fine",
-            occ.fine_dims,
-            wgpu::TextureFormat::R8Uint,
-            1,
-            &occ.fine,
-        );
-        let coarse = upload_3d(
-            ctx,
-            "occupancy_coarse",
-            occ.coarse_dims,
-            wgpu::TextureFormat::R8Uint,
-            1,
-            &occ.coarse,
-        );
+        let distance = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("block_distance"),
+            size: occ.distance.len().next_multiple_of(4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        write_padded(ctx, &distance, &occ.distance);
         let packed = scene.packed_objects();
         let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("objects"),
@@ -350,21 +301,10 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        ctx.queue
-            .write_buffer(&objects, 0, bytemuck::cast_slice(packed));
-        let bytes =
-            label_bytes + normal_bytes.len() as u64 + (occ.fine.len() + occ.coarse.len()) as u64;
+        ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
+        let bytes = label_bytes + normal_bytes.len() as u64 + occ.distance.len() as u64;
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
-        SceneTextures {
-            label: view(&label_tex),
-            normal: view(&normal_tex),
-            fine_view: view(&fine),
-            coarse_view: view(&coarse),
-            fine,
-            coarse,
-            objects,
-            bytes,
-        }
+        SceneTextures { label: view(&label_tex), normal: view(&normal_tex), distance, objects, bytes }
     }
 
     /// Bytes of GPU textures holding the scene.
@@ -375,40 +315,28 @@ impl GpuRenderer {
     /// Re-uploads colours, visibility and occupancy after the object table
     /// changed (call [`Scene::objects_changed`] first).
     pub fn update_objects(&self, ctx: &GpuContext, scene: &Scene) {
-        ctx.queue.write_buffer(
-            &self.scene.objects,
-            0,
-            bytemuck::cast_slice(scene.packed_objects()),
-        );
+        ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
         let occ = &scene.occupancy;
-        write_3d(ctx, &self.scene.fine, occ.fine_dims, 1, &occ.fine);
-        write_3d(ctx, &self.scene.coarse, occ.coarse_dims, 1, &occ.coarse);
+        write_padded(ctx, &self.scene.distance, &occ.distance);
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
-        if self
-            .targets
-            .as_ref()
-            .is_some_and(|t| (t.width, t.height) == (width, height))
-        {
+        if self.targets.as_ref().is_some_and(|t| (t.width, t.height) == (width, height)) {
             return;
         }
         let device = &ctx.device;
         let make = |label, format| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
+                size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
                 format,
                 usage: wgpu::TextureUsages::STORAGE_BINDING
                     | wgpu::TextureUsages::TEXTURE_BINDING
-                    | wgpu::TextureUsages::COPY_SRC,
+                    | wgpu::TextureUsages::COPY_SRC
+                    | wgpu::TextureUsages::COPY_DST,
                 view_formats: &[],
             })
         };
@@ -421,42 +349,16 @@ impl GpuRenderer {
             label: Some("surfcast bind group"),
             layout: &self.layout,
             entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.uniforms.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&s.label),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(&s.normal),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::TextureView(&s.fine_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: wgpu::BindingResource::TextureView(&s.coarse_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 5,
-                    resource: s.objects.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 6,
-                    resource: wgpu::BindingResource::TextureView(&color_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 7,
-                    resource: wgpu::BindingResource::TextureView(&ids_view),
-                },
+                wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&s.label) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&s.normal) },
+                wgpu::BindGroupEntry { binding: 3, resource: s.distance.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: s.objects.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
+                wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
             ],
         });
-        let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let readback = |label| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -465,9 +367,28 @@ impl GpuRenderer {
                 mapped_at_creation: false,
             })
         };
+        // Background to copy in where the dispatch does not reach: opaque
+        // black, and label 0.
+        let mut black = vec![0u8; padded_row as usize * height as usize];
+        black.chunks_exact_mut(4).for_each(|p| p[3] = 255);
+        let background = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("background"),
+            size: black.len() as u64,
+            usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue.write_buffer(&background, 0, &black);
+        let zeros = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("zero ids"),
+            size: black.len() as u64,
+            usage: wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
         self.targets = Some(Targets {
             width,
             height,
+            background,
+            zeros,
             color_readback: readback("color readback"),
             ids_readback: readback("ids readback"),
             color,
@@ -491,26 +412,35 @@ impl GpuRenderer {
         let g = scene.geometry(params);
         self.ensure_targets(ctx, g.width, g.height);
         let u = Uniforms::new(&g, params, scene, skip);
-        ctx.queue
-            .write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
+        ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.as_ref().expect("targets were just made");
+        let r = u.region;
+        if r != [0, 0, g.width, g.height] {
+            let extent = wgpu::Extent3d { width: g.width, height: g.height, depth_or_array_layers: 1 };
+            let layout =
+                wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(t.padded_row), rows_per_image: None };
+            for (buffer, texture) in [(&t.background, &t.color), (&t.zeros, &t.ids)] {
+                encoder.copy_buffer_to_texture(
+                    wgpu::TexelCopyBufferInfo { buffer, layout },
+                    texture.as_image_copy(),
+                    extent,
+                );
+            }
+        }
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some("surfcast render"),
             timestamp_writes: None,
         });
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &t.bind_group, &[]);
-        pass.dispatch_workgroups(g.width.div_ceil(WORKGROUP), g.height.div_ceil(WORKGROUP), 1);
+        let (w, h) = (r[2] - r[0], r[3] - r[1]);
+        if w > 0 && h > 0 {
+            pass.dispatch_workgroups(w.div_ceil(WORKGROUP), h.div_ceil(WORKGROUP), 1);
+        }
     }
 
     /// Renders a frame and waits for the GPU, without reading it back.
-    pub fn render(
-        &mut self,
-        ctx: &GpuContext,
-        scene: &Scene,
-        params: &RenderParams,
-        skip: bool,
-    ) -> Result<()> {
+    pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, params: &RenderParams, skip: bool) -> Result<()> {
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         self.encode(ctx, &mut encoder, scene, params, skip);
         ctx.queue.submit([encoder.finish()]);
@@ -524,15 +454,9 @@ impl GpuRenderer {
 
     /// Copies the last frame back into `frame` (resized if needed).
     pub fn read_back(&self, ctx: &GpuContext, frame: &mut Frame) -> Result<()> {
-        let Some(t) = &self.targets else {
-            bail!("nothing has been rendered yet")
-        };
+        let Some(t) = &self.targets else { bail!("nothing has been rendered yet") };
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        let extent = wgpu::Extent3d {
-            width: t.width,
-            height: t.height,
-            depth_or_array_layers: 1,
-        };
+        let extent = wgpu::Extent3d { width: t.width, height: t.height, depth_or_array_layers: 1 };
         for (tex, buf) in [(&t.color, &t.color_readback), (&t.ids, &t.ids_readback)] {
             encoder.copy_texture_to_buffer(
                 tex.as_image_copy(),
@@ -561,18 +485,13 @@ impl GpuRenderer {
                 .color_readback
                 .get_mapped_range(..)
                 .map_err(|e| anyhow::anyhow!("cannot map the colour read-back: {e}"))?;
-            let ids = t
-                .ids_readback
-                .get_mapped_range(..)
-                .map_err(|e| anyhow::anyhow!("cannot map the id read-back: {e}"))?;
+            let ids =
+                t.ids_readback.get_mapped_range(..).map_err(|e| anyhow::anyhow!("cannot map the id read-back: {e}"))?;
             for y in 0..t.height as usize {
                 let src = y * t.padded_row as usize;
                 frame.rgba[y * row..(y + 1) * row].copy_from_slice(&color[src..src + row]);
                 let id_row: &[u32] = bytemuck::cast_slice(&ids[src..src + row]);
-                for (d, &s) in frame.ids[y * t.width as usize..(y + 1) * t.width as usize]
-                    .iter_mut()
-                    .zip(id_row)
-                {
+                for (d, &s) in frame.ids[y * t.width as usize..(y + 1) * t.width as usize].iter_mut().zip(id_row) {
                     *d = s as u16;
                 }
             }

@@ -26,10 +26,7 @@ pub fn read_color_table(path: &Path) -> Result<Vec<LabelEntry>> {
             bail!("{len} bytes is too large for a colour table");
         }
         let bytes = std::fs::read(path).context("cannot read")?;
-        if path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("lut"))
-        {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("lut")) {
             let names_path = path.with_extension("txt");
             let names = match std::fs::read(&names_path) {
                 Ok(text) => parse_names(&String::from_utf8_lossy(&text)),
@@ -55,9 +52,7 @@ pub fn parse_itksnap(text: &str) -> Result<Vec<LabelEntry>> {
         let (fields, name) = match line.find('"') {
             Some(q) => {
                 let rest = &line[q + 1..];
-                let end = rest
-                    .find('"')
-                    .ok_or_else(|| bad("unterminated label name"))?;
+                let end = rest.find('"').ok_or_else(|| bad("unterminated label name"))?;
                 (&line[..q], Some(rest[..end].to_string()))
             }
             None => (line, None),
@@ -82,12 +77,7 @@ pub fn parse_itksnap(text: &str) -> Result<Vec<LabelEntry>> {
             Some(v) => v.parse::<f32>().map_err(|_| bad("bad visibility"))? != 0.0,
             None => true,
         };
-        out.push(LabelEntry {
-            label,
-            name,
-            color,
-            visible,
-        });
+        out.push(LabelEntry { label, name, color, visible });
     }
     Ok(out)
 }
@@ -107,20 +97,13 @@ pub fn parse_names(text: &str) -> Vec<(u32, String)> {
 /// Parses a 768-byte MRIcron `.lut`; entry 0 (background) is skipped.
 pub fn parse_mricron_lut(bytes: &[u8], names: &[(u32, String)]) -> Result<Vec<LabelEntry>> {
     if bytes.len() != 768 {
-        bail!(
-            "an MRIcron .lut holds 768 bytes (256 red, green, blue), this one has {}",
-            bytes.len()
-        );
+        bail!("an MRIcron .lut holds 768 bytes (256 red, green, blue), this one has {}", bytes.len());
     }
     Ok((1..256u32)
         .map(|i| LabelEntry {
             label: i,
             name: names.iter().find(|(k, _)| *k == i).map(|(_, n)| n.clone()),
-            color: [
-                bytes[i as usize],
-                bytes[256 + i as usize],
-                bytes[512 + i as usize],
-            ],
+            color: [bytes[i as usize], bytes[256 + i as usize], bytes[512 + i as usize]],
             visible: true,
         })
         .collect())

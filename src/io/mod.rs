@@ -21,10 +21,7 @@ pub enum Format {
 
 impl Format {
     pub fn from_path(path: &Path) -> Result<Format> {
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().to_lowercase())
-            .unwrap_or_default();
+        let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
         Ok(if name.ends_with(".scn") {
             Format::Scn { gzip: false }
         } else if name.ends_with(".scn.gz") {
@@ -80,8 +77,7 @@ pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, exact: bool) -> Res
     let got = (&mut r)
         .take(expected)
         .read_to_end(&mut data)
-        .context("cannot read voxel data (corrupt or truncated compressed stream?)")?
-        as u64;
+        .context("cannot read voxel data (corrupt or truncated compressed stream?)")? as u64;
     if got < expected {
         bail!("file is truncated: the header promises {expected} bytes of voxel data, only {got} are there");
     }

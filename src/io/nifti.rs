@@ -102,10 +102,7 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
     let datatype = f.i16(70);
     let Some(&(_, _, bpv)) = SUPPORTED_TYPES.iter().find(|t| t.0 == datatype) else {
         let names: Vec<&str> = SUPPORTED_TYPES.iter().map(|t| t.1).collect();
-        bail!(
-            "unsupported NIfTI datatype code {datatype} (supported: {})",
-            names.join(", ")
-        );
+        bail!("unsupported NIfTI datatype code {datatype} (supported: {})", names.join(", "));
     };
     let (_, _) = Dims::checked(sides, bpv, limits)?;
     let qfac = if f.f32(76) < 0.0 { -1.0 } else { 1.0 };
@@ -119,14 +116,7 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
     let qform_code = f.i16(252);
     let sform_code = f.i16(254);
     let affine = if sform_code > 0 {
-        let row = |at: usize| {
-            [
-                f.f32(at) as f64,
-                f.f32(at + 4) as f64,
-                f.f32(at + 8) as f64,
-                f.f32(at + 12) as f64,
-            ]
-        };
+        let row = |at: usize| [f.f32(at) as f64, f.f32(at + 4) as f64, f.f32(at + 8) as f64, f.f32(at + 12) as f64];
         [row(280), row(296), row(312)]
     } else if qform_code > 0 {
         check_spacing(pixdim)?;
@@ -140,11 +130,7 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
         // "Method 1" of the NIfTI standard: scale only.
         check_spacing(pixdim)?;
         let p = pixdim.map(|p| p as f64);
-        [
-            [p[0], 0.0, 0.0, 0.0],
-            [0.0, p[1], 0.0, 0.0],
-            [0.0, 0.0, p[2], 0.0],
-        ]
+        [[p[0], 0.0, 0.0, 0.0], [0.0, p[1], 0.0, 0.0], [0.0, 0.0, p[2], 0.0]]
     };
     if affine.iter().flatten().any(|v| !v.is_finite()) {
         bail!("bad NIfTI header: the voxel-to-world transform is not finite");
@@ -162,30 +148,13 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
     })
 }
 
-fn quaternion_affine(
-    bcd: [f64; 3],
-    offset: [f64; 3],
-    pixdim: [f64; 3],
-    qfac: f64,
-) -> [[f64; 4]; 3] {
+fn quaternion_affine(bcd: [f64; 3], offset: [f64; 3], pixdim: [f64; 3], qfac: f64) -> [[f64; 4]; 3] {
     let [b, c, d] = bcd;
     let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
     let r = [
-        [
-            a * a + b * b - c * c - d * d,
-            2.0 * (b * c - a * d),
-            2.0 * (b * d + a * c),
-        ],
-        [
-            2.0 * (b * c + a * d),
-            a * a + c * c - b * b - d * d,
-            2.0 * (c * d - a * b),
-        ],
-        [
-            2.0 * (b * d - a * c),
-            2.0 * (c * d + a * b),
-            a * a + d * d - c * c - b * b,
-        ],
+        [a * a + b * b - c * c - d * d, 2.0 * (b * c - a * d), 2.0 * (b * d + a * c)],
+        [2.0 * (b * c + a * d), a * a + c * c - b * b - d * d, 2.0 * (c * d - a * b)],
+        [2.0 * (b * d - a * c), 2.0 * (c * d + a * b), a * a + d * d - c * c - b * b],
     ];
     let s = [pixdim[0], pixdim[1], pixdim[2] * qfac];
     let mut m = [[0.0; 4]; 3];
@@ -217,9 +186,7 @@ pub fn orientation(affine: &[[f64; 4]; 3]) -> Result<Orientation> {
         let c = col(i);
         let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         if !(n.is_finite() && n > 0.0) {
-            bail!(
-                "bad NIfTI header: voxel axis {i} has zero length in the voxel-to-world transform"
-            );
+            bail!("bad NIfTI header: voxel axis {i} has zero length in the voxel-to-world transform");
         }
         spacing[i] = n as f32;
         unit[i] = c.map(|v| v / n);
@@ -247,20 +214,14 @@ pub fn orientation(affine: &[[f64; 4]; 3]) -> Result<Orientation> {
         let lps_sign = if j < 2 { -unit[i][j] } else { unit[i][j] };
         flip[i] = lps_sign < 0.0;
     }
-    Ok(Orientation {
-        axis,
-        flip,
-        spacing,
-    })
+    Ok(Orientation { axis, flip, spacing })
 }
 
 /// Reads a NIfTI-1 volume; `file_len` (when known) is checked against the
 /// header before voxel memory is allocated.
 pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Result<Volume> {
     let mut hb = [0u8; HEADER_LEN];
-    r.read_exact(&mut hb).map_err(|_| {
-        anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header")
-    })?;
+    r.read_exact(&mut hb).map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
     let h = parse_header(&hb, limits)?;
     let n = (h.sides[0] * h.sides[1] * h.sides[2]) as u64;
     let bytes = n * h.bytes_per_voxel;
@@ -273,22 +234,15 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
         }
     }
     let skip = h.vox_offset - HEADER_LEN as u64;
-    let skipped = std::io::copy(&mut (&mut r).take(skip), &mut std::io::sink())
-        .context("cannot read the header extensions")?;
+    let skipped =
+        std::io::copy(&mut (&mut r).take(skip), &mut std::io::sink()).context("cannot read the header extensions")?;
     if skipped < skip {
-        bail!(
-            "file is truncated before the voxel data (vox_offset {})",
-            h.vox_offset
-        );
+        bail!("file is truncated before the voxel data (vox_offset {})", h.vox_offset);
     }
     let raw = read_payload(&mut r, bytes, false)?;
     let samples = decode(&raw, &h)?;
     let o = orientation(&h.affine)?;
-    let in_dims = [
-        h.sides[0] as usize,
-        h.sides[1] as usize,
-        h.sides[2] as usize,
-    ];
+    let in_dims = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
     let mut out = [0usize; 3];
     let mut spacing = [0f32; 3];
     for i in 0..3 {
@@ -297,11 +251,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     }
     let dims = Dims::new(out[0], out[1], out[2]);
     let identity = o.axis == [0, 1, 2] && o.flip == [false; 3];
-    let samples = if identity {
-        samples
-    } else {
-        samples.gather(&reorder_index(in_dims, &o, dims))
-    };
+    let samples = if identity { samples } else { samples.gather(&reorder_index(in_dims, &o, dims)) };
     Ok(Volume::new(dims, spacing, samples))
 }
 
@@ -361,14 +311,9 @@ fn decode(raw: &[u8], h: &Header) -> Result<Samples> {
         other => bail!("unsupported NIfTI datatype {other}"),
     };
     let (slope, inter) = (h.scl_slope, h.scl_inter);
-    let scaled =
-        slope.is_finite() && slope != 0.0 && inter.is_finite() && (slope != 1.0 || inter != 0.0);
+    let scaled = slope.is_finite() && slope != 0.0 && inter.is_finite() && (slope != 1.0 || inter != 0.0);
     Ok(if scaled {
-        Samples::F32(
-            (0..samples.len())
-                .map(|i| samples.get_f32(i) * slope + inter)
-                .collect(),
-        )
+        Samples::F32((0..samples.len()).map(|i| samples.get_f32(i) * slope + inter).collect())
     } else {
         samples
     })
@@ -379,32 +324,14 @@ fn decode(raw: &[u8], h: &Header) -> Result<Samples> {
 pub fn write_bytes(dims: [usize; 3], affine: [[f32; 4]; 3], datatype: i16, data: &[u8]) -> Vec<u8> {
     let mut h = vec![0u8; 352];
     h[0..4].copy_from_slice(&348i32.to_le_bytes());
-    let dim: [i16; 8] = [
-        3,
-        dims[0] as i16,
-        dims[1] as i16,
-        dims[2] as i16,
-        1,
-        1,
-        1,
-        1,
-    ];
+    let dim: [i16; 8] = [3, dims[0] as i16, dims[1] as i16, dims[2] as i16, 1, 1, 1, 1];
     for (i, d) in dim.iter().enumerate() {
         h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
     }
-    let bpv = SUPPORTED_TYPES
-        .iter()
-        .find(|t| t.0 == datatype)
-        .map(|t| t.2)
-        .unwrap_or(1);
+    let bpv = SUPPORTED_TYPES.iter().find(|t| t.0 == datatype).map(|t| t.2).unwrap_or(1);
     h[70..72].copy_from_slice(&datatype.to_le_bytes());
     h[72..74].copy_from_slice(&((bpv * 8) as i16).to_le_bytes());
-    let norm = |c: usize| {
-        (0..3)
-            .map(|r| affine[r][c] * affine[r][c])
-            .sum::<f32>()
-            .sqrt()
-    };
+    let norm = |c: usize| (0..3).map(|r| affine[r][c] * affine[r][c]).sum::<f32>().sqrt();
     let pixdim = [1.0, norm(0), norm(1), norm(2), 1.0, 1.0, 1.0, 1.0];
     for (i, p) in pixdim.iter().enumerate() {
         h[76 + 4 * i..80 + 4 * i].copy_from_slice(&p.to_le_bytes());

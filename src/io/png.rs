@@ -6,27 +6,18 @@ use std::path::Path;
 
 /// Writes an 8-bit RGBA image.
 pub fn write_rgba(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
-    let img = image::RgbaImage::from_raw(width, height, rgba.to_vec())
-        .context("image buffer size mismatch")?;
-    atomic_write(path, |f| {
-        img.write_to(f, image::ImageFormat::Png).map_err(Into::into)
-    })
+    let img = image::RgbaImage::from_raw(width, height, rgba.to_vec()).context("image buffer size mismatch")?;
+    atomic_write(path, |f| img.write_to(f, image::ImageFormat::Png).map_err(Into::into))
 }
 
 /// Writes a 16-bit greyscale image (the label id image).
 pub fn write_gray16(path: &Path, width: u32, height: u32, values: &[u16]) -> Result<()> {
-    let img =
-        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(width, height, values.to_vec())
-            .context("image buffer size mismatch")?;
-    atomic_write(path, |f| {
-        img.write_to(f, image::ImageFormat::Png).map_err(Into::into)
-    })
+    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(width, height, values.to_vec())
+        .context("image buffer size mismatch")?;
+    atomic_write(path, |f| img.write_to(f, image::ImageFormat::Png).map_err(Into::into))
 }
 
-fn atomic_write(
-    path: &Path,
-    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> Result<()>,
-) -> Result<()> {
+fn atomic_write(path: &Path, write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> Result<()>) -> Result<()> {
     let run = || -> Result<()> {
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
@@ -43,9 +34,7 @@ fn atomic_write(
             use std::io::Write;
             w.flush().context("cannot write")?;
         }
-        tmp.persist(path)
-            .map_err(|e| e.error)
-            .context("cannot rename the finished image into place")?;
+        tmp.persist(path).map_err(|e| e.error).context("cannot rename the finished image into place")?;
         Ok(())
     };
     run().with_context(|| format!("{}", path.display()))

@@ -31,8 +31,7 @@ fn read_line<R: BufRead>(r: &mut R, what: &str) -> Result<String> {
         bail!("file is truncated in the header ({what} line)");
     }
     buf.pop();
-    String::from_utf8(buf)
-        .map_err(|_| anyhow::anyhow!("not an SCN file: the {what} line is not text"))
+    String::from_utf8(buf).map_err(|_| anyhow::anyhow!("not an SCN file: the {what} line is not text"))
 }
 
 fn numbers<T: std::str::FromStr>(line: &str, what: &str) -> Result<[T; 3]> {
@@ -42,9 +41,9 @@ fn numbers<T: std::str::FromStr>(line: &str, what: &str) -> Result<[T; 3]> {
     }
     let mut out = Vec::with_capacity(3);
     for p in parts {
-        out.push(p.parse::<T>().map_err(|_| {
-            anyhow::anyhow!("bad SCN header: {p:?} in the {what} line is not a number")
-        })?);
+        out.push(
+            p.parse::<T>().map_err(|_| anyhow::anyhow!("bad SCN header: {p:?} in the {what} line is not a number"))?,
+        );
     }
     Ok(out.try_into().ok().expect("three parsed values"))
 }
@@ -61,21 +60,14 @@ pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header>
     let spacing: [f32; 3] = numbers(&spacing_line, "voxel size")?;
     check_spacing(spacing)?;
     let bits_line = read_line(r, "bits")?;
-    let bits: u32 = bits_line
-        .trim()
-        .parse()
-        .map_err(|_| anyhow::anyhow!("bad SCN header: bits {bits_line:?} is not a number"))?;
+    let bits: u32 =
+        bits_line.trim().parse().map_err(|_| anyhow::anyhow!("bad SCN header: bits {bits_line:?} is not a number"))?;
     if !matches!(bits, 8 | 16 | 32) {
         bail!("unsupported SCN bits {bits} (8, 16 or 32)");
     }
     let (dims, _) = Dims::checked(sides, bits as u64 / 8, limits)?;
     let len = (magic.len() + dims_line.len() + spacing_line.len() + bits_line.len() + 4) as u64;
-    Ok(Header {
-        dims,
-        spacing,
-        bits,
-        len,
-    })
+    Ok(Header { dims, spacing, bits, len })
 }
 
 /// Reads an SCN volume; `file_len` (when known) is checked against the header
@@ -95,16 +87,8 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) ->
     let raw = read_payload(&mut r, bytes, true)?;
     let samples = match h.bits {
         8 => Samples::U8(raw),
-        16 => Samples::U16(
-            raw.chunks_exact(2)
-                .map(|c| u16::from_le_bytes([c[0], c[1]]))
-                .collect(),
-        ),
-        _ => Samples::I32(
-            raw.chunks_exact(4)
-                .map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        ),
+        16 => Samples::U16(raw.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect()),
+        _ => Samples::I32(raw.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()),
     };
     Ok(Volume::new(h.dims, h.spacing, samples))
 }
@@ -119,11 +103,7 @@ pub fn write<W: Write>(mut w: W, vol: &Volume) -> Result<()> {
     };
     let d = vol.dims;
     let s = vol.spacing;
-    write!(
-        w,
-        "SCN\n{} {} {}\n{:.6} {:.6} {:.6}\n{}\n",
-        d.nx, d.ny, d.nz, s[0], s[1], s[2], bits
-    )?;
+    write!(w, "SCN\n{} {} {}\n{:.6} {:.6} {:.6}\n{}\n", d.nx, d.ny, d.nz, s[0], s[1], s[2], bits)?;
     w.write_all(&data)?;
     Ok(())
 }
