@@ -6,7 +6,7 @@ use crate::cli::BenchArgs;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
-use crate::scene::{load_input, Scene, Stopwatch};
+use crate::scene::{compute_normals, load_input, Scene, Stopwatch};
 use crate::view::RenderParams;
 use anyhow::Result;
 use std::time::Instant;
@@ -56,8 +56,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let input = load_input(&opts)?;
     let read_ms = sw.lap().as_secs_f64() * 1e3;
     let dims = input.labels.dims;
-    let scene = Scene::prepare(input, opts.normals, opts.ignore_spacing);
+    let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
     let normals_ms = sw.lap().as_secs_f64() * 1e3;
+    let scene = Scene::with_normals(input, normals, spacing);
+    let skip_ms = sw.lap().as_secs_f64() * 1e3;
     let ctx = GpuContext::new()?;
     let mut renderer = GpuRenderer::new(&ctx, &scene)?;
     ctx.wait()?;
@@ -105,6 +107,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     eprintln!("{:>28}: {read_ms:8.1} ms", "read");
     eprintln!("{:>28}: {normals_ms:8.1} ms", "normals");
+    eprintln!("{:>28}: {skip_ms:8.1} ms", "skip structure");
     eprintln!("{:>28}: {upload_ms:8.1} ms", "GPU set-up + upload");
     line("GPU frame", &gpu);
     line("GPU frame + read-back", &gpu_rb);
@@ -113,9 +116,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     line(&format!("CPU frame ({} frames)", args.cpu_frames), &cpu);
     eprintln!("{:>28}: {texture_bytes} ({:.1} MiB)", "GPU texture bytes", texture_bytes as f64 / (1 << 20) as f64);
+    if gpu.max > 5.0 * gpu.min {
+        eprintln!(
+            "note: GPU frame times were erratic; a software driver (lavapipe) runs slower right after compiling the \
+             shader, until it is in Mesa's shader cache: run the benchmark again"
+        );
+    }
     if args.json {
         let mut json = format!(
-            "{{\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",
+            "{{\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"skip_structure_ms\":{skip_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",
             gpu.median, gpu.min, gpu.max, gpu_rb.median, cpu.median
         );
         if let Some(p) = &plain {

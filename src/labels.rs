@@ -65,7 +65,7 @@ impl LabelVolume {
         if thresholds.len() > u16::MAX as usize {
             bail!("too many thresholds");
         }
-        if let Some(w) = thresholds.windows(2).find(|w| !(w[0] < w[1])) {
+        if let Some(w) = thresholds.windows(2).find(|w| w[0] >= w[1]) {
             bail!("thresholds must increase: {} is not below {}", w[0], w[1]);
         }
         let labels = (0..vol.samples.len())

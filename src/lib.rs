@@ -8,6 +8,9 @@
 //! reference ([`cpu_render`], [`trace`]) both draw into a [`frame::Frame`].
 //! [`cli`], [`commands`], [`bench`] and [`viewer`] are the front ends.
 
+// Per-axis loops over x, y, z index several arrays at once; ranges read best.
+#![allow(clippy::needless_range_loop)]
+
 pub mod bench;
 pub mod cli;
 pub mod commands;

@@ -197,15 +197,16 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
                     if p < 0 || p >= n as i64 {
                         // Outside the volume: another label at distance |k|.
                         for v in out_row.iter_mut() {
-                            *v = v.min(c);
+                            *v = if c < *v { c } else { *v };
                         }
                         continue;
                     }
                     let at = (row_at as i64 + k * stride as i64) as usize;
                     let (other, other_lab) = (&src[at..at + nx], &lab[at..at + nx]);
-                    for x in 0..nx {
-                        let v = if other_lab[x] == here[x] { other[x] } else { 0.0 };
-                        out_row[x] = out_row[x].min(v + c);
+                    // Branch-free so that it vectorises.
+                    for ((o, (&ov, &ol)), &hl) in out_row.iter_mut().zip(other.iter().zip(other_lab)).zip(here) {
+                        let v = if ol == hl { ov } else { 0.0 } + c;
+                        *o = if v < *o { v } else { *o };
                     }
                 }
             }
@@ -242,6 +243,7 @@ pub fn compute(lv: &LabelVolume, method: NormalMethod, scene: Option<&[f32]>, sp
         .iter()
         .map(|b| b.d[0] as isize + b.d[1] as isize * nx as isize + b.d[2] as isize * plane as isize)
         .collect();
+    let units: Vec<[f32; 3]> = ball.iter().map(|b| b.unit.to_array()).collect();
     let axes = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
 
     let mut encoded = vec![[0i8; 2]; d.len()];
@@ -282,47 +284,52 @@ pub fn compute(lv: &LabelVolume, method: NormalMethod, scene: Option<&[f32]>, sp
                         && y < ny - RADIUS
                         && z < nz - RADIUS;
                     // One pass over the ball: the estimate and the label gradient.
-                    let mut est = Vec3::ZERO;
-                    let mut out_dir = Vec3::ZERO;
-                    for (b, &off) in ball.iter().zip(&linear) {
-                        let q = if inside {
-                            Some((i as isize + off) as usize)
-                        } else {
-                            let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
-                            (qx >= 0 && qy >= 0 && qz >= 0 && qx < nx && qy < ny && qz < nz)
-                                .then(|| (qx + nx * (qy + ny * qz)) as usize)
-                        };
-                        let same = q.is_some_and(|q| lab[q] == l);
-                        if !same {
-                            out_dir += b.unit;
-                        }
+                    let field = |q: Option<usize>, same: bool, d: [i32; 3]| -> f32 {
                         match (&object_field, scene) {
-                            (Some(dist), _) => {
-                                // Signed distance: positive inside, minus the
-                                // distance to the object outside it.
-                                // Distances run between voxel centres; the surface
-                                // lies half a voxel before the first outside one.
-                                let dq = match q {
-                                    Some(q) if same => dist[q] - half_voxel,
-                                    Some(q) => half_voxel - dist[q],
-                                    None => {
-                                        half_voxel
-                                            - outside_distance(
-                                                [x + b.d[0], y + b.d[1], z + b.d[2]],
-                                                [nx, ny, nz],
-                                                spacing,
-                                            )
-                                    }
-                                };
-                                est += (dq - (dist[i] - half_voxel)) * b.unit;
-                            }
-                            (None, Some(s)) => {
-                                let iq = q.map_or(scene_outside, |q| s[q]);
-                                est += (iq - s[i]) * b.unit;
-                            }
-                            (None, None) => {}
+                            // Signed distance: positive inside, minus the
+                            // distance to the object outside it. Distances run
+                            // between voxel centres; the surface lies half a
+                            // voxel before the first outside one.
+                            (Some(dist), _) => match q {
+                                Some(q) if same => dist[q] - half_voxel,
+                                Some(q) => half_voxel - dist[q],
+                                None => {
+                                    half_voxel - outside_distance([x + d[0], y + d[1], z + d[2]], [nx, ny, nz], spacing)
+                                }
+                            },
+                            (None, Some(s)) => q.map_or(scene_outside, |q| s[q]),
+                            (None, None) => 0.0,
                         }
-                    }
+                    };
+                    let centre = field(Some(i), true, [0; 3]);
+                    let (est, out_dir) = if inside {
+                        // Fast path: the whole ball is in the volume.
+                        match (&object_field, scene) {
+                            (Some(dist), _) => ball_sum(&units, &linear, i, l, lab, centre, |q, same| {
+                                if same {
+                                    dist[q] - half_voxel
+                                } else {
+                                    half_voxel - dist[q]
+                                }
+                            }),
+                            (None, Some(s)) => ball_sum(&units, &linear, i, l, lab, centre, |q, _| s[q]),
+                            (None, None) => (Vec3::ZERO, Vec3::ZERO),
+                        }
+                    } else {
+                        let mut est = Vec3::ZERO;
+                        let mut out_dir = Vec3::ZERO;
+                        for b in &ball {
+                            let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
+                            let q = (qx >= 0 && qy >= 0 && qz >= 0 && qx < nx && qy < ny && qz < nz)
+                                .then(|| (qx + nx * (qy + ny * qz)) as usize);
+                            let same = q.is_some_and(|q| lab[q] == l);
+                            if !same {
+                                out_dir += b.unit;
+                            }
+                            est += (field(q, same, b.d) - centre) * b.unit;
+                        }
+                        (est, out_dir)
+                    };
                     // Distance and brightness grow into the object: the
                     // outward normal is minus the gradient.
                     let mut n = -(est / moment);
@@ -366,6 +373,32 @@ pub fn compute(lv: &LabelVolume, method: NormalMethod, scene: Option<&[f32]>, sp
         })
         .reduce(|| [0u64; 4], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]);
     Normals { encoded, method, fallbacks }
+}
+
+/// Sums `(value(q) - centre) * unit` and the units towards voxels of another
+/// label over a ball lying wholly inside the volume (`linear` offsets).
+#[inline(always)]
+fn ball_sum(
+    units: &[[f32; 3]],
+    linear: &[isize],
+    i: usize,
+    l: u16,
+    lab: &[u16],
+    centre: f32,
+    value: impl Fn(usize, bool) -> f32,
+) -> (Vec3, Vec3) {
+    let (mut e, mut o) = ([0f32; 3], [0f32; 3]);
+    for (u, &off) in units.iter().zip(linear) {
+        let q = (i as isize + off) as usize;
+        let same = lab[q] == l;
+        let w = value(q, same) - centre;
+        let other = if same { 0.0 } else { 1.0 };
+        for a in 0..3 {
+            e[a] += w * u[a];
+            o[a] += other * u[a];
+        }
+    }
+    (Vec3::from(e), Vec3::from(o))
 }
 
 /// For thin structures, whose gradients cancel: the direction in which the

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 pub const BLOCK_SHIFT: u32 = 1;
 /// Distances are stored in a byte and capped here (blocks).
-pub const MAX_BLOCK_DISTANCE: u8 = 32;
+pub const MAX_BLOCK_DISTANCE: u8 = 16;
 
 /// Block distances and the visible bounding box.
 #[derive(Clone, Debug)]
@@ -41,41 +41,45 @@ impl Occupancy {
         let d = lv.dims;
         let b = 1usize << BLOCK_SHIFT;
         let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
-        // One slab of blocks per task; each block's label set is tiny.
-        let per_slab: Vec<Vec<Vec<u16>>> = (0..block_dims[2])
+        // One row of blocks per task: per block, its distinct labels (a
+        // handful) appended to a flat list, with the count per block.
+        let (bx, by, bz) = (block_dims[0], block_dims[1], block_dims[2]);
+        let rows: Vec<(Vec<u32>, Vec<u16>)> = (0..by * bz)
             .into_par_iter()
-            .map(|bz| {
-                let mut sets = vec![Vec::<u16>::new(); block_dims[0] * block_dims[1]];
-                for z in bz * b..((bz + 1) * b).min(d.nz) {
-                    for y in 0..d.ny {
-                        let row = &lv.labels[d.index(0, y, z)..d.index(0, y, z) + d.nx];
-                        let set_row = (y >> BLOCK_SHIFT) * block_dims[0];
-                        let mut prev = (usize::MAX, u16::MAX);
-                        for (x, &l) in row.iter().enumerate() {
-                            let bi = set_row + (x >> BLOCK_SHIFT);
-                            if l == 0 || prev == (bi, l) {
-                                continue;
-                            }
-                            prev = (bi, l);
-                            let set = &mut sets[bi];
-                            if !set.contains(&l) {
-                                set.push(l);
+            .map(|row| {
+                let (y0, z0) = ((row % by) * b, (row / by) * b);
+                let (y1, z1) = ((y0 + b).min(d.ny), (z0 + b).min(d.nz));
+                let mut counts = Vec::with_capacity(bx);
+                let mut labels = Vec::new();
+                for x0 in (0..d.nx).step_by(b) {
+                    let start = labels.len();
+                    let x1 = (x0 + b).min(d.nx);
+                    for z in z0..z1 {
+                        for y in y0..y1 {
+                            let at = d.index(0, y, z);
+                            for &l in &lv.labels[at + x0..at + x1] {
+                                if l != 0 && !labels[start..].contains(&l) {
+                                    labels.push(l);
+                                }
                             }
                         }
                     }
+                    counts.push((labels.len() - start) as u32);
                 }
-                sets
+                (counts, labels)
             })
             .collect();
-        let mut block_start = Vec::with_capacity(block_dims.iter().product::<usize>() + 1);
+        let mut block_start = Vec::with_capacity(bx * by * bz + 1);
         let mut block_labels = Vec::new();
-        for sets in per_slab {
-            for set in sets {
-                block_start.push(block_labels.len() as u32);
-                block_labels.extend(set);
+        let mut total = 0u32;
+        for (counts, labels) in rows {
+            for c in counts {
+                block_start.push(total);
+                total += c;
             }
+            block_labels.extend(labels);
         }
-        block_start.push(block_labels.len() as u32);
+        block_start.push(total);
         let label_boxes =
             stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
         let mut occ =

@@ -106,6 +106,12 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
     Ok(LoadedInput { labels, intensity, objects, stats })
 }
 
+/// The normals of a loaded input, and the voxel size they were computed in.
+pub fn compute_normals(input: &LoadedInput, method: NormalMethod, ignore_spacing: bool) -> (Normals, [f32; 3]) {
+    let spacing = if ignore_spacing { [1.0; 3] } else { input.labels.spacing };
+    (normals::compute(&input.labels, method, input.intensity.as_deref(), spacing), spacing)
+}
+
 /// Everything the renderers read, fixed per volume except the object table.
 pub struct Scene {
     pub labels: LabelVolume,
@@ -123,8 +129,7 @@ pub struct Scene {
 impl Scene {
     /// Computes normals and the occupancy structure.
     pub fn prepare(input: LoadedInput, method: NormalMethod, ignore_spacing: bool) -> Scene {
-        let spacing = if ignore_spacing { [1.0; 3] } else { input.labels.spacing };
-        let normals = normals::compute(&input.labels, method, input.intensity.as_deref(), spacing);
+        let (normals, spacing) = compute_normals(&input, method, ignore_spacing);
         Self::with_normals(input, normals, spacing)
     }
 
@@ -197,7 +202,9 @@ pub fn load_scene(opts: &InputOptions, mut report: impl FnMut(&str, Duration)) -
     let mut sw = Stopwatch::start();
     let input = load_input(opts)?;
     report("read", sw.lap());
-    let scene = Scene::prepare(input, opts.normals, opts.ignore_spacing);
+    let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
     report("normals", sw.lap());
+    let scene = Scene::with_normals(input, normals, spacing);
+    report("skip struct", sw.lap());
     Ok(scene)
 }
