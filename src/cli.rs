@@ -194,6 +194,9 @@ pub struct ViewerArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
+    /// Spin through N frames, print the median frame time, and close.
+    #[arg(long, default_value_t = 0)]
+    pub frames: u32,
 }
 
 /// The `surfcast render ...` command line that reproduces a view.

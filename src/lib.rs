@@ -25,4 +25,5 @@ pub mod occupancy;
 pub mod scene;
 pub mod trace;
 pub mod view;
+pub mod viewer;
 pub mod volume;

@@ -7,7 +7,7 @@ fn main() {
         Command::Render(a) => surfcast::commands::render(a),
         Command::Info(a) => surfcast::commands::info(a),
         Command::Bench(a) => surfcast::bench::run(a),
-        Command::View(_) => Err(anyhow::anyhow!("the viewer is not built yet")),
+        Command::View(a) => surfcast::viewer::run(a, a.frames),
     };
     if let Err(e) = result {
         eprintln!("surfcast: error: {e:#}");

@@ -105,7 +105,9 @@ impl ObjectTable {
                 if let Some(n) = &e.name {
                     o.name = n.clone();
                 }
-                o.color = e.color;
+                if let Some(c) = e.color {
+                    o.color = c;
+                }
                 o.visible = e.visible && o.voxels > 0;
             }
         }

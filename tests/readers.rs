@@ -256,7 +256,7 @@ fn color_tables() {
     let t = parse_itksnap(text).unwrap();
     assert_eq!(t.len(), 3);
     assert_eq!(t[1].name.as_deref(), Some("Skin"));
-    assert_eq!(t[2].color, [10, 20, 30]);
+    assert_eq!(t[2].color, Some([10, 20, 30]));
     assert!(!t[2].visible);
     assert!(err_of(parse_itksnap("1 2 3\n")).contains("line 1"));
     assert!(err_of(parse_itksnap("1 300 0 0 1 1 1 \"x\"\n")).contains("outside 0..255"));
@@ -268,7 +268,8 @@ fn color_tables() {
     lut[512 + 5] = 33;
     let t = parse_mricron_lut(&lut, &[(5, "Five".into())]).unwrap();
     assert_eq!(t[4].label, 5);
-    assert_eq!(t[4].color, [11, 22, 33]);
+    assert_eq!(t[4].color, Some([11, 22, 33]));
+    assert_eq!(t[5].color, None, "black entries keep the default colour");
     assert_eq!(t[4].name.as_deref(), Some("Five"));
 }
 

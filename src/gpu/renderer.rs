@@ -91,6 +91,7 @@ struct Targets {
 /// Textures a scene lives in on the GPU.
 struct SceneTextures {
     label: wgpu::TextureView,
+    normal_texture: wgpu::Texture,
     normal: wgpu::TextureView,
     distance: wgpu::Buffer,
     objects: wgpu::Buffer,
@@ -304,7 +305,14 @@ impl GpuRenderer {
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
         let bytes = label_bytes + normal_bytes.len() as u64 + occ.distance.len() as u64;
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
-        SceneTextures { label: view(&label_tex), normal: view(&normal_tex), distance, objects, bytes }
+        SceneTextures {
+            label: view(&label_tex),
+            normal: view(&normal_tex),
+            normal_texture: normal_tex,
+            distance,
+            objects,
+            bytes,
+        }
     }
 
     /// Bytes of GPU textures holding the scene.
@@ -318,6 +326,11 @@ impl GpuRenderer {
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
         let occ = &scene.occupancy;
         write_padded(ctx, &self.scene.distance, &occ.distance);
+    }
+
+    /// Re-uploads the normals after they were recomputed (same volume).
+    pub fn update_normals(&self, ctx: &GpuContext, scene: &Scene) {
+        write_3d(ctx, &self.scene.normal_texture, scene.dims(), 2, bytemuck::cast_slice(&scene.normals.encoded));
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
@@ -342,6 +355,8 @@ impl GpuRenderer {
         };
         let color = make("out_color", wgpu::TextureFormat::Rgba8Unorm);
         let ids = make("out_ids", wgpu::TextureFormat::R32Uint);
+        // The shader writes the gamma-encoded values a PNG holds, which is
+        // also what egui expects to sample, so the viewer shows this view.
         let color_view = color.create_view(&Default::default());
         let ids_view = ids.create_view(&Default::default());
         let s = &self.scene;
@@ -392,7 +407,7 @@ impl GpuRenderer {
             color_readback: readback("color readback"),
             ids_readback: readback("ids readback"),
             color,
-            color_view,
+            color_view: color_view.clone(),
             ids,
             bind_group,
             padded_row,
@@ -447,7 +462,7 @@ impl GpuRenderer {
         ctx.wait()
     }
 
-    /// The colour output of the last frame (for the viewer).
+    /// The colour output of the last frame (the viewer draws it).
     pub fn color_view(&self) -> Option<&wgpu::TextureView> {
         self.targets.as_ref().map(|t| &t.color_view)
     }

@@ -10,7 +10,8 @@ use std::path::Path;
 pub struct LabelEntry {
     pub label: u32,
     pub name: Option<String>,
-    pub color: [u8; 3],
+    /// `None` where the table gives no usable colour (MRIcron's black).
+    pub color: Option<[u8; 3]>,
     pub visible: bool,
 }
 
@@ -77,7 +78,7 @@ pub fn parse_itksnap(text: &str) -> Result<Vec<LabelEntry>> {
             Some(v) => v.parse::<f32>().map_err(|_| bad("bad visibility"))? != 0.0,
             None => true,
         };
-        out.push(LabelEntry { label, name, color, visible });
+        out.push(LabelEntry { label, name, color: Some(color), visible });
     }
     Ok(out)
 }
@@ -94,7 +95,9 @@ pub fn parse_names(text: &str) -> Vec<(u32, String)> {
         .collect()
 }
 
-/// Parses a 768-byte MRIcron `.lut`; entry 0 (background) is skipped.
+/// Parses a 768-byte MRIcron `.lut`; entry 0 (background) is skipped, and
+/// black entries (MRIcron's filler for unused indices, invisible on a black
+/// background) keep the default colour.
 pub fn parse_mricron_lut(bytes: &[u8], names: &[(u32, String)]) -> Result<Vec<LabelEntry>> {
     if bytes.len() != 768 {
         bail!("an MRIcron .lut holds 768 bytes (256 red, green, blue), this one has {}", bytes.len());
@@ -103,7 +106,8 @@ pub fn parse_mricron_lut(bytes: &[u8], names: &[(u32, String)]) -> Result<Vec<La
         .map(|i| LabelEntry {
             label: i,
             name: names.iter().find(|(k, _)| *k == i).map(|(_, n)| n.clone()),
-            color: [bytes[i as usize], bytes[256 + i as usize], bytes[512 + i as usize]],
+            color: Some([bytes[i as usize], bytes[256 + i as usize], bytes[512 + i as usize]])
+                .filter(|c| *c != [0, 0, 0]),
             visible: true,
         })
         .collect())

@@ -1,0 +1,417 @@
+//! The eframe application: a thin layer of widgets over [`ViewerState`] and
+//! the scene. The volume is rendered by the same [`GpuRenderer`] as
+//! `render`, on eframe's own wgpu device, into a storage texture that egui
+//! draws directly (no read-back per frame). It renders only when something
+//! changed.
+
+use super::state::ViewerState;
+use crate::cpu_render;
+use crate::frame::Frame;
+use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::normals::{NormalMethod, Normals, Progress};
+use crate::scene::{load_input, InputOptions, LoadedInput, Scene};
+use crate::view::RenderParams;
+use eframe::egui;
+use std::sync::mpsc::{channel, Receiver};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Normals computed on a background thread.
+struct Pending<T> {
+    rx: Receiver<anyhow::Result<T>>,
+    progress: Arc<Progress>,
+    what: &'static str,
+}
+
+fn spawn<T: Send + 'static>(
+    what: &'static str,
+    job: impl FnOnce(&Progress) -> anyhow::Result<T> + Send + 'static,
+) -> Pending<T> {
+    let (tx, rx) = channel();
+    let progress = Arc::new(Progress::default());
+    let p = progress.clone();
+    std::thread::spawn(move || {
+        let _ = tx.send(job(&p));
+    });
+    Pending { rx, progress, what }
+}
+
+type Loaded = (LoadedInput, Normals, [f32; 3]);
+
+fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Progress) -> anyhow::Result<Loaded> {
+    move |progress| {
+        let input = load_input(&opts)?;
+        let spacing = if opts.ignore_spacing { [1.0; 3] } else { input.labels.spacing };
+        let normals =
+            crate::normals::compute_with_progress(&input.labels, method, input.intensity.as_deref(), spacing, progress);
+        Ok((input, normals, spacing))
+    }
+}
+
+/// The loaded scene and its GPU side.
+struct Ready {
+    scene: Scene,
+    gpu: GpuContext,
+    renderer: GpuRenderer,
+    texture: Option<(egui::TextureId, u32)>,
+    /// Normals of the other method, once computed, to switch back cheaply.
+    other_normals: Option<Normals>,
+    recomputing: Option<Pending<Normals>>,
+}
+
+enum Phase {
+    Loading(Pending<Loaded>),
+    Ready(Box<Ready>),
+    Failed(String),
+}
+
+pub struct ViewerApp {
+    pub state: ViewerState,
+    initial: RenderParams,
+    phase: Phase,
+    /// Where the image was drawn last (points), for tests and picking.
+    pub image_rect: Option<egui::Rect>,
+}
+
+impl ViewerApp {
+    /// Starts loading in the background; the window opens at once.
+    pub fn new(state: ViewerState) -> Self {
+        let job = load_job(state.input.clone(), state.normals);
+        Self { initial: state.params, phase: Phase::Loading(spawn("computing normals", job)), state, image_rect: None }
+    }
+
+    pub fn is_ready(&self) -> bool {
+        matches!(self.phase, Phase::Ready(ref r) if r.recomputing.is_none())
+    }
+
+    pub fn error(&self) -> Option<&str> {
+        match &self.phase {
+            Phase::Failed(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// The object table, once loaded.
+    pub fn objects(&self) -> Option<&crate::objects::ObjectTable> {
+        match &self.phase {
+            Phase::Ready(r) => Some(&r.scene.objects),
+            _ => None,
+        }
+    }
+
+    /// Reads back what is on screen now (for tests and "Save PNG").
+    pub fn read_frame(&self) -> anyhow::Result<Frame> {
+        let Phase::Ready(r) = &self.phase else { anyhow::bail!("the scene is not loaded yet") };
+        let mut frame = Frame::new(0, 0);
+        r.renderer.read_back(&r.gpu, &mut frame)?;
+        Ok(frame)
+    }
+
+    fn poll_loading(&mut self, frame: &eframe::Frame) {
+        let Phase::Loading(p) = &self.phase else { return };
+        let result = match p.rx.try_recv() {
+            Ok(r) => r,
+            Err(std::sync::mpsc::TryRecvError::Empty) => return,
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("loading stopped unexpectedly")),
+        };
+        self.phase = match result.and_then(|(input, normals, spacing)| {
+            let rs = frame.wgpu_render_state().ok_or_else(|| anyhow::anyhow!("eframe is not running on wgpu"))?;
+            let gpu = GpuContext::from_device(
+                rs.device.clone(),
+                rs.queue.clone(),
+                format!("{:?}", rs.adapter.get_info().name),
+            );
+            let scene = Scene::with_normals(input, normals, spacing);
+            let renderer = GpuRenderer::new(&gpu, &scene)?;
+            Ok(Ready { scene, gpu, renderer, texture: None, other_normals: None, recomputing: None })
+        }) {
+            Ok(r) => {
+                self.state.dirty = true;
+                Phase::Ready(Box::new(r))
+            }
+            Err(e) => Phase::Failed(format!("{e:#}")),
+        };
+    }
+
+    fn render_if_dirty(&mut self, frame: &eframe::Frame) {
+        let Phase::Ready(r) = &mut self.phase else { return };
+        if !self.state.dirty {
+            return;
+        }
+        let Some(rs) = frame.wgpu_render_state() else { return };
+        let start = Instant::now();
+        let result = r.gpu.checked("rendering", || {
+            let mut encoder = r.gpu.device.create_command_encoder(&Default::default());
+            r.renderer.encode(&r.gpu, &mut encoder, &r.scene, &self.state.params, true);
+            r.gpu.queue.submit([encoder.finish()]);
+        });
+        let result = result.and_then(|_| r.gpu.wait());
+        self.state.dirty = false;
+        if let Err(e) = result {
+            self.state.status = format!("{e:#}");
+            return;
+        }
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        self.state.last_frame_ms = Some(ms);
+        if self.state.spin_frames > 0 {
+            self.state.frame_times.push(ms);
+        }
+        let side = self.state.params.size.unwrap_or(0);
+        let view = r.renderer.color_view().expect("rendered");
+        let mut egui_renderer = rs.renderer.write();
+        match r.texture {
+            Some((_, s)) if s == side => {}
+            Some((id, _)) => {
+                egui_renderer.update_egui_texture_from_wgpu_texture(&rs.device, view, wgpu::FilterMode::Nearest, id);
+                r.texture = Some((id, side));
+            }
+            None => {
+                let id = egui_renderer.register_native_texture(&rs.device, view, wgpu::FilterMode::Nearest);
+                r.texture = Some((id, side));
+            }
+        }
+    }
+
+    fn switch_normals(&mut self, method: NormalMethod) {
+        let Phase::Ready(r) = &mut self.phase else { return };
+        if method == r.scene.normals.method || r.recomputing.is_some() {
+            return;
+        }
+        self.state.normals = method;
+        if let Some(n) = r.other_normals.take() {
+            r.other_normals = Some(std::mem::replace(&mut r.scene.normals, n));
+            r.renderer.update_normals(&r.gpu, &r.scene);
+            self.state.dirty = true;
+            return;
+        }
+        let labels = r.scene.labels.clone();
+        let intensity = r.scene.intensity.clone();
+        let spacing = r.scene.spacing;
+        r.recomputing = Some(spawn("computing normals", move |p| {
+            Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
+        }));
+    }
+
+    fn poll_recompute(&mut self) {
+        let Phase::Ready(r) = &mut self.phase else { return };
+        let Some(p) = &r.recomputing else { return };
+        let Ok(result) = p.rx.try_recv() else { return };
+        r.recomputing = None;
+        match result {
+            Ok(n) => {
+                r.other_normals = Some(std::mem::replace(&mut r.scene.normals, n));
+                r.renderer.update_normals(&r.gpu, &r.scene);
+                self.state.dirty = true;
+            }
+            Err(e) => self.state.status = format!("{e:#}"),
+        }
+    }
+
+    fn objects_changed(&mut self) {
+        if let Phase::Ready(r) = &mut self.phase {
+            r.scene.objects_changed();
+            r.renderer.update_objects(&r.gpu, &r.scene);
+            self.state.dirty = true;
+        }
+    }
+
+    fn save_png(&mut self) {
+        let path = std::path::PathBuf::from(&self.state.save_path);
+        let result = self.read_frame().and_then(|mut f| {
+            if self.state.params.normalize {
+                f.normalize();
+            }
+            f.write_png(&path)
+        });
+        self.state.status = match result {
+            Ok(()) => format!("saved {}", path.display()),
+            Err(e) => format!("{e:#}"),
+        };
+    }
+
+    fn controls(&mut self, ui: &mut egui::Ui) {
+        let s = &mut self.state;
+        let before = s.params;
+        ui.heading("View");
+        ui.add(egui::Slider::new(&mut s.params.tilt_deg, -180.0..=180.0).text("tilt").suffix("°"));
+        ui.add(egui::Slider::new(&mut s.params.spin_deg, -180.0..=180.0).text("spin").suffix("°"));
+        ui.add(egui::Slider::new(&mut s.params.zoom, 0.1..=20.0).logarithmic(true).text("zoom"));
+        if ui.button("Reset view").clicked() {
+            s.reset_view(&self.initial);
+        }
+        ui.separator();
+        ui.heading("Shading");
+        let mut method = s.normals;
+        if s.has_scene {
+            ui.horizontal(|ui| {
+                ui.label("normals");
+                ui.radio_value(&mut method, NormalMethod::Object, "object");
+                ui.radio_value(&mut method, NormalMethod::Scene, "scene");
+            });
+        }
+        let sh = &mut s.params.shading;
+        ui.add(egui::Slider::new(&mut sh.ka, 0.0..=1.0).text("ka"));
+        ui.add(egui::Slider::new(&mut sh.kd, 0.0..=1.0).text("kd"));
+        ui.add(egui::Slider::new(&mut sh.ks, 0.0..=1.0).text("ks"));
+        ui.add(egui::Slider::new(&mut sh.ns, 1.0..=50.0).text("ns"));
+        ui.checkbox(&mut sh.depth, "depth shading");
+        if s.params != before {
+            s.dirty = true;
+        }
+        ui.separator();
+        match s.last_frame_ms {
+            Some(ms) => ui.label(format!("last frame: {ms:.1} ms")),
+            None => ui.label("last frame: -"),
+        };
+        match s.hover {
+            Some((label, v)) => {
+                ui.label(format!("under cursor: label {label} at voxel ({}, {}, {})", v[0], v[1], v[2]))
+            }
+            None => ui.label("under cursor: background"),
+        };
+        ui.separator();
+        ui.horizontal(|ui| {
+            let label = ui.label("PNG file");
+            ui.text_edit_singleline(&mut self.state.save_path).labelled_by(label.id);
+        });
+        let save = ui.button("Save PNG").clicked();
+        if let Phase::Ready(r) = &self.phase {
+            let line = self.state.command_line(&r.scene.objects);
+            ui.label("Equivalent command:");
+            ui.add(egui::Label::new(egui::RichText::new(&line).monospace()).wrap());
+            if ui.button("Copy command").clicked() {
+                ui.ctx().copy_text(line);
+            }
+        }
+        if !self.state.status.is_empty() {
+            ui.separator();
+            ui.label(&self.state.status);
+        }
+        if save {
+            self.save_png();
+        }
+        if method != self.state.normals {
+            self.switch_normals(method);
+        }
+    }
+
+    fn object_table(&mut self, ui: &mut egui::Ui) {
+        let Phase::Ready(r) = &mut self.phase else { return };
+        ui.heading("Objects");
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            if ui.button("show all").clicked() {
+                r.scene.objects.set_all_visible(true);
+                changed = true;
+            }
+            if ui.button("hide all").clicked() {
+                r.scene.objects.set_all_visible(false);
+                changed = true;
+            }
+        });
+        let selected = self.state.selected;
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            egui::Grid::new("objects").striped(true).show(ui, |ui| {
+                for o in r.scene.objects.objects.iter_mut().skip(1).filter(|o| o.voxels > 0) {
+                    changed |= ui.color_edit_button_srgb(&mut o.color).changed();
+                    changed |= ui.checkbox(&mut o.visible, o.name.clone()).changed();
+                    let text = egui::RichText::new(format!("{} voxels", o.voxels));
+                    if selected == Some(o.label) {
+                        ui.label(text.strong().background_color(ui.visuals().selection.bg_fill));
+                    } else {
+                        ui.label(text);
+                    }
+                    ui.end_row();
+                }
+            });
+        });
+        if changed {
+            self.objects_changed();
+        }
+    }
+
+    fn image(&mut self, ui: &mut egui::Ui, frame: &eframe::Frame) {
+        let ppp = ui.ctx().pixels_per_point();
+        let avail = ui.available_size();
+        let side = ((avail.x.min(avail.y) * ppp).floor() as u32).max(16);
+        self.state.set_size(side);
+        self.render_if_dirty(frame);
+        let Phase::Ready(r) = &self.phase else { return };
+        let Some((id, _)) = r.texture else { return };
+        let size = egui::vec2(side as f32 / ppp, side as f32 / ppp);
+        let response = ui
+            .centered_and_justified(|ui| {
+                ui.add(egui::Image::new(egui::load::SizedTexture::new(id, size)).sense(egui::Sense::click_and_drag()))
+            })
+            .inner;
+        self.image_rect = Some(response.rect);
+        let g = r.scene.geometry(&self.state.params);
+        let pixel_of = |pos: egui::Pos2| {
+            let p = (pos - response.rect.min) * ppp;
+            (p.x >= 0.0 && p.y >= 0.0 && p.x < g.width as f32 && p.y < g.height as f32)
+                .then_some((p.x as u32, p.y as u32))
+        };
+        let pick = |pos: Option<egui::Pos2>| {
+            pos.and_then(pixel_of).and_then(|(u, v)| cpu_render::pick(&r.scene, &g, u, v)).map(|h| (h.label, h.voxel))
+        };
+        if response.hovered() {
+            self.state.hover = pick(response.hover_pos());
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            self.state.scroll(scroll);
+        }
+        if response.clicked() {
+            self.state.selected = pick(response.interact_pointer_pos()).map(|(l, _)| l);
+        }
+        if response.dragged() {
+            let d = response.drag_delta();
+            self.state.drag(d.x, d.y);
+        }
+    }
+}
+
+impl eframe::App for ViewerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.poll_loading(frame);
+        self.poll_recompute();
+        let busy = match &self.phase {
+            Phase::Loading(p) => Some((p.what, p.progress.fraction())),
+            Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.what, p.progress.fraction())),
+            Phase::Failed(_) => None,
+        };
+        egui::Panel::left("controls").resizable(true).default_size(280.0).show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+        });
+        egui::Panel::right("objects").resizable(true).default_size(260.0).show(ui, |ui| self.object_table(ui));
+        egui::CentralPanel::default().show(ui, |ui| {
+            if let Some((what, fraction)) = busy {
+                ui.add(egui::ProgressBar::new(fraction).text(format!("{what}… {:.0} %", fraction * 100.0)));
+                ui.ctx().request_repaint_after(Duration::from_millis(100));
+            }
+            if let Phase::Failed(e) = &self.phase {
+                ui.colored_label(egui::Color32::LIGHT_RED, e);
+                return;
+            }
+            self.image(ui, frame);
+        });
+        // --frames N: spin one step a frame, then report and close.
+        if self.state.spin_frames > 0 && matches!(self.phase, Phase::Ready(_)) && !self.state.frame_times.is_empty() {
+            self.state.spin_frames -= 1;
+            if self.state.spin_frames == 0 {
+                let s = crate::bench::summarize(self.state.frame_times.clone());
+                println!(
+                    "viewer frames: {} at {} px, median {:.2} ms (min {:.2}, max {:.2})",
+                    self.state.frame_times.len(),
+                    self.state.params.size.unwrap_or(0),
+                    s.median,
+                    s.min,
+                    s.max
+                );
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            } else {
+                self.state.params.spin_deg = super::state::wrap_degrees(self.state.params.spin_deg + 10.0);
+                self.state.dirty = true;
+                ui.ctx().request_repaint();
+            }
+        }
+    }
+}

@@ -1,0 +1,41 @@
+//! `surfcast view`: the interactive viewer (eframe on wgpu, forced onto
+//! Vulkan with the adapter's own limits so compute shaders and large 3D
+//! textures work; on lavapipe under Xvfb, or on a real GPU).
+
+mod app;
+pub mod state;
+
+pub use app::ViewerApp;
+pub use state::ViewerState;
+
+use crate::cli::ViewerArgs;
+use anyhow::{anyhow, Result};
+use std::sync::Arc;
+
+/// eframe's wgpu set-up: our backends and device descriptor (adapter
+/// limits), so eframe does not fall back to GL, which has no compute here.
+pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
+    let mut setup = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
+    setup.instance_descriptor.backends = crate::gpu::backends();
+    setup.device_descriptor = Arc::new(crate::gpu::device_descriptor);
+    egui_wgpu::WgpuSetup::CreateNew(setup)
+}
+
+/// Opens the viewer window and runs until it is closed.
+pub fn run(args: &ViewerArgs, frames: u32) -> Result<()> {
+    let mut state = ViewerState::new(args.input.options(), args.view.params());
+    state.spin_frames = frames;
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("surfcast"),
+        renderer: eframe::Renderer::Wgpu,
+        wgpu_options: egui_wgpu::WgpuConfiguration { wgpu_setup: wgpu_setup(), ..Default::default() },
+        ..Default::default()
+    };
+    eframe::run_native("surfcast", options, Box::new(move |_cc| Ok(Box::new(ViewerApp::new(state))))).map_err(|e| {
+        anyhow!(
+            "cannot open the viewer: {e}. It needs a display (use `xvfb-run -a surfcast view ...` without one) \
+                 and a Vulkan driver: {}",
+            crate::gpu::NO_ADAPTER_HELP
+        )
+    })
+}

@@ -1,0 +1,113 @@
+//! The viewer's plain state and what user actions do to it, apart from any
+//! widget code (as in egui's demo apps), so it is easy to reason about and
+//! to test.
+
+use crate::normals::NormalMethod;
+use crate::objects::ObjectTable;
+use crate::scene::InputOptions;
+use crate::view::RenderParams;
+
+/// Degrees of rotation per point of mouse drag.
+pub const DEGREES_PER_POINT: f32 = 0.4;
+/// Zoom factor per point of scroll.
+const ZOOM_PER_POINT: f32 = 1.002;
+
+/// Everything the viewer shows and edits, except the scene itself.
+#[derive(Clone, Debug)]
+pub struct ViewerState {
+    /// What was loaded (for the equivalent command line).
+    pub input: InputOptions,
+    /// The view; `size` follows the central panel.
+    pub params: RenderParams,
+    /// Which normals are shown.
+    pub normals: NormalMethod,
+    /// An intensity scene is loaded, so scene normals are available.
+    pub has_scene: bool,
+    /// The object clicked last.
+    pub selected: Option<u16>,
+    /// Label and voxel under the cursor.
+    pub hover: Option<(u16, [i32; 3])>,
+    /// Something changed since the last render.
+    pub dirty: bool,
+    /// Wall-clock time of the last render (encode, GPU, wait).
+    pub last_frame_ms: Option<f64>,
+    /// Where "Save PNG" writes.
+    pub save_path: String,
+    /// A line for the status bar (last save, last error).
+    pub status: String,
+    /// For `--frames N`: frames still to spin, and the times so far.
+    pub spin_frames: u32,
+    pub frame_times: Vec<f64>,
+}
+
+impl ViewerState {
+    pub fn new(input: InputOptions, params: RenderParams) -> Self {
+        let has_scene = input.scene.is_some() || input.threshold.is_some();
+        Self {
+            normals: input.normals,
+            input,
+            params,
+            has_scene,
+            selected: None,
+            hover: None,
+            dirty: true,
+            last_frame_ms: None,
+            save_path: "surfcast.png".into(),
+            status: String::new(),
+            spin_frames: 0,
+            frame_times: Vec::new(),
+        }
+    }
+
+    /// A mouse drag by `(dx, dy)` points: right spins, up tilts.
+    pub fn drag(&mut self, dx: f32, dy: f32) {
+        if dx == 0.0 && dy == 0.0 {
+            return;
+        }
+        self.params.spin_deg = wrap_degrees(self.params.spin_deg + dx * DEGREES_PER_POINT);
+        self.params.tilt_deg = wrap_degrees(self.params.tilt_deg - dy * DEGREES_PER_POINT);
+        self.dirty = true;
+    }
+
+    /// Scrolling by `dy` points zooms in (positive) or out.
+    pub fn scroll(&mut self, dy: f32) {
+        if dy == 0.0 {
+            return;
+        }
+        self.params.zoom = (self.params.zoom * ZOOM_PER_POINT.powf(dy)).clamp(0.1, 20.0);
+        self.dirty = true;
+    }
+
+    /// Back to the view the viewer opened with (size kept).
+    pub fn reset_view(&mut self, initial: &RenderParams) {
+        let size = self.params.size;
+        self.params = RenderParams { size, ..*initial };
+        self.dirty = true;
+    }
+
+    /// Sets the image side; true when it changed.
+    pub fn set_size(&mut self, side: u32) -> bool {
+        let side = Some(side.max(16));
+        let changed = self.params.size != side;
+        if changed {
+            self.params.size = side;
+            self.dirty = true;
+        }
+        changed
+    }
+
+    /// The `surfcast render ...` line that writes what "Save PNG" writes.
+    pub fn command_line(&self, objects: &ObjectTable) -> String {
+        let hidden: Vec<u16> = objects.present().filter(|o| !o.visible).map(|o| o.label).collect();
+        let mut input = self.input.clone();
+        input.normals = self.normals;
+        input.hide.clear();
+        input.show.clear();
+        crate::cli::render_command_line(&input, &self.params, &hidden, &self.save_path)
+    }
+}
+
+/// An angle in degrees brought into [-180, 180).
+pub fn wrap_degrees(a: f32) -> f32 {
+    (a + 180.0).rem_euclid(360.0) - 180.0
+}
