@@ -11,11 +11,14 @@
 // Per-axis loops over x, y, z index several arrays at once; ranges read best.
 #![allow(clippy::needless_range_loop)]
 
+#[cfg(feature = "gpu")]
 pub mod bench;
 pub mod cli;
+#[cfg(feature = "gpu")]
 pub mod commands;
 pub mod cpu_render;
 pub mod frame;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod io;
 pub mod labels;
@@ -25,5 +28,6 @@ pub mod occupancy;
 pub mod scene;
 pub mod trace;
 pub mod view;
+#[cfg(feature = "gpu")]
 pub mod viewer;
 pub mod volume;
