@@ -107,7 +107,7 @@ fn gpu_validation_errors_and_a_lost_device_are_errors_not_panics() {
             mapped_at_creation: false,
         })
     });
-    let err = format!("{:#}", r.err().expect("the validation error is caught"));
+    let err = format!("{:#}", r.expect_err("the validation error is caught"));
     assert!(err.contains("GPU error while making a bad buffer"), "{err}");
     // Rendering on a destroyed device fails cleanly.
     let scene =
