@@ -314,7 +314,12 @@ pub fn compute_with_progress(
                     if !open.iter().any(|&o| o) {
                         continue;
                     }
-                    let points_out = |n: Vec3| open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 1e-6);
+                    // Out with a margin, so the 2-byte encoding (under a
+                    // degree of error) cannot turn it inwards.
+                    let points_out = |n: Vec3| {
+                        let n = n.normalize_or_zero();
+                        open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 0.03)
+                    };
                     let inside = x >= RADIUS
                         && y >= RADIUS
                         && z >= RADIUS

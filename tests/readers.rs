@@ -2,8 +2,7 @@
 //! real files of ../shared/data, and malformed input.
 
 mod common;
-use common::data_dir;
-use std::io::Write;
+use common::{data_dir, gzip};
 use surfcast::io::colors::{parse_itksnap, parse_mricron_lut, read_color_table};
 use surfcast::io::nifti;
 use surfcast::io::{read_volume, read_volume_bytes, scn, Format};
@@ -12,12 +11,6 @@ use surfcast::volume::{Dims, ReadLimits, Samples, Volume};
 
 fn limits() -> ReadLimits {
     ReadLimits::default()
-}
-
-fn gzip(bytes: &[u8]) -> Vec<u8> {
-    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-    e.write_all(bytes).unwrap();
-    e.finish().unwrap()
 }
 
 fn scn_bytes(vol: &Volume) -> Vec<u8> {

@@ -166,10 +166,7 @@ fn fuzz_regression_inputs_do_not_panic() {
                 // The gz targets' first byte picks the mode (see fuzz/).
                 let input = match (f, bytes.split_first()) {
                     (Format::Scn { gzip: true } | Format::Nifti { gzip: true }, Some((&m, rest))) if m & 1 == 1 => {
-                        use std::io::Write;
-                        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-                        enc.write_all(rest).unwrap();
-                        enc.finish().unwrap()
+                        common::gzip(rest)
                     }
                     (Format::Scn { gzip: true } | Format::Nifti { gzip: true }, Some((_, rest))) => rest.to_vec(),
                     _ => bytes.clone(),

@@ -59,3 +59,11 @@ pub fn real_scene(name: &str, method: NormalMethod) -> Option<Scene> {
     let opts = surfcast::scene::InputOptions { input: dir.join(name), normals: method, ..Default::default() };
     Some(surfcast::scene::load_scene(&opts, |_, _| {}).expect("real data loads"))
 }
+
+/// Gzip-compresses bytes (fast level).
+pub fn gzip(bytes: &[u8]) -> Vec<u8> {
+    use std::io::Write;
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    e.write_all(bytes).unwrap();
+    e.finish().unwrap()
+}

@@ -1,0 +1,81 @@
+//! The normal encoding and the normal fields of real data.
+
+mod common;
+use common::*;
+use glam::Vec3;
+use surfcast::normals::{decode_octahedral, encode_octahedral, is_border, NormalMethod};
+
+#[test]
+fn octahedral_encoding_errs_by_at_most_about_a_degree() {
+    // A dense, deterministic spread of directions (a Fibonacci sphere).
+    let n = 200_000;
+    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    let mut worst = 0f32;
+    let mut sum = 0f64;
+    for i in 0..n {
+        let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+        let r = (1.0 - z * z).sqrt();
+        let phi = golden * i as f32;
+        let v = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+        let back = decode_octahedral(encode_octahedral(v));
+        let err = v.dot(back).clamp(-1.0, 1.0).acos().to_degrees();
+        worst = worst.max(err);
+        sum += err as f64;
+    }
+    eprintln!("octahedral 2 x 8 bits: mean {:.3} deg, worst {worst:.3} deg", sum / n as f64);
+    assert!(worst <= 1.0, "worst error {worst} degrees");
+    // The axes are exact.
+    for a in [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z] {
+        assert!(decode_octahedral(encode_octahedral(a)).dot(a) > 0.99999);
+    }
+}
+
+/// Every border voxel of the real CT label map gets a unit normal that points
+/// out of its object, for both methods.
+#[test]
+fn every_border_voxel_of_the_ct_points_out() {
+    let Some(dir) = data_dir() else { return };
+    for method in [NormalMethod::Object, NormalMethod::Scene] {
+        let opts = surfcast::scene::InputOptions {
+            input: dir.join("cranium_labels.scn"),
+            scene: Some(dir.join("cranium_ct.scn")),
+            normals: method,
+            ..Default::default()
+        };
+        let scene = surfcast::scene::load_scene(&opts, |_, _| {}).unwrap();
+        let lv = &scene.labels;
+        let d = lv.dims;
+        let (mut border, mut bad) = (0usize, 0usize);
+        for z in 0..d.nz {
+            for y in 0..d.ny {
+                for x in 0..d.nx {
+                    if !is_border(lv, [x, y, z]) {
+                        continue;
+                    }
+                    border += 1;
+                    let n = decode_octahedral(scene.normals.encoded[d.index(x, y, z)]);
+                    let l = lv.get(x, y, z);
+                    let p = [x as i64, y as i64, z as i64];
+                    let out = (0..3).any(|a| {
+                        [-1i64, 1].iter().any(|&s| {
+                            let mut q = p;
+                            q[a] += s;
+                            let outside = q[a] < 0 || q[a] >= [d.nx, d.ny, d.nz][a] as i64;
+                            (outside || lv.get(q[0] as usize, q[1] as usize, q[2] as usize) != l)
+                                && n[a] * s as f32 > 1e-3
+                        })
+                    });
+                    if !out || (n.length() - 1.0).abs() > 1e-3 {
+                        bad += 1;
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "{method}: {border} border voxels, {bad} without an outward normal, paths {:?}",
+            scene.normals.fallbacks
+        );
+        assert!(border > 100_000);
+        assert_eq!(bad, 0, "{method}: {bad} border voxels lack an outward unit normal");
+    }
+}
