@@ -24,7 +24,7 @@ struct Uniforms {
     box_hi: vec4<i32>,
     // width, height, skip (1/0), max steps
     image: vec4<u32>,
-    // block shift, block grid size x, y
+    // block shift, block grid size x, y, start of this frame's octant plane
     blocks: vec4<u32>,
     // dispatched pixels: x0, y0, x1, y1 (exclusive)
     region: vec4<u32>,
@@ -33,10 +33,10 @@ struct Uniforms {
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var label_texture: texture_3d<u32>;
 @group(0) @binding(2) var normal_texture: texture_3d<f32>;
-// Per block, Chebyshev distance in blocks to one holding a visible object.
-// Four blocks a word, x fastest (a buffer load is cheaper than a 3D
-// texture load on software Vulkan).
-@group(0) @binding(3) var<storage, read> block_distance: array<u32>;
+// Per ray octant and block, the side (blocks) of the empty cube ahead of the
+// block; 0 where a visible object is. Four blocks a word, x fastest (a
+// buffer load is cheaper than a 3D texture load on software Vulkan).
+@group(0) @binding(3) var<storage, read> jump_cubes: array<u32>;
 @group(0) @binding(4) var<storage, read> objects: array<u32>;
 @group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
@@ -123,8 +123,8 @@ struct Exit {
     k: i32,
 }
 
-// The exit crossing of the cube of blocks of 2^shift voxels, radius blocks
-// around the block holding v.
+// The exit crossing of the cube of blocks of 2^shift voxels that starts at
+// the block holding v and extends radius more blocks ahead of the ray.
 fn cube_exit(v: vec3<i32>, shift: u32, radius: i32) -> Exit {
     let s = u.step.xyz;
     let block = v >> vec3<u32>(shift);
@@ -193,8 +193,8 @@ fn trace() -> Hit {
         if skip {
             let block = v >> vec3<u32>(shift);
             if any(block != occupied) {
-                let bi = u32(block.x) + u.blocks.y * (u32(block.y) + u.blocks.z * u32(block.z));
-                let d = (block_distance[bi >> 2u] >> ((bi & 3u) * 8u)) & 255u;
+                let bi = u.blocks.w + u32(block.x) + u.blocks.y * (u32(block.y) + u.blocks.z * u32(block.z));
+                let d = (jump_cubes[bi >> 2u] >> ((bi & 3u) * 8u)) & 255u;
                 if d == 0u {
                     occupied = block;
                 } else {

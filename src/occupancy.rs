@@ -1,20 +1,21 @@
-//! Empty-space skipping: how far each block of the volume is from a block
-//! holding a visible object.
+//! Empty-space skipping: how far a ray may jump from each block of the
+//! volume without passing a visible object.
 //!
 //! Per block (2^BLOCK_SHIFT voxels a side) the set of labels it holds is
 //! recorded once per volume. From those sets and the current visibility we
-//! derive, cheaply, the Chebyshev distance in blocks from every block to the
-//! nearest block with a visible label (0 for such a block, capped at
-//! MAX_BLOCK_DISTANCE) and the bounding box of the visible objects. A ray in
-//! a block at distance d > 0 may jump to the exit of the cube of blocks of
-//! radius d - 1 around it: every voxel in that cube is empty.
+//! derive, cheaply, for each of the 8 ray octants and each block, the side
+//! (in blocks) of the largest empty cube that starts at the block and
+//! extends in the octant's directions (0 for a block holding a visible
+//! object), and the bounding box of the visible objects. A ray moving in
+//! that octant from a block with value d > 0 may jump to where it leaves
+//! that cube: it cannot meet anything visible before.
 
 use crate::labels::{LabelStats, LabelVolume};
 use rayon::prelude::*;
 
 pub const BLOCK_SHIFT: u32 = 1;
-/// Distances are stored in a byte and capped here (blocks).
-pub const MAX_BLOCK_DISTANCE: u8 = 16;
+/// Jump lengths are stored in a byte and capped here (blocks).
+pub const MAX_BLOCK_DISTANCE: u8 = 255;
 
 /// Block distances and the visible bounding box.
 #[derive(Clone, Debug)]
@@ -25,9 +26,10 @@ pub struct Occupancy {
     block_labels: Vec<u16>,
     /// Per label, its bounding box (inclusive), if present.
     label_boxes: Vec<Option<([i32; 3], [i32; 3])>>,
-    /// Per block, Chebyshev distance (blocks) to the nearest block holding a
-    /// visible object: 0 for such a block.
-    pub distance: Vec<u8>,
+    /// Per octant (8 planes of `block_dims` blocks, x fastest), the side of
+    /// the empty cube ahead of each block; 0 for a block with a visible
+    /// object. Octant bits: 1 = moving to lower x, 2 = lower y, 4 = lower z.
+    pub forward: Vec<u8>,
     /// Bounding box of the visible objects: min inclusive, max exclusive.
     pub visible_box: Option<([i32; 3], [i32; 3])>,
 }
@@ -83,7 +85,7 @@ impl Occupancy {
         let label_boxes =
             stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
         let mut occ =
-            Self { block_dims, block_start, block_labels, label_boxes, distance: Vec::new(), visible_box: None };
+            Self { block_dims, block_start, block_labels, label_boxes, forward: Vec::new(), visible_box: None };
         occ.update(visible);
         occ
     }
@@ -93,19 +95,16 @@ impl Occupancy {
     pub fn update(&mut self, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
         let n_blocks = self.block_dims.iter().product::<usize>();
-        let far = MAX_BLOCK_DISTANCE;
-        let occupied: Vec<u8> = (0..n_blocks)
+        let holds_visible: Vec<bool> = (0..n_blocks)
             .into_par_iter()
             .map(|b| {
                 let set = &self.block_labels[self.block_start[b] as usize..self.block_start[b + 1] as usize];
-                if set.iter().any(|&l| is_vis(l)) {
-                    0
-                } else {
-                    far
-                }
+                set.iter().any(|&l| is_vis(l))
             })
             .collect();
-        self.distance = chebyshev_distance(occupied, self.block_dims, far);
+        let dims = self.block_dims;
+        let planes: Vec<Vec<u8>> = (0..8u32).into_par_iter().map(|o| forward_cubes(&holds_visible, dims, o)).collect();
+        self.forward = planes.concat();
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
         for (l, b) in self.label_boxes.iter().enumerate() {
             if let (Some((lo, hi)), true) = (b, l > 0 && is_vis(l as u16)) {
@@ -119,58 +118,57 @@ impl Occupancy {
         self.visible_box = bbox;
     }
 
-    /// Distance of block `b` (block coordinates, in range).
+    /// The empty-cube side ahead of block `b` (in range) for `octant`.
     #[inline]
-    pub fn distance_at(&self, b: [i32; 3]) -> u8 {
-        self.distance[b[0] as usize + self.block_dims[0] * (b[1] as usize + self.block_dims[1] * b[2] as usize)]
+    pub fn forward_at(&self, octant: u32, b: [i32; 3]) -> u8 {
+        let [bx, by, bz] = self.block_dims;
+        self.forward[octant as usize * bx * by * bz + b[0] as usize + bx * (b[1] as usize + by * b[2] as usize)]
     }
 }
 
-/// Chebyshev (L-infinity) distance transform of a grid whose cells are 0
-/// (occupied) or `cap`, capped at `cap`: one windowed min-of-max pass per
-/// axis, which is exact because the L-infinity distance separates.
-fn chebyshev_distance(mut grid: Vec<u8>, dims: [usize; 3], cap: u8) -> Vec<u8> {
+/// The octant of a ray direction given as steps (-1, 0, 1) per axis.
+pub fn octant(step: [i32; 3]) -> u32 {
+    (step[0] < 0) as u32 | ((step[1] < 0) as u32) << 1 | ((step[2] < 0) as u32) << 2
+}
+
+/// For one octant: the side of the largest empty cube starting at each block
+/// and extending in the octant's directions. A cube of side k + 1 at b is b
+/// with the cubes of side k at its 7 neighbours ahead, so one sweep from the
+/// far corner gives it: 1 + the least of those 7 (0 where occupied).
+fn forward_cubes(holds_visible: &[bool], dims: [usize; 3], octant: u32) -> Vec<u8> {
     let [nx, ny, nz] = dims;
-    let strides = [1, nx, nx * ny];
-    for axis in 0..3 {
-        let (n, stride) = (dims[axis], strides[axis]);
-        let src = grid.clone();
-        // Lines along `axis`: start index of each.
-        let starts: Vec<usize> = (0..nz)
-            .flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, z))))
-            .filter(|&(x, y, z)| [x, y, z][axis] == 0)
-            .map(|(x, y, z)| x + nx * (y + ny * z))
-            .collect();
-        let out: Vec<(usize, Vec<u8>)> = starts
-            .par_iter()
-            .map(|&start| {
-                let line: Vec<u8> = (0..n).map(|i| src[start + i * stride]).collect();
-                let mut res = line.clone();
-                for (i, r) in res.iter_mut().enumerate() {
-                    for k in 1..(*r as usize).min(n) {
-                        let lo = i.checked_sub(k).map(|j| line[j]);
-                        let hi = line.get(i + k).copied();
-                        let best = lo.into_iter().chain(hi).min();
-                        if let Some(m) = best {
-                            let cand = m.max(k as u8);
-                            if cand < *r {
-                                *r = cand;
-                            }
-                        }
-                        if k as u8 >= *r {
-                            break;
-                        }
+    let cap = MAX_BLOCK_DISTANCE;
+    let mut out = vec![0u8; holds_visible.len()];
+    let dir = [0, 1, 2].map(|a| if octant & (1 << a) != 0 { -1i64 } else { 1 });
+    let order = |n: usize, d: i64| -> Vec<usize> {
+        if d > 0 {
+            (0..n).rev().collect()
+        } else {
+            (0..n).collect()
+        }
+    };
+    let (xs, ys, zs) = (order(nx, dir[0]), order(ny, dir[1]), order(nz, dir[2]));
+    let at = |x: i64, y: i64, z: i64| -> Option<usize> {
+        (x >= 0 && y >= 0 && z >= 0 && (x as usize) < nx && (y as usize) < ny && (z as usize) < nz)
+            .then(|| x as usize + nx * (y as usize + ny * z as usize))
+    };
+    for &z in &zs {
+        for &y in &ys {
+            for &x in &xs {
+                let i = x + nx * (y + ny * z);
+                if holds_visible[i] {
+                    continue; // out[i] stays 0
+                }
+                let mut least = cap;
+                for d in 1..8u32 {
+                    let (dx, dy, dz) = ((d & 1) as i64, ((d >> 1) & 1) as i64, ((d >> 2) & 1) as i64);
+                    if let Some(j) = at(x as i64 + dx * dir[0], y as i64 + dy * dir[1], z as i64 + dz * dir[2]) {
+                        least = least.min(out[j]);
                     }
                 }
-                (start, res)
-            })
-            .collect();
-        for (start, res) in out {
-            for (i, v) in res.into_iter().enumerate() {
-                grid[start + i * stride] = v;
+                out[i] = least.saturating_add(1).min(cap);
             }
         }
     }
-    let _ = cap;
-    grid
+    out
 }

@@ -110,7 +110,9 @@ impl Ray<'_> {
     }
 
     /// The exit crossing (time, axis, plane) of the cube of blocks of
-    /// `2^shift` voxels, `radius` blocks around the block holding `v`.
+    /// `2^shift` voxels that starts at the block holding `v` and extends
+    /// `radius` more blocks ahead of the ray on each axis (the ray can only
+    /// leave it through a face ahead).
     #[inline]
     fn cube_exit(&self, v: &[i32; 3], shift: u32, radius: i32) -> (f32, usize, i32) {
         let mut best = (crate::view::FAR, 0usize, 0i32);
@@ -161,6 +163,7 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
     // The last block found to hold a visible object: no need to look again
     // while the ray stays in it.
     let mut occupied = [-1i32; 3];
+    let octant = crate::occupancy::octant(g.step);
     let max_steps = (n[0] + n[1] + n[2]) as usize + 8;
     for _ in 0..max_steps {
         if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) || t > t_end {
@@ -169,7 +172,7 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
         if skip {
             let block = v.map(|c| c >> BLOCK_SHIFT);
             if block != occupied {
-                let d = data.occupancy.distance_at(block);
+                let d = data.occupancy.forward_at(octant, block);
                 if d == 0 {
                     occupied = block;
                 } else {

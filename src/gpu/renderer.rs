@@ -57,7 +57,12 @@ impl Uniforms {
             box_lo: i4(lo),
             box_hi: i4(hi),
             image: [g.width, g.height, skip as u32, (g.dims[0] + g.dims[1] + g.dims[2]) as u32 + 8],
-            blocks: [BLOCK_SHIFT, bd[0] as u32, bd[1] as u32, 0],
+            blocks: [
+                BLOCK_SHIFT,
+                bd[0] as u32,
+                bd[1] as u32,
+                crate::occupancy::octant(g.step) * (bd[0] * bd[1] * bd[2]) as u32,
+            ],
             region: region(g, scene, skip),
         }
     }
@@ -93,7 +98,7 @@ struct SceneTextures {
     label: wgpu::TextureView,
     normal_texture: wgpu::Texture,
     normal: wgpu::TextureView,
-    distance: wgpu::Buffer,
+    jump_cubes: wgpu::Buffer,
     objects: wgpu::Buffer,
     bytes: u64,
 }
@@ -288,13 +293,13 @@ impl GpuRenderer {
         let normal_bytes: &[u8] = bytemuck::cast_slice(&scene.normals.encoded);
         let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_bytes);
         let occ = &scene.occupancy;
-        let distance = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("block_distance"),
-            size: occ.distance.len().next_multiple_of(4) as u64,
+        let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("jump_cubes"),
+            size: occ.forward.len().next_multiple_of(4) as u64,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        write_padded(ctx, &distance, &occ.distance);
+        write_padded(ctx, &jump_cubes, &occ.forward);
         let packed = scene.packed_objects();
         let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("objects"),
@@ -303,13 +308,13 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
-        let bytes = label_bytes + normal_bytes.len() as u64 + occ.distance.len() as u64;
+        let bytes = label_bytes + normal_bytes.len() as u64 + occ.forward.len() as u64;
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         SceneTextures {
             label: view(&label_tex),
             normal: view(&normal_tex),
             normal_texture: normal_tex,
-            distance,
+            jump_cubes,
             objects,
             bytes,
         }
@@ -325,7 +330,7 @@ impl GpuRenderer {
     pub fn update_objects(&self, ctx: &GpuContext, scene: &Scene) {
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
         let occ = &scene.occupancy;
-        write_padded(ctx, &self.scene.distance, &occ.distance);
+        write_padded(ctx, &self.scene.jump_cubes, &occ.forward);
     }
 
     /// Re-uploads the normals after they were recomputed (same volume).
@@ -367,7 +372,7 @@ impl GpuRenderer {
                 wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&s.label) },
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&s.normal) },
-                wgpu::BindGroupEntry { binding: 3, resource: s.distance.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: s.jump_cubes.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 4, resource: s.objects.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
                 wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
