@@ -17,7 +17,7 @@ pub const BLOCK_SHIFT: u32 = 1;
 /// Jump lengths are stored in a byte and capped here (blocks).
 pub const MAX_BLOCK_DISTANCE: u8 = 255;
 
-/// Block distances and the visible bounding box.
+/// Jump cubes per octant and the visible bounding box.
 #[derive(Clone, Debug)]
 pub struct Occupancy {
     pub block_dims: [usize; 3],
@@ -90,7 +90,7 @@ impl Occupancy {
         occ
     }
 
-    /// Rebuilds the block distances and the visible box for new visibility
+    /// Rebuilds the jump cubes and the visible box for new visibility
     /// (`visible[label]`).
     pub fn update(&mut self, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
