@@ -209,3 +209,25 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     assert_eq!(a.dimensions(), b.dimensions());
     assert!(a == b, "the viewer's PNG and the command line's PNG differ");
 }
+
+#[test]
+fn viewer_state_turns_and_zooms_as_the_mouse_says() {
+    use surfcast::viewer::state::{wrap_degrees, DEGREES_PER_POINT};
+    let mut s = ViewerState::new(InputOptions::default(), RenderParams { tilt_deg: 170.0, ..Default::default() });
+    s.dirty = false;
+    s.drag(10.0, 0.0);
+    assert!((s.params.spin_deg - 10.0 * DEGREES_PER_POINT).abs() < 1e-5 && s.dirty);
+    s.drag(0.0, -50.0); // up
+    assert!((s.params.tilt_deg - wrap_degrees(170.0 + 50.0 * DEGREES_PER_POINT)).abs() < 1e-4);
+    assert!((-180.0..180.0).contains(&s.params.tilt_deg), "angles wrap into [-180, 180)");
+    assert_eq!(wrap_degrees(190.0), -170.0);
+    assert_eq!(wrap_degrees(-181.0), 179.0);
+    let z = s.params.zoom;
+    s.scroll(100.0);
+    assert!(s.params.zoom > z, "scrolling up zooms in");
+    s.scroll(-1e6);
+    assert!(s.params.zoom >= 0.1, "zoom is bounded");
+    s.set_size(300);
+    s.reset_view(&RenderParams::default());
+    assert_eq!(s.params, RenderParams { size: Some(300), ..Default::default() });
+}
