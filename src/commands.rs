@@ -17,8 +17,9 @@ fn report(stage: &str, d: Duration) {
     eprintln!("{stage:>12}: {:8.1} ms", d.as_secs_f64() * 1e3);
 }
 
-/// Renders with the GPU, or the CPU reference when asked or when no GPU is
-/// usable (unless the GPU is required).
+/// Renders with the GPU, or the CPU reference when asked or when the GPU
+/// path fails for any reason (no adapter, limits, driver errors) unless the
+/// GPU is required.
 pub fn render_frame(
     scene: &Scene,
     params: &RenderParams,
@@ -28,17 +29,19 @@ pub fn render_frame(
 ) -> Result<Frame> {
     let mut sw = Stopwatch::start();
     if !cpu {
-        let gpu = GpuContext::new().and_then(|ctx| GpuRenderer::new(&ctx, scene).map(|r| (ctx, r)));
-        match gpu {
-            Ok((ctx, mut renderer)) => {
-                report("GPU set-up", sw.lap());
-                renderer.render(&ctx, scene, params, true)?;
-                report("render", sw.lap());
-                let mut frame = Frame::new(0, 0);
-                renderer.read_back(&ctx, &mut frame)?;
-                report("read-back", sw.lap());
-                return Ok(frame);
-            }
+        let mut gpu = || -> Result<Frame> {
+            let ctx = GpuContext::new()?;
+            let mut renderer = GpuRenderer::new(&ctx, scene)?;
+            report("GPU set-up", sw.lap());
+            renderer.render(&ctx, scene, params, true)?;
+            report("render", sw.lap());
+            let mut frame = Frame::new(0, 0);
+            renderer.read_back(&ctx, &mut frame)?;
+            report("read-back", sw.lap());
+            Ok(frame)
+        };
+        match gpu() {
+            Ok(frame) => return Ok(frame),
             Err(e) if !require_gpu => {
                 eprintln!("surfcast: warning: {e:#}; falling back to the CPU renderer");
                 sw.lap();

@@ -144,17 +144,18 @@ impl Samples {
         }
         (lo, hi)
     }
-    /// Builds samples from a reordered copy: `out[o] = self[map(o)]`.
-    pub fn gather(&self, src_index: &[usize]) -> Samples {
-        fn g<T: Copy>(v: &[T], idx: &[usize]) -> Vec<T> {
-            idx.iter().map(|&i| v[i]).collect()
+    /// A reordered copy of `n` samples, `out[i] = self[src(i)]`, with no
+    /// index table (which would be several times the volume's size).
+    pub fn gather(&self, n: usize, src: impl Fn(usize) -> usize) -> Samples {
+        fn g<T: Copy>(v: &[T], n: usize, src: impl Fn(usize) -> usize) -> Vec<T> {
+            (0..n).map(|i| v[src(i)]).collect()
         }
         match self {
-            Samples::U8(v) => Samples::U8(g(v, src_index)),
-            Samples::U16(v) => Samples::U16(g(v, src_index)),
-            Samples::I16(v) => Samples::I16(g(v, src_index)),
-            Samples::I32(v) => Samples::I32(g(v, src_index)),
-            Samples::F32(v) => Samples::F32(g(v, src_index)),
+            Samples::U8(v) => Samples::U8(g(v, n, src)),
+            Samples::U16(v) => Samples::U16(g(v, n, src)),
+            Samples::I16(v) => Samples::I16(g(v, n, src)),
+            Samples::I32(v) => Samples::I32(g(v, n, src)),
+            Samples::F32(v) => Samples::F32(g(v, n, src)),
         }
     }
 }
@@ -181,14 +182,15 @@ impl Volume {
         }
         let d = self.dims;
         let out = Dims::new(d.nx * factor, d.ny * factor, d.nz * factor);
-        let mut src = Vec::with_capacity(out.len());
-        for z in 0..out.nz {
-            for y in 0..out.ny {
-                let row = d.index(0, y / factor, z / factor);
-                src.extend((0..out.nx).map(|x| row + x / factor));
-            }
-        }
+        let src = |i: usize| {
+            let (x, y, z) = (i % out.nx, (i / out.nx) % out.ny, i / (out.nx * out.ny));
+            d.index(x / factor, y / factor, z / factor)
+        };
         let f = factor as f32;
-        Volume::new(out, [self.spacing[0] / f, self.spacing[1] / f, self.spacing[2] / f], self.samples.gather(&src))
+        Volume::new(
+            out,
+            [self.spacing[0] / f, self.spacing[1] / f, self.spacing[2] / f],
+            self.samples.gather(out.len(), src),
+        )
     }
 }

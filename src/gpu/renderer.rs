@@ -459,8 +459,21 @@ impl GpuRenderer {
         }
     }
 
+    /// Fails when the image is larger than the device's 2D texture limit.
+    pub fn check_image_size(ctx: &GpuContext, side: u32) -> Result<()> {
+        let limit = ctx.device.limits().max_texture_dimension_2d;
+        if side > limit {
+            bail!(
+                "an image of {side} x {side} pixels is larger than this GPU's 2D texture limit of {limit} ({})",
+                ctx.adapter
+            );
+        }
+        Ok(())
+    }
+
     /// Renders a frame and waits for the GPU, without reading it back.
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, params: &RenderParams, skip: bool) -> Result<()> {
+        Self::check_image_size(ctx, scene.geometry(params).width)?;
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         self.encode(ctx, &mut encoder, scene, params, skip);
         ctx.queue.submit([encoder.finish()]);

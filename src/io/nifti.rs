@@ -251,12 +251,12 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     }
     let dims = Dims::new(out[0], out[1], out[2]);
     let identity = o.axis == [0, 1, 2] && o.flip == [false; 3];
-    let samples = if identity { samples } else { samples.gather(&reorder_index(in_dims, &o, dims)) };
+    let samples = if identity { samples } else { samples.gather(dims.len(), reorder(in_dims, &o, dims)) };
     Ok(Volume::new(dims, spacing, samples))
 }
 
-/// For each output voxel (LPS+ order), the index of the input voxel.
-fn reorder_index(in_dims: [usize; 3], o: &Orientation, out: Dims) -> Vec<usize> {
+/// Maps each output voxel (LPS+ order) to the index of its input voxel.
+fn reorder(in_dims: [usize; 3], o: &Orientation, out: Dims) -> impl Fn(usize) -> usize {
     // Input stride along each output axis, and the input offset of output 0.
     let in_stride = [1, in_dims[0], in_dims[0] * in_dims[1]];
     let mut stride = [0isize; 3];
@@ -270,14 +270,10 @@ fn reorder_index(in_dims: [usize; 3], o: &Orientation, out: Dims) -> Vec<usize> 
             stride[o.axis[i]] = s;
         }
     }
-    let mut idx = Vec::with_capacity(out.len());
-    for z in 0..out.nz as isize {
-        for y in 0..out.ny as isize {
-            let row = base + y * stride[1] + z * stride[2];
-            idx.extend((0..out.nx as isize).map(|x| (row + x * stride[0]) as usize));
-        }
+    move |i| {
+        let (x, y, z) = ((i % out.nx) as isize, ((i / out.nx) % out.ny) as isize, (i / (out.nx * out.ny)) as isize);
+        (base + x * stride[0] + y * stride[1] + z * stride[2]) as usize
     }
-    idx
 }
 
 fn decode(raw: &[u8], h: &Header) -> Result<Samples> {

@@ -140,6 +140,11 @@ impl ViewerApp {
         }
         let Some(rs) = frame.wgpu_render_state() else { return };
         let start = Instant::now();
+        if let Err(e) = GpuRenderer::check_image_size(&r.gpu, self.state.params.size.unwrap_or(0)) {
+            self.state.status = format!("{e:#}");
+            self.state.dirty = false;
+            return;
+        }
         let result = r.gpu.checked("rendering", || {
             let mut encoder = r.gpu.device.create_command_encoder(&Default::default());
             r.renderer.encode(&r.gpu, &mut encoder, &r.scene, &self.state.params, true);
