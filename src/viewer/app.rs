@@ -129,7 +129,10 @@ impl ViewerApp {
                 self.state.dirty = true;
                 Phase::Ready(Box::new(r))
             }
-            Err(e) => Phase::Failed(format!("{e:#}")),
+            Err(e) => {
+                eprintln!("surfcast: error: {e:#}");
+                Phase::Failed(format!("{e:#}"))
+            }
         };
     }
 
