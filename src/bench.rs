@@ -74,11 +74,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ctx.adapter,
         s = args.size
     );
-    // Warm up until frame times settle: a software driver may still be
-    // compiling or caching the shader in the background for a while.
+    // Warm up for at least 3 s and until frame times settle: lavapipe runs
+    // erratically slowly for a few seconds after the pipeline is made
+    // (seen as 10x frame times), which would otherwise land in the figures.
     let warm_start = Instant::now();
     let (mut best, mut settled, mut i) = (f64::MAX, 0, 0);
-    while settled < 5 && warm_start.elapsed().as_secs() < 10 {
+    while (settled < 5 || warm_start.elapsed().as_secs_f64() < 3.0) && warm_start.elapsed().as_secs() < 12 {
         let start = Instant::now();
         renderer.render(&ctx, &scene, &frame_params(args.size, i, 36), true)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
