@@ -50,6 +50,9 @@ pub struct InputArgs {
     /// Names and colours: ITK-SNAP label description, or MRIcron .lut (names from the .txt beside it).
     #[arg(long, value_name = "FILE")]
     pub colors: Option<PathBuf>,
+    /// Colour of one label, as L=RRGGBB (hex); may be repeated.
+    #[arg(long = "color", value_name = "L=RRGGBB", value_parser = parse_color)]
+    pub color: Vec<(u16, [u8; 3])>,
     /// Treat voxels as unit cubes, as the original report does.
     #[arg(long)]
     pub ignore_spacing: bool,
@@ -66,6 +69,10 @@ fn parse_thresholds(s: &str) -> Result<List<f64>, String> {
     crate::labels::parse_thresholds(s).map(List).map_err(|e| e.to_string())
 }
 
+fn parse_color(s: &str) -> Result<(u16, [u8; 3]), String> {
+    crate::objects::parse_color_assignment(s).map_err(|e| e.to_string())
+}
+
 fn parse_labels(s: &str) -> Result<List<u16>, String> {
     crate::objects::parse_label_list(s).map(List).map_err(|e| e.to_string())
 }
@@ -80,6 +87,7 @@ impl InputArgs {
             hide: self.hide.clone().map(|l| l.0).unwrap_or_default(),
             show: self.show.clone().map(|l| l.0).unwrap_or_default(),
             colors: self.colors.clone(),
+            color: self.color.clone(),
             ignore_spacing: self.ignore_spacing,
             limits: ReadLimits { max_voxel_bytes: self.max_memory.saturating_mul(1 << 20) },
             upsample: 1,
@@ -214,6 +222,9 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
     }
     if let Some(c) = &opts.colors {
         s += &format!(" --colors {}", q(c));
+    }
+    for (l, c) in &opts.color {
+        s += &format!(" --color {l}={:02x}{:02x}{:02x}", c[0], c[1], c[2]);
     }
     if !hidden.is_empty() {
         s += &format!(" --hide {}", hidden.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(","));

@@ -158,3 +158,16 @@ pub fn parse_label_list(text: &str) -> anyhow::Result<Vec<u16>> {
         .map(|t| t.trim().parse::<u16>().map_err(|_| anyhow::anyhow!("{t:?} is not a label (0..65535)")))
         .collect()
 }
+
+/// Parses `L=RRGGBB` (hex colour, `#` optional).
+pub fn parse_color_assignment(text: &str) -> anyhow::Result<(u16, [u8; 3])> {
+    let bad = || anyhow::anyhow!("{text:?} is not L=RRGGBB (a label and a hex colour)");
+    let (l, c) = text.split_once('=').ok_or_else(bad)?;
+    let label = l.trim().parse::<u16>().map_err(|_| bad())?;
+    let hex = c.trim().trim_start_matches('#');
+    if hex.len() != 6 || !hex.chars().all(|ch| ch.is_ascii_hexdigit()) {
+        return Err(bad());
+    }
+    let byte = |i: usize| u8::from_str_radix(&hex[i..i + 2], 16).map_err(|_| bad());
+    Ok((label, [byte(0)?, byte(2)?, byte(4)?]))
+}

@@ -26,6 +26,8 @@ pub struct InputOptions {
     pub hide: Vec<u16>,
     pub show: Vec<u16>,
     pub colors: Option<PathBuf>,
+    /// Colours given label by label, applied after `colors`.
+    pub color: Vec<(u16, [u8; 3])>,
     /// Treat voxels as unit cubes (as the original report does).
     pub ignore_spacing: bool,
     pub limits: ReadLimits,
@@ -93,6 +95,12 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
     let mut objects = ObjectTable::new(&stats);
     if let Some(path) = &opts.colors {
         objects.apply_color_table(&read_color_table(path)?);
+    }
+    for &(l, c) in &opts.color {
+        match objects.objects.get_mut(l as usize) {
+            Some(o) if o.voxels > 0 && l > 0 => o.color = c,
+            _ => bail!("--color: label {l} is not present in {}", opts.input.display()),
+        }
     }
     for &l in opts.hide.iter().chain(&opts.show) {
         if objects.get(l).is_none_or(|o| o.voxels == 0 || l == 0) {

@@ -207,3 +207,41 @@ fn bad_input_gives_one_clear_error_line() {
     assert_clean_error(&["render", &labels, "--threshold", "5,abc", "-o", o], &["abc"]);
     assert_clean_error(&["render", &labels, "--threshold", "5,2", "-o", o], &["increase"]);
 }
+
+#[test]
+fn per_label_colours_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let out = dir.path().join("c.png");
+    let ids = dir.path().join("c_ids.png");
+    let (code, _, err) = surfcast(&[
+        "render",
+        &labels,
+        "--size",
+        "64",
+        "--cpu",
+        "--color",
+        "1=ff0000",
+        "--color",
+        "2=#00ff00",
+        "-o",
+        out.to_str().unwrap(),
+        "--ids",
+        ids.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let img = image::open(&out).unwrap().to_rgba8();
+    let (_, _, id_values) = read_ids(&ids);
+    for (p, &id) in img.pixels().zip(&id_values) {
+        match id {
+            1 => assert!(p[0] > 0 && p[1] == 0 && p[2] == 0, "label 1 is pure red: {p:?}"),
+            2 => assert!(p[1] > 0 && p[0] == 0 && p[2] == 0, "label 2 is pure green: {p:?}"),
+            _ => {}
+        }
+    }
+    assert_clean_error(&["render", &labels, "--color", "1=red", "-o", out.to_str().unwrap()], &["L=RRGGBB"]);
+    assert_clean_error(
+        &["render", &labels, "--color", "9=ff0000", "-o", out.to_str().unwrap()],
+        &["label 9 is not present"],
+    );
+}

@@ -122,7 +122,7 @@ fn hiding_an_object_removes_its_label_from_the_image() {
     assert!(!f.ids.contains(&2), "label 2 is hidden");
     assert!(f.ids.contains(&1), "label 1 is still shown");
     assert!(!h.state().objects().unwrap().is_visible(2));
-    assert!(h.state().state.command_line(h.state().objects().unwrap()).contains("--hide 2"));
+    assert!(h.state().command_line().unwrap().contains("--hide 2"));
     h.get_by_label("show all").click();
     h.step();
     h.step();
@@ -188,6 +188,8 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     h.step();
     let rail = h.get_by_role_and_label(Role::Slider, "spin").rect();
     click(&mut h, egui::pos2(rail.min.x + 0.3 * rail.width(), rail.center().y));
+    h.state_mut().set_color(2, [10, 200, 30]);
+    h.step();
     let saved = dir.path().join("saved.png");
     h.state_mut().state.save_path = saved.display().to_string();
     h.step();
@@ -195,8 +197,8 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     h.step();
     h.step();
     assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
-    let line = h.state().state.command_line(h.state().objects().unwrap());
-    assert!(line.contains("--hide 1") && line.contains("--size"), "{line}");
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains("--hide 1") && line.contains("--size") && line.contains("--color 2=0ac81e"), "{line}");
     // Run the command line it shows, writing elsewhere.
     let again = dir.path().join("again.png");
     let mut args: Vec<String> = line.split_whitespace().skip(1).map(String::from).collect();

@@ -51,6 +51,8 @@ fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Progress) 
 /// The loaded scene and its GPU side.
 struct Ready {
     scene: Scene,
+    /// The object table as loaded, before any edits.
+    loaded_objects: crate::objects::ObjectTable,
     gpu: GpuContext,
     renderer: GpuRenderer,
     texture: Option<(egui::TextureId, u32)>,
@@ -99,6 +101,24 @@ impl ViewerApp {
         }
     }
 
+    /// The `surfcast render ...` line for the current view, once loaded.
+    pub fn command_line(&self) -> Option<String> {
+        match &self.phase {
+            Phase::Ready(r) => Some(self.state.command_line(&r.scene.objects, &r.loaded_objects)),
+            _ => None,
+        }
+    }
+
+    /// Sets an object's colour, as the colour picker does.
+    pub fn set_color(&mut self, label: u16, color: [u8; 3]) {
+        if let Phase::Ready(r) = &mut self.phase {
+            if let Some(o) = r.scene.objects.objects.get_mut(label as usize) {
+                o.color = color;
+            }
+        }
+        self.objects_changed();
+    }
+
     /// Reads back what is on screen now (for tests and "Save PNG").
     pub fn read_frame(&self) -> anyhow::Result<Frame> {
         let Phase::Ready(r) = &self.phase else { anyhow::bail!("the scene is not loaded yet") };
@@ -123,7 +143,8 @@ impl ViewerApp {
             );
             let scene = Scene::with_normals(input, normals, spacing);
             let renderer = GpuRenderer::new(&gpu, &scene)?;
-            Ok(Ready { scene, gpu, renderer, texture: None, other_normals: None, recomputing: None })
+            let loaded_objects = scene.objects.clone();
+            Ok(Ready { scene, loaded_objects, gpu, renderer, texture: None, other_normals: None, recomputing: None })
         }) {
             Ok(r) => {
                 self.state.dirty = true;
@@ -284,7 +305,7 @@ impl ViewerApp {
         });
         let save = ui.button("Save PNG").clicked();
         if let Phase::Ready(r) = &self.phase {
-            let line = self.state.command_line(&r.scene.objects);
+            let line = self.state.command_line(&r.scene.objects, &r.loaded_objects);
             ui.label("Equivalent command:");
             ui.add(egui::Label::new(egui::RichText::new(&line).monospace()).wrap());
             if ui.button("Copy command").clicked() {

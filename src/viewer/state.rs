@@ -96,10 +96,18 @@ impl ViewerState {
         changed
     }
 
-    /// The `surfcast render ...` line that writes what "Save PNG" writes.
-    pub fn command_line(&self, objects: &ObjectTable) -> String {
+    /// The `surfcast render ...` line that writes what "Save PNG" writes;
+    /// `loaded` is the object table as loaded, to tell edited colours.
+    pub fn command_line(&self, objects: &ObjectTable, loaded: &ObjectTable) -> String {
         let hidden: Vec<u16> = objects.present().filter(|o| !o.visible).map(|o| o.label).collect();
         let mut input = self.input.clone();
+        for (o, before) in objects.present().zip(loaded.present()) {
+            if o.color != before.color {
+                input.color.retain(|(l, _)| *l != o.label);
+                input.color.push((o.label, o.color));
+            }
+        }
+        input.color.sort();
         input.normals = self.normals;
         input.hide.clear();
         input.show.clear();
