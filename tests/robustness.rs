@@ -188,3 +188,31 @@ fn fuzz_regression_inputs_do_not_panic() {
     }
     assert!(n >= 10, "the fuzz regression inputs are missing ({n})");
 }
+
+#[test]
+fn a_float_nifti_is_accepted_as_a_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Dims::new(12, 12, 12);
+    let labels: Vec<u8> = (0..d.len()).map(|i| (i % 12 > 3 && (i / 12) % 12 > 3 && i / 144 > 3) as u8).collect();
+    let lp = dir.path().join("labels.scn");
+    write_scn(&lp, d, labels.clone());
+    // The same object as a float32 intensity volume, stored LPS (no flips).
+    let data: Vec<u8> = labels.iter().flat_map(|&l| (l as f32 * 100.5).to_le_bytes()).collect();
+    let lps = [[-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]];
+    let sp = dir.path().join("scene.nii");
+    std::fs::write(&sp, surfcast::io::nifti::write_bytes([12, 12, 12], lps, 16, &data)).unwrap();
+    let out = dir.path().join("o.png");
+    let r = Command::new(env!("CARGO_BIN_EXE_surfcast"))
+        .args(["render", lp.to_str().unwrap(), "--scene", sp.to_str().unwrap(), "--normals", "scene", "--cpu"])
+        .args(["-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    // As a label volume it is refused: its values are not integers.
+    let r = Command::new(env!("CARGO_BIN_EXE_surfcast"))
+        .args(["render", sp.to_str().unwrap(), "--cpu", "-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("scene.nii") && err.contains("not an integer"), "{err}");
+}
