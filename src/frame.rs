@@ -38,11 +38,6 @@ impl Frame {
         }
     }
 
-    /// Grey value per pixel (mean of R, G, B), for comparisons.
-    pub fn luma(&self) -> Vec<f32> {
-        self.rgba.chunks_exact(4).map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0).collect()
-    }
-
     pub fn write_png(&self, path: &Path) -> Result<()> {
         crate::io::png::write_rgba(path, self.width, self.height, &self.rgba)
     }
