@@ -3,7 +3,7 @@
 mod common;
 use common::*;
 use glam::Vec3;
-use surfcast::normals::{decode_octahedral, encode_octahedral, is_border, NormalMethod};
+use surfcast::normals::{decode_octahedral, encode_octahedral, NormalMethod};
 
 #[test]
 fn octahedral_encoding_errs_by_at_most_about_a_degree() {
@@ -43,34 +43,7 @@ fn every_border_voxel_of_the_ct_points_out() {
             ..Default::default()
         };
         let scene = surfcast::scene::load_scene(&opts, |_, _| {}).unwrap();
-        let lv = &scene.labels;
-        let d = lv.dims;
-        let (mut border, mut bad) = (0usize, 0usize);
-        for z in 0..d.nz {
-            for y in 0..d.ny {
-                for x in 0..d.nx {
-                    if !is_border(lv, [x, y, z]) {
-                        continue;
-                    }
-                    border += 1;
-                    let n = decode_octahedral(scene.normals.encoded[d.index(x, y, z)]);
-                    let l = lv.get(x, y, z);
-                    let p = [x as i64, y as i64, z as i64];
-                    let out = (0..3).any(|a| {
-                        [-1i64, 1].iter().any(|&s| {
-                            let mut q = p;
-                            q[a] += s;
-                            let outside = q[a] < 0 || q[a] >= [d.nx, d.ny, d.nz][a] as i64;
-                            (outside || lv.get(q[0] as usize, q[1] as usize, q[2] as usize) != l)
-                                && n[a] * s as f32 > 1e-3
-                        })
-                    });
-                    if !out || (n.length() - 1.0).abs() > 1e-3 {
-                        bad += 1;
-                    }
-                }
-            }
-        }
+        let (border, bad) = count_inward_normals(&scene);
         eprintln!(
             "{method}: {border} border voxels, {bad} without an outward normal, paths {:?}",
             scene.normals.fallbacks

@@ -7,7 +7,7 @@ use glam::Vec3;
 use surfcast::cpu_render;
 use surfcast::frame::Frame;
 use surfcast::gpu::renderer::GpuRenderer;
-use surfcast::normals::{decode_octahedral, is_border, NormalMethod};
+use surfcast::normals::{decode_octahedral, NormalMethod};
 use surfcast::scene::Scene;
 use surfcast::trace::phong;
 use surfcast::view::{RenderParams, Shading};
@@ -149,34 +149,9 @@ fn nearer_object_wins_and_hiding_reveals_the_one_behind() {
 
 /// Checks every border voxel has a unit normal pointing out of its object.
 fn assert_normals_point_out(scene: &Scene) {
-    let lv = &scene.labels;
-    let d = lv.dims;
-    let mut checked = 0;
-    for z in 0..d.nz {
-        for y in 0..d.ny {
-            for x in 0..d.nx {
-                if !is_border(lv, [x, y, z]) {
-                    continue;
-                }
-                let n = decode_octahedral(scene.normals.encoded[d.index(x, y, z)]);
-                assert!((n.length() - 1.0).abs() < 1e-3);
-                let l = lv.get(x, y, z);
-                let p = [x as i64, y as i64, z as i64];
-                let out = (0..3).any(|a| {
-                    [-1i64, 1].iter().any(|&s| {
-                        let mut q = p;
-                        q[a] += s;
-                        let outside = q[a] < 0 || q[a] >= [d.nx, d.ny, d.nz][a] as i64;
-                        let other = outside || lv.get(q[0] as usize, q[1] as usize, q[2] as usize) != l;
-                        other && n[a] * s as f32 > 1e-3
-                    })
-                });
-                assert!(out, "normal {n:?} at {:?} does not point out of label {l}", [x, y, z]);
-                checked += 1;
-            }
-        }
-    }
-    assert!(checked > 0);
+    let (border, bad) = count_inward_normals(scene);
+    assert!(border > 0);
+    assert_eq!(bad, 0, "{bad} of {border} border voxels lack an outward unit normal");
 }
 
 #[test]

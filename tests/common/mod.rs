@@ -67,3 +67,37 @@ pub fn gzip(bytes: &[u8]) -> Vec<u8> {
     e.write_all(bytes).unwrap();
     e.finish().unwrap()
 }
+
+/// Border voxels of `scene` and how many lack a unit normal pointing out of
+/// their object (towards a 6-neighbour of another label or outside).
+pub fn count_inward_normals(scene: &Scene) -> (usize, usize) {
+    use surfcast::normals::{decode_octahedral, is_border};
+    let lv = &scene.labels;
+    let d = lv.dims;
+    let (mut border, mut bad) = (0, 0);
+    for z in 0..d.nz {
+        for y in 0..d.ny {
+            for x in 0..d.nx {
+                if !is_border(lv, [x, y, z]) {
+                    continue;
+                }
+                border += 1;
+                let n = decode_octahedral(scene.normals.encoded[d.index(x, y, z)]);
+                let l = lv.get(x, y, z);
+                let p = [x as i64, y as i64, z as i64];
+                let out = (0..3).any(|a| {
+                    [-1i64, 1].iter().any(|&s| {
+                        let mut q = p;
+                        q[a] += s;
+                        let outside = q[a] < 0 || q[a] >= [d.nx, d.ny, d.nz][a] as i64;
+                        (outside || lv.get(q[0] as usize, q[1] as usize, q[2] as usize) != l) && n[a] * s as f32 > 1e-3
+                    })
+                });
+                if !out || (n.length() - 1.0).abs() > 1e-3 {
+                    bad += 1;
+                }
+            }
+        }
+    }
+    (border, bad)
+}
