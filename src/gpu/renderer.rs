@@ -419,19 +419,20 @@ impl GpuRenderer {
         });
     }
 
-    /// Encodes one frame into `encoder` (the caller submits). The output
-    /// textures are (re)made when the size changes.
+    /// Encodes one frame of geometry `g` (from `scene.geometry(params)`)
+    /// into `encoder`; the caller submits. The output textures are (re)made
+    /// when the size changes.
     pub fn encode(
         &mut self,
         ctx: &GpuContext,
         encoder: &mut wgpu::CommandEncoder,
         scene: &Scene,
+        g: &ViewGeometry,
         params: &RenderParams,
         skip: bool,
     ) {
-        let g = scene.geometry(params);
         self.ensure_targets(ctx, g.width, g.height);
-        let u = Uniforms::new(&g, params, scene, skip);
+        let u = Uniforms::new(g, params, scene, skip);
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.as_ref().expect("targets were just made");
         let r = u.region;
@@ -473,9 +474,10 @@ impl GpuRenderer {
 
     /// Renders a frame and waits for the GPU, without reading it back.
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, params: &RenderParams, skip: bool) -> Result<()> {
-        Self::check_image_size(ctx, scene.geometry(params).width)?;
+        let g = scene.geometry(params);
+        Self::check_image_size(ctx, g.width)?;
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        self.encode(ctx, &mut encoder, scene, params, skip);
+        self.encode(ctx, &mut encoder, scene, &g, params, skip);
         ctx.queue.submit([encoder.finish()]);
         ctx.wait()
     }

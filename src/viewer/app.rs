@@ -169,9 +169,10 @@ impl ViewerApp {
             self.state.dirty = false;
             return;
         }
+        let g = r.scene.geometry(&self.state.params);
         let result = r.gpu.checked("rendering", || {
             let mut encoder = r.gpu.device.create_command_encoder(&Default::default());
-            r.renderer.encode(&r.gpu, &mut encoder, &r.scene, &self.state.params, true);
+            r.renderer.encode(&r.gpu, &mut encoder, &r.scene, &g, &self.state.params, true);
             r.gpu.queue.submit([encoder.finish()]);
         });
         let result = result.and_then(|_| r.gpu.wait());
