@@ -1,10 +1,14 @@
 // Surface rendering of a label volume: one invocation per pixel.
 //
 // The same algorithm as src/trace.rs, operation for operation: box
-// intersection, exact voxel traversal (Amanatides and Woo) to the first
-// visible object, with exact jumps over empty blocks, then Phong with a
-// headlight and depth shading. Crossing times are always computed as
+// intersection, exact traversal (Amanatides and Woo) to the first visible
+// surface, with exact jumps over empty blocks, then Phong with a headlight
+// and depth shading. Crossing times are always computed as
 // (k - o) * inv_dir so that jumps land where the plain traversal would.
+// One march serves both surface modes: it walks voxels and probes each for
+// a visible label (voxel mode), or walks the trilinear cells between voxel
+// centres and probes each for the field's zero crossing (smooth mode; see
+// src/surface.rs, whose Cell and first_crossing are mirrored here).
 
 struct Uniforms {
     origin: vec4<f32>,
@@ -28,6 +32,10 @@ struct Uniforms {
     blocks: vec4<u32>,
     // dispatched pixels: x0, y0, x1, y1 (exclusive)
     region: vec4<u32>,
+    // smooth (1/0), the field outside the volume, voxel size in mm (x, y)
+    surface: vec4<f32>,
+    // voxel size in mm (z)
+    spacing_z: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -40,6 +48,8 @@ struct Uniforms {
 @group(0) @binding(4) var<storage, read> objects: array<u32>;
 @group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
+// The smooth surface's field per voxel (smooth mode; 1 x 1 x 1 otherwise).
+@group(0) @binding(7) var field_texture: texture_3d<f32>;
 
 const FAR: f32 = 1e30;
 
@@ -145,6 +155,10 @@ struct Hit {
     label: u32,
     voxel: vec3<i32>,
     t: f32,
+    // voxel surfaces: the axis of the face the ray entered the voxel by
+    axis: u32,
+    // smooth surfaces: the outward unit normal (mm space)
+    normal: vec3<f32>,
 }
 
 fn visible(label: u32) -> bool {
@@ -152,14 +166,234 @@ fn visible(label: u32) -> bool {
     return label != 0u && (objects[label] & 0x1000000u) != 0u;
 }
 
+fn inside_volume(v: vec3<i32>) -> bool {
+    return all(v >= vec3<i32>(0)) && all(v < u.dims.xyz);
+}
+
+// The label of voxel v, 0 outside the volume.
+fn label_at(v: vec3<i32>) -> u32 {
+    if !inside_volume(v) {
+        return 0u;
+    }
+    return textureLoad(label_texture, v, 0).r;
+}
+
+fn smooth_mode() -> bool {
+    return u.surface.x != 0.0;
+}
+
+fn miss() -> Hit {
+    return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0));
+}
+
+// Voxel mode: the ray, entering voxel v at t through a face of axis, stops
+// there if it holds a visible object.
+fn probe_voxel(v: vec3<i32>, t: f32, axis: u32) -> Hit {
+    let label = textureLoad(label_texture, v, 0).r;
+    if visible(label) {
+        return Hit(true, label, v, t, axis, vec3<f32>(0.0));
+    }
+    return miss();
+}
+
+fn field_at(v: vec3<i32>) -> f32 {
+    if !inside_volume(v) {
+        return u.surface.y;
+    }
+    return textureLoad(field_texture, v, 0).r;
+}
+
+fn corner(i: u32) -> vec3<i32> {
+    return vec3<i32>(vec3<u32>(i, i >> 1u, i >> 2u) & vec3<u32>(1u));
+}
+
+fn eval_cubic(c: vec4<f32>, s: f32) -> f32 {
+    return ((c.x * s + c.y) * s + c.z) * s + c.w;
+}
+
+// Refines a bracket fa < 0 <= fb of a monotonic piece by false position
+// with the Illinois rule (as surface::false_position).
+fn false_position(c: vec4<f32>, sa0: f32, fa0: f32, sb0: f32, fb0: f32) -> f32 {
+    var sa = sa0;
+    var fa = fa0;
+    var sb = sb0;
+    var fb = fb0;
+    var side = 0;
+    for (var i = 0; i < 5; i++) {
+        let sm = sa - fa * (sb - sa) / (fb - fa);
+        let fm = eval_cubic(c, sm);
+        if fm >= 0.0 {
+            sb = sm;
+            fb = fm;
+            if side == -1 {
+                fa = fa * 0.5;
+            }
+            side = -1;
+        } else {
+            sa = sm;
+            fa = fm;
+            if side == 1 {
+                fb = fb * 0.5;
+            }
+            side = 1;
+        }
+    }
+    return clamp(sa - fa * (sb - sa) / (fb - fa), sa, sb);
+}
+
+// The first s in [0, len] where the cubic (a3, a2, a1, a0) turns from
+// negative to non-negative, or -1 (as surface::first_crossing).
+fn first_crossing(c: vec4<f32>, len: f32) -> f32 {
+    if c.w >= 0.0 {
+        return 0.0;
+    }
+    let qa = 3.0 * c.x;
+    let qb = 2.0 * c.y;
+    let qc = c.z;
+    var r0 = len;
+    var r1 = len;
+    if abs(qa) > 1e-12 {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc > 0.0 {
+            let sq = sqrt(disc);
+            let p = (-qb - sq) / (2.0 * qa);
+            let q = (-qb + sq) / (2.0 * qa);
+            r0 = min(p, q);
+            r1 = max(p, q);
+        }
+    } else if abs(qb) > 1e-12 {
+        r0 = -qc / qb;
+    }
+    let b0 = select(len, r0, r0 > 0.0 && r0 < len);
+    let b1 = select(len, r1, r1 > 0.0 && r1 < len);
+    var bounds = array<f32, 3>(min(b0, b1), max(b0, b1), len);
+    var sa = 0.0;
+    var fa = c.w;
+    for (var i = 0; i < 3; i++) {
+        let sb = bounds[i];
+        let fb = eval_cubic(c, sb);
+        if fb >= 0.0 {
+            return false_position(c, sa, fa, sb, fb);
+        }
+        sa = sb;
+        fa = fb;
+    }
+    return -1.0;
+}
+
+// Smooth mode: the first zero crossing of the trilinear field in cell c
+// (corners: voxels c - 1 to c), which the ray crosses from t to t_out
+// (as trace::probe_cell).
+fn probe_cell(c: vec3<i32>, t: f32, t_out: f32) -> Hit {
+    var k: array<f32, 8>;
+    var any_inside = false;
+    for (var i = 0u; i < 8u; i++) {
+        k[i] = field_at(c - vec3<i32>(1) + corner(i));
+        any_inside = any_inside || k[i] >= 0.0;
+    }
+    if !any_inside {
+        return miss();
+    }
+    let c0 = k[0];
+    let c1 = k[1];
+    let c2 = k[2];
+    let c3 = k[3];
+    let c4 = k[4];
+    let c5 = k[5];
+    let c6 = k[6];
+    let c7 = k[7];
+    // phi = k0 + k1 x + k2 y + k3 z + k4 xy + k5 xz + k6 yz + k7 xyz
+    let k0 = c0;
+    let k1 = c1 - c0;
+    let k2 = c2 - c0;
+    let k3 = c4 - c0;
+    let k4 = c3 - c1 - c2 + c0;
+    let k5 = c5 - c1 - c4 + c0;
+    let k6 = c6 - c2 - c4 + c0;
+    let k7 = c7 - c3 - c5 - c6 + c1 + c2 + c4 - c0;
+    let e = o + u.dir.xyz * t - vec3<f32>(c);
+    let d = u.dir.xyz;
+    let x = e.x;
+    let y = e.y;
+    let z = e.z;
+    let a0 = k0 + k1 * x + k2 * y + k3 * z + k4 * x * y + k5 * x * z + k6 * y * z + k7 * x * y * z;
+    let a1 = k1 * d.x
+        + k2 * d.y
+        + k3 * d.z
+        + k4 * (x * d.y + y * d.x)
+        + k5 * (x * d.z + z * d.x)
+        + k6 * (y * d.z + z * d.y)
+        + k7 * (x * y * d.z + x * z * d.y + y * z * d.x);
+    let a2 = k4 * d.x * d.y + k5 * d.x * d.z + k6 * d.y * d.z + k7 * (x * d.y * d.z + y * d.x * d.z + z * d.x * d.y);
+    let a3 = k7 * d.x * d.y * d.z;
+    let s = first_crossing(vec4<f32>(a3, a2, a1, a0), max(t_out - t, 0.0));
+    if s < 0.0 {
+        return miss();
+    }
+    let p = clamp(e + d * s, vec3<f32>(0.0), vec3<f32>(1.0));
+    // The nearest visible corner: the largest trilinear weight among the
+    // corners inside.
+    var best = 0u;
+    var best_w = -1.0;
+    for (var i = 0u; i < 8u; i++) {
+        let b = vec3<f32>(corner(i));
+        let wv = select(vec3<f32>(1.0) - p, p, b == vec3<f32>(1.0));
+        let w = wv.x * wv.y * wv.z;
+        if k[i] > 0.0 && w > best_w {
+            best = i;
+            best_w = w;
+        }
+    }
+    let voxel = c - vec3<i32>(1) + corner(best);
+    let label = label_at(voxel);
+    // The normal (as trace::cell_normal): the visible corners' normals,
+    // interpolated, each turned towards the viewer; the field's gradient
+    // where no corner has one.
+    var sum = vec3<f32>(0.0);
+    for (var i = 0u; i < 8u; i++) {
+        if k[i] <= 0.0 {
+            continue;
+        }
+        let code = textureLoad(normal_texture, c - vec3<i32>(1) + corner(i), 0).xy;
+        if all(code == vec2<f32>(0.0)) {
+            continue;
+        }
+        let n = decode_normal(code);
+        let b = vec3<f32>(corner(i));
+        let wv = select(vec3<f32>(1.0) - p, p, b == vec3<f32>(1.0));
+        sum = sum + n * (wv.x * wv.y * wv.z * sgn(dot(n, u.to_viewer.xyz)));
+    }
+    var normal = u.to_viewer.xyz;
+    if dot(sum, sum) > 1e-12 {
+        normal = normalize(sum);
+    } else {
+        let spacing = vec3<f32>(u.surface.z, u.surface.w, u.spacing_z.x);
+        let grad = vec3<f32>(
+            k1 + k4 * p.y + k5 * p.z + k7 * p.y * p.z,
+            k2 + k4 * p.x + k6 * p.z + k7 * p.x * p.z,
+            k3 + k5 * p.x + k6 * p.y + k7 * p.x * p.y,
+        ) / spacing;
+        if dot(grad, grad) > 0.0 {
+            normal = -normalize(grad);
+        }
+    }
+    return Hit(true, label, voxel, t + s, 0u, normal);
+}
+
 fn trace() -> Hit {
-    var miss = Hit(false, 0u, vec3<i32>(0), 0.0);
-    let n = u.dims.xyz;
+    let smooth_surface = smooth_mode();
+    // The grid: voxels, or cells between voxel centres (shifted by half a
+    // voxel, one more per axis).
+    var n = u.dims.xyz;
+    if smooth_surface {
+        o = o + vec3<f32>(0.5);
+        n = n + vec3<i32>(1);
+    }
     let s = u.step.xyz;
     let skip = u.image.z != 0u;
     let box = slab(vec3<i32>(0), n);
     if !box.hit {
-        return miss;
+        return miss();
     }
     var v = clamp(vec3<i32>(floor(o + u.dir.xyz * box.t0)), vec3<i32>(0), n - vec3<i32>(1));
     if box.t0 > 0.0 {
@@ -167,28 +401,31 @@ fn trace() -> Hit {
         v = select(v, entry_face, vec3<u32>(0u, 1u, 2u) == vec3<u32>(box.axis));
     }
     var t = box.t0;
+    var axis = box.axis;
     var t_end = FAR;
     if skip {
         let lo = u.box_lo.xyz;
         let hi = u.box_hi.xyz;
         let vb = slab(lo, hi);
         if !vb.hit {
-            return miss;
+            return miss();
         }
         t_end = vb.t1;
         if vb.t0 > t {
             let k = select(hi[vb.axis], lo[vb.axis], s[vb.axis] > 0);
             v = advance(v, vb.t0, vb.axis, k);
             t = vb.t0;
+            axis = vb.axis;
         }
     }
     var tmax = next_cross(v);
     // The last block found to hold a visible object.
     var occupied = vec3<i32>(-1);
     let shift = u.blocks.x;
-    for (var i = 0u; i < u.image.w; i++) {
+    let max_steps = u32(n.x + n.y + n.z) + 8u;
+    for (var i = 0u; i < max_steps; i++) {
         if any(v < vec3<i32>(0)) || any(v >= n) || t > t_end {
-            return miss;
+            return miss();
         }
         if skip {
             let block = v >> vec3<u32>(shift);
@@ -201,23 +438,31 @@ fn trace() -> Hit {
                     let e = cube_exit(v, shift, i32(d) - 1);
                     v = advance(v, e.t, e.axis, e.k);
                     t = e.t;
+                    axis = e.axis;
                     tmax = next_cross(v);
                     continue;
                 }
             }
         }
-        let label = textureLoad(label_texture, v, 0).r;
-        if visible(label) {
-            return Hit(true, label, v, t);
-        }
         let ax = tmax.x <= tmax.y && tmax.x <= tmax.z;
         let ay = !ax && tmax.y <= tmax.z;
         let mask = vec3<bool>(ax, ay, !ax && !ay);
-        t = select(select(tmax.z, tmax.y, ay), tmax.x, ax);
+        let t_next = select(select(tmax.z, tmax.y, ay), tmax.x, ax);
+        var hit: Hit;
+        if smooth_surface {
+            hit = probe_cell(v, t, t_next);
+        } else {
+            hit = probe_voxel(v, t, axis);
+        }
+        if hit.found {
+            return hit;
+        }
+        t = t_next;
+        axis = select(select(2u, 1u, ay), 0u, ax);
         v = v + select(vec3<i32>(0), s, mask);
         tmax = select(tmax, next_cross(v), mask);
     }
-    return miss;
+    return miss();
 }
 
 fn sgn(x: f32) -> f32 {
@@ -236,6 +481,20 @@ fn decode_normal(e: vec2<f32>) -> vec3<f32> {
         y = (1.0 - abs(ox)) * sgn(oy);
     }
     return normalize(vec3<f32>(x, y, z));
+}
+
+// cos(theta) of a voxel hit (as trace::voxel_cos): two-sided, and a voxel
+// one voxel thin along the axis of its entry face is lit at least like
+// that face.
+fn voxel_cos(hit: Hit) -> f32 {
+    let normal = decode_normal(textureLoad(normal_texture, hit.voxel, 0).xy);
+    let cos_theta = abs(dot(normal, u.to_viewer.xyz));
+    let along = vec3<i32>(vec3<u32>(0u, 1u, 2u) == vec3<u32>(hit.axis));
+    let thin = label_at(hit.voxel - along) != hit.label && label_at(hit.voxel + along) != hit.label;
+    if thin {
+        return max(cos_theta, abs(u.to_viewer[hit.axis]));
+    }
+    return cos_theta;
 }
 
 fn phong(cos_theta: f32, depth: f32) -> f32 {
@@ -270,11 +529,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         textureStore(out_ids, px, vec4<u32>(0u));
         return;
     }
-    let normal = decode_normal(textureLoad(normal_texture, hit.voxel, 0).xy);
     let word = objects[hit.label];
     let color = vec3<f32>(f32(word & 255u), f32((word >> 8u) & 255u), f32((word >> 16u) & 255u)) / 255.0;
-    // Two-sided: the hit voxel is seen from the viewer's side.
-    let light = phong(abs(dot(normal, u.to_viewer.xyz)), hit.t * u.depth.x);
+    var cos_theta: f32;
+    if smooth_mode() {
+        cos_theta = abs(dot(hit.normal, u.to_viewer.xyz));
+    } else {
+        cos_theta = voxel_cos(hit);
+    }
+    let light = phong(cos_theta, hit.t * u.depth.x);
     textureStore(out_color, px, vec4<f32>(clamp(color * light, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0));
     textureStore(out_ids, px, vec4<u32>(hit.label, 0u, 0u, 0u));
 }

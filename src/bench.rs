@@ -1,12 +1,14 @@
 //! `surfcast bench`: load, normals and upload times, then frame times over a
 //! full turn at tilt 90 (the spin changes every frame, so nothing carries
-//! over), for the GPU with and without read-back and for the CPU reference.
+//! over), for the GPU with and without read-back and for the CPU reference,
+//! in both surface modes.
 
 use crate::cli::BenchArgs;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
 use crate::scene::{compute_normals, load_input, Scene, Stopwatch};
+use crate::surface::{SurfaceMode, SurfaceOptions};
 use crate::view::RenderParams;
 use anyhow::Result;
 use std::time::Instant;
@@ -49,6 +51,17 @@ fn time_frames(frames: u32, size: u32, mut f: impl FnMut(&RenderParams) -> Resul
     Ok(summarize(ms))
 }
 
+/// Frame times of one surface mode.
+struct ModeTimes {
+    mode: SurfaceMode,
+    /// Time to make the mode's field and jump cubes and upload them.
+    prepare_ms: f64,
+    gpu: Summary,
+    gpu_rb: Summary,
+    plain: Option<Summary>,
+    cpu: Summary,
+}
+
 pub fn run(args: &BenchArgs) -> Result<()> {
     let mut opts = args.input.options();
     opts.upsample = args.upsample.max(1);
@@ -58,7 +71,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let dims = input.labels.dims;
     let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
     let normals_ms = sw.lap().as_secs_f64() * 1e3;
-    let scene = Scene::with_normals(input, normals, spacing);
+    let mut scene = Scene::with_normals(input, normals, spacing);
     let skip_ms = sw.lap().as_secs_f64() * 1e3;
     let ctx = GpuContext::new()?;
     let mut renderer = GpuRenderer::new(&ctx, &scene)?;
@@ -74,34 +87,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         ctx.adapter,
         s = args.size
     );
-    // Warm up for at least 3 s and until frame times settle: lavapipe runs
-    // erratically slowly for a few seconds after the pipeline is made
-    // (seen as 10x frame times), which would otherwise land in the figures.
-    let warm_start = Instant::now();
-    let (mut best, mut settled, mut i) = (f64::MAX, 0, 0);
-    while (settled < 5 || warm_start.elapsed().as_secs_f64() < 3.0) && warm_start.elapsed().as_secs() < 12 {
-        let start = Instant::now();
-        renderer.render(&ctx, &scene, &frame_params(args.size, i, 36), true)?;
-        let ms = start.elapsed().as_secs_f64() * 1e3;
-        best = best.min(ms);
-        settled = if ms < 2.0 * best { settled + 1 } else { 0 };
-        i += 1;
-    }
-    let gpu = time_frames(args.frames, args.size, |p| renderer.render(&ctx, &scene, p, true))?;
-    let mut frame = Frame::new(0, 0);
-    let gpu_rb = time_frames(args.frames, args.size, |p| {
-        renderer.render(&ctx, &scene, p, true)?;
-        renderer.read_back(&ctx, &mut frame)
-    })?;
-    let plain = if args.no_skip_too {
-        Some(time_frames(args.frames, args.size, |p| renderer.render(&ctx, &scene, p, false))?)
-    } else {
-        None
+    // Both modes, the one asked for last so that its texture bytes are
+    // reported.
+    let other = match opts.surface.mode {
+        SurfaceMode::Voxel => SurfaceMode::Smooth,
+        SurfaceMode::Smooth => SurfaceMode::Voxel,
     };
-    let cpu = time_frames(args.cpu_frames, args.size, |p| {
-        cpu_render::render_into(&scene, p, true, &mut frame);
-        Ok(())
-    })?;
+    let mut times = Vec::new();
+    for mode in [other, opts.surface.mode] {
+        let mut sw = Stopwatch::start();
+        scene.set_surface(SurfaceOptions { mode, ..opts.surface });
+        renderer.update_objects(&ctx, &scene);
+        ctx.wait()?;
+        let prepare_ms = sw.lap().as_secs_f64() * 1e3;
+        times.push(time_mode(args, &ctx, &mut renderer, &scene, mode, prepare_ms)?);
+    }
     let texture_bytes = renderer.texture_bytes();
     let line = |name: &str, s: &Summary| {
         eprintln!("{name:>28}: median {:8.2} ms  (min {:.2}, max {:.2})", s.median, s.min, s.max)
@@ -110,32 +110,91 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     eprintln!("{:>28}: {normals_ms:8.1} ms", "normals");
     eprintln!("{:>28}: {skip_ms:8.1} ms", "skip structure");
     eprintln!("{:>28}: {upload_ms:8.1} ms", "GPU set-up + upload");
-    line("GPU frame", &gpu);
-    line("GPU frame + read-back", &gpu_rb);
-    if let Some(p) = &plain {
-        line("GPU frame, no skipping", p);
+    for t in &times {
+        eprintln!("{:>28}: {:8.1} ms", format!("{} field + upload", t.mode), t.prepare_ms);
+        line(&format!("{} GPU frame", t.mode), &t.gpu);
+        line(&format!("{} GPU frame + read-back", t.mode), &t.gpu_rb);
+        if let Some(p) = &t.plain {
+            line(&format!("{} GPU frame, no skipping", t.mode), p);
+        }
+        line(&format!("{} CPU frame ({} frames)", t.mode, args.cpu_frames), &t.cpu);
     }
-    line(&format!("CPU frame ({} frames)", args.cpu_frames), &cpu);
+    let of = |m: SurfaceMode| times.iter().find(|t| t.mode == m).expect("both modes were timed");
+    let (voxel, smooth) = (of(SurfaceMode::Voxel), of(SurfaceMode::Smooth));
+    let ratio = smooth.gpu.median / voxel.gpu.median;
+    eprintln!("{:>28}: {ratio:8.2}", "smooth / voxel GPU frame");
     eprintln!("{:>28}: {texture_bytes} ({:.1} MiB)", "GPU texture bytes", texture_bytes as f64 / (1 << 20) as f64);
-    if gpu.max > 5.0 * gpu.min {
+    if times.iter().any(|t| t.gpu.max > 5.0 * t.gpu.min) {
         eprintln!(
             "note: GPU frame times were erratic; a software driver (lavapipe) runs slower right after compiling the \
-             shader, until it is in Mesa's shader cache: run the benchmark again"
+             shader, until it is in Mesa's shader cache, and on a busy machine: run the benchmark again"
         );
     }
     if args.json {
+        let main = of(opts.surface.mode);
         let mut json = format!(
-            "{{\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"skip_structure_ms\":{skip_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",
-            gpu.median, gpu.min, gpu.max, gpu_rb.median, cpu.median
+            "{{\"surface\":\"{}\",\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"skip_structure_ms\":{skip_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",
+            main.mode, main.gpu.median, main.gpu.min, main.gpu.max, main.gpu_rb.median, main.cpu.median
         );
-        if let Some(p) = &plain {
-            json += &format!(",\"gpu_frame_no_skip_ms\":{:.3}", p.median);
+        for t in &times {
+            json += &format!(
+                ",\"{m}_prepare_ms\":{:.3},\"{m}_gpu_frame_ms\":{:.3},\"{m}_gpu_frame_readback_ms\":{:.3},\"{m}_cpu_frame_ms\":{:.3}",
+                t.prepare_ms,
+                t.gpu.median,
+                t.gpu_rb.median,
+                t.cpu.median,
+                m = t.mode
+            );
+            if let Some(p) = &t.plain {
+                json += &format!(",\"{}_gpu_frame_no_skip_ms\":{:.3}", t.mode, p.median);
+            }
         }
         json += &format!(
-            ",\"size\":{},\"frames\":{},\"dims\":[{},{},{}]}}",
+            ",\"smooth_over_voxel\":{ratio:.3},\"size\":{},\"frames\":{},\"dims\":[{},{},{}]}}",
             args.size, args.frames, dims.nx, dims.ny, dims.nz
         );
         println!("{json}");
     }
     Ok(())
+}
+
+/// Warms up, then times the GPU frames (with and without read-back, and
+/// without skipping if asked) and the CPU reference in the scene's mode.
+fn time_mode(
+    args: &BenchArgs,
+    ctx: &GpuContext,
+    renderer: &mut GpuRenderer,
+    scene: &Scene,
+    mode: SurfaceMode,
+    prepare_ms: f64,
+) -> Result<ModeTimes> {
+    // Warm up for at least 3 s and until frame times settle: lavapipe runs
+    // erratically slowly for a few seconds after the pipeline is made
+    // (seen as 10x frame times), which would otherwise land in the figures.
+    let warm_start = Instant::now();
+    let (mut best, mut settled, mut i) = (f64::MAX, 0, 0);
+    while (settled < 5 || warm_start.elapsed().as_secs_f64() < 3.0) && warm_start.elapsed().as_secs() < 12 {
+        let start = Instant::now();
+        renderer.render(ctx, scene, &frame_params(args.size, i, 36), true)?;
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        best = best.min(ms);
+        settled = if ms < 2.0 * best { settled + 1 } else { 0 };
+        i += 1;
+    }
+    let gpu = time_frames(args.frames, args.size, |p| renderer.render(ctx, scene, p, true))?;
+    let mut frame = Frame::new(0, 0);
+    let gpu_rb = time_frames(args.frames, args.size, |p| {
+        renderer.render(ctx, scene, p, true)?;
+        renderer.read_back(ctx, &mut frame)
+    })?;
+    let plain = if args.no_skip_too {
+        Some(time_frames(args.frames, args.size, |p| renderer.render(ctx, scene, p, false))?)
+    } else {
+        None
+    };
+    let cpu = time_frames(args.cpu_frames, args.size, |p| {
+        cpu_render::render_into(scene, p, true, &mut frame);
+        Ok(())
+    })?;
+    Ok(ModeTimes { mode, prepare_ms, gpu, gpu_rb, plain, cpu })
 }

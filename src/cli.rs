@@ -3,6 +3,7 @@
 //! [`InputOptions`] and [`RenderParams`].
 
 use crate::scene::InputOptions;
+use crate::surface::{SurfaceMode, SurfaceOptions, DEFAULT_SMOOTH_MM};
 use crate::view::{RenderParams, Shading};
 use crate::volume::ReadLimits;
 use clap::{Args, Parser, Subcommand};
@@ -59,6 +60,19 @@ pub struct InputArgs {
     /// Largest volume a reader accepts, in MiB of voxel data.
     #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
     pub max_memory: u64,
+    /// Surfaces: smooth (sub-voxel, from the filtered label map or the thresholded scan) or voxel (exact voxel faces).
+    #[arg(long, default_value = "smooth", value_name = "smooth|voxel")]
+    pub surface: SurfaceMode,
+    /// Smoothing of label maps: the Gaussian's width in mm (at least 0.75 voxel along each axis).
+    #[arg(long, value_name = "MM", default_value_t = DEFAULT_SMOOTH_MM, value_parser = parse_smooth)]
+    pub smooth: f32,
+}
+
+fn parse_smooth(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && (0.0..=50.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?} is not a width in mm between 0 and 50")),
+    }
 }
 
 /// A comma-separated list given as one argument (`--hide 1,2`).
@@ -91,6 +105,7 @@ impl InputArgs {
             ignore_spacing: self.ignore_spacing,
             limits: ReadLimits { max_voxel_bytes: self.max_memory.saturating_mul(1 << 20) },
             upsample: 1,
+            surface: SurfaceOptions { mode: self.surface, smooth_mm: self.smooth },
         }
     }
 }
@@ -231,6 +246,11 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
     }
     if opts.ignore_spacing {
         s += " --ignore-spacing";
+    }
+    if opts.surface.mode != SurfaceMode::Smooth {
+        s += &format!(" --surface {}", opts.surface.mode);
+    } else if opts.surface.smooth_mm != DEFAULT_SMOOTH_MM {
+        s += &format!(" --smooth {}", opts.surface.smooth_mm);
     }
     let d = RenderParams::default();
     let sh = &params.shading;

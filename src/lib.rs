@@ -26,6 +26,7 @@ pub mod normals;
 pub mod objects;
 pub mod occupancy;
 pub mod scene;
+pub mod surface;
 pub mod trace;
 pub mod view;
 #[cfg(feature = "gpu")]

@@ -9,8 +9,16 @@
 //! object), and the bounding box of the visible objects. A ray moving in
 //! that octant from a block with value d > 0 may jump to where it leaves
 //! that cube: it cannot meet anything visible before.
+//!
+//! The smooth surface lives on the dual grid of trilinear cells, whose
+//! corners are voxel centres (see `surface`): cell `c` (0..=n per axis) has
+//! the voxels `c - 1` and `c` as corners, so a block of cells may hold the
+//! surface when the block of voxels at the same index, or the one before it
+//! on any axis, holds a visible object. In smooth mode the jump cubes are
+//! built over those blocks of cells instead.
 
 use crate::labels::{LabelStats, LabelVolume};
+use crate::surface::SurfaceMode;
 use rayon::prelude::*;
 
 pub const BLOCK_SHIFT: u32 = 1;
@@ -26,9 +34,14 @@ pub struct Occupancy {
     block_labels: Vec<u16>,
     /// Per label, its bounding box (inclusive), if present.
     label_boxes: Vec<Option<([i32; 3], [i32; 3])>>,
-    /// Per octant (8 planes of `block_dims` blocks, x fastest), the side of
-    /// the empty cube ahead of each block; 0 for a block with a visible
-    /// object. Octant bits: 1 = moving to lower x, 2 = lower y, 4 = lower z.
+    /// The grid the jump cubes are built over: voxels, or trilinear cells.
+    pub surface: SurfaceMode,
+    /// Blocks per axis of that grid.
+    pub grid_block_dims: [usize; 3],
+    /// Per octant (8 planes of `grid_block_dims` blocks, x fastest), the
+    /// side of the empty cube ahead of each block; 0 for a block that may
+    /// hold a visible surface. Octant bits: 1 = moving to lower x, 2 =
+    /// lower y, 4 = lower z.
     pub forward: Vec<u8>,
     /// Bounding box of the visible objects: min inclusive, max exclusive.
     pub visible_box: Option<([i32; 3], [i32; 3])>,
@@ -39,7 +52,7 @@ fn blocks(n: usize, shift: u32) -> usize {
 }
 
 impl Occupancy {
-    pub fn build(lv: &LabelVolume, stats: &[LabelStats], visible: &[bool]) -> Self {
+    pub fn build(lv: &LabelVolume, stats: &[LabelStats], visible: &[bool], surface: SurfaceMode) -> Self {
         let d = lv.dims;
         let b = 1usize << BLOCK_SHIFT;
         let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
@@ -84,15 +97,29 @@ impl Occupancy {
         block_start.push(total);
         let label_boxes =
             stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
-        let mut occ =
-            Self { block_dims, block_start, block_labels, label_boxes, forward: Vec::new(), visible_box: None };
-        occ.update(visible);
+        let mut occ = Self {
+            block_dims,
+            block_start,
+            block_labels,
+            label_boxes,
+            surface,
+            grid_block_dims: block_dims,
+            forward: Vec::new(),
+            visible_box: None,
+        };
+        occ.update(visible, surface);
         occ
     }
 
+    /// Blocks per axis of the trilinear cell grid (one cell more per axis
+    /// than voxels).
+    pub fn cell_block_dims(&self) -> [usize; 3] {
+        self.block_dims.map(|b| b + 1)
+    }
+
     /// Rebuilds the jump cubes and the visible box for new visibility
-    /// (`visible[label]`).
-    pub fn update(&mut self, visible: &[bool]) {
+    /// (`visible[label]`) and the grid of `surface`.
+    pub fn update(&mut self, visible: &[bool], surface: SurfaceMode) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
         let n_blocks = self.block_dims.iter().product::<usize>();
         let holds_visible: Vec<bool> = (0..n_blocks)
@@ -102,9 +129,14 @@ impl Occupancy {
                 set.iter().any(|&l| is_vis(l))
             })
             .collect();
-        let dims = self.block_dims;
-        let planes: Vec<Vec<u8>> = (0..8u32).into_par_iter().map(|o| forward_cubes(&holds_visible, dims, o)).collect();
+        let (holds, dims) = match surface {
+            SurfaceMode::Voxel => (holds_visible, self.block_dims),
+            SurfaceMode::Smooth => (dilate_to_cells(&holds_visible, self.block_dims), self.cell_block_dims()),
+        };
+        let planes: Vec<Vec<u8>> = (0..8u32).into_par_iter().map(|o| forward_cubes(&holds, dims, o)).collect();
         self.forward = planes.concat();
+        self.surface = surface;
+        self.grid_block_dims = dims;
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
         for (l, b) in self.label_boxes.iter().enumerate() {
             if let (Some((lo, hi)), true) = (b, l > 0 && is_vis(l as u16)) {
@@ -118,10 +150,20 @@ impl Occupancy {
         self.visible_box = bbox;
     }
 
-    /// The empty-cube side ahead of block `b` (in range) for `octant`.
+    /// The visible box in the coordinates of the grid the jump cubes cover:
+    /// voxels, or cells, which reach one further (cell `c` touches voxels
+    /// `c - 1` and `c`).
+    pub fn grid_box(&self) -> Option<([i32; 3], [i32; 3])> {
+        self.visible_box.map(|(lo, hi)| match self.surface {
+            SurfaceMode::Voxel => (lo, hi),
+            SurfaceMode::Smooth => (lo, hi.map(|h| h + 1)),
+        })
+    }
+
+    /// The empty-cube side ahead of grid block `b` (in range) for `octant`.
     #[inline]
     pub fn forward_at(&self, octant: u32, b: [i32; 3]) -> u8 {
-        let [bx, by, bz] = self.block_dims;
+        let [bx, by, bz] = self.grid_block_dims;
         self.forward[octant as usize * bx * by * bz + b[0] as usize + bx * (b[1] as usize + by * b[2] as usize)]
     }
 }
@@ -129,6 +171,24 @@ impl Occupancy {
 /// The octant of a ray direction given as steps (-1, 0, 1) per axis.
 pub fn octant(step: [i32; 3]) -> u32 {
     (step[0] < 0) as u32 | ((step[1] < 0) as u32) << 1 | ((step[2] < 0) as u32) << 2
+}
+
+/// Which blocks of cells may hold the smooth surface: block `b` of cells
+/// has corners in the voxel blocks `b - 1` and `b` on each axis.
+fn dilate_to_cells(holds_visible: &[bool], dims: [usize; 3]) -> Vec<bool> {
+    let [nx, ny, nz] = dims;
+    let cells = [nx + 1, ny + 1, nz + 1];
+    let held = |x: usize, y: usize, z: usize| x < nx && y < ny && z < nz && holds_visible[x + nx * (y + ny * z)];
+    (0..cells[0] * cells[1] * cells[2])
+        .into_par_iter()
+        .map(|i| {
+            let (x, y, z) = (i % cells[0], (i / cells[0]) % cells[1], i / (cells[0] * cells[1]));
+            (0..8).any(|d: usize| {
+                let (dx, dy, dz) = (d & 1, (d >> 1) & 1, (d >> 2) & 1);
+                x >= dx && y >= dy && z >= dz && held(x - dx, y - dy, z - dz)
+            })
+        })
+        .collect()
 }
 
 /// For one octant: the side of the largest empty cube starting at each block

@@ -7,6 +7,7 @@ use crate::labels::{LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::objects::ObjectTable;
 use crate::occupancy::Occupancy;
+use crate::surface::{self, SurfaceField, SurfaceMode, SurfaceOptions};
 use crate::trace::TraceData;
 use crate::view::{RenderParams, ViewGeometry};
 use crate::volume::ReadLimits;
@@ -33,6 +34,8 @@ pub struct InputOptions {
     pub limits: ReadLimits,
     /// Nearest-neighbour upsampling factor (benchmarks).
     pub upsample: usize,
+    /// Voxel or smooth surfaces.
+    pub surface: SurfaceOptions,
 }
 
 /// The volumes as read: labels, the intensity scene if any, the colour table.
@@ -41,6 +44,8 @@ pub struct LoadedInput {
     pub intensity: Option<Vec<f32>>,
     pub objects: ObjectTable,
     pub stats: Vec<LabelStats>,
+    /// The thresholds that made the labels from `intensity`, if they did.
+    pub thresholds: Option<Vec<f64>>,
 }
 
 impl LoadedInput {
@@ -48,7 +53,12 @@ impl LoadedInput {
     pub fn from_labels(labels: LabelVolume, intensity: Option<Vec<f32>>) -> Self {
         let stats = labels.stats();
         let objects = ObjectTable::new(&stats);
-        Self { labels, intensity, objects, stats }
+        Self { labels, intensity, objects, stats, thresholds: None }
+    }
+
+    /// Labels made from `intensity` by `thresholds` (as `--threshold` does).
+    pub fn from_thresholds(labels: LabelVolume, intensity: Vec<f32>, thresholds: Vec<f64>) -> Self {
+        Self { thresholds: Some(thresholds), ..Self::from_labels(labels, Some(intensity)) }
     }
 }
 
@@ -68,7 +78,10 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
         None => (LabelVolume::from_volume(&vol).map_err(|e| e.context(opts.input.display().to_string()))?, None),
     };
     drop(vol);
+    // The smooth surface follows the scan only where the labels came from it.
+    let mut thresholds = opts.threshold.clone();
     if let Some(path) = &opts.scene {
+        thresholds = None;
         let mut s = read_volume(path, &opts.limits)?;
         if opts.upsample > 1 {
             s = s.upsample(opts.upsample);
@@ -111,7 +124,7 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
         objects.show_only(&opts.show);
     }
     objects.hide(&opts.hide);
-    Ok(LoadedInput { labels, intensity, objects, stats })
+    Ok(LoadedInput { labels, intensity, objects, stats, thresholds })
 }
 
 /// The normals of a loaded input, and the voxel size they were computed in.
@@ -130,6 +143,11 @@ pub struct Scene {
     pub objects: ObjectTable,
     pub stats: Vec<LabelStats>,
     pub occupancy: Occupancy,
+    /// The surface mode and, in smooth mode, the field of its surface.
+    pub surface: SurfaceOptions,
+    pub field: Option<SurfaceField>,
+    /// The thresholds that made the labels from `intensity`, if they did.
+    pub thresholds: Option<Vec<f64>>,
     /// `objects.packed()`, kept in step by [`Scene::objects_changed`].
     packed_objects: Vec<u32>,
 }
@@ -142,9 +160,11 @@ impl Scene {
     }
 
     /// Assembles a scene from normals computed elsewhere (the viewer's
-    /// background thread).
+    /// background thread), with voxel surfaces: [`Scene::set_surface`]
+    /// chooses.
     pub fn with_normals(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
-        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility());
+        let surface = SurfaceOptions::voxel();
+        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility(), surface.mode);
         let packed_objects = input.objects.packed();
         Scene {
             labels: input.labels,
@@ -154,8 +174,39 @@ impl Scene {
             objects: input.objects,
             stats: input.stats,
             occupancy,
+            surface,
+            field: None,
+            thresholds: input.thresholds,
             packed_objects,
         }
+    }
+
+    /// Switches the surface mode (or the smoothing): rebuilds the field and
+    /// the jump cubes when they change.
+    pub fn set_surface(&mut self, surface: SurfaceOptions) {
+        if surface == self.surface && (surface.mode == SurfaceMode::Voxel || self.field.is_some()) {
+            return;
+        }
+        let mode_changed = surface.mode != self.surface.mode;
+        self.surface = surface;
+        self.rebuild_field();
+        if mode_changed {
+            self.occupancy.update(&self.objects.visibility(), surface.mode);
+        }
+    }
+
+    /// The smooth field for the current visibility (none in voxel mode).
+    fn rebuild_field(&mut self) {
+        let visible = self.objects.visibility();
+        self.field = match (self.surface.mode, &self.thresholds, &self.intensity) {
+            (SurfaceMode::Voxel, _, _) => None,
+            (SurfaceMode::Smooth, Some(t), Some(intensity)) => {
+                Some(surface::intensity_field(&self.labels, intensity, t, &visible))
+            }
+            (SurfaceMode::Smooth, _, _) => {
+                Some(surface::label_field(&self.labels, &visible, self.spacing, self.surface.smooth_mm))
+            }
+        };
     }
 
     /// Call after changing `objects` (colours or visibility).
@@ -164,7 +215,16 @@ impl Scene {
         let visibility_changed = packed.iter().zip(&self.packed_objects).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;
         if visibility_changed {
-            self.occupancy.update(&self.objects.visibility());
+            self.occupancy.update(&self.objects.visibility(), self.surface.mode);
+            self.rebuild_field();
+        }
+    }
+
+    /// The per-voxel normals the renderers read: the field's in smooth mode.
+    pub fn normals_in_use(&self) -> &[[i8; 2]] {
+        match &self.field {
+            Some(f) => &f.normals,
+            None => &self.normals.encoded,
         }
     }
 
@@ -183,9 +243,11 @@ impl Scene {
     pub fn trace_data(&self) -> TraceData<'_> {
         TraceData {
             labels: &self.labels.labels,
-            normals: &self.normals.encoded,
+            normals: self.normals_in_use(),
             occupancy: &self.occupancy,
             objects: &self.packed_objects,
+            field: self.field.as_ref(),
+            dims: self.dims().map(|d| d as i32),
         }
     }
 }
@@ -212,7 +274,11 @@ pub fn load_scene(opts: &InputOptions, mut report: impl FnMut(&str, Duration)) -
     report("read", sw.lap());
     let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
     report("normals", sw.lap());
-    let scene = Scene::with_normals(input, normals, spacing);
+    let mut scene = Scene::with_normals(input, normals, spacing);
     report("skip struct", sw.lap());
+    scene.set_surface(opts.surface);
+    if opts.surface.mode == SurfaceMode::Smooth {
+        report("smooth field", sw.lap());
+    }
     Ok(scene)
 }

@@ -1,7 +1,10 @@
 //! The per-pixel algorithm on the CPU, step for step what `shaders/render.wgsl`
 //! does: box intersection, exact voxel traversal (Amanatides and Woo) to the
-//! first visible object, optionally skipping empty blocks, then Phong with a
-//! headlight and depth shading.
+//! first visible surface, optionally skipping empty blocks, then Phong with
+//! a headlight and depth shading. One march serves both surface modes: it
+//! walks voxels and probes each for a visible label (voxel mode), or walks
+//! the trilinear cells between voxel centres and probes each for the
+//! field's zero crossing (smooth mode, see `surface`).
 //!
 //! Skipping is exact: the traversal processes plane crossings in the order
 //! (t, axis), and a jump over an empty block lands in precisely the voxel the
@@ -10,6 +13,7 @@
 
 use crate::normals::decode_octahedral;
 use crate::occupancy::{Occupancy, BLOCK_SHIFT};
+use crate::surface::{first_crossing, Cell, SurfaceField, SurfaceMode};
 use crate::view::{Shading, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use glam::Vec3;
 
@@ -18,8 +22,13 @@ use glam::Vec3;
 pub struct Hit {
     pub label: u16,
     pub voxel: [i32; 3],
-    /// Distance (mm) from the viewing plane to where the ray enters the voxel.
+    /// Distance (mm) from the viewing plane to the hit: where the ray
+    /// enters the voxel, or meets the smooth surface.
     pub t: f32,
+    /// Voxel surfaces: the axis of the face the ray entered the voxel by.
+    pub axis: usize,
+    /// Smooth surfaces: the outward unit normal (mm space) at the hit.
+    pub normal: Option<Vec3>,
 }
 
 /// The per-volume data the traversal reads.
@@ -29,12 +38,30 @@ pub struct TraceData<'a> {
     pub occupancy: &'a Occupancy,
     /// Packed object words (bit 24 = visible), as in the GPU buffer.
     pub objects: &'a [u32],
+    /// The smooth surface's field: present in smooth mode.
+    pub field: Option<&'a SurfaceField>,
+    pub dims: [i32; 3],
 }
 
 impl TraceData<'_> {
     #[inline]
     fn visible(&self, label: u16) -> bool {
         self.objects.get(label as usize).is_some_and(|w| w & (1 << 24) != 0)
+    }
+
+    #[inline]
+    fn index(&self, v: [i32; 3]) -> usize {
+        let n = self.dims;
+        v[0] as usize + n[0] as usize * (v[1] as usize + n[1] as usize * v[2] as usize)
+    }
+
+    /// The label of voxel `v`, 0 outside the volume.
+    #[inline]
+    fn label_at(&self, v: [i32; 3]) -> u16 {
+        if (0..3).any(|a| v[a] < 0 || v[a] >= self.dims[a]) {
+            return 0;
+        }
+        self.labels[self.index(v)]
     }
 }
 
@@ -131,29 +158,43 @@ impl Ray<'_> {
     }
 }
 
-/// Traces one ray from `origin` (voxel coordinates). With `skip`, empty
-/// blocks and space outside the visible objects' box are jumped over.
+/// The grid a ray marches over: voxels (voxel mode), or the trilinear
+/// cells between voxel centres (smooth mode), whose coordinates are those
+/// of voxels shifted by half a voxel, with one more cell per axis.
+#[inline]
+fn grid_of(g: &ViewGeometry, surface: SurfaceMode) -> (f32, [i32; 3]) {
+    match surface {
+        SurfaceMode::Voxel => (0.0, g.dims),
+        SurfaceMode::Smooth => (0.5, g.dims.map(|n| n + 1)),
+    }
+}
+
+/// Traces one ray from `origin` (voxel coordinates) to the first visible
+/// surface of the scene's mode. With `skip`, empty blocks and space
+/// outside the visible objects' box are jumped over.
 pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Option<Hit> {
-    let ray = Ray { o: origin.to_array(), g };
-    let n = g.dims;
-    let (t0, _, entry_axis) = ray.slab([0; 3], n)?;
+    let surface = if data.field.is_some() { SurfaceMode::Smooth } else { SurfaceMode::Voxel };
+    let (shift, n) = grid_of(g, surface);
+    let ray = Ray { o: (origin + Vec3::splat(shift)).to_array(), g };
+    let (t0, _, mut axis) = ray.slab([0; 3], n)?;
     let mut v = [0i32; 3];
     for a in 0..3 {
         v[a] = ((ray.o[a] + g.dir[a] * t0).floor() as i32).clamp(0, n[a] - 1);
     }
     if t0 > 0.0 {
-        v[entry_axis] = if g.step[entry_axis] > 0 { 0 } else { n[entry_axis] - 1 };
+        v[axis] = if g.step[axis] > 0 { 0 } else { n[axis] - 1 };
     }
     let mut t = t0;
     let mut t_end = crate::view::FAR;
     if skip {
-        let (lo, hi) = data.occupancy.visible_box?;
-        let (tb0, tb1, axis) = ray.slab(lo, hi)?;
+        let (lo, hi) = data.occupancy.grid_box()?;
+        let (tb0, tb1, box_axis) = ray.slab(lo, hi)?;
         t_end = tb1;
         if tb0 > t {
-            let k = if g.step[axis] > 0 { lo[axis] } else { hi[axis] };
-            ray.advance(&mut v, tb0, axis, k);
+            let k = if g.step[box_axis] > 0 { lo[box_axis] } else { hi[box_axis] };
+            ray.advance(&mut v, tb0, box_axis, k);
             t = tb0;
+            axis = box_axis;
         }
     }
     let mut tmax = [0.0f32; 3];
@@ -179,17 +220,13 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
                     let (te, a, k) = ray.cube_exit(&v, BLOCK_SHIFT, d as i32 - 1);
                     ray.advance(&mut v, te, a, k);
                     t = te;
+                    axis = a;
                     for b in 0..3 {
                         tmax[b] = ray.next_cross(b, v[b]);
                     }
                     continue;
                 }
             }
-        }
-        let i = v[0] as usize + n[0] as usize * (v[1] as usize + n[1] as usize * v[2] as usize);
-        let label = data.labels[i];
-        if label != 0 && data.visible(label) {
-            return Some(Hit { label, voxel: v, t });
         }
         let a = if tmax[0] <= tmax[1] && tmax[0] <= tmax[2] {
             0
@@ -198,28 +235,132 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
         } else {
             2
         };
+        let hit = match data.field {
+            None => probe_voxel(v, t, axis, data),
+            Some(field) => probe_cell(&ray, v, t, tmax[a], field, data),
+        };
+        if hit.is_some() {
+            return hit;
+        }
         v[a] += g.step[a];
         t = tmax[a];
+        axis = a;
         tmax[a] = ray.next_cross(a, v[a]);
     }
     None
 }
 
+/// Voxel mode: the ray, entering voxel `v` at `t` through a face of
+/// `axis`, stops there if it holds a visible object.
+#[inline]
+fn probe_voxel(v: [i32; 3], t: f32, axis: usize, data: &TraceData) -> Option<Hit> {
+    let label = data.label_at(v);
+    (label != 0 && data.visible(label)).then_some(Hit { label, voxel: v, t, axis, normal: None })
+}
+
+/// Smooth mode: the first zero crossing of the trilinear field in cell `c`
+/// (corners: voxels `c - 1` to `c`), which the ray crosses from `t` to
+/// `t_out`. The hit takes the label of the nearest visible corner and the
+/// normal of the field's gradient.
+fn probe_cell(ray: &Ray, c: [i32; 3], t: f32, t_out: f32, field: &SurfaceField, data: &TraceData) -> Option<Hit> {
+    let g = ray.g;
+    let corners: [f32; 8] =
+        std::array::from_fn(|i| field.at(g.dims, [0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32)));
+    if corners.iter().all(|&x| x < 0.0) {
+        return None;
+    }
+    let cell = Cell::new(&corners);
+    let entry: [f32; 3] = std::array::from_fn(|a| ray.o[a] + g.dir[a] * t - c[a] as f32);
+    let cubic = cell.cubic(entry, g.dir.to_array());
+    let s = first_crossing(&cubic, (t_out - t).max(0.0))?;
+    let p: [f32; 3] = std::array::from_fn(|a| (entry[a] + g.dir[a] * s).clamp(0.0, 1.0));
+    // The nearest visible corner: the largest trilinear weight among the
+    // corners inside (there is one, or the field would be negative).
+    let mut best = (0usize, -1.0f32);
+    for (i, &value) in corners.iter().enumerate() {
+        let w: f32 = (0..3).map(|a| if (i >> a) & 1 == 1 { p[a] } else { 1.0 - p[a] }).product();
+        if value > 0.0 && w > best.1 {
+            best = (i, w);
+        }
+    }
+    let voxel = [0, 1, 2].map(|a| c[a] - 1 + ((best.0 >> a) & 1) as i32);
+    let label = data.label_at(voxel);
+    Some(Hit { label, voxel, t: t + s, axis: 0, normal: Some(cell_normal(g, c, &corners, &cell, p, data)) })
+}
+
+/// The smooth surface's normal at `p` in cell `c`: the per-voxel normals of
+/// the visible corners, interpolated trilinearly (each turned towards the
+/// viewer first, as lighting is two-sided), so that it turns continuously
+/// from cell to cell; the field's gradient where no corner has one.
+fn cell_normal(g: &ViewGeometry, c: [i32; 3], corners: &[f32; 8], cell: &Cell, p: [f32; 3], data: &TraceData) -> Vec3 {
+    let mut sum = Vec3::ZERO;
+    for (i, &value) in corners.iter().enumerate() {
+        if value <= 0.0 {
+            continue;
+        }
+        let code = data.normals[data.index([0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32))];
+        if code == [0, 0] {
+            continue; // not a border voxel
+        }
+        let n = decode_octahedral(code);
+        let w: f32 = (0..3).map(|a| if (i >> a) & 1 == 1 { p[a] } else { 1.0 - p[a] }).product();
+        sum += n * (w * sign(n.dot(g.to_viewer)));
+    }
+    if sum.length_squared() > 1e-12 {
+        return sum.normalize();
+    }
+    // Outward: against the gradient (the field grows inwards), in mm.
+    let grad = Vec3::from(cell.gradient(p)) / g.spacing;
+    if grad.length_squared() > 0.0 {
+        -grad.normalize()
+    } else {
+        g.to_viewer
+    }
+}
+
+#[inline]
+fn sign(x: f32) -> f32 {
+    if x >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
 /// Phong with a headlight and depth shading; returns RGB in 0..=255.
+pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -> [u8; 3] {
+    let word = data.objects[hit.label as usize];
+    let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
+    let cos = match hit.normal {
+        Some(normal) => normal.dot(g.to_viewer).abs(),
+        None => voxel_cos(g, hit, data),
+    };
+    let light = phong(cos, hit.t * g.depth_scale, shading);
+    let c = (color * light).clamp(Vec3::ZERO, Vec3::ONE) * 255.0;
+    [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
+}
+
+/// `cos(theta)` of a voxel hit, from the voxel's normal.
 ///
 /// Lighting is two-sided: the hit voxel is seen from the viewer's side, so a
 /// normal facing away (possible only on structures one voxel thin, whose
-/// both sides are "out") is turned towards the viewer.
-pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -> [u8; 3] {
+/// both sides are "out") is turned towards the viewer. And a voxel that is
+/// one voxel thin along the axis of the face the ray entered by is lit at
+/// least like that face: its normal, estimated across the thin structure,
+/// may point along it (the rim of a one-voxel plate seen face on).
+fn voxel_cos(g: &ViewGeometry, hit: &Hit, data: &TraceData) -> f32 {
     let v = hit.voxel;
-    let n = g.dims;
-    let i = v[0] as usize + n[0] as usize * (v[1] as usize + n[1] as usize * v[2] as usize);
-    let normal = decode_octahedral(data.normals[i]);
-    let word = data.objects[hit.label as usize];
-    let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
-    let light = phong(normal.dot(g.to_viewer).abs(), hit.t * g.depth_scale, shading);
-    let c = (color * light).clamp(Vec3::ZERO, Vec3::ONE) * 255.0;
-    [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
+    let cos = decode_octahedral(data.normals[data.index(v)]).dot(g.to_viewer).abs();
+    let a = hit.axis;
+    let (mut before, mut after) = (v, v);
+    before[a] -= 1;
+    after[a] += 1;
+    let thin = data.label_at(before) != hit.label && data.label_at(after) != hit.label;
+    if thin {
+        cos.max(g.to_viewer[a].abs())
+    } else {
+        cos
+    }
 }
 
 /// `ka La + D (kd cos + ks cos(2 theta)^ns)` for `cos = cos(theta)` and depth

@@ -141,10 +141,15 @@ fn threshold_scene_and_info() {
         ids_a.to_str().unwrap(),
         "--normals",
         "scene",
+        "--surface",
+        "voxel",
     ]);
     assert_eq!(code, 0, "{err}");
+    // In voxel mode (smooth surfaces of a scan follow its intensities).
     let (code, _, err) = surfcast(&[
         "render",
+        "--surface",
+        "voxel",
         &labels,
         "--scene",
         &ct,

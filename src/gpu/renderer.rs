@@ -33,6 +33,8 @@ pub struct Uniforms {
     image: [u32; 4],
     blocks: [u32; 4],
     region: [u32; 4],
+    surface: [f32; 4],
+    spacing_z: [f32; 4],
 }
 
 impl Uniforms {
@@ -41,8 +43,12 @@ impl Uniforms {
         let i4 = |v: [i32; 3]| [v[0], v[1], v[2], 0];
         let s = &params.shading;
         // With nothing visible, an empty box makes every ray miss at once.
-        let (lo, hi) = scene.occupancy.visible_box.unwrap_or(([1; 3], [0; 3]));
-        let bd = scene.occupancy.block_dims;
+        let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
+        let bd = scene.occupancy.grid_block_dims;
+        let (smooth, outside) = match &scene.field {
+            Some(f) => (1.0, f.outside),
+            None => (0.0, 0.0),
+        };
         Self {
             origin: v4(g.origin),
             du: v4(g.du),
@@ -64,6 +70,8 @@ impl Uniforms {
                 crate::occupancy::octant(g.step) * (bd[0] * bd[1] * bd[2]) as u32,
             ],
             region: region(g, scene, skip),
+            surface: [smooth, outside, g.spacing.x, g.spacing.y],
+            spacing_z: [g.spacing.z, 0.0, 0.0, 0.0],
         }
     }
 }
@@ -74,7 +82,13 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
     if !skip {
         return [0, 0, g.width, g.height];
     }
-    scene.occupancy.visible_box.and_then(|(lo, hi)| g.screen_rect(lo, hi)).unwrap_or([0; 4])
+    // Smooth surfaces reach up to half a voxel beyond the visible voxels.
+    let margin = scene.field.is_some() as i32;
+    scene
+        .occupancy
+        .visible_box
+        .and_then(|(lo, hi)| g.screen_rect(lo.map(|v| v - margin), hi.map(|v| v + margin)))
+        .unwrap_or([0; 4])
 }
 
 /// Output textures and read-back buffers for one image size.
@@ -100,6 +114,9 @@ struct SceneTextures {
     normal: wgpu::TextureView,
     jump_cubes: wgpu::Buffer,
     objects: wgpu::Buffer,
+    /// The smooth surface's field (1 x 1 x 1 in voxel mode).
+    field_texture: wgpu::Texture,
+    field: wgpu::TextureView,
     bytes: u64,
 }
 
@@ -109,6 +126,8 @@ pub struct GpuRenderer {
     uniforms: wgpu::Buffer,
     scene: SceneTextures,
     targets: Option<Targets>,
+    /// Whether the normal texture holds the smooth field's normals.
+    normals_from_field: bool,
 }
 
 fn texture_entry(
@@ -200,6 +219,10 @@ fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, dims: [usize; 3], texel_b
     }
 }
 
+fn field_bytes(t: &wgpu::Texture) -> u64 {
+    t.width() as u64 * t.height() as u64 * t.depth_or_array_layers() as u64 * 2
+}
+
 /// Writes bytes to a buffer, padded with zeros to a multiple of four.
 fn write_padded(ctx: &GpuContext, buffer: &wgpu::Buffer, bytes: &[u8]) {
     let whole = bytes.len() / 4 * 4;
@@ -255,6 +278,7 @@ impl GpuRenderer {
                 storage_buffer_entry(4),
                 storage_entry(5, wgpu::TextureFormat::Rgba8Unorm),
                 storage_entry(6, wgpu::TextureFormat::R32Uint),
+                texture_entry(7, S::Float { filterable: false }, D::D3),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -276,8 +300,9 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let normals_from_field = scene.field.is_some();
         let scene = Self::upload_scene(ctx, scene);
-        Self { pipeline, layout, uniforms, scene, targets: None }
+        Self { pipeline, layout, uniforms, scene, targets: None, normals_from_field }
     }
 
     fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
@@ -290,12 +315,14 @@ impl GpuRenderer {
             let bytes: &[u8] = bytemuck::cast_slice(labels);
             (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R16Uint, 2, bytes), bytes.len() as u64)
         };
-        let normal_bytes: &[u8] = bytemuck::cast_slice(&scene.normals.encoded);
+        let normal_bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
         let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_bytes);
         let occ = &scene.occupancy;
+        // Room for the jump cubes of either grid (cells: one block more).
+        let most_blocks = 8 * occ.cell_block_dims().iter().product::<usize>();
         let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("jump_cubes"),
-            size: occ.forward.len().next_multiple_of(4) as u64,
+            size: most_blocks.max(occ.forward.len()).next_multiple_of(4) as u64,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -308,7 +335,8 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
-        let bytes = label_bytes + normal_bytes.len() as u64 + occ.forward.len() as u64;
+        let field_tex = Self::upload_field(ctx, scene);
+        let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field_bytes(&field_tex);
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         SceneTextures {
             label: view(&label_tex),
@@ -316,7 +344,25 @@ impl GpuRenderer {
             normal_texture: normal_tex,
             jump_cubes,
             objects,
+            field: view(&field_tex),
+            field_texture: field_tex,
             bytes,
+        }
+    }
+
+    /// The field texture of the scene's smooth surface; one texel when
+    /// there is none.
+    fn upload_field(ctx: &GpuContext, scene: &Scene) -> wgpu::Texture {
+        match &scene.field {
+            Some(f) => upload_3d(
+                ctx,
+                "field_texture",
+                scene.dims(),
+                wgpu::TextureFormat::R16Float,
+                2,
+                bytemuck::cast_slice(&f.values),
+            ),
+            None => upload_3d(ctx, "field_texture", [1, 1, 1], wgpu::TextureFormat::R16Float, 2, &[0, 0]),
         }
     }
 
@@ -325,17 +371,39 @@ impl GpuRenderer {
         self.scene.bytes
     }
 
-    /// Re-uploads colours, visibility and occupancy after the object table
-    /// changed (call [`Scene::objects_changed`] first).
-    pub fn update_objects(&self, ctx: &GpuContext, scene: &Scene) {
+    /// Re-uploads colours, visibility, occupancy and the smooth field after
+    /// the object table or the surface mode changed (call
+    /// [`Scene::objects_changed`] or [`Scene::set_surface`] first).
+    pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) {
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
         let occ = &scene.occupancy;
         write_padded(ctx, &self.scene.jump_cubes, &occ.forward);
+        if scene.field.is_some() || self.normals_from_field {
+            // The normals follow the field, or return to the voxel ones.
+            self.update_normals(ctx, scene);
+        }
+        self.normals_from_field = scene.field.is_some();
+        let s = &mut self.scene;
+        let texels = s.field_texture.width() as usize * s.field_texture.height() as usize;
+        match &scene.field {
+            Some(f) if texels * s.field_texture.depth_or_array_layers() as usize == f.values.len() => {
+                write_3d(ctx, &s.field_texture, scene.dims(), 2, bytemuck::cast_slice(&f.values));
+            }
+            None if texels == 1 => {}
+            _ => {
+                // The field appeared or went: a new texture, so new bind groups.
+                s.bytes -= field_bytes(&s.field_texture);
+                s.field_texture = Self::upload_field(ctx, scene);
+                s.field = s.field_texture.create_view(&Default::default());
+                s.bytes += field_bytes(&s.field_texture);
+                self.targets = None;
+            }
+        }
     }
 
     /// Re-uploads the normals after they were recomputed (same volume).
     pub fn update_normals(&self, ctx: &GpuContext, scene: &Scene) {
-        write_3d(ctx, &self.scene.normal_texture, scene.dims(), 2, bytemuck::cast_slice(&scene.normals.encoded));
+        write_3d(ctx, &self.scene.normal_texture, scene.dims(), 2, bytemuck::cast_slice(scene.normals_in_use()));
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
@@ -376,6 +444,7 @@ impl GpuRenderer {
                 wgpu::BindGroupEntry { binding: 4, resource: s.objects.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
                 wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
+                wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(&s.field) },
             ],
         });
         let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;

@@ -9,6 +9,7 @@ use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
 use crate::normals::{NormalMethod, Normals, Progress};
+use crate::surface::SurfaceMode;
 use crate::scene::{load_input, InputOptions, LoadedInput, Scene};
 use crate::view::RenderParams;
 use eframe::egui;
@@ -141,7 +142,8 @@ impl ViewerApp {
                 rs.queue.clone(),
                 format!("{:?}", rs.adapter.get_info().name),
             );
-            let scene = Scene::with_normals(input, normals, spacing);
+            let mut scene = Scene::with_normals(input, normals, spacing);
+            scene.set_surface(self.state.input.surface);
             let renderer = GpuRenderer::new(&gpu, &scene)?;
             let loaded_objects = scene.objects.clone();
             Ok(Ready { scene, loaded_objects, gpu, renderer, texture: None, other_normals: None, recomputing: None })
@@ -271,6 +273,12 @@ impl ViewerApp {
         }
         ui.separator();
         ui.heading("Shading");
+        let mut surface = s.input.surface.mode;
+        ui.horizontal(|ui| {
+            ui.label("surface");
+            ui.radio_value(&mut surface, SurfaceMode::Smooth, "smooth");
+            ui.radio_value(&mut surface, SurfaceMode::Voxel, "voxel");
+        });
         let mut method = s.normals;
         if s.has_scene {
             ui.horizontal(|ui| {
@@ -323,6 +331,20 @@ impl ViewerApp {
         if method != self.state.normals {
             self.switch_normals(method);
         }
+        if surface != self.state.input.surface.mode {
+            self.switch_surface(surface);
+        }
+    }
+
+    /// Smooth or voxel surfaces: the scene rebuilds its field and jump
+    /// cubes, the renderer takes them.
+    fn switch_surface(&mut self, mode: SurfaceMode) {
+        self.state.input.surface.mode = mode;
+        if let Phase::Ready(r) = &mut self.phase {
+            r.scene.set_surface(self.state.input.surface);
+            r.renderer.update_objects(&r.gpu, &r.scene);
+        }
+        self.state.dirty = true;
     }
 
     fn object_table(&mut self, ui: &mut egui::Ui) {

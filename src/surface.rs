@@ -1,0 +1,463 @@
+//! Surface modes and the smooth surface's field.
+//!
+//! `Voxel` draws each object as its exact voxel surface (SPEC.md). `Smooth`
+//! draws the zero level of a scalar field `phi` sampled at voxel centres and
+//! interpolated trilinearly, so the surface passes between voxel centres and
+//! its normal (the field's gradient) turns continuously:
+//! - from a label map, `phi` is the mask of the visible objects filtered by a
+//!   Gaussian whose width is set in millimetres (never under
+//!   [`MIN_SIGMA_VOXELS`] along an axis, so thick slices lose their
+//!   terraces), minus one half (Hadwiger et al. 2003's filtered mask);
+//! - from a scan thresholded with `--threshold`, `phi` is the intensity's
+//!   signed distance to the nearest threshold between a visible and a
+//!   hidden label, so the surface is the iso-surface of the trilinearly
+//!   interpolated scan at that threshold (what marching cubes gives).
+//!
+//! Either way `phi` is then clamped so that it is positive exactly at the
+//! voxels of visible objects and negative elsewhere. That constraint is what
+//! keeps one-voxel plates and vessels, which a filter alone would dissolve,
+//! and it keeps skipping exact: a trilinear cell with no visible corner has
+//! no positive value, so only cells next to a visible voxel can hold the
+//! surface. Hidden objects are outside (the field is rebuilt when
+//! visibility changes), and touching visible objects share one field, so
+//! their common boundary has no gap or seam. Outside the volume `phi` is
+//! [`SurfaceField::outside`], which closes objects cut by the volume's faces.
+//!
+//! The field is stored as 16-bit floats, the GPU's `r16float` texture: the
+//! CPU reference reads the same values.
+
+use crate::labels::LabelVolume;
+use half::f16;
+use rayon::prelude::*;
+
+/// How objects are drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SurfaceMode {
+    /// The exact voxel surface of SPEC.md.
+    Voxel,
+    /// The sub-voxel surface of the interpolated field.
+    #[default]
+    Smooth,
+}
+
+impl std::str::FromStr for SurfaceMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "voxel" => Ok(SurfaceMode::Voxel),
+            "smooth" => Ok(SurfaceMode::Smooth),
+            _ => Err(format!("unknown surface mode {s:?} (smooth or voxel)")),
+        }
+    }
+}
+
+impl std::fmt::Display for SurfaceMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SurfaceMode::Voxel => "voxel",
+            SurfaceMode::Smooth => "smooth",
+        })
+    }
+}
+
+/// Default Gaussian width (standard deviation, mm) of the smooth surface.
+pub const DEFAULT_SMOOTH_MM: f32 = 1.0;
+/// The least smoothing along an axis, in voxels of that axis: enough for the
+/// steps between thick slices to blend.
+pub const MIN_SIGMA_VOXELS: f32 = 0.75;
+/// The constraint's margin: visible voxels get at least this, others at
+/// most minus this (in units of the filtered mask).
+const MASK_MARGIN: f32 = 1.0 / 64.0;
+
+/// The normals' filter is this much wider than the surface's.
+const NORMAL_SIGMA_FACTOR: f32 = 2.0;
+
+/// The surface mode and its parameter, as chosen by the user.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceOptions {
+    pub mode: SurfaceMode,
+    /// Gaussian width (mm) for label maps.
+    pub smooth_mm: f32,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        Self { mode: SurfaceMode::Smooth, smooth_mm: DEFAULT_SMOOTH_MM }
+    }
+}
+
+impl SurfaceOptions {
+    pub fn voxel() -> Self {
+        Self { mode: SurfaceMode::Voxel, ..Self::default() }
+    }
+}
+
+/// The field of the smooth surface, per voxel (x fastest).
+#[derive(Clone, Debug)]
+pub struct SurfaceField {
+    pub values: Vec<f16>,
+    /// The value read outside the volume (negative: nothing is there).
+    pub outside: f32,
+    /// The field's outward normal (octahedral, as `normals`) at every
+    /// visible voxel that is a corner of a cell the surface may cross (one
+    /// with a voxel outside in its 3 x 3 x 3 neighbourhood); zero elsewhere.
+    /// In smooth mode these replace the per-voxel normals.
+    pub normals: Vec<[i8; 2]>,
+}
+
+impl SurfaceField {
+    /// The field at voxel `v`, or `outside` beyond the volume.
+    #[inline]
+    pub fn at(&self, dims: [i32; 3], v: [i32; 3]) -> f32 {
+        if (0..3).any(|a| v[a] < 0 || v[a] >= dims[a]) {
+            return self.outside;
+        }
+        let i = v[0] as usize + dims[0] as usize * (v[1] as usize + dims[1] as usize * v[2] as usize);
+        self.values[i].to_f32()
+    }
+}
+
+/// Standard deviation of the label-map filter along each axis, in voxels.
+pub fn sigma_voxels(smooth_mm: f32, spacing: [f32; 3]) -> [f32; 3] {
+    let mm = if smooth_mm.is_finite() { smooth_mm.max(0.0) } else { DEFAULT_SMOOTH_MM };
+    spacing.map(|s| (mm / s).max(MIN_SIGMA_VOXELS))
+}
+
+/// The field of the visible objects of a label map: the Gaussian-filtered
+/// visible mask minus one half, constrained to the mask's sign.
+pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth_mm: f32) -> SurfaceField {
+    let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
+    let mask: Vec<f32> = lv.labels.par_iter().map(|&l| is_visible(l) as u32 as f32).collect();
+    let sigma = sigma_voxels(smooth_mm, spacing);
+    let dims = lv.dims.as_array();
+    let blur = |sigma: [f32; 3]| {
+        let mut b = gaussian_pass(&mask, dims, 0, &gaussian_kernel(sigma[0]));
+        for axis in 1..3 {
+            b = gaussian_pass(&b, dims, axis, &gaussian_kernel(sigma[axis]));
+        }
+        b
+    };
+    let blurred = blur(sigma);
+    let values = blurred
+        .par_iter()
+        .zip(lv.labels.par_iter())
+        .map(|(&b, &l)| f16::from_f32(constrain(b - 0.5, is_visible(l), MASK_MARGIN)))
+        .collect();
+    drop(blurred);
+    // Normals from a wider filter, free of the constraint, which pins the
+    // surface to voxel centres here and there.
+    let wide = blur(sigma.map(|s| s * NORMAL_SIGMA_FACTOR));
+    let mut field = SurfaceField { values, outside: -0.5, normals: Vec::new() };
+    field.normals = gradient_normals(&field, &wide, dims, spacing, -0.5);
+    field
+}
+
+/// The field of visible objects made by thresholds (label k for
+/// intensities in `[T_k, T_k+1)`): the intensity's signed distance to the
+/// nearest threshold that separates a visible label from a hidden one,
+/// positive inside. Where that threshold is the only one near, the zero
+/// level is exactly the iso-surface of the interpolated intensity.
+pub fn intensity_field(lv: &LabelVolume, intensity: &[f32], thresholds: &[f64], visible: &[bool]) -> SurfaceField {
+    let is_visible = |l: usize| l != 0 && visible.get(l).copied().unwrap_or(false);
+    // Thresholds where visibility changes between label k - 1 and label k.
+    let edges: Vec<f32> =
+        (1..=thresholds.len()).filter(|&k| is_visible(k) != is_visible(k - 1)).map(|k| thresholds[k - 1] as f32).collect();
+    let lowest = intensity.par_iter().cloned().reduce(|| f32::INFINITY, f32::min);
+    let distance = |v: f32| edges.iter().map(|&e| (v - e).abs()).fold(f32::INFINITY, f32::min);
+    // Small against any intensity step, yet a normal 16-bit float.
+    let margin = 1e-3f32;
+    let signed = |v: f32, inside: bool| {
+        let d = distance(v);
+        let d = if d.is_finite() { d } else { 1.0 };
+        constrain(if inside { d } else { -d }, inside, margin)
+    };
+    let values = intensity
+        .par_iter()
+        .zip(lv.labels.par_iter())
+        .map(|(&v, &l)| f16::from_f32(signed(v, is_visible(l as usize))))
+        .collect();
+    // Outside the volume reads as the darkest intensity would.
+    let outside = if lowest.is_finite() { signed(lowest, false) } else { -1.0 };
+    SurfaceField::with_normals(values, outside, lv.dims.as_array(), lv.spacing)
+}
+
+impl SurfaceField {
+    /// Adds the normals of the field itself.
+    fn with_normals(values: Vec<f16>, outside: f32, dims: [usize; 3], spacing: [f32; 3]) -> Self {
+        let mut field = SurfaceField { values, outside, normals: Vec::new() };
+        let own: Vec<f32> = field.values.par_iter().map(|v| v.to_f32()).collect();
+        field.normals = gradient_normals(&field, &own, dims, spacing, outside);
+        field
+    }
+}
+
+/// Minus the gradient of `smooth` by central differences (in mm;
+/// `outside` beyond the volume), at the voxels of `field` next to its
+/// surface.
+fn gradient_normals(field: &SurfaceField, smooth: &[f32], dims: [usize; 3], spacing: [f32; 3], outside: f32) -> Vec<[i8; 2]> {
+    let n = dims.map(|d| d as i32);
+    let (nx, ny) = (dims[0], dims[1]);
+    let at = |v: [i32; 3]| {
+        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
+            outside
+        } else {
+            smooth[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)]
+        }
+    };
+    (0..field.values.len())
+        .into_par_iter()
+        .map(|i| {
+            let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
+            if field.values[i].to_f32() <= 0.0 || !near_outside(field, n, v) {
+                return [0, 0];
+            }
+            let diff = |a: usize| {
+                let (mut lo, mut hi) = (v, v);
+                lo[a] -= 1;
+                hi[a] += 1;
+                (at(hi) - at(lo)) / (2.0 * spacing[a])
+            };
+            let grad = glam::Vec3::new(diff(0), diff(1), diff(2));
+            if grad.length_squared() > 0.0 {
+                crate::normals::encode_octahedral(-grad.normalize())
+            } else {
+                [0, 0]
+            }
+        })
+        .collect()
+}
+
+/// Whether a voxel of the 3 x 3 x 3 neighbourhood of `v` is outside.
+fn near_outside(f: &SurfaceField, n: [i32; 3], v: [i32; 3]) -> bool {
+    (0..27).any(|d| {
+        let o = [d % 3 - 1, (d / 3) % 3 - 1, d / 9 - 1];
+        f.at(n, [v[0] + o[0], v[1] + o[1], v[2] + o[2]]) <= 0.0
+    })
+}
+
+/// `value` pushed to the side of zero that `inside` says, by `margin` at
+/// least, and kept in the range of a 16-bit float.
+#[inline]
+fn constrain(value: f32, inside: bool, margin: f32) -> f32 {
+    let v = value.clamp(-60000.0, 60000.0);
+    if inside {
+        v.max(margin)
+    } else {
+        v.min(-margin)
+    }
+}
+
+/// A normalised Gaussian of standard deviation `sigma` (voxels), three
+/// sigmas to either side.
+fn gaussian_kernel(sigma: f32) -> Vec<f32> {
+    let r = (3.0 * sigma).ceil().max(1.0) as i32;
+    let w: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
+    let sum: f32 = w.iter().sum();
+    w.into_iter().map(|x| x / sum).collect()
+}
+
+/// One axis of a separable filter; outside the volume counts as zero.
+fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32]) -> Vec<f32> {
+    let [nx, ny, nz] = dims;
+    let r = (kernel.len() / 2) as i64;
+    let mut out = vec![0f32; src.len()];
+    let plane = nx * ny;
+    match axis {
+        0 => out.par_chunks_mut(nx).zip(src.par_chunks(nx)).for_each(|(o, row)| {
+            for x in 0..nx as i64 {
+                let mut acc = 0.0;
+                for (k, &w) in kernel.iter().enumerate() {
+                    let xx = x + k as i64 - r;
+                    if xx >= 0 && xx < nx as i64 {
+                        acc += w * row[xx as usize];
+                    }
+                }
+                o[x as usize] = acc;
+            }
+        }),
+        1 => out.par_chunks_mut(plane).zip(src.par_chunks(plane)).for_each(|(o, p)| {
+            for y in 0..ny as i64 {
+                let orow = &mut o[y as usize * nx..(y as usize + 1) * nx];
+                for (k, &w) in kernel.iter().enumerate() {
+                    let yy = y + k as i64 - r;
+                    if yy >= 0 && yy < ny as i64 {
+                        let srow = &p[yy as usize * nx..(yy as usize + 1) * nx];
+                        orow.iter_mut().zip(srow).for_each(|(a, &b)| *a += w * b);
+                    }
+                }
+            }
+        }),
+        _ => out.par_chunks_mut(plane).enumerate().for_each(|(z, o)| {
+            for (k, &w) in kernel.iter().enumerate() {
+                let zz = z as i64 + k as i64 - r;
+                if zz >= 0 && zz < nz as i64 {
+                    let sp = &src[zz as usize * plane..(zz as usize + 1) * plane];
+                    o.iter_mut().zip(sp).for_each(|(a, &b)| *a += w * b);
+                }
+            }
+        }),
+    }
+    out
+}
+
+/// The 8 field values at the corners of a trilinear cell, corner `i` at
+/// offset `(i & 1, (i >> 1) & 1, (i >> 2) & 1)`, and the cell maths the
+/// smooth traversal needs; `shaders/render.wgsl` has the same functions.
+#[derive(Clone, Copy, Debug)]
+pub struct Cell {
+    /// Coefficients of `phi(x, y, z) = k0 + k1 x + k2 y + k3 z + k4 xy +
+    /// k5 xz + k6 yz + k7 xyz` on the unit cell.
+    k: [f32; 8],
+}
+
+impl Cell {
+    pub fn new(c: &[f32; 8]) -> Self {
+        let k = [
+            c[0],
+            c[1] - c[0],
+            c[2] - c[0],
+            c[4] - c[0],
+            c[3] - c[1] - c[2] + c[0],
+            c[5] - c[1] - c[4] + c[0],
+            c[6] - c[2] - c[4] + c[0],
+            c[7] - c[3] - c[5] - c[6] + c[1] + c[2] + c[4] - c[0],
+        ];
+        Self { k }
+    }
+
+    /// The field along the ray `p + d * s` as cubic coefficients
+    /// `[a3, a2, a1, a0]` in `s`.
+    pub fn cubic(&self, p: [f32; 3], d: [f32; 3]) -> [f32; 4] {
+        let k = &self.k;
+        let [x, y, z] = p;
+        let [dx, dy, dz] = d;
+        let a0 = k[0] + k[1] * x + k[2] * y + k[3] * z + k[4] * x * y + k[5] * x * z + k[6] * y * z + k[7] * x * y * z;
+        let a1 = k[1] * dx
+            + k[2] * dy
+            + k[3] * dz
+            + k[4] * (x * dy + y * dx)
+            + k[5] * (x * dz + z * dx)
+            + k[6] * (y * dz + z * dy)
+            + k[7] * (x * y * dz + x * z * dy + y * z * dx);
+        let a2 = k[4] * dx * dy + k[5] * dx * dz + k[6] * dy * dz + k[7] * (x * dy * dz + y * dx * dz + z * dx * dy);
+        let a3 = k[7] * dx * dy * dz;
+        [a3, a2, a1, a0]
+    }
+
+    /// Gradient of the field at `p` (cell units).
+    pub fn gradient(&self, p: [f32; 3]) -> [f32; 3] {
+        let k = &self.k;
+        let [x, y, z] = p;
+        [
+            k[1] + k[4] * y + k[5] * z + k[7] * y * z,
+            k[2] + k[4] * x + k[6] * z + k[7] * x * z,
+            k[3] + k[5] * x + k[6] * y + k[7] * x * y,
+        ]
+    }
+}
+
+#[inline]
+fn eval_cubic(c: &[f32; 4], s: f32) -> f32 {
+    ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
+}
+
+/// The first `s` in `[0, len]` where the cubic `c` turns from negative to
+/// non-negative, if any: split at the cubic's turning points so that each
+/// piece is monotonic, then refine the first piece that changes sign by
+/// false position (a fixed number of steps, as on the GPU).
+pub fn first_crossing(c: &[f32; 4], len: f32) -> Option<f32> {
+    if c[3] >= 0.0 {
+        return Some(0.0);
+    }
+    // Turning points: roots of 3 a3 s^2 + 2 a2 s + a1.
+    let (qa, qb, qc) = (3.0 * c[0], 2.0 * c[1], c[2]);
+    let (mut r0, mut r1) = (len, len);
+    if qa.abs() > 1e-12 {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc > 0.0 {
+            let sq = disc.sqrt();
+            let (u, w) = ((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa));
+            (r0, r1) = (u.min(w), u.max(w));
+        }
+    } else if qb.abs() > 1e-12 {
+        r0 = -qc / qb;
+    }
+    let split = |r: f32| if r > 0.0 && r < len { r } else { len };
+    let (b0, b1) = (split(r0), split(r1));
+    let bounds = [b0.min(b1), b0.max(b1), len];
+    let (mut sa, mut fa) = (0.0f32, c[3]);
+    for sb in bounds {
+        let fb = eval_cubic(c, sb);
+        if fb >= 0.0 {
+            return Some(false_position(c, sa, fa, sb, fb));
+        }
+        (sa, fa) = (sb, fb);
+    }
+    None
+}
+
+/// Refines a bracket `fa < 0 <= fb` of a monotonic piece by false
+/// position with the Illinois rule (an end kept twice has its value
+/// halved), which converges fast on curved pieces too.
+fn false_position(c: &[f32; 4], mut sa: f32, mut fa: f32, mut sb: f32, mut fb: f32) -> f32 {
+    let mut side = 0i32;
+    for _ in 0..5 {
+        let sm = sa - fa * (sb - sa) / (fb - fa);
+        let fm = eval_cubic(c, sm);
+        if fm >= 0.0 {
+            (sb, fb) = (sm, fm);
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        } else {
+            (sa, fa) = (sm, fm);
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        }
+    }
+    (sa - fa * (sb - sa) / (fb - fa)).clamp(sa, sb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_of_a_linear_field_is_exact() {
+        // phi = x - 0.3 along x from 0: crossing at 0.3.
+        let c: [f32; 8] = std::array::from_fn(|i| (i & 1) as f32 - 0.3);
+        let cell = Cell::new(&c);
+        let cubic = cell.cubic([0.0, 0.5, 0.5], [1.0, 0.0, 0.0]);
+        let s = first_crossing(&cubic, 1.0).unwrap();
+        assert!((s - 0.3).abs() < 1e-5, "{s}");
+        assert_eq!(cell.gradient([0.3, 0.5, 0.5]), [1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn a_bump_inside_the_segment_is_found() {
+        // Only the edge x = y = 1 is inside; a ray from (0, 0.9) to
+        // (0.9, 0) is outside at both ends and inside in the middle.
+        let mut c = [-0.2f32; 8];
+        c[3] = 1.0;
+        c[7] = 1.0;
+        let cell = Cell::new(&c);
+        let cubic = cell.cubic([0.0, 0.9, 0.5], [0.9, -0.9, 0.0]);
+        assert!(eval_cubic(&cubic, 0.0) < 0.0 && eval_cubic(&cubic, 1.0) < 0.0);
+        let s = first_crossing(&cubic, 1.0).unwrap();
+        let v = eval_cubic(&cubic, s);
+        assert!(v.abs() < 1e-4 && s > 0.0 && s < 0.5, "{s} {v}");
+        // Farther from the edge it stays outside.
+        let cubic = cell.cubic([0.0, 0.5, 0.5], [0.5, -0.5, 0.0]);
+        assert_eq!(first_crossing(&cubic, 1.0), None);
+    }
+
+    #[test]
+    fn the_kernel_is_normalised() {
+        let k = gaussian_kernel(1.3);
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert_eq!(k.len(), 9);
+    }
+}
