@@ -483,18 +483,32 @@ fn decode_normal(e: vec2<f32>) -> vec3<f32> {
     return normalize(vec3<f32>(x, y, z));
 }
 
-// cos(theta) of a voxel hit (as trace::voxel_cos): two-sided, and a voxel
-// one voxel thin along the axis of its entry face is lit at least like
-// that face.
+// cos(theta) of a voxel hit (as trace::voxel_cos), two-sided.
 fn voxel_cos(hit: Hit) -> f32 {
     let normal = decode_normal(textureLoad(normal_texture, hit.voxel, 0).xy);
-    let cos_theta = abs(dot(normal, u.to_viewer.xyz));
-    let along = vec3<i32>(vec3<u32>(0u, 1u, 2u) == vec3<u32>(hit.axis));
+    return thin_cos(hit, abs(dot(normal, u.to_viewer.xyz)), hit.axis);
+}
+
+// A voxel one voxel thin along axis is lit at least like that face (as
+// trace::thin_cos).
+fn thin_cos(hit: Hit, cos_theta: f32, axis: u32) -> f32 {
+    let along = vec3<i32>(vec3<u32>(0u, 1u, 2u) == vec3<u32>(axis));
     let thin = label_at(hit.voxel - along) != hit.label && label_at(hit.voxel + along) != hit.label;
     if thin {
-        return max(cos_theta, abs(u.to_viewer[hit.axis]));
+        return max(cos_theta, abs(u.to_viewer[axis]));
     }
     return cos_theta;
+}
+
+// The axis whose faces are most turned to the viewer (as trace::facing_axis).
+fn facing_axis() -> u32 {
+    let v = abs(u.to_viewer.xyz);
+    if v.x >= v.y && v.x >= v.z {
+        return 0u;
+    } else if v.y >= v.z {
+        return 1u;
+    }
+    return 2u;
 }
 
 fn phong(cos_theta: f32, depth: f32) -> f32 {
@@ -533,7 +547,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let color = vec3<f32>(f32(word & 255u), f32((word >> 8u) & 255u), f32((word >> 16u) & 255u)) / 255.0;
     var cos_theta: f32;
     if smooth_mode() {
-        cos_theta = abs(dot(hit.normal, u.to_viewer.xyz));
+        cos_theta = thin_cos(hit, abs(dot(hit.normal, u.to_viewer.xyz)), facing_axis());
     } else {
         cos_theta = voxel_cos(hit);
     }

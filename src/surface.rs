@@ -69,6 +69,10 @@ pub const MIN_SIGMA_VOXELS: f32 = 0.75;
 /// most minus this (in units of the filtered mask).
 const MASK_MARGIN: f32 = 1.0 / 64.0;
 
+/// The least distance, in voxels, from a visible voxel's centre to the
+/// surface towards a 6-neighbour outside (label maps): a one-voxel plate
+/// stays half a voxel thick.
+const THIN_REACH: f32 = 0.25;
 /// The normals' filter is this much wider than the surface's.
 const NORMAL_SIGMA_FACTOR: f32 = 2.0;
 
@@ -138,10 +142,37 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
         b
     };
     let blurred = blur(sigma);
-    let values = blurred
-        .par_iter()
-        .zip(lv.labels.par_iter())
-        .map(|(&b, &l)| f16::from_f32(constrain(b - 0.5, is_visible(l), MASK_MARGIN)))
+    let (nx, ny) = (dims[0], dims[1]);
+    let n = dims.map(|d| d as i64);
+    let values = (0..blurred.len())
+        .into_par_iter()
+        .map(|i| {
+            let inside = is_visible(lv.labels[i]);
+            let mut value = blurred[i] - 0.5;
+            if inside {
+                // Keep the surface at least THIN_REACH of a voxel out from
+                // the centre towards each 6-neighbour outside, so that thin
+                // plates and vessels keep some thickness.
+                let v = [(i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64];
+                for a in 0..3 {
+                    for step in [-1i64, 1] {
+                        let mut q = v;
+                        q[a] += step;
+                        let outside_value = if q[a] < 0 || q[a] >= n[a] {
+                            -0.5
+                        } else {
+                            let j = q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize);
+                            if is_visible(lv.labels[j]) {
+                                continue;
+                            }
+                            blurred[j] - 0.5
+                        };
+                        value = value.max(-outside_value * THIN_REACH / (1.0 - THIN_REACH));
+                    }
+                }
+            }
+            f16::from_f32(constrain(value, inside, MASK_MARGIN))
+        })
         .collect();
     drop(blurred);
     // Normals from a wider filter, free of the constraint, which pins the
@@ -160,8 +191,10 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
 pub fn intensity_field(lv: &LabelVolume, intensity: &[f32], thresholds: &[f64], visible: &[bool]) -> SurfaceField {
     let is_visible = |l: usize| l != 0 && visible.get(l).copied().unwrap_or(false);
     // Thresholds where visibility changes between label k - 1 and label k.
-    let edges: Vec<f32> =
-        (1..=thresholds.len()).filter(|&k| is_visible(k) != is_visible(k - 1)).map(|k| thresholds[k - 1] as f32).collect();
+    let edges: Vec<f32> = (1..=thresholds.len())
+        .filter(|&k| is_visible(k) != is_visible(k - 1))
+        .map(|k| thresholds[k - 1] as f32)
+        .collect();
     let lowest = intensity.par_iter().cloned().reduce(|| f32::INFINITY, f32::min);
     let distance = |v: f32| edges.iter().map(|&e| (v - e).abs()).fold(f32::INFINITY, f32::min);
     // Small against any intensity step, yet a normal 16-bit float.
@@ -194,7 +227,13 @@ impl SurfaceField {
 /// Minus the gradient of `smooth` by central differences (in mm;
 /// `outside` beyond the volume), at the voxels of `field` next to its
 /// surface.
-fn gradient_normals(field: &SurfaceField, smooth: &[f32], dims: [usize; 3], spacing: [f32; 3], outside: f32) -> Vec<[i8; 2]> {
+fn gradient_normals(
+    field: &SurfaceField,
+    smooth: &[f32],
+    dims: [usize; 3],
+    spacing: [f32; 3],
+    outside: f32,
+) -> Vec<[i8; 2]> {
     let n = dims.map(|d| d as i32);
     let (nx, ny) = (dims[0], dims[1]);
     let at = |v: [i32; 3]| {
@@ -211,11 +250,25 @@ fn gradient_normals(field: &SurfaceField, smooth: &[f32], dims: [usize; 3], spac
             if field.values[i].to_f32() <= 0.0 || !near_outside(field, n, v) {
                 return [0, 0];
             }
+            let centre = at(v);
             let diff = |a: usize| {
                 let (mut lo, mut hi) = (v, v);
                 lo[a] -= 1;
                 hi[a] += 1;
-                (at(hi) - at(lo)) / (2.0 * spacing[a])
+                let (below, above) = (centre - at(lo), at(hi) - centre);
+                // Across a structure one voxel thin (the field falls on both
+                // sides) the central difference vanishes: take the steeper
+                // side, as lighting is two-sided.
+                let d = if below > 0.0 && above < 0.0 {
+                    if below >= -above {
+                        below
+                    } else {
+                        above
+                    }
+                } else {
+                    0.5 * (below + above)
+                };
+                d / spacing[a]
             };
             let grad = glam::Vec3::new(diff(0), diff(1), diff(2));
             if grad.length_squared() > 0.0 {

@@ -332,7 +332,7 @@ pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -
     let word = data.objects[hit.label as usize];
     let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
     let cos = match hit.normal {
-        Some(normal) => normal.dot(g.to_viewer).abs(),
+        Some(normal) => thin_cos(g, hit, data, normal.dot(g.to_viewer).abs(), facing_axis(g)),
         None => voxel_cos(g, hit, data),
     };
     let light = phong(cos, hit.t * g.depth_scale, shading);
@@ -340,26 +340,41 @@ pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -
     [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
 }
 
-/// `cos(theta)` of a voxel hit, from the voxel's normal.
-///
-/// Lighting is two-sided: the hit voxel is seen from the viewer's side, so a
-/// normal facing away (possible only on structures one voxel thin, whose
-/// both sides are "out") is turned towards the viewer. And a voxel that is
-/// one voxel thin along the axis of the face the ray entered by is lit at
-/// least like that face: its normal, estimated across the thin structure,
-/// may point along it (the rim of a one-voxel plate seen face on).
+/// `cos(theta)` of a voxel hit, from the voxel's normal, turned towards
+/// the viewer (lighting is two-sided: the hit voxel is seen from the
+/// viewer's side, so a normal facing away, possible only on structures one
+/// voxel thin whose both sides are "out", is turned round).
 fn voxel_cos(g: &ViewGeometry, hit: &Hit, data: &TraceData) -> f32 {
-    let v = hit.voxel;
-    let cos = decode_octahedral(data.normals[data.index(v)]).dot(g.to_viewer).abs();
-    let a = hit.axis;
-    let (mut before, mut after) = (v, v);
-    before[a] -= 1;
-    after[a] += 1;
-    let thin = data.label_at(before) != hit.label && data.label_at(after) != hit.label;
-    if thin {
-        cos.max(g.to_viewer[a].abs())
+    let cos = decode_octahedral(data.normals[data.index(hit.voxel)]).dot(g.to_viewer).abs();
+    thin_cos(g, hit, data, cos, hit.axis)
+}
+
+/// A voxel one voxel thin along `axis` (the axis of the face the ray meets:
+/// the entry face of a voxel hit, the face most turned to the viewer for a
+/// smooth hit) is lit at least like that face: its normal, estimated across
+/// the thin structure, may point along it (the rim of a one-voxel plate
+/// seen face on).
+fn thin_cos(g: &ViewGeometry, hit: &Hit, data: &TraceData, cos: f32, axis: usize) -> f32 {
+    let (mut before, mut after) = (hit.voxel, hit.voxel);
+    before[axis] -= 1;
+    after[axis] += 1;
+    if data.label_at(before) != hit.label && data.label_at(after) != hit.label {
+        cos.max(g.to_viewer[axis].abs())
     } else {
         cos
+    }
+}
+
+/// The axis whose faces are most turned to the viewer.
+#[inline]
+fn facing_axis(g: &ViewGeometry) -> usize {
+    let v = g.to_viewer.abs();
+    if v.x >= v.y && v.x >= v.z {
+        0
+    } else if v.y >= v.z {
+        1
+    } else {
+        2
     }
 }
 

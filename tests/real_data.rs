@@ -8,6 +8,7 @@ use surfcast::frame::compare;
 use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::normals::NormalMethod;
 use surfcast::scene::{load_scene, InputOptions};
+use surfcast::surface::{SurfaceMode, SurfaceOptions};
 use surfcast::view::RenderParams;
 
 fn views() -> Vec<RenderParams> {
@@ -17,12 +18,28 @@ fn views() -> Vec<RenderParams> {
         .collect()
 }
 
-fn gpu_matches_cpu(scene: &surfcast::scene::Scene, what: &str) {
+/// In both surface modes (the scene's mode is restored after).
+fn gpu_matches_cpu(scene: &mut surfcast::scene::Scene, what: &str) {
     let Some(ctx) = gpu() else { return };
     let mut r = GpuRenderer::new(&ctx, scene).unwrap();
+    let first = scene.surface;
+    for mode in [SurfaceMode::Voxel, SurfaceMode::Smooth] {
+        scene.set_surface(SurfaceOptions { mode, ..first });
+        r.update_objects(&ctx, scene);
+        gpu_matches_cpu_in_mode(&ctx, &mut r, scene, &format!("{what} {mode}"));
+    }
+    scene.set_surface(first);
+}
+
+fn gpu_matches_cpu_in_mode(
+    ctx: &surfcast::gpu::GpuContext,
+    r: &mut GpuRenderer,
+    scene: &surfcast::scene::Scene,
+    what: &str,
+) {
     for p in views() {
         let cpu = cpu_render::render(scene, &p, true);
-        let gpu = r.render_frame(&ctx, scene, &p, true).unwrap();
+        let gpu = r.render_frame(ctx, scene, &p, true).unwrap();
         let d = compare(&gpu, &cpu);
         eprintln!(
             "{what} tilt {} spin {}: mean |diff| {:.4}, over 3: {:.4} %, ids differ {}",
@@ -40,8 +57,8 @@ fn gpu_matches_cpu(scene: &surfcast::scene::Scene, what: &str) {
 
 #[test]
 fn gpu_matches_cpu_on_the_ct_label_map_object_normals() {
-    let Some(scene) = real_scene("cranium_labels.scn", NormalMethod::Object) else { return };
-    gpu_matches_cpu(&scene, "cranium object");
+    let Some(mut scene) = real_scene("cranium_labels.scn", NormalMethod::Object) else { return };
+    gpu_matches_cpu(&mut scene, "cranium object");
 }
 
 #[test]
@@ -53,14 +70,24 @@ fn gpu_matches_cpu_on_the_ct_with_scene_normals() {
         normals: NormalMethod::Scene,
         ..Default::default()
     };
-    let scene = load_scene(&opts, |_, _| {}).unwrap();
-    gpu_matches_cpu(&scene, "cranium scene");
+    let mut scene = load_scene(&opts, |_, _| {}).unwrap();
+    gpu_matches_cpu(&mut scene, "cranium scene");
+}
+
+#[test]
+fn gpu_matches_cpu_on_the_thresholded_ct() {
+    // Smooth mode follows the scan's iso-surface at 1250 (bone).
+    let Some(dir) = data_dir() else { return };
+    let opts = InputOptions { input: dir.join("cranium_ct.scn"), threshold: Some(vec![1250.0]), ..Default::default() };
+    let mut scene = load_scene(&opts, |_, _| {}).unwrap();
+    assert!(scene.thresholds.is_some() && scene.field.is_some());
+    gpu_matches_cpu(&mut scene, "cranium thresholded");
 }
 
 #[test]
 fn gpu_matches_cpu_on_the_atlas() {
-    let Some(scene) = real_scene("aal.nii.gz", NormalMethod::Object) else { return };
-    gpu_matches_cpu(&scene, "aal");
+    let Some(mut scene) = real_scene("aal.nii.gz", NormalMethod::Object) else { return };
+    gpu_matches_cpu(&mut scene, "aal");
 }
 
 /// Least-squares slope of `b` against `a`.
