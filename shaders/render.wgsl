@@ -8,7 +8,9 @@
 // One march serves both surface modes: it walks voxels and probes each for
 // a visible label (voxel mode), or walks the trilinear cells between voxel
 // centres and probes each for the field's zero crossing (smooth mode; see
-// src/surface.rs, whose Cell and first_crossing are mirrored here).
+// src/surface.rs, whose Cell, crossing_bracket and refine are mirrored
+// here). The probe only detects; the hit is completed once, after the
+// march, so that the SIMD lanes of a group do that work together.
 
 struct Uniforms {
     origin: vec4<f32>,
@@ -178,29 +180,22 @@ fn label_at(v: vec3<i32>) -> u32 {
     return textureLoad(label_texture, v, 0).r;
 }
 
+// Smooth or voxel surfaces: a pipeline constant, so that each mode's
+// pipeline holds only its own probe (one pipeline per mode).
+override SMOOTH_SURFACE: bool = false;
+
 fn smooth_mode() -> bool {
-    return u.surface.x != 0.0;
+    return SMOOTH_SURFACE;
 }
 
 fn miss() -> Hit {
     return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0));
 }
 
-// Voxel mode: the ray, entering voxel v at t through a face of axis, stops
-// there if it holds a visible object.
-fn probe_voxel(v: vec3<i32>, t: f32, axis: u32) -> Hit {
-    let label = textureLoad(label_texture, v, 0).r;
-    if visible(label) {
-        return Hit(true, label, v, t, axis, vec3<f32>(0.0));
-    }
-    return miss();
-}
-
 fn field_at(v: vec3<i32>) -> f32 {
-    if !inside_volume(v) {
-        return u.surface.y;
-    }
-    return textureLoad(field_texture, v, 0).r;
+    // A load at a clamped voxel and a select: no branch per corner.
+    let value = textureLoad(field_texture, clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)), 0).r;
+    return select(u.surface.y, value, inside_volume(v));
 }
 
 fn corner(i: u32) -> vec3<i32> {
@@ -241,11 +236,13 @@ fn false_position(c: vec4<f32>, sa0: f32, fa0: f32, sb0: f32, fb0: f32) -> f32 {
     return clamp(sa - fa * (sb - sa) / (fb - fa), sa, sb);
 }
 
-// The first s in [0, len] where the cubic (a3, a2, a1, a0) turns from
-// negative to non-negative, or -1 (as surface::first_crossing).
-fn first_crossing(c: vec4<f32>, len: f32) -> f32 {
+// The bracket (sa, fa, sb, fb) of the first s in [0, len] where the cubic
+// (a3, a2, a1, a0) turns from negative to non-negative, sa = -1 if none (as
+// surface::crossing_bracket): the pieces between the turning points are
+// monotonic, and the first whose end is not negative holds it.
+fn crossing_bracket(c: vec4<f32>, len: f32) -> vec4<f32> {
     if c.w >= 0.0 {
-        return 0.0;
+        return vec4<f32>(0.0, c.w, 0.0, c.w);
     }
     let qa = 3.0 * c.x;
     let qb = 2.0 * c.y;
@@ -266,53 +263,92 @@ fn first_crossing(c: vec4<f32>, len: f32) -> f32 {
     }
     let b0 = select(len, r0, r0 > 0.0 && r0 < len);
     let b1 = select(len, r1, r1 > 0.0 && r1 < len);
-    var bounds = array<f32, 3>(min(b0, b1), max(b0, b1), len);
-    var sa = 0.0;
-    var fa = c.w;
-    for (var i = 0; i < 3; i++) {
-        let sb = bounds[i];
-        let fb = eval_cubic(c, sb);
-        if fb >= 0.0 {
-            return false_position(c, sa, fa, sb, fb);
-        }
-        sa = sb;
-        fa = fb;
+    // The pieces [0, lo], [lo, hi], [hi, len], unrolled (no local array).
+    let lo = min(b0, b1);
+    let hi = max(b0, b1);
+    let f_lo = eval_cubic(c, lo);
+    if f_lo >= 0.0 {
+        return vec4<f32>(0.0, c.w, lo, f_lo);
     }
-    return -1.0;
+    let f_hi = eval_cubic(c, hi);
+    if f_hi >= 0.0 {
+        return vec4<f32>(lo, f_lo, hi, f_hi);
+    }
+    let f_len = eval_cubic(c, len);
+    if f_len >= 0.0 {
+        return vec4<f32>(hi, f_hi, len, f_len);
+    }
+    return vec4<f32>(-1.0);
 }
 
-// Smooth mode: the first zero crossing of the trilinear field in cell c
-// (corners: voxels c - 1 to c), which the ray crosses from t to t_out
-// (as trace::probe_cell).
-fn probe_cell(c: vec3<i32>, t: f32, t_out: f32) -> Hit {
-    var k: array<f32, 8>;
-    var any_inside = false;
-    for (var i = 0u; i < 8u; i++) {
-        k[i] = field_at(c - vec3<i32>(1) + corner(i));
-        any_inside = any_inside || k[i] >= 0.0;
+// The crossing in a bracket (as surface::refine).
+fn refine(c: vec4<f32>, b: vec4<f32>) -> f32 {
+    if b.y >= 0.0 {
+        return b.x;
     }
-    if !any_inside {
-        return miss();
-    }
-    let c0 = k[0];
-    let c1 = k[1];
-    let c2 = k[2];
-    let c3 = k[3];
-    let c4 = k[4];
-    let c5 = k[5];
-    let c6 = k[6];
-    let c7 = k[7];
-    // phi = k0 + k1 x + k2 y + k3 z + k4 xy + k5 xz + k6 yz + k7 xyz
-    let k0 = c0;
-    let k1 = c1 - c0;
-    let k2 = c2 - c0;
-    let k3 = c4 - c0;
-    let k4 = c3 - c1 - c2 + c0;
-    let k5 = c5 - c1 - c4 + c0;
-    let k6 = c6 - c2 - c4 + c0;
-    let k7 = c7 - c3 - c5 - c6 + c1 + c2 + c4 - c0;
-    let e = o + u.dir.xyz * t - vec3<f32>(c);
-    let d = u.dir.xyz;
+    return false_position(c, b.x, b.y, b.z, b.w);
+}
+
+// The 8 field values at the corners of cell c (voxels c - 1 to c), corner
+// i at offset (i & 1, (i >> 1) & 1, (i >> 2) & 1): corners 0..3 in lo,
+// 4..7 in hi.
+struct Corners {
+    lo: vec4<f32>,
+    hi: vec4<f32>,
+}
+
+fn cell_corners(c: vec3<i32>) -> Corners {
+    let base = c - vec3<i32>(1);
+    return Corners(
+        vec4<f32>(
+            field_at(base),
+            field_at(base + vec3<i32>(1, 0, 0)),
+            field_at(base + vec3<i32>(0, 1, 0)),
+            field_at(base + vec3<i32>(1, 1, 0)),
+        ),
+        vec4<f32>(
+            field_at(base + vec3<i32>(0, 0, 1)),
+            field_at(base + vec3<i32>(1, 0, 1)),
+            field_at(base + vec3<i32>(0, 1, 1)),
+            field_at(base + vec3<i32>(1, 1, 1)),
+        ),
+    );
+}
+
+// Coefficients of phi = k0 + k1 x + k2 y + k3 z + k4 xy + k5 xz + k6 yz +
+// k7 xyz on the unit cell (as surface::Cell::new): k0..k3 in lo, k4..k7 in
+// hi.
+fn cell_coefficients(q: Corners) -> Corners {
+    let c0 = q.lo.x;
+    let c1 = q.lo.y;
+    let c2 = q.lo.z;
+    let c3 = q.lo.w;
+    let c4 = q.hi.x;
+    let c5 = q.hi.y;
+    let c6 = q.hi.z;
+    let c7 = q.hi.w;
+    return Corners(
+        vec4<f32>(c0, c1 - c0, c2 - c0, c4 - c0),
+        vec4<f32>(
+            c3 - c1 - c2 + c0,
+            c5 - c1 - c4 + c0,
+            c6 - c2 - c4 + c0,
+            c7 - c3 - c5 - c6 + c1 + c2 + c4 - c0,
+        ),
+    );
+}
+
+// The field along the ray e + d s in the cell (as surface::Cell::cubic):
+// (a3, a2, a1, a0).
+fn cell_cubic(k: Corners, e: vec3<f32>, d: vec3<f32>) -> vec4<f32> {
+    let k0 = k.lo.x;
+    let k1 = k.lo.y;
+    let k2 = k.lo.z;
+    let k3 = k.lo.w;
+    let k4 = k.hi.x;
+    let k5 = k.hi.y;
+    let k6 = k.hi.z;
+    let k7 = k.hi.w;
     let x = e.x;
     let y = e.y;
     let z = e.z;
@@ -326,53 +362,78 @@ fn probe_cell(c: vec3<i32>, t: f32, t_out: f32) -> Hit {
         + k7 * (x * y * d.z + x * z * d.y + y * z * d.x);
     let a2 = k4 * d.x * d.y + k5 * d.x * d.z + k6 * d.y * d.z + k7 * (x * d.y * d.z + y * d.x * d.z + z * d.x * d.y);
     let a3 = k7 * d.x * d.y * d.z;
-    let s = first_crossing(vec4<f32>(a3, a2, a1, a0), max(t_out - t, 0.0));
-    if s < 0.0 {
-        return miss();
+    return vec4<f32>(a3, a2, a1, a0);
+}
+
+// Gradient of the field at p in the cell (as surface::Cell::gradient).
+fn cell_gradient(k: Corners, p: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(
+        k.lo.y + k.hi.x * p.y + k.hi.y * p.z + k.hi.w * p.y * p.z,
+        k.lo.z + k.hi.x * p.x + k.hi.z * p.z + k.hi.w * p.x * p.z,
+        k.lo.w + k.hi.y * p.x + k.hi.z * p.y + k.hi.w * p.x * p.y,
+    );
+}
+
+// What the visible corners of a cell give at the hit: the nearest of them
+// and the sum of their weighted normals, each turned towards the viewer.
+struct Blend {
+    best: u32,
+    best_w: f32,
+    sum: vec3<f32>,
+}
+
+fn blend_corner(b: Blend, c: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Blend {
+    if value <= 0.0 {
+        return b;
     }
-    let p = clamp(e + d * s, vec3<f32>(0.0), vec3<f32>(1.0));
-    // The nearest visible corner: the largest trilinear weight among the
-    // corners inside.
-    var best = 0u;
-    var best_w = -1.0;
-    for (var i = 0u; i < 8u; i++) {
-        let b = vec3<f32>(corner(i));
-        let wv = select(vec3<f32>(1.0) - p, p, b == vec3<f32>(1.0));
-        let w = wv.x * wv.y * wv.z;
-        if k[i] > 0.0 && w > best_w {
-            best = i;
-            best_w = w;
-        }
+    let wv = select(vec3<f32>(1.0) - p, p, corner(i) == vec3<i32>(1));
+    let w = wv.x * wv.y * wv.z;
+    var r = b;
+    if w > b.best_w {
+        r.best = i;
+        r.best_w = w;
     }
-    let voxel = c - vec3<i32>(1) + corner(best);
-    let label = label_at(voxel);
-    // The normal (as trace::cell_normal): the visible corners' normals,
-    // interpolated, each turned towards the viewer; the field's gradient
-    // where no corner has one.
-    var sum = vec3<f32>(0.0);
-    for (var i = 0u; i < 8u; i++) {
-        if k[i] <= 0.0 {
-            continue;
-        }
-        let code = textureLoad(normal_texture, c - vec3<i32>(1) + corner(i), 0).xy;
-        if all(code == vec2<f32>(0.0)) {
-            continue;
-        }
+    let code = textureLoad(normal_texture, c - vec3<i32>(1) + corner(i), 0).xy;
+    if any(code != vec2<f32>(0.0)) {
         let n = decode_normal(code);
-        let b = vec3<f32>(corner(i));
-        let wv = select(vec3<f32>(1.0) - p, p, b == vec3<f32>(1.0));
-        sum = sum + n * (wv.x * wv.y * wv.z * sgn(dot(n, u.to_viewer.xyz)));
+        r.sum = r.sum + n * (w * sgn(dot(n, u.to_viewer.xyz)));
     }
+    return r;
+}
+
+// Smooth mode: where the ray enters cell c at t, in cell coordinates.
+fn cell_entry(c: vec3<i32>, t: f32) -> vec3<f32> {
+    return o + u.dir.xyz * t - vec3<f32>(c);
+}
+
+// Smooth mode, once the march found the cell c of the first crossing (as
+// trace::cell_hit): the crossing refined, the label of the nearest visible
+// corner (the largest trilinear weight among the corners inside) and the
+// normal (as trace::cell_normal): the visible corners' normals,
+// interpolated, each turned towards the viewer; the field's gradient where
+// no corner has one. Done once per ray, after the march, so that SIMD lanes
+// share it.
+fn cell_hit(c: vec3<i32>, t: f32, q: Corners, cubic: vec4<f32>, bracket: vec4<f32>) -> Hit {
+    let s = refine(cubic, bracket);
+    let d = u.dir.xyz;
+    let p = clamp(cell_entry(c, t) + d * s, vec3<f32>(0.0), vec3<f32>(1.0));
+    var b = Blend(0u, -1.0, vec3<f32>(0.0));
+    b = blend_corner(b, c, 0u, q.lo.x, p);
+    b = blend_corner(b, c, 1u, q.lo.y, p);
+    b = blend_corner(b, c, 2u, q.lo.z, p);
+    b = blend_corner(b, c, 3u, q.lo.w, p);
+    b = blend_corner(b, c, 4u, q.hi.x, p);
+    b = blend_corner(b, c, 5u, q.hi.y, p);
+    b = blend_corner(b, c, 6u, q.hi.z, p);
+    b = blend_corner(b, c, 7u, q.hi.w, p);
+    let voxel = c - vec3<i32>(1) + corner(b.best);
+    let label = label_at(voxel);
     var normal = u.to_viewer.xyz;
-    if dot(sum, sum) > 1e-12 {
-        normal = normalize(sum);
+    if dot(b.sum, b.sum) > 1e-12 {
+        normal = normalize(b.sum);
     } else {
         let spacing = vec3<f32>(u.surface.z, u.surface.w, u.spacing_z.x);
-        let grad = vec3<f32>(
-            k1 + k4 * p.y + k5 * p.z + k7 * p.y * p.z,
-            k2 + k4 * p.x + k6 * p.z + k7 * p.x * p.z,
-            k3 + k5 * p.x + k6 * p.y + k7 * p.x * p.y,
-        ) / spacing;
+        let grad = cell_gradient(cell_coefficients(q), p) / spacing;
         if dot(grad, grad) > 0.0 {
             normal = -normalize(grad);
         }
@@ -423,6 +484,12 @@ fn trace() -> Hit {
     var occupied = vec3<i32>(-1);
     let shift = u.blocks.x;
     let max_steps = u32(n.x + n.y + n.z) + 8u;
+    // What the probe found, kept for after the march.
+    var found = false;
+    var label = 0u;
+    var corners = Corners(vec4<f32>(0.0), vec4<f32>(0.0));
+    var cubic = vec4<f32>(0.0);
+    var bracket = vec4<f32>(0.0);
     for (var i = 0u; i < max_steps; i++) {
         if any(v < vec3<i32>(0)) || any(v >= n) || t > t_end {
             return miss();
@@ -448,21 +515,36 @@ fn trace() -> Hit {
         let ay = !ax && tmax.y <= tmax.z;
         let mask = vec3<bool>(ax, ay, !ax && !ay);
         let t_next = select(select(tmax.z, tmax.y, ay), tmax.x, ax);
-        var hit: Hit;
+        // The probes (as trace::probe_voxel and trace::find_crossing).
         if smooth_surface {
-            hit = probe_cell(v, t, t_next);
+            corners = cell_corners(v);
+            if any(max(corners.lo, corners.hi) >= vec4<f32>(0.0)) {
+                cubic = cell_cubic(cell_coefficients(corners), cell_entry(v, t), u.dir.xyz);
+                bracket = crossing_bracket(cubic, max(t_next - t, 0.0));
+                if bracket.x >= 0.0 {
+                    found = true;
+                    break;
+                }
+            }
         } else {
-            hit = probe_voxel(v, t, axis);
-        }
-        if hit.found {
-            return hit;
+            label = textureLoad(label_texture, v, 0).r;
+            if visible(label) {
+                found = true;
+                break;
+            }
         }
         t = t_next;
         axis = select(select(2u, 1u, ay), 0u, ax);
         v = v + select(vec3<i32>(0), s, mask);
         tmax = select(tmax, next_cross(v), mask);
     }
-    return miss();
+    if !found {
+        return miss();
+    }
+    if smooth_surface {
+        return cell_hit(v, t, corners, cubic, bracket);
+    }
+    return Hit(true, label, v, t, axis, vec3<f32>(0.0));
 }
 
 fn sgn(x: f32) -> f32 {

@@ -415,12 +415,18 @@ fn eval_cubic(c: &[f32; 4], s: f32) -> f32 {
 }
 
 /// The first `s` in `[0, len]` where the cubic `c` turns from negative to
-/// non-negative, if any: split at the cubic's turning points so that each
-/// piece is monotonic, then refine the first piece that changes sign by
-/// false position (a fixed number of steps, as on the GPU).
+/// non-negative, if any: [`crossing_bracket`], then [`refine`].
 pub fn first_crossing(c: &[f32; 4], len: f32) -> Option<f32> {
+    crossing_bracket(c, len).map(|b| refine(c, &b))
+}
+
+/// A bracket `[sa, fa, sb, fb]` of the first `s` in `[0, len]` where the
+/// cubic `c` (`[a3, a2, a1, a0]`) turns from negative to non-negative: split
+/// at the cubic's turning points so that each piece is monotonic, and take
+/// the first piece whose end is not negative.
+pub fn crossing_bracket(c: &[f32; 4], len: f32) -> Option<[f32; 4]> {
     if c[3] >= 0.0 {
-        return Some(0.0);
+        return Some([0.0, c[3], 0.0, c[3]]);
     }
     // Turning points: roots of 3 a3 s^2 + 2 a2 s + a1.
     let (qa, qb, qc) = (3.0 * c[0], 2.0 * c[1], c[2]);
@@ -437,16 +443,23 @@ pub fn first_crossing(c: &[f32; 4], len: f32) -> Option<f32> {
     }
     let split = |r: f32| if r > 0.0 && r < len { r } else { len };
     let (b0, b1) = (split(r0), split(r1));
-    let bounds = [b0.min(b1), b0.max(b1), len];
     let (mut sa, mut fa) = (0.0f32, c[3]);
-    for sb in bounds {
+    for sb in [b0.min(b1), b0.max(b1), len] {
         let fb = eval_cubic(c, sb);
         if fb >= 0.0 {
-            return Some(false_position(c, sa, fa, sb, fb));
+            return Some([sa, fa, sb, fb]);
         }
         (sa, fa) = (sb, fb);
     }
     None
+}
+
+/// The crossing inside a bracket of [`crossing_bracket`].
+pub fn refine(c: &[f32; 4], b: &[f32; 4]) -> f32 {
+    if b[1] >= 0.0 {
+        return b[0];
+    }
+    false_position(c, b[0], b[1], b[2], b[3])
 }
 
 /// Refines a bracket `fa < 0 <= fb` of a monotonic piece by false

@@ -13,7 +13,7 @@
 
 use crate::normals::decode_octahedral;
 use crate::occupancy::{Occupancy, BLOCK_SHIFT};
-use crate::surface::{first_crossing, Cell, SurfaceField, SurfaceMode};
+use crate::surface::{crossing_bracket, refine, Cell, SurfaceField, SurfaceMode};
 use crate::view::{Shading, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use glam::Vec3;
 
@@ -235,12 +235,17 @@ pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Op
         } else {
             2
         };
-        let hit = match data.field {
-            None => probe_voxel(v, t, axis, data),
-            Some(field) => probe_cell(&ray, v, t, tmax[a], field, data),
-        };
-        if hit.is_some() {
-            return hit;
+        match data.field {
+            None => {
+                if let Some(hit) = probe_voxel(v, t, axis, data) {
+                    return Some(hit);
+                }
+            }
+            Some(field) => {
+                if let Some(crossing) = find_crossing(&ray, v, t, tmax[a], field) {
+                    return Some(cell_hit(&ray, v, t, &crossing, data));
+                }
+            }
         }
         v[a] += g.step[a];
         t = tmax[a];
@@ -258,11 +263,24 @@ fn probe_voxel(v: [i32; 3], t: f32, axis: usize, data: &TraceData) -> Option<Hit
     (label != 0 && data.visible(label)).then_some(Hit { label, voxel: v, t, axis, normal: None })
 }
 
-/// Smooth mode: the first zero crossing of the trilinear field in cell `c`
-/// (corners: voxels `c - 1` to `c`), which the ray crosses from `t` to
-/// `t_out`. The hit takes the label of the nearest visible corner and the
-/// normal of the field's gradient.
-fn probe_cell(ray: &Ray, c: [i32; 3], t: f32, t_out: f32, field: &SurfaceField, data: &TraceData) -> Option<Hit> {
+/// What [`find_crossing`] found in a cell.
+struct Crossing {
+    corners: [f32; 8],
+    cell: Cell,
+    cubic: [f32; 4],
+    bracket: [f32; 4],
+}
+
+/// Smooth mode: where the ray enters cell `c` at `t`, in cell coordinates.
+#[inline]
+fn cell_entry(ray: &Ray, c: [i32; 3], t: f32) -> [f32; 3] {
+    std::array::from_fn(|a| ray.o[a] + ray.g.dir[a] * t - c[a] as f32)
+}
+
+/// Smooth mode: whether the trilinear field of cell `c` (corners: voxels
+/// `c - 1` to `c`) turns non-negative where the ray crosses it, from `t` to
+/// `t_out`.
+fn find_crossing(ray: &Ray, c: [i32; 3], t: f32, t_out: f32, field: &SurfaceField) -> Option<Crossing> {
     let g = ray.g;
     let corners: [f32; 8] =
         std::array::from_fn(|i| field.at(g.dims, [0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32)));
@@ -270,14 +288,24 @@ fn probe_cell(ray: &Ray, c: [i32; 3], t: f32, t_out: f32, field: &SurfaceField, 
         return None;
     }
     let cell = Cell::new(&corners);
-    let entry: [f32; 3] = std::array::from_fn(|a| ray.o[a] + g.dir[a] * t - c[a] as f32);
-    let cubic = cell.cubic(entry, g.dir.to_array());
-    let s = first_crossing(&cubic, (t_out - t).max(0.0))?;
+    let cubic = cell.cubic(cell_entry(ray, c, t), g.dir.to_array());
+    let bracket = crossing_bracket(&cubic, (t_out - t).max(0.0))?;
+    Some(Crossing { corners, cell, cubic, bracket })
+}
+
+/// Smooth mode, the crossing found in cell `c`: refined, with the label of
+/// the nearest visible corner and the normal of [`cell_normal`]. (The
+/// shader does this once per ray, after the march, so that SIMD lanes share
+/// it.)
+fn cell_hit(ray: &Ray, c: [i32; 3], t: f32, x: &Crossing, data: &TraceData) -> Hit {
+    let g = ray.g;
+    let s = refine(&x.cubic, &x.bracket);
+    let entry = cell_entry(ray, c, t);
     let p: [f32; 3] = std::array::from_fn(|a| (entry[a] + g.dir[a] * s).clamp(0.0, 1.0));
     // The nearest visible corner: the largest trilinear weight among the
     // corners inside (there is one, or the field would be negative).
     let mut best = (0usize, -1.0f32);
-    for (i, &value) in corners.iter().enumerate() {
+    for (i, &value) in x.corners.iter().enumerate() {
         let w: f32 = (0..3).map(|a| if (i >> a) & 1 == 1 { p[a] } else { 1.0 - p[a] }).product();
         if value > 0.0 && w > best.1 {
             best = (i, w);
@@ -285,7 +313,7 @@ fn probe_cell(ray: &Ray, c: [i32; 3], t: f32, t_out: f32, field: &SurfaceField, 
     }
     let voxel = [0, 1, 2].map(|a| c[a] - 1 + ((best.0 >> a) & 1) as i32);
     let label = data.label_at(voxel);
-    Some(Hit { label, voxel, t: t + s, axis: 0, normal: Some(cell_normal(g, c, &corners, &cell, p, data)) })
+    Hit { label, voxel, t: t + s, axis: 0, normal: Some(cell_normal(g, c, &x.corners, &x.cell, p, data)) }
 }
 
 /// The smooth surface's normal at `p` in cell `c`: the per-voxel normals of

@@ -121,7 +121,11 @@ struct SceneTextures {
 }
 
 pub struct GpuRenderer {
-    pipeline: wgpu::ComputePipeline,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
+    /// One pipeline per surface mode (voxel, smooth), made when first used:
+    /// the shader's `SMOOTH_SURFACE` constant leaves each only its probe.
+    pipelines: [Option<wgpu::ComputePipeline>; 2],
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     scene: SceneTextures,
@@ -286,23 +290,45 @@ impl GpuRenderer {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("surfcast render"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniforms"),
             size: std::mem::size_of::<Uniforms>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let normals_from_field = scene.field.is_some();
-        let scene = Self::upload_scene(ctx, scene);
-        Self { pipeline, layout, uniforms, scene, targets: None, normals_from_field }
+        let smooth = scene.field.is_some();
+        let textures = Self::upload_scene(ctx, scene);
+        let mut renderer = Self {
+            module,
+            pipeline_layout,
+            pipelines: [None, None],
+            layout,
+            uniforms,
+            scene: textures,
+            targets: None,
+            normals_from_field: smooth,
+        };
+        renderer.ensure_pipeline(ctx, smooth);
+        renderer
+    }
+
+    /// Makes the pipeline of a surface mode if it is not there yet.
+    fn ensure_pipeline(&mut self, ctx: &GpuContext, smooth: bool) {
+        let slot = &mut self.pipelines[smooth as usize];
+        if slot.is_none() {
+            *slot = Some(ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(if smooth { "surfcast render (smooth)" } else { "surfcast render (voxel)" }),
+                layout: Some(&self.pipeline_layout),
+                module: &self.module,
+                entry_point: Some("main"),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &[("SMOOTH_SURFACE", smooth as u32 as f64)],
+                    ..Default::default()
+                },
+                cache: None,
+            }));
+        }
     }
 
     fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
@@ -501,6 +527,8 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
+        let smooth = scene.field.is_some();
+        self.ensure_pipeline(ctx, smooth);
         let u = Uniforms::new(g, params, scene, skip);
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.as_ref().expect("targets were just made");
@@ -521,7 +549,7 @@ impl GpuRenderer {
             label: Some("surfcast render"),
             timestamp_writes: None,
         });
-        pass.set_pipeline(&self.pipeline);
+        pass.set_pipeline(self.pipelines[smooth as usize].as_ref().expect("the pipeline was just made"));
         pass.set_bind_group(0, &t.bind_group, &[]);
         let (w, h) = (r[2] - r[0], r[3] - r[1]);
         if w > 0 && h > 0 {
