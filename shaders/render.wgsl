@@ -50,8 +50,10 @@ struct Uniforms {
 @group(0) @binding(4) var<storage, read> objects: array<u32>;
 @group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
-// The smooth surface's field per voxel (smooth mode; 1 x 1 x 1 otherwise).
-@group(0) @binding(7) var field_texture: texture_3d<f32>;
+// The smooth surface's field per voxel as 16-bit floats, two a word, x
+// fastest (smooth mode; one word otherwise). A buffer, as buffer loads are
+// cheaper than 3D texture loads on software Vulkan.
+@group(0) @binding(7) var<storage, read> field_words: array<u32>;
 
 const FAR: f32 = 1e30;
 
@@ -192,9 +194,22 @@ fn miss() -> Hit {
     return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0));
 }
 
+// The index of voxel v (in the volume) in x-fastest order.
+fn voxel_index(v: vec3<i32>) -> u32 {
+    let n = vec3<u32>(u.dims.xyz);
+    let w = vec3<u32>(v);
+    return w.x + n.x * (w.y + n.y * w.z);
+}
+
+// The 16 bits of the field at voxel v (in the volume).
+fn field_bits(v: vec3<i32>) -> u32 {
+    let i = voxel_index(v);
+    return (field_words[i >> 1u] >> ((i & 1u) * 16u)) & 0xffffu;
+}
+
 fn field_at(v: vec3<i32>) -> f32 {
     // A load at a clamped voxel and a select: no branch per corner.
-    let value = textureLoad(field_texture, clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)), 0).r;
+    let value = unpack2x16float(field_bits(clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)))).x;
     return select(u.surface.y, value, inside_volume(v));
 }
 
@@ -287,6 +302,17 @@ fn refine(c: vec4<f32>, b: vec4<f32>) -> f32 {
         return b.x;
     }
     return false_position(c, b.x, b.y, b.z, b.w);
+}
+
+// Whether cell c has a visible corner, from the mark in the lowest bit of
+// its lowest corner's value (see surface::SurfaceField::mark_cells); cells
+// on the volume's low faces are looked at in full.
+fn cell_may_hold_surface(c: vec3<i32>) -> bool {
+    let lowest = c - vec3<i32>(1);
+    if any(lowest < vec3<i32>(0)) {
+        return true;
+    }
+    return (field_bits(lowest) & 1u) != 0u;
 }
 
 // The 8 field values at the corners of cell c (voxels c - 1 to c), corner
@@ -516,7 +542,7 @@ fn trace() -> Hit {
         let mask = vec3<bool>(ax, ay, !ax && !ay);
         let t_next = select(select(tmax.z, tmax.y, ay), tmax.x, ax);
         // The probes (as trace::probe_voxel and trace::find_crossing).
-        if smooth_surface {
+        if smooth_surface && cell_may_hold_surface(v) {
             corners = cell_corners(v);
             if any(max(corners.lo, corners.hi) >= vec4<f32>(0.0)) {
                 cubic = cell_cubic(cell_coefficients(corners), cell_entry(v, t), u.dir.xyz);
@@ -526,7 +552,7 @@ fn trace() -> Hit {
                     break;
                 }
             }
-        } else {
+        } else if !smooth_surface {
             label = textureLoad(label_texture, v, 0).r;
             if visible(label) {
                 found = true;

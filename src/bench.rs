@@ -97,7 +97,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for mode in [other, opts.surface.mode] {
         let mut sw = Stopwatch::start();
         scene.set_surface(SurfaceOptions { mode, ..opts.surface });
-        renderer.update_objects(&ctx, &scene);
+        renderer.update_objects(&ctx, &scene)?;
         ctx.wait()?;
         let prepare_ms = sw.lap().as_secs_f64() * 1e3;
         times.push(time_mode(args, &ctx, &mut renderer, &scene, mode, prepare_ms)?);

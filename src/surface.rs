@@ -24,7 +24,10 @@
 //! [`SurfaceField::outside`], which closes objects cut by the volume's faces.
 //!
 //! The field is stored as 16-bit floats, the GPU's `r16float` texture: the
-//! CPU reference reads the same values.
+//! CPU reference reads the same values. The lowest mantissa bit of each
+//! marks whether the cell above the voxel may hold the surface
+//! ([`SurfaceField::mark_cells`]), which lets the shader pass most cells
+//! with one load.
 
 use crate::labels::LabelVolume;
 use half::f16;
@@ -180,6 +183,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     let wide = blur(sigma.map(|s| s * NORMAL_SIGMA_FACTOR));
     let mut field = SurfaceField { values, outside: -0.5, normals: Vec::new() };
     field.normals = gradient_normals(&field, &wide, dims, spacing, -0.5);
+    field.mark_cells(dims);
     field
 }
 
@@ -220,7 +224,27 @@ impl SurfaceField {
         let mut field = SurfaceField { values, outside, normals: Vec::new() };
         let own: Vec<f32> = field.values.par_iter().map(|v| v.to_f32()).collect();
         field.normals = gradient_normals(&field, &own, dims, spacing, outside);
+        field.mark_cells(dims);
         field
+    }
+
+    /// Sets the lowest mantissa bit of each value to whether the cell whose
+    /// lowest corner is this voxel (the voxel and its seven neighbours
+    /// above) has a visible corner: the march reads one value to pass a
+    /// cell that cannot hold the surface, and eight only where it may. The
+    /// values are at least 1e-3 from zero, normal 16-bit floats whose sign
+    /// the bit cannot change.
+    fn mark_cells(&mut self, dims: [usize; 3]) {
+        let [nx, ny, nz] = dims;
+        let inside: Vec<bool> = self.values.par_iter().map(|v| v.to_f32() > 0.0).collect();
+        self.values.par_iter_mut().enumerate().for_each(|(i, v)| {
+            let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+            let any = (0..8).any(|d: usize| {
+                let (a, b, c) = (x + (d & 1), y + ((d >> 1) & 1), z + ((d >> 2) & 1));
+                a < nx && b < ny && c < nz && inside[a + nx * (b + ny * c)]
+            });
+            *v = f16::from_bits((v.to_bits() & !1) | any as u16);
+        });
     }
 }
 
@@ -518,6 +542,23 @@ mod tests {
         // Farther from the edge it stays outside.
         let cubic = cell.cubic([0.0, 0.5, 0.5], [0.5, -0.5, 0.0]);
         assert_eq!(first_crossing(&cubic, 1.0), None);
+    }
+
+    #[test]
+    fn cells_are_marked_where_a_corner_is_inside() {
+        // One visible voxel at (1, 1, 1) of a 3^3 volume: the cells whose
+        // lowest corner is (0 or 1, 0 or 1, 0 or 1) have it as a corner.
+        let dims = crate::volume::Dims::new(3, 3, 3);
+        let mut labels = vec![0u16; 27];
+        labels[13] = 1;
+        let lv = LabelVolume::new(dims, [1.0; 3], labels);
+        let f = label_field(&lv, &[false, true], [1.0; 3], 1.0);
+        for i in 0..27 {
+            let (x, y, z) = (i % 3, (i / 3) % 3, i / 9);
+            let marked = f.values[i].to_bits() & 1 == 1;
+            assert_eq!(marked, x <= 1 && y <= 1 && z <= 1, "voxel {x} {y} {z}");
+            assert_eq!(f.values[i].to_f32() > 0.0, i == 13);
+        }
     }
 
     #[test]

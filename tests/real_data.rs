@@ -25,7 +25,7 @@ fn gpu_matches_cpu(scene: &mut surfcast::scene::Scene, what: &str) {
     let first = scene.surface;
     for mode in [SurfaceMode::Voxel, SurfaceMode::Smooth] {
         scene.set_surface(SurfaceOptions { mode, ..first });
-        r.update_objects(&ctx, scene);
+        r.update_objects(&ctx, scene).unwrap();
         gpu_matches_cpu_in_mode(&ctx, &mut r, scene, &format!("{what} {mode}"));
     }
     scene.set_surface(first);

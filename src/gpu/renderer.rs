@@ -114,9 +114,9 @@ struct SceneTextures {
     normal: wgpu::TextureView,
     jump_cubes: wgpu::Buffer,
     objects: wgpu::Buffer,
-    /// The smooth surface's field (1 x 1 x 1 in voxel mode).
-    field_texture: wgpu::Texture,
-    field: wgpu::TextureView,
+    /// The smooth surface's field, two 16-bit floats a word (one word in
+    /// voxel mode).
+    field: wgpu::Buffer,
     bytes: u64,
 }
 
@@ -223,10 +223,6 @@ fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, dims: [usize; 3], texel_b
     }
 }
 
-fn field_bytes(t: &wgpu::Texture) -> u64 {
-    t.width() as u64 * t.height() as u64 * t.depth_or_array_layers() as u64 * 2
-}
-
 /// Writes bytes to a buffer, padded with zeros to a multiple of four.
 fn write_padded(ctx: &GpuContext, buffer: &wgpu::Buffer, bytes: &[u8]) {
     let whole = bytes.len() / 4 * 4;
@@ -252,7 +248,28 @@ impl GpuRenderer {
                 dims[0], dims[1], dims[2], ctx.adapter
             );
         }
+        Self::check_field_fits(ctx, scene)?;
         ctx.checked("creating the renderer", || Self::create(ctx, scene))
+    }
+
+    /// Fails when the smooth field is larger than a storage buffer binding
+    /// may be on this adapter.
+    fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        let limit = ctx.device.limits().max_storage_buffer_binding_size as u64;
+        let bytes = scene.field.as_ref().map_or(0, |f| f.values.len() as u64 * 2);
+        if bytes > limit {
+            let d = scene.dims();
+            bail!(
+                "the smooth surface of a {} x {} x {} volume needs {} MiB, over this GPU's storage buffer limit of {} MiB ({}); use --surface voxel or --cpu",
+                d[0],
+                d[1],
+                d[2],
+                bytes >> 20,
+                limit >> 20,
+                ctx.adapter
+            );
+        }
+        Ok(())
     }
 
     fn create(ctx: &GpuContext, scene: &Scene) -> Self {
@@ -282,7 +299,7 @@ impl GpuRenderer {
                 storage_buffer_entry(4),
                 storage_entry(5, wgpu::TextureFormat::Rgba8Unorm),
                 storage_entry(6, wgpu::TextureFormat::R32Uint),
-                texture_entry(7, S::Float { filterable: false }, D::D3),
+                storage_buffer_entry(7),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -361,8 +378,8 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
-        let field_tex = Self::upload_field(ctx, scene);
-        let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field_bytes(&field_tex);
+        let field = Self::upload_field(ctx, scene);
+        let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field.size();
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         SceneTextures {
             label: view(&label_tex),
@@ -370,26 +387,26 @@ impl GpuRenderer {
             normal_texture: normal_tex,
             jump_cubes,
             objects,
-            field: view(&field_tex),
-            field_texture: field_tex,
+            field,
             bytes,
         }
     }
 
-    /// The field texture of the scene's smooth surface; one texel when
-    /// there is none.
-    fn upload_field(ctx: &GpuContext, scene: &Scene) -> wgpu::Texture {
-        match &scene.field {
-            Some(f) => upload_3d(
-                ctx,
-                "field_texture",
-                scene.dims(),
-                wgpu::TextureFormat::R16Float,
-                2,
-                bytemuck::cast_slice(&f.values),
-            ),
-            None => upload_3d(ctx, "field_texture", [1, 1, 1], wgpu::TextureFormat::R16Float, 2, &[0, 0]),
-        }
+    /// The field buffer of the scene's smooth surface; one word when there
+    /// is none.
+    fn upload_field(ctx: &GpuContext, scene: &Scene) -> wgpu::Buffer {
+        let bytes: &[u8] = match &scene.field {
+            Some(f) => bytemuck::cast_slice(&f.values),
+            None => &[0; 4],
+        };
+        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("field"),
+            size: bytes.len().next_multiple_of(4) as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        write_padded(ctx, &buffer, bytes);
+        buffer
     }
 
     /// Bytes of GPU textures holding the scene.
@@ -400,7 +417,8 @@ impl GpuRenderer {
     /// Re-uploads colours, visibility, occupancy and the smooth field after
     /// the object table or the surface mode changed (call
     /// [`Scene::objects_changed`] or [`Scene::set_surface`] first).
-    pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) {
+    pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        Self::check_field_fits(ctx, scene)?;
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
         let occ = &scene.occupancy;
         write_padded(ctx, &self.scene.jump_cubes, &occ.forward);
@@ -410,21 +428,18 @@ impl GpuRenderer {
         }
         self.normals_from_field = scene.field.is_some();
         let s = &mut self.scene;
-        let texels = s.field_texture.width() as usize * s.field_texture.height() as usize;
-        match &scene.field {
-            Some(f) if texels * s.field_texture.depth_or_array_layers() as usize == f.values.len() => {
-                write_3d(ctx, &s.field_texture, scene.dims(), 2, bytemuck::cast_slice(&f.values));
+        let wanted = scene.field.as_ref().map_or(4, |f| (f.values.len() * 2).next_multiple_of(4)) as u64;
+        if wanted == s.field.size() {
+            if let Some(f) = &scene.field {
+                write_padded(ctx, &s.field, bytemuck::cast_slice(&f.values));
             }
-            None if texels == 1 => {}
-            _ => {
-                // The field appeared or went: a new texture, so new bind groups.
-                s.bytes -= field_bytes(&s.field_texture);
-                s.field_texture = Self::upload_field(ctx, scene);
-                s.field = s.field_texture.create_view(&Default::default());
-                s.bytes += field_bytes(&s.field_texture);
-                self.targets = None;
-            }
+        } else {
+            // The field appeared or went: a new buffer, so new bind groups.
+            s.bytes = s.bytes - s.field.size() + wanted;
+            s.field = Self::upload_field(ctx, scene);
+            self.targets = None;
         }
+        Ok(())
     }
 
     /// Re-uploads the normals after they were recomputed (same volume).
@@ -470,7 +485,7 @@ impl GpuRenderer {
                 wgpu::BindGroupEntry { binding: 4, resource: s.objects.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
                 wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
-                wgpu::BindGroupEntry { binding: 7, resource: wgpu::BindingResource::TextureView(&s.field) },
+                wgpu::BindGroupEntry { binding: 7, resource: s.field.as_entire_binding() },
             ],
         });
         let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;

@@ -242,7 +242,9 @@ impl ViewerApp {
     fn objects_changed(&mut self) {
         if let Phase::Ready(r) = &mut self.phase {
             r.scene.objects_changed();
-            r.renderer.update_objects(&r.gpu, &r.scene);
+            if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
+                self.state.status = format!("{e:#}");
+            }
             self.state.dirty = true;
         }
     }
@@ -342,7 +344,9 @@ impl ViewerApp {
         self.state.input.surface.mode = mode;
         if let Phase::Ready(r) = &mut self.phase {
             r.scene.set_surface(self.state.input.surface);
-            r.renderer.update_objects(&r.gpu, &r.scene);
+            if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
+                self.state.status = format!("{e:#}");
+            }
         }
         self.state.dirty = true;
     }
