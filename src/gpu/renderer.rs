@@ -255,7 +255,7 @@ impl GpuRenderer {
     /// Fails when the smooth field is larger than a storage buffer binding
     /// may be on this adapter.
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
-        let limit = ctx.device.limits().max_storage_buffer_binding_size as u64;
+        let limit = ctx.device.limits().max_storage_buffer_binding_size;
         let bytes = scene.field.as_ref().map_or(0, |f| f.values.len() as u64 * 2);
         if bytes > limit {
             let d = scene.dims();
