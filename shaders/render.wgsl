@@ -201,10 +201,18 @@ fn voxel_index(v: vec3<i32>) -> u32 {
     return w.x + n.x * (w.y + n.y * w.z);
 }
 
+// The 16 bits of the field at voxel index i.
+fn field_bits_of(i: u32) -> u32 {
+    return (field_words[i >> 1u] >> ((i & 1u) * 16u)) & 0xffffu;
+}
+
+fn field_of(i: u32) -> f32 {
+    return unpack2x16float(field_bits_of(i)).x;
+}
+
 // The 16 bits of the field at voxel v (in the volume).
 fn field_bits(v: vec3<i32>) -> u32 {
-    let i = voxel_index(v);
-    return (field_words[i >> 1u] >> ((i & 1u) * 16u)) & 0xffffu;
+    return field_bits_of(voxel_index(v));
 }
 
 fn field_at(v: vec3<i32>) -> f32 {
@@ -325,6 +333,16 @@ struct Corners {
 
 fn cell_corners(c: vec3<i32>) -> Corners {
     let base = c - vec3<i32>(1);
+    if all(base >= vec3<i32>(0)) && all(c < u.dims.xyz) {
+        // Inside the volume: offsets from one index, no clamps.
+        let i = voxel_index(base);
+        let sy = u32(u.dims.x);
+        let sz = sy * u32(u.dims.y);
+        return Corners(
+            vec4<f32>(field_of(i), field_of(i + 1u), field_of(i + sy), field_of(i + sy + 1u)),
+            vec4<f32>(field_of(i + sz), field_of(i + sz + 1u), field_of(i + sz + sy), field_of(i + sz + sy + 1u)),
+        );
+    }
     return Corners(
         vec4<f32>(
             field_at(base),
