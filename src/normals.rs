@@ -114,6 +114,18 @@ pub struct Normals {
     pub fallbacks: [u64; 4],
 }
 
+impl Normals {
+    /// No normals yet: a scene in smooth mode, whose field brings its own,
+    /// computes these only if voxel mode is asked for.
+    pub fn pending(method: NormalMethod) -> Self {
+        Self { encoded: Vec::new(), method, fallbacks: [0; 4] }
+    }
+
+    pub fn is_pending(&self) -> bool {
+        self.encoded.is_empty()
+    }
+}
+
 /// One offset of the gradient ball.
 struct BallOffset {
     d: [i32; 3],

@@ -129,8 +129,17 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
 
 /// The normals of a loaded input, and the voxel size they were computed in.
 pub fn compute_normals(input: &LoadedInput, method: NormalMethod, ignore_spacing: bool) -> (Normals, [f32; 3]) {
-    let spacing = if ignore_spacing { [1.0; 3] } else { input.labels.spacing };
+    let spacing = scene_spacing(input, ignore_spacing);
     (normals::compute(&input.labels, method, input.intensity.as_deref(), spacing), spacing)
+}
+
+/// The voxel size a scene works in: ones when spacing is ignored.
+pub fn scene_spacing(input: &LoadedInput, ignore_spacing: bool) -> [f32; 3] {
+    if ignore_spacing {
+        [1.0; 3]
+    } else {
+        input.labels.spacing
+    }
 }
 
 /// Everything the renderers read, fixed per volume except the object table.
@@ -163,8 +172,15 @@ impl Scene {
     /// background thread), with voxel surfaces: [`Scene::set_surface`]
     /// chooses.
     pub fn with_normals(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
-        let surface = SurfaceOptions::voxel();
-        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility(), surface.mode);
+        Self::with_skip_structure(input, normals, spacing, SurfaceMode::Voxel)
+    }
+
+    /// As [`Scene::with_normals`], with the jump cubes built for `mode`'s
+    /// grid at once (the field is still [`Scene::set_surface`]'s to make).
+    pub fn with_skip_structure(input: LoadedInput, normals: Normals, spacing: [f32; 3], mode: SurfaceMode) -> Scene {
+        // Voxel surfaces until set_surface makes the field; the jump cubes
+        // may already be the cells'.
+        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility(), mode);
         let packed_objects = input.objects.packed();
         Scene {
             labels: input.labels,
@@ -174,7 +190,7 @@ impl Scene {
             objects: input.objects,
             stats: input.stats,
             occupancy,
-            surface,
+            surface: SurfaceOptions::voxel(),
             field: None,
             thresholds: input.thresholds,
             packed_objects,
@@ -187,10 +203,13 @@ impl Scene {
         if surface == self.surface && (surface.mode == SurfaceMode::Voxel || self.field.is_some()) {
             return;
         }
-        let mode_changed = surface.mode != self.surface.mode;
         self.surface = surface;
+        if surface.mode == SurfaceMode::Voxel && self.normals.is_pending() {
+            let method = self.normals.method;
+            self.normals = normals::compute(&self.labels, method, self.intensity.as_deref(), self.spacing);
+        }
         self.rebuild_field();
-        if mode_changed {
+        if self.occupancy.surface != surface.mode {
             self.occupancy.update(&self.objects.visibility(), surface.mode);
         }
     }
@@ -272,9 +291,16 @@ pub fn load_scene(opts: &InputOptions, mut report: impl FnMut(&str, Duration)) -
     let mut sw = Stopwatch::start();
     let input = load_input(opts)?;
     report("read", sw.lap());
-    let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
-    report("normals", sw.lap());
-    let mut scene = Scene::with_normals(input, normals, spacing);
+    // Smooth surfaces bring their own normals: the voxel ones wait until
+    // voxel mode is asked for.
+    let (normals, spacing) = match opts.surface.mode {
+        SurfaceMode::Voxel => compute_normals(&input, opts.normals, opts.ignore_spacing),
+        SurfaceMode::Smooth => (Normals::pending(opts.normals), scene_spacing(&input, opts.ignore_spacing)),
+    };
+    if !normals.is_pending() {
+        report("normals", sw.lap());
+    }
+    let mut scene = Scene::with_skip_structure(input, normals, spacing, opts.surface.mode);
     report("skip struct", sw.lap());
     scene.set_surface(opts.surface);
     if opts.surface.mode == SurfaceMode::Smooth {

@@ -134,25 +134,18 @@ pub fn sigma_voxels(smooth_mm: f32, spacing: [f32; 3]) -> [f32; 3] {
 /// visible mask minus one half, constrained to the mask's sign.
 pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth_mm: f32) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
-    let mask: Vec<f32> = lv.labels.par_iter().map(|&l| is_visible(l) as u32 as f32).collect();
-    let sigma = sigma_voxels(smooth_mm, spacing);
     let dims = lv.dims.as_array();
-    let blur = |sigma: [f32; 3]| {
-        let mut b = gaussian_pass(&mask, dims, 0, &gaussian_kernel(sigma[0]));
-        for axis in 1..3 {
-            b = gaussian_pass(&b, dims, axis, &gaussian_kernel(sigma[axis]));
-        }
-        b
-    };
-    let blurred = blur(sigma);
+    let inside: Vec<bool> = lv.labels.par_iter().map(|&l| is_visible(l)).collect();
+    let mask: Vec<f32> = inside.par_iter().map(|&b| b as u32 as f32).collect();
+    let sigma = sigma_voxels(smooth_mm, spacing);
+    let blurred = blur(&mask, dims, sigma);
     let (nx, ny) = (dims[0], dims[1]);
     let n = dims.map(|d| d as i64);
     let values = (0..blurred.len())
         .into_par_iter()
         .map(|i| {
-            let inside = is_visible(lv.labels[i]);
             let mut value = blurred[i] - 0.5;
-            if inside {
+            if inside[i] {
                 // Keep the surface at least THIN_REACH of a voxel out from
                 // the centre towards each 6-neighbour outside, so that thin
                 // plates and vessels keep some thickness.
@@ -165,7 +158,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
                             -0.5
                         } else {
                             let j = q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize);
-                            if is_visible(lv.labels[j]) {
+                            if inside[j] {
                                 continue;
                             }
                             blurred[j] - 0.5
@@ -174,17 +167,147 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
                     }
                 }
             }
-            f16::from_f32(constrain(value, inside, MASK_MARGIN))
+            f16::from_f32(constrain(value, inside[i], MASK_MARGIN))
         })
         .collect();
-    drop(blurred);
-    // Normals from a wider filter, free of the constraint, which pins the
-    // surface to voxel centres here and there.
-    let wide = blur(sigma.map(|s| s * NORMAL_SIGMA_FACTOR));
-    let mut field = SurfaceField { values, outside: -0.5, normals: Vec::new() };
-    field.normals = gradient_normals(&field, &wide, dims, spacing, -0.5);
-    field.mark_cells(dims);
+    // Normals from a wider filter, free of the constraint (which pins the
+    // surface to voxel centres here and there); across structures one voxel
+    // thin, where it says little, from the surface's own filter.
+    let wide = blur(&mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR));
+    drop(mask);
+    let band = band_voxels(&inside, dims);
+    let sample = |f: &[f32], v: [i32; 3]| {
+        let n = dims.map(|d| d as i32);
+        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
+            -0.5
+        } else {
+            f[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)] - 0.5
+        }
+    };
+
+    let normals = (0..blurred.len())
+        .into_par_iter()
+        .map(|i| {
+            if !band[i] {
+                return [0, 0];
+            }
+            let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
+            // One voxel thin along an axis: both neighbours along it are out.
+            let is_in = |a: usize, step: i32| {
+                let mut q = v;
+                q[a] += step;
+                (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
+                    && inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)]
+            };
+            let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
+            let field: &[f32] = if thin { &blurred } else { &wide };
+            let grad = ridge_gradient(&|q| sample(field, q), v, spacing).0;
+            encode_outward(grad)
+        })
+        .collect();
+    let mut field = SurfaceField { values, outside: -0.5, normals };
+    field.mark_cells(&inside, dims);
     field
+}
+
+/// The octahedral code of minus `grad` (the field grows inwards), or zero.
+fn encode_outward(grad: glam::Vec3) -> [i8; 2] {
+    if grad.length_squared() > 0.0 {
+        crate::normals::encode_octahedral(-grad.normalize())
+    } else {
+        [0, 0]
+    }
+}
+
+/// The gradient (per mm) of `f` at `v` by central differences, except that
+/// across a structure one voxel thin along an axis (the field falls on
+/// both sides) the central difference, which vanishes there, is replaced
+/// by the steeper side, as lighting is two-sided. Says whether any axis was
+/// thin.
+fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) -> (glam::Vec3, bool) {
+    let centre = f(v);
+    let mut thin = false;
+    let mut g = [0f32; 3];
+    for a in 0..3 {
+        let (mut lo, mut hi) = (v, v);
+        lo[a] -= 1;
+        hi[a] += 1;
+        let (below, above) = (centre - f(lo), f(hi) - centre);
+        let d = if below > 0.0 && above < 0.0 {
+            thin = true;
+            if below >= -above {
+                below
+            } else {
+                above
+            }
+        } else {
+            0.5 * (below + above)
+        };
+        g[a] = d / spacing[a];
+    }
+    (glam::Vec3::from(g), thin)
+}
+
+/// The visible voxels with a voxel outside (or the volume's edge) in their
+/// 3 x 3 x 3 neighbourhood: the corners of the cells the surface may cross.
+fn band_voxels(inside: &[bool], dims: [usize; 3]) -> Vec<bool> {
+    // Dilate "outside" by one voxel along each axis in turn.
+    let mut out: Vec<bool> = inside.par_iter().map(|&b| !b).collect();
+    for axis in 0..3 {
+        out = window_any(&out, dims, axis, -1, 1, true);
+    }
+    inside.par_iter().zip(out.par_iter()).map(|(&i, &o)| i && o).collect()
+}
+
+/// Per voxel, whether any of `src` at offsets `lo..=hi` along `axis` is
+/// set; beyond the volume reads as `edge`. Row by row, so that the inner
+/// loops run along x.
+fn window_any(src: &[bool], dims: [usize; 3], axis: usize, lo: i64, hi: i64, edge: bool) -> Vec<bool> {
+    let [nx, ny, nz] = dims;
+    let mut out = vec![false; src.len()];
+    let len = dims[axis] as i64;
+    // For one output row (y, z): OR of the source rows at the offsets.
+    let rows = |o: &mut [bool], y: usize, z: usize| {
+        if axis == 0 {
+            let row = &src[nx * (y + ny * z)..nx * (y + ny * z + 1)];
+            for (x, out) in o.iter_mut().enumerate() {
+                *out = (lo..=hi).any(|d| {
+                    let k = x as i64 + d;
+                    if k < 0 || k >= len {
+                        edge
+                    } else {
+                        row[k as usize]
+                    }
+                });
+            }
+            return;
+        }
+        let c = if axis == 1 { y } else { z } as i64;
+        for d in lo..=hi {
+            let k = c + d;
+            if k < 0 || k >= len {
+                if edge {
+                    o.iter_mut().for_each(|v| *v = true);
+                }
+                continue;
+            }
+            let (sy, sz) = if axis == 1 { (k as usize, z) } else { (y, k as usize) };
+            let row = &src[nx * (sy + ny * sz)..nx * (sy + ny * sz + 1)];
+            o.iter_mut().zip(row).for_each(|(v, &r)| *v |= r);
+        }
+    };
+    out.par_chunks_mut(nx).enumerate().for_each(|(r, o)| rows(o, r % ny, r / ny));
+    let _ = nz;
+    out
+}
+
+/// A separable Gaussian of `sigma` voxels per axis; outside counts as zero.
+fn blur(src: &[f32], dims: [usize; 3], sigma: [f32; 3]) -> Vec<f32> {
+    let mut b = gaussian_pass(src, dims, 0, &gaussian_kernel(sigma[0]));
+    for axis in 1..3 {
+        b = gaussian_pass(&b, dims, axis, &gaussian_kernel(sigma[axis]));
+    }
+    b
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -208,108 +331,56 @@ pub fn intensity_field(lv: &LabelVolume, intensity: &[f32], thresholds: &[f64], 
         let d = if d.is_finite() { d } else { 1.0 };
         constrain(if inside { d } else { -d }, inside, margin)
     };
-    let values = intensity
+    let values: Vec<f16> = intensity
         .par_iter()
         .zip(lv.labels.par_iter())
         .map(|(&v, &l)| f16::from_f32(signed(v, is_visible(l as usize))))
         .collect();
     // Outside the volume reads as the darkest intensity would.
     let outside = if lowest.is_finite() { signed(lowest, false) } else { -1.0 };
-    SurfaceField::with_normals(values, outside, lv.dims.as_array(), lv.spacing)
+    let dims = lv.dims.as_array();
+    let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
+    let band = band_voxels(&inside, dims);
+    let (nx, ny) = (dims[0], dims[1]);
+    let own = |v: [i32; 3]| {
+        let n = dims.map(|d| d as i32);
+        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
+            outside
+        } else {
+            values[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)].to_f32()
+        }
+    };
+    let normals = (0..values.len())
+        .into_par_iter()
+        .map(|i| {
+            if !band[i] {
+                return [0, 0];
+            }
+            let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
+            encode_outward(ridge_gradient(&own, v, lv.spacing).0)
+        })
+        .collect();
+    let mut field = SurfaceField { values, outside, normals };
+    field.mark_cells(&inside, dims);
+    field
 }
 
 impl SurfaceField {
-    /// Adds the normals of the field itself.
-    fn with_normals(values: Vec<f16>, outside: f32, dims: [usize; 3], spacing: [f32; 3]) -> Self {
-        let mut field = SurfaceField { values, outside, normals: Vec::new() };
-        let own: Vec<f32> = field.values.par_iter().map(|v| v.to_f32()).collect();
-        field.normals = gradient_normals(&field, &own, dims, spacing, outside);
-        field.mark_cells(dims);
-        field
-    }
-
     /// Sets the lowest mantissa bit of each value to whether the cell whose
     /// lowest corner is this voxel (the voxel and its seven neighbours
     /// above) has a visible corner: the march reads one value to pass a
     /// cell that cannot hold the surface, and eight only where it may. The
     /// values are at least 1e-3 from zero, normal 16-bit floats whose sign
     /// the bit cannot change.
-    fn mark_cells(&mut self, dims: [usize; 3]) {
-        let [nx, ny, nz] = dims;
-        let inside: Vec<bool> = self.values.par_iter().map(|v| v.to_f32() > 0.0).collect();
-        self.values.par_iter_mut().enumerate().for_each(|(i, v)| {
-            let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
-            let any = (0..8).any(|d: usize| {
-                let (a, b, c) = (x + (d & 1), y + ((d >> 1) & 1), z + ((d >> 2) & 1));
-                a < nx && b < ny && c < nz && inside[a + nx * (b + ny * c)]
-            });
-            *v = f16::from_bits((v.to_bits() & !1) | any as u16);
+    fn mark_cells(&mut self, inside: &[bool], dims: [usize; 3]) {
+        let mut any = inside.to_vec();
+        for axis in 0..3 {
+            any = window_any(&any, dims, axis, 0, 1, false);
+        }
+        self.values.par_iter_mut().zip(any.par_iter()).for_each(|(v, &a)| {
+            *v = f16::from_bits((v.to_bits() & !1) | a as u16);
         });
     }
-}
-
-/// Minus the gradient of `smooth` by central differences (in mm;
-/// `outside` beyond the volume), at the voxels of `field` next to its
-/// surface.
-fn gradient_normals(
-    field: &SurfaceField,
-    smooth: &[f32],
-    dims: [usize; 3],
-    spacing: [f32; 3],
-    outside: f32,
-) -> Vec<[i8; 2]> {
-    let n = dims.map(|d| d as i32);
-    let (nx, ny) = (dims[0], dims[1]);
-    let at = |v: [i32; 3]| {
-        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
-            outside
-        } else {
-            smooth[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)]
-        }
-    };
-    (0..field.values.len())
-        .into_par_iter()
-        .map(|i| {
-            let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
-            if field.values[i].to_f32() <= 0.0 || !near_outside(field, n, v) {
-                return [0, 0];
-            }
-            let centre = at(v);
-            let diff = |a: usize| {
-                let (mut lo, mut hi) = (v, v);
-                lo[a] -= 1;
-                hi[a] += 1;
-                let (below, above) = (centre - at(lo), at(hi) - centre);
-                // Across a structure one voxel thin (the field falls on both
-                // sides) the central difference vanishes: take the steeper
-                // side, as lighting is two-sided.
-                let d = if below > 0.0 && above < 0.0 {
-                    if below >= -above {
-                        below
-                    } else {
-                        above
-                    }
-                } else {
-                    0.5 * (below + above)
-                };
-                d / spacing[a]
-            };
-            let grad = glam::Vec3::new(diff(0), diff(1), diff(2));
-            if grad.length_squared() > 0.0 {
-                crate::normals::encode_octahedral(-grad.normalize())
-            } else {
-                [0, 0]
-            }
-        })
-        .collect()
-}
-
-/// Whether a voxel of the 3 x 3 x 3 neighbourhood of `v` is outside.
-fn near_outside(f: &SurfaceField, n: [i32; 3], v: [i32; 3]) -> bool {
-    (0..27).any(|d| {
-        let o = [d % 3 - 1, (d / 3) % 3 - 1, d / 9 - 1];
-        f.at(n, [v[0] + o[0], v[1] + o[1], v[2] + o[2]]) <= 0.0
-    })
 }
 
 /// `value` pushed to the side of zero that `inside` says, by `margin` at
@@ -339,37 +410,49 @@ fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32]) -> 
     let r = (kernel.len() / 2) as i64;
     let mut out = vec![0f32; src.len()];
     let plane = nx * ny;
+    // Rows (along x) holding anything: the others add nothing.
+    let busy: Vec<bool> = src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
     match axis {
         0 => out.par_chunks_mut(nx).zip(src.par_chunks(nx)).for_each(|(o, row)| {
+            if row.iter().all(|&v| v == 0.0) {
+                return; // most rows of a label map's mask are empty
+            }
             for x in 0..nx as i64 {
-                let mut acc = 0.0;
-                for (k, &w) in kernel.iter().enumerate() {
-                    let xx = x + k as i64 - r;
-                    if xx >= 0 && xx < nx as i64 {
-                        acc += w * row[xx as usize];
+                let interior = x >= r && x + r < nx as i64;
+                o[x as usize] = if interior {
+                    let window = &row[(x - r) as usize..(x + r + 1) as usize];
+                    window.iter().zip(kernel).map(|(&v, &w)| v * w).sum()
+                } else {
+                    let mut acc = 0.0;
+                    for (k, &w) in kernel.iter().enumerate() {
+                        let xx = x + k as i64 - r;
+                        if xx >= 0 && xx < nx as i64 {
+                            acc += w * row[xx as usize];
+                        }
                     }
-                }
-                o[x as usize] = acc;
+                    acc
+                };
             }
         }),
-        1 => out.par_chunks_mut(plane).zip(src.par_chunks(plane)).for_each(|(o, p)| {
+        1 => out.par_chunks_mut(plane).zip(src.par_chunks(plane)).enumerate().for_each(|(z, (o, p))| {
             for y in 0..ny as i64 {
                 let orow = &mut o[y as usize * nx..(y as usize + 1) * nx];
                 for (k, &w) in kernel.iter().enumerate() {
                     let yy = y + k as i64 - r;
-                    if yy >= 0 && yy < ny as i64 {
+                    if yy >= 0 && yy < ny as i64 && busy[yy as usize + ny * z] {
                         let srow = &p[yy as usize * nx..(yy as usize + 1) * nx];
                         orow.iter_mut().zip(srow).for_each(|(a, &b)| *a += w * b);
                     }
                 }
             }
         }),
-        _ => out.par_chunks_mut(plane).enumerate().for_each(|(z, o)| {
+        _ => out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
+            let (y, z) = (row % ny, row / ny);
             for (k, &w) in kernel.iter().enumerate() {
                 let zz = z as i64 + k as i64 - r;
-                if zz >= 0 && zz < nz as i64 {
-                    let sp = &src[zz as usize * plane..(zz as usize + 1) * plane];
-                    o.iter_mut().zip(sp).for_each(|(a, &b)| *a += w * b);
+                if zz >= 0 && zz < nz as i64 && busy[y + ny * zz as usize] {
+                    let at = nx * (y + ny * zz as usize);
+                    o.iter_mut().zip(&src[at..at + nx]).for_each(|(a, &b)| *a += w * b);
                 }
             }
         }),

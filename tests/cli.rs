@@ -68,7 +68,8 @@ fn render_writes_png_and_ids_with_negative_angles() {
         "--cpu",
     ]);
     assert_eq!(code, 0, "{err}");
-    for stage in ["read", "normals", "render", "write"] {
+    // Smooth surfaces (the default) make a field instead of voxel normals.
+    for stage in ["read", "smooth field", "render", "write"] {
         assert!(err.contains(stage), "stage {stage} missing from: {err}");
     }
     let img = image::open(&out).unwrap();

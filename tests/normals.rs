@@ -40,6 +40,7 @@ fn every_border_voxel_of_the_ct_points_out() {
             input: dir.join("cranium_labels.scn"),
             scene: Some(dir.join("cranium_ct.scn")),
             normals: method,
+            surface: surfcast::surface::SurfaceOptions::voxel(),
             ..Default::default()
         };
         let scene = surfcast::scene::load_scene(&opts, |_, _| {}).unwrap();

@@ -89,7 +89,19 @@ fn skipping_is_exact_on_the_real_ct_and_atlas() {
         scene.objects.hide(&(1..=40).collect::<Vec<u16>>());
         scene.objects_changed();
         assert_identical(&scene, "aal, 1..40 hidden", 256);
+        // And the smooth surfaces, which reach beyond their voxels.
+        scene.set_surface(surfcast::surface::SurfaceOptions::default());
+        assert_identical(&scene, "aal smooth, 1..40 hidden", 256);
     }
+}
+
+#[test]
+fn smooth_skipping_is_exact_with_hidden_objects() {
+    let mut scene = scene_of(speckle([64, 64, 64], 3), NormalMethod::Object, None);
+    scene.set_surface(surfcast::surface::SurfaceOptions::default());
+    scene.objects.hide(&[1, 3]);
+    scene.objects_changed();
+    assert_identical(&scene, "smooth speckle, 1 and 3 hidden", 128);
 }
 
 #[test]

@@ -56,7 +56,12 @@ pub fn scene_of(lv: LabelVolume, method: NormalMethod, intensity: Option<Vec<f32
 /// Reads `../shared/data/NAME` as a label scene, if present.
 pub fn real_scene(name: &str, method: NormalMethod) -> Option<Scene> {
     let dir = data_dir()?;
-    let opts = surfcast::scene::InputOptions { input: dir.join(name), normals: method, ..Default::default() };
+    let opts = surfcast::scene::InputOptions {
+        input: dir.join(name),
+        normals: method,
+        surface: surfcast::surface::SurfaceOptions::voxel(),
+        ..Default::default()
+    };
     Some(surfcast::scene::load_scene(&opts, |_, _| {}).expect("real data loads"))
 }
 
