@@ -219,9 +219,14 @@ impl Scene {
         let visible = self.objects.visibility();
         self.field = match (self.surface.mode, &self.thresholds, &self.intensity) {
             (SurfaceMode::Voxel, _, _) => None,
-            (SurfaceMode::Smooth, Some(t), Some(intensity)) => {
-                Some(surface::intensity_field(&self.labels, intensity, t, &visible))
-            }
+            (SurfaceMode::Smooth, Some(t), Some(intensity)) => Some(surface::intensity_field(
+                &self.labels,
+                intensity,
+                t,
+                &visible,
+                self.spacing,
+                self.surface.smooth_mm,
+            )),
             (SurfaceMode::Smooth, _, _) => {
                 Some(surface::label_field(&self.labels, &visible, self.spacing, self.surface.smooth_mm))
             }

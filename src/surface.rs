@@ -315,7 +315,17 @@ fn blur(src: &[f32], dims: [usize; 3], sigma: [f32; 3]) -> Vec<f32> {
 /// nearest threshold that separates a visible label from a hidden one,
 /// positive inside. Where that threshold is the only one near, the zero
 /// level is exactly the iso-surface of the interpolated intensity.
-pub fn intensity_field(lv: &LabelVolume, intensity: &[f32], thresholds: &[f64], visible: &[bool]) -> SurfaceField {
+///
+/// Normals come from the same field filtered by the label maps' normal
+/// filter, as a scan's gradient is noisy from voxel to voxel.
+pub fn intensity_field(
+    lv: &LabelVolume,
+    intensity: &[f32],
+    thresholds: &[f64],
+    visible: &[bool],
+    spacing: [f32; 3],
+    smooth_mm: f32,
+) -> SurfaceField {
     let is_visible = |l: usize| l != 0 && visible.get(l).copied().unwrap_or(false);
     // Thresholds where visibility changes between label k - 1 and label k.
     let edges: Vec<f32> = (1..=thresholds.len())
@@ -331,23 +341,22 @@ pub fn intensity_field(lv: &LabelVolume, intensity: &[f32], thresholds: &[f64], 
         let d = if d.is_finite() { d } else { 1.0 };
         constrain(if inside { d } else { -d }, inside, margin)
     };
-    let values: Vec<f16> = intensity
-        .par_iter()
-        .zip(lv.labels.par_iter())
-        .map(|(&v, &l)| f16::from_f32(signed(v, is_visible(l as usize))))
-        .collect();
+    let exact: Vec<f32> =
+        intensity.par_iter().zip(lv.labels.par_iter()).map(|(&v, &l)| signed(v, is_visible(l as usize))).collect();
+    let values: Vec<f16> = exact.par_iter().map(|&v| f16::from_f32(v)).collect();
     // Outside the volume reads as the darkest intensity would.
     let outside = if lowest.is_finite() { signed(lowest, false) } else { -1.0 };
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let band = band_voxels(&inside, dims);
     let (nx, ny) = (dims[0], dims[1]);
-    let own = |v: [i32; 3]| {
+    let filtered = blur(&exact, dims, sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR));
+    let sample = |f: &[f32], v: [i32; 3]| {
         let n = dims.map(|d| d as i32);
         if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
             outside
         } else {
-            values[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)].to_f32()
+            f[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)]
         }
     };
     let normals = (0..values.len())
@@ -357,7 +366,10 @@ pub fn intensity_field(lv: &LabelVolume, intensity: &[f32], thresholds: &[f64], 
                 return [0, 0];
             }
             let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
-            encode_outward(ridge_gradient(&own, v, lv.spacing).0)
+            let (grad, thin) = ridge_gradient(&|q| sample(&filtered, q), v, spacing);
+            // Across structures the filter thins out, the field's own.
+            let grad = if thin { ridge_gradient(&|q| sample(&exact, q), v, spacing).0 } else { grad };
+            encode_outward(grad)
         })
         .collect();
     let mut field = SurfaceField { values, outside, normals };
