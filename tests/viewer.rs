@@ -213,6 +213,38 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
 }
 
 #[test]
+fn the_surface_toggle_switches_modes_and_save_png_follows() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness(dir.path()) else { return };
+    let smooth = h.state().read_frame().unwrap();
+    h.get_by_role_and_label(Role::RadioButton, "voxel").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().state.input.surface.mode, surfcast::surface::SurfaceMode::Voxel);
+    let voxel = h.state().read_frame().unwrap();
+    assert!(voxel.rgba != smooth.rgba, "voxel surfaces look the same as smooth ones");
+    let saved = dir.path().join("voxel.png");
+    h.state_mut().state.save_path = saved.display().to_string();
+    h.step();
+    h.get_by_label("Save PNG").click();
+    h.step();
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains("--surface voxel"), "{line}");
+    let again = dir.path().join("again.png");
+    let mut args: Vec<String> = line.split_whitespace().skip(1).map(String::from).collect();
+    let o = args.iter().position(|a| a == "-o").unwrap();
+    args[o + 1] = again.display().to_string();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(&args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(image::open(&saved).unwrap().to_rgba8() == image::open(&again).unwrap().to_rgba8());
+    // And back to smooth: the first image again.
+    h.get_by_role_and_label(Role::RadioButton, "smooth").click();
+    h.step();
+    h.step();
+    assert!(h.state().read_frame().unwrap().rgba == smooth.rgba, "smooth again is not the first image");
+}
+
+#[test]
 fn viewer_state_turns_and_zooms_as_the_mouse_says() {
     use surfcast::viewer::state::{wrap_degrees, DEGREES_PER_POINT};
     let mut s = ViewerState::new(InputOptions::default(), RenderParams { tilt_deg: 170.0, ..Default::default() });
