@@ -76,8 +76,9 @@ pub fn encode_octahedral(n: Vec3) -> [i8; 2] {
     best.0
 }
 
+/// 1 or -1, as the shader's `sgn` (zero counts as positive).
 #[inline]
-fn sign(v: f32) -> f32 {
+pub fn sign(v: f32) -> f32 {
     if v >= 0.0 {
         1.0
     } else {

@@ -176,38 +176,46 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     let wide = blur(&mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR));
     drop(mask);
     let band = band_voxels(&inside, dims);
-    let sample = |f: &[f32], v: [i32; 3]| {
-        let n = dims.map(|d| d as i32);
-        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
-            -0.5
-        } else {
-            f[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)] - 0.5
-        }
-    };
+    let normals = band_normals(&band, dims, |v| {
+        // One voxel thin along an axis: both neighbours along it are out.
+        let is_in = |a: usize, step: i32| {
+            let mut q = v;
+            q[a] += step;
+            (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
+                && inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)]
+        };
+        let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
+        let field: &[f32] = if thin { &blurred } else { &wide };
+        ridge_gradient(&|q| sample(field, dims, q, 0.0) - 0.5, v, spacing).0
+    });
+    let mut field = SurfaceField { values, outside: -0.5, normals };
+    field.mark_cells(&inside, dims);
+    field
+}
 
-    let normals = (0..blurred.len())
+/// `f` at voxel `v`, or `outside` beyond the volume.
+#[inline]
+fn sample(f: &[f32], dims: [usize; 3], v: [i32; 3], outside: f32) -> f32 {
+    if (0..3).any(|a| v[a] < 0 || v[a] as usize >= dims[a]) {
+        outside
+    } else {
+        f[v[0] as usize + dims[0] * (v[1] as usize + dims[1] * v[2] as usize)]
+    }
+}
+
+/// The normals of the band voxels: minus `gradient` at each, encoded; zero
+/// elsewhere.
+fn band_normals(band: &[bool], dims: [usize; 3], gradient: impl Fn([i32; 3]) -> glam::Vec3 + Sync) -> Vec<[i8; 2]> {
+    let (nx, ny) = (dims[0], dims[1]);
+    (0..band.len())
         .into_par_iter()
         .map(|i| {
             if !band[i] {
                 return [0, 0];
             }
-            let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
-            // One voxel thin along an axis: both neighbours along it are out.
-            let is_in = |a: usize, step: i32| {
-                let mut q = v;
-                q[a] += step;
-                (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
-                    && inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)]
-            };
-            let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
-            let field: &[f32] = if thin { &blurred } else { &wide };
-            let grad = ridge_gradient(&|q| sample(field, q), v, spacing).0;
-            encode_outward(grad)
+            encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32]))
         })
-        .collect();
-    let mut field = SurfaceField { values, outside: -0.5, normals };
-    field.mark_cells(&inside, dims);
-    field
+        .collect()
 }
 
 /// The octahedral code of minus `grad` (the field grows inwards), or zero.
@@ -349,29 +357,16 @@ pub fn intensity_field(
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let band = band_voxels(&inside, dims);
-    let (nx, ny) = (dims[0], dims[1]);
     let filtered = blur(&exact, dims, sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR));
-    let sample = |f: &[f32], v: [i32; 3]| {
-        let n = dims.map(|d| d as i32);
-        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) {
-            outside
+    let normals = band_normals(&band, dims, |v| {
+        let (grad, thin) = ridge_gradient(&|q| sample(&filtered, dims, q, outside), v, spacing);
+        // Across structures the filter thins out, the field's own.
+        if thin {
+            ridge_gradient(&|q| sample(&exact, dims, q, outside), v, spacing).0
         } else {
-            f[v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize)]
+            grad
         }
-    };
-    let normals = (0..values.len())
-        .into_par_iter()
-        .map(|i| {
-            if !band[i] {
-                return [0, 0];
-            }
-            let v = [(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32];
-            let (grad, thin) = ridge_gradient(&|q| sample(&filtered, q), v, spacing);
-            // Across structures the filter thins out, the field's own.
-            let grad = if thin { ridge_gradient(&|q| sample(&exact, q), v, spacing).0 } else { grad };
-            encode_outward(grad)
-        })
-        .collect();
+    });
     let mut field = SurfaceField { values, outside, normals };
     field.mark_cells(&inside, dims);
     field

@@ -11,7 +11,7 @@
 //! plain traversal would reach at the block's exit crossing, because both use
 //! the same crossing times `(k - o) * inv_dir`.
 
-use crate::normals::decode_octahedral;
+use crate::normals::{decode_octahedral, sign};
 use crate::occupancy::{Occupancy, BLOCK_SHIFT};
 use crate::surface::{crossing_bracket, refine, Cell, SurfaceField, SurfaceMode};
 use crate::view::{Shading, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
@@ -343,15 +343,6 @@ fn cell_normal(g: &ViewGeometry, c: [i32; 3], corners: &[f32; 8], cell: &Cell, p
         -grad.normalize()
     } else {
         g.to_viewer
-    }
-}
-
-#[inline]
-fn sign(x: f32) -> f32 {
-    if x >= 0.0 {
-        1.0
-    } else {
-        -1.0
     }
 }
 

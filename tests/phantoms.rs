@@ -6,21 +6,10 @@ use common::*;
 use glam::Vec3;
 use surfcast::cpu_render;
 use surfcast::frame::Frame;
-use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::normals::{decode_octahedral, NormalMethod};
 use surfcast::scene::Scene;
 use surfcast::trace::phong;
 use surfcast::view::{RenderParams, Shading};
-
-/// CPU frame, and the GPU frame when a GPU is there.
-fn both(scene: &Scene, p: &RenderParams) -> Vec<(&'static str, Frame)> {
-    let mut out = vec![("cpu", cpu_render::render(scene, p, true))];
-    if let Some(ctx) = gpu() {
-        let mut r = GpuRenderer::new(&ctx, scene).unwrap();
-        out.push(("gpu", r.render_frame(&ctx, scene, p, true).unwrap()));
-    }
-    out
-}
 
 /// Renders a ball of radius `r_mm` and compares every pixel well inside its
 /// silhouette with the analytic Phong + depth shading of a true sphere.

@@ -25,16 +25,6 @@ fn scene_in(lv: LabelVolume, m: SurfaceMode) -> Scene {
     scene
 }
 
-/// CPU frame, and the GPU frame when a GPU is there.
-fn both(scene: &Scene, p: &RenderParams) -> Vec<(&'static str, Frame)> {
-    let mut out = vec![("cpu", cpu_render::render(scene, p, true))];
-    if let Some(ctx) = gpu() {
-        let mut r = GpuRenderer::new(&ctx, scene).unwrap();
-        out.push(("gpu", r.render_frame(&ctx, scene, p, true).unwrap()));
-    }
-    out
-}
-
 /// A ball of radius `r_mm` at the centre of a volume with `margin` voxels
 /// around it.
 fn ball(r_mm: f32, spacing: [f32; 3]) -> (LabelVolume, Vec3) {

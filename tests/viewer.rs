@@ -179,6 +179,18 @@ fn a_drag_rotates() {
     assert_ne!(before.ids, h.state().read_frame().unwrap().ids, "the image turned");
 }
 
+/// Runs the `surfcast render ...` line the viewer shows, writing into
+/// `dir`, and reads the image it wrote.
+fn run_shown_command(line: &str, dir: &std::path::Path) -> image::RgbaImage {
+    let again = dir.join("again.png");
+    let mut args: Vec<String> = line.split_whitespace().skip(1).map(String::from).collect();
+    let o = args.iter().position(|a| a == "-o").unwrap();
+    args[o + 1] = again.display().to_string();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(&args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    image::open(&again).unwrap().to_rgba8()
+}
+
 #[test]
 fn save_png_writes_what_the_equivalent_render_command_writes() {
     let dir = tempfile::tempdir().unwrap();
@@ -200,14 +212,8 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     let line = h.state().command_line().unwrap();
     assert!(line.contains("--hide 1") && line.contains("--size") && line.contains("--color 2=0ac81e"), "{line}");
     // Run the command line it shows, writing elsewhere.
-    let again = dir.path().join("again.png");
-    let mut args: Vec<String> = line.split_whitespace().skip(1).map(String::from).collect();
-    let o = args.iter().position(|a| a == "-o").unwrap();
-    args[o + 1] = again.display().to_string();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(&args).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let a = image::open(&saved).unwrap().to_rgba8();
-    let b = image::open(&again).unwrap().to_rgba8();
+    let b = run_shown_command(&line, dir.path());
     assert_eq!(a.dimensions(), b.dimensions());
     assert!(a == b, "the viewer's PNG and the command line's PNG differ");
 }
@@ -230,13 +236,7 @@ fn the_surface_toggle_switches_modes_and_save_png_follows() {
     h.step();
     let line = h.state().command_line().unwrap();
     assert!(line.contains("--surface voxel"), "{line}");
-    let again = dir.path().join("again.png");
-    let mut args: Vec<String> = line.split_whitespace().skip(1).map(String::from).collect();
-    let o = args.iter().position(|a| a == "-o").unwrap();
-    args[o + 1] = again.display().to_string();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(&args).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(image::open(&saved).unwrap().to_rgba8() == image::open(&again).unwrap().to_rgba8());
+    assert!(image::open(&saved).unwrap().to_rgba8() == run_shown_command(&line, dir.path()));
     // And back to smooth: the first image again.
     h.get_by_role_and_label(Role::RadioButton, "smooth").click();
     h.step();

@@ -3,10 +3,13 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
+use surfcast::frame::Frame;
+use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::gpu::GpuContext;
 use surfcast::labels::LabelVolume;
 use surfcast::normals::NormalMethod;
 use surfcast::scene::{LoadedInput, Scene};
+use surfcast::view::RenderParams;
 use surfcast::volume::Dims;
 
 /// `../shared/data`, if present.
@@ -105,4 +108,14 @@ pub fn count_inward_normals(scene: &Scene) -> (usize, usize) {
         }
     }
     (border, bad)
+}
+
+/// The CPU reference's frame, and the GPU's when a GPU is there.
+pub fn both(scene: &Scene, p: &RenderParams) -> Vec<(&'static str, Frame)> {
+    let mut out = vec![("cpu", surfcast::cpu_render::render(scene, p, true))];
+    if let Some(ctx) = gpu() {
+        let mut r = GpuRenderer::new(&ctx, scene).unwrap();
+        out.push(("gpu", r.render_frame(&ctx, scene, p, true).unwrap()));
+    }
+    out
 }
