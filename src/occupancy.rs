@@ -133,7 +133,33 @@ impl Occupancy {
             SurfaceMode::Voxel => (holds_visible, self.block_dims),
             SurfaceMode::Smooth => (dilate_to_cells(&holds_visible, self.block_dims), self.cell_block_dims()),
         };
-        let planes: Vec<Vec<u8>> = (0..8u32).into_par_iter().map(|o| forward_cubes(&holds, dims, o)).collect();
+        self.set_jump_cubes(&holds, dims, surface, visible);
+    }
+
+    /// Smooth mode, exactly: the jump cubes over blocks of cells from
+    /// whether each cell (0..=n per axis) has a visible corner, which the
+    /// smooth field records (see `surface::SurfaceField::marked`). Tighter
+    /// than [`Occupancy::update`]'s blocks of voxels, so rays walk fewer
+    /// cells near surfaces.
+    pub fn update_cells(&mut self, visible: &[bool], dims: [usize; 3], marked: impl Fn([usize; 3]) -> bool + Sync) {
+        let cell_blocks = self.cell_block_dims();
+        let [bx, by, bz] = cell_blocks;
+        let b = 1usize << BLOCK_SHIFT;
+        let holds: Vec<bool> = (0..bx * by * bz)
+            .into_par_iter()
+            .map(|i| {
+                let block = [i % bx, (i / bx) % by, i / (bx * by)];
+                let lo = block.map(|v| v * b);
+                let hi = [0, 1, 2].map(|a| (lo[a] + b).min(dims[a] + 1));
+                (lo[2]..hi[2]).any(|z| (lo[1]..hi[1]).any(|y| (lo[0]..hi[0]).any(|x| marked([x, y, z]))))
+            })
+            .collect();
+        self.set_jump_cubes(&holds, cell_blocks, SurfaceMode::Smooth, visible);
+    }
+
+    fn set_jump_cubes(&mut self, holds: &[bool], dims: [usize; 3], surface: SurfaceMode, visible: &[bool]) {
+        let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
+        let planes: Vec<Vec<u8>> = (0..8u32).into_par_iter().map(|o| forward_cubes(holds, dims, o)).collect();
         self.forward = planes.concat();
         self.surface = surface;
         self.grid_block_dims = dims;

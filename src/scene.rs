@@ -172,15 +172,7 @@ impl Scene {
     /// background thread), with voxel surfaces: [`Scene::set_surface`]
     /// chooses.
     pub fn with_normals(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
-        Self::with_skip_structure(input, normals, spacing, SurfaceMode::Voxel)
-    }
-
-    /// As [`Scene::with_normals`], with the jump cubes built for `mode`'s
-    /// grid at once (the field is still [`Scene::set_surface`]'s to make).
-    pub fn with_skip_structure(input: LoadedInput, normals: Normals, spacing: [f32; 3], mode: SurfaceMode) -> Scene {
-        // Voxel surfaces until set_surface makes the field; the jump cubes
-        // may already be the cells'.
-        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility(), mode);
+        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility(), SurfaceMode::Voxel);
         let packed_objects = input.objects.packed();
         Scene {
             labels: input.labels,
@@ -208,9 +200,20 @@ impl Scene {
             let method = self.normals.method;
             self.normals = normals::compute(&self.labels, method, self.intensity.as_deref(), self.spacing);
         }
+        self.rebuild_surface();
+    }
+
+    /// The field (smooth mode) and the jump cubes for the current mode and
+    /// visibility.
+    fn rebuild_surface(&mut self) {
         self.rebuild_field();
-        if self.occupancy.surface != surface.mode {
-            self.occupancy.update(&self.objects.visibility(), surface.mode);
+        let visible = self.objects.visibility();
+        match &self.field {
+            Some(field) => {
+                let dims = self.dims();
+                self.occupancy.update_cells(&visible, dims, |c| field.marked(dims, c));
+            }
+            None => self.occupancy.update(&visible, SurfaceMode::Voxel),
         }
     }
 
@@ -239,8 +242,7 @@ impl Scene {
         let visibility_changed = packed.iter().zip(&self.packed_objects).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;
         if visibility_changed {
-            self.occupancy.update(&self.objects.visibility(), self.surface.mode);
-            self.rebuild_field();
+            self.rebuild_surface();
         }
     }
 
@@ -305,7 +307,7 @@ pub fn load_scene(opts: &InputOptions, mut report: impl FnMut(&str, Duration)) -
     if !normals.is_pending() {
         report("normals", sw.lap());
     }
-    let mut scene = Scene::with_skip_structure(input, normals, spacing, opts.surface.mode);
+    let mut scene = Scene::with_normals(input, normals, spacing);
     report("skip struct", sw.lap());
     scene.set_surface(opts.surface);
     if opts.surface.mode == SurfaceMode::Smooth {

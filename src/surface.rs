@@ -373,6 +373,15 @@ pub fn intensity_field(
 }
 
 impl SurfaceField {
+    /// Whether cell `c` (0..=n per axis, corners voxels `c - 1` to `c`) may
+    /// have a visible corner, from the mark of its lowest corner; cells on
+    /// the volume's low faces read the mark of the voxel above, which
+    /// covers their corners inside.
+    pub fn marked(&self, dims: [usize; 3], c: [usize; 3]) -> bool {
+        let v = [0, 1, 2].map(|a| c[a].saturating_sub(1).min(dims[a] - 1));
+        self.values[v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
+    }
+
     /// Sets the lowest mantissa bit of each value to whether the cell whose
     /// lowest corner is this voxel (the voxel and its seven neighbours
     /// above) has a visible corner: the march reads one value to pass a
