@@ -30,7 +30,7 @@ pub enum Command {
 /// Options that say what to load.
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// Label volume (.scn, .scn.gz, .nii, .nii.gz), or an intensity volume with --threshold.
+    /// Label volume (.scn, .nii, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows), or an intensity volume with --threshold.
     pub input: PathBuf,
     /// Intensity scene of the same size, for --normals scene.
     #[arg(long, value_name = "FILE")]

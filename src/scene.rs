@@ -59,6 +59,7 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
     if opts.upsample > 1 {
         vol = vol.upsample(opts.upsample);
     }
+    let file_labels = std::mem::take(&mut vol.meta.label_table);
     let (labels, mut intensity) = match &opts.threshold {
         Some(t) => {
             let labels =
@@ -93,6 +94,11 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
     }
     let stats = labels.stats();
     let mut objects = ObjectTable::new(&stats);
+    // Names and colours stored in the file (not for thresholded labels,
+    // which number intensity bands, not the file's labels).
+    if opts.threshold.is_none() {
+        objects.apply_color_table(&file_labels);
+    }
     if let Some(path) = &opts.colors {
         objects.apply_color_table(&read_color_table(path)?);
     }

@@ -2,6 +2,7 @@
 //! (x fastest, then y, then z; x towards the patient's left, y posterior,
 //! z superior). Every reader in [`crate::io`] produces a [`Volume`].
 
+use crate::io::colors::LabelEntry;
 use anyhow::{bail, Result};
 
 /// Default cap on the bytes of voxel data a reader will accept (4 GiB).
@@ -160,18 +161,36 @@ impl Samples {
     }
 }
 
+/// What a file says besides its voxels.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VolumeMeta {
+    /// Names and colours of labels stored in the file (a NIfTI label table,
+    /// the segments of a Slicer `.seg.nrrd`); `--colors` overrides them.
+    pub label_table: Vec<LabelEntry>,
+    /// The file says it is a label map (NIFTI_INTENT_LABEL, a segmentation).
+    pub label_map: bool,
+    /// Things worth saying once on stderr (overlapping segments, ...).
+    pub warnings: Vec<String>,
+}
+
 /// A scalar volume: dimensions, voxel size in mm, samples in LPS+ order.
 #[derive(Clone, Debug)]
 pub struct Volume {
     pub dims: Dims,
     pub spacing: [f32; 3],
     pub samples: Samples,
+    pub meta: VolumeMeta,
 }
 
 impl Volume {
     pub fn new(dims: Dims, spacing: [f32; 3], samples: Samples) -> Self {
         assert_eq!(dims.len(), samples.len(), "samples do not match the dimensions");
-        Self { dims, spacing, samples }
+        Self { dims, spacing, samples, meta: VolumeMeta::default() }
+    }
+
+    pub fn with_meta(mut self, meta: VolumeMeta) -> Self {
+        self.meta = meta;
+        self
     }
 
     /// Nearest-neighbour upsampling by an integer factor on every axis (for
@@ -192,5 +211,6 @@ impl Volume {
             [self.spacing[0] / f, self.spacing[1] / f, self.spacing[2] / f],
             self.samples.gather(out.len(), src),
         )
+        .with_meta(self.meta.clone())
     }
 }

@@ -160,6 +160,7 @@ impl Plain for Format {
         match self {
             Format::Nifti { .. } => Format::Nifti { gzip: false },
             Format::Scn { .. } => Format::Scn { gzip: false },
+            other => other,
         }
     }
 }

@@ -1,9 +1,16 @@
-//! File formats: volume readers (`.scn`, `.nii`, gzip-compressed or not),
-//! colour tables, and PNG output. Readers validate every header field against
+//! File formats: volume readers (`.scn`, NIfTI-1/2 `.nii`, NRRD `.nrrd` /
+//! `.nhdr` and Slicer `.seg.nrrd`, FreeSurfer `.mgh` / `.mgz`, MetaImage
+//! `.mha` / `.mhd`, gzip-compressed where the format allows), colour tables,
+//! and PNG output. Readers validate every header field against
 //! [`ReadLimits`] and the file's real size before allocating voxel memory.
 
 pub mod colors;
+pub mod label_xml;
+pub mod metaimage;
+pub mod mgh;
 pub mod nifti;
+pub mod nrrd;
+pub mod orient;
 pub mod png;
 pub mod scn;
 
@@ -15,45 +22,81 @@ use std::path::Path;
 /// The volume formats surfcast reads, chosen by file name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
-    Scn { gzip: bool },
-    Nifti { gzip: bool },
+    Scn {
+        gzip: bool,
+    },
+    /// NIfTI-1 or NIfTI-2.
+    Nifti {
+        gzip: bool,
+    },
+    /// `.nrrd` (`.seg.nrrd` too) and `.nhdr`; compression is the header's.
+    Nrrd,
+    /// `.mgh`, and `.mgz` (gzip).
+    Mgh {
+        gzip: bool,
+    },
+    /// `.mha` and `.mhd`; compression is the header's.
+    MetaImage,
 }
+
+/// The extensions [`Format::from_path`] knows, for messages.
+pub const EXTENSIONS: &str = ".scn, .scn.gz, .nii, .nii.gz, .nrrd, .seg.nrrd, .nhdr, .mgh, .mgz, .mgh.gz, .mha, .mhd";
 
 impl Format {
     pub fn from_path(path: &Path) -> Result<Format> {
         let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
-        Ok(if name.ends_with(".scn") {
+        let ends = |e: &str| name.ends_with(e);
+        Ok(if ends(".scn") {
             Format::Scn { gzip: false }
-        } else if name.ends_with(".scn.gz") {
+        } else if ends(".scn.gz") {
             Format::Scn { gzip: true }
-        } else if name.ends_with(".nii") {
+        } else if ends(".nii") {
             Format::Nifti { gzip: false }
-        } else if name.ends_with(".nii.gz") {
+        } else if ends(".nii.gz") {
             Format::Nifti { gzip: true }
+        } else if ends(".nrrd") || ends(".nhdr") {
+            Format::Nrrd
+        } else if ends(".mgh") {
+            Format::Mgh { gzip: false }
+        } else if ends(".mgz") || ends(".mgh.gz") {
+            Format::Mgh { gzip: true }
+        } else if ends(".mha") || ends(".mhd") {
+            Format::MetaImage
         } else {
-            bail!("unknown volume format (expected .scn, .scn.gz, .nii or .nii.gz)")
+            bail!("unknown volume format (expected {EXTENSIONS})")
         })
     }
 }
 
-/// Reads a volume, choosing the reader by extension. Errors name the file.
+/// Reads a volume, choosing the reader by extension. Errors name the file;
+/// the reader's warnings go to stderr, once each, naming the file.
 pub fn read_volume(path: &Path, limits: &ReadLimits) -> Result<Volume> {
     let run = || -> Result<Volume> {
         let format = Format::from_path(path)?;
         let file = std::fs::File::open(path).context("cannot open")?;
         let file_len = file.metadata().context("cannot stat")?.len();
         let reader = std::io::BufReader::with_capacity(1 << 20, file);
+        let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
         match format {
             Format::Scn { gzip: false } => scn::read(reader, Some(file_len), limits),
             Format::Scn { gzip: true } => scn::read(gz(reader), None, limits),
             Format::Nifti { gzip: false } => nifti::read(reader, Some(file_len), limits),
             Format::Nifti { gzip: true } => nifti::read(gz(reader), None, limits),
+            Format::Nrrd => nrrd::read(reader, Some(file_len), limits, dir),
+            Format::Mgh { gzip: false } => mgh::read(reader, Some(file_len), limits),
+            Format::Mgh { gzip: true } => mgh::read(gz(reader), None, limits),
+            Format::MetaImage => metaimage::read(reader, Some(file_len), limits, dir),
         }
     };
-    run().with_context(|| format!("{}", path.display()))
+    let vol = run().with_context(|| format!("{}", path.display()))?;
+    for w in &vol.meta.warnings {
+        eprintln!("surfcast: warning: {}: {w}", path.display());
+    }
+    Ok(vol)
 }
 
-/// Reads a volume from bytes in memory (used by tests and the fuzz targets).
+/// Reads a volume from bytes in memory (used by tests and the fuzz
+/// targets). Detached data files cannot be read this way.
 pub fn read_volume_bytes(bytes: &[u8], format: Format, limits: &ReadLimits) -> Result<Volume> {
     let len = Some(bytes.len() as u64);
     match format {
@@ -61,6 +104,10 @@ pub fn read_volume_bytes(bytes: &[u8], format: Format, limits: &ReadLimits) -> R
         Format::Scn { gzip: true } => scn::read(gz(bytes), None, limits),
         Format::Nifti { gzip: false } => nifti::read(bytes, len, limits),
         Format::Nifti { gzip: true } => nifti::read(gz(bytes), None, limits),
+        Format::Nrrd => nrrd::read(bytes, len, limits, None),
+        Format::Mgh { gzip: false } => mgh::read(bytes, len, limits),
+        Format::Mgh { gzip: true } => mgh::read(gz(bytes), None, limits),
+        Format::MetaImage => metaimage::read(bytes, len, limits, None),
     }
 }
 

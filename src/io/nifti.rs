@@ -1,17 +1,25 @@
-//! NIfTI-1 single-file volumes (`.nii`, `.nii.gz`), either byte order.
+//! NIfTI-1 and NIfTI-2 single-file volumes (`.nii`, `.nii.gz`), either byte
+//! order, and the XML label table a header extension may carry.
 //!
 //! The voxel-to-world transform (sform, else qform, else pixdim) is honoured:
-//! axes are permuted and flipped so the returned volume is in the same LPS+
-//! voxel order as `.scn`, and the voxel size is the length of each axis in
-//! world space. Supported data types: uint8, int8, int16, uint16, int32,
-//! uint32 (values up to 2^31 - 1), float32, float64.
+//! axes are permuted and flipped (by [`super::orient`]) so the returned
+//! volume is in the same LPS+ voxel order as `.scn`, and the voxel size is
+//! the length of each axis in world space. Supported data types: uint8,
+//! int8, int16, uint16, int32, uint32 (values up to 2^31 - 1), float32,
+//! float64. Hand-written: the headers are fixed binary layouts and the
+//! crates there are would add nothing but dependencies.
 
-use super::read_payload;
-use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume};
+use super::orient::{self, reorient, Element};
+pub use super::orient::{orientation, Orientation};
+use super::{label_xml, read_payload};
+use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
 
 const HEADER_LEN: usize = 348;
+const HEADER2_LEN: usize = 540;
+/// NIFTI_INTENT_LABEL: the values are indices into a label table.
+pub const INTENT_LABEL: i32 = 1002;
 /// Cap on header extensions skipped between the header and the voxels.
 const MAX_EXTENSION_BYTES: u64 = 64 << 20;
 
@@ -30,13 +38,18 @@ pub const SUPPORTED_TYPES: [(i16, &str, u64); 8] = [
 /// The header fields surfcast uses.
 #[derive(Clone, Debug)]
 pub struct Header {
+    /// 1 or 2.
+    pub version: u8,
     pub sides: [i64; 3],
     pub datatype: i16,
     pub bytes_per_voxel: u64,
     pub pixdim: [f32; 3],
+    /// Bytes of the fixed header (348 or 540).
+    pub header_len: u64,
     pub vox_offset: u64,
     pub scl_slope: f32,
     pub scl_inter: f32,
+    pub intent_code: i32,
     /// Voxel (i, j, k) to RAS+ world (mm), rows of a 3x4 matrix.
     pub affine: [[f64; 4]; 3],
     pub big_endian: bool,
@@ -48,31 +61,55 @@ struct Fields<'a> {
 }
 
 impl Fields<'_> {
-    fn i16(&self, at: usize) -> i16 {
-        let a = [self.b[at], self.b[at + 1]];
+    fn get<const N: usize>(&self, at: usize) -> [u8; N] {
+        let mut a: [u8; N] = self.b[at..at + N].try_into().unwrap();
         if self.be {
-            i16::from_be_bytes(a)
-        } else {
-            i16::from_le_bytes(a)
+            a.reverse();
         }
+        a
     }
-    fn f32(&self, at: usize) -> f32 {
-        let a = [self.b[at], self.b[at + 1], self.b[at + 2], self.b[at + 3]];
-        if self.be {
-            f32::from_be_bytes(a)
-        } else {
-            f32::from_le_bytes(a)
-        }
+    fn i16(&self, at: usize) -> i16 {
+        i16::from_le_bytes(self.get(at))
+    }
+    fn i32(&self, at: usize) -> i32 {
+        i32::from_le_bytes(self.get(at))
+    }
+    fn i64(&self, at: usize) -> i64 {
+        i64::from_le_bytes(self.get(at))
+    }
+    fn f32(&self, at: usize) -> f64 {
+        f32::from_le_bytes(self.get(at)) as f64
+    }
+    fn f64(&self, at: usize) -> f64 {
+        f64::from_le_bytes(self.get(at))
     }
 }
 
-/// Parses and validates the 348-byte header.
+/// The fields of either header version, before validation.
+struct RawHeader {
+    version: u8,
+    header_len: u64,
+    big_endian: bool,
+    dim: [i64; 8],
+    datatype: i16,
+    pixdim: [f64; 4],
+    vox_offset: f64,
+    scl: [f64; 2],
+    qform_code: i32,
+    sform_code: i32,
+    quatern: [f64; 3],
+    qoffset: [f64; 3],
+    srow: [[f64; 4]; 3],
+    intent_code: i32,
+}
+
+/// Parses and validates the 348-byte NIfTI-1 header.
 pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header> {
     let le = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
     let be = match (le, i32::from_be_bytes([b[0], b[1], b[2], b[3]])) {
         (348, _) => false,
         (_, 348) => true,
-        _ => bail!("not a NIfTI-1 file: sizeof_hdr is {le}, not 348"),
+        _ => bail!("not a NIfTI file: sizeof_hdr is {le}, not 348 (NIfTI-1) or 540 (NIfTI-2)"),
     };
     let f = Fields { b, be };
     match &b[344..348] {
@@ -82,50 +119,97 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
         }
         _ => bail!("not a NIfTI-1 file: bad magic string"),
     }
-    let ndim = f.i16(40);
+    let row = |at: usize| [f.f32(at), f.f32(at + 4), f.f32(at + 8), f.f32(at + 12)];
+    validate(
+        RawHeader {
+            version: 1,
+            header_len: HEADER_LEN as u64,
+            big_endian: be,
+            dim: std::array::from_fn(|i| f.i16(40 + 2 * i) as i64),
+            datatype: f.i16(70),
+            pixdim: std::array::from_fn(|i| f.f32(76 + 4 * i)),
+            vox_offset: f.f32(108),
+            scl: [f.f32(112), f.f32(116)],
+            qform_code: f.i16(252) as i32,
+            sform_code: f.i16(254) as i32,
+            quatern: [f.f32(256), f.f32(260), f.f32(264)],
+            qoffset: [f.f32(268), f.f32(272), f.f32(276)],
+            srow: [row(280), row(296), row(312)],
+            intent_code: f.i16(68) as i32,
+        },
+        limits,
+    )
+}
+
+/// Parses and validates the 540-byte NIfTI-2 header (magic `n+2`), with the
+/// same rules as NIfTI-1.
+pub fn parse_header2(b: &[u8; HEADER2_LEN], limits: &ReadLimits) -> Result<Header> {
+    let le = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    let be = match (le, i32::from_be_bytes([b[0], b[1], b[2], b[3]])) {
+        (540, _) => false,
+        (_, 540) => true,
+        _ => bail!("not a NIfTI-2 file: sizeof_hdr is {le}, not 540"),
+    };
+    let f = Fields { b, be };
+    match &b[4..12] {
+        b"n+2\0\r\n\x1a\n" => {}
+        m if &m[..4] == b"ni2\0" => {
+            bail!("two-file NIfTI (.hdr/.img) is not supported; convert it to a single .nii")
+        }
+        _ => bail!("not a NIfTI-2 file: bad magic string"),
+    }
+    let row = |at: usize| [f.f64(at), f.f64(at + 8), f.f64(at + 16), f.f64(at + 24)];
+    validate(
+        RawHeader {
+            version: 2,
+            header_len: HEADER2_LEN as u64,
+            big_endian: be,
+            dim: std::array::from_fn(|i| f.i64(16 + 8 * i)),
+            datatype: f.i16(12),
+            pixdim: std::array::from_fn(|i| f.f64(104 + 8 * i)),
+            vox_offset: f.i64(168) as f64,
+            scl: [f.f64(176), f.f64(184)],
+            qform_code: f.i32(344),
+            sform_code: f.i32(348),
+            quatern: [f.f64(352), f.f64(360), f.f64(368)],
+            qoffset: [f.f64(376), f.f64(384), f.f64(392)],
+            srow: [row(400), row(432), row(464)],
+            intent_code: f.i32(504),
+        },
+        limits,
+    )
+}
+
+fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
+    let ndim = h.dim[0];
     if !(1..=7).contains(&ndim) {
         bail!("bad NIfTI header: dim[0] = {ndim} (must be 1..7)");
     }
-    let dim = |i: usize| {
-        if i as i16 <= ndim {
-            f.i16(40 + 2 * i) as i64
-        } else {
-            1
-        }
-    };
+    let dim = |i: usize| if i as i64 <= ndim { h.dim[i] } else { 1 };
     let sides = [dim(1), dim(2), dim(3)];
     for i in 4..=7 {
         if dim(i) > 1 {
             bail!("only 3D NIfTI volumes are supported: dim[{i}] = {}", dim(i));
         }
     }
-    let datatype = f.i16(70);
+    let datatype = h.datatype;
     let Some(&(_, _, bpv)) = SUPPORTED_TYPES.iter().find(|t| t.0 == datatype) else {
         let names: Vec<&str> = SUPPORTED_TYPES.iter().map(|t| t.1).collect();
         bail!("unsupported NIfTI datatype code {datatype} (supported: {})", names.join(", "));
     };
     let (_, _) = Dims::checked(sides, bpv, limits)?;
-    let qfac = if f.f32(76) < 0.0 { -1.0 } else { 1.0 };
-    let pixdim = [f.f32(80), f.f32(84), f.f32(88)];
-    let vox_offset = f.f32(108);
+    let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+    let pixdim = [h.pixdim[1] as f32, h.pixdim[2] as f32, h.pixdim[3] as f32];
+    let vox_offset = h.vox_offset;
     if !(vox_offset.is_finite() && vox_offset >= 0.0) || vox_offset as u64 > MAX_EXTENSION_BYTES {
         bail!("bad NIfTI header: vox_offset = {vox_offset}");
     }
-    let vox_offset = (vox_offset as u64).max(HEADER_LEN as u64);
-    let (scl_slope, scl_inter) = (f.f32(112), f.f32(116));
-    let qform_code = f.i16(252);
-    let sform_code = f.i16(254);
-    let affine = if sform_code > 0 {
-        let row = |at: usize| [f.f32(at) as f64, f.f32(at + 4) as f64, f.f32(at + 8) as f64, f.f32(at + 12) as f64];
-        [row(280), row(296), row(312)]
-    } else if qform_code > 0 {
+    let vox_offset = (vox_offset as u64).max(h.header_len);
+    let affine = if h.sform_code > 0 {
+        h.srow
+    } else if h.qform_code > 0 {
         check_spacing(pixdim)?;
-        quaternion_affine(
-            [f.f32(256) as f64, f.f32(260) as f64, f.f32(264) as f64],
-            [f.f32(268) as f64, f.f32(272) as f64, f.f32(276) as f64],
-            pixdim.map(|p| p as f64),
-            qfac,
-        )
+        quaternion_affine(h.quatern, h.qoffset, pixdim.map(|p| p as f64), qfac)
     } else {
         // "Method 1" of the NIfTI standard: scale only.
         check_spacing(pixdim)?;
@@ -136,15 +220,18 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
         bail!("bad NIfTI header: the voxel-to-world transform is not finite");
     }
     Ok(Header {
+        version: h.version,
         sides,
         datatype,
         bytes_per_voxel: bpv,
         pixdim,
+        header_len: h.header_len,
         vox_offset,
-        scl_slope,
-        scl_inter,
+        scl_slope: h.scl[0] as f32,
+        scl_inter: h.scl[1] as f32,
+        intent_code: h.intent_code,
         affine,
-        big_endian: be,
+        big_endian: h.big_endian,
     })
 }
 
@@ -167,62 +254,27 @@ fn quaternion_affine(bcd: [f64; 3], offset: [f64; 3], pixdim: [f64; 3], qfac: f6
     m
 }
 
-/// How voxel axis `i` of the file maps to the LPS+ output: output axis
-/// `axis[i]`, reversed when `flip[i]`, and its length in mm.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Orientation {
-    pub axis: [usize; 3],
-    pub flip: [bool; 3],
-    pub spacing: [f32; 3],
-}
-
-/// Finds the permutation and flips that bring the file's axes closest to
-/// LPS+ (the same rule as nibabel's `io_orientation`, greedy by magnitude).
-pub fn orientation(affine: &[[f64; 4]; 3]) -> Result<Orientation> {
-    let col = |i: usize| [affine[0][i], affine[1][i], affine[2][i]];
-    let mut spacing = [0f32; 3];
-    let mut unit = [[0f64; 3]; 3];
-    for i in 0..3 {
-        let c = col(i);
-        let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
-        if !(n.is_finite() && n > 0.0) {
-            bail!("bad NIfTI header: voxel axis {i} has zero length in the voxel-to-world transform");
-        }
-        spacing[i] = n as f32;
-        unit[i] = c.map(|v| v / n);
-    }
-    check_spacing(spacing)?;
-    let mut axis = [usize::MAX; 3];
-    let mut flip = [false; 3];
-    let mut used_world = [false; 3];
-    for _ in 0..3 {
-        let mut best = (0usize, 0usize, -1.0f64);
-        for (i, u) in unit.iter().enumerate() {
-            if axis[i] != usize::MAX {
-                continue;
-            }
-            for (j, &uj) in u.iter().enumerate() {
-                if !used_world[j] && uj.abs() > best.2 {
-                    best = (i, j, uj.abs());
-                }
-            }
-        }
-        let (i, j, _) = best;
-        axis[i] = j;
-        used_world[j] = true;
-        // RAS+ world to LPS+: x and y change sign.
-        let lps_sign = if j < 2 { -unit[i][j] } else { unit[i][j] };
-        flip[i] = lps_sign < 0.0;
-    }
-    Ok(Orientation { axis, flip, spacing })
-}
-
-/// Reads a NIfTI-1 volume; `file_len` (when known) is checked against the
-/// header before voxel memory is allocated.
+/// Reads a NIfTI-1 or NIfTI-2 volume (told apart by `sizeof_hdr`, 348 or
+/// 540, in either byte order); `file_len` (when known) is checked against
+/// the header before voxel memory is allocated.
 pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Result<Volume> {
-    let mut hb = [0u8; HEADER_LEN];
-    r.read_exact(&mut hb).map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
-    let h = parse_header(&hb, limits)?;
+    let mut first = [0u8; 4];
+    r.read_exact(&mut first)
+        .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
+    let (le, be) = (i32::from_le_bytes(first), i32::from_be_bytes(first));
+    let h = if le == 540 || be == 540 {
+        let mut hb = [0u8; HEADER2_LEN];
+        hb[..4].copy_from_slice(&first);
+        r.read_exact(&mut hb[4..])
+            .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 540-byte NIfTI-2 header"))?;
+        parse_header2(&hb, limits)?
+    } else {
+        let mut hb = [0u8; HEADER_LEN];
+        hb[..4].copy_from_slice(&first);
+        r.read_exact(&mut hb[4..])
+            .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
+        parse_header(&hb, limits)?
+    };
     let n = (h.sides[0] * h.sides[1] * h.sides[2]) as u64;
     let bytes = n * h.bytes_per_voxel;
     if let Some(len) = file_len {
@@ -233,79 +285,70 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
             );
         }
     }
-    let skip = h.vox_offset - HEADER_LEN as u64;
-    let skipped =
-        std::io::copy(&mut (&mut r).take(skip), &mut std::io::sink()).context("cannot read the header extensions")?;
-    if skipped < skip {
+    // The extension flag and extensions lie between the header and the voxels.
+    let skip = h.vox_offset - h.header_len;
+    let mut between = Vec::new();
+    (&mut r).take(skip).read_to_end(&mut between).context("cannot read the header extensions")?;
+    if (between.len() as u64) < skip {
         bail!("file is truncated before the voxel data (vox_offset {})", h.vox_offset);
+    }
+    let mut meta = VolumeMeta { label_map: h.intent_code == INTENT_LABEL, ..Default::default() };
+    if between.first().is_some_and(|&flag| flag != 0) {
+        extensions(&between[4.min(between.len())..], h.big_endian, &mut meta);
     }
     let raw = read_payload(&mut r, bytes, false)?;
     let samples = decode(&raw, &h)?;
-    let o = orientation(&h.affine)?;
-    let in_dims = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
-    let mut out = [0usize; 3];
-    let mut spacing = [0f32; 3];
-    for i in 0..3 {
-        out[o.axis[i]] = in_dims[i];
-        spacing[o.axis[i]] = o.spacing[i];
-    }
-    let dims = Dims::new(out[0], out[1], out[2]);
-    let identity = o.axis == [0, 1, 2] && o.flip == [false; 3];
-    let samples = if identity { samples } else { samples.gather(dims.len(), reorder(in_dims, &o, dims)) };
-    Ok(Volume::new(dims, spacing, samples))
+    let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
+    let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
+    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }
 
-/// Maps each output voxel (LPS+ order) to the index of its input voxel.
-fn reorder(in_dims: [usize; 3], o: &Orientation, out: Dims) -> impl Fn(usize) -> usize {
-    // Input stride along each output axis, and the input offset of output 0.
-    let in_stride = [1, in_dims[0], in_dims[0] * in_dims[1]];
-    let mut stride = [0isize; 3];
-    let mut base = 0isize;
-    for i in 0..3 {
-        let s = in_stride[i] as isize;
-        if o.flip[i] {
-            stride[o.axis[i]] = -s;
-            base += (in_dims[i] as isize - 1) * s;
-        } else {
-            stride[o.axis[i]] = s;
+/// NIfTI header extensions (`esize`, `ecode`, data): an XML `LabelTable`
+/// in any of them (the Caret and CIFTI extensions carry one) names the
+/// labels. A table that does not parse is reported and ignored.
+fn extensions(mut b: &[u8], be: bool, meta: &mut VolumeMeta) {
+    while b.len() >= 8 {
+        let word = |at: usize| {
+            let a = [b[at], b[at + 1], b[at + 2], b[at + 3]];
+            if be {
+                i32::from_be_bytes(a)
+            } else {
+                i32::from_le_bytes(a)
+            }
+        };
+        let (esize, ecode) = (word(0), word(4));
+        if esize < 8 || esize as usize > b.len() {
+            meta.warnings.push(format!("ignoring a malformed header extension (esize {esize})"));
+            return;
         }
+        let data = &b[8..esize as usize];
+        if meta.label_table.is_empty() && memfind(data, b"<LabelTable").is_some() {
+            match label_xml::parse(&String::from_utf8_lossy(data)) {
+                Ok(t) => meta.label_table = t,
+                Err(e) => meta.warnings.push(format!("ignoring the label table of extension code {ecode}: {e:#}")),
+            }
+        }
+        b = &b[esize as usize..];
     }
-    move |i| {
-        let (x, y, z) = ((i % out.nx) as isize, ((i / out.nx) % out.ny) as isize, (i / (out.nx * out.ny)) as isize);
-        (base + x * stride[0] + y * stride[1] + z * stride[2]) as usize
-    }
+}
+
+fn memfind(hay: &[u8], needle: &[u8]) -> Option<usize> {
+    hay.windows(needle.len()).position(|w| w == needle)
 }
 
 fn decode(raw: &[u8], h: &Header) -> Result<Samples> {
-    macro_rules! conv {
-        ($t:ty, $n:expr) => {
-            raw.chunks_exact($n).map(|c| {
-                let a: [u8; $n] = c.try_into().unwrap();
-                if h.big_endian {
-                    <$t>::from_be_bytes(a)
-                } else {
-                    <$t>::from_le_bytes(a)
-                }
-            })
-        };
-    }
-    let samples = match h.datatype {
-        2 => Samples::U8(raw.to_vec()),
-        256 => Samples::I16(raw.iter().map(|&b| b as i8 as i16).collect()),
-        4 => Samples::I16(conv!(i16, 2).collect()),
-        512 => Samples::U16(conv!(u16, 2).collect()),
-        8 => Samples::I32(conv!(i32, 4).collect()),
-        768 => {
-            let v: Vec<u32> = conv!(u32, 4).collect();
-            if v.iter().any(|&x| x > i32::MAX as u32) {
-                bail!("uint32 values above 2^31 - 1 are not supported");
-            }
-            Samples::I32(v.into_iter().map(|x| x as i32).collect())
-        }
-        16 => Samples::F32(conv!(f32, 4).collect()),
-        64 => Samples::F32(conv!(f64, 8).map(|x| x as f32).collect()),
+    let ty = match h.datatype {
+        2 => Element::U8,
+        256 => Element::I8,
+        4 => Element::I16,
+        512 => Element::U16,
+        8 => Element::I32,
+        768 => Element::U32,
+        16 => Element::F32,
+        64 => Element::F64,
         other => bail!("unsupported NIfTI datatype {other}"),
     };
+    let samples = orient::decode(raw, ty, h.big_endian)?;
     let (slope, inter) = (h.scl_slope, h.scl_inter);
     let scaled = slope.is_finite() && slope != 0.0 && inter.is_finite() && (slope != 1.0 || inter != 0.0);
     Ok(if scaled {

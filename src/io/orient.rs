@@ -1,0 +1,173 @@
+//! Voxel orientation shared by every reader whose header carries a
+//! voxel-to-world transform (NIfTI-1/2, NRRD, MetaImage, MGH): the rule that
+//! picks, for each file axis, the LPS+ axis it is closest to (nibabel's
+//! `io_orientation`, greedy by magnitude), and the reordering of the samples
+//! into LPS+ voxel order, x fastest.
+
+use crate::volume::{check_spacing, Dims, Samples};
+use anyhow::{bail, Result};
+
+/// How voxel axis `i` of the file maps to the LPS+ output: output axis
+/// `axis[i]`, reversed when `flip[i]`, and its length in mm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Orientation {
+    pub axis: [usize; 3],
+    pub flip: [bool; 3],
+    pub spacing: [f32; 3],
+}
+
+/// A 3x4 voxel-to-world matrix in LPS+ terms (x left, y posterior), from
+/// one in RAS+ terms, or back: the x and y rows change sign.
+pub fn ras_to_lps(m: &[[f64; 4]; 3]) -> [[f64; 4]; 3] {
+    [m[0].map(|v| -v), m[1].map(|v| -v), m[2]]
+}
+
+/// Finds the permutation and flips that bring the file's axes closest to
+/// LPS+; `affine` maps voxel (i, j, k) to RAS+ world (mm), rows of a 3x4
+/// matrix.
+pub fn orientation(affine: &[[f64; 4]; 3]) -> Result<Orientation> {
+    let col = |i: usize| [affine[0][i], affine[1][i], affine[2][i]];
+    let mut spacing = [0f32; 3];
+    let mut unit = [[0f64; 3]; 3];
+    for i in 0..3 {
+        let c = col(i);
+        let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+        if !(n.is_finite() && n > 0.0) {
+            bail!("voxel axis {i} has zero length in the voxel-to-world transform");
+        }
+        spacing[i] = n as f32;
+        unit[i] = c.map(|v| v / n);
+    }
+    check_spacing(spacing)?;
+    let mut axis = [usize::MAX; 3];
+    let mut flip = [false; 3];
+    let mut used_world = [false; 3];
+    for _ in 0..3 {
+        let mut best = (0usize, 0usize, -1.0f64);
+        for (i, u) in unit.iter().enumerate() {
+            if axis[i] != usize::MAX {
+                continue;
+            }
+            for (j, &uj) in u.iter().enumerate() {
+                if !used_world[j] && uj.abs() > best.2 {
+                    best = (i, j, uj.abs());
+                }
+            }
+        }
+        let (i, j, _) = best;
+        axis[i] = j;
+        used_world[j] = true;
+        // RAS+ world to LPS+: x and y change sign.
+        let lps_sign = if j < 2 { -unit[i][j] } else { unit[i][j] };
+        flip[i] = lps_sign < 0.0;
+    }
+    Ok(Orientation { axis, flip, spacing })
+}
+
+/// Reorders `samples` (file order, `sides` voxels per axis, first axis
+/// fastest) into LPS+ order by the transform `affine_ras` (voxel to RAS+
+/// mm). Returns the dimensions, voxel size and samples of the result.
+pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3]) -> Result<(Dims, [f32; 3], Samples)> {
+    if affine_ras.iter().flatten().any(|v| !v.is_finite()) {
+        bail!("the voxel-to-world transform is not finite");
+    }
+    let o = orientation(affine_ras)?;
+    let mut out = [0usize; 3];
+    let mut spacing = [0f32; 3];
+    for i in 0..3 {
+        out[o.axis[i]] = sides[i];
+        spacing[o.axis[i]] = o.spacing[i];
+    }
+    let dims = Dims::new(out[0], out[1], out[2]);
+    debug_assert_eq!(dims.len(), samples.len());
+    let identity = o.axis == [0, 1, 2] && o.flip == [false; 3];
+    let samples = if identity { samples } else { samples.gather(dims.len(), reorder(sides, &o, dims)) };
+    Ok((dims, spacing, samples))
+}
+
+/// Maps each output voxel (LPS+ order) to the index of its input voxel.
+fn reorder(in_dims: [usize; 3], o: &Orientation, out: Dims) -> impl Fn(usize) -> usize {
+    // Input stride along each output axis, and the input offset of output 0.
+    let in_stride = [1, in_dims[0], in_dims[0] * in_dims[1]];
+    let mut stride = [0isize; 3];
+    let mut base = 0isize;
+    for i in 0..3 {
+        let s = in_stride[i] as isize;
+        if o.flip[i] {
+            stride[o.axis[i]] = -s;
+            base += (in_dims[i] as isize - 1) * s;
+        } else {
+            stride[o.axis[i]] = s;
+        }
+    }
+    move |i| {
+        let (x, y, z) = ((i % out.nx) as isize, ((i / out.nx) % out.ny) as isize, (i / (out.nx * out.ny)) as isize);
+        (base + x * stride[0] + y * stride[1] + z * stride[2]) as usize
+    }
+}
+
+/// Element types of raw voxel data, as the readers name them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Element {
+    U8,
+    I8,
+    U16,
+    I16,
+    U32,
+    I32,
+    U64,
+    I64,
+    F32,
+    F64,
+}
+
+impl Element {
+    pub fn bytes(self) -> u64 {
+        match self {
+            Element::U8 | Element::I8 => 1,
+            Element::U16 | Element::I16 => 2,
+            Element::U32 | Element::I32 | Element::F32 => 4,
+            Element::U64 | Element::I64 | Element::F64 => 8,
+        }
+    }
+}
+
+/// Decodes raw voxel bytes (a whole number of elements) into samples.
+/// int8 widens to int16, uint32 and the 64-bit integers narrow to int32
+/// (values outside its range are refused), float64 narrows to float32.
+pub fn decode(raw: &[u8], ty: Element, big_endian: bool) -> Result<Samples> {
+    macro_rules! conv {
+        ($t:ty, $n:expr) => {
+            raw.chunks_exact($n).map(|c| {
+                let a: [u8; $n] = c.try_into().unwrap();
+                if big_endian {
+                    <$t>::from_be_bytes(a)
+                } else {
+                    <$t>::from_le_bytes(a)
+                }
+            })
+        };
+    }
+    fn narrow<T: Copy + TryInto<i32> + std::fmt::Display>(v: impl Iterator<Item = T>, name: &str) -> Result<Samples> {
+        let mut out = Vec::with_capacity(v.size_hint().0);
+        for x in v {
+            match x.try_into() {
+                Ok(y) => out.push(y),
+                Err(_) => bail!("{name} value {x} is outside the supported range of int32"),
+            }
+        }
+        Ok(Samples::I32(out))
+    }
+    Ok(match ty {
+        Element::U8 => Samples::U8(raw.to_vec()),
+        Element::I8 => Samples::I16(raw.iter().map(|&b| b as i8 as i16).collect()),
+        Element::I16 => Samples::I16(conv!(i16, 2).collect()),
+        Element::U16 => Samples::U16(conv!(u16, 2).collect()),
+        Element::I32 => Samples::I32(conv!(i32, 4).collect()),
+        Element::U32 => narrow(conv!(u32, 4), "uint32")?,
+        Element::I64 => narrow(conv!(i64, 8), "int64")?,
+        Element::U64 => narrow(conv!(u64, 8), "uint64")?,
+        Element::F32 => Samples::F32(conv!(f32, 4).collect()),
+        Element::F64 => Samples::F32(conv!(f64, 8).map(|x| x as f32).collect()),
+    })
+}
