@@ -1,6 +1,9 @@
-//! Colour tables: ITK-SNAP label descriptions (`IDX R G B A VIS MSH "LABEL"`)
-//! and MRIcron `.lut` files (256 red, 256 green, 256 blue bytes), whose names
-//! come from the `.txt` beside them (`index name code` per line).
+//! Colour tables: ITK-SNAP label descriptions (`IDX R G B A VIS MSH "LABEL"`),
+//! MRIcron `.lut` files (256 red, 256 green, 256 blue bytes), whose names
+//! come from the `.txt` beside them (`index name code` per line), and the
+//! `index name R G B A` tables of FreeSurfer (`FreeSurferColorLUT.txt`,
+//! where A is transparency) and 3D Slicer (`.ctbl`, `.txt`, where A is
+//! opacity).
 
 use anyhow::{bail, Context, Result};
 use std::path::Path;
@@ -18,8 +21,10 @@ pub struct LabelEntry {
 /// Largest colour-table file read (far beyond 65,536 labels of text).
 const MAX_TABLE_BYTES: u64 = 16 << 20;
 
-/// Reads a colour table, choosing the format by extension (`.lut` is
-/// MRIcron, anything else ITK-SNAP). Errors name the file.
+/// Reads a colour table: `.lut` is MRIcron; otherwise a file whose first
+/// entry has a quoted name is ITK-SNAP, and one of `index name R G B A`
+/// lines is a FreeSurfer or Slicer table (see [`lut_kind`]). Errors name
+/// the file.
 pub fn read_color_table(path: &Path) -> Result<Vec<LabelEntry>> {
     let run = || -> Result<Vec<LabelEntry>> {
         let len = std::fs::metadata(path).context("cannot open")?.len();
@@ -35,7 +40,12 @@ pub fn read_color_table(path: &Path) -> Result<Vec<LabelEntry>> {
             };
             parse_mricron_lut(&bytes, &names)
         } else {
-            parse_itksnap(&String::from_utf8_lossy(&bytes))
+            let text = String::from_utf8_lossy(&bytes);
+            let file_name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+            match lut_kind(&file_name, &text) {
+                Some(kind) => parse_lut(&text, kind),
+                None => parse_itksnap(&text),
+            }
         }
     };
     run().with_context(|| format!("{}", path.display()))
@@ -111,4 +121,79 @@ pub fn parse_mricron_lut(bytes: &[u8], names: &[(u32, String)]) -> Result<Vec<La
             visible: true,
         })
         .collect())
+}
+
+/// What the fourth number of an `index name R G B A` table means.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LutKind {
+    /// FreeSurfer: transparency (0 is opaque; alpha = 255 - A).
+    FreeSurfer,
+    /// 3D Slicer: opacity (alpha = A).
+    Slicer,
+}
+
+/// Tells `index name R G B A` tables from ITK-SNAP files (`None`), and
+/// FreeSurfer from Slicer: a `.ctbl` or a "Color table file" comment is
+/// Slicer, "FreeSurfer" in the name or comments is FreeSurfer, otherwise
+/// the table is Slicer when most entries have A of 128 or more (Slicer's
+/// opaque 255) and FreeSurfer when most have less (its opaque 0).
+pub fn lut_kind(file_name: &str, text: &str) -> Option<LutKind> {
+    let entries: Vec<Vec<&str>> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    let first = entries.first()?;
+    let lut_like = first.len() >= 5 && !first.iter().any(|f| f.contains('"')) && first[1].parse::<f64>().is_err();
+    if !lut_like && !file_name.ends_with(".ctbl") {
+        return None;
+    }
+    let comments = text.lines().filter(|l| l.trim_start().starts_with('#')).take(20).collect::<Vec<_>>().join(" ");
+    if file_name.ends_with(".ctbl") || comments.contains("Color table file") {
+        return Some(LutKind::Slicer);
+    }
+    if file_name.contains("freesurfer") || comments.to_lowercase().contains("freesurfer") {
+        return Some(LutKind::FreeSurfer);
+    }
+    let high = entries.iter().filter(|e| e.get(5).and_then(|a| a.parse::<f64>().ok()).is_some_and(|a| a >= 128.0));
+    Some(if high.count() * 2 > entries.len() { LutKind::Slicer } else { LutKind::FreeSurfer })
+}
+
+/// Parses `index name R G B A` lines (FreeSurfer or Slicer). A label whose
+/// alpha is 0 starts hidden.
+pub fn parse_lut(text: &str, kind: LutKind) -> Result<Vec<LabelEntry>> {
+    let mut out = Vec::new();
+    for (lineno, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let bad = |what: &str| {
+            anyhow::anyhow!("line {}: {what} in {:?}", lineno + 1, line.chars().take(80).collect::<String>())
+        };
+        let f: Vec<&str> = line.split_whitespace().collect();
+        if f.len() < 5 {
+            return Err(bad("expected index name R G B A"));
+        }
+        let label: u32 = f[0].parse().map_err(|_| bad("bad label index"))?;
+        if label > u16::MAX as u32 {
+            return Err(bad("label index over 65535"));
+        }
+        let byte = |s: &str, what: &str| -> Result<u8> {
+            match s.parse::<i64>() {
+                Ok(v) if (0..=255).contains(&v) => Ok(v as u8),
+                _ => Err(bad(&format!("{what} is not a number in 0..255"))),
+            }
+        };
+        let color = [byte(f[2], "red")?, byte(f[3], "green")?, byte(f[4], "blue")?];
+        let a = match f.get(5) {
+            Some(a) => byte(a, "alpha")?,
+            None if kind == LutKind::FreeSurfer => 0,
+            None => 255,
+        };
+        let alpha = if kind == LutKind::FreeSurfer { 255 - a } else { a };
+        out.push(LabelEntry { label, name: Some(f[1].to_string()), color: Some(color), visible: alpha > 0 });
+    }
+    Ok(out)
 }
