@@ -87,6 +87,9 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     println!("box:         {:.1} x {:.1} x {:.1} mm", d.nx as f32 * s[0], d.ny as f32 * s[1], d.nz as f32 * s[2]);
     println!("data type:   {}", vol.samples.type_name());
     println!("value range: {lo} .. {hi}");
+    if vol.meta.label_map {
+        println!("kind:        label map (the file says so)");
+    }
     match LabelVolume::from_volume(&vol) {
         Ok(lv) => {
             let stats = lv.stats();
@@ -94,9 +97,16 @@ pub fn info(args: &InfoArgs) -> Result<()> {
             if present.len() > 1000 {
                 println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
             } else {
-                println!("labels:      {} (label: voxels)", present.len());
+                println!("labels:      {} (label, name from the file, voxels)", present.len());
+                let name = |l: usize| {
+                    vol.meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.as_deref())
+                };
+                let width = present.iter().filter_map(|(l, _)| name(*l)).map(|n| n.chars().count()).max();
                 for (l, s) in present {
-                    println!("  {l:>6}: {}", s.count);
+                    match width {
+                        Some(w) => println!("  {l:>6} {:<w$}  {} voxels", name(l).unwrap_or("-"), s.count),
+                        None => println!("  {l:>6}  {} voxels", s.count),
+                    }
                 }
             }
         }

@@ -164,8 +164,8 @@ fn threshold_scene_and_info() {
     assert!(stdout.contains("24 x 24 x 24"), "{stdout}");
     assert!(stdout.contains("1 x 1 x 2 mm"), "{stdout}");
     assert!(stdout.contains("uint8"), "{stdout}");
-    assert!(stdout.contains(&format!("{:>6}: {}", 1, 8 * 16 * 16)), "{stdout}");
-    assert!(stdout.contains(&format!("{:>6}: {}", 2, 6 * 16 * 16)), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6}  {} voxels", 1, 8 * 16 * 16)), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6}  {} voxels", 2, 6 * 16 * 16)), "{stdout}");
 }
 
 fn assert_clean_error(args: &[&str], needles: &[&str]) {
