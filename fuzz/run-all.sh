@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Runs every fuzz target for SECONDS (default 620) one after another, each
 # seeded from seeds/, and writes a summary line per target to logs/summary.
-# Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
+# TARGETS="nrrd mgz" picks some. Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
 set -u
 cd "$(dirname "$0")"
 secs=${1:-620}
 mkdir -p logs corpus
-for t in scn scn_gz nifti nifti_gz colors; do
+for t in ${TARGETS:-scn scn_gz nifti nifti_gz colors nrrd metaimage mgz label_xml}; do
   seeds=seeds/${t%_gz}
   mkdir -p corpus/$t
   cp -n $seeds/* corpus/$t/ 2>/dev/null
