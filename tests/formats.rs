@@ -4,6 +4,9 @@
 //! read to what the NIfTI-1 reader makes of them (voxels, LPS+ order,
 //! spacing). The real atlas re-saved in each format renders to the same ids.
 
+// Per-axis loops over rows and columns index several arrays at once.
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 use common::{data_dir, gzip};
 use std::io::Write;
