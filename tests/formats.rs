@@ -381,6 +381,10 @@ fn nrrd_detached_and_without_space() {
     let lps = [[-0.5, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 2.0, 0.0]];
     assert_same(&got, &reference(sides, &vals, &lps), "no space");
     assert_eq!(got.samples.to_f32(), vals.iter().map(|&v| v as f32).collect::<Vec<_>>(), "LPS axes stay as stored");
+    // CRLF line ends, and data at the end of the file (byte skip -1).
+    let mut b = b"NRRD0004\r\ntype: uchar\r\ndimension: 3\r\nsizes: 4 5 6\r\nspacings: 0.5 1 2\r\nencoding: raw\r\nbyte skip: -1\r\n\r\nJUNK".to_vec();
+    b.extend(Ty::U8.encode(&vals, false));
+    assert_same(&read_volume_bytes(&b, Format::Nrrd, &limits()).unwrap(), &reference(sides, &vals, &lps), "CRLF");
 }
 
 #[test]

@@ -4,7 +4,8 @@
 //! Encodings `raw` and `gzip`, either byte order, every integer type and
 //! float/double. `space`, `space directions` (else `spacings`) give the
 //! voxel-to-world transform, which [`super::orient`] turns into LPS+ order;
-//! without `space` the axes are taken as LPS (as ITK does). A 4D volume
+//! without `space` the axes are taken as LPS (as ITK does), and so are the
+//! `3D-right-handed` and `scanner-xyz` spaces. A 4D volume
 //! whose extra axis is a list (`kinds`, or a `none` space direction) holds
 //! layers of labels: each (layer, label value) pair becomes one object, and
 //! the `SegmentN_*` keys of a Slicer segmentation name and colour them.
@@ -53,8 +54,9 @@ pub struct Header {
     pub len: u64,
 }
 
-/// Reads one header line (without its `\n` or `\r\n`); `None` at the end.
-fn read_line<R: BufRead>(r: &mut R) -> Result<Option<String>> {
+/// Reads one header line (without its `\n` or `\r\n`) and the bytes it
+/// took; `None` at the end.
+fn read_line<R: BufRead>(r: &mut R) -> Result<Option<(String, u64)>> {
     let mut buf = Vec::new();
     r.take(MAX_LINE).read_until(b'\n', &mut buf).context("cannot read the NRRD header")?;
     if buf.is_empty() {
@@ -63,11 +65,10 @@ fn read_line<R: BufRead>(r: &mut R) -> Result<Option<String>> {
     if buf.last() != Some(&b'\n') && buf.len() as u64 >= MAX_LINE {
         bail!("bad NRRD header: a line is longer than {MAX_LINE} bytes");
     }
-    let len = buf.len();
+    let len = buf.len() as u64;
     let mut s = String::from_utf8(buf).map_err(|_| anyhow::anyhow!("bad NRRD header: a line is not text"))?;
     s.truncate(s.trim_end_matches(['\n', '\r']).len());
-    let _ = len;
-    Ok(Some(s))
+    Ok(Some((s, len)))
 }
 
 fn element(name: &str) -> Result<Element> {
@@ -128,15 +129,14 @@ fn vectors(field: &str, v: &str) -> Result<Vec<Option<[f64; 3]>>> {
 
 /// Parses and validates the header, leaving `r` at the first data byte.
 pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header> {
-    let magic = read_line(r)?.unwrap_or_default();
+    let (magic, mut len) = read_line(r)?.unwrap_or_default();
     if !(magic.starts_with("NRRD") && magic.len() == 8 && magic[4..].bytes().all(|b| b.is_ascii_digit())) {
         bail!("not a NRRD file: it does not start with \"NRRD000N\"");
     }
-    let mut len = magic.len() as u64 + 1;
     let mut fields: BTreeMap<String, String> = BTreeMap::new();
     let mut keyvals = BTreeMap::new();
-    while let Some(line) = read_line(r)? {
-        len += line.len() as u64 + 1;
+    while let Some((line, n)) = read_line(r)? {
+        len += n;
         if len > MAX_HEADER {
             bail!("bad NRRD header: longer than {MAX_HEADER} bytes");
         }
