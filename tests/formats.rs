@@ -983,3 +983,19 @@ fn formats_are_chosen_by_extension() {
     let e = err_of(Format::from_path(Path::new("a.dcm")));
     assert!(e.contains(".nrrd") && e.contains(".mgz") && e.contains(".mha"), "{e}");
 }
+
+#[test]
+fn a_layer_axis_last_without_segment_keys_still_merges() {
+    // Two 3 x 2 x 2 layers stacked along the 4th axis (no kinds, no space):
+    // layer 0 holds value 5, layer 1 values 1 and 5.
+    let l0: Vec<u8> = (0..12).map(|i| if i < 4 { 5 } else { 0 }).collect();
+    let l1: Vec<u8> = (0..12).map(|i| [0, 0, 0, 0, 1, 1, 5, 5, 0, 0, 0, 1][i]).collect();
+    let mut b = b"NRRD0005\ntype: uint8\ndimension: 4\nsizes: 3 2 2 2\nencoding: raw\n\n".to_vec();
+    b.extend(&l0);
+    b.extend(&l1);
+    let v = read_volume_bytes(&b, Format::Nrrd, &limits()).unwrap();
+    // (0,5) -> 1, (1,1) -> 2, (1,5) -> 3.
+    let want: Vec<f32> = vec![1., 1., 1., 1., 2., 2., 3., 3., 0., 0., 0., 2.];
+    assert_eq!(v.samples.to_f32(), want);
+    assert!(v.meta.warnings.is_empty() && v.meta.label_map);
+}
