@@ -158,18 +158,27 @@ fn fuzz_regression_inputs_do_not_panic() {
         ("nifti", vec![Format::Nifti { gzip: false }]),
         ("nifti_gz", vec![Format::Nifti { gzip: true }]),
         ("colors", vec![]),
+        ("nrrd", vec![Format::Nrrd]),
+        ("metaimage", vec![Format::MetaImage]),
+        ("mgz", vec![Format::Mgh { gzip: true }]),
+        ("label_xml", vec![]),
     ] {
         let Ok(entries) = std::fs::read_dir(root.join(dir)) else { continue };
         for e in entries {
             let bytes = std::fs::read(e.unwrap().path()).unwrap();
             for &f in &formats {
                 // The gz targets' first byte picks the mode (see fuzz/).
-                let input = match (f, bytes.split_first()) {
+                let (input, f) = match (f, bytes.split_first()) {
+                    (Format::Mgh { .. }, Some((&m, rest))) => match m % 3 {
+                        0 => (rest.to_vec(), Format::Mgh { gzip: false }),
+                        1 => (common::gzip(rest), f),
+                        _ => (rest.to_vec(), f),
+                    },
                     (Format::Scn { gzip: true } | Format::Nifti { gzip: true }, Some((&m, rest))) if m & 1 == 1 => {
-                        common::gzip(rest)
+                        (common::gzip(rest), f)
                     }
-                    (Format::Scn { gzip: true } | Format::Nifti { gzip: true }, Some((_, rest))) => rest.to_vec(),
-                    _ => bytes.clone(),
+                    (Format::Scn { gzip: true } | Format::Nifti { gzip: true }, Some((_, rest))) => (rest.to_vec(), f),
+                    _ => (bytes.clone(), f),
                 };
                 if let Ok(v) = read_volume_bytes(&input, f, &limits) {
                     assert_eq!(v.dims.len(), v.samples.len());
@@ -178,15 +187,26 @@ fn fuzz_regression_inputs_do_not_panic() {
                     }
                 }
             }
+            let text = String::from_utf8_lossy(&bytes);
             if dir == "colors" {
-                let text = String::from_utf8_lossy(&bytes);
-                let _ = surfcast::io::colors::parse_itksnap(&text);
-                let _ = surfcast::io::colors::parse_mricron_lut(&bytes, &surfcast::io::colors::parse_names(&text));
+                use surfcast::io::colors;
+                let _ = colors::parse_itksnap(&text);
+                let _ = colors::parse_mricron_lut(&bytes, &colors::parse_names(&text));
+                let _ = colors::lut_kind("table.txt", &text);
+                let _ = colors::parse_lut(&text, colors::LutKind::FreeSurfer);
+                let _ = colors::parse_lut(&text, colors::LutKind::Slicer);
+            }
+            if dir == "label_xml" {
+                let _ = surfcast::io::label_xml::parse(&text);
             }
             n += 1;
         }
     }
     assert!(n >= 10, "the fuzz regression inputs are missing ({n})");
+    for dir in ["nrrd", "metaimage", "mgz", "label_xml"] {
+        let files = std::fs::read_dir(root.join(dir)).map(|d| d.count()).unwrap_or(0);
+        assert!(files >= 5, "tests/fuzz-cases/{dir} is missing or nearly empty ({files} files)");
+    }
 }
 
 #[test]
