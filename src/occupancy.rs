@@ -15,7 +15,9 @@
 //! the voxels `c - 1` and `c` as corners, so a block of cells may hold the
 //! surface when the block of voxels at the same index, or the one before it
 //! on any axis, holds a visible object. In smooth mode the jump cubes are
-//! built over those blocks of cells instead.
+//! built over blocks of cells instead: exactly, from the smooth field's
+//! marks of the cells with a visible corner ([`Occupancy::update_cells`]),
+//! or conservatively from those blocks of voxels ([`Occupancy::update`]).
 
 use crate::labels::{LabelStats, LabelVolume};
 use crate::surface::SurfaceMode;
