@@ -188,13 +188,16 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
         }
     });
     // Passes y and z: windowed minimum of masked partial distances.
-    let pass = |src: &[f32], stride: usize, n: usize, step: f32, out: &mut [f32]| {
+    // `along_z`: the pass runs along z (else y); the stride alone cannot
+    // tell them apart when ny is 1.
+    let pass = |src: &[f32], along_z: bool, n: usize, step: f32, out: &mut [f32]| {
+        let stride = if along_z { nx * ny } else { nx };
         let k_max = ((cap / step).ceil() as i64).min(n as i64);
         let plane = nx * ny;
         out.par_chunks_mut(plane).enumerate().for_each(|(z, out_plane)| {
             for y in 0..ny {
                 let row_at = z * plane + y * nx;
-                let pos = if stride == nx { y } else { z } as i64;
+                let pos = if along_z { z } else { y } as i64;
                 let out_row = &mut out_plane[y * nx..(y + 1) * nx];
                 out_row.copy_from_slice(&src[row_at..row_at + nx]);
                 let here = &lab[row_at..row_at + nx];
@@ -226,8 +229,8 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
         });
     };
     let mut h = vec![0f32; d.len()];
-    pass(&g, nx, ny, spacing[1], &mut h);
-    pass(&h, nx * ny, nz, spacing[2], &mut g);
+    pass(&g, false, ny, spacing[1], &mut h);
+    pass(&h, true, nz, spacing[2], &mut g);
     g
 }
 

@@ -53,3 +53,30 @@ fn every_border_voxel_of_the_ct_points_out() {
         assert_eq!(bad, 0, "{method}: {bad} border voxels lack an outward unit normal");
     }
 }
+
+/// Volumes one voxel thick along an axis (a single slice, a single row)
+/// get outward normals and render in both surface modes.
+#[test]
+fn flat_volumes_get_normals_and_render() {
+    for n in [[1usize, 9, 7], [9, 1, 7], [9, 7, 1], [1, 1, 5]] {
+        let lv = phantom(n, [1.0; 3], |x, y, z| 1 + ((x + y + z) as u16) % 2);
+        for method in [NormalMethod::Object, NormalMethod::Scene] {
+            let intensity = Some(lv.labels.iter().map(|&l| l as f32 * 100.0).collect());
+            let mut scene = scene_of(lv.clone(), method, intensity);
+            let (border, bad) = count_inward_normals(&scene);
+            assert!(border > 0);
+            assert_eq!(bad, 0, "{n:?} {method}: {bad} of {border} border voxels lack an outward normal");
+            for mode in [surfcast::surface::SurfaceMode::Voxel, surfcast::surface::SurfaceMode::Smooth] {
+                scene.set_surface(surfcast::surface::SurfaceOptions { mode, ..Default::default() });
+                let p = surfcast::view::RenderParams {
+                    tilt_deg: 30.0,
+                    spin_deg: 40.0,
+                    size: Some(48),
+                    ..Default::default()
+                };
+                let f = surfcast::cpu_render::render(&scene, &p, true);
+                assert!(f.ids.iter().any(|&l| l != 0), "{n:?} {method} {mode}: nothing drawn");
+            }
+        }
+    }
+}
