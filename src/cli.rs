@@ -176,6 +176,12 @@ pub struct RenderArgs {
     /// Require the GPU (no fallback to the CPU renderer).
     #[arg(long)]
     pub gpu: bool,
+    /// Print nothing on success (errors still go to stderr).
+    #[arg(short, long, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// Print the time of each stage on stderr.
+    #[arg(short, long)]
+    pub verbose: bool,
 }
 
 #[derive(Args, Debug)]

@@ -1,5 +1,5 @@
 //! What the subcommands do: `render`, `info` and (in [`crate::bench`])
-//! `bench`. Each prints its stage times on stderr.
+//! `bench`. `render` prints one line on success, its stage times with `-v`.
 
 use crate::cli::{InfoArgs, RenderArgs};
 use crate::cpu_render;
@@ -25,6 +25,7 @@ pub fn render_frame(
     params: &RenderParams,
     cpu: bool,
     require_gpu: bool,
+    warn: bool,
     mut report: impl FnMut(&str, Duration),
 ) -> Result<Frame> {
     let mut sw = Stopwatch::start();
@@ -43,7 +44,9 @@ pub fn render_frame(
         match gpu() {
             Ok(frame) => return Ok(frame),
             Err(e) if !require_gpu => {
-                eprintln!("surfcast: warning: {e:#}; falling back to the CPU renderer");
+                if warn {
+                    eprintln!("surfcast: warning: {e:#}; falling back to the CPU renderer");
+                }
                 sw.lap();
             }
             Err(e) => return Err(e),
@@ -54,12 +57,19 @@ pub fn render_frame(
     Ok(frame)
 }
 
+/// `render`: one line on success (`-q` none), the stage times with `-v`.
 pub fn render(args: &RenderArgs) -> Result<()> {
     let total = Stopwatch::start();
     let opts = args.input.options();
+    let verbose = args.verbose;
+    let report = |stage: &str, d: Duration| {
+        if verbose {
+            report(stage, d)
+        }
+    };
     let scene = load_scene(&opts, report)?;
     let params = args.view.params();
-    let mut frame = render_frame(&scene, &params, args.cpu, args.gpu, report)?;
+    let mut frame = render_frame(&scene, &params, args.cpu, args.gpu, !args.quiet, report)?;
     let mut sw = Stopwatch::start();
     if params.normalize {
         frame.normalize();
@@ -70,8 +80,17 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     }
     report("write", sw.lap());
     let mut total = total;
-    report("total", total.lap());
-    eprintln!("wrote {} ({} x {})", args.output.display(), frame.width, frame.height);
+    let seconds = total.lap();
+    report("total", seconds);
+    if !args.quiet {
+        eprintln!(
+            "wrote {} ({} x {}) in {:.2} s",
+            args.output.display(),
+            frame.width,
+            frame.height,
+            seconds.as_secs_f64()
+        );
+    }
     Ok(())
 }
 

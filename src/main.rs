@@ -2,6 +2,13 @@ use clap::Parser;
 use surfcast::cli::{Cli, Command};
 
 fn main() {
+    // Rust ignores SIGPIPE, so a closed stdout (`surfcast info | head`)
+    // would make the next print panic; like other command-line tools,
+    // surfcast ends quietly instead (status 141 in the shell).
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Render(a) => surfcast::commands::render(a),

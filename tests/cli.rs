@@ -66,6 +66,7 @@ fn render_writes_png_and_ids_with_negative_angles() {
         "--ids",
         ids.to_str().unwrap(),
         "--cpu",
+        "-v",
     ]);
     assert_eq!(code, 0, "{err}");
     // Smooth surfaces (the default) make a field instead of voxel normals.
@@ -250,4 +251,59 @@ fn per_label_colours_from_the_command_line() {
         &["render", &labels, "--color", "9=ff0000", "-o", out.to_str().unwrap()],
         &["label 9 is not present"],
     );
+}
+
+#[test]
+fn render_says_one_line_by_default_nothing_with_q_and_the_stages_with_v() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let out = dir.path().join("o.png");
+    let o = out.to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["render", labels.as_str(), "--size", "48", "--cpu", "-o", o];
+        args.extend_from_slice(extra);
+        let (code, stdout, err) = surfcast(&args);
+        assert_eq!(code, 0, "{err}");
+        assert!(stdout.is_empty(), "render printed on stdout: {stdout}");
+        err
+    };
+    let default = run(&[]);
+    let lines: Vec<&str> = default.lines().collect();
+    assert_eq!(lines.len(), 1, "{default}");
+    assert!(lines[0].starts_with(&format!("wrote {o} (48 x 48) in ")) && lines[0].ends_with(" s"), "{default}");
+    assert_eq!(run(&["-q"]), "");
+    let verbose = run(&["-v"]);
+    for stage in ["read", "smooth field", "render (CPU)", "write", "total", "wrote"] {
+        assert!(verbose.contains(stage), "stage {stage} missing from: {verbose}");
+    }
+    let (code, _, err) = surfcast(&["render", &labels, "-q", "-v", "-o", o]);
+    assert_ne!(code, 0, "-q and -v together should be refused: {err}");
+}
+
+#[test]
+fn info_into_a_reader_that_stops_early_ends_quietly() {
+    // A label map with 6000 labels, so that info prints more than a pipe
+    // holds (64 KiB) and must meet the closed end.
+    let dir = tempfile::tempdir().unwrap();
+    let d = Dims::new(40, 40, 40);
+    let labels: Vec<u16> = (0..d.len()).map(|i| (i % 6000) as u16).collect();
+    let p = dir.path().join("many.scn");
+    scn::write(std::fs::File::create(&p).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(labels))).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_surfcast"))
+        .args(["info", p.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read one line, then close the pipe, as `| head -1` does.
+    let mut stdout = child.stdout.take().unwrap();
+    let mut first = [0u8; 16];
+    std::io::Read::read_exact(&mut stdout, &mut first).unwrap();
+    drop(stdout);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "info panicked on a closed pipe: {err}");
+    use std::os::unix::process::ExitStatusExt;
+    let quiet = out.status.code() == Some(0) || out.status.signal() == Some(13);
+    assert!(quiet, "info ended with {:?}", out.status);
 }
