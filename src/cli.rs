@@ -2,6 +2,7 @@
 //! input options and one set of view options that map onto
 //! [`InputOptions`] and [`RenderParams`].
 
+use crate::objects::LabelRef;
 use crate::scene::InputOptions;
 use crate::surface::{SurfaceMode, SurfaceOptions, DEFAULT_SMOOTH_MM};
 use crate::view::{RenderParams, Shading};
@@ -42,12 +43,12 @@ pub struct InputArgs {
     /// Normal estimation: object (distance transform) or scene (intensity gradient).
     #[arg(long, default_value = "object", value_name = "object|scene")]
     pub normals: crate::normals::NormalMethod,
-    /// Hide these labels.
+    /// Hide these labels (numbers or names).
     #[arg(long, value_name = "L,...", value_parser = parse_labels)]
-    pub hide: Option<List<u16>>,
-    /// Show only these labels.
+    pub hide: Option<List<LabelRef>>,
+    /// Show only these labels (numbers or names).
     #[arg(long, value_name = "L,...", value_parser = parse_labels)]
-    pub show: Option<List<u16>>,
+    pub show: Option<List<LabelRef>>,
     /// Names and colours: ITK-SNAP label description, or MRIcron .lut (names from the .txt beside it).
     #[arg(long, value_name = "FILE")]
     pub colors: Option<PathBuf>,
@@ -87,7 +88,7 @@ fn parse_color(s: &str) -> Result<(u16, [u8; 3]), String> {
     crate::objects::parse_color_assignment(s).map_err(|e| e.to_string())
 }
 
-fn parse_labels(s: &str) -> Result<List<u16>, String> {
+fn parse_labels(s: &str) -> Result<List<LabelRef>, String> {
     crate::objects::parse_label_list(s).map(List).map_err(|e| e.to_string())
 }
 

@@ -152,11 +152,84 @@ impl ObjectTable {
     }
 }
 
-/// Parses `L[,L...]` label lists.
-pub fn parse_label_list(text: &str) -> anyhow::Result<Vec<u16>> {
+/// A label as the command line names it: by number or by name.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum LabelRef {
+    Number(u16),
+    Name(String),
+}
+
+impl std::fmt::Display for LabelRef {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LabelRef::Number(l) => write!(f, "{l}"),
+            LabelRef::Name(n) => f.write_str(n),
+        }
+    }
+}
+
+/// Parses `L[,L...]` label lists: numbers, or names (`Hippocampus_L`).
+pub fn parse_label_list(text: &str) -> anyhow::Result<Vec<LabelRef>> {
     text.split(',')
-        .map(|t| t.trim().parse::<u16>().map_err(|_| anyhow::anyhow!("{t:?} is not a label (0..65535)")))
+        .map(|t| {
+            let t = t.trim();
+            if t.is_empty() {
+                anyhow::bail!("an empty label in {text:?}");
+            }
+            Ok(match t.parse::<u16>() {
+                Ok(l) => LabelRef::Number(l),
+                Err(_) if t.chars().all(|c| c.is_ascii_digit()) => anyhow::bail!("{t:?} is not a label (0..65535)"),
+                Err(_) => LabelRef::Name(t.to_string()),
+            })
+        })
         .collect()
+}
+
+impl ObjectTable {
+    /// The label a command-line reference means among the objects present:
+    /// a number, or a name (exact, else the one name equal but for case).
+    /// An unknown name's error suggests the nearest names.
+    pub fn resolve(&self, r: &LabelRef) -> anyhow::Result<u16> {
+        match r {
+            LabelRef::Number(l) => match self.get(*l) {
+                Some(o) if o.voxels > 0 && *l > 0 => Ok(*l),
+                _ => anyhow::bail!("label {l} is not present"),
+            },
+            LabelRef::Name(name) => {
+                let present: Vec<&Object> = self.present().collect();
+                if let Some(o) = present.iter().find(|o| o.name == *name) {
+                    return Ok(o.label);
+                }
+                let folded: Vec<&&Object> = present.iter().filter(|o| o.name.eq_ignore_ascii_case(name)).collect();
+                if let [o] = folded.as_slice() {
+                    return Ok(o.label);
+                }
+                let mut near: Vec<(usize, &str)> = present
+                    .iter()
+                    .map(|o| (edit_distance(&o.name.to_lowercase(), &name.to_lowercase()), o.name.as_str()))
+                    .collect();
+                near.sort();
+                let names: Vec<&str> = near.iter().take(3).map(|n| n.1).collect();
+                anyhow::bail!("no label is named {name:?} (nearest: {})", names.join(", "))
+            }
+        }
+    }
+}
+
+/// Levenshtein distance, for suggesting names.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let here = row[j + 1];
+            row[j + 1] = (prev + (ca != cb) as usize).min(row[j] + 1).min(here + 1);
+            prev = here;
+        }
+    }
+    row[b.len()]
 }
 
 /// Parses `L=RRGGBB` (hex colour, `#` optional).

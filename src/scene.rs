@@ -5,7 +5,7 @@
 use crate::io::{colors::read_color_table, read_volume};
 use crate::labels::{LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
-use crate::objects::ObjectTable;
+use crate::objects::{LabelRef, ObjectTable};
 use crate::occupancy::Occupancy;
 use crate::surface::{self, SurfaceField, SurfaceMode, SurfaceOptions};
 use crate::trace::TraceData;
@@ -24,8 +24,9 @@ pub struct InputOptions {
     /// Make labels from the input's intensities.
     pub threshold: Option<Vec<f64>>,
     pub normals: NormalMethod,
-    pub hide: Vec<u16>,
-    pub show: Vec<u16>,
+    /// Labels to hide, and to show alone: numbers or names.
+    pub hide: Vec<LabelRef>,
+    pub show: Vec<LabelRef>,
     pub colors: Option<PathBuf>,
     /// Colours given label by label, applied after `colors`.
     pub color: Vec<(u16, [u8; 3])>,
@@ -121,15 +122,14 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
             _ => bail!("--color: label {l} is not present in {}", opts.input.display()),
         }
     }
-    for &l in opts.hide.iter().chain(&opts.show) {
-        if objects.get(l).is_none_or(|o| o.voxels == 0 || l == 0) {
-            bail!("label {l} is not present in {}", opts.input.display());
-        }
+    let resolve = |refs: &[LabelRef]| -> Result<Vec<u16>> {
+        refs.iter().map(|r| objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))).collect()
+    };
+    let (hide, show) = (resolve(&opts.hide)?, resolve(&opts.show)?);
+    if !show.is_empty() {
+        objects.show_only(&show);
     }
-    if !opts.show.is_empty() {
-        objects.show_only(&opts.show);
-    }
-    objects.hide(&opts.hide);
+    objects.hide(&hide);
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds })
 }
 

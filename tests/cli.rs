@@ -307,3 +307,43 @@ fn info_into_a_reader_that_stops_early_ends_quietly() {
     let quiet = out.status.code() == Some(0) || out.status.signal() == Some(13);
     assert!(quiet, "info ended with {:?}", out.status);
 }
+
+#[test]
+fn show_and_hide_take_names_and_suggest_the_nearest() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    // An ITK-SNAP label description naming the two cubes.
+    let table = dir.path().join("names.txt");
+    std::fs::write(&table, "1 200 50 50 1 1 1 \"Liver\"\n2 50 200 50 1 1 1 \"Spleen tip\"\n").unwrap();
+    let ids = dir.path().join("ids.png");
+    let out = dir.path().join("o.png");
+    let render = |extra: &[&str]| {
+        let mut args = vec!["render", labels.as_str(), "--colors", table.to_str().unwrap(), "--size", "48", "--cpu"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["-o", out.to_str().unwrap(), "--ids", ids.to_str().unwrap()]);
+        surfcast(&args)
+    };
+    let labels_drawn = || {
+        let mut v = read_ids(&ids).2;
+        v.sort();
+        v.dedup();
+        v
+    };
+    let (code, _, err) = render(&["--show", "Spleen tip"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(labels_drawn(), vec![0, 2]);
+    // Numbers and names mix; case does not matter when the name is unique.
+    let (code, _, err) = render(&["--hide", "liver"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(labels_drawn(), vec![0, 2]);
+    let (code, _, err) = render(&["--show", "1,Spleen tip"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(labels_drawn(), vec![0, 1, 2]);
+    let (code, _, err) = render(&["--show", "Livr"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("no label is named \"Livr\"") && err.contains("nearest: Liver"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let (code, _, err) = render(&["--hide", "7"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("label 7 is not present"), "{err}");
+}
