@@ -35,8 +35,11 @@ fn phantom_file(dir: &std::path::Path) -> std::path::PathBuf {
 /// A harness with the app loaded and the first frame rendered, or None
 /// (skipped) without a GPU outside CI.
 fn ready_harness(dir: &std::path::Path) -> Option<Harness<'static, ViewerApp>> {
+    ready_harness_with(InputOptions { input: phantom_file(dir), ..Default::default() })
+}
+
+fn ready_harness_with(input: InputOptions) -> Option<Harness<'static, ViewerApp>> {
     common::gpu()?;
-    let input = InputOptions { input: phantom_file(dir), ..Default::default() };
     let state = ViewerState::new(input, RenderParams::default());
     let mut h = Harness::builder()
         .with_size([1100.0, 700.0])
@@ -143,6 +146,24 @@ fn clicking_a_pixel_selects_its_object_and_shows_the_voxel() {
         assert_eq!(hover_label, label);
         let x_range = if label == 1 { 4..12 } else { 14..20 };
         assert!(x_range.contains(&voxel[0]) && voxel[2] == 4, "voxel {voxel:?} of label {label}: the near face z = 4");
+    }
+}
+
+#[test]
+fn the_cursor_line_names_the_object_under_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("names.txt");
+    std::fs::write(&table, "2 50 200 50 1 1 1 \"Spleen\"\n").unwrap();
+    let input = InputOptions { input: phantom_file(dir.path()), colors: Some(table), ..Default::default() };
+    let Some(mut h) = ready_harness_with(input) else { return };
+    let f = h.state().read_frame().unwrap();
+    for (label, shown) in [(2u16, "2 Spleen"), (1, "label 1")] {
+        let (u, v) = pixel_with_label(&f, label);
+        let pos = screen_pos(&h, u, v);
+        click(&mut h, pos);
+        let (_, voxel) = h.state().state.hover.expect("a voxel under the cursor");
+        let line = format!("under cursor: {shown} at voxel ({}, {}, {})", voxel[0], voxel[1], voxel[2]);
+        h.get_by_label(&line);
     }
 }
 

@@ -264,6 +264,7 @@ impl ViewerApp {
     }
 
     fn controls(&mut self, ui: &mut egui::Ui) {
+        let hover = self.hover_line();
         let s = &mut self.state;
         let before = s.params;
         ui.heading("View");
@@ -303,12 +304,7 @@ impl ViewerApp {
             Some(ms) => ui.label(format!("last frame: {ms:.1} ms")),
             None => ui.label("last frame: -"),
         };
-        match s.hover {
-            Some((label, v)) => {
-                ui.label(format!("under cursor: label {label} at voxel ({}, {}, {})", v[0], v[1], v[2]))
-            }
-            None => ui.label("under cursor: background"),
-        };
+        ui.label(hover);
         ui.separator();
         ui.horizontal(|ui| {
             let label = ui.label("PNG file");
@@ -336,6 +332,21 @@ impl ViewerApp {
         if surface != self.state.input.surface.mode {
             self.switch_surface(surface);
         }
+    }
+
+    /// What is under the cursor: `89 Temporal_Mid_L at voxel (x, y, z)`
+    /// where the label has a name, `label 89 at ...` where it has none.
+    fn hover_line(&self) -> String {
+        let Some((label, v)) = self.state.hover else { return "under cursor: background".into() };
+        let name = match &self.phase {
+            Phase::Ready(r) => r.scene.objects.get(label).map(|o| o.name.clone()),
+            _ => None,
+        };
+        let what = match name {
+            Some(n) if n != format!("label {label}") => format!("{label} {n}"),
+            _ => format!("label {label}"),
+        };
+        format!("under cursor: {what} at voxel ({}, {}, {})", v[0], v[1], v[2])
     }
 
     /// Smooth or voxel surfaces: the scene rebuilds its field and jump
