@@ -168,6 +168,43 @@ fn the_cursor_line_names_the_object_under_it() {
 }
 
 #[test]
+fn keys_turn_zoom_reset_hide_and_show() {
+    use surfcast::viewer::state::{KEY_BIG_STEP_DEG, KEY_STEP_DEG, KEY_ZOOM};
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness(dir.path()) else { return };
+    let before = h.state().read_frame().unwrap();
+    let p0 = h.state().state.params;
+    h.key_press(egui::Key::ArrowRight);
+    h.step();
+    h.step();
+    let p = h.state().state.params;
+    assert!((p.spin_deg - (p0.spin_deg + KEY_STEP_DEG)).abs() < 1e-4, "{p:?}");
+    assert!(h.state().read_frame().unwrap().rgba != before.rgba, "the image did not turn");
+    h.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowUp);
+    h.key_press(egui::Key::Plus);
+    h.step();
+    let p = h.state().state.params;
+    assert!((p.tilt_deg - (p0.tilt_deg + KEY_BIG_STEP_DEG)).abs() < 1e-4, "{p:?}");
+    assert!((p.zoom - p0.zoom * KEY_ZOOM).abs() < 1e-4, "{p:?}");
+    h.key_press(egui::Key::R);
+    h.step();
+    let p = h.state().state.params;
+    assert_eq!((p.tilt_deg, p.spin_deg, p.zoom), (p0.tilt_deg, p0.spin_deg, p0.zoom));
+    // H hides the selected object, S shows all again.
+    let (u, v) = pixel_with_label(&before, 2);
+    let pos = screen_pos(&h, u, v);
+    click(&mut h, pos);
+    h.key_press(egui::Key::H);
+    h.step();
+    h.step();
+    assert!(!h.state().read_frame().unwrap().ids.contains(&2), "label 2 still drawn after H");
+    h.key_press(egui::Key::S);
+    h.step();
+    h.step();
+    assert!(h.state().read_frame().unwrap().ids.contains(&2), "label 2 not back after S");
+}
+
+#[test]
 fn a_drag_rotates() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };

@@ -271,9 +271,12 @@ impl ViewerApp {
         ui.add(egui::Slider::new(&mut s.params.tilt_deg, -180.0..=180.0).text("tilt").suffix("°"));
         ui.add(egui::Slider::new(&mut s.params.spin_deg, -180.0..=180.0).text("spin").suffix("°"));
         ui.add(egui::Slider::new(&mut s.params.zoom, 0.1..=20.0).logarithmic(true).text("zoom"));
-        if ui.button("Reset view").clicked() {
-            s.reset_view(&self.initial);
-        }
+        ui.horizontal(|ui| {
+            if ui.button("Reset view").clicked() {
+                s.reset_view(&self.initial);
+            }
+            ui.collapsing("?", |ui| ui.label(super::state::KEY_HELP));
+        });
         ui.separator();
         ui.heading("Shading");
         let mut surface = s.input.surface.mode;
@@ -331,6 +334,51 @@ impl ViewerApp {
         }
         if surface != self.state.input.surface.mode {
             self.switch_surface(surface);
+        }
+    }
+
+    /// The keyboard (see `state::KEY_HELP`), unless a text field has it.
+    fn keys(&mut self, ctx: &egui::Context) {
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        use super::state::{KeyAction, ViewerKey as K};
+        let pressed: Vec<(K, bool)> = ctx.input(|i| {
+            let map = [
+                (egui::Key::ArrowLeft, K::Left),
+                (egui::Key::ArrowRight, K::Right),
+                (egui::Key::ArrowUp, K::Up),
+                (egui::Key::ArrowDown, K::Down),
+                (egui::Key::Plus, K::ZoomIn),
+                (egui::Key::Equals, K::ZoomIn),
+                (egui::Key::Minus, K::ZoomOut),
+                (egui::Key::R, K::Reset),
+                (egui::Key::H, K::HideSelected),
+            ];
+            let mut keys: Vec<(K, bool)> =
+                map.iter().filter(|(k, _)| i.key_pressed(*k)).map(|&(_, v)| (v, i.modifiers.shift)).collect();
+            if i.key_pressed(egui::Key::S) {
+                keys.push((if i.modifiers.command { K::Save } else { K::ShowAll }, false));
+            }
+            keys
+        });
+        for (key, big) in pressed {
+            match self.state.press(key, big, &self.initial) {
+                Some(KeyAction::HideSelected) => {
+                    if let (Some(l), Phase::Ready(r)) = (self.state.selected, &mut self.phase) {
+                        r.scene.objects.hide(&[l]);
+                        self.objects_changed();
+                    }
+                }
+                Some(KeyAction::ShowAll) => {
+                    if let Phase::Ready(r) = &mut self.phase {
+                        r.scene.objects.set_all_visible(true);
+                        self.objects_changed();
+                    }
+                }
+                Some(KeyAction::Save) => self.save_png(),
+                None => {}
+            }
         }
     }
 
@@ -445,6 +493,7 @@ impl eframe::App for ViewerApp {
             Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.what, p.progress.fraction())),
             Phase::Failed(_) => None,
         };
+        self.keys(ui.ctx());
         egui::Panel::left("controls").resizable(true).default_size(280.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
         });

@@ -115,6 +115,61 @@ impl ViewerState {
     }
 }
 
+/// The viewer's keys, apart from how egui names them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewerKey {
+    Left,
+    Right,
+    Up,
+    Down,
+    ZoomIn,
+    ZoomOut,
+    Reset,
+    HideSelected,
+    ShowAll,
+    Save,
+}
+
+/// What a key asks of the objects or files, beyond the view.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KeyAction {
+    HideSelected,
+    ShowAll,
+    Save,
+}
+
+/// Degrees an arrow key turns the view; with shift, the larger step.
+pub const KEY_STEP_DEG: f32 = 5.0;
+pub const KEY_BIG_STEP_DEG: f32 = 30.0;
+/// Zoom factor of `+` and `-`.
+pub const KEY_ZOOM: f32 = 1.25;
+
+/// The keys, for the viewer's "?" list.
+pub const KEY_HELP: &str = "←/→ spin, ↑/↓ tilt (shift: 30° steps)\n+/- zoom, R reset view\nH hide the selected object, S show all\nCtrl-S save the PNG";
+
+impl ViewerState {
+    /// A key press: view keys change the view here; the others come back
+    /// as what the app should do.
+    pub fn press(&mut self, key: ViewerKey, big: bool, initial: &RenderParams) -> Option<KeyAction> {
+        let step = if big { KEY_BIG_STEP_DEG } else { KEY_STEP_DEG };
+        let p = &mut self.params;
+        match key {
+            ViewerKey::Left => p.spin_deg = wrap_degrees(p.spin_deg - step),
+            ViewerKey::Right => p.spin_deg = wrap_degrees(p.spin_deg + step),
+            ViewerKey::Up => p.tilt_deg = wrap_degrees(p.tilt_deg + step),
+            ViewerKey::Down => p.tilt_deg = wrap_degrees(p.tilt_deg - step),
+            ViewerKey::ZoomIn => p.zoom = (p.zoom * KEY_ZOOM).clamp(0.1, 20.0),
+            ViewerKey::ZoomOut => p.zoom = (p.zoom / KEY_ZOOM).clamp(0.1, 20.0),
+            ViewerKey::Reset => self.reset_view(initial),
+            ViewerKey::HideSelected => return Some(KeyAction::HideSelected),
+            ViewerKey::ShowAll => return Some(KeyAction::ShowAll),
+            ViewerKey::Save => return Some(KeyAction::Save),
+        }
+        self.dirty = true;
+        None
+    }
+}
+
 /// An angle in degrees brought into [-180, 180).
 pub fn wrap_degrees(a: f32) -> f32 {
     (a + 180.0).rem_euclid(360.0) - 180.0
