@@ -205,6 +205,31 @@ fn keys_turn_zoom_reset_hide_and_show() {
 }
 
 #[test]
+fn the_filter_narrows_the_object_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = dir.path().join("names.txt");
+    std::fs::write(&table, "1 200 50 50 1 1 1 \"Left liver\"\n2 50 200 50 1 1 1 \"Spleen\"\n").unwrap();
+    let input = InputOptions { input: phantom_file(dir.path()), colors: Some(table), ..Default::default() };
+    let Some(mut h) = ready_harness_with(input) else { return };
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Left liver").is_some());
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Spleen").is_some());
+    h.state_mut().state.filter = "SPLE".into();
+    h.step();
+    h.step();
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Left liver").is_none(), "the filter kept Left liver");
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Spleen").is_some());
+    // A number matches its label; words must all match.
+    h.state_mut().state.filter = "1".into();
+    h.step();
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Left liver").is_some());
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Spleen").is_none());
+    h.state_mut().state.filter = "left spleen".into();
+    h.step();
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Left liver").is_none());
+    assert!(h.query_by_role_and_label(Role::CheckBox, "Spleen").is_none());
+}
+
+#[test]
 fn a_drag_rotates() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };

@@ -424,10 +424,16 @@ impl ViewerApp {
                 changed = true;
             }
         });
+        ui.horizontal(|ui| {
+            let label = ui.label("filter");
+            ui.text_edit_singleline(&mut self.state.filter).labelled_by(label.id);
+        });
         let selected = self.state.selected;
+        let filter = self.state.filter.clone();
         egui::ScrollArea::vertical().show(ui, |ui| {
             egui::Grid::new("objects").striped(true).show(ui, |ui| {
-                for o in r.scene.objects.objects.iter_mut().skip(1).filter(|o| o.voxels > 0) {
+                let shown = r.scene.objects.objects.iter_mut().skip(1).filter(|o| o.voxels > 0);
+                for o in shown.filter(|o| super::state::matches_filter(o, &filter)) {
                     changed |= ui.color_edit_button_srgb(&mut o.color).changed();
                     changed |= ui.checkbox(&mut o.visible, o.name.clone()).changed();
                     let text = egui::RichText::new(format!("{} voxels", o.voxels));

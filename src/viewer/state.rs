@@ -35,6 +35,8 @@ pub struct ViewerState {
     pub save_path: String,
     /// A line for the status bar (last save, last error).
     pub status: String,
+    /// The object table's filter: rows whose name or number holds it.
+    pub filter: String,
     /// For `--frames N`: frames still to spin, and the times so far.
     pub spin_frames: u32,
     pub frame_times: Vec<f64>,
@@ -54,6 +56,7 @@ impl ViewerState {
             last_frame_ms: None,
             save_path: "surfcast.png".into(),
             status: String::new(),
+            filter: String::new(),
             spin_frames: 0,
             frame_times: Vec::new(),
         }
@@ -113,6 +116,13 @@ impl ViewerState {
         input.show.clear();
         crate::cli::render_command_line(&input, &self.params, &hidden, &self.save_path)
     }
+}
+
+/// Whether the object table shows `o` under `filter`: the filter's words
+/// all appear in its name (any case) or one is its number.
+pub fn matches_filter(o: &crate::objects::Object, filter: &str) -> bool {
+    let name = o.name.to_lowercase();
+    filter.split_whitespace().all(|w| name.contains(&w.to_lowercase()) || w == o.label.to_string())
 }
 
 /// The viewer's keys, apart from how egui names them.
