@@ -29,11 +29,7 @@ fn check_ball(spacing: [f32; 3], params: RenderParams, method: NormalMethod) {
         let mut signed = 0.0f64;
         for v in 0..g.height {
             for u in 0..g.width {
-                let o_mm = g.ray_origin(u, v) * s;
-                let d_mm = (g.dir * s).normalize();
-                let w = c_mm - o_mm;
-                let tc = w.dot(d_mm);
-                let r2 = w.length_squared() - tc * tc;
+                let (tc, r2) = closest_approach(&g, u, v, c_mm);
                 let px = (v * g.width + u) as usize;
                 let id = frame.ids[px];
                 // Away from the silhouette, hit exactly where the sphere is.

@@ -36,18 +36,13 @@ fn ball(r_mm: f32, spacing: [f32; 3]) -> (LabelVolume, Vec3) {
 
 /// Mean |error| (grey levels) of the red channel against the analytic
 /// sphere's Phong + depth shading, over the pixels within 0.9 R of its
-/// centre on screen; and the largest hit-depth error there (mm).
-fn ball_error(frame: &Frame, scene: &Scene, p: &RenderParams, c_mm: Vec3, r_mm: f32) -> (f64, f32, usize) {
+/// centre on screen; and how many of those missed the ball.
+fn ball_error(frame: &Frame, scene: &Scene, p: &RenderParams, c_mm: Vec3, r_mm: f32) -> (f64, usize) {
     let g = scene.geometry(p);
-    let s = Vec3::from(scene.spacing);
     let (mut sum, mut count, mut missing) = (0.0f64, 0usize, 0usize);
     for v in 0..g.height {
         for u in 0..g.width {
-            let o_mm = g.ray_origin(u, v) * s;
-            let d_mm = (g.dir * s).normalize();
-            let w = c_mm - o_mm;
-            let tc = w.dot(d_mm);
-            let r2 = w.length_squared() - tc * tc;
+            let (tc, r2) = closest_approach(&g, u, v, c_mm);
             if r2 > (0.9 * r_mm).powi(2) {
                 continue;
             }
@@ -61,7 +56,7 @@ fn ball_error(frame: &Frame, scene: &Scene, p: &RenderParams, c_mm: Vec3, r_mm: 
             count += 1;
         }
     }
-    (sum / count as f64, 0.0, missing)
+    (sum / count as f64, missing)
 }
 
 /// Renders the ball in both modes and checks smooth mode's mean error.
@@ -70,7 +65,7 @@ fn check_ball(r_mm: f32, spacing: [f32; 3], p: RenderParams, smooth_limit: f64) 
     for m in [SurfaceMode::Voxel, SurfaceMode::Smooth] {
         let scene = scene_in(lv.clone(), m);
         for (who, frame) in both(&scene, &p) {
-            let (mean, _, missing) = ball_error(&frame, &scene, &p, c_mm, r_mm);
+            let (mean, missing) = ball_error(&frame, &scene, &p, c_mm, r_mm);
             eprintln!("ball R {r_mm} mm, voxels {spacing:?}, {m}, {who}: mean |error| {mean:.2} grey levels");
             assert_eq!(missing, 0, "{who} {m}: pixels inside the ball missed it");
             if m == SurfaceMode::Smooth {

@@ -119,3 +119,13 @@ pub fn both(scene: &Scene, p: &RenderParams) -> Vec<(&'static str, Frame)> {
     }
     out
 }
+
+/// How pixel `(u, v)`'s ray passes the point `c_mm`: the distance along the
+/// ray to its closest approach, and the squared distance there (both mm).
+pub fn closest_approach(g: &surfcast::view::ViewGeometry, u: u32, v: u32, c_mm: glam::Vec3) -> (f32, f32) {
+    let o_mm = g.ray_origin(u, v) * g.spacing;
+    let d_mm = (g.dir * g.spacing).normalize();
+    let w = c_mm - o_mm;
+    let tc = w.dot(d_mm);
+    (tc, w.length_squared() - tc * tc)
+}
