@@ -24,6 +24,7 @@ struct Uniforms {
     // depth_scale, depth_min, depth on (1/0), ambient light
     depth: vec4<f32>,
     dims: vec4<i32>,
+    // step per axis; w: the axis whose faces are most turned to the viewer
     step: vec4<i32>,
     // visible objects' box: lo inclusive, hi exclusive
     box_lo: vec4<i32>,
@@ -626,17 +627,6 @@ fn thin_cos(hit: Hit, cos_theta: f32, axis: u32) -> f32 {
     return cos_theta;
 }
 
-// The axis whose faces are most turned to the viewer (as trace::facing_axis).
-fn facing_axis() -> u32 {
-    let v = abs(u.to_viewer.xyz);
-    if v.x >= v.y && v.x >= v.z {
-        return 0u;
-    } else if v.y >= v.z {
-        return 1u;
-    }
-    return 2u;
-}
-
 fn phong(cos_theta: f32, depth: f32) -> f32 {
     var d = 1.0;
     if u.depth.z != 0.0 {
@@ -673,7 +663,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let color = vec3<f32>(f32(word & 255u), f32((word >> 8u) & 255u), f32((word >> 16u) & 255u)) / 255.0;
     var cos_theta: f32;
     if smooth_mode() {
-        cos_theta = thin_cos(hit, abs(dot(hit.normal, u.to_viewer.xyz)), facing_axis());
+        cos_theta = thin_cos(hit, abs(dot(hit.normal, u.to_viewer.xyz)), u32(u.step.w));
     } else {
         cos_theta = voxel_cos(hit);
     }

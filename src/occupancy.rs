@@ -13,11 +13,9 @@
 //! The smooth surface lives on the dual grid of trilinear cells, whose
 //! corners are voxel centres (see `surface`): cell `c` (0..=n per axis) has
 //! the voxels `c - 1` and `c` as corners, so a block of cells may hold the
-//! surface when the block of voxels at the same index, or the one before it
-//! on any axis, holds a visible object. In smooth mode the jump cubes are
-//! built over blocks of cells instead: exactly, from the smooth field's
-//! marks of the cells with a visible corner ([`Occupancy::update_cells`]),
-//! or conservatively from those blocks of voxels ([`Occupancy::update`]).
+//! surface when one of its cells has a visible corner, which the smooth
+//! field marks: [`Occupancy::update_cells`] builds the jump cubes over those
+//! blocks of cells instead.
 
 use crate::labels::{LabelStats, LabelVolume};
 use crate::surface::SurfaceMode;
@@ -54,7 +52,7 @@ fn blocks(n: usize, shift: u32) -> usize {
 }
 
 impl Occupancy {
-    pub fn build(lv: &LabelVolume, stats: &[LabelStats], visible: &[bool], surface: SurfaceMode) -> Self {
+    pub fn build(lv: &LabelVolume, stats: &[LabelStats], visible: &[bool]) -> Self {
         let d = lv.dims;
         let b = 1usize << BLOCK_SHIFT;
         let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
@@ -104,12 +102,12 @@ impl Occupancy {
             block_start,
             block_labels,
             label_boxes,
-            surface,
+            surface: SurfaceMode::Voxel,
             grid_block_dims: block_dims,
             forward: Vec::new(),
             visible_box: None,
         };
-        occ.update(visible, surface);
+        occ.update(visible);
         occ
     }
 
@@ -119,9 +117,9 @@ impl Occupancy {
         self.block_dims.map(|b| b + 1)
     }
 
-    /// Rebuilds the jump cubes and the visible box for new visibility
-    /// (`visible[label]`) and the grid of `surface`.
-    pub fn update(&mut self, visible: &[bool], surface: SurfaceMode) {
+    /// Rebuilds the voxel grid's jump cubes and the visible box for new
+    /// visibility (`visible[label]`).
+    pub fn update(&mut self, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
         let n_blocks = self.block_dims.iter().product::<usize>();
         let holds_visible: Vec<bool> = (0..n_blocks)
@@ -131,11 +129,7 @@ impl Occupancy {
                 set.iter().any(|&l| is_vis(l))
             })
             .collect();
-        let (holds, dims) = match surface {
-            SurfaceMode::Voxel => (holds_visible, self.block_dims),
-            SurfaceMode::Smooth => (dilate_to_cells(&holds_visible, self.block_dims), self.cell_block_dims()),
-        };
-        self.set_jump_cubes(&holds, dims, surface, visible);
+        self.set_jump_cubes(&holds_visible, self.block_dims, SurfaceMode::Voxel, visible);
     }
 
     /// Smooth mode, exactly: the jump cubes over blocks of cells from
@@ -199,24 +193,6 @@ impl Occupancy {
 /// The octant of a ray direction given as steps (-1, 0, 1) per axis.
 pub fn octant(step: [i32; 3]) -> u32 {
     (step[0] < 0) as u32 | ((step[1] < 0) as u32) << 1 | ((step[2] < 0) as u32) << 2
-}
-
-/// Which blocks of cells may hold the smooth surface: block `b` of cells
-/// has corners in the voxel blocks `b - 1` and `b` on each axis.
-fn dilate_to_cells(holds_visible: &[bool], dims: [usize; 3]) -> Vec<bool> {
-    let [nx, ny, nz] = dims;
-    let cells = [nx + 1, ny + 1, nz + 1];
-    let held = |x: usize, y: usize, z: usize| x < nx && y < ny && z < nz && holds_visible[x + nx * (y + ny * z)];
-    (0..cells[0] * cells[1] * cells[2])
-        .into_par_iter()
-        .map(|i| {
-            let (x, y, z) = (i % cells[0], (i / cells[0]) % cells[1], i / (cells[0] * cells[1]));
-            (0..8).any(|d: usize| {
-                let (dx, dy, dz) = (d & 1, (d >> 1) & 1, (d >> 2) & 1);
-                x >= dx && y >= dy && z >= dz && held(x - dx, y - dy, z - dz)
-            })
-        })
-        .collect()
 }
 
 /// For one octant: the side of the largest empty cube starting at each block

@@ -178,7 +178,7 @@ impl Scene {
     /// background thread), with voxel surfaces: [`Scene::set_surface`]
     /// chooses.
     pub fn with_normals(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
-        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility(), SurfaceMode::Voxel);
+        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility());
         let packed_objects = input.objects.packed();
         Scene {
             labels: input.labels,
@@ -219,7 +219,7 @@ impl Scene {
                 let dims = self.dims();
                 self.occupancy.update_cells(&visible, dims, |c| field.marked(dims, c));
             }
-            None => self.occupancy.update(&visible, SurfaceMode::Voxel),
+            None => self.occupancy.update(&visible),
         }
     }
 

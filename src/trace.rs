@@ -351,7 +351,7 @@ pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -
     let word = data.objects[hit.label as usize];
     let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
     let cos = match hit.normal {
-        Some(normal) => thin_cos(g, hit, data, normal.dot(g.to_viewer).abs(), facing_axis(g)),
+        Some(normal) => thin_cos(g, hit, data, normal.dot(g.to_viewer).abs(), g.facing_axis),
         None => voxel_cos(g, hit, data),
     };
     let light = phong(cos, hit.t * g.depth_scale, shading);
@@ -381,19 +381,6 @@ fn thin_cos(g: &ViewGeometry, hit: &Hit, data: &TraceData, cos: f32, axis: usize
         cos.max(g.to_viewer[axis].abs())
     } else {
         cos
-    }
-}
-
-/// The axis whose faces are most turned to the viewer.
-#[inline]
-fn facing_axis(g: &ViewGeometry) -> usize {
-    let v = g.to_viewer.abs();
-    if v.x >= v.y && v.x >= v.z {
-        0
-    } else if v.y >= v.z {
-        1
-    } else {
-        2
     }
 }
 

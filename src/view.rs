@@ -84,10 +84,24 @@ pub struct ViewGeometry {
     pub step: [i32; 3],
     /// Unit vector from the surface to the observer, in mm space.
     pub to_viewer: Vec3,
+    /// The axis whose faces are most turned to the viewer.
+    pub facing_axis: usize,
     /// Depth-shading scale: depth fraction = t * depth_scale.
     pub depth_scale: f32,
     /// Voxel size (mm) the geometry was built for.
     pub spacing: Vec3,
+}
+
+/// The axis along which `v` is largest in magnitude (ties to the lower).
+fn facing_axis(v: Vec3) -> usize {
+    let v = v.abs();
+    if v.x >= v.y && v.x >= v.z {
+        0
+    } else if v.y >= v.z {
+        1
+    } else {
+        2
+    }
 }
 
 /// Below this a direction component is treated as zero (the ray never
@@ -139,6 +153,7 @@ impl ViewGeometry {
             inv_dir: Vec3::from(inv),
             step,
             to_viewer: -forward.normalize(),
+            facing_axis: facing_axis(forward),
             depth_scale: 1.0 / (natural as f32 * s_min),
             spacing: s,
         }

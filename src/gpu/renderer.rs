@@ -59,7 +59,7 @@ impl Uniforms {
             shading: [s.ka, s.kd, s.ks, s.ns],
             depth: [g.depth_scale, DEPTH_MIN, s.depth as u32 as f32, AMBIENT_LIGHT],
             dims: i4(g.dims),
-            step: i4(g.step),
+            step: [g.step[0], g.step[1], g.step[2], g.facing_axis as i32],
             box_lo: i4(lo),
             box_hi: i4(hi),
             image: [g.width, g.height, skip as u32, (g.dims[0] + g.dims[1] + g.dims[2]) as u32 + 8],
