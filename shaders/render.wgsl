@@ -168,7 +168,7 @@ struct Hit {
 
 fn visible(label: u32) -> bool {
     // The object buffer has an entry for every label up to the largest.
-    return label != 0u && (objects[label] & 0x1000000u) != 0u;
+    return label != 0u && (objects[2u * label] & 0x1000000u) != 0u;
 }
 
 fn inside_volume(v: vec3<i32>) -> bool {
@@ -655,11 +655,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let hit = trace();
     let px = vec2<i32>(pixel);
     if !hit.found {
-        textureStore(out_color, px, vec4<f32>(0.0, 0.0, 0.0, 1.0));
+        textureStore(out_color, px, vec4<f32>(0.0));
         textureStore(out_ids, px, vec4<u32>(0u));
         return;
     }
-    let word = objects[hit.label];
+    let word = objects[2u * hit.label];
     let color = vec3<f32>(f32(word & 255u), f32((word >> 8u) & 255u), f32((word >> 16u) & 255u)) / 255.0;
     var cos_theta: f32;
     if smooth_mode() {

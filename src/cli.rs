@@ -55,6 +55,9 @@ pub struct InputArgs {
     /// Colour of one label, as L=RRGGBB (hex); may be repeated.
     #[arg(long = "color", value_name = "L=RRGGBB", value_parser = parse_color)]
     pub color: Vec<(u16, [u8; 3])>,
+    /// Opacity of one label (number or name) from 0 to 1, as L=A; may be repeated.
+    #[arg(long = "opacity", value_name = "L=A", value_parser = parse_opacity)]
+    pub opacity: Vec<(LabelRef, f32)>,
     /// Treat voxels as unit cubes, as the original report does.
     #[arg(long)]
     pub ignore_spacing: bool,
@@ -88,6 +91,10 @@ fn parse_color(s: &str) -> Result<(u16, [u8; 3]), String> {
     crate::objects::parse_color_assignment(s).map_err(|e| e.to_string())
 }
 
+fn parse_opacity(s: &str) -> Result<(LabelRef, f32), String> {
+    crate::objects::parse_opacity_assignment(s).map_err(|e| e.to_string())
+}
+
 fn parse_labels(s: &str) -> Result<List<LabelRef>, String> {
     crate::objects::parse_label_list(s).map(List).map_err(|e| e.to_string())
 }
@@ -103,6 +110,7 @@ impl InputArgs {
             show: self.show.clone().map(|l| l.0).unwrap_or_default(),
             colors: self.colors.clone(),
             color: self.color.clone(),
+            opacity: self.opacity.clone(),
             ignore_spacing: self.ignore_spacing,
             limits: ReadLimits { max_voxel_bytes: self.max_memory.saturating_mul(1 << 20) },
             upsample: 1,
@@ -247,6 +255,9 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
     }
     for (l, c) in &opts.color {
         s += &format!(" --color {l}={:02x}{:02x}{:02x}", c[0], c[1], c[2]);
+    }
+    for (l, a) in &opts.opacity {
+        s += &format!(" --opacity {}={a}", shell_quote(&l.to_string()));
     }
     if !hidden.is_empty() {
         s += &format!(" --hide {}", hidden.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(","));

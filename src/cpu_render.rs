@@ -27,7 +27,7 @@ pub fn render_into(scene: &Scene, params: &RenderParams, skip: bool, frame: &mut
                     ids[u] = h.label;
                 }
                 None => {
-                    px.copy_from_slice(&[0, 0, 0, 255]);
+                    px.copy_from_slice(&[0, 0, 0, 0]);
                     ids[u] = 0;
                 }
             }

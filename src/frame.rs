@@ -9,7 +9,9 @@ use std::path::Path;
 pub struct Frame {
     pub width: u32,
     pub height: u32,
-    /// RGBA8, row-major, rows going down; background is opaque black.
+    /// RGBA8, row-major, rows going down: the colour composited over black
+    /// (premultiplied), and in alpha the coverage: 0 where the ray hits
+    /// nothing, 255 behind an opaque hit, between for translucent objects.
     pub rgba: Vec<u8>,
     /// Label of the first hit per pixel, 0 where the ray hits nothing.
     pub ids: Vec<u16>,
@@ -18,9 +20,7 @@ pub struct Frame {
 impl Frame {
     pub fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
-        let mut rgba = vec![0u8; n * 4];
-        rgba.chunks_exact_mut(4).for_each(|p| p[3] = 255);
-        Self { width, height, rgba, ids: vec![0; n] }
+        Self { width, height, rgba: vec![0u8; n * 4], ids: vec![0; n] }
     }
 
     /// Stretches the image so its brightest channel reaches 255 (the report's
@@ -38,8 +38,16 @@ impl Frame {
         }
     }
 
+    /// The image over a black background: opaque RGBA.
+    pub fn over_black(&self) -> Vec<u8> {
+        let mut rgba = self.rgba.clone();
+        rgba.chunks_exact_mut(4).for_each(|p| p[3] = 255);
+        rgba
+    }
+
+    /// Writes the image over a black background.
     pub fn write_png(&self, path: &Path) -> Result<()> {
-        crate::io::png::write_rgba(path, self.width, self.height, &self.rgba)
+        crate::io::png::write_rgba(path, self.width, self.height, &self.over_black())
     }
 
     pub fn write_ids(&self, path: &Path) -> Result<()> {

@@ -1,4 +1,5 @@
-//! The object table: per label a name, a colour, visibility and voxel count.
+//! The object table: per label a name, a colour, an opacity, visibility and
+//! voxel count.
 //! It is plain state shared by the renderers, the command line and the viewer.
 
 use crate::io::colors::LabelEntry;
@@ -11,6 +12,9 @@ pub struct Object {
     pub name: String,
     pub color: [u8; 3],
     pub visible: bool,
+    /// In [0, 1]: how much of what lies behind the object's surfaces it
+    /// covers (1 opaque; 0 draws like hidden).
+    pub opacity: f32,
     pub voxels: u64,
 }
 
@@ -75,6 +79,7 @@ impl ObjectTable {
                 name: format!("label {l}"),
                 color: default_color(l as u16, n_objects),
                 visible: l > 0 && s.count > 0,
+                opacity: 1.0,
                 voxels: s.count,
             })
             .collect();
@@ -108,6 +113,9 @@ impl ObjectTable {
                 if let Some(c) = e.color {
                     o.color = c;
                 }
+                if let Some(a) = e.opacity {
+                    o.opacity = a.clamp(0.0, 1.0);
+                }
                 o.visible = e.visible && o.voxels > 0;
             }
         }
@@ -135,18 +143,33 @@ impl ObjectTable {
         }
     }
 
-    /// Visibility per label, as the occupancy structure needs it.
+    /// Per label whether it is drawn ([`ObjectTable::is_drawn`]), as the
+    /// occupancy structure and the smooth field need it.
     pub fn visibility(&self) -> Vec<bool> {
-        self.objects.iter().map(|o| o.visible).collect()
+        self.objects.iter().map(|o| o.visible && o.opacity > 0.0).collect()
     }
 
-    /// Per label: RGB in the low 24 bits, bit 24 set when visible (the GPU
-    /// object buffer; the CPU renderer reads the same words).
+    /// Whether `label` is drawn: visible, and not fully transparent.
+    #[inline]
+    pub fn is_drawn(&self, label: u16) -> bool {
+        self.objects.get(label as usize).is_some_and(|o| o.visible && o.opacity > 0.0)
+    }
+
+    /// Whether any drawn object lets what is behind it show through.
+    pub fn any_translucent(&self) -> bool {
+        self.objects.iter().skip(1).any(|o| o.visible && o.opacity > 0.0 && o.opacity < 1.0)
+    }
+
+    /// Per label two words (the GPU object buffer; the CPU renderer reads
+    /// the same): RGB in the low 24 bits and bit 24 set when drawn, then
+    /// the opacity's f32 bits. Opacity 0 is drawn like hidden.
     pub fn packed(&self) -> Vec<u32> {
         self.objects
             .iter()
-            .map(|o| {
-                o.color[0] as u32 | (o.color[1] as u32) << 8 | (o.color[2] as u32) << 16 | (o.visible as u32) << 24
+            .flat_map(|o| {
+                let drawn = o.visible && o.opacity > 0.0;
+                let rgb = o.color[0] as u32 | (o.color[1] as u32) << 8 | (o.color[2] as u32) << 16;
+                [rgb | (drawn as u32) << 24, o.opacity.clamp(0.0, 1.0).to_bits()]
             })
             .collect()
     }
@@ -230,6 +253,20 @@ fn edit_distance(a: &str, b: &str) -> usize {
         }
     }
     row[b.len()]
+}
+
+/// Parses `L=A`: a label (number or name) and an opacity in [0, 1].
+pub fn parse_opacity_assignment(text: &str) -> anyhow::Result<(LabelRef, f32)> {
+    let bad = || anyhow::anyhow!("{text:?} is not L=A (a label and an opacity from 0 to 1)");
+    let (l, a) = text.rsplit_once('=').ok_or_else(bad)?;
+    let label = match parse_label_list(l)?.as_slice() {
+        [one] => one.clone(),
+        _ => return Err(bad()),
+    };
+    match a.trim().parse::<f32>() {
+        Ok(a) if (0.0..=1.0).contains(&a) => Ok((label, a)),
+        _ => Err(bad()),
+    }
 }
 
 /// Parses `L=RRGGBB` (hex colour, `#` optional).

@@ -30,6 +30,8 @@ pub struct InputOptions {
     pub colors: Option<PathBuf>,
     /// Colours given label by label, applied after `colors`.
     pub color: Vec<(u16, [u8; 3])>,
+    /// Opacities given label by label (numbers or names), applied last.
+    pub opacity: Vec<(LabelRef, f32)>,
     /// Treat voxels as unit cubes (as the original report does).
     pub ignore_spacing: bool,
     pub limits: ReadLimits,
@@ -126,6 +128,10 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
         refs.iter().map(|r| objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))).collect()
     };
     let (hide, show) = (resolve(&opts.hide)?, resolve(&opts.show)?);
+    for (r, a) in &opts.opacity {
+        let l = objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: --opacity: {e}", opts.input.display()))?;
+        objects.objects[l as usize].opacity = *a;
+    }
     if !show.is_empty() {
         objects.show_only(&show);
     }
@@ -245,7 +251,8 @@ impl Scene {
     /// Call after changing `objects` (colours or visibility).
     pub fn objects_changed(&mut self) {
         let packed = self.objects.packed();
-        let visibility_changed = packed.iter().zip(&self.packed_objects).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
+        let visibility_changed =
+            packed.iter().zip(&self.packed_objects).step_by(2).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;
         if visibility_changed {
             self.rebuild_surface();

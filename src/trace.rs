@@ -36,7 +36,8 @@ pub struct TraceData<'a> {
     pub labels: &'a [u16],
     pub normals: &'a [[i8; 2]],
     pub occupancy: &'a Occupancy,
-    /// Packed object words (bit 24 = visible), as in the GPU buffer.
+    /// Packed object words, two per label (see `ObjectTable::packed`), as
+    /// in the GPU buffer.
     pub objects: &'a [u32],
     /// The smooth surface's field: present in smooth mode.
     pub field: Option<&'a SurfaceField>,
@@ -46,7 +47,7 @@ pub struct TraceData<'a> {
 impl TraceData<'_> {
     #[inline]
     fn visible(&self, label: u16) -> bool {
-        self.objects.get(label as usize).is_some_and(|w| w & (1 << 24) != 0)
+        self.objects.get(2 * label as usize).is_some_and(|w| w & (1 << 24) != 0)
     }
 
     #[inline]
@@ -348,7 +349,7 @@ fn cell_normal(g: &ViewGeometry, c: [i32; 3], corners: &[f32; 8], cell: &Cell, p
 
 /// Phong with a headlight and depth shading; returns RGB in 0..=255.
 pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -> [u8; 3] {
-    let word = data.objects[hit.label as usize];
+    let word = data.objects[2 * hit.label as usize];
     let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
     let cos = match hit.normal {
         Some(normal) => thin_cos(g, hit, data, normal.dot(g.to_viewer).abs(), g.facing_axis),

@@ -497,10 +497,9 @@ impl GpuRenderer {
                 mapped_at_creation: false,
             })
         };
-        // Background to copy in where the dispatch does not reach: opaque
-        // black, and label 0.
-        let mut black = vec![0u8; padded_row as usize * height as usize];
-        black.chunks_exact_mut(4).for_each(|p| p[3] = 255);
+        // Background to copy in where the dispatch does not reach: nothing
+        // (black, coverage 0), and label 0.
+        let black = vec![0u8; padded_row as usize * height as usize];
         let background = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("background"),
             size: black.len() as u64,

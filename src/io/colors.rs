@@ -16,6 +16,9 @@ pub struct LabelEntry {
     /// `None` where the table gives no usable colour (MRIcron's black).
     pub color: Option<[u8; 3]>,
     pub visible: bool,
+    /// Opacity in [0, 1] where the table gives one (ITK-SNAP's A column,
+    /// the alpha of FreeSurfer and Slicer tables).
+    pub opacity: Option<f32>,
 }
 
 /// Largest colour-table file read (far beyond 65,536 labels of text).
@@ -84,11 +87,16 @@ pub fn parse_itksnap(text: &str) -> Result<Vec<LabelEntry>> {
             }
             color[c] = v as u8;
         }
+        let opacity = match f.get(4).map(|a| a.parse::<f32>()) {
+            None => None,
+            Some(Ok(a)) if (0.0..=1.0).contains(&a) => Some(a),
+            Some(_) => return Err(bad("alpha is not a number in 0..1")),
+        };
         let visible = match f.get(5) {
             Some(v) => v.parse::<f32>().map_err(|_| bad("bad visibility"))? != 0.0,
             None => true,
         };
-        out.push(LabelEntry { label, name, color: Some(color), visible });
+        out.push(LabelEntry { label, name, color: Some(color), visible, opacity });
     }
     Ok(out)
 }
@@ -119,6 +127,7 @@ pub fn parse_mricron_lut(bytes: &[u8], names: &[(u32, String)]) -> Result<Vec<La
             color: Some([bytes[i as usize], bytes[256 + i as usize], bytes[512 + i as usize]])
                 .filter(|c| *c != [0, 0, 0]),
             visible: true,
+            opacity: None,
         })
         .collect())
 }
@@ -193,7 +202,13 @@ pub fn parse_lut(text: &str, kind: LutKind) -> Result<Vec<LabelEntry>> {
             None => 255,
         };
         let alpha = if kind == LutKind::FreeSurfer { 255 - a } else { a };
-        out.push(LabelEntry { label, name: Some(f[1].to_string()), color: Some(color), visible: alpha > 0 });
+        out.push(LabelEntry {
+            label,
+            name: Some(f[1].to_string()),
+            color: Some(color),
+            visible: alpha > 0,
+            opacity: Some(alpha as f32 / 255.0),
+        });
     }
     Ok(out)
 }

@@ -55,6 +55,7 @@ pub fn parse(text: &str) -> Result<Vec<LabelEntry>> {
             name: (!name.is_empty()).then_some(name),
             color: has_color.then(|| rgb.map(|c| (c * 255.0).round() as u8)),
             visible: alpha > 0.0,
+            opacity: label.attribute("Alpha").map(|_| alpha as f32),
         });
     }
     Ok(out)

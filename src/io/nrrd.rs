@@ -455,7 +455,13 @@ pub struct Segment {
 
 impl Segment {
     fn entry(&self, label: u32) -> LabelEntry {
-        LabelEntry { label, name: self.name.clone().or_else(|| self.id.clone()), color: self.color, visible: true }
+        LabelEntry {
+            label,
+            name: self.name.clone().or_else(|| self.id.clone()),
+            color: self.color,
+            visible: true,
+            opacity: None,
+        }
     }
 }
 

@@ -462,7 +462,12 @@ impl ViewerApp {
         let size = egui::vec2(side as f32 / ppp, side as f32 / ppp);
         let response = ui
             .centered_and_justified(|ui| {
-                ui.add(egui::Image::new(egui::load::SizedTexture::new(id, size)).sense(egui::Sense::click_and_drag()))
+                let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
+                // The frame's background has coverage 0: black under it.
+                ui.painter().rect_filled(rect, 0.0, egui::Color32::BLACK);
+                let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+                ui.painter().image(id, rect, uv, egui::Color32::WHITE);
+                response
             })
             .inner;
         self.image_rect = Some(response.rect);

@@ -111,6 +111,11 @@ impl ViewerState {
             }
         }
         input.color.sort();
+        input.opacity = objects
+            .present()
+            .filter(|o| o.opacity != 1.0)
+            .map(|o| (crate::objects::LabelRef::Number(o.label), o.opacity))
+            .collect();
         input.normals = self.normals;
         input.hide.clear();
         input.show.clear();
