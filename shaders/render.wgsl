@@ -39,6 +39,17 @@ struct Uniforms {
     surface: vec4<f32>,
     // voxel size in mm (z)
     spacing_z: vec4<f32>,
+    // some drawn object translucent (1/0), layers of the field, voxels a
+    // layer, anything cut (1/0)
+    composite: vec4<u32>,
+    // the kept box of the cuts in the grid's coordinates (FAR: not cut)
+    cut_lo: vec4<f32>,
+    cut_hi: vec4<f32>,
+    // oblique clip planes w . x <= d in the grid's coordinates (w, d),
+    // then their unit normals (mm); x: how many
+    planes: array<vec4<f32>, 6>,
+    plane_normals: array<vec4<f32>, 6>,
+    n_planes: vec4<u32>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -162,8 +173,12 @@ struct Hit {
     t: f32,
     // voxel surfaces: the axis of the face the ray entered the voxel by
     axis: u32,
-    // smooth surfaces: the outward unit normal (mm space)
+    // smooth surfaces and caps: the outward unit normal (mm space)
     normal: vec3<f32>,
+    // on a cut face (lit with the plane's normal)
+    cap: bool,
+    // smooth surfaces: the layer of the field crossed
+    layer: u32,
 }
 
 fn visible(label: u32) -> bool {
@@ -192,7 +207,7 @@ fn smooth_mode() -> bool {
 }
 
 fn miss() -> Hit {
-    return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0));
+    return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0), false, 0u);
 }
 
 // The index of voxel v (in the volume) in x-fastest order.
@@ -216,9 +231,11 @@ fn field_bits(v: vec3<i32>) -> u32 {
     return field_bits_of(voxel_index(v));
 }
 
-fn field_at(v: vec3<i32>) -> f32 {
+// The field of layer `layer` at voxel v, `outside` beyond the volume.
+fn field_at(v: vec3<i32>, layer: u32) -> f32 {
     // A load at a clamped voxel and a select: no branch per corner.
-    let value = unpack2x16float(field_bits(clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)))).x;
+    let i = voxel_index(clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)));
+    let value = field_of(layer * u.composite.z + i);
     return select(u.surface.y, value, inside_volume(v));
 }
 
@@ -260,14 +277,10 @@ fn false_position(c: vec4<f32>, sa0: f32, fa0: f32, sb0: f32, fb0: f32) -> f32 {
     return clamp(sa - fa * (sb - sa) / (fb - fa), sa, sb);
 }
 
-// The bracket (sa, fa, sb, fb) of the first s in [0, len] where the cubic
-// (a3, a2, a1, a0) turns from negative to non-negative, sa = -1 if none (as
-// surface::crossing_bracket): the pieces between the turning points are
-// monotonic, and the first whose end is not negative holds it.
-fn crossing_bracket(c: vec4<f32>, len: f32) -> vec4<f32> {
-    if c.w >= 0.0 {
-        return vec4<f32>(0.0, c.w, 0.0, c.w);
-    }
+// The ends of the cubic's monotonic pieces on [0, len] (as
+// surface::piece_ends): its turning points there (else len), in order,
+// then len.
+fn piece_ends(c: vec4<f32>, len: f32) -> vec3<f32> {
     let qa = 3.0 * c.x;
     let qb = 2.0 * c.y;
     let qc = c.z;
@@ -287,20 +300,48 @@ fn crossing_bracket(c: vec4<f32>, len: f32) -> vec4<f32> {
     }
     let b0 = select(len, r0, r0 > 0.0 && r0 < len);
     let b1 = select(len, r1, r1 > 0.0 && r1 < len);
+    return vec3<f32>(min(b0, b1), max(b0, b1), len);
+}
+
+// The bracket (sa, fa, sb, fb) of the first s in [0, len] where the cubic
+// (a3, a2, a1, a0) turns from negative to non-negative, sa = -1 if none (as
+// surface::crossing_bracket): the pieces between the turning points are
+// monotonic, and the first whose end is not negative holds it.
+fn crossing_bracket(c: vec4<f32>, len: f32) -> vec4<f32> {
+    if c.w >= 0.0 {
+        return vec4<f32>(0.0, c.w, 0.0, c.w);
+    }
     // The pieces [0, lo], [lo, hi], [hi, len], unrolled (no local array).
-    let lo = min(b0, b1);
-    let hi = max(b0, b1);
-    let f_lo = eval_cubic(c, lo);
+    let e = piece_ends(c, len);
+    let f_lo = eval_cubic(c, e.x);
     if f_lo >= 0.0 {
-        return vec4<f32>(0.0, c.w, lo, f_lo);
+        return vec4<f32>(0.0, c.w, e.x, f_lo);
     }
-    let f_hi = eval_cubic(c, hi);
+    let f_hi = eval_cubic(c, e.y);
     if f_hi >= 0.0 {
-        return vec4<f32>(lo, f_lo, hi, f_hi);
+        return vec4<f32>(e.x, f_lo, e.y, f_hi);
     }
-    let f_len = eval_cubic(c, len);
+    let f_len = eval_cubic(c, e.z);
     if f_len >= 0.0 {
-        return vec4<f32>(hi, f_hi, len, f_len);
+        return vec4<f32>(e.y, f_hi, e.z, f_len);
+    }
+    return vec4<f32>(-1.0);
+}
+
+// As crossing_bracket, for a ray already inside at s = 0 (as
+// surface::reentry_bracket): the first entry after a piece ending negative.
+fn reentry_bracket(c: vec4<f32>, len: f32) -> vec4<f32> {
+    let e = piece_ends(c, len);
+    let f_lo = eval_cubic(c, e.x);
+    let f_hi = eval_cubic(c, e.y);
+    let f_len = eval_cubic(c, e.z);
+    var left = f_lo < 0.0;
+    if left && f_hi >= 0.0 {
+        return vec4<f32>(e.x, f_lo, e.y, f_hi);
+    }
+    left = left || f_hi < 0.0;
+    if left && f_len >= 0.0 {
+        return vec4<f32>(e.y, f_hi, e.z, f_len);
     }
     return vec4<f32>(-1.0);
 }
@@ -332,11 +373,11 @@ struct Corners {
     hi: vec4<f32>,
 }
 
-fn cell_corners(c: vec3<i32>) -> Corners {
+fn cell_corners(c: vec3<i32>, layer: u32) -> Corners {
     let base = c - vec3<i32>(1);
     if all(base >= vec3<i32>(0)) && all(c < u.dims.xyz) {
         // Inside the volume: offsets from one index, no clamps.
-        let i = voxel_index(base);
+        let i = layer * u.composite.z + voxel_index(base);
         let sy = u32(u.dims.x);
         let sz = sy * u32(u.dims.y);
         return Corners(
@@ -346,16 +387,16 @@ fn cell_corners(c: vec3<i32>) -> Corners {
     }
     return Corners(
         vec4<f32>(
-            field_at(base),
-            field_at(base + vec3<i32>(1, 0, 0)),
-            field_at(base + vec3<i32>(0, 1, 0)),
-            field_at(base + vec3<i32>(1, 1, 0)),
+            field_at(base, layer),
+            field_at(base + vec3<i32>(1, 0, 0), layer),
+            field_at(base + vec3<i32>(0, 1, 0), layer),
+            field_at(base + vec3<i32>(1, 1, 0), layer),
         ),
         vec4<f32>(
-            field_at(base + vec3<i32>(0, 0, 1)),
-            field_at(base + vec3<i32>(1, 0, 1)),
-            field_at(base + vec3<i32>(0, 1, 1)),
-            field_at(base + vec3<i32>(1, 1, 1)),
+            field_at(base + vec3<i32>(0, 0, 1), layer),
+            field_at(base + vec3<i32>(1, 0, 1), layer),
+            field_at(base + vec3<i32>(0, 1, 1), layer),
+            field_at(base + vec3<i32>(1, 1, 1), layer),
         ),
     );
 }
@@ -483,23 +524,103 @@ fn cell_hit(c: vec3<i32>, t: f32, q: Corners, cubic: vec4<f32>, bracket: vec4<f3
             normal = -normalize(grad);
         }
     }
-    return Hit(true, label, voxel, t + s, 0u, normal);
+    return Hit(true, label, voxel, t + s, 0u, normal, false, 0u);
 }
 
-fn trace() -> Hit {
-    let smooth_surface = smooth_mode();
+// A ray on its way through the scene, from one surface to the next (as
+// trace::March).
+struct March {
+    // the grid's size (voxels, or cells)
+    n: vec3<i32>,
+    // the voxel or cell the ray is in, entered at t through a face of axis
+    v: vec3<i32>,
+    t: f32,
+    axis: u32,
+    tmax: vec3<f32>,
+    // where the march ends: the visible objects' box or the cuts
+    t_end: f32,
+    // where the cuts end the ray (FAR without cuts)
+    t_cut_end: f32,
+    // where the ray enters through a cut face (-1 if not), its normal
+    cap_t: f32,
+    cap_normal: vec3<f32>,
+    // the last block found to hold a visible object
+    occupied: vec3<i32>,
+    steps_left: u32,
+    // voxel mode: the label of the voxel the ray was in before
+    prev_label: u32,
+    // smooth mode: the layers the ray is inside, one bit each; after
+    // passing a surface mid-cell, its layer (else -1)
+    inside: u32,
+    entered: i32,
+}
+
+var<private> m: March;
+
+// The part of the ray the cuts keep (as cuts::kept_interval).
+struct Kept {
+    hit: bool,
+    t0: f32,
+    t1: f32,
+    normal: vec3<f32>,
+}
+
+fn kept_interval() -> Kept {
+    var k = Kept(true, 0.0, FAR, vec3<f32>(0.0));
+    for (var a = 0u; a < 3u; a++) {
+        if u.step[a] == 0 {
+            if o[a] < u.cut_lo[a] || o[a] >= u.cut_hi[a] {
+                k.hit = false;
+            }
+            continue;
+        }
+        let ta = (u.cut_lo[a] - o[a]) * u.inv_dir[a];
+        let tb = (u.cut_hi[a] - o[a]) * u.inv_dir[a];
+        let up = u.step[a] > 0;
+        let near = select(tb, ta, up);
+        let far = select(ta, tb, up);
+        if near > k.t0 {
+            k.t0 = near;
+            k.normal = vec3<f32>(vec3<u32>(0u, 1u, 2u) == vec3<u32>(a));
+        }
+        k.t1 = min(k.t1, far);
+    }
+    for (var i = 0u; i < u.n_planes.x; i++) {
+        let w = u.planes[i].xyz;
+        let wd = dot(w, u.dir.xyz);
+        let rhs = u.planes[i].w - dot(w, o);
+        if abs(wd) < 1e-12 {
+            if rhs < 0.0 {
+                k.hit = false;
+            }
+            continue;
+        }
+        let t = rhs / wd;
+        if wd > 0.0 {
+            k.t1 = min(k.t1, t);
+        } else if t > k.t0 {
+            k.t0 = t;
+            k.normal = u.plane_normals[i].xyz;
+        }
+    }
+    k.hit = k.hit && k.t0 <= k.t1;
+    return k;
+}
+
+// The ray's entry into the volume, the cuts and (with skipping) the visible
+// objects' box (as trace::March::start); false if it meets none of them.
+fn start_march() -> bool {
     // The grid: voxels, or cells between voxel centres (shifted by half a
     // voxel, one more per axis).
     var n = u.dims.xyz;
-    if smooth_surface {
+    if smooth_mode() {
         o = o + vec3<f32>(0.5);
         n = n + vec3<i32>(1);
     }
     let s = u.step.xyz;
-    let skip = u.image.z != 0u;
     let box = slab(vec3<i32>(0), n);
     if !box.hit {
-        return miss();
+        return false;
     }
     var v = clamp(vec3<i32>(floor(o + u.dir.xyz * box.t0)), vec3<i32>(0), n - vec3<i32>(1));
     if box.t0 > 0.0 {
@@ -508,15 +629,33 @@ fn trace() -> Hit {
     }
     var t = box.t0;
     var axis = box.axis;
-    var t_end = FAR;
-    if skip {
+    var cap_t = -1.0;
+    var cap_normal = vec3<f32>(0.0);
+    var t_cut_end = FAR;
+    if u.composite.w != 0u {
+        let kept = kept_interval();
+        if !kept.hit {
+            return false;
+        }
+        t_cut_end = kept.t1;
+        if kept.t0 > t {
+            // Into the voxel or cell just past the cut face.
+            v = advance(v, kept.t0, 3u, 0);
+            t = kept.t0;
+            cap_t = kept.t0;
+            cap_normal = kept.normal;
+            axis = u32(u.step.w);
+        }
+    }
+    var t_end = t_cut_end;
+    if u.image.z != 0u {
         let lo = u.box_lo.xyz;
         let hi = u.box_hi.xyz;
         let vb = slab(lo, hi);
         if !vb.hit {
-            return miss();
+            return false;
         }
-        t_end = vb.t1;
+        t_end = min(t_end, vb.t1);
         if vb.t0 > t {
             let k = select(hi[vb.axis], lo[vb.axis], s[vb.axis] > 0);
             v = advance(v, vb.t0, vb.axis, k);
@@ -524,72 +663,160 @@ fn trace() -> Hit {
             axis = vb.axis;
         }
     }
-    var tmax = next_cross(v);
-    // The last block found to hold a visible object.
-    var occupied = vec3<i32>(-1);
+    m = March(n, v, t, axis, next_cross(v), t_end, t_cut_end, cap_t, cap_normal, vec3<i32>(-1),
+        u32(n.x + n.y + n.z) + 8u, 0u, 0u, -1);
+    return true;
+}
+
+// The axis of the next plane the ray crosses (ties to the lower axis), as
+// a mask.
+fn next_axis_mask() -> vec3<bool> {
+    let ax = m.tmax.x <= m.tmax.y && m.tmax.x <= m.tmax.z;
+    let ay = !ax && m.tmax.y <= m.tmax.z;
+    return vec3<bool>(ax, ay, !ax && !ay);
+}
+
+// Moves on across the next plane (as trace::March::step).
+fn step_on(mask: vec3<bool>) {
+    m.t = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
+    m.axis = select(select(2u, 1u, mask.y), 0u, mask.x);
+    m.v = m.v + select(vec3<i32>(0), u.step.xyz, mask);
+    m.tmax = select(m.tmax, next_cross(m.v), mask);
+    m.entered = -1;
+}
+
+// Marches on to the next surface (as trace::March::next_surface): where the
+// ray enters a visible object from anything else (voxel mode), or crosses
+// into a layer of the field (smooth mode); a cut face inside an object is
+// one too. The probes only detect; the hit is completed after the march.
+fn next_surface() -> Hit {
+    let smooth_surface = smooth_mode();
+    let skip = u.image.z != 0u;
     let shift = u.blocks.x;
-    let max_steps = u32(n.x + n.y + n.z) + 8u;
+    let layers = u.composite.y;
     // What the probe found, kept for after the march.
     var found = false;
     var label = 0u;
+    var layer = 0u;
     var corners = Corners(vec4<f32>(0.0), vec4<f32>(0.0));
     var cubic = vec4<f32>(0.0);
     var bracket = vec4<f32>(0.0);
-    for (var i = 0u; i < max_steps; i++) {
-        if any(v < vec3<i32>(0)) || any(v >= n) || t > t_end {
+    while m.steps_left > 0u {
+        m.steps_left -= 1u;
+        if any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end {
             return miss();
         }
-        if skip {
-            let block = v >> vec3<u32>(shift);
-            if any(block != occupied) {
+        if skip && m.entered < 0 {
+            let block = m.v >> vec3<u32>(shift);
+            if any(block != m.occupied) {
                 let bi = u.blocks.w + u32(block.x) + u.blocks.y * (u32(block.y) + u.blocks.z * u32(block.z));
                 let d = (jump_cubes[bi >> 2u] >> ((bi & 3u) * 8u)) & 255u;
                 if d == 0u {
-                    occupied = block;
+                    m.occupied = block;
                 } else {
-                    let e = cube_exit(v, shift, i32(d) - 1);
-                    v = advance(v, e.t, e.axis, e.k);
-                    t = e.t;
-                    axis = e.axis;
-                    tmax = next_cross(v);
+                    let e = cube_exit(m.v, shift, i32(d) - 1);
+                    m.v = advance(m.v, e.t, e.axis, e.k);
+                    m.t = e.t;
+                    m.axis = e.axis;
+                    m.prev_label = 0u;
+                    m.inside = 0u;
+                    m.tmax = next_cross(m.v);
                     continue;
                 }
             }
         }
-        let ax = tmax.x <= tmax.y && tmax.x <= tmax.z;
-        let ay = !ax && tmax.y <= tmax.z;
-        let mask = vec3<bool>(ax, ay, !ax && !ay);
-        let t_next = select(select(tmax.z, tmax.y, ay), tmax.x, ax);
-        // The probes (as trace::probe_voxel and trace::find_crossing).
-        if smooth_surface && cell_may_hold_surface(v) {
-            corners = cell_corners(v);
-            if any(max(corners.lo, corners.hi) >= vec4<f32>(0.0)) {
-                cubic = cell_cubic(cell_coefficients(corners), cell_entry(v, t), u.dir.xyz);
-                bracket = crossing_bracket(cubic, max(t_next - t, 0.0));
-                if bracket.x >= 0.0 {
-                    found = true;
+        let mask = next_axis_mask();
+        let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
+        // The probes (as trace::probe_voxel and trace::March::probe_cell).
+        if smooth_surface {
+            if cell_may_hold_surface(m.v) {
+                let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
+                var inside_after = 0u;
+                var best_s = FAR;
+                for (var k = 0u; k < layers; k++) {
+                    let q = cell_corners(m.v, k);
+                    if !any(max(q.lo, q.hi) >= vec4<f32>(0.0)) {
+                        continue;
+                    }
+                    let cb = cell_cubic(cell_coefficients(q), cell_entry(m.v, m.t), u.dir.xyz);
+                    // Inside the layer where the probe starts (as
+                    // trace::March::inside_rule).
+                    var inside = (m.inside & (1u << k)) != 0u;
+                    if m.entered >= 0 {
+                        inside = u32(m.entered) == k || (u32(m.entered) != k && cb.w >= 0.0);
+                    }
+                    var br: vec4<f32>;
+                    if inside {
+                        br = reentry_bracket(cb, len);
+                    } else {
+                        br = crossing_bracket(cb, len);
+                    }
+                    // Which layers the ray is in where it leaves the cell
+                    // matters only when it may go on past a surface.
+                    if u.composite.x != 0u && eval_cubic(cb, max(t_next - m.t, 0.0)) >= 0.0 {
+                        inside_after |= 1u << k;
+                    }
+                    if br.x >= 0.0 {
+                        // Several layers crossing in one cell (rare): the
+                        // nearest.
+                        var sk = 0.0;
+                        if layers > 1u {
+                            sk = refine(cb, br);
+                        }
+                        if !found || sk < best_s {
+                            found = true;
+                            best_s = sk;
+                            layer = k;
+                            corners = q;
+                            cubic = cb;
+                            bracket = br;
+                        }
+                    }
+                }
+                m.inside = inside_after;
+                if found {
                     break;
                 }
+            } else {
+                m.inside = 0u;
             }
-        } else if !smooth_surface {
-            label = textureLoad(label_texture, v, 0).r;
-            if visible(label) {
+        } else {
+            label = textureLoad(label_texture, m.v, 0).r;
+            if label != m.prev_label && visible(label) {
                 found = true;
                 break;
             }
+            m.prev_label = label;
         }
-        t = t_next;
-        axis = select(select(2u, 1u, ay), 0u, ax);
-        v = v + select(vec3<i32>(0), s, mask);
-        tmax = select(tmax, next_cross(v), mask);
+        step_on(mask);
     }
     if !found {
         return miss();
     }
+    var hit = Hit(true, label, m.v, m.t, m.axis, vec3<f32>(0.0), false, 0u);
     if smooth_surface {
-        return cell_hit(v, t, corners, cubic, bracket);
+        hit = cell_hit(m.v, m.t, corners, cubic, bracket);
+        hit.layer = layer;
     }
-    return Hit(true, label, v, t, axis, vec3<f32>(0.0));
+    if hit.t == m.cap_t {
+        hit.cap = true;
+        hit.normal = m.cap_normal;
+    }
+    return hit;
+}
+
+// After a translucent surface: on past it (as trace::March::pass).
+fn pass_surface(hit: Hit) {
+    if smooth_mode() {
+        // The same cell again, from the hit on.
+        m.t = hit.t;
+        m.inside |= 1u << hit.layer;
+        m.entered = i32(hit.layer);
+    } else {
+        // On to the next voxel, out of the hit one.
+        m.prev_label = hit.label;
+        step_on(next_axis_mask());
+    }
 }
 
 fn sgn(x: f32) -> f32 {
@@ -641,6 +868,27 @@ fn phong(cos_theta: f32, depth: f32) -> f32 {
     return u.shading.x * u.depth.w + d * (u.shading.y * diffuse + u.shading.z * specular);
 }
 
+// Phong with a headlight and depth shading of a hit, in 0..1 (as
+// trace::shade_linear).
+fn shade(hit: Hit) -> vec3<f32> {
+    let word = objects[2u * hit.label];
+    let color = vec3<f32>(f32(word & 255u), f32((word >> 8u) & 255u), f32((word >> 16u) & 255u)) / 255.0;
+    var cos_theta: f32;
+    if hit.cap {
+        // A cap is flat: lit with the cut plane's normal alone.
+        cos_theta = abs(dot(hit.normal, u.to_viewer.xyz));
+    } else if smooth_mode() {
+        cos_theta = thin_cos(hit, abs(dot(hit.normal, u.to_viewer.xyz)), u32(u.step.w));
+    } else {
+        cos_theta = voxel_cos(hit);
+    }
+    let light = phong(cos_theta, hit.t * u.depth.x);
+    return clamp(color * light, vec3<f32>(0.0), vec3<f32>(1.0));
+}
+
+// Compositing stops once this much is covered (as trace::OPAQUE_ENOUGH).
+const OPAQUE_ENOUGH: f32 = 0.99;
+
 @compute @workgroup_size(8, 8, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Only the region whose rays can meet the visible objects is
@@ -652,22 +900,31 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let fu = f32(pixel.x) + 0.5;
     let fv = f32(pixel.y) + 0.5;
     o = u.origin.xyz + fu * u.du.xyz + fv * u.dv.xyz;
-    let hit = trace();
+    // Every surface the ray crosses, front to back, each adding its shaded
+    // colour by the "over" rule, until an opaque one or until enough is
+    // covered (as trace::render_ray).
+    var color = vec3<f32>(0.0);
+    var alpha = 0.0;
+    var first = 0u;
+    if start_march() {
+        loop {
+            let hit = next_surface();
+            if !hit.found {
+                break;
+            }
+            if first == 0u {
+                first = hit.label;
+            }
+            let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
+            color = color + (1.0 - alpha) * opacity * shade(hit);
+            alpha = alpha + (1.0 - alpha) * opacity;
+            if opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
+                break;
+            }
+            pass_surface(hit);
+        }
+    }
     let px = vec2<i32>(pixel);
-    if !hit.found {
-        textureStore(out_color, px, vec4<f32>(0.0));
-        textureStore(out_ids, px, vec4<u32>(0u));
-        return;
-    }
-    let word = objects[2u * hit.label];
-    let color = vec3<f32>(f32(word & 255u), f32((word >> 8u) & 255u), f32((word >> 16u) & 255u)) / 255.0;
-    var cos_theta: f32;
-    if smooth_mode() {
-        cos_theta = thin_cos(hit, abs(dot(hit.normal, u.to_viewer.xyz)), u32(u.step.w));
-    } else {
-        cos_theta = voxel_cos(hit);
-    }
-    let light = phong(cos_theta, hit.t * u.depth.x);
-    textureStore(out_color, px, vec4<f32>(clamp(color * light, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0));
-    textureStore(out_ids, px, vec4<u32>(hit.label, 0u, 0u, 0u));
+    textureStore(out_color, px, vec4<f32>(color, alpha));
+    textureStore(out_ids, px, vec4<u32>(first, 0u, 0u, 0u));
 }

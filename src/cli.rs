@@ -152,18 +152,37 @@ pub struct ViewArgs {
     /// Stretch the image to the full 0..255 range.
     #[arg(long)]
     pub normalize: bool,
+    /// Keep the voxels X0 <= x < X1 (and so on), in the LPS voxel order `info` reports; any bound may be left out (`:,:,54:`). Cut faces are capped.
+    #[arg(long, value_name = "X0:X1,Y0:Y1,Z0:Z1", value_parser = parse_crop, allow_hyphen_values = true)]
+    pub crop: Option<[[Option<i32>; 2]; 3]>,
+    /// Keep the points p with n . p <= D (p in mm on the LPS axes from the volume's centre); up to 6. Cut faces are capped.
+    #[arg(long, value_name = "NX,NY,NZ,D", value_parser = parse_clip, allow_hyphen_values = true)]
+    pub clip: Vec<[f32; 4]>,
+}
+
+fn parse_crop(s: &str) -> Result<[[Option<i32>; 2]; 3], String> {
+    crate::cuts::parse_crop(s).map_err(|e| e.to_string())
+}
+
+fn parse_clip(s: &str) -> Result<[f32; 4], String> {
+    crate::cuts::parse_clip(s).map_err(|e| e.to_string())
 }
 
 impl ViewArgs {
-    pub fn params(&self) -> RenderParams {
-        RenderParams {
+    pub fn params(&self) -> anyhow::Result<RenderParams> {
+        let mut cuts = crate::cuts::Cuts { crop: self.crop.unwrap_or_default(), ..Default::default() };
+        for &plane in &self.clip {
+            cuts.add_clip(plane)?;
+        }
+        Ok(RenderParams {
             tilt_deg: self.tilt,
             spin_deg: self.spin,
             size: self.size,
             zoom: self.zoom,
             shading: Shading { ka: self.ka, kd: self.kd, ks: self.ks, ns: self.ns, depth: !self.no_depth },
             normalize: self.normalize,
-        }
+            cuts,
+        })
     }
 }
 
@@ -295,7 +314,22 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
     if params.normalize {
         s += " --normalize";
     }
+    s += &cuts_arguments(&params.cuts);
     s + &format!(" -o {}", shell_quote(output))
+}
+
+/// `--crop` and `--clip` for `cuts` (nothing when nothing is cut).
+fn cuts_arguments(cuts: &crate::cuts::Cuts) -> String {
+    let mut s = String::new();
+    if cuts.crop.iter().flatten().any(|b| b.is_some()) {
+        let bound = |b: Option<i32>| b.map(|v| v.to_string()).unwrap_or_default();
+        let axes: Vec<String> = cuts.crop.iter().map(|[lo, hi]| format!("{}:{}", bound(*lo), bound(*hi))).collect();
+        s += &format!(" --crop {}", axes.join(","));
+    }
+    for [nx, ny, nz, d] in cuts.clips.iter().flatten() {
+        s += &format!(" --clip {nx},{ny},{nz},{d}");
+    }
+    s
 }
 
 fn shell_quote(s: &str) -> String {

@@ -67,8 +67,9 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             report(stage, d)
         }
     };
+    let params = args.view.params()?;
     let scene = load_scene(&opts, report)?;
-    let params = args.view.params();
+    params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let mut frame = render_frame(&scene, &params, args.cpu, args.gpu, !args.quiet, report)?;
     let mut sw = Stopwatch::start();
     if params.normalize {

@@ -3,7 +3,7 @@
 
 use crate::frame::Frame;
 use crate::scene::Scene;
-use crate::trace::{shade, trace};
+use crate::trace::{render_ray, trace};
 use crate::view::{RenderParams, ViewGeometry};
 use rayon::prelude::*;
 
@@ -18,19 +18,9 @@ pub fn render_into(scene: &Scene, params: &RenderParams, skip: bool, frame: &mut
     let w = g.width as usize;
     frame.rgba.par_chunks_mut(w * 4).zip(frame.ids.par_chunks_mut(w)).enumerate().for_each(|(v, (rgba, ids))| {
         for u in 0..w {
-            let hit = trace(&g, g.ray_origin(u as u32, v as u32), &data, skip);
-            let px = &mut rgba[u * 4..u * 4 + 4];
-            match hit {
-                Some(h) => {
-                    let c = shade(&g, &h, &data, &params.shading);
-                    px.copy_from_slice(&[c[0], c[1], c[2], 255]);
-                    ids[u] = h.label;
-                }
-                None => {
-                    px.copy_from_slice(&[0, 0, 0, 0]);
-                    ids[u] = 0;
-                }
-            }
+            let p = render_ray(&g, g.ray_origin(u as u32, v as u32), &data, skip, &params.shading);
+            rgba[u * 4..u * 4 + 4].copy_from_slice(&[p.rgb[0], p.rgb[1], p.rgb[2], p.alpha]);
+            ids[u] = p.label;
         }
     });
 }

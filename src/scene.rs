@@ -171,6 +171,8 @@ pub struct Scene {
     pub thresholds: Option<Vec<f64>>,
     /// `objects.packed()`, kept in step by [`Scene::objects_changed`].
     packed_objects: Vec<u32>,
+    /// The layer of each label in `field` (see `surface::layer_plan`).
+    field_layers: Vec<u8>,
 }
 
 impl Scene {
@@ -198,6 +200,7 @@ impl Scene {
             field: None,
             thresholds: input.thresholds,
             packed_objects,
+            field_layers: Vec::new(),
         }
     }
 
@@ -229,32 +232,39 @@ impl Scene {
         }
     }
 
-    /// The smooth field for the current visibility (none in voxel mode).
-    fn rebuild_field(&mut self) {
-        let visible = self.objects.visibility();
-        self.field = match (self.surface.mode, &self.thresholds, &self.intensity) {
-            (SurfaceMode::Voxel, _, _) => None,
-            (SurfaceMode::Smooth, Some(t), Some(intensity)) => Some(surface::intensity_field(
-                &self.labels,
-                intensity,
-                t,
-                &visible,
-                self.spacing,
-                self.surface.smooth_mm,
-            )),
-            (SurfaceMode::Smooth, _, _) => {
-                Some(surface::label_field(&self.labels, &visible, self.spacing, self.surface.smooth_mm))
-            }
-        };
+    /// The layers of the smooth field for the current objects: per label
+    /// its layer, and how many there are (see `surface::layer_plan`).
+    fn layer_plan(&self) -> (Vec<u8>, usize) {
+        let opacity: Vec<f32> = self.objects.objects.iter().map(|o| o.opacity).collect();
+        surface::layer_plan(&self.objects.visibility(), &opacity)
     }
 
-    /// Call after changing `objects` (colours or visibility).
+    /// The smooth field for the current objects (none in voxel mode).
+    fn rebuild_field(&mut self) {
+        let (layer_of, layers) = self.layer_plan();
+        let (lv, spacing, smooth_mm) = (&self.labels, self.spacing, self.surface.smooth_mm);
+        self.field = match (self.surface.mode, &self.thresholds, &self.intensity) {
+            (SurfaceMode::Voxel, _, _) => None,
+            (SurfaceMode::Smooth, Some(t), Some(intensity)) => Some(surface::layered_field(lv, &layer_of, layers, |m| {
+                surface::intensity_field(lv, intensity, t, m, spacing, smooth_mm)
+            })),
+            (SurfaceMode::Smooth, _, _) => Some(surface::layered_field(lv, &layer_of, layers, |m| {
+                surface::label_field(lv, m, spacing, smooth_mm)
+            })),
+        };
+        self.field_layers = layer_of;
+    }
+
+    /// Call after changing `objects` (colours, opacity or visibility):
+    /// the jump cubes and field follow what is drawn, and the field's
+    /// layers which objects are translucent.
     pub fn objects_changed(&mut self) {
         let packed = self.objects.packed();
         let visibility_changed =
             packed.iter().zip(&self.packed_objects).step_by(2).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;
-        if visibility_changed {
+        let layers_changed = self.field.is_some() && self.layer_plan().0 != self.field_layers;
+        if visibility_changed || layers_changed {
             self.rebuild_surface();
         }
     }

@@ -23,6 +23,13 @@
 //! their common boundary has no gap or seam. Outside the volume `phi` is
 //! [`SurfaceField::outside`], which closes objects cut by the volume's faces.
 //!
+//! Translucent objects need surfaces of their own, inside other objects
+//! too (the bone under translucent skin), so the field has layers
+//! ([`layer_plan`]): layer 0 for the opaque objects together, as above, and
+//! one for each translucent object (up to [`MAX_LAYERS`]; further ones
+//! share the last layer). With every object opaque there is one layer and
+//! the field is the one described above.
+//!
 //! The field is stored as 16-bit floats, the GPU's `r16float` texture: the
 //! CPU reference reads the same values. The lowest mantissa bit of each
 //! marks whether the cell above the voxel may hold the surface
@@ -99,10 +106,75 @@ impl SurfaceOptions {
     }
 }
 
-/// The field of the smooth surface, per voxel (x fastest).
+/// The most layers of the field (see the module doc).
+pub const MAX_LAYERS: usize = 4;
+/// The layer of a label that is not drawn.
+pub const NO_LAYER: u8 = u8::MAX;
+
+/// Per label, the layer of the field its surface is in ([`NO_LAYER`] if
+/// not drawn), and the number of layers: 0 for the opaque objects, then one
+/// per translucent object in label order, the last shared by any beyond.
+pub fn layer_plan(drawn: &[bool], opacity: &[f32]) -> (Vec<u8>, usize) {
+    let mut layer_of = vec![NO_LAYER; drawn.len()];
+    let mut layers = 1;
+    for l in 1..drawn.len() {
+        if !drawn[l] {
+            continue;
+        }
+        layer_of[l] = if opacity[l] >= 1.0 {
+            0
+        } else if layers < MAX_LAYERS {
+            layers += 1;
+            (layers - 1) as u8
+        } else {
+            (MAX_LAYERS - 1) as u8
+        };
+    }
+    (layer_of, layers)
+}
+
+/// The field of every layer: `build` makes one layer's field from the
+/// labels it holds. Normals are each voxel's own layer's; the cell marks
+/// (in layer 0's values) are for the union of the layers.
+pub fn layered_field(
+    lv: &LabelVolume,
+    layer_of: &[u8],
+    layers: usize,
+    build: impl Fn(&[bool]) -> SurfaceField,
+) -> SurfaceField {
+    let members = |k: usize| -> Vec<bool> { layer_of.iter().map(|&l| l as usize == k).collect() };
+    if layers == 1 {
+        return build(&members(0));
+    }
+    let fields: Vec<SurfaceField> = (0..layers).map(|k| build(&members(k))).collect();
+    let n = lv.labels.len();
+    let normals = lv
+        .labels
+        .par_iter()
+        .enumerate()
+        .map(|(i, &l)| match layer_of.get(l as usize) {
+            Some(&k) if (k as usize) < layers => fields[k as usize].normals[i],
+            _ => [0, 0],
+        })
+        .collect();
+    let outside = fields.iter().map(|f| f.outside).fold(f32::MIN, f32::max);
+    let mut values = Vec::with_capacity(n * layers);
+    for f in &fields {
+        values.extend_from_slice(&f.values);
+    }
+    let inside: Vec<bool> = lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&k| k != NO_LAYER)).collect();
+    let mut field = SurfaceField { values, layers, outside, normals };
+    field.mark_cells(&inside, lv.dims.as_array());
+    field
+}
+
+/// The field of the smooth surface, per voxel (x fastest), layer after
+/// layer.
 #[derive(Clone, Debug)]
 pub struct SurfaceField {
     pub values: Vec<f16>,
+    /// How many layers `values` holds.
+    pub layers: usize,
     /// The value read outside the volume (negative: nothing is there).
     pub outside: f32,
     /// The field's outward normal (octahedral, as `normals`) at every
@@ -113,14 +185,15 @@ pub struct SurfaceField {
 }
 
 impl SurfaceField {
-    /// The field at voxel `v`, or `outside` beyond the volume.
+    /// The field of `layer` at voxel `v`, or `outside` beyond the volume.
     #[inline]
-    pub fn at(&self, dims: [i32; 3], v: [i32; 3]) -> f32 {
+    pub fn at(&self, dims: [i32; 3], v: [i32; 3], layer: usize) -> f32 {
         if (0..3).any(|a| v[a] < 0 || v[a] >= dims[a]) {
             return self.outside;
         }
+        let n = dims[0] as usize * dims[1] as usize * dims[2] as usize;
         let i = v[0] as usize + dims[0] as usize * (v[1] as usize + dims[1] as usize * v[2] as usize);
-        self.values[i].to_f32()
+        self.values[layer * n + i].to_f32()
     }
 }
 
@@ -188,7 +261,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
         let field: &[f32] = if thin { &blurred } else { &wide };
         ridge_gradient(&|q| sample(field, dims, q, 0.0) - 0.5, v, spacing).0
     });
-    let mut field = SurfaceField { values, outside: -0.5, normals };
+    let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
     field.mark_cells(&inside, dims);
     field
 }
@@ -367,7 +440,7 @@ pub fn intensity_field(
             grad
         }
     });
-    let mut field = SurfaceField { values, outside, normals };
+    let mut field = SurfaceField { values, layers: 1, outside, normals };
     field.mark_cells(&inside, dims);
     field
 }
@@ -393,7 +466,7 @@ impl SurfaceField {
         for axis in 0..3 {
             any = window_any(&any, dims, axis, 0, 1, false);
         }
-        self.values.par_iter_mut().zip(any.par_iter()).for_each(|(v, &a)| {
+        self.values[..any.len()].par_iter_mut().zip(any.par_iter()).for_each(|(v, &a)| {
             *v = f16::from_bits((v.to_bits() & !1) | a as u16);
         });
     }
@@ -551,6 +624,37 @@ pub fn crossing_bracket(c: &[f32; 4], len: f32) -> Option<[f32; 4]> {
     if c[3] >= 0.0 {
         return Some([0.0, c[3], 0.0, c[3]]);
     }
+    let (mut sa, mut fa) = (0.0f32, c[3]);
+    for sb in piece_ends(c, len) {
+        let fb = eval_cubic(c, sb);
+        if fb >= 0.0 {
+            return Some([sa, fa, sb, fb]);
+        }
+        (sa, fa) = (sb, fb);
+    }
+    None
+}
+
+/// As [`crossing_bracket`], for a ray already inside at `s = 0` (it
+/// entered there or before): the first entry after it has left, which a
+/// monotonic piece ending negative shows.
+pub fn reentry_bracket(c: &[f32; 4], len: f32) -> Option<[f32; 4]> {
+    let (mut sa, mut fa, mut left) = (0.0f32, c[3], false);
+    for sb in piece_ends(c, len) {
+        let fb = eval_cubic(c, sb);
+        if left && fb >= 0.0 {
+            return Some([sa, fa, sb, fb]);
+        }
+        left |= fb < 0.0;
+        (sa, fa) = (sb, fb);
+    }
+    None
+}
+
+/// The ends of the cubic's monotonic pieces on `[0, len]`: its turning
+/// points there (else `len`), in order, then `len`.
+#[inline]
+fn piece_ends(c: &[f32; 4], len: f32) -> [f32; 3] {
     // Turning points: roots of 3 a3 s^2 + 2 a2 s + a1.
     let (qa, qb, qc) = (3.0 * c[0], 2.0 * c[1], c[2]);
     let (mut r0, mut r1) = (len, len);
@@ -566,15 +670,13 @@ pub fn crossing_bracket(c: &[f32; 4], len: f32) -> Option<[f32; 4]> {
     }
     let split = |r: f32| if r > 0.0 && r < len { r } else { len };
     let (b0, b1) = (split(r0), split(r1));
-    let (mut sa, mut fa) = (0.0f32, c[3]);
-    for sb in [b0.min(b1), b0.max(b1), len] {
-        let fb = eval_cubic(c, sb);
-        if fb >= 0.0 {
-            return Some([sa, fa, sb, fb]);
-        }
-        (sa, fa) = (sb, fb);
-    }
-    None
+    [b0.min(b1), b0.max(b1), len]
+}
+
+/// The value of the cubic `c` at `s`.
+#[inline]
+pub fn cubic_at(c: &[f32; 4], s: f32) -> f32 {
+    eval_cubic(c, s)
 }
 
 /// The crossing inside a bracket of [`crossing_bracket`].

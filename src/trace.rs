@@ -13,7 +13,7 @@
 
 use crate::normals::{decode_octahedral, sign};
 use crate::occupancy::{Occupancy, BLOCK_SHIFT};
-use crate::surface::{crossing_bracket, refine, Cell, SurfaceField, SurfaceMode};
+use crate::surface::{crossing_bracket, cubic_at, reentry_bracket, refine, Cell, SurfaceField, SurfaceMode};
 use crate::view::{Shading, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use glam::Vec3;
 
@@ -27,8 +27,13 @@ pub struct Hit {
     pub t: f32,
     /// Voxel surfaces: the axis of the face the ray entered the voxel by.
     pub axis: usize,
-    /// Smooth surfaces: the outward unit normal (mm space) at the hit.
+    /// Smooth surfaces and caps: the outward unit normal (mm space) at the
+    /// hit.
     pub normal: Option<Vec3>,
+    /// On a cut face (lit with the plane's normal).
+    pub cap: bool,
+    /// Smooth surfaces: the layer of the field crossed.
+    pub layer: Option<usize>,
 }
 
 /// The per-volume data the traversal reads.
@@ -48,6 +53,12 @@ impl TraceData<'_> {
     #[inline]
     fn visible(&self, label: u16) -> bool {
         self.objects.get(2 * label as usize).is_some_and(|w| w & (1 << 24) != 0)
+    }
+
+    /// The opacity of `label`'s object.
+    #[inline]
+    pub fn opacity(&self, label: u16) -> f32 {
+        f32::from_bits(self.objects[2 * label as usize + 1])
     }
 
     #[inline]
@@ -134,7 +145,11 @@ impl Ray<'_> {
             }
             v[b] = g;
         }
-        v[a] = if step[a] > 0 { k } else { k - 1 };
+        // a = 3: a point on no plane of the grid (a cut face), past every
+        // plane crossed at te.
+        if a < 3 {
+            v[a] = if step[a] > 0 { k } else { k - 1 };
+        }
     }
 
     /// The exit crossing (time, axis, plane) of the cube of blocks of
@@ -170,106 +185,297 @@ fn grid_of(g: &ViewGeometry, surface: SurfaceMode) -> (f32, [i32; 3]) {
     }
 }
 
+/// Compositing stops once this much is covered (the rest shows nothing).
+pub const OPAQUE_ENOUGH: f32 = 0.99;
+
+/// What a pixel shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pixel {
+    /// The surfaces' colour composited front to back over black.
+    pub rgb: [u8; 3],
+    /// Coverage: 0 where nothing is hit, 255 behind an opaque surface.
+    pub alpha: u8,
+    /// The label of the first surface, whatever its opacity.
+    pub label: u16,
+}
+
+/// The pixel of the ray from `origin`: every surface it crosses, front to
+/// back, each adding its shaded colour by the "over" rule, until an
+/// opaque one or until [`OPAQUE_ENOUGH`] is covered.
+pub fn render_ray(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool, shading: &Shading) -> Pixel {
+    let Some(mut march) = March::start(g, origin, data, skip) else {
+        return Pixel::default();
+    };
+    let (mut color, mut alpha, mut label) = (Vec3::ZERO, 0.0f32, 0u16);
+    while let Some(hit) = march.next_surface() {
+        if label == 0 {
+            label = hit.label;
+        }
+        let opacity = data.opacity(hit.label);
+        color += (1.0 - alpha) * opacity * shade_linear(g, &hit, data, shading);
+        alpha += (1.0 - alpha) * opacity;
+        if opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
+            break;
+        }
+        march.pass(&hit);
+    }
+    let c = color * 255.0;
+    Pixel { rgb: [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8], alpha: (alpha * 255.0).round() as u8, label }
+}
+
 /// Traces one ray from `origin` (voxel coordinates) to the first visible
 /// surface of the scene's mode. With `skip`, empty blocks and space
 /// outside the visible objects' box are jumped over.
 pub fn trace(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool) -> Option<Hit> {
-    let surface = if data.field.is_some() { SurfaceMode::Smooth } else { SurfaceMode::Voxel };
-    let (shift, n) = grid_of(g, surface);
-    let ray = Ray { o: (origin + Vec3::splat(shift)).to_array(), g };
-    let (t0, _, mut axis) = ray.slab([0; 3], n)?;
-    let mut v = [0i32; 3];
-    for a in 0..3 {
-        v[a] = ((ray.o[a] + g.dir[a] * t0).floor() as i32).clamp(0, n[a] - 1);
-    }
-    if t0 > 0.0 {
-        v[axis] = if g.step[axis] > 0 { 0 } else { n[axis] - 1 };
-    }
-    let mut t = t0;
-    let mut t_end = crate::view::FAR;
-    if skip {
-        let (lo, hi) = data.occupancy.grid_box()?;
-        let (tb0, tb1, box_axis) = ray.slab(lo, hi)?;
-        t_end = tb1;
-        if tb0 > t {
-            let k = if g.step[box_axis] > 0 { lo[box_axis] } else { hi[box_axis] };
-            ray.advance(&mut v, tb0, box_axis, k);
-            t = tb0;
-            axis = box_axis;
+    March::start(g, origin, data, skip)?.next_surface()
+}
+
+/// A ray on its way through the scene, from one surface to the next.
+pub struct March<'a, 'g> {
+    ray: Ray<'g>,
+    data: &'a TraceData<'a>,
+    skip: bool,
+    /// The grid's size (voxels, or cells).
+    n: [i32; 3],
+    /// The voxel or cell the ray is in, entered at `t` through a face of
+    /// `axis`.
+    v: [i32; 3],
+    t: f32,
+    axis: usize,
+    tmax: [f32; 3],
+    /// Where the march ends: the visible objects' box or the cuts.
+    t_end: f32,
+    /// Where the cuts end the ray (FAR without cuts).
+    t_cut_end: f32,
+    /// Where the ray enters through a cut face (-1 if it does not), and
+    /// the face's normal.
+    cap_t: f32,
+    cap_normal: Vec3,
+    /// The last block found to hold a visible object: no need to look
+    /// again while the ray stays in it.
+    occupied: [i32; 3],
+    octant: u32,
+    steps_left: usize,
+    /// Voxel mode: the label of the voxel the ray was in before (0 where
+    /// that was outside or empty space).
+    prev_label: u16,
+    /// Smooth mode: the layers the ray is inside, one bit each.
+    inside: u32,
+    /// Smooth mode, after passing a surface in the middle of a cell: its
+    /// layer, for the next probe of that cell.
+    entered: Option<usize>,
+}
+
+impl<'a, 'g> March<'a, 'g> {
+    /// The ray's entry into the volume, the cuts and (with `skip`) the
+    /// visible objects' box; `None` if it meets none of them.
+    pub fn start(g: &'g ViewGeometry, origin: Vec3, data: &'a TraceData<'a>, skip: bool) -> Option<Self> {
+        let surface = if data.field.is_some() { SurfaceMode::Smooth } else { SurfaceMode::Voxel };
+        let (shift, n) = grid_of(g, surface);
+        let ray = Ray { o: (origin + Vec3::splat(shift)).to_array(), g };
+        let (t0, _, mut axis) = ray.slab([0; 3], n)?;
+        let mut v = [0i32; 3];
+        for a in 0..3 {
+            v[a] = ((ray.o[a] + g.dir[a] * t0).floor() as i32).clamp(0, n[a] - 1);
         }
-    }
-    let mut tmax = [0.0f32; 3];
-    for a in 0..3 {
-        tmax[a] = ray.next_cross(a, v[a]);
-    }
-    // The last block found to hold a visible object: no need to look again
-    // while the ray stays in it.
-    let mut occupied = [-1i32; 3];
-    let octant = crate::occupancy::octant(g.step);
-    let max_steps = (n[0] + n[1] + n[2]) as usize + 8;
-    for _ in 0..max_steps {
-        if (0..3).any(|a| v[a] < 0 || v[a] >= n[a]) || t > t_end {
-            return None;
+        if t0 > 0.0 {
+            v[axis] = if g.step[axis] > 0 { 0 } else { n[axis] - 1 };
         }
-        if skip {
-            let block = v.map(|c| c >> BLOCK_SHIFT);
-            if block != occupied {
-                let d = data.occupancy.forward_at(octant, block);
-                if d == 0 {
-                    occupied = block;
-                } else {
-                    let (te, a, k) = ray.cube_exit(&v, BLOCK_SHIFT, d as i32 - 1);
-                    ray.advance(&mut v, te, a, k);
-                    t = te;
-                    axis = a;
-                    for b in 0..3 {
-                        tmax[b] = ray.next_cross(b, v[b]);
-                    }
-                    continue;
-                }
+        let mut t = t0;
+        let (mut cap_t, mut cap_normal, mut t_cut_end) = (-1.0f32, Vec3::ZERO, crate::view::FAR);
+        if !g.cuts.is_empty() {
+            let cuts = g.cuts.shifted(shift);
+            let kept = crate::cuts::kept_interval(&cuts, Vec3::from(ray.o), g.dir, g.inv_dir, g.step)?;
+            t_cut_end = kept.t1;
+            if kept.t0 > t {
+                // Into the voxel or cell just past the cut face.
+                ray.advance(&mut v, kept.t0, 3, 0);
+                (t, cap_t, cap_normal, axis) = (kept.t0, kept.t0, kept.normal, g.facing_axis);
             }
         }
-        let a = if tmax[0] <= tmax[1] && tmax[0] <= tmax[2] {
+        let mut t_end = t_cut_end;
+        if skip {
+            let (lo, hi) = data.occupancy.grid_box()?;
+            let (tb0, tb1, box_axis) = ray.slab(lo, hi)?;
+            t_end = t_end.min(tb1);
+            if tb0 > t {
+                let k = if g.step[box_axis] > 0 { lo[box_axis] } else { hi[box_axis] };
+                ray.advance(&mut v, tb0, box_axis, k);
+                t = tb0;
+                axis = box_axis;
+            }
+        }
+        let tmax = std::array::from_fn(|a| ray.next_cross(a, v[a]));
+        Some(Self {
+            ray,
+            data,
+            skip,
+            n,
+            v,
+            t,
+            axis,
+            tmax,
+            t_end,
+            t_cut_end,
+            cap_t,
+            cap_normal,
+            occupied: [-1; 3],
+            octant: crate::occupancy::octant(g.step),
+            steps_left: (n[0] + n[1] + n[2]) as usize + 8,
+            prev_label: 0,
+            inside: 0,
+            entered: None,
+        })
+    }
+
+    /// Marches on to the next surface: where the ray enters a visible
+    /// object from anything else (voxel mode), or crosses into a layer of
+    /// the field (smooth mode); a cut face inside an object is one too.
+    pub fn next_surface(&mut self) -> Option<Hit> {
+        while self.steps_left > 0 {
+            self.steps_left -= 1;
+            let v = self.v;
+            if (0..3).any(|a| v[a] < 0 || v[a] >= self.n[a]) || self.t > self.t_end {
+                return None;
+            }
+            if self.skip && self.entered.is_none() {
+                let block = v.map(|c| c >> BLOCK_SHIFT);
+                if block != self.occupied {
+                    let d = self.data.occupancy.forward_at(self.octant, block);
+                    if d == 0 {
+                        self.occupied = block;
+                    } else {
+                        let (te, a, k) = self.ray.cube_exit(&v, BLOCK_SHIFT, d as i32 - 1);
+                        self.ray.advance(&mut self.v, te, a, k);
+                        (self.t, self.axis, self.prev_label, self.inside) = (te, a, 0, 0);
+                        self.tmax = std::array::from_fn(|b| self.ray.next_cross(b, self.v[b]));
+                        continue;
+                    }
+                }
+            }
+            let a = self.next_axis();
+            let found = match self.data.field {
+                None => probe_voxel(v, self.t, self.axis, self.prev_label, self.data),
+                Some(field) => self.probe_cell(field, self.tmax[a]),
+            };
+            if let Some(mut hit) = found {
+                if hit.t == self.cap_t {
+                    hit.cap = true;
+                    hit.normal = Some(self.cap_normal);
+                }
+                return Some(hit);
+            }
+            self.prev_label = self.data.label_at(v);
+            self.step(a);
+        }
+        None
+    }
+
+    /// The axis of the next plane the ray crosses (ties to the lower axis).
+    #[inline]
+    fn next_axis(&self) -> usize {
+        let m = &self.tmax;
+        if m[0] <= m[1] && m[0] <= m[2] {
             0
-        } else if tmax[1] <= tmax[2] {
+        } else if m[1] <= m[2] {
             1
         } else {
             2
-        };
-        match data.field {
+        }
+    }
+
+    /// Moves on across the next plane, of axis `a`.
+    #[inline]
+    fn step(&mut self, a: usize) {
+        self.v[a] += self.ray.g.step[a];
+        self.t = self.tmax[a];
+        self.axis = a;
+        self.tmax[a] = self.ray.next_cross(a, self.v[a]);
+        self.entered = None;
+    }
+
+    /// After a translucent surface: on past it.
+    pub fn pass(&mut self, hit: &Hit) {
+        match hit.layer {
+            // Voxel mode: on to the next voxel, out of the hit one.
             None => {
-                if let Some(hit) = probe_voxel(v, t, axis, data) {
-                    return Some(hit);
-                }
+                self.prev_label = hit.label;
+                self.step(self.next_axis());
             }
-            Some(field) => {
-                if let Some(crossing) = find_crossing(&ray, v, t, tmax[a], field) {
-                    return Some(cell_hit(&ray, v, t, &crossing, data));
+            // Smooth mode: the same cell again, from the hit on.
+            Some(layer) => {
+                self.t = hit.t;
+                self.inside |= 1 << layer;
+                self.entered = Some(layer);
+            }
+        }
+    }
+
+    /// Smooth mode: the first crossing into a layer of the field in the
+    /// current cell before `t_out` (its exit); updates which layers the
+    /// ray is inside where it leaves the cell.
+    fn probe_cell(&mut self, field: &SurfaceField, t_out: f32) -> Option<Hit> {
+        let (c, t) = (self.v, self.t);
+        let len = (t_out.min(self.t_cut_end) - t).max(0.0);
+        let mut best: Option<(usize, Crossing, f32)> = None;
+        let mut inside_after = 0u32;
+        for layer in 0..field.layers {
+            let Some(x) = find_crossing(&self.ray, c, t, len, field, layer, self.inside_rule(layer)) else {
+                continue;
+            };
+            if cubic_at(&x.cubic, (t_out - t).max(0.0)) >= 0.0 {
+                inside_after |= 1 << layer;
+            }
+            if let Some(bracket) = x.bracket {
+                // Several layers crossing in one cell (rare): the nearest.
+                let s = if field.layers > 1 { refine(&x.cubic, &bracket) } else { 0.0 };
+                if best.as_ref().is_none_or(|b| s < b.2) {
+                    best = Some((layer, x, s));
                 }
             }
         }
-        v[a] += g.step[a];
-        t = tmax[a];
-        axis = a;
-        tmax[a] = ray.next_cross(a, v[a]);
+        self.inside = inside_after;
+        let (layer, x, _) = best?;
+        Some(cell_hit(&self.ray, c, t, &x, layer, self.data))
     }
-    None
+
+    /// Whether the ray is inside `layer` where the current probe starts:
+    /// it was where it entered the cell, or it just entered the layer
+    /// there; after passing a surface mid-cell, the other layers' fields
+    /// tell (`None`).
+    #[inline]
+    fn inside_rule(&self, layer: usize) -> Option<bool> {
+        match self.entered {
+            Some(l) => (l == layer).then_some(true),
+            None => Some(self.inside & (1 << layer) != 0),
+        }
+    }
 }
 
 /// Voxel mode: the ray, entering voxel `v` at `t` through a face of
-/// `axis`, stops there if it holds a visible object.
+/// `axis` from a voxel of label `prev`, meets a surface there if it holds
+/// a visible object other than that one.
 #[inline]
-fn probe_voxel(v: [i32; 3], t: f32, axis: usize, data: &TraceData) -> Option<Hit> {
+fn probe_voxel(v: [i32; 3], t: f32, axis: usize, prev: u16, data: &TraceData) -> Option<Hit> {
     let label = data.label_at(v);
-    (label != 0 && data.visible(label)).then_some(Hit { label, voxel: v, t, axis, normal: None })
+    (label != 0 && label != prev && data.visible(label)).then_some(Hit {
+        label,
+        voxel: v,
+        t,
+        axis,
+        normal: None,
+        cap: false,
+        layer: None,
+    })
 }
 
-/// What [`find_crossing`] found in a cell.
+/// What [`find_crossing`] found in a cell for one layer.
 struct Crossing {
     corners: [f32; 8],
     cell: Cell,
     cubic: [f32; 4],
-    bracket: [f32; 4],
+    /// The bracket of the crossing into the layer, if the ray crosses.
+    bracket: Option<[f32; 4]>,
 }
 
 /// Smooth mode: where the ray enters cell `c` at `t`, in cell coordinates.
@@ -278,33 +484,48 @@ fn cell_entry(ray: &Ray, c: [i32; 3], t: f32) -> [f32; 3] {
     std::array::from_fn(|a| ray.o[a] + ray.g.dir[a] * t - c[a] as f32)
 }
 
-/// Smooth mode: whether the trilinear field of cell `c` (corners: voxels
-/// `c - 1` to `c`) turns non-negative where the ray crosses it, from `t` to
-/// `t_out`.
-fn find_crossing(ray: &Ray, c: [i32; 3], t: f32, t_out: f32, field: &SurfaceField) -> Option<Crossing> {
+/// Smooth mode: the trilinear field of `layer` in cell `c` (corners:
+/// voxels `c - 1` to `c`) along the ray from `t` for `len`, and where it
+/// turns non-negative: from the start, or, for a ray `inside` the layer
+/// there (`None`: if the field is not negative there), after it has left.
+/// `None` if no corner is inside the layer.
+fn find_crossing(
+    ray: &Ray,
+    c: [i32; 3],
+    t: f32,
+    len: f32,
+    field: &SurfaceField,
+    layer: usize,
+    inside: Option<bool>,
+) -> Option<Crossing> {
     let g = ray.g;
     let corners: [f32; 8] =
-        std::array::from_fn(|i| field.at(g.dims, [0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32)));
+        std::array::from_fn(|i| field.at(g.dims, [0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32), layer));
     if corners.iter().all(|&x| x < 0.0) {
         return None;
     }
     let cell = Cell::new(&corners);
     let cubic = cell.cubic(cell_entry(ray, c, t), g.dir.to_array());
-    let bracket = crossing_bracket(&cubic, (t_out - t).max(0.0))?;
+    let bracket = if inside.unwrap_or(cubic[3] >= 0.0) {
+        reentry_bracket(&cubic, len)
+    } else {
+        crossing_bracket(&cubic, len)
+    };
     Some(Crossing { corners, cell, cubic, bracket })
 }
 
-/// Smooth mode, the crossing found in cell `c`: refined, with the label of
-/// the nearest visible corner and the normal of [`cell_normal`]. (The
-/// shader does this once per ray, after the march, so that SIMD lanes share
-/// it.)
-fn cell_hit(ray: &Ray, c: [i32; 3], t: f32, x: &Crossing, data: &TraceData) -> Hit {
+/// Smooth mode, the crossing into `layer` found in cell `c`: refined, with
+/// the label of the nearest corner inside the layer and the normal of
+/// [`cell_normal`]. (The shader does this once per surface, after the
+/// march, so that SIMD lanes share it.)
+fn cell_hit(ray: &Ray, c: [i32; 3], t: f32, x: &Crossing, layer: usize, data: &TraceData) -> Hit {
     let g = ray.g;
-    let s = refine(&x.cubic, &x.bracket);
+    let bracket = x.bracket.expect("a crossing has a bracket");
+    let s = refine(&x.cubic, &bracket);
     let entry = cell_entry(ray, c, t);
     let p: [f32; 3] = std::array::from_fn(|a| (entry[a] + g.dir[a] * s).clamp(0.0, 1.0));
-    // The nearest visible corner: the largest trilinear weight among the
-    // corners inside (there is one, or the field would be negative).
+    // The nearest corner inside: the largest trilinear weight among them
+    // (there is one, or the field would be negative).
     let mut best = (0usize, -1.0f32);
     for (i, &value) in x.corners.iter().enumerate() {
         let w: f32 = (0..3).map(|a| if (i >> a) & 1 == 1 { p[a] } else { 1.0 - p[a] }).product();
@@ -314,7 +535,8 @@ fn cell_hit(ray: &Ray, c: [i32; 3], t: f32, x: &Crossing, data: &TraceData) -> H
     }
     let voxel = [0, 1, 2].map(|a| c[a] - 1 + ((best.0 >> a) & 1) as i32);
     let label = data.label_at(voxel);
-    Hit { label, voxel, t: t + s, axis: 0, normal: Some(cell_normal(g, c, &x.corners, &x.cell, p, data)) }
+    let normal = cell_normal(g, c, &x.corners, &x.cell, p, data);
+    Hit { label, voxel, t: t + s, axis: 0, normal: Some(normal), cap: false, layer: Some(layer) }
 }
 
 /// The smooth surface's normal at `p` in cell `c`: the per-voxel normals of
@@ -349,15 +571,22 @@ fn cell_normal(g: &ViewGeometry, c: [i32; 3], corners: &[f32; 8], cell: &Cell, p
 
 /// Phong with a headlight and depth shading; returns RGB in 0..=255.
 pub fn shade(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -> [u8; 3] {
+    let c = shade_linear(g, hit, data, shading) * 255.0;
+    [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
+}
+
+/// [`shade`] in 0..=1, before rounding (what compositing adds up).
+pub fn shade_linear(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Shading) -> Vec3 {
     let word = data.objects[2 * hit.label as usize];
     let color = Vec3::new((word & 255) as f32, ((word >> 8) & 255) as f32, ((word >> 16) & 255) as f32) / 255.0;
     let cos = match hit.normal {
+        // A cap is flat: lit with the cut plane's normal alone.
+        Some(normal) if hit.cap => normal.dot(g.to_viewer).abs(),
         Some(normal) => thin_cos(g, hit, data, normal.dot(g.to_viewer).abs(), g.facing_axis),
         None => voxel_cos(g, hit, data),
     };
     let light = phong(cos, hit.t * g.depth_scale, shading);
-    let c = (color * light).clamp(Vec3::ZERO, Vec3::ONE) * 255.0;
-    [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8]
+    (color * light).clamp(Vec3::ZERO, Vec3::ONE)
 }
 
 /// `cos(theta)` of a voxel hit, from the voxel's normal, turned towards

@@ -42,11 +42,21 @@ pub struct RenderParams {
     pub shading: Shading,
     /// Stretch the finished image to the full 0..255 range.
     pub normalize: bool,
+    /// Crop box and clip planes.
+    pub cuts: crate::cuts::Cuts,
 }
 
 impl Default for RenderParams {
     fn default() -> Self {
-        Self { tilt_deg: 0.0, spin_deg: 0.0, size: None, zoom: 1.0, shading: Shading::default(), normalize: false }
+        Self {
+            tilt_deg: 0.0,
+            spin_deg: 0.0,
+            size: None,
+            zoom: 1.0,
+            shading: Shading::default(),
+            normalize: false,
+            cuts: crate::cuts::Cuts::default(),
+        }
     }
 }
 
@@ -90,6 +100,8 @@ pub struct ViewGeometry {
     pub depth_scale: f32,
     /// Voxel size (mm) the geometry was built for.
     pub spacing: Vec3,
+    /// The cuts, in voxel coordinates.
+    pub cuts: crate::cuts::CutGeometry,
 }
 
 /// The axis along which `v` is largest in magnitude (ties to the lower).
@@ -156,6 +168,7 @@ impl ViewGeometry {
             facing_axis: facing_axis(forward),
             depth_scale: 1.0 / (natural as f32 * s_min),
             spacing: s,
+            cuts: crate::cuts::CutGeometry::new(&params.cuts, dims, s),
         }
     }
 

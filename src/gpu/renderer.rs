@@ -35,6 +35,12 @@ pub struct Uniforms {
     region: [u32; 4],
     surface: [f32; 4],
     spacing_z: [f32; 4],
+    composite: [u32; 4],
+    cut_lo: [f32; 4],
+    cut_hi: [f32; 4],
+    planes: [[f32; 4]; crate::cuts::MAX_CLIPS],
+    plane_normals: [[f32; 4]; crate::cuts::MAX_CLIPS],
+    n_planes: [u32; 4],
 }
 
 impl Uniforms {
@@ -45,10 +51,20 @@ impl Uniforms {
         // With nothing visible, an empty box makes every ray miss at once.
         let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
         let bd = scene.occupancy.grid_block_dims;
-        let (smooth, outside) = match &scene.field {
-            Some(f) => (1.0, f.outside),
-            None => (0.0, 0.0),
+        let (smooth, outside, layers) = match &scene.field {
+            Some(f) => (1.0, f.outside, f.layers as u32),
+            None => (0.0, 0.0, 1),
         };
+        // The cuts in the grid's coordinates: cells are voxels shifted by
+        // one half in smooth mode.
+        let cuts = g.cuts.shifted(0.5 * smooth);
+        let mut planes = [[0.0; 4]; crate::cuts::MAX_CLIPS];
+        let mut plane_normals = [[0.0; 4]; crate::cuts::MAX_CLIPS];
+        for (i, &(w, d, unit)) in cuts.planes[..cuts.n_planes].iter().enumerate() {
+            planes[i] = [w.x, w.y, w.z, d];
+            plane_normals[i] = v4(unit);
+        }
+        let voxels = (g.dims[0] * g.dims[1] * g.dims[2]) as u32;
         Self {
             origin: v4(g.origin),
             du: v4(g.du),
@@ -72,6 +88,12 @@ impl Uniforms {
             region: region(g, scene, skip),
             surface: [smooth, outside, g.spacing.x, g.spacing.y],
             spacing_z: [g.spacing.z, 0.0, 0.0, 0.0],
+            composite: [scene.objects.any_translucent() as u32, layers, voxels, !cuts.is_empty() as u32],
+            cut_lo: v4(cuts.lo),
+            cut_hi: v4(cuts.hi),
+            planes,
+            plane_normals,
+            n_planes: [cuts.n_planes as u32, 0, 0, 0],
         }
     }
 }

@@ -23,7 +23,7 @@ pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
 
 /// Opens the viewer window and runs until it is closed.
 pub fn run(args: &ViewerArgs, frames: u32) -> Result<()> {
-    let mut state = ViewerState::new(args.input.options(), args.view.params());
+    let mut state = ViewerState::new(args.input.options(), args.view.params()?);
     state.spin_frames = frames;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("surfcast"),
