@@ -54,7 +54,12 @@ impl Cuts {
             let lo = self.crop[a][0].unwrap_or(0);
             let hi = self.crop[a][1].unwrap_or(n);
             if lo < 0 || hi > n || lo >= hi {
-                bail!("--crop {name} {lo}:{hi} leaves nothing of 0:{n} (the volume is {} x {} x {})", dims[0], dims[1], dims[2]);
+                bail!(
+                    "--crop {name} {lo}:{hi} leaves nothing of 0:{n} (the volume is {} x {} x {})",
+                    dims[0],
+                    dims[1],
+                    dims[2]
+                );
             }
         }
         Ok(())

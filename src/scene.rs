@@ -245,12 +245,14 @@ impl Scene {
         let (lv, spacing, smooth_mm) = (&self.labels, self.spacing, self.surface.smooth_mm);
         self.field = match (self.surface.mode, &self.thresholds, &self.intensity) {
             (SurfaceMode::Voxel, _, _) => None,
-            (SurfaceMode::Smooth, Some(t), Some(intensity)) => Some(surface::layered_field(lv, &layer_of, layers, |m| {
-                surface::intensity_field(lv, intensity, t, m, spacing, smooth_mm)
-            })),
-            (SurfaceMode::Smooth, _, _) => Some(surface::layered_field(lv, &layer_of, layers, |m| {
-                surface::label_field(lv, m, spacing, smooth_mm)
-            })),
+            (SurfaceMode::Smooth, Some(t), Some(intensity)) => {
+                Some(surface::layered_field(lv, &layer_of, layers, |m| {
+                    surface::intensity_field(lv, intensity, t, m, spacing, smooth_mm)
+                }))
+            }
+            (SurfaceMode::Smooth, _, _) => {
+                Some(surface::layered_field(lv, &layer_of, layers, |m| surface::label_field(lv, m, spacing, smooth_mm)))
+            }
         };
         self.field_layers = layer_of;
     }

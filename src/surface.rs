@@ -162,7 +162,8 @@ pub fn layered_field(
     for f in &fields {
         values.extend_from_slice(&f.values);
     }
-    let inside: Vec<bool> = lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&k| k != NO_LAYER)).collect();
+    let inside: Vec<bool> =
+        lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&k| k != NO_LAYER)).collect();
     let mut field = SurfaceField { values, layers, outside, normals };
     field.mark_cells(&inside, lv.dims.as_array());
     field

@@ -220,7 +220,11 @@ pub fn render_ray(g: &ViewGeometry, origin: Vec3, data: &TraceData, skip: bool, 
         march.pass(&hit);
     }
     let c = color * 255.0;
-    Pixel { rgb: [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8], alpha: (alpha * 255.0).round() as u8, label }
+    Pixel {
+        rgb: [c.x.round() as u8, c.y.round() as u8, c.z.round() as u8],
+        alpha: (alpha * 255.0).round() as u8,
+        label,
+    }
 }
 
 /// Traces one ray from `origin` (voxel coordinates) to the first visible
@@ -506,11 +510,8 @@ fn find_crossing(
     }
     let cell = Cell::new(&corners);
     let cubic = cell.cubic(cell_entry(ray, c, t), g.dir.to_array());
-    let bracket = if inside.unwrap_or(cubic[3] >= 0.0) {
-        reentry_bracket(&cubic, len)
-    } else {
-        crossing_bracket(&cubic, len)
-    };
+    let bracket =
+        if inside.unwrap_or(cubic[3] >= 0.0) { reentry_bracket(&cubic, len) } else { crossing_bracket(&cubic, len) };
     Some(Crossing { corners, cell, cubic, bracket })
 }
 
