@@ -39,8 +39,7 @@ struct Uniforms {
     surface: vec4<f32>,
     // voxel size in mm (z)
     spacing_z: vec4<f32>,
-    // some drawn object translucent (1/0), layers of the field, voxels a
-    // layer, anything cut (1/0)
+    // 0, layers of the field, voxels a layer, anything cut (1/0)
     composite: vec4<u32>,
     // the kept box of the cuts in the grid's coordinates (FAR: not cut)
     cut_lo: vec4<f32>,
@@ -205,6 +204,12 @@ override SMOOTH_SURFACE: bool = false;
 fn smooth_mode() -> bool {
     return SMOOTH_SURFACE;
 }
+
+// Compositing: a pipeline constant too. Without it (every drawn object
+// opaque) the first surface ends each ray, so the state that lets a ray go
+// on past a surface is never used, and that pipeline leaves it out; the
+// image is the same.
+override COMPOSITE: bool = false;
 
 fn miss() -> Hit {
     return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0), false, 0u);
@@ -682,7 +687,9 @@ fn step_on(mask: vec3<bool>) {
     m.axis = select(select(2u, 1u, mask.y), 0u, mask.x);
     m.v = m.v + select(vec3<i32>(0), u.step.xyz, mask);
     m.tmax = select(m.tmax, next_cross(m.v), mask);
-    m.entered = -1;
+    if COMPOSITE {
+        m.entered = -1;
+    }
 }
 
 // Marches on to the next surface (as trace::March::next_surface): where the
@@ -693,7 +700,8 @@ fn next_surface() -> Hit {
     let smooth_surface = smooth_mode();
     let skip = u.image.z != 0u;
     let shift = u.blocks.x;
-    let layers = u.composite.y;
+    // One layer unless compositing.
+    let layers = select(1u, u.composite.y, COMPOSITE);
     // What the probe found, kept for after the march.
     var found = false;
     var label = 0u;
@@ -706,7 +714,7 @@ fn next_surface() -> Hit {
         if any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end {
             return miss();
         }
-        if skip && m.entered < 0 {
+        if skip && (!COMPOSITE || m.entered < 0) {
             let block = m.v >> vec3<u32>(shift);
             if any(block != m.occupied) {
                 let bi = u.blocks.w + u32(block.x) + u.blocks.y * (u32(block.y) + u.blocks.z * u32(block.z));
@@ -718,8 +726,10 @@ fn next_surface() -> Hit {
                     m.v = advance(m.v, e.t, e.axis, e.k);
                     m.t = e.t;
                     m.axis = e.axis;
-                    m.prev_label = 0u;
-                    m.inside = 0u;
+                    if COMPOSITE {
+                        m.prev_label = 0u;
+                        m.inside = 0u;
+                    }
                     m.tmax = next_cross(m.v);
                     continue;
                 }
@@ -741,8 +751,8 @@ fn next_surface() -> Hit {
                     let cb = cell_cubic(cell_coefficients(q), cell_entry(m.v, m.t), u.dir.xyz);
                     // Inside the layer where the probe starts (as
                     // trace::March::inside_rule).
-                    var inside = (m.inside & (1u << k)) != 0u;
-                    if m.entered >= 0 {
+                    var inside = COMPOSITE && (m.inside & (1u << k)) != 0u;
+                    if COMPOSITE && m.entered >= 0 {
                         inside = u32(m.entered) == k || (u32(m.entered) != k && cb.w >= 0.0);
                     }
                     var br: vec4<f32>;
@@ -753,7 +763,7 @@ fn next_surface() -> Hit {
                     }
                     // Which layers the ray is in where it leaves the cell
                     // matters only when it may go on past a surface.
-                    if u.composite.x != 0u && eval_cubic(cb, max(t_next - m.t, 0.0)) >= 0.0 {
+                    if COMPOSITE && eval_cubic(cb, max(t_next - m.t, 0.0)) >= 0.0 {
                         inside_after |= 1u << k;
                     }
                     if br.x >= 0.0 {
@@ -773,20 +783,24 @@ fn next_surface() -> Hit {
                         }
                     }
                 }
-                m.inside = inside_after;
+                if COMPOSITE {
+                    m.inside = inside_after;
+                }
                 if found {
                     break;
                 }
-            } else {
+            } else if COMPOSITE {
                 m.inside = 0u;
             }
         } else {
             label = textureLoad(label_texture, m.v, 0).r;
-            if label != m.prev_label && visible(label) {
+            if visible(label) && (!COMPOSITE || label != m.prev_label) {
                 found = true;
                 break;
             }
-            m.prev_label = label;
+            if COMPOSITE {
+                m.prev_label = label;
+            }
         }
         step_on(mask);
     }
@@ -918,7 +932,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
             color = color + (1.0 - alpha) * opacity * shade(hit);
             alpha = alpha + (1.0 - alpha) * opacity;
-            if opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
+            if !COMPOSITE || opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
                 break;
             }
             pass_surface(hit);

@@ -60,6 +60,23 @@ struct ModeTimes {
     gpu_rb: Summary,
     plain: Option<Summary>,
     cpu: Summary,
+    /// With `--translucent` or `--with-crop`: GPU frames of the opaque,
+    /// translucent and cropped scene, timed frame by frame in turn.
+    see_inside: Option<SeeInside>,
+}
+
+/// Medians of frames timed in turn, so that the ratios compare like with
+/// like on a noisy machine.
+struct SeeInside {
+    opaque: Summary,
+    translucent: Option<Summary>,
+    cropped: Option<Summary>,
+}
+
+/// The translucent scene of `--translucent`, with its own renderer.
+struct TranslucentScene {
+    scene: Scene,
+    renderer: GpuRenderer,
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -93,6 +110,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         SurfaceMode::Voxel => SurfaceMode::Smooth,
         SurfaceMode::Smooth => SurfaceMode::Voxel,
     };
+    let mut translucent = if args.translucent.is_empty() {
+        None
+    } else {
+        let mut topts = opts.clone();
+        topts.opacity.extend(args.translucent.iter().cloned());
+        let input = load_input(&topts)?;
+        let (normals, spacing) = compute_normals(&input, topts.normals, topts.ignore_spacing);
+        let scene = Scene::with_normals(input, normals, spacing);
+        let renderer = GpuRenderer::new(&ctx, &scene)?;
+        Some(TranslucentScene { scene, renderer })
+    };
     let mut times = Vec::new();
     for mode in [other, opts.surface.mode] {
         let mut sw = Stopwatch::start();
@@ -100,7 +128,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         renderer.update_objects(&ctx, &scene)?;
         ctx.wait()?;
         let prepare_ms = sw.lap().as_secs_f64() * 1e3;
-        times.push(time_mode(args, &ctx, &mut renderer, &scene, mode, prepare_ms)?);
+        if let Some(t) = &mut translucent {
+            t.scene.set_surface(SurfaceOptions { mode, ..opts.surface });
+            t.renderer.update_objects(&ctx, &t.scene)?;
+        }
+        let mut m = time_mode(args, &ctx, &mut renderer, &scene, mode, prepare_ms)?;
+        m.see_inside = time_see_inside(args, &ctx, &mut renderer, &scene, translucent.as_mut())?;
+        times.push(m);
     }
     let texture_bytes = renderer.texture_bytes();
     let line = |name: &str, s: &Summary| {
@@ -118,6 +152,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             line(&format!("{} GPU frame, no skipping", t.mode), p);
         }
         line(&format!("{} CPU frame ({} frames)", t.mode, args.cpu_frames), &t.cpu);
+        if let Some(s) = &t.see_inside {
+            line(&format!("{} opaque, in turn", t.mode), &s.opaque);
+            if let Some(x) = &s.translucent {
+                line(&format!("{} translucent, in turn", t.mode), x);
+                eprintln!("{:>28}: {:8.2}", "translucent / opaque", x.median / s.opaque.median);
+            }
+            if let Some(x) = &s.cropped {
+                line(&format!("{} cropped, in turn", t.mode), x);
+                eprintln!("{:>28}: {:8.2}", "cropped / uncut", x.median / s.opaque.median);
+            }
+        }
     }
     let of = |m: SurfaceMode| times.iter().find(|t| t.mode == m).expect("both modes were timed");
     let (voxel, smooth) = (of(SurfaceMode::Voxel), of(SurfaceMode::Smooth));
@@ -147,6 +192,24 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             );
             if let Some(p) = &t.plain {
                 json += &format!(",\"{}_gpu_frame_no_skip_ms\":{:.3}", t.mode, p.median);
+            }
+            if let Some(s) = &t.see_inside {
+                let m = t.mode;
+                json += &format!(",\"{m}_opaque_in_turn_ms\":{:.3}", s.opaque.median);
+                if let Some(x) = &s.translucent {
+                    json += &format!(
+                        ",\"{m}_translucent_ms\":{:.3},\"{m}_translucent_over_opaque\":{:.3}",
+                        x.median,
+                        x.median / s.opaque.median
+                    );
+                }
+                if let Some(x) = &s.cropped {
+                    json += &format!(
+                        ",\"{m}_cropped_ms\":{:.3},\"{m}_cropped_over_uncut\":{:.3}",
+                        x.median,
+                        x.median / s.opaque.median
+                    );
+                }
             }
         }
         json += &format!(
@@ -196,5 +259,51 @@ fn time_mode(
         cpu_render::render_into(scene, p, true, &mut frame);
         Ok(())
     })?;
-    Ok(ModeTimes { mode, prepare_ms, gpu, gpu_rb, plain, cpu })
+    Ok(ModeTimes { mode, prepare_ms, gpu, gpu_rb, plain, cpu, see_inside: None })
+}
+
+/// With `--translucent` or `--with-crop`: the opaque frame, the translucent
+/// scene's and the cropped one's, in turn for every view of the turn.
+fn time_see_inside(
+    args: &BenchArgs,
+    ctx: &GpuContext,
+    renderer: &mut GpuRenderer,
+    scene: &Scene,
+    mut translucent: Option<&mut TranslucentScene>,
+) -> Result<Option<SeeInside>> {
+    if translucent.is_none() && args.with_crop.is_none() {
+        return Ok(None);
+    }
+    let crop = args.with_crop.map(|crop| crate::cuts::Cuts { crop, ..Default::default() });
+    if let Some(t) = translucent.as_deref_mut() {
+        // Warm its pipeline up as time_mode did the opaque one's.
+        let warm = Instant::now();
+        let mut i = 0;
+        while warm.elapsed().as_secs_f64() < 3.0 {
+            t.renderer.render(ctx, &t.scene, &frame_params(args.size, i, 36), true)?;
+            i += 1;
+        }
+    }
+    let (mut opaque, mut seen, mut cropped) = (Vec::new(), Vec::new(), Vec::new());
+    let timed = |f: &mut dyn FnMut() -> Result<()>| -> Result<f64> {
+        let start = Instant::now();
+        f()?;
+        Ok(start.elapsed().as_secs_f64() * 1e3)
+    };
+    for i in 0..args.frames {
+        let p = frame_params(args.size, i, args.frames);
+        opaque.push(timed(&mut || renderer.render(ctx, scene, &p, true))?);
+        if let Some(t) = translucent.as_deref_mut() {
+            seen.push(timed(&mut || t.renderer.render(ctx, &t.scene, &p, true))?);
+        }
+        if let Some(cuts) = crop {
+            let pc = RenderParams { cuts, ..p };
+            cropped.push(timed(&mut || renderer.render(ctx, scene, &pc, true))?);
+        }
+    }
+    Ok(Some(SeeInside {
+        opaque: summarize(opaque),
+        translucent: (!seen.is_empty()).then(|| summarize(seen)),
+        cropped: (!cropped.is_empty()).then(|| summarize(cropped)),
+    }))
 }

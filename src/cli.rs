@@ -240,6 +240,12 @@ pub struct BenchArgs {
     /// Also time the plain traversal, without empty-space skipping.
     #[arg(long)]
     pub no_skip_too: bool,
+    /// Also time frames with these opacities (L=A, repeatable), frame by frame beside the opaque ones.
+    #[arg(long, value_name = "L=A", value_parser = parse_opacity)]
+    pub translucent: Vec<(LabelRef, f32)>,
+    /// Also time frames with this crop (as render's --crop), frame by frame beside the uncut ones.
+    #[arg(long = "with-crop", value_name = "X0:X1,Y0:Y1,Z0:Z1", value_parser = parse_crop, allow_hyphen_values = true)]
+    pub with_crop: Option<[[Option<i32>; 2]; 3]>,
     /// Print one JSON object on one line.
     #[arg(long)]
     pub json: bool,

@@ -199,6 +199,14 @@ impl ViewGeometry {
         (r[0] < r[2] && r[1] < r[3]).then_some(r)
     }
 
+    /// Where the point `p` (voxel coordinates) appears on the image, in
+    /// pixels from its top left corner.
+    pub fn project(&self, p: Vec3) -> [f32; 2] {
+        let (du_mm, dv_mm) = (self.du * self.spacing, self.dv * self.spacing);
+        let rel = p * self.spacing - self.origin * self.spacing;
+        [rel.dot(du_mm) / du_mm.length_squared(), rel.dot(dv_mm) / dv_mm.length_squared()]
+    }
+
     /// Ray origin of pixel `(u, v)`; the GPU evaluates the same expression.
     #[inline]
     pub fn ray_origin(&self, u: u32, v: u32) -> Vec3 {

@@ -88,7 +88,7 @@ impl Uniforms {
             region: region(g, scene, skip),
             surface: [smooth, outside, g.spacing.x, g.spacing.y],
             spacing_z: [g.spacing.z, 0.0, 0.0, 0.0],
-            composite: [scene.objects.any_translucent() as u32, layers, voxels, !cuts.is_empty() as u32],
+            composite: [0, layers, voxels, !cuts.is_empty() as u32],
             cut_lo: v4(cuts.lo),
             cut_hi: v4(cuts.hi),
             planes,
@@ -111,6 +111,11 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
         .visible_box
         .and_then(|(lo, hi)| g.screen_rect(lo.map(|v| v - margin), hi.map(|v| v + margin)))
         .unwrap_or([0; 4])
+}
+
+/// Where the pipeline of a surface mode, with or without compositing, is.
+fn pipeline_index(smooth: bool, composite: bool) -> usize {
+    smooth as usize + 2 * composite as usize
 }
 
 /// Output textures and read-back buffers for one image size.
@@ -145,9 +150,12 @@ struct SceneTextures {
 pub struct GpuRenderer {
     module: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
-    /// One pipeline per surface mode (voxel, smooth), made when first used:
-    /// the shader's `SMOOTH_SURFACE` constant leaves each only its probe.
-    pipelines: [Option<wgpu::ComputePipeline>; 2],
+    /// One pipeline per surface mode and compositing (see
+    /// [`pipeline_index`]), made when first used: the shader's
+    /// `SMOOTH_SURFACE` constant leaves each only its probe, and `COMPOSITE`
+    /// keeps the work of going on past translucent surfaces out of the
+    /// opaque pipelines.
+    pipelines: [Option<wgpu::ComputePipeline>; 4],
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     scene: SceneTextures,
@@ -341,33 +349,40 @@ impl GpuRenderer {
         let mut renderer = Self {
             module,
             pipeline_layout,
-            pipelines: [None, None],
+            pipelines: [None, None, None, None],
             layout,
             uniforms,
             scene: textures,
             targets: None,
             normals_from_field: smooth,
         };
-        renderer.ensure_pipeline(ctx, smooth);
+        renderer.ensure_pipeline(ctx, smooth, scene.objects.any_translucent());
         renderer
     }
 
     /// Makes the pipeline of a surface mode if it is not there yet.
-    fn ensure_pipeline(&mut self, ctx: &GpuContext, smooth: bool) {
-        let slot = &mut self.pipelines[smooth as usize];
-        if slot.is_none() {
-            *slot = Some(ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(if smooth { "surfcast render (smooth)" } else { "surfcast render (voxel)" }),
+    /// The pipeline of a surface mode, with compositing or without (see
+    /// [`pipeline_index`]), made when first asked for.
+    fn ensure_pipeline(&mut self, ctx: &GpuContext, smooth: bool, composite: bool) {
+        let name = match (smooth, composite) {
+            (false, false) => "surfcast render (voxel)",
+            (true, false) => "surfcast render (smooth)",
+            (false, true) => "surfcast render (voxel, compositing)",
+            (true, true) => "surfcast render (smooth, compositing)",
+        };
+        self.pipelines[pipeline_index(smooth, composite)].get_or_insert_with(|| {
+            ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(name),
                 layout: Some(&self.pipeline_layout),
                 module: &self.module,
                 entry_point: Some("main"),
                 compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &[("SMOOTH_SURFACE", smooth as u32 as f64)],
+                    constants: &[("SMOOTH_SURFACE", smooth as u32 as f64), ("COMPOSITE", composite as u32 as f64)],
                     ..Default::default()
                 },
                 cache: None,
-            }));
-        }
+            })
+        });
     }
 
     fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
@@ -563,8 +578,8 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
-        let smooth = scene.field.is_some();
-        self.ensure_pipeline(ctx, smooth);
+        let (smooth, composite) = (scene.field.is_some(), scene.objects.any_translucent());
+        self.ensure_pipeline(ctx, smooth, composite);
         let u = Uniforms::new(g, params, scene, skip);
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.as_ref().expect("targets were just made");
@@ -585,7 +600,8 @@ impl GpuRenderer {
             label: Some("surfcast render"),
             timestamp_writes: None,
         });
-        pass.set_pipeline(self.pipelines[smooth as usize].as_ref().expect("the pipeline was just made"));
+        let pipeline = self.pipelines[pipeline_index(smooth, composite)].as_ref();
+        pass.set_pipeline(pipeline.expect("the pipeline was just made"));
         pass.set_bind_group(0, &t.bind_group, &[]);
         let (w, h) = (r[2] - r[0], r[3] - r[1]);
         if w > 0 && h > 0 {

@@ -150,6 +150,11 @@ impl ViewerApp {
         }) {
             Ok(r) => {
                 self.state.dirty = true;
+                self.state.cuts = Some(super::cut_controls::CutControls::new(
+                    r.scene.dims(),
+                    r.scene.spacing,
+                    &self.state.params.cuts,
+                ));
                 Phase::Ready(Box::new(r))
             }
             Err(e) => {
@@ -171,6 +176,7 @@ impl ViewerApp {
             self.state.dirty = false;
             return;
         }
+        self.state.sync_cuts();
         let g = r.scene.geometry(&self.state.params);
         let result = r.gpu.checked("rendering", || {
             let mut encoder = r.gpu.device.create_command_encoder(&Default::default());
@@ -299,6 +305,13 @@ impl ViewerApp {
         ui.add(egui::Slider::new(&mut sh.ks, 0.0..=1.0).text("ks"));
         ui.add(egui::Slider::new(&mut sh.ns, 1.0..=50.0).text("ns"));
         ui.checkbox(&mut sh.depth, "depth shading");
+        if let Some(c) = &mut s.cuts {
+            ui.separator();
+            ui.heading("Cuts");
+            if cut_controls(ui, c) {
+                s.dirty = true;
+            }
+        }
         if s.params != before {
             s.dirty = true;
         }
@@ -334,6 +347,28 @@ impl ViewerApp {
         }
         if surface != self.state.input.surface.mode {
             self.switch_surface(surface);
+        }
+    }
+
+    /// The crop box's outline on the image (while a crop bound is dragged).
+    fn crop_outline(&self, ui: &egui::Ui, rect: egui::Rect, g: &crate::view::ViewGeometry) {
+        let Some(c) = self.state.cuts.as_ref().filter(|c| c.dragging) else { return };
+        let corner = |i: usize| {
+            let p = glam::Vec3::new(
+                c.crop[0][i & 1] as f32,
+                c.crop[1][(i >> 1) & 1] as f32,
+                c.crop[2][(i >> 2) & 1] as f32,
+            );
+            let [x, y] = g.project(p);
+            rect.min + egui::vec2(x / g.width as f32 * rect.width(), y / g.height as f32 * rect.height())
+        };
+        let stroke = egui::Stroke::new(1.5, egui::Color32::YELLOW);
+        for i in 0..8usize {
+            for bit in [1, 2, 4] {
+                if i & bit == 0 {
+                    ui.painter().line_segment([corner(i), corner(i | bit)], stroke);
+                }
+            }
         }
     }
 
@@ -472,6 +507,7 @@ impl ViewerApp {
             .inner;
         self.image_rect = Some(response.rect);
         let g = r.scene.geometry(&self.state.params);
+        self.crop_outline(ui, response.rect, &g);
         let pixel_of = |pos: egui::Pos2| {
             let p = (pos - response.rect.min) * ppp;
             (p.x >= 0.0 && p.y >= 0.0 && p.x < g.width as f32 && p.y < g.height as f32)
@@ -541,4 +577,46 @@ impl eframe::App for ViewerApp {
             }
         }
     }
+}
+
+/// The cut controls: the plane with its position and flip, and the crop
+/// box's six bounds; true when something changed.
+fn cut_controls(ui: &mut egui::Ui, c: &mut super::cut_controls::CutControls) -> bool {
+    use super::cut_controls::CutPlane;
+    let before = c.clone();
+    egui::ComboBox::from_label("cut plane").selected_text(c.plane.name()).show_ui(ui, |ui| {
+        for p in CutPlane::ALL {
+            ui.selectable_value(&mut c.plane, p, p.name());
+        }
+    });
+    if c.plane != CutPlane::Off {
+        let reach = c.reach_mm;
+        ui.add(egui::Slider::new(&mut c.offset_mm, -reach..=reach).text("position").suffix(" mm"));
+        ui.checkbox(&mut c.flip, "flip");
+    }
+    let mut dragging = false;
+    for (a, name) in ["x", "y", "z"].iter().enumerate() {
+        let n = c.dims[a];
+        let [lo, hi] = &mut c.crop[a];
+        ui.horizontal(|ui| {
+            let r0 = ui.add(egui::Slider::new(lo, 0..=n - 1).text(format!("{name} from")));
+            let r1 = ui.add(egui::Slider::new(hi, 1..=n).text("to"));
+            dragging |= r0.dragged() || r1.dragged();
+        });
+        // Each axis keeps at least one voxel.
+        if *lo >= *hi {
+            if *hi == before.crop[a][1] {
+                *hi = (*lo + 1).min(n);
+                *lo = *hi - 1;
+            } else {
+                *lo = (*hi - 1).max(0);
+            }
+        }
+    }
+    if ui.button("Clear cuts").clicked() {
+        c.clear();
+    }
+    let changed = *c != before;
+    c.dragging = dragging;
+    changed || c.dragging != before.dragging
 }

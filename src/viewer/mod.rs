@@ -3,6 +3,7 @@
 //! textures work; on lavapipe under Xvfb, or on a real GPU).
 
 mod app;
+pub mod cut_controls;
 pub mod state;
 
 pub use app::ViewerApp;

@@ -40,6 +40,8 @@ pub struct ViewerState {
     /// For `--frames N`: frames still to spin, and the times so far.
     pub spin_frames: u32,
     pub frame_times: Vec<f64>,
+    /// The crop box and cut plane, once the volume's size is known.
+    pub cuts: Option<super::cut_controls::CutControls>,
 }
 
 impl ViewerState {
@@ -59,6 +61,15 @@ impl ViewerState {
             filter: String::new(),
             spin_frames: 0,
             frame_times: Vec::new(),
+            cuts: None,
+        }
+    }
+
+    /// Brings the render parameters' cuts in line with the cut controls
+    /// (the facing plane follows the view).
+    pub fn sync_cuts(&mut self) {
+        if let Some(c) = &self.cuts {
+            self.params.cuts = c.cuts(self.params.tilt_deg, self.params.spin_deg);
         }
     }
 
