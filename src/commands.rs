@@ -1,13 +1,16 @@
-//! What the subcommands do: `render`, `info` and (in [`crate::bench`])
-//! `bench`. `render` prints one line on success, its stage times with `-v`.
+//! What the subcommands do: `render`, `info`, `completions`, `man` and (in
+//! [`crate::bench`]) `bench`. `render` prints one line on success, its
+//! stage times with `-v`; long stages show progress bars on stderr when it
+//! is a terminal ([`crate::progress_bars`]), not with `-q`.
 
 use crate::cli::{InfoArgs, RenderArgs};
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
-use crate::io::read_volume;
+use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
-use crate::scene::{load_scene, Scene, Stopwatch};
+use crate::progress_bars::Bars;
+use crate::scene::{load_scene_with_progress, Scene, Stopwatch};
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
 use anyhow::Result;
@@ -67,7 +70,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             report(stage, d)
         }
     };
-    let scene = load_scene(&opts, report)?;
+    let scene = load_scene_with_progress(&opts, report, &Bars::new(!args.quiet))?;
     let params = args.view.params();
     let mut frame = render_frame(&scene, &params, args.cpu, args.gpu, !args.quiet, report)?;
     let mut sw = Stopwatch::start();
@@ -96,7 +99,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
 
 pub fn info(args: &InfoArgs) -> Result<()> {
     let limits = ReadLimits { max_voxel_bytes: args.max_memory.saturating_mul(1 << 20) };
-    let vol = read_volume(&args.input, &limits)?;
+    let vol = read_volume_with_progress(&args.input, &limits, &Bars::new(true))?;
     let d = vol.dims;
     let s = vol.spacing;
     let (lo, hi) = vol.samples.range();

@@ -7,6 +7,8 @@
 //! which the GPU renderer ([`gpu`], `shaders/render.wgsl`) and the CPU
 //! reference ([`cpu_render`], [`trace`]) both draw into a [`frame::Frame`].
 //! [`cli`], [`commands`], [`bench`] and [`viewer`] are the front ends.
+//! Long work reports through [`progress::Progress`]; the command line's
+//! bars on stderr are [`progress_bars`].
 
 // Per-axis loops over x, y, z index several arrays at once; ranges read best.
 #![allow(clippy::needless_range_loop)]
@@ -25,6 +27,9 @@ pub mod labels;
 pub mod normals;
 pub mod objects;
 pub mod occupancy;
+pub mod progress;
+#[cfg(feature = "gpu")]
+pub mod progress_bars;
 pub mod scene;
 pub mod surface;
 pub mod trace;

@@ -239,40 +239,17 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
 /// `scene` is the intensity volume (same voxel order) for `Scene`; `spacing`
 /// is the voxel size to work in (all ones to ignore it).
 pub fn compute(lv: &LabelVolume, method: NormalMethod, scene: Option<&[f32]>, spacing: [f32; 3]) -> Normals {
-    compute_with_progress(lv, method, scene, spacing, &Progress::default())
+    compute_with_progress(lv, method, scene, spacing, &crate::progress::Silent)
 }
 
-/// Work done so far, for a progress bar: `done` of `total` steps (the
-/// distance transform counts for a quarter).
-#[derive(Default, Debug)]
-pub struct Progress {
-    pub done: std::sync::atomic::AtomicUsize,
-    pub total: std::sync::atomic::AtomicUsize,
-}
-
-impl Progress {
-    /// Fraction done, 0..=1.
-    pub fn fraction(&self) -> f32 {
-        use std::sync::atomic::Ordering::Relaxed;
-        let total = self.total.load(Relaxed);
-        if total == 0 {
-            0.0
-        } else {
-            self.done.load(Relaxed) as f32 / total as f32
-        }
-    }
-    fn add(&self, n: usize) {
-        self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-/// [`compute`], reporting progress as it goes.
+/// [`compute`], reporting progress as it goes: one stage, "normals", a step
+/// per slice (the distance transform counts for a quarter).
 pub fn compute_with_progress(
     lv: &LabelVolume,
     method: NormalMethod,
     scene: Option<&[f32]>,
     spacing: [f32; 3],
-    progress: &Progress,
+    progress: &dyn crate::progress::Progress,
 ) -> Normals {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
@@ -280,12 +257,12 @@ pub fn compute_with_progress(
     let lab = &lv.labels;
     let max_spacing = spacing.iter().cloned().fold(0.0, f32::max);
     let edt_share = if method == NormalMethod::Object { d.nz / 3 } else { 0 };
-    progress.total.store(d.nz + edt_share, std::sync::atomic::Ordering::Relaxed);
+    progress.start("normals", (d.nz + edt_share) as u64);
     let object_field = match method {
         NormalMethod::Object => {
             let mut d2 = distance_to_other_label(lv, spacing, (RADIUS + 1) as f32 * max_spacing * 1.01);
             d2.par_iter_mut().for_each(|v| *v = v.sqrt());
-            progress.add(edt_share);
+            progress.advance(edt_share as u64);
             Some(d2)
         }
         NormalMethod::Scene => None,
@@ -428,10 +405,11 @@ pub fn compute_with_progress(
                     out[(x + nx * y) as usize] = encode_octahedral(normal.normalize());
                 }
             }
-            progress.add(1);
+            progress.advance(1);
             counts
         })
         .reduce(|| [0u64; 4], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]);
+    progress.finish();
     Normals { encoded, method, fallbacks }
 }
 

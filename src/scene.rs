@@ -2,11 +2,12 @@
 //! occupancy structure, built once per volume and read by both renderers.
 //! Loading follows the input options every front end shares.
 
-use crate::io::{colors::read_color_table, read_volume};
+use crate::io::{colors::read_color_table, read_volume_with_progress};
 use crate::labels::{LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::objects::{LabelRef, ObjectTable};
 use crate::occupancy::Occupancy;
+use crate::progress::{stage, Progress, Silent};
 use crate::surface::{self, SurfaceField, SurfaceMode, SurfaceOptions};
 use crate::trace::TraceData;
 use crate::view::{RenderParams, ViewGeometry};
@@ -68,7 +69,12 @@ impl LoadedInput {
 /// Reads the input, the optional scene and colour table, and applies
 /// thresholds and visibility options.
 pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
-    let mut vol = read_volume(&opts.input, &opts.limits)?;
+    load_input_with_progress(opts, &Silent)
+}
+
+/// [`load_input`], reporting the reading of each file to `progress`.
+pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) -> Result<LoadedInput> {
+    let mut vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
     if opts.upsample > 1 {
         vol = vol.upsample(opts.upsample);
     }
@@ -86,7 +92,7 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
     let mut thresholds = opts.threshold.clone();
     if let Some(path) = &opts.scene {
         thresholds = None;
-        let mut s = read_volume(path, &opts.limits)?;
+        let mut s = read_volume_with_progress(path, &opts.limits, progress)?;
         if opts.upsample > 1 {
             s = s.upsample(opts.upsample);
         }
@@ -307,22 +313,47 @@ impl Stopwatch {
 }
 
 /// Loads and prepares a scene, reporting each stage's time to `report`.
-pub fn load_scene(opts: &InputOptions, mut report: impl FnMut(&str, Duration)) -> Result<Scene> {
+pub fn load_scene(opts: &InputOptions, report: impl FnMut(&str, Duration)) -> Result<Scene> {
+    load_scene_with_progress(opts, report, &Silent)
+}
+
+/// [`load_scene`], reporting progress within the stages to `progress`:
+/// "reading" (bytes), "normals" (slices), "skip structure" and "smooth
+/// field" (steps unknown). Each stage ends before its time is reported.
+pub fn load_scene_with_progress(
+    opts: &InputOptions,
+    mut report: impl FnMut(&str, Duration),
+    progress: &dyn Progress,
+) -> Result<Scene> {
     let mut sw = Stopwatch::start();
-    let input = load_input(opts)?;
+    let input = load_input_with_progress(opts, progress)?;
     report("read", sw.lap());
     // Smooth surfaces bring their own normals: the voxel ones wait until
     // voxel mode is asked for.
     let (normals, spacing) = match opts.surface.mode {
-        SurfaceMode::Voxel => compute_normals(&input, opts.normals, opts.ignore_spacing),
+        SurfaceMode::Voxel => {
+            let spacing = scene_spacing(&input, opts.ignore_spacing);
+            let n = normals::compute_with_progress(
+                &input.labels,
+                opts.normals,
+                input.intensity.as_deref(),
+                spacing,
+                progress,
+            );
+            (n, spacing)
+        }
         SurfaceMode::Smooth => (Normals::pending(opts.normals), scene_spacing(&input, opts.ignore_spacing)),
     };
     if !normals.is_pending() {
         report("normals", sw.lap());
     }
-    let mut scene = Scene::with_normals(input, normals, spacing);
+    let mut scene = stage(progress, "skip structure", || Scene::with_normals(input, normals, spacing));
     report("skip struct", sw.lap());
-    scene.set_surface(opts.surface);
+    let what = match opts.surface.mode {
+        SurfaceMode::Smooth => "smooth field",
+        SurfaceMode::Voxel => "skip structure",
+    };
+    stage(progress, what, || scene.set_surface(opts.surface));
     if opts.surface.mode == SurfaceMode::Smooth {
         report("smooth field", sw.lap());
     }

@@ -14,6 +14,7 @@ pub mod orient;
 pub mod png;
 pub mod scn;
 
+use crate::progress::{CountingReader, Progress};
 use crate::volume::{ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
@@ -71,11 +72,19 @@ impl Format {
 /// Reads a volume, choosing the reader by extension. Errors name the file;
 /// the reader's warnings go to stderr, once each, naming the file.
 pub fn read_volume(path: &Path, limits: &ReadLimits) -> Result<Volume> {
+    read_volume_with_progress(path, limits, &crate::progress::Silent)
+}
+
+/// [`read_volume`], reporting the file's bytes read (compressed bytes for
+/// gzip) as the stage "reading". A detached data file (`.nhdr`, `.mhd`)
+/// is read after the header's stage ends.
+pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dyn Progress) -> Result<Volume> {
     let run = || -> Result<Volume> {
         let format = Format::from_path(path)?;
         let file = std::fs::File::open(path).context("cannot open")?;
         let file_len = file.metadata().context("cannot stat")?.len();
-        let reader = std::io::BufReader::with_capacity(1 << 20, file);
+        progress.start("reading", file_len);
+        let reader = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(file, progress));
         let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
         match format {
             Format::Scn { gzip: false } => scn::read(reader, Some(file_len), limits),
@@ -88,7 +97,9 @@ pub fn read_volume(path: &Path, limits: &ReadLimits) -> Result<Volume> {
             Format::MetaImage => metaimage::read(reader, Some(file_len), limits, dir),
         }
     };
-    let vol = run().with_context(|| format!("{}", path.display()))?;
+    let vol = run();
+    progress.finish();
+    let vol = vol.with_context(|| format!("{}", path.display()))?;
     for w in &vol.meta.warnings {
         eprintln!("surfcast: warning: {}: {w}", path.display());
     }

@@ -8,8 +8,9 @@ use super::state::ViewerState;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
-use crate::normals::{NormalMethod, Normals, Progress};
-use crate::scene::{load_input, InputOptions, LoadedInput, Scene};
+use crate::normals::{NormalMethod, Normals};
+use crate::progress::Counter;
+use crate::scene::{load_input_with_progress, InputOptions, LoadedInput, Scene};
 use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use eframe::egui;
@@ -17,31 +18,27 @@ use std::sync::mpsc::{channel, Receiver};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// Normals computed on a background thread.
+/// Work on a background thread (loading, normals), with its progress.
 struct Pending<T> {
     rx: Receiver<anyhow::Result<T>>,
-    progress: Arc<Progress>,
-    what: &'static str,
+    progress: Arc<Counter>,
 }
 
-fn spawn<T: Send + 'static>(
-    what: &'static str,
-    job: impl FnOnce(&Progress) -> anyhow::Result<T> + Send + 'static,
-) -> Pending<T> {
+fn spawn<T: Send + 'static>(job: impl FnOnce(&Counter) -> anyhow::Result<T> + Send + 'static) -> Pending<T> {
     let (tx, rx) = channel();
-    let progress = Arc::new(Progress::default());
+    let progress = Arc::new(Counter::default());
     let p = progress.clone();
     std::thread::spawn(move || {
         let _ = tx.send(job(&p));
     });
-    Pending { rx, progress, what }
+    Pending { rx, progress }
 }
 
 type Loaded = (LoadedInput, Normals, [f32; 3]);
 
-fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Progress) -> anyhow::Result<Loaded> {
+fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
     move |progress| {
-        let input = load_input(&opts)?;
+        let input = load_input_with_progress(&opts, progress)?;
         let spacing = if opts.ignore_spacing { [1.0; 3] } else { input.labels.spacing };
         let normals =
             crate::normals::compute_with_progress(&input.labels, method, input.intensity.as_deref(), spacing, progress);
@@ -80,7 +77,7 @@ impl ViewerApp {
     /// Starts loading in the background; the window opens at once.
     pub fn new(state: ViewerState) -> Self {
         let job = load_job(state.input.clone(), state.normals);
-        Self { initial: state.params, phase: Phase::Loading(spawn("computing normals", job)), state, image_rect: None }
+        Self { initial: state.params, phase: Phase::Loading(spawn(job)), state, image_rect: None }
     }
 
     pub fn is_ready(&self) -> bool {
@@ -219,7 +216,7 @@ impl ViewerApp {
         let labels = r.scene.labels.clone();
         let intensity = r.scene.intensity.clone();
         let spacing = r.scene.spacing;
-        r.recomputing = Some(spawn("computing normals", move |p| {
+        r.recomputing = Some(spawn(move |p| {
             Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
         }));
     }
@@ -500,8 +497,8 @@ impl eframe::App for ViewerApp {
         self.poll_loading(frame);
         self.poll_recompute();
         let busy = match &self.phase {
-            Phase::Loading(p) => Some((p.what, p.progress.fraction())),
-            Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.what, p.progress.fraction())),
+            Phase::Loading(p) => Some((p.progress.what(), p.progress.fraction())),
+            Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.progress.what(), p.progress.fraction())),
             Phase::Failed(_) => None,
         };
         self.keys(ui.ctx());
