@@ -1,6 +1,7 @@
 //! The command line: `render`, `info`, `bench` and `view`, sharing one set of
 //! input options and one set of view options that map onto
-//! [`InputOptions`] and [`RenderParams`].
+//! [`InputOptions`] and [`RenderParams`]; `completions` and `man` describe
+//! it to shells and to `man`.
 
 use crate::objects::LabelRef;
 use crate::scene::InputOptions;
@@ -27,6 +28,41 @@ pub enum Command {
     Bench(BenchArgs),
     /// Open the interactive viewer.
     View(ViewerArgs),
+    /// Print a shell completion script on stdout.
+    Completions(CompletionsArgs),
+    /// Print the man page (roff) on stdout: surfcast's, or a subcommand's.
+    Man(ManArgs),
+}
+
+/// `surfcast completions SHELL`.
+#[derive(Args, Debug)]
+#[command(
+    after_help = "Install, e.g.:\n  surfcast completions bash > ~/.local/share/bash-completion/completions/surfcast\n  \
+surfcast completions zsh > ~/.zfunc/_surfcast\n  \
+surfcast completions fish > ~/.config/fish/completions/surfcast.fish"
+)]
+pub struct CompletionsArgs {
+    /// The shell.
+    pub shell: ShellName,
+}
+
+/// The shells `completions` writes for.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShellName {
+    Bash,
+    Zsh,
+    Fish,
+    Elvish,
+    Powershell,
+}
+
+/// `surfcast man [SUBCOMMAND]`.
+#[derive(Args, Debug)]
+#[command(after_help = "Install, e.g.:\n  surfcast man > ~/.local/share/man/man1/surfcast.1\n  \
+surfcast man render > ~/.local/share/man/man1/surfcast-render.1")]
+pub struct ManArgs {
+    /// A subcommand (render, info, bench, view, ...): its own page, surfcast-SUBCOMMAND(1).
+    pub subcommand: Option<String>,
 }
 
 /// Options that say what to load.
@@ -52,9 +88,9 @@ pub struct InputArgs {
     /// Names and colours: ITK-SNAP label description, or MRIcron .lut (names from the .txt beside it).
     #[arg(long, value_name = "FILE")]
     pub colors: Option<PathBuf>,
-    /// Colour of one label, as L=RRGGBB (hex); may be repeated.
+    /// Colour of one label (number or name), as L=RRGGBB (hex); may be repeated.
     #[arg(long = "color", value_name = "L=RRGGBB", value_parser = parse_color)]
-    pub color: Vec<(u16, [u8; 3])>,
+    pub color: Vec<(LabelRef, [u8; 3])>,
     /// Opacity of one label (number or name) from 0 to 1, as L=A; may be repeated.
     #[arg(long = "opacity", value_name = "L=A", value_parser = parse_opacity)]
     pub opacity: Vec<(LabelRef, f32)>,
@@ -87,7 +123,7 @@ fn parse_thresholds(s: &str) -> Result<List<f64>, String> {
     crate::labels::parse_thresholds(s).map(List).map_err(|e| e.to_string())
 }
 
-fn parse_color(s: &str) -> Result<(u16, [u8; 3]), String> {
+fn parse_color(s: &str) -> Result<(LabelRef, [u8; 3]), String> {
     crate::objects::parse_color_assignment(s).map_err(|e| e.to_string())
 }
 
@@ -254,7 +290,7 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
         s += &format!(" --colors {}", q(c));
     }
     for (l, c) in &opts.color {
-        s += &format!(" --color {l}={:02x}{:02x}{:02x}", c[0], c[1], c[2]);
+        s += &format!(" --color {}", shell_quote(&format!("{l}={:02x}{:02x}{:02x}", c[0], c[1], c[2])));
     }
     for (l, a) in &opts.opacity {
         s += &format!(" --opacity {}={a}", shell_quote(&l.to_string()));

@@ -3,7 +3,7 @@
 //! stage times with `-v`; long stages show progress bars on stderr when it
 //! is a terminal ([`crate::progress_bars`]), not with `-q`.
 
-use crate::cli::{InfoArgs, RenderArgs};
+use crate::cli::{Cli, CompletionsArgs, InfoArgs, ManArgs, RenderArgs, ShellName};
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
@@ -14,6 +14,8 @@ use crate::scene::{load_scene_with_progress, Scene, Stopwatch};
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
 use anyhow::Result;
+use clap::CommandFactory;
+use std::io::Write;
 use std::time::Duration;
 
 fn report(stage: &str, d: Duration) {
@@ -134,5 +136,42 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         }
         Err(e) => println!("labels:      none ({e})"),
     }
+    Ok(())
+}
+
+/// `completions SHELL`: the completion script on stdout.
+pub fn completions(args: &CompletionsArgs) -> Result<()> {
+    use clap_complete::Shell;
+    let shell = match args.shell {
+        ShellName::Bash => Shell::Bash,
+        ShellName::Zsh => Shell::Zsh,
+        ShellName::Fish => Shell::Fish,
+        ShellName::Elvish => Shell::Elvish,
+        ShellName::Powershell => Shell::PowerShell,
+    };
+    let mut cmd = Cli::command();
+    let mut out = std::io::stdout().lock();
+    clap_complete::generate(shell, &mut cmd, "surfcast", &mut out);
+    out.flush()?;
+    Ok(())
+}
+
+/// `man [SUBCOMMAND]`: the roff man page on stdout.
+pub fn man(args: &ManArgs) -> Result<()> {
+    let mut cmd = Cli::command();
+    cmd.build();
+    let page = match &args.subcommand {
+        None => cmd,
+        Some(name) => match cmd.find_subcommand(name).filter(|_| name != "help") {
+            Some(sub) => sub.clone(),
+            None => {
+                let names: Vec<&str> = cmd.get_subcommands().map(|c| c.get_name()).filter(|&n| n != "help").collect();
+                anyhow::bail!("no subcommand {name:?} (one of {})", names.join(", "))
+            }
+        },
+    };
+    let mut out = std::io::stdout().lock();
+    clap_mangen::Man::new(page).source(format!("surfcast {}", env!("CARGO_PKG_VERSION"))).render(&mut out)?;
+    out.flush()?;
     Ok(())
 }

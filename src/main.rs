@@ -15,6 +15,8 @@ fn main() {
         Command::Info(a) => surfcast::commands::info(a),
         Command::Bench(a) => surfcast::bench::run(a),
         Command::View(a) => surfcast::viewer::run(a, a.frames),
+        Command::Completions(a) => surfcast::commands::completions(a),
+        Command::Man(a) => surfcast::commands::man(a),
     };
     if let Err(e) = result {
         eprintln!("surfcast: error: {e:#}");

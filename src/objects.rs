@@ -269,11 +269,15 @@ pub fn parse_opacity_assignment(text: &str) -> anyhow::Result<(LabelRef, f32)> {
     }
 }
 
-/// Parses `L=RRGGBB` (hex colour, `#` optional).
-pub fn parse_color_assignment(text: &str) -> anyhow::Result<(u16, [u8; 3])> {
+/// Parses `L=RRGGBB`: a label (number or name) and a hex colour (`#`
+/// optional).
+pub fn parse_color_assignment(text: &str) -> anyhow::Result<(LabelRef, [u8; 3])> {
     let bad = || anyhow::anyhow!("{text:?} is not L=RRGGBB (a label and a hex colour)");
-    let (l, c) = text.split_once('=').ok_or_else(bad)?;
-    let label = l.trim().parse::<u16>().map_err(|_| bad())?;
+    let (l, c) = text.rsplit_once('=').ok_or_else(bad)?;
+    let label = match parse_label_list(l).map_err(|_| bad())?.as_slice() {
+        [one] => one.clone(),
+        _ => return Err(bad()),
+    };
     let hex = c.trim().trim_start_matches('#');
     if hex.len() != 6 || !hex.chars().all(|ch| ch.is_ascii_hexdigit()) {
         return Err(bad());

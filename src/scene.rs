@@ -29,8 +29,9 @@ pub struct InputOptions {
     pub hide: Vec<LabelRef>,
     pub show: Vec<LabelRef>,
     pub colors: Option<PathBuf>,
-    /// Colours given label by label, applied after `colors`.
-    pub color: Vec<(u16, [u8; 3])>,
+    /// Colours given label by label (numbers or names), applied after
+    /// `colors`.
+    pub color: Vec<(LabelRef, [u8; 3])>,
     /// Opacities given label by label (numbers or names), applied last.
     pub opacity: Vec<(LabelRef, f32)>,
     /// Treat voxels as unit cubes (as the original report does).
@@ -124,11 +125,9 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     if let Some(path) = &opts.colors {
         objects.apply_color_table(&read_color_table(path)?);
     }
-    for &(l, c) in &opts.color {
-        match objects.objects.get_mut(l as usize) {
-            Some(o) if o.voxels > 0 && l > 0 => o.color = c,
-            _ => bail!("--color: label {l} is not present in {}", opts.input.display()),
-        }
+    for (r, c) in &opts.color {
+        let l = objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: --color: {e}", opts.input.display()))?;
+        objects.objects[l as usize].color = *c;
     }
     let resolve = |refs: &[LabelRef]| -> Result<Vec<u16>> {
         refs.iter().map(|r| objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))).collect()

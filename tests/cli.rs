@@ -347,3 +347,66 @@ fn show_and_hide_take_names_and_suggest_the_nearest() {
     assert_ne!(code, 0);
     assert!(err.contains("label 7 is not present"), "{err}");
 }
+
+#[test]
+fn color_takes_names_and_suggests_the_nearest() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let table = dir.path().join("names.txt");
+    std::fs::write(&table, "1 200 50 50 1 1 1 \"Liver\"\n2 50 200 50 1 1 1 \"Spleen tip\"\n").unwrap();
+    let out = dir.path().join("c.png");
+    let ids = dir.path().join("c_ids.png");
+    let render = |extra: &[&str]| {
+        let mut args = vec!["render", labels.as_str(), "--colors", table.to_str().unwrap(), "--size", "64", "--cpu"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["-o", out.to_str().unwrap(), "--ids", ids.to_str().unwrap()]);
+        surfcast(&args)
+    };
+    // A name, a name in another case (unique), and a number mix.
+    let (code, _, err) = render(&["--color", "Liver=0000ff", "--color", "spleen tip=ff0000"]);
+    assert_eq!(code, 0, "{err}");
+    let img = image::open(&out).unwrap().to_rgba8();
+    let (_, _, id_values) = read_ids(&ids);
+    let mut seen = [false; 3];
+    for (p, &id) in img.pixels().zip(&id_values) {
+        match id {
+            1 => assert!(p[2] > 0 && p[0] == 0 && p[1] == 0, "Liver is pure blue: {p:?}"),
+            2 => assert!(p[0] > 0 && p[1] == 0 && p[2] == 0, "Spleen tip is pure red: {p:?}"),
+            _ => {}
+        }
+        seen[id.min(2) as usize] = true;
+    }
+    assert!(seen[1] && seen[2], "both objects drawn");
+    let (code, _, err) = render(&["--color", "Spleen_tipp=ff0000"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--color") && err.contains("no label is named \"Spleen_tipp\""), "{err}");
+    assert!(err.contains("nearest: Spleen tip"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+}
+
+#[test]
+fn completions_and_man_pages() {
+    let (code, out, err) = surfcast(&["completions", "bash"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("render") && out.contains("--opacity") && out.contains("--color"), "{out}");
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let (code, out, err) = surfcast(&["completions", shell]);
+        assert_eq!(code, 0, "{shell}: {err}");
+        assert!(out.contains("opacity") && out.contains("render"), "{shell}: {out}");
+    }
+    let (code, _, err) = surfcast(&["completions", "tcsh"]);
+    assert_ne!(code, 0, "{err}");
+    // roff: requests start with a dot; the title line names the page.
+    let (code, page, err) = surfcast(&["man"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(page.starts_with('.'), "{page}");
+    assert!(page.lines().any(|l| l.starts_with(".TH surfcast 1")), "{page}");
+    assert!(page.contains("render") && page.contains("completions"), "{page}");
+    let (code, page, err) = surfcast(&["man", "render"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(page.lines().any(|l| l.starts_with(".TH surfcast\\-render 1") || l.starts_with(".TH surfcast-render 1")));
+    assert!(page.contains("opacity"), "{page}");
+    let (code, _, err) = surfcast(&["man", "nope"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("no subcommand \"nope\"") && err.contains("render"), "{err}");
+}

@@ -3,7 +3,7 @@
 //! to test.
 
 use crate::normals::NormalMethod;
-use crate::objects::ObjectTable;
+use crate::objects::{LabelRef, ObjectTable};
 use crate::scene::InputOptions;
 use crate::view::RenderParams;
 
@@ -104,18 +104,18 @@ impl ViewerState {
     pub fn command_line(&self, objects: &ObjectTable, loaded: &ObjectTable) -> String {
         let hidden: Vec<u16> = objects.present().filter(|o| !o.visible).map(|o| o.label).collect();
         let mut input = self.input.clone();
+        // Edited colours replace what the command line said for that label
+        // (by number or by name).
+        let label_of = |r: &LabelRef| objects.resolve(r).ok();
         for (o, before) in objects.present().zip(loaded.present()) {
             if o.color != before.color {
-                input.color.retain(|(l, _)| *l != o.label);
-                input.color.push((o.label, o.color));
+                input.color.retain(|(r, _)| label_of(r) != Some(o.label));
+                input.color.push((LabelRef::Number(o.label), o.color));
             }
         }
-        input.color.sort();
-        input.opacity = objects
-            .present()
-            .filter(|o| o.opacity != 1.0)
-            .map(|o| (crate::objects::LabelRef::Number(o.label), o.opacity))
-            .collect();
+        input.color.sort_by_key(|(r, _)| label_of(r));
+        input.opacity =
+            objects.present().filter(|o| o.opacity != 1.0).map(|o| (LabelRef::Number(o.label), o.opacity)).collect();
         input.normals = self.normals;
         input.hide.clear();
         input.show.clear();
