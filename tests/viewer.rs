@@ -142,6 +142,7 @@ fn clicking_a_pixel_selects_its_object_and_shows_the_voxel() {
         let pos = screen_pos(&h, u, v);
         click(&mut h, pos);
         assert_eq!(h.state().state.selected, Some(label), "clicked pixel ({u}, {v})");
+        assert_eq!(h.state().state.selection, std::collections::BTreeSet::from([label]), "the picked row is selected");
         let (hover_label, voxel) = h.state().state.hover.expect("a voxel under the cursor");
         assert_eq!(hover_label, label);
         let x_range = if label == 1 { 4..12 } else { 14..20 };
@@ -347,4 +348,185 @@ fn viewer_state_turns_and_zooms_as_the_mouse_says() {
     s.set_size(300);
     s.reset_view(&RenderParams::default());
     assert_eq!(s.params, RenderParams { size: Some(300), ..Default::default() });
+}
+
+/// Five slabs along x, labels 1..=5, named out of alphabetical order.
+fn five_objects(dir: &std::path::Path) -> InputOptions {
+    let d = Dims::new(24, 24, 24);
+    let mut labels = vec![0u8; d.len()];
+    for z in 4..20 {
+        for y in 4..20 {
+            for x in 2..22 {
+                if (x - 2) % 4 < 3 {
+                    labels[d.index(x, y, z)] = ((x - 2) / 4 + 1) as u8;
+                }
+            }
+        }
+    }
+    let path = dir.join("five.scn");
+    scn::write(std::fs::File::create(&path).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(labels))).unwrap();
+    let table = dir.join("five.txt");
+    let names = ["delta", "Alpha", "echo", "charlie", "bravo"];
+    let lines: String =
+        names.iter().enumerate().map(|(i, n)| format!("{} 200 200 200 1 1 1 \"{n}\"\n", i + 1)).collect();
+    std::fs::write(&table, lines).unwrap();
+    InputOptions { input: path, colors: Some(table), ..Default::default() }
+}
+
+/// Clicks the middle of `rect` with `modifiers` held from the frame before
+/// the press to the frame after the release, as a user holding shift does.
+fn click_with(h: &mut Harness<ViewerApp>, rect: egui::Rect, modifiers: egui::Modifiers) {
+    let pos = rect.center();
+    h.event(Event::ModifiersChanged(modifiers));
+    h.event(Event::PointerMoved(pos));
+    h.step();
+    h.event(Event::PointerButton { pos, button: PointerButton::Primary, pressed: true, modifiers });
+    h.step();
+    h.event(Event::PointerButton { pos, button: PointerButton::Primary, pressed: false, modifiers });
+    h.step();
+    h.event(Event::ModifiersChanged(egui::Modifiers::default()));
+    h.step();
+    h.step();
+}
+
+/// Clicks row `label`'s selecting cell with `modifiers`.
+fn click_row(h: &mut Harness<ViewerApp>, label: u16, modifiers: egui::Modifiers) {
+    let rect = row_cell(h, label);
+    click_with(h, rect, modifiers);
+}
+
+/// The rect of row `label`'s selecting cell.
+fn row_cell(h: &Harness<ViewerApp>, label: u16) -> egui::Rect {
+    let o = h.state().objects().unwrap().get(label).unwrap().clone();
+    h.get_by_label(&surfcast::viewer::state::row_caption(&o)).rect()
+}
+
+fn opacities(h: &Harness<ViewerApp>) -> Vec<f32> {
+    h.state().objects().unwrap().objects.iter().skip(1).map(|o| o.opacity).collect()
+}
+
+#[test]
+fn one_opacity_change_applies_to_the_whole_selection() {
+    use egui::Modifiers;
+    use std::collections::BTreeSet;
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness_with(five_objects(dir.path())) else { return };
+    assert_eq!(h.state().table_rows().unwrap(), vec![1, 2, 3, 4, 5]);
+    let before = h.state().read_frame().unwrap();
+    for l in 1..=5u16 {
+        assert!(before.ids.contains(&l), "label {l} drawn at first");
+    }
+    // Click 2, shift-click 4: rows 2..=4; ctrl-click 3 takes it out again.
+    click_row(&mut h, 2, Modifiers::default());
+    assert_eq!(h.state().state.selection, BTreeSet::from([2]));
+    click_row(&mut h, 4, Modifiers::SHIFT);
+    assert_eq!(h.state().state.selection, BTreeSet::from([2, 3, 4]), "shift-click selects the range");
+    click_row(&mut h, 3, Modifiers::CTRL);
+    assert_eq!(h.state().state.selection, BTreeSet::from([2, 4]), "ctrl-click toggles");
+    // One change on the slider of a selected row (Alpha is label 2).
+    h.get_by_role_and_label(Role::Slider, "opacity of Alpha").set_value_accesskit(0.0);
+    h.step();
+    h.step();
+    assert_eq!(opacities(&h), vec![1.0, 0.0, 1.0, 0.0, 1.0]);
+    // Opacity 0 draws like hidden: the scene and the GPU took the change.
+    let f = h.state().read_frame().unwrap();
+    assert!(!f.ids.contains(&2) && !f.ids.contains(&4), "labels 2 and 4 still drawn at opacity 0");
+    assert!(f.ids.contains(&1) && f.ids.contains(&3) && f.ids.contains(&5));
+    h.get_by_role_and_label(Role::Slider, "opacity of charlie").set_value_accesskit(0.5);
+    h.step();
+    h.step();
+    assert_eq!(opacities(&h), vec![1.0, 0.5, 1.0, 0.5, 1.0]);
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains("--opacity 2=0.5 --opacity 4=0.5") && !line.contains("--opacity 3"), "{line}");
+    // A row outside the selection changes alone.
+    h.get_by_role_and_label(Role::Slider, "opacity of echo").set_value_accesskit(0.25);
+    h.step();
+    assert_eq!(opacities(&h), vec![1.0, 0.5, 0.25, 0.5, 1.0]);
+    // So does visibility: unticking a selected row hides the selection.
+    h.get_by_role_and_label(Role::CheckBox, "charlie").click();
+    h.step();
+    h.step();
+    let visible: Vec<bool> = h.state().objects().unwrap().objects.iter().skip(1).map(|o| o.visible).collect();
+    assert_eq!(visible, vec![true, false, true, false, true]);
+}
+
+#[test]
+fn show_only_selected_leaves_exactly_the_selection_visible() {
+    use egui::Modifiers;
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness_with(five_objects(dir.path())) else { return };
+    click_row(&mut h, 1, Modifiers::default());
+    click_row(&mut h, 5, Modifiers::CTRL);
+    click_row(&mut h, 3, Modifiers::CTRL);
+    h.get_by_label("show only selected").click();
+    h.step();
+    h.step();
+    let visible: Vec<u16> = h.state().objects().unwrap().present().filter(|o| o.visible).map(|o| o.label).collect();
+    assert_eq!(visible, vec![1, 3, 5]);
+    let mut drawn = h.state().read_frame().unwrap().ids;
+    drawn.sort();
+    drawn.dedup();
+    assert_eq!(drawn, vec![0, 1, 3, 5]);
+}
+
+#[test]
+fn sorting_by_name_orders_the_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness_with(five_objects(dir.path())) else { return };
+    // The table's rows top to bottom, by their visibility boxes.
+    let shown = |h: &Harness<ViewerApp>| -> Vec<String> {
+        let names = ["delta", "Alpha", "echo", "charlie", "bravo"];
+        let mut rows: Vec<(f32, String)> = names
+            .iter()
+            .map(|n| (h.get_by_role_and_label(Role::CheckBox, n).rect().center().y, n.to_string()))
+            .collect();
+        rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+        rows.into_iter().map(|r| r.1).collect()
+    };
+    assert_eq!(shown(&h), ["delta", "Alpha", "echo", "charlie", "bravo"], "by label at first");
+    h.get_by_label("name").click();
+    h.step();
+    h.step();
+    assert_eq!(shown(&h), ["Alpha", "bravo", "charlie", "delta", "echo"]);
+    assert_eq!(h.state().table_rows().unwrap(), vec![2, 5, 4, 1, 3]);
+    // Clicked again, the other way round; voxels then label as ties.
+    h.get_by_label("name ^").click();
+    h.step();
+    h.step();
+    assert_eq!(shown(&h), ["echo", "delta", "charlie", "bravo", "Alpha"]);
+}
+
+#[test]
+fn picking_an_object_scrolls_the_table_to_its_row() {
+    // 80 labels: 1..=79 single voxels along an edge, 80 a box in the middle,
+    // so row 80 starts far below the window.
+    let dir = tempfile::tempdir().unwrap();
+    let d = Dims::new(24, 24, 24);
+    let mut labels = vec![0u16; d.len()];
+    for l in 1..80usize {
+        labels[d.index(l % 24, 0, 23 - l / 24)] = l as u16;
+    }
+    for z in 6..18 {
+        for y in 6..18 {
+            for x in 6..18 {
+                labels[d.index(x, y, z)] = 80;
+            }
+        }
+    }
+    let path = dir.path().join("many.scn");
+    scn::write(std::fs::File::create(&path).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(labels))).unwrap();
+    let Some(mut h) = ready_harness_with(InputOptions { input: path, ..Default::default() }) else { return };
+    let height = 700.0;
+    assert!(row_cell(&h, 80).min.y > height, "row 80 starts out of sight: {:?}", row_cell(&h, 80));
+    let f = h.state().read_frame().unwrap();
+    let (u, v) = pixel_with_label(&f, 80);
+    let pos = screen_pos(&h, u, v);
+    click(&mut h, pos);
+    // The scroll is animated (a fraction of a second).
+    for _ in 0..40 {
+        h.step();
+    }
+    assert_eq!(h.state().state.selection, std::collections::BTreeSet::from([80]));
+    let r = row_cell(&h, 80);
+    assert!(r.min.y >= 0.0 && r.max.y <= height, "row 80 scrolled into sight: {r:?}");
 }

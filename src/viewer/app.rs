@@ -117,6 +117,24 @@ impl ViewerApp {
         self.objects_changed();
     }
 
+    /// Sets an object's opacity, as its slider does (for the whole
+    /// selection when the object is selected).
+    pub fn set_opacity(&mut self, label: u16, opacity: f32) {
+        if let Phase::Ready(r) = &mut self.phase {
+            let targets = self.state.edit_targets(label);
+            super::state::apply_edit(&mut r.scene.objects, &targets, super::state::RowEdit::Opacity(opacity));
+        }
+        self.objects_changed();
+    }
+
+    /// The object table's rows as shown (filtered, sorted), once loaded.
+    pub fn table_rows(&self) -> Option<Vec<u16>> {
+        match &self.phase {
+            Phase::Ready(r) => Some(self.state.table_rows(&r.scene.objects)),
+            _ => None,
+        }
+    }
+
     /// Reads back what is on screen now (for tests and "Save PNG").
     pub fn read_frame(&self) -> anyhow::Result<Frame> {
         let Phase::Ready(r) = &self.phase else { anyhow::bail!("the scene is not loaded yet") };
@@ -362,8 +380,9 @@ impl ViewerApp {
         for (key, big) in pressed {
             match self.state.press(key, big, &self.initial) {
                 Some(KeyAction::HideSelected) => {
-                    if let (Some(l), Phase::Ready(r)) = (self.state.selected, &mut self.phase) {
-                        r.scene.objects.hide(&[l]);
+                    if let Phase::Ready(r) = &mut self.phase {
+                        let selection: Vec<u16> = self.state.selection.iter().copied().collect();
+                        r.scene.objects.hide(&selection);
                         self.objects_changed();
                     }
                 }
@@ -407,8 +426,13 @@ impl ViewerApp {
         self.state.dirty = true;
     }
 
+    /// The object table: sort headers, the filter, and a row per object
+    /// (colour, visibility, opacity, and a cell that selects). Edits on a
+    /// selected row apply to the whole selection (`ViewerState::edit_targets`).
     fn object_table(&mut self, ui: &mut egui::Ui) {
+        use super::state::{apply_edit, row_caption, RowEdit, SortKey};
         let Phase::Ready(r) = &mut self.phase else { return };
+        let s = &mut self.state;
         ui.heading("Objects");
         let mut changed = false;
         ui.horizontal(|ui| {
@@ -420,29 +444,73 @@ impl ViewerApp {
                 r.scene.objects.set_all_visible(false);
                 changed = true;
             }
+            let any = !s.selection.is_empty();
+            if ui.add_enabled(any, egui::Button::new("show only selected")).clicked() {
+                let only: Vec<u16> = s.selection.iter().copied().collect();
+                r.scene.objects.show_only(&only);
+                changed = true;
+            }
         });
         ui.horizontal(|ui| {
             let label = ui.label("filter");
-            ui.text_edit_singleline(&mut self.state.filter).labelled_by(label.id);
+            ui.text_edit_singleline(&mut s.filter).labelled_by(label.id);
         });
-        let selected = self.state.selected;
-        let filter = self.state.filter.clone();
+        ui.horizontal(|ui| {
+            ui.label("sort by");
+            for key in SortKey::ALL {
+                let arrow = match (s.sort == key, s.sort_descending) {
+                    (false, _) => "",
+                    (true, false) => " ^",
+                    (true, true) => " v",
+                };
+                if ui.selectable_label(s.sort == key, format!("{}{arrow}", key.title())).clicked() {
+                    s.sort_by(key);
+                }
+            }
+        });
+        if s.selection.len() > 1 {
+            ui.label(format!("{} selected: edits apply to all", s.selection.len()));
+        }
+        let rows = s.table_rows(&r.scene.objects);
+        let (range, toggle) = ui.input(|i| (i.modifiers.shift, i.modifiers.command || i.modifiers.ctrl));
+        let scroll_to = s.scroll_to.take();
+        let mut edit: Option<(u16, RowEdit)> = None;
+        let mut clicked: Option<u16> = None;
         egui::ScrollArea::vertical().show(ui, |ui| {
-            egui::Grid::new("objects").striped(true).show(ui, |ui| {
-                let shown = r.scene.objects.objects.iter_mut().skip(1).filter(|o| o.voxels > 0);
-                for o in shown.filter(|o| super::state::matches_filter(o, &filter)) {
-                    changed |= ui.color_edit_button_srgb(&mut o.color).changed();
-                    changed |= ui.checkbox(&mut o.visible, o.name.clone()).changed();
-                    let text = egui::RichText::new(format!("{} voxels", o.voxels));
-                    if selected == Some(o.label) {
-                        ui.label(text.strong().background_color(ui.visuals().selection.bg_fill));
-                    } else {
-                        ui.label(text);
+            egui::Grid::new("objects").striped(true).num_columns(4).show(ui, |ui| {
+                ui.spacing_mut().slider_width = 60.0;
+                for &l in &rows {
+                    let o = &mut r.scene.objects.objects[l as usize];
+                    if ui.color_edit_button_srgb(&mut o.color).changed() {
+                        edit = Some((l, RowEdit::Color(o.color)));
+                    }
+                    if ui.checkbox(&mut o.visible, o.name.clone()).changed() {
+                        edit = Some((l, RowEdit::Visible(o.visible)));
+                    }
+                    let slider = egui::Slider::new(&mut o.opacity, 0.0..=1.0).fixed_decimals(2);
+                    let slider = ui.add(slider).accessible_name(format!("opacity of {}", o.name));
+                    if slider.on_hover_text("opacity").changed() {
+                        edit = Some((l, RowEdit::Opacity(o.opacity)));
+                    }
+                    let selected = s.selection.contains(&l);
+                    let cell = ui.selectable_label(selected, row_caption(o));
+                    if cell.clicked() {
+                        clicked = Some(l);
+                    }
+                    if scroll_to == Some(l) {
+                        cell.scroll_to_me(Some(egui::Align::Center));
                     }
                     ui.end_row();
                 }
             });
         });
+        if let Some(l) = clicked {
+            s.click_row(l, &rows, range, toggle);
+        }
+        if let Some((l, e)) = edit {
+            apply_edit(&mut r.scene.objects, &s.edit_targets(l), e);
+            changed = true;
+        }
         if changed {
             self.objects_changed();
         }
@@ -483,7 +551,9 @@ impl ViewerApp {
             self.state.scroll(scroll);
         }
         if response.clicked() {
-            self.state.selected = pick(response.interact_pointer_pos()).map(|(l, _)| l);
+            self.state.pick(pick(response.interact_pointer_pos()).map(|(l, _)| l));
+            // The table, drawn before the image, scrolls to the row next frame.
+            ui.ctx().request_repaint();
         }
         if response.dragged() {
             let d = response.drag_delta();
@@ -505,7 +575,7 @@ impl eframe::App for ViewerApp {
         egui::Panel::left("controls").resizable(true).default_size(280.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
         });
-        egui::Panel::right("objects").resizable(true).default_size(260.0).show(ui, |ui| self.object_table(ui));
+        egui::Panel::right("objects").resizable(true).default_size(360.0).show(ui, |ui| self.object_table(ui));
         egui::CentralPanel::default().show(ui, |ui| {
             if let Some((what, fraction)) = busy {
                 ui.add(egui::ProgressBar::new(fraction).text(format!("{what}… {:.0} %", fraction * 100.0)));

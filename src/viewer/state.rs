@@ -3,9 +3,10 @@
 //! to test.
 
 use crate::normals::NormalMethod;
-use crate::objects::{LabelRef, ObjectTable};
+use crate::objects::{LabelRef, Object, ObjectTable};
 use crate::scene::InputOptions;
 use crate::view::RenderParams;
+use std::collections::BTreeSet;
 
 /// Degrees of rotation per point of mouse drag.
 pub const DEGREES_PER_POINT: f32 = 0.4;
@@ -23,8 +24,18 @@ pub struct ViewerState {
     pub normals: NormalMethod,
     /// An intensity scene is loaded, so scene normals are available.
     pub has_scene: bool,
-    /// The object clicked last.
+    /// The object clicked last (in the image or the table): the anchor of
+    /// shift-click ranges.
     pub selected: Option<u16>,
+    /// The selected rows of the object table; edits on a selected row apply
+    /// to all of them.
+    pub selection: BTreeSet<u16>,
+    /// The object table's order.
+    pub sort: SortKey,
+    pub sort_descending: bool,
+    /// A row the object table should scroll to (an object picked in the
+    /// image); taken when the table is drawn.
+    pub scroll_to: Option<u16>,
     /// Label and voxel under the cursor.
     pub hover: Option<(u16, [i32; 3])>,
     /// Something changed since the last render.
@@ -51,6 +62,10 @@ impl ViewerState {
             params,
             has_scene,
             selected: None,
+            selection: BTreeSet::new(),
+            sort: SortKey::Label,
+            sort_descending: false,
+            scroll_to: None,
             hover: None,
             dirty: true,
             last_frame_ms: None,
@@ -123,9 +138,143 @@ impl ViewerState {
     }
 }
 
+/// What the object table can be sorted by.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SortKey {
+    #[default]
+    Label,
+    Name,
+    Voxels,
+}
+
+impl SortKey {
+    pub const ALL: [SortKey; 3] = [SortKey::Label, SortKey::Name, SortKey::Voxels];
+
+    pub fn title(self) -> &'static str {
+        match self {
+            SortKey::Label => "label",
+            SortKey::Name => "name",
+            SortKey::Voxels => "voxels",
+        }
+    }
+}
+
+/// A change made on one row of the object table.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RowEdit {
+    Visible(bool),
+    Color([u8; 3]),
+    Opacity(f32),
+}
+
+impl ViewerState {
+    /// The object table's rows, as labels: the objects present that match
+    /// the filter, in the chosen order (ties by label).
+    pub fn table_rows(&self, objects: &ObjectTable) -> Vec<u16> {
+        let mut rows: Vec<&Object> = objects.present().filter(|o| matches_filter(o, &self.filter)).collect();
+        match self.sort {
+            SortKey::Label => rows.sort_by_key(|o| o.label),
+            SortKey::Name => rows.sort_by_cached_key(|o| (o.name.to_lowercase(), o.label)),
+            SortKey::Voxels => rows.sort_by_key(|o| (o.voxels, o.label)),
+        }
+        if self.sort_descending {
+            rows.reverse();
+        }
+        rows.into_iter().map(|o| o.label).collect()
+    }
+
+    /// A click on a sort header: the same key again turns the order round;
+    /// a new key starts ascending (voxels: largest first).
+    pub fn sort_by(&mut self, key: SortKey) {
+        if self.sort == key {
+            self.sort_descending = !self.sort_descending;
+        } else {
+            self.sort = key;
+            self.sort_descending = key == SortKey::Voxels;
+        }
+    }
+
+    /// A click on row `label` of the table whose rows are `rows` (as
+    /// shown: filtered and sorted). A plain click selects the row alone;
+    /// `toggle` (ctrl/cmd) adds or removes it; `range` (shift) selects the
+    /// rows from the last clicked one to it, added to the selection with
+    /// `toggle` too.
+    pub fn click_row(&mut self, label: u16, rows: &[u16], range: bool, toggle: bool) {
+        match (range, self.selected) {
+            (true, Some(anchor)) => {
+                if !toggle {
+                    self.selection.clear();
+                }
+                self.selection.extend(row_range(rows, anchor, label));
+                // The anchor stays, so the range can be changed.
+                return;
+            }
+            _ if toggle => {
+                if !self.selection.remove(&label) {
+                    self.selection.insert(label);
+                }
+            }
+            _ => {
+                self.selection.clear();
+                self.selection.insert(label);
+            }
+        }
+        self.selected = Some(label);
+    }
+
+    /// A click in the image on `label` (None: the background): selects
+    /// that object alone and asks the table to scroll to it.
+    pub fn pick(&mut self, label: Option<u16>) {
+        self.selected = label;
+        self.selection.clear();
+        self.selection.extend(label);
+        self.scroll_to = label;
+    }
+
+    /// The labels an edit on row `label` applies to: the selection when the
+    /// row is selected, else the row alone.
+    pub fn edit_targets(&self, label: u16) -> Vec<u16> {
+        if self.selection.contains(&label) {
+            self.selection.iter().copied().collect()
+        } else {
+            vec![label]
+        }
+    }
+}
+
+/// The rows from `from` to `to` in the order shown, both included (either
+/// way round); `to` alone when `from` is not shown (filtered out).
+pub fn row_range(rows: &[u16], from: u16, to: u16) -> Vec<u16> {
+    match (rows.iter().position(|&l| l == from), rows.iter().position(|&l| l == to)) {
+        (Some(a), Some(b)) => rows[a.min(b)..=a.max(b)].to_vec(),
+        (_, Some(_)) => vec![to],
+        _ => Vec::new(),
+    }
+}
+
+/// Applies `edit` to the objects `targets` (present ones only).
+pub fn apply_edit(objects: &mut ObjectTable, targets: &[u16], edit: RowEdit) {
+    for &l in targets {
+        let Some(o) = objects.objects.get_mut(l as usize) else { continue };
+        if l == 0 || o.voxels == 0 {
+            continue;
+        }
+        match edit {
+            RowEdit::Visible(v) => o.visible = v,
+            RowEdit::Color(c) => o.color = c,
+            RowEdit::Opacity(a) => o.opacity = a.clamp(0.0, 1.0),
+        }
+    }
+}
+
+/// The text of a row's selectable cell: the label and its voxel count.
+pub fn row_caption(o: &Object) -> String {
+    format!("{}: {} voxels", o.label, o.voxels)
+}
+
 /// Whether the object table shows `o` under `filter`: the filter's words
 /// all appear in its name (any case) or one is its number.
-pub fn matches_filter(o: &crate::objects::Object, filter: &str) -> bool {
+pub fn matches_filter(o: &Object, filter: &str) -> bool {
     let name = o.name.to_lowercase();
     filter.split_whitespace().all(|w| name.contains(&w.to_lowercase()) || w == o.label.to_string())
 }
@@ -160,7 +309,7 @@ pub const KEY_BIG_STEP_DEG: f32 = 30.0;
 pub const KEY_ZOOM: f32 = 1.25;
 
 /// The keys, for the viewer's "?" list.
-pub const KEY_HELP: &str = "←/→ spin, ↑/↓ tilt (shift: 30° steps)\n+/- zoom, R reset view\nH hide the selected object, S show all\nCtrl-S save the PNG";
+pub const KEY_HELP: &str = "←/→ spin, ↑/↓ tilt (shift: 30° steps)\n+/- zoom, R reset view\nH hide the selected objects, S show all\nCtrl-S save the PNG";
 
 impl ViewerState {
     /// A key press: view keys change the view here; the others come back
@@ -188,4 +337,103 @@ impl ViewerState {
 /// An angle in degrees brought into [-180, 180).
 pub fn wrap_degrees(a: f32) -> f32 {
     (a + 180.0).rem_euclid(360.0) - 180.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::labels::LabelStats;
+
+    fn table(names: &[&str], voxels: &[u64]) -> ObjectTable {
+        let stat = |count| LabelStats { count, min: [0; 3], max: [0; 3] };
+        let stats: Vec<LabelStats> = std::iter::once(stat(1)).chain(voxels.iter().map(|&v| stat(v))).collect();
+        let mut t = ObjectTable::new(&stats);
+        for (i, n) in names.iter().enumerate() {
+            t.objects[i + 1].name = n.to_string();
+        }
+        t
+    }
+
+    #[test]
+    fn a_range_runs_in_the_order_shown_either_way_round() {
+        let rows = [5, 3, 9, 1, 7];
+        assert_eq!(row_range(&rows, 3, 1), vec![3, 9, 1]);
+        assert_eq!(row_range(&rows, 1, 3), vec![3, 9, 1]);
+        assert_eq!(row_range(&rows, 7, 7), vec![7]);
+        // The anchor filtered out: the clicked row alone.
+        assert_eq!(row_range(&rows, 4, 9), vec![9]);
+        assert_eq!(row_range(&rows, 3, 4), Vec::<u16>::new());
+    }
+
+    #[test]
+    fn clicks_select_ranges_and_toggle_rows() {
+        let mut s = ViewerState::new(InputOptions::default(), RenderParams::default());
+        let rows = [4, 2, 6, 1, 3];
+        s.click_row(2, &rows, false, false);
+        assert_eq!(s.selection, BTreeSet::from([2]));
+        s.click_row(1, &rows, true, false);
+        assert_eq!(s.selection, BTreeSet::from([2, 6, 1]), "shift: the rows shown from 2 to 1");
+        // The anchor stays: a second shift-click replaces the range.
+        s.click_row(4, &rows, true, false);
+        assert_eq!(s.selection, BTreeSet::from([4, 2]));
+        s.click_row(3, &rows, false, true);
+        assert_eq!(s.selection, BTreeSet::from([4, 2, 3]), "ctrl adds");
+        s.click_row(4, &rows, false, true);
+        assert_eq!(s.selection, BTreeSet::from([2, 3]), "ctrl removes");
+        // Ctrl-shift adds a range from the last clicked row (4).
+        s.click_row(6, &rows, true, true);
+        assert_eq!(s.selection, BTreeSet::from([4, 2, 6, 3]));
+        s.click_row(6, &rows, false, false);
+        assert_eq!(s.selection, BTreeSet::from([6]));
+        s.pick(Some(1));
+        assert_eq!((s.selection.clone(), s.selected, s.scroll_to), (BTreeSet::from([1]), Some(1), Some(1)));
+        s.pick(None);
+        assert!(s.selection.is_empty() && s.selected.is_none());
+    }
+
+    #[test]
+    fn edits_on_a_selected_row_apply_to_the_selection() {
+        let mut t = table(&["a", "b", "c", "d"], &[10, 20, 0, 40]);
+        let mut s = ViewerState::new(InputOptions::default(), RenderParams::default());
+        s.selection = BTreeSet::from([1, 3, 4]);
+        apply_edit(&mut t, &s.edit_targets(4), RowEdit::Opacity(0.25));
+        let opacity: Vec<f32> = t.objects.iter().map(|o| o.opacity).collect();
+        // Label 3 is absent: untouched.
+        assert_eq!(opacity, vec![1.0, 0.25, 1.0, 1.0, 0.25]);
+        // An unselected row alone.
+        apply_edit(&mut t, &s.edit_targets(2), RowEdit::Visible(false));
+        assert!(!t.objects[2].visible && t.objects[1].visible && t.objects[4].visible);
+    }
+
+    #[test]
+    fn rows_sort_by_label_name_or_voxels_after_the_filter() {
+        let t = table(&["delta", "Alpha", "charlie", "bravo"], &[30, 10, 40, 20]);
+        let mut s = ViewerState::new(InputOptions::default(), RenderParams::default());
+        assert_eq!(s.table_rows(&t), vec![1, 2, 3, 4]);
+        s.sort_by(SortKey::Name);
+        assert_eq!(s.table_rows(&t), vec![2, 4, 3, 1], "names in any case");
+        s.sort_by(SortKey::Name);
+        assert_eq!(s.table_rows(&t), vec![1, 3, 4, 2], "again: the other way");
+        s.sort_by(SortKey::Voxels);
+        assert_eq!(s.table_rows(&t), vec![3, 1, 4, 2], "voxels: largest first");
+        s.filter = "a".into();
+        assert_eq!(s.table_rows(&t), vec![3, 1, 4, 2]);
+        s.filter = "ar".into();
+        assert_eq!(s.table_rows(&t), vec![3]);
+    }
+
+    #[test]
+    fn command_line_colours_replace_named_ones() {
+        let loaded = table(&["Liver", "Spleen"], &[10, 20]);
+        let mut now = loaded.clone();
+        now.objects[2].color = [1, 2, 3];
+        let input = InputOptions {
+            color: vec![(LabelRef::Name("Spleen".into()), [9, 9, 9]), (LabelRef::Name("Liver".into()), [8, 8, 8])],
+            ..Default::default()
+        };
+        let s = ViewerState::new(input, RenderParams::default());
+        let line = s.command_line(&now, &loaded);
+        assert!(line.contains("--color Liver=080808 --color 2=010203"), "{line}");
+        assert!(!line.contains("Spleen"), "{line}");
+    }
 }
