@@ -16,6 +16,16 @@ use std::time::Duration;
 /// How long a stage runs before its bar appears.
 pub const DELAY: Duration = Duration::from_millis(500);
 
+/// [`DELAY`], or `SURFCAST_PROGRESS_DELAY_MS` where set (tests use 0 to
+/// check that pipes stay clean even when every stage would show a bar).
+fn delay() -> Duration {
+    std::env::var("SURFCAST_PROGRESS_DELAY_MS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .map(Duration::from_millis)
+        .unwrap_or(DELAY)
+}
+
 /// Whether bars are drawn at all: stderr is a terminal (indicatif checks
 /// again, and also hides them when `TERM` is unset or dumb).
 pub fn enabled() -> bool {
@@ -73,12 +83,13 @@ struct Current {
 pub struct Bars {
     current: Arc<Mutex<Current>>,
     enabled: bool,
+    delay: Duration,
 }
 
 impl Bars {
     /// Bars when stderr is a terminal and `wanted`.
     pub fn new(wanted: bool) -> Self {
-        Self { current: Arc::default(), enabled: wanted && enabled() }
+        Self { current: Arc::default(), enabled: wanted && enabled(), delay: delay() }
     }
 }
 
@@ -111,8 +122,9 @@ impl Progress for Bars {
         };
         // Shown after DELAY if the stage is still running then.
         let current = Arc::downgrade(&self.current);
+        let delay = self.delay;
         std::thread::spawn(move || {
-            std::thread::sleep(DELAY);
+            std::thread::sleep(delay);
             let Some(current) = current.upgrade() else { return };
             let c = current.lock().unwrap_or_else(|e| e.into_inner());
             if let (Some(b), true) = (&c.bar, c.stage == stage) {

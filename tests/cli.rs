@@ -410,3 +410,32 @@ fn completions_and_man_pages() {
     assert_ne!(code, 0);
     assert!(err.contains("no subcommand \"nope\"") && err.contains("render"), "{err}");
 }
+
+#[test]
+fn no_progress_bars_when_stderr_is_not_a_terminal() {
+    // With no delay every stage would show its bar on a terminal; into a
+    // pipe, stderr must stay the one line, for render and info alike.
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let out = dir.path().join("o.png");
+    for extra in [&["--surface", "voxel"][..], &["--smooth", "2"]] {
+        let mut args = vec!["render", labels.as_str(), "--size", "32", "--cpu", "-o", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = Command::new(env!("CARGO_BIN_EXE_surfcast"))
+            .args(&args)
+            .env("SURFCAST_PROGRESS_DELAY_MS", "0")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(o.stdout.is_empty());
+        assert!(!err.contains('\x1b') && !err.contains('\r'), "terminal codes in a pipe: {err:?}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_surfcast"))
+        .args(["info", &labels])
+        .env("SURFCAST_PROGRESS_DELAY_MS", "0")
+        .output()
+        .unwrap();
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -107,12 +107,12 @@ impl ViewerApp {
         }
     }
 
-    /// Sets an object's colour, as the colour picker does.
+    /// Sets an object's colour, as its colour picker does (for the whole
+    /// selection when the object is selected).
     pub fn set_color(&mut self, label: u16, color: [u8; 3]) {
         if let Phase::Ready(r) = &mut self.phase {
-            if let Some(o) = r.scene.objects.objects.get_mut(label as usize) {
-                o.color = color;
-            }
+            let targets = self.state.edit_targets(label);
+            super::state::apply_edit(&mut r.scene.objects, &targets, super::state::RowEdit::Color(color));
         }
         self.objects_changed();
     }
@@ -578,6 +578,7 @@ impl eframe::App for ViewerApp {
         egui::Panel::right("objects").resizable(true).default_size(360.0).show(ui, |ui| self.object_table(ui));
         egui::CentralPanel::default().show(ui, |ui| {
             if let Some((what, fraction)) = busy {
+                let what = if what.is_empty() { "loading".to_string() } else { what };
                 ui.add(egui::ProgressBar::new(fraction).text(format!("{what}… {:.0} %", fraction * 100.0)));
                 ui.ctx().request_repaint_after(Duration::from_millis(100));
             }
