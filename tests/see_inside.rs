@@ -196,8 +196,7 @@ fn an_axis_clip_equals_the_matching_crop_and_oblique_clips_match_on_the_gpu() {
 
 #[test]
 fn skipping_stays_exact_with_cuts_and_opacity() {
-    let mut cuts = Cuts::default();
-    cuts.crop = [[Some(3), Some(37)], [None, Some(31)], [Some(10), None]];
+    let mut cuts = Cuts { crop: [[Some(3), Some(37)], [None, Some(31)], [Some(10), None]], ..Default::default() };
     cuts.add_clip([0.3, -1.0, 0.4, 2.5]).unwrap();
     for m in MODES {
         let mut scene = scene_in(two_balls(), m);

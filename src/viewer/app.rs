@@ -8,8 +8,9 @@ use super::state::ViewerState;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
-use crate::normals::{NormalMethod, Normals, Progress};
-use crate::scene::{load_input, InputOptions, LoadedInput, Scene};
+use crate::normals::{NormalMethod, Normals};
+use crate::progress::Counter;
+use crate::scene::{load_input_with_progress, InputOptions, LoadedInput, Scene};
 use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use eframe::egui;
@@ -17,31 +18,27 @@ use std::sync::mpsc::{channel, Receiver};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// Normals computed on a background thread.
+/// Work on a background thread (loading, normals), with its progress.
 struct Pending<T> {
     rx: Receiver<anyhow::Result<T>>,
-    progress: Arc<Progress>,
-    what: &'static str,
+    progress: Arc<Counter>,
 }
 
-fn spawn<T: Send + 'static>(
-    what: &'static str,
-    job: impl FnOnce(&Progress) -> anyhow::Result<T> + Send + 'static,
-) -> Pending<T> {
+fn spawn<T: Send + 'static>(job: impl FnOnce(&Counter) -> anyhow::Result<T> + Send + 'static) -> Pending<T> {
     let (tx, rx) = channel();
-    let progress = Arc::new(Progress::default());
+    let progress = Arc::new(Counter::default());
     let p = progress.clone();
     std::thread::spawn(move || {
         let _ = tx.send(job(&p));
     });
-    Pending { rx, progress, what }
+    Pending { rx, progress }
 }
 
 type Loaded = (LoadedInput, Normals, [f32; 3]);
 
-fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Progress) -> anyhow::Result<Loaded> {
+fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
     move |progress| {
-        let input = load_input(&opts)?;
+        let input = load_input_with_progress(&opts, progress)?;
         let spacing = if opts.ignore_spacing { [1.0; 3] } else { input.labels.spacing };
         let normals =
             crate::normals::compute_with_progress(&input.labels, method, input.intensity.as_deref(), spacing, progress);
@@ -80,7 +77,7 @@ impl ViewerApp {
     /// Starts loading in the background; the window opens at once.
     pub fn new(state: ViewerState) -> Self {
         let job = load_job(state.input.clone(), state.normals);
-        Self { initial: state.params, phase: Phase::Loading(spawn("computing normals", job)), state, image_rect: None }
+        Self { initial: state.params, phase: Phase::Loading(spawn(job)), state, image_rect: None }
     }
 
     pub fn is_ready(&self) -> bool {
@@ -110,14 +107,32 @@ impl ViewerApp {
         }
     }
 
-    /// Sets an object's colour, as the colour picker does.
+    /// Sets an object's colour, as its colour picker does (for the whole
+    /// selection when the object is selected).
     pub fn set_color(&mut self, label: u16, color: [u8; 3]) {
         if let Phase::Ready(r) = &mut self.phase {
-            if let Some(o) = r.scene.objects.objects.get_mut(label as usize) {
-                o.color = color;
-            }
+            let targets = self.state.edit_targets(label);
+            super::state::apply_edit(&mut r.scene.objects, &targets, super::state::RowEdit::Color(color));
         }
         self.objects_changed();
+    }
+
+    /// Sets an object's opacity, as its slider does (for the whole
+    /// selection when the object is selected).
+    pub fn set_opacity(&mut self, label: u16, opacity: f32) {
+        if let Phase::Ready(r) = &mut self.phase {
+            let targets = self.state.edit_targets(label);
+            super::state::apply_edit(&mut r.scene.objects, &targets, super::state::RowEdit::Opacity(opacity));
+        }
+        self.objects_changed();
+    }
+
+    /// The object table's rows as shown (filtered, sorted), once loaded.
+    pub fn table_rows(&self) -> Option<Vec<u16>> {
+        match &self.phase {
+            Phase::Ready(r) => Some(self.state.table_rows(&r.scene.objects)),
+            _ => None,
+        }
     }
 
     /// Reads back what is on screen now (for tests and "Save PNG").
@@ -225,7 +240,7 @@ impl ViewerApp {
         let labels = r.scene.labels.clone();
         let intensity = r.scene.intensity.clone();
         let spacing = r.scene.spacing;
-        r.recomputing = Some(spawn("computing normals", move |p| {
+        r.recomputing = Some(spawn(move |p| {
             Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
         }));
     }
@@ -400,8 +415,9 @@ impl ViewerApp {
         for (key, big) in pressed {
             match self.state.press(key, big, &self.initial) {
                 Some(KeyAction::HideSelected) => {
-                    if let (Some(l), Phase::Ready(r)) = (self.state.selected, &mut self.phase) {
-                        r.scene.objects.hide(&[l]);
+                    if let Phase::Ready(r) = &mut self.phase {
+                        let selection: Vec<u16> = self.state.selection.iter().copied().collect();
+                        r.scene.objects.hide(&selection);
                         self.objects_changed();
                     }
                 }
@@ -445,8 +461,13 @@ impl ViewerApp {
         self.state.dirty = true;
     }
 
+    /// The object table: sort headers, the filter, and a row per object
+    /// (colour, visibility, opacity, and a cell that selects). Edits on a
+    /// selected row apply to the whole selection (`ViewerState::edit_targets`).
     fn object_table(&mut self, ui: &mut egui::Ui) {
+        use super::state::{apply_edit, row_caption, RowEdit, SortKey};
         let Phase::Ready(r) = &mut self.phase else { return };
+        let s = &mut self.state;
         ui.heading("Objects");
         let mut changed = false;
         ui.horizontal(|ui| {
@@ -458,29 +479,73 @@ impl ViewerApp {
                 r.scene.objects.set_all_visible(false);
                 changed = true;
             }
+            let any = !s.selection.is_empty();
+            if ui.add_enabled(any, egui::Button::new("show only selected")).clicked() {
+                let only: Vec<u16> = s.selection.iter().copied().collect();
+                r.scene.objects.show_only(&only);
+                changed = true;
+            }
         });
         ui.horizontal(|ui| {
             let label = ui.label("filter");
-            ui.text_edit_singleline(&mut self.state.filter).labelled_by(label.id);
+            ui.text_edit_singleline(&mut s.filter).labelled_by(label.id);
         });
-        let selected = self.state.selected;
-        let filter = self.state.filter.clone();
+        ui.horizontal(|ui| {
+            ui.label("sort by");
+            for key in SortKey::ALL {
+                let arrow = match (s.sort == key, s.sort_descending) {
+                    (false, _) => "",
+                    (true, false) => " ^",
+                    (true, true) => " v",
+                };
+                if ui.selectable_label(s.sort == key, format!("{}{arrow}", key.title())).clicked() {
+                    s.sort_by(key);
+                }
+            }
+        });
+        if s.selection.len() > 1 {
+            ui.label(format!("{} selected: edits apply to all", s.selection.len()));
+        }
+        let rows = s.table_rows(&r.scene.objects);
+        let (range, toggle) = ui.input(|i| (i.modifiers.shift, i.modifiers.command || i.modifiers.ctrl));
+        let scroll_to = s.scroll_to.take();
+        let mut edit: Option<(u16, RowEdit)> = None;
+        let mut clicked: Option<u16> = None;
         egui::ScrollArea::vertical().show(ui, |ui| {
-            egui::Grid::new("objects").striped(true).show(ui, |ui| {
-                let shown = r.scene.objects.objects.iter_mut().skip(1).filter(|o| o.voxels > 0);
-                for o in shown.filter(|o| super::state::matches_filter(o, &filter)) {
-                    changed |= ui.color_edit_button_srgb(&mut o.color).changed();
-                    changed |= ui.checkbox(&mut o.visible, o.name.clone()).changed();
-                    let text = egui::RichText::new(format!("{} voxels", o.voxels));
-                    if selected == Some(o.label) {
-                        ui.label(text.strong().background_color(ui.visuals().selection.bg_fill));
-                    } else {
-                        ui.label(text);
+            egui::Grid::new("objects").striped(true).num_columns(4).show(ui, |ui| {
+                ui.spacing_mut().slider_width = 60.0;
+                for &l in &rows {
+                    let o = &mut r.scene.objects.objects[l as usize];
+                    if ui.color_edit_button_srgb(&mut o.color).changed() {
+                        edit = Some((l, RowEdit::Color(o.color)));
+                    }
+                    if ui.checkbox(&mut o.visible, o.name.clone()).changed() {
+                        edit = Some((l, RowEdit::Visible(o.visible)));
+                    }
+                    let slider = egui::Slider::new(&mut o.opacity, 0.0..=1.0).fixed_decimals(2);
+                    let slider = ui.add(slider).accessible_name(format!("opacity of {}", o.name));
+                    if slider.on_hover_text("opacity").changed() {
+                        edit = Some((l, RowEdit::Opacity(o.opacity)));
+                    }
+                    let selected = s.selection.contains(&l);
+                    let cell = ui.selectable_label(selected, row_caption(o));
+                    if cell.clicked() {
+                        clicked = Some(l);
+                    }
+                    if scroll_to == Some(l) {
+                        cell.scroll_to_me(Some(egui::Align::Center));
                     }
                     ui.end_row();
                 }
             });
         });
+        if let Some(l) = clicked {
+            s.click_row(l, &rows, range, toggle);
+        }
+        if let Some((l, e)) = edit {
+            apply_edit(&mut r.scene.objects, &s.edit_targets(l), e);
+            changed = true;
+        }
         if changed {
             self.objects_changed();
         }
@@ -522,7 +587,9 @@ impl ViewerApp {
             self.state.scroll(scroll);
         }
         if response.clicked() {
-            self.state.selected = pick(response.interact_pointer_pos()).map(|(l, _)| l);
+            self.state.pick(pick(response.interact_pointer_pos()).map(|(l, _)| l));
+            // The table, drawn before the image, scrolls to the row next frame.
+            ui.ctx().request_repaint();
         }
         if response.dragged() {
             let d = response.drag_delta();
@@ -536,17 +603,18 @@ impl eframe::App for ViewerApp {
         self.poll_loading(frame);
         self.poll_recompute();
         let busy = match &self.phase {
-            Phase::Loading(p) => Some((p.what, p.progress.fraction())),
-            Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.what, p.progress.fraction())),
+            Phase::Loading(p) => Some((p.progress.what(), p.progress.fraction())),
+            Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.progress.what(), p.progress.fraction())),
             Phase::Failed(_) => None,
         };
         self.keys(ui.ctx());
         egui::Panel::left("controls").resizable(true).default_size(280.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
         });
-        egui::Panel::right("objects").resizable(true).default_size(260.0).show(ui, |ui| self.object_table(ui));
+        egui::Panel::right("objects").resizable(true).default_size(360.0).show(ui, |ui| self.object_table(ui));
         egui::CentralPanel::default().show(ui, |ui| {
             if let Some((what, fraction)) = busy {
+                let what = if what.is_empty() { "loading".to_string() } else { what };
                 ui.add(egui::ProgressBar::new(fraction).text(format!("{what}… {:.0} %", fraction * 100.0)));
                 ui.ctx().request_repaint_after(Duration::from_millis(100));
             }
