@@ -359,9 +359,10 @@ fn refine(c: vec4<f32>, b: vec4<f32>) -> f32 {
     return false_position(c, b.x, b.y, b.z, b.w);
 }
 
-// Whether cell c has a visible corner, from the mark in the lowest bit of
-// its lowest corner's value (see surface::SurfaceField::mark_cells); cells
-// on the volume's low faces are looked at in full.
+// Whether cell c has corners on both sides of some layer's surface, from
+// the mark in the lowest bit of its lowest corner's value (see
+// surface::SurfaceField::mark_cells); cells on the volume's low faces are
+// looked at in full.
 fn cell_may_hold_surface(c: vec3<i32>) -> bool {
     let lowest = c - vec3<i32>(1);
     if any(lowest < vec3<i32>(0)) {
@@ -668,7 +669,13 @@ fn start_march() -> bool {
             axis = vb.axis;
         }
     }
-    m = March(n, v, t, axis, next_cross(v), t_end, t_cut_end, cap_t, cap_normal, vec3<i32>(-1),
+    // Through a cut face the ray may start inside an object, where blocks
+    // without surface are jumped: it looks at its first block.
+    var occupied = vec3<i32>(-1);
+    if cap_t == t {
+        occupied = v >> vec3<u32>(u.blocks.x);
+    }
+    m = March(n, v, t, axis, next_cross(v), t_end, t_cut_end, cap_t, cap_normal, occupied,
         u32(n.x + n.y + n.z) + 8u, 0u, 0u, -1);
     return true;
 }
@@ -726,9 +733,11 @@ fn next_surface() -> Hit {
                     m.v = advance(m.v, e.t, e.axis, e.k);
                     m.t = e.t;
                     m.axis = e.axis;
+                    // Jumped blocks hold no visible voxel (voxel mode), or
+                    // no surface (smooth mode): the ray is in the same
+                    // layers after them as before.
                     if COMPOSITE {
                         m.prev_label = 0u;
-                        m.inside = 0u;
                     }
                     m.tmax = next_cross(m.v);
                     continue;
@@ -739,7 +748,9 @@ fn next_surface() -> Hit {
         let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
         // The probes (as trace::probe_voxel and trace::March::probe_cell).
         if smooth_surface {
-            if cell_may_hold_surface(m.v) {
+            // (A cut face may open the ray into an object's inside: its first
+            // cell is looked at in full.)
+            if cell_may_hold_surface(m.v) || m.t == m.cap_t {
                 let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
                 var inside_after = 0u;
                 var best_s = FAR;
@@ -789,8 +800,6 @@ fn next_surface() -> Hit {
                 if found {
                     break;
                 }
-            } else if COMPOSITE {
-                m.inside = 0u;
             }
         } else {
             label = textureLoad(label_texture, m.v, 0).r;

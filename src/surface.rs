@@ -162,10 +162,11 @@ pub fn layered_field(
     for f in &fields {
         values.extend_from_slice(&f.values);
     }
-    let inside: Vec<bool> =
-        lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&k| k != NO_LAYER)).collect();
+    let inside: Vec<Vec<bool>> = (0..layers)
+        .map(|k| lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&m| m as usize == k)).collect())
+        .collect();
     let mut field = SurfaceField { values, layers, outside, normals };
-    field.mark_cells(&inside, lv.dims.as_array());
+    field.mark_cells(&inside.iter().map(|m| m.as_slice()).collect::<Vec<_>>(), lv.dims.as_array());
     field
 }
 
@@ -263,7 +264,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
         ridge_gradient(&|q| sample(field, dims, q, 0.0) - 0.5, v, spacing).0
     });
     let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
-    field.mark_cells(&inside, dims);
+    field.mark_cells(&[&inside], dims);
     field
 }
 
@@ -442,7 +443,7 @@ pub fn intensity_field(
         }
     });
     let mut field = SurfaceField { values, layers: 1, outside, normals };
-    field.mark_cells(&inside, dims);
+    field.mark_cells(&[&inside], dims);
     field
 }
 
@@ -456,18 +457,28 @@ impl SurfaceField {
         self.values[v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
     }
 
-    /// Sets the lowest mantissa bit of each value to whether the cell whose
-    /// lowest corner is this voxel (the voxel and its seven neighbours
-    /// above) has a visible corner: the march reads one value to pass a
-    /// cell that cannot hold the surface, and eight only where it may. The
-    /// values are at least 1e-3 from zero, normal 16-bit floats whose sign
-    /// the bit cannot change.
-    fn mark_cells(&mut self, inside: &[bool], dims: [usize; 3]) {
-        let mut any = inside.to_vec();
-        for axis in 0..3 {
-            any = window_any(&any, dims, axis, 0, 1, false);
+    /// Sets the lowest mantissa bit of each value (of layer 0) to whether
+    /// the cell whose lowest corner is this voxel (the voxel and its seven
+    /// neighbours above) has corners on both sides of some layer's surface
+    /// (`layers[k]`: the voxels inside layer k; beyond the volume is
+    /// outside): only there can the trilinear field cross zero. The march
+    /// reads one value to pass any other cell, empty or deep inside an
+    /// object, and the jump cubes skip blocks of them. The values are at
+    /// least 1e-3 from zero, normal 16-bit floats whose sign the bit cannot
+    /// change.
+    fn mark_cells(&mut self, layers: &[&[bool]], dims: [usize; 3]) {
+        let n = dims[0] * dims[1] * dims[2];
+        let mut marked = vec![false; n];
+        for inside in layers {
+            let mut any_in = inside.to_vec();
+            let mut any_out: Vec<bool> = inside.par_iter().map(|&b| !b).collect();
+            for axis in 0..3 {
+                any_in = window_any(&any_in, dims, axis, 0, 1, false);
+                any_out = window_any(&any_out, dims, axis, 0, 1, true);
+            }
+            marked.par_iter_mut().zip(any_in.par_iter().zip(any_out.par_iter())).for_each(|(m, (&i, &o))| *m |= i && o);
         }
-        self.values[..any.len()].par_iter_mut().zip(any.par_iter()).for_each(|(v, &a)| {
+        self.values[..n].par_iter_mut().zip(marked.par_iter()).for_each(|(v, &a)| {
             *v = f16::from_bits((v.to_bits() & !1) | a as u16);
         });
     }

@@ -310,6 +310,9 @@ impl<'a, 'g> March<'a, 'g> {
             }
         }
         let tmax = std::array::from_fn(|a| ray.next_cross(a, v[a]));
+        // Through a cut face the ray may start inside an object, where
+        // blocks without surface are jumped: it looks at its first block.
+        let occupied = if cap_t == t { v.map(|c| c >> BLOCK_SHIFT) } else { [-1; 3] };
         Some(Self {
             ray,
             data,
@@ -323,7 +326,7 @@ impl<'a, 'g> March<'a, 'g> {
             t_cut_end,
             cap_t,
             cap_normal,
-            occupied: [-1; 3],
+            occupied,
             octant: crate::occupancy::octant(g.step),
             steps_left: (n[0] + n[1] + n[2]) as usize + 8,
             prev_label: 0,
@@ -351,7 +354,10 @@ impl<'a, 'g> March<'a, 'g> {
                     } else {
                         let (te, a, k) = self.ray.cube_exit(&v, BLOCK_SHIFT, d as i32 - 1);
                         self.ray.advance(&mut self.v, te, a, k);
-                        (self.t, self.axis, self.prev_label, self.inside) = (te, a, 0, 0);
+                        // Jumped blocks hold no visible voxel (voxel mode), or
+                        // no surface (smooth mode): the ray is in the same
+                        // layers after them as before.
+                        (self.t, self.axis, self.prev_label) = (te, a, 0);
                         self.tmax = std::array::from_fn(|b| self.ray.next_cross(b, self.v[b]));
                         continue;
                     }
