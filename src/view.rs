@@ -35,10 +35,20 @@ pub const DEPTH_MIN: f32 = 0.2;
 pub struct RenderParams {
     pub tilt_deg: f32,
     pub spin_deg: f32,
-    /// Image side in pixels; `None` is the volume's diagonal.
+    /// Image width in pixels (the side of a square image unless `height` is
+    /// set); `None` is the volume's diagonal.
     pub size: Option<u32>,
-    /// Magnification about the volume centre (1 = the whole volume fits).
+    /// Image height in pixels; `None` is the width. Pixels are square, and
+    /// the shorter side spans the fitted sphere.
+    pub height: Option<u32>,
+    /// Magnification about the view centre (1 = the fitted sphere fits).
     pub zoom: f32,
+    /// The view centre in voxel coordinates (voxel `i` covering
+    /// `[i, i + 1)`); `None` is the volume's centre.
+    pub centre: Option<[f32; 3]>,
+    /// Radius in mm of the sphere that the shorter image side spans at zoom
+    /// 1; `None` is half the volume's diagonal (the whole volume fits).
+    pub fit_mm: Option<f32>,
     pub shading: Shading,
     /// Stretch the finished image to the full 0..255 range.
     pub normalize: bool,
@@ -46,7 +56,17 @@ pub struct RenderParams {
 
 impl Default for RenderParams {
     fn default() -> Self {
-        Self { tilt_deg: 0.0, spin_deg: 0.0, size: None, zoom: 1.0, shading: Shading::default(), normalize: false }
+        Self {
+            tilt_deg: 0.0,
+            spin_deg: 0.0,
+            size: None,
+            height: None,
+            zoom: 1.0,
+            centre: None,
+            fit_mm: None,
+            shading: Shading::default(),
+            normalize: false,
+        }
     }
 }
 
@@ -118,16 +138,26 @@ impl ViewGeometry {
         let s_min = s.min_element();
         let natural = default_size(dims, spacing);
         let width = params.size.unwrap_or(natural).max(1);
+        let height = params.height.unwrap_or(width).max(1);
         let zoom = if params.zoom.is_finite() && params.zoom > 0.0 { params.zoom } else { 1.0 };
-        let pixel_mm = s_min * natural as f32 / width as f32 / zoom;
-        // The viewing plane sits half the diagonal in front of the centre, so
-        // the whole box is in front of it.
-        let plane_mm = 0.5 * natural as f32 * s_min;
+        // The sphere the shorter side spans, and the viewing plane's distance
+        // from the centre: half the diagonal for the whole volume, so the
+        // whole box is in front of the plane; for a fitted sphere a voxel
+        // diagonal more than its radius (smooth surfaces reach a little past
+        // the voxels it encloses). Depth shading ramps over twice that.
+        let (radius, plane_mm) = match params.fit_mm {
+            Some(r) if r.is_finite() && r > 0.0 => (r, r + s.length()),
+            _ => (0.5 * natural as f32 * s_min, 0.5 * natural as f32 * s_min),
+        };
+        let pixel_mm = 2.0 * radius / width.min(height) as f32 / zoom;
         let r = view_rotation(params.tilt_deg, params.spin_deg);
-        let centre = Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) * 0.5;
-        let half = 0.5 * width as f32 * pixel_mm;
+        let centre = match params.centre {
+            Some(c) if c.iter().all(|v| v.is_finite()) => Vec3::from(c),
+            _ => Vec3::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) * 0.5,
+        };
+        let (half_w, half_h) = (0.5 * width as f32 * pixel_mm, 0.5 * height as f32 * pixel_mm);
         let to_voxels = |mm: Vec3| mm / s;
-        let origin = centre + to_voxels(r * Vec3::new(-half, -half, -plane_mm));
+        let origin = centre + to_voxels(r * Vec3::new(-half_w, -half_h, -plane_mm));
         let du = to_voxels(r * Vec3::new(pixel_mm, 0.0, 0.0));
         let dv = to_voxels(r * Vec3::new(0.0, pixel_mm, 0.0));
         let forward = r * Vec3::Z;
@@ -144,7 +174,7 @@ impl ViewGeometry {
         }
         Self {
             width,
-            height: width,
+            height,
             dims: dims.map(|d| d as i32),
             origin,
             du,
@@ -154,7 +184,7 @@ impl ViewGeometry {
             step,
             to_viewer: -forward.normalize(),
             facing_axis: facing_axis(forward),
-            depth_scale: 1.0 / (natural as f32 * s_min),
+            depth_scale: 1.0 / (2.0 * plane_mm),
             spacing: s,
         }
     }

@@ -572,11 +572,11 @@ impl GpuRenderer {
     }
 
     /// Fails when the image is larger than the device's 2D texture limit.
-    pub fn check_image_size(ctx: &GpuContext, side: u32) -> Result<()> {
+    pub fn check_image_size(ctx: &GpuContext, width: u32, height: u32) -> Result<()> {
         let limit = ctx.device.limits().max_texture_dimension_2d;
-        if side > limit {
+        if width.max(height) > limit {
             bail!(
-                "an image of {side} x {side} pixels is larger than this GPU's 2D texture limit of {limit} ({})",
+                "an image of {width} x {height} pixels is larger than this GPU's 2D texture limit of {limit} ({})",
                 ctx.adapter
             );
         }
@@ -586,7 +586,7 @@ impl GpuRenderer {
     /// Renders a frame and waits for the GPU, without reading it back.
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, params: &RenderParams, skip: bool) -> Result<()> {
         let g = scene.geometry(params);
-        Self::check_image_size(ctx, g.width)?;
+        Self::check_image_size(ctx, g.width, g.height)?;
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         self.encode(ctx, &mut encoder, scene, &g, params, skip);
         ctx.queue.submit([encoder.finish()]);

@@ -166,7 +166,8 @@ impl ViewerApp {
         }
         let Some(rs) = frame.wgpu_render_state() else { return };
         let start = Instant::now();
-        if let Err(e) = GpuRenderer::check_image_size(&r.gpu, self.state.params.size.unwrap_or(0)) {
+        let side = self.state.params.size.unwrap_or(0);
+        if let Err(e) = GpuRenderer::check_image_size(&r.gpu, side, self.state.params.height.unwrap_or(side)) {
             self.state.status = format!("{e:#}");
             self.state.dirty = false;
             return;
