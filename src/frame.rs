@@ -40,18 +40,94 @@ impl Frame {
 
     /// The image over a black background: opaque RGBA.
     pub fn over_black(&self) -> Vec<u8> {
+        self.on_background(Background::BLACK)
+    }
+
+    /// The image on a background: over a colour (the coverage alpha
+    /// composites it, opaque RGBA), or with `None` the colour un-premultiplied
+    /// and the coverage as alpha (0 and black where the ray hits nothing).
+    /// Every picture `render`, `turntable` and `batch` write goes through
+    /// here.
+    pub fn on_background(&self, background: Background) -> Vec<u8> {
         let mut rgba = self.rgba.clone();
-        rgba.chunks_exact_mut(4).for_each(|p| p[3] = 255);
+        match background {
+            Background::Color(c) => {
+                for p in rgba.chunks_exact_mut(4) {
+                    let rest = 255 - p[3] as u32;
+                    if rest > 0 {
+                        for k in 0..3 {
+                            p[k] = (p[k] as u32 + (rest * c[k] as u32 + 127) / 255).min(255) as u8;
+                        }
+                    }
+                    p[3] = 255;
+                }
+            }
+            Background::None => {
+                for p in rgba.chunks_exact_mut(4) {
+                    let a = p[3] as u32;
+                    if a == 0 {
+                        p[..3].fill(0);
+                    } else if a < 255 {
+                        for k in 0..3 {
+                            p[k] = ((p[k] as u32 * 255 + a / 2) / a).min(255) as u8;
+                        }
+                    }
+                }
+            }
+        }
         rgba
     }
 
     /// Writes the image over a black background.
     pub fn write_png(&self, path: &Path) -> Result<()> {
-        crate::io::png::write_rgba(path, self.width, self.height, &self.over_black())
+        self.write_png_on(path, Background::BLACK)
+    }
+
+    /// Writes the image on a background ([`Frame::on_background`]).
+    pub fn write_png_on(&self, path: &Path, background: Background) -> Result<()> {
+        crate::io::png::write_rgba(path, self.width, self.height, &self.on_background(background))
     }
 
     pub fn write_ids(&self, path: &Path) -> Result<()> {
         crate::io::png::write_gray16(path, self.width, self.height, &self.ids)
+    }
+}
+
+/// What is under the image where rays hit nothing or translucent objects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Background {
+    /// An opaque colour, RGB.
+    Color([u8; 3]),
+    /// None: the PNG keeps the coverage as its alpha channel.
+    None,
+}
+
+impl Background {
+    pub const BLACK: Background = Background::Color([0, 0, 0]);
+
+    /// Whether text drawn over it should be dark.
+    pub fn is_light(self) -> bool {
+        match self {
+            Background::Color(c) => 0.299 * c[0] as f32 + 0.587 * c[1] as f32 + 0.114 * c[2] as f32 > 140.0,
+            Background::None => false,
+        }
+    }
+}
+
+impl std::str::FromStr for Background {
+    type Err = String;
+    /// `RRGGBB` (hex, an optional `#`) or `none`.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let t = s.trim();
+        if t.eq_ignore_ascii_case("none") || t.eq_ignore_ascii_case("transparent") {
+            return Ok(Background::None);
+        }
+        let hex = t.strip_prefix('#').unwrap_or(t);
+        if hex.len() == 6 && hex.chars().all(|c| c.is_ascii_hexdigit()) {
+            let v = |i: usize| u8::from_str_radix(&hex[i..i + 2], 16).unwrap();
+            return Ok(Background::Color([v(0), v(2), v(4)]));
+        }
+        Err(format!("{s:?} is not a background: RRGGBB (hex, e.g. ffffff) or none"))
     }
 }
 

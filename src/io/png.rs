@@ -17,17 +17,27 @@ pub fn write_gray16(path: &Path, width: u32, height: u32, values: &[u16]) -> Res
     atomic_write(path, |f| img.write_to(f, image::ImageFormat::Png).map_err(Into::into))
 }
 
-fn atomic_write(path: &Path, write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> Result<()>) -> Result<()> {
+/// Writes any file the same way: `write` fills a temporary file beside
+/// `path`, which is then renamed onto it.
+pub fn atomic_write(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> Result<()>,
+) -> Result<()> {
     let run = || -> Result<()> {
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        let tmp = tempfile::Builder::new()
-            .prefix(".surfcast-")
-            .suffix(".png.tmp")
-            .tempfile_in(dir)
-            .with_context(|| format!("cannot create a file in {}", dir.display()))?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(".surfcast-").suffix(".tmp");
+        // Like any new file, readable by others as the umask allows (tempfile
+        // makes its files 0600).
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(std::fs::Permissions::from_mode(0o666));
+        }
+        let tmp = builder.tempfile_in(dir).with_context(|| format!("cannot create a file in {}", dir.display()))?;
         {
             let mut w = std::io::BufWriter::new(tmp.as_file());
             write(&mut w)?;
