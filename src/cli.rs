@@ -2,6 +2,8 @@
 //! input options and one set of view options that map onto
 //! [`InputOptions`] and [`RenderParams`].
 
+use crate::figures::{FrameMode, Grid, NamedView};
+use crate::frame::Background;
 use crate::objects::LabelRef;
 use crate::scene::InputOptions;
 use crate::surface::{SurfaceMode, SurfaceOptions, DEFAULT_SMOOTH_MM};
@@ -27,6 +29,10 @@ pub enum Command {
     Bench(BenchArgs),
     /// Open the interactive viewer.
     View(ViewerArgs),
+    /// Render a turn around the volume: an animated GIF or numbered PNGs.
+    Turntable(TurntableArgs),
+    /// Render a list of volumes with one GPU device (resumable, shardable).
+    Batch(BatchArgs),
 }
 
 /// Options that say what to load.
@@ -128,10 +134,22 @@ pub struct ViewArgs {
     /// Rotation about y, degrees.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub spin: f32,
-    /// Image side in pixels (default: the volume's diagonal in voxels).
-    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    /// Look from this side of the patient (anterior, posterior, left, right, superior, inferior); --tilt and --spin turn on from there.
+    #[arg(long, value_name = "SIDE")]
+    pub view: Option<NamedView>,
+    /// Image side in pixels, a square (default: the volume's diagonal in voxels).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384), conflicts_with_all = ["width", "height"])]
     pub size: Option<u32>,
-    /// Magnification (1 = the whole volume fits).
+    /// Image width in pixels (pixels are square; the shorter side fits the frame; alone: a square).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub width: Option<u32>,
+    /// Image height in pixels (alone: a square).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub height: Option<u32>,
+    /// What the shorter side fits: the whole volume, or the visible objects' bounding sphere with a 5 % margin.
+    #[arg(long, default_value = "volume", value_name = "volume|objects")]
+    pub frame: FrameMode,
+    /// Magnification (1 = the frame fits).
     #[arg(long, default_value_t = 1.0)]
     pub zoom: f32,
     /// Ambient coefficient.
@@ -155,15 +173,85 @@ pub struct ViewArgs {
 }
 
 impl ViewArgs {
+    /// The view, with the named view's angles added to --tilt and --spin;
+    /// `--frame objects` needs the scene: [`crate::figures::apply_frame`].
     pub fn params(&self) -> RenderParams {
+        let (tilt, spin) = self.view.map_or((0.0, 0.0), |v| v.angles());
+        let (width, height) = match (self.size, self.width, self.height) {
+            (Some(s), _, _) => (Some(s), None),
+            (None, Some(w), h) => (Some(w), h),
+            (None, None, Some(h)) => (Some(h), None),
+            (None, None, None) => (None, None),
+        };
         RenderParams {
-            tilt_deg: self.tilt,
-            spin_deg: self.spin,
-            size: self.size,
+            tilt_deg: tilt + self.tilt,
+            spin_deg: spin + self.spin,
+            size: width,
+            height,
             zoom: self.zoom,
             shading: Shading { ka: self.ka, kd: self.kd, ks: self.ks, ns: self.ns, depth: !self.no_depth },
             normalize: self.normalize,
+            ..Default::default()
         }
+    }
+}
+
+/// How the finished picture looks, apart from the view.
+#[derive(Args, Debug, Clone)]
+pub struct PictureArgs {
+    /// Background: a colour RRGGBB (hex) under the image, or none (an RGBA PNG with the coverage as alpha).
+    #[arg(long, default_value = "000000", value_name = "RRGGBB|none")]
+    pub background: Background,
+    /// Write the patient directions (A/P, L/R, S/I) at the image's edges.
+    #[arg(long)]
+    pub orientation_labels: bool,
+}
+
+/// Several views in one picture.
+#[derive(Args, Debug, Clone)]
+pub struct MontageArgs {
+    /// A montage of these views in one PNG, all at the same scale (--tilt and --spin turn each).
+    #[arg(long, value_name = "SIDE,...", value_parser = parse_views, conflicts_with = "view")]
+    pub views: Option<List<NamedView>>,
+    /// The montage's grid, COLSxROWS (default: one row).
+    #[arg(long, value_name = "COLSxROWS", requires = "views")]
+    pub grid: Option<Grid>,
+}
+
+fn parse_views(s: &str) -> Result<List<NamedView>, String> {
+    let views = s.split(',').filter(|v| !v.trim().is_empty()).map(str::parse).collect::<Result<Vec<_>, _>>()?;
+    if views.is_empty() {
+        return Err("no views given".into());
+    }
+    Ok(List(views))
+}
+
+impl MontageArgs {
+    pub fn views(&self) -> Vec<NamedView> {
+        self.views.clone().map(|l| l.0).unwrap_or_default()
+    }
+}
+
+/// The picture options of `render` and `batch`.
+pub fn picture_options(
+    view: &ViewArgs,
+    picture: &PictureArgs,
+    montage: &MontageArgs,
+) -> crate::figures::PictureOptions {
+    let views = montage.views();
+    let mut params = view.params();
+    if !views.is_empty() {
+        // The named views bring their own angles; --tilt and --spin are offsets.
+        params.tilt_deg = view.tilt;
+        params.spin_deg = view.spin;
+    }
+    crate::figures::PictureOptions {
+        params,
+        frame: view.frame,
+        background: picture.background,
+        orientation_labels: picture.orientation_labels,
+        views,
+        grid: montage.grid,
     }
 }
 
@@ -173,6 +261,10 @@ pub struct RenderArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
+    #[command(flatten)]
+    pub picture: PictureArgs,
+    #[command(flatten)]
+    pub montage: MontageArgs,
     /// Output PNG.
     #[arg(short, long, default_value = "render.png")]
     pub output: PathBuf,
@@ -226,6 +318,104 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
+/// The axis a turntable turns about.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum TurnAxis {
+    /// The spin (about the image's vertical axis at tilt 0).
+    #[default]
+    Spin,
+    /// The tilt.
+    Tilt,
+}
+
+#[derive(Args, Debug)]
+pub struct TurntableArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub picture: PictureArgs,
+    /// Frames in one turn: frame k adds k * 360 / N degrees.
+    #[arg(long, default_value_t = 36, value_parser = clap::value_parser!(u32).range(1..=3600))]
+    pub frames: u32,
+    /// What turns.
+    #[arg(long, value_enum, default_value_t = TurnAxis::Spin)]
+    pub axis: TurnAxis,
+    /// Time a frame stays on screen in the GIF, in milliseconds (GIFs count in 10 ms steps).
+    #[arg(long, default_value_t = 80, value_name = "MS")]
+    pub delay: u32,
+    /// Output: OUT.gif (looping), or a directory of numbered PNGs (frame_0000.png, ...).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Use the CPU reference renderer.
+    #[arg(long, conflicts_with = "gpu")]
+    pub cpu: bool,
+    /// Require the GPU (no fallback to the CPU renderer).
+    #[arg(long)]
+    pub gpu: bool,
+    /// Print nothing on success (errors still go to stderr).
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+/// Which lines of a batch list this run takes: every N-th, from K.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// 0-based: 0..N-1, as Slurm's `--array=0-(N-1)` numbers tasks.
+    pub index: usize,
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("{s:?} is not a shard: K/N with 0 <= K < N (K counts from 0)");
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) =
+            (k.trim().parse::<usize>().map_err(|_| bad())?, n.trim().parse::<usize>().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+#[derive(Args, Debug)]
+#[command(mut_arg("input", |a| a.value_name("LIST").help("Text file: one input volume per line, optionally followed by an output name (a tab or spaces between); `-` reads standard input. Blank lines and lines starting with # are skipped.")))]
+pub struct BatchArgs {
+    /// The list, and the input options every volume of it is read with.
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    #[command(flatten)]
+    pub picture: PictureArgs,
+    #[command(flatten)]
+    pub montage: MontageArgs,
+    /// Where the PNGs go (made if missing): the output name of the line, or the input's name with .png.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: PathBuf,
+    /// Take every N-th volume of the list starting at the K-th, K counting from 0 (e.g. --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT with --array=0-(N-1)).
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Render again volumes whose output exists (by default they are skipped, so a rerun resumes).
+    #[arg(long)]
+    pub force: bool,
+    /// Append one JSON line per volume to this file: input, outputs, status, seconds, error.
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub report: Option<PathBuf>,
+    /// Use the CPU reference renderer.
+    #[arg(long, conflicts_with = "gpu")]
+    pub cpu: bool,
+    /// Require the GPU (no fallback to the CPU renderer).
+    #[arg(long)]
+    pub gpu: bool,
+    /// Print only failures and the summary.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
 #[derive(Args, Debug)]
 pub struct ViewerArgs {
     #[command(flatten)]
@@ -273,8 +463,14 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
     let d = RenderParams::default();
     let sh = &params.shading;
     s += &format!(" --tilt {} --spin {}", params.tilt_deg, params.spin_deg);
-    if let Some(size) = params.size {
-        s += &format!(" --size {size}");
+    match (params.size, params.height) {
+        (Some(w), Some(h)) if w != h => s += &format!(" --width {w} --height {h}"),
+        (Some(size), _) => s += &format!(" --size {size}"),
+        (None, Some(h)) => s += &format!(" --height {h}"),
+        (None, None) => {}
+    }
+    if params.centre.is_some() || params.fit_mm.is_some() {
+        s += " --frame objects";
     }
     if params.zoom != d.zoom {
         s += &format!(" --zoom {}", params.zoom);

@@ -3,6 +3,7 @@
 
 use crate::cli::{InfoArgs, RenderArgs};
 use crate::cpu_render;
+use crate::figures::{render_picture, session::Session};
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
 use crate::io::read_volume;
@@ -58,6 +59,7 @@ pub fn render_frame(
 }
 
 /// `render`: one line on success (`-q` none), the stage times with `-v`.
+/// One view, or with `--views` a montage of several.
 pub fn render(args: &RenderArgs) -> Result<()> {
     let total = Stopwatch::start();
     let opts = args.input.options();
@@ -68,13 +70,16 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         }
     };
     let scene = load_scene(&opts, report)?;
-    let params = args.view.params();
-    let mut frame = render_frame(&scene, &params, args.cpu, args.gpu, !args.quiet, report)?;
+    let picture_opts = crate::cli::picture_options(&args.view, &args.picture, &args.montage);
     let mut sw = Stopwatch::start();
-    if params.normalize {
-        frame.normalize();
+    let mut session = Session::new(args.cpu, args.gpu, !args.quiet)?;
+    session.load(&scene)?;
+    if session.is_gpu() {
+        report("GPU set-up", sw.lap());
     }
-    frame.write_png(&args.output)?;
+    let (picture, frame) = render_picture(&mut session, &scene, &picture_opts, report)?;
+    let mut sw = Stopwatch::start();
+    picture.write_png(&args.output)?;
     if let Some(ids) = &args.ids {
         frame.write_ids(ids)?;
     }
@@ -86,8 +91,8 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         eprintln!(
             "wrote {} ({} x {}) in {:.2} s",
             args.output.display(),
-            frame.width,
-            frame.height,
+            picture.width,
+            picture.height,
             seconds.as_secs_f64()
         );
     }

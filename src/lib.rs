@@ -17,6 +17,7 @@ pub mod cli;
 #[cfg(feature = "gpu")]
 pub mod commands;
 pub mod cpu_render;
+pub mod figures;
 pub mod frame;
 #[cfg(feature = "gpu")]
 pub mod gpu;

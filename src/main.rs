@@ -15,6 +15,15 @@ fn main() {
         Command::Info(a) => surfcast::commands::info(a),
         Command::Bench(a) => surfcast::bench::run(a),
         Command::View(a) => surfcast::viewer::run(a, a.frames),
+        Command::Turntable(a) => surfcast::figures::turntable::run(a),
+        Command::Batch(a) => match surfcast::figures::batch::run(a) {
+            Ok(0) => Ok(()),
+            Ok(failed) => {
+                eprintln!("surfcast: {failed} volume(s) failed (see above)");
+                std::process::exit(1);
+            }
+            Err(e) => Err(e),
+        },
     };
     if let Err(e) = result {
         eprintln!("surfcast: error: {e:#}");

@@ -1,0 +1,292 @@
+//! `surfcast batch`: pictures of a list of volumes with one GPU device. A
+//! thread reads and prepares the next volume while the current one renders;
+//! a volume that fails is reported and the batch goes on; outputs that
+//! exist are skipped (a rerun resumes) unless `--force`; `--shard K/N`
+//! takes every N-th entry from the K-th (K counting from 0); `--report`
+//! appends one JSON line per volume.
+
+use super::session::Session;
+use super::{render_picture, PictureOptions};
+use crate::cli::{BatchArgs, Shard};
+use crate::scene::{load_scene, InputOptions, Scene};
+use anyhow::{anyhow, bail, Context, Result};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// One volume of the list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entry {
+    /// 1-based line number in the list.
+    pub line: usize,
+    pub input: PathBuf,
+    /// The output's name, relative to the output directory.
+    pub output: PathBuf,
+}
+
+/// The default output name: the input's file name without its volume
+/// extensions (`.nii.gz`, `.seg.nrrd`, ...), with `.png`.
+pub fn default_output_name(input: &Path) -> PathBuf {
+    let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut stem = name.as_str();
+    for ext in [".gz", ".nii", ".scn", ".nrrd", ".nhdr", ".mgz", ".mgh", ".mha", ".mhd", ".seg"] {
+        if stem.len() > ext.len() && stem.to_ascii_lowercase().ends_with(ext) {
+            stem = &stem[..stem.len() - ext.len()];
+        }
+    }
+    PathBuf::from(format!("{stem}.png"))
+}
+
+/// Parses a list: one input per line, optionally followed by an output name
+/// (after a tab, or else after the last run of spaces unless the whole line
+/// names an existing file). Blank lines and `#` comments are skipped. Two
+/// entries may not write the same output.
+pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
+    let mut entries: Vec<Entry> = Vec::new();
+    let mut seen = std::collections::HashMap::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let (input, output) = if let Some((a, b)) = line.split_once('\t') {
+            (a.trim(), Some(b.trim()))
+        } else if Path::new(line).exists() {
+            (line, None)
+        } else {
+            match line.rsplit_once(char::is_whitespace) {
+                Some((a, b)) => (a.trim(), Some(b.trim())),
+                None => (line, None),
+            }
+        };
+        let input = PathBuf::from(input);
+        let output = match output.filter(|o| !o.is_empty()) {
+            Some(o) => {
+                let mut p = PathBuf::from(o);
+                if p.is_absolute() || p.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
+                    bail!("list line {}: the output name {o:?} must stay inside --out-dir", i + 1);
+                }
+                if p.extension().is_none() {
+                    p.set_extension("png");
+                }
+                p
+            }
+            None => default_output_name(&input),
+        };
+        if let Some(first) = seen.insert(output.clone(), i + 1) {
+            bail!(
+                "list line {}: {} is also the output of line {first}; give one of them an output name after the input",
+                i + 1,
+                output.display()
+            );
+        }
+        entries.push(Entry { line: i + 1, input, output });
+    }
+    Ok(entries)
+}
+
+/// The entries shard `K/N` takes: the K-th, (K+N)-th, ... (K from 0).
+pub fn take_shard(entries: Vec<Entry>, shard: Option<Shard>) -> Vec<Entry> {
+    match shard {
+        None => entries,
+        Some(s) => entries.into_iter().enumerate().filter(|(i, _)| i % s.count == s.index).map(|(_, e)| e).collect(),
+    }
+}
+
+/// What happened to one volume.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Status {
+    Ok,
+    Skipped,
+    Failed(String),
+}
+
+/// A report line: `{"input": ..., "outputs": [...], "status": "ok",
+/// "seconds": 0.41, "error": null}`.
+pub fn report_line(input: &Path, outputs: &[PathBuf], status: &Status, seconds: f64) -> String {
+    let (status, error) = match status {
+        Status::Ok => ("ok", "null".to_string()),
+        Status::Skipped => ("skipped", "null".to_string()),
+        Status::Failed(e) => ("failed", json_string(e)),
+    };
+    let outputs: Vec<String> = outputs.iter().map(|o| json_string(&o.display().to_string())).collect();
+    format!(
+        "{{\"input\":{},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error}}}",
+        json_string(&input.display().to_string()),
+        outputs.join(",")
+    )
+}
+
+/// A JSON string literal.
+pub fn json_string(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if (c as u32) < 0x20 => out.push_str(&format!("\\u{:04x}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
+}
+
+/// What the loading thread hands over.
+enum Loaded {
+    Skip(Entry),
+    Scene(Entry, Result<Box<Scene>>, f64),
+}
+
+fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+fn load_one(opts: &InputOptions, entry: &Entry) -> Result<Box<Scene>> {
+    let opts = InputOptions { input: entry.input.clone(), ..opts.clone() };
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| load_scene(&opts, |_, _| {}))) {
+        Ok(r) => r.map(Box::new),
+        Err(p) => Err(anyhow!("{}: the reader failed: {}", entry.input.display(), panic_message(p))),
+    }
+}
+
+/// Runs the batch; returns how many volumes failed.
+pub fn run(args: &BatchArgs) -> Result<usize> {
+    let opts = args.input.options();
+    if opts.scene.is_some() {
+        bail!("batch: --scene names one file for every volume; render such volumes one by one with `render`");
+    }
+    let list_path = &args.input.input;
+    let text = if list_path.as_os_str() == "-" {
+        let mut s = String::new();
+        std::io::stdin().read_to_string(&mut s).context("cannot read the list from standard input")?;
+        s
+    } else {
+        std::fs::read_to_string(list_path).with_context(|| format!("{}: cannot read the list", list_path.display()))?
+    };
+    let entries = take_shard(parse_list(&text)?, args.shard);
+    std::fs::create_dir_all(&args.out_dir)
+        .with_context(|| format!("{}: cannot make the output directory", args.out_dir.display()))?;
+    let mut report = match &args.report {
+        Some(p) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(p)
+                .with_context(|| format!("{}: cannot open the report", p.display()))?,
+        ),
+        None => None,
+    };
+    let picture = crate::cli::picture_options(&args.view, &args.picture, &args.montage);
+    let mut session = Session::new(args.cpu, args.gpu, true)?;
+    let n = entries.len();
+    let started = Instant::now();
+    let (mut done, mut skipped, mut failed) = (0usize, 0usize, 0usize);
+    let out_dir = args.out_dir.clone();
+    let force = args.force;
+    std::thread::scope(|scope| -> Result<()> {
+        // The loader runs one volume ahead: a rendezvous channel, so at most
+        // the volume rendering and the next one are in memory.
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Loaded>(0);
+        let opts = &opts;
+        let out_dir = &out_dir;
+        scope.spawn(move || {
+            for e in entries {
+                let msg = if !force && out_dir.join(&e.output).exists() {
+                    Loaded::Skip(e)
+                } else {
+                    let start = Instant::now();
+                    let scene = load_one(opts, &e);
+                    Loaded::Scene(e, scene, start.elapsed().as_secs_f64())
+                };
+                if tx.send(msg).is_err() {
+                    break;
+                }
+            }
+        });
+        for (k, msg) in rx.into_iter().enumerate() {
+            let (entry, status, outputs, seconds) = match msg {
+                Loaded::Skip(e) => {
+                    let out = out_dir.join(&e.output);
+                    (e, Status::Skipped, vec![out], 0.0)
+                }
+                Loaded::Scene(e, scene, load_s) => {
+                    let start = Instant::now();
+                    let out = out_dir.join(&e.output);
+                    let result = scene.and_then(|scene| render_one(&mut session, &scene, &picture, &out));
+                    let seconds = load_s + start.elapsed().as_secs_f64();
+                    match result {
+                        Ok(()) => (e, Status::Ok, vec![out], seconds),
+                        Err(err) => (e, Status::Failed(format!("{err:#}")), vec![], seconds),
+                    }
+                }
+            };
+            match &status {
+                Status::Ok => {
+                    done += 1;
+                    if !args.quiet {
+                        eprintln!(
+                            "[{}/{n}] ok {} -> {} ({seconds:.2} s)",
+                            k + 1,
+                            entry.input.display(),
+                            outputs[0].display()
+                        );
+                    }
+                }
+                Status::Skipped => {
+                    skipped += 1;
+                    if !args.quiet {
+                        eprintln!(
+                            "[{}/{n}] skipped {} ({} exists)",
+                            k + 1,
+                            entry.input.display(),
+                            outputs[0].display()
+                        );
+                    }
+                }
+                Status::Failed(err) => {
+                    failed += 1;
+                    eprintln!("[{}/{n}] FAILED {} (list line {}): {err}", k + 1, entry.input.display(), entry.line);
+                }
+            }
+            if let Some(f) = &mut report {
+                let line = report_line(&entry.input, &outputs, &status, seconds) + "\n";
+                // One write per line, so shards appending to one file do not
+                // interleave within a line.
+                f.write_all(line.as_bytes()).context("cannot write the report")?;
+            }
+        }
+        Ok(())
+    })?;
+    let secs = started.elapsed().as_secs_f64();
+    if !args.quiet || failed > 0 {
+        eprintln!(
+            "batch: {done} rendered, {skipped} skipped, {failed} failed in {secs:.1} s ({:.1} images/minute) on {}",
+            done as f64 * 60.0 / secs.max(1e-9),
+            session.device()
+        );
+    }
+    Ok(failed)
+}
+
+fn render_one(session: &mut Session, scene: &Scene, picture: &PictureOptions, out: &Path) -> Result<()> {
+    let run = || -> Result<()> {
+        session.load(scene)?;
+        let (pic, _) = render_picture(session, scene, picture, |_, _| {})?;
+        if let Some(dir) = out.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot make the directory", dir.display()))?;
+        }
+        pic.write_png(out)
+    };
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
+        Ok(r) => r,
+        Err(p) => Err(anyhow!("rendering failed: {}", panic_message(p))),
+    }
+}

@@ -1,0 +1,357 @@
+//! Pictures for papers and for quality control: named views, framing on the
+//! visible objects, orientation letters, montages of several views, and the
+//! rendering session that `render`, `turntable` and `batch` share (one GPU
+//! device for many frames and many volumes).
+
+#[cfg(feature = "gpu")]
+pub mod batch;
+#[cfg(feature = "gpu")]
+pub mod session;
+pub mod text;
+#[cfg(feature = "gpu")]
+pub mod turntable;
+
+use crate::frame::{Background, Frame};
+use crate::scene::Scene;
+use crate::view::{view_rotation, RenderParams};
+use anyhow::{bail, Result};
+use glam::{DVec3, Vec3};
+
+/// What the image fits: the whole volume (its box diagonal spans the
+/// shorter side) or the visible objects.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FrameMode {
+    #[default]
+    Volume,
+    /// The visible objects' bounding sphere with a 5 % margin.
+    Objects,
+}
+
+impl std::str::FromStr for FrameMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "volume" => Ok(Self::Volume),
+            "objects" => Ok(Self::Objects),
+            _ => Err(format!("{s:?} is not a frame: volume or objects")),
+        }
+    }
+}
+
+/// The margin of `--frame objects`: the sphere's radius grows by 5 %.
+pub const FIT_MARGIN: f32 = 1.05;
+
+/// The side the viewer looks from, for an LPS+ volume.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NamedView {
+    Anterior,
+    Posterior,
+    Left,
+    Right,
+    Superior,
+    Inferior,
+}
+
+impl NamedView {
+    pub const ALL: [NamedView; 6] = [
+        NamedView::Anterior,
+        NamedView::Posterior,
+        NamedView::Left,
+        NamedView::Right,
+        NamedView::Superior,
+        NamedView::Inferior,
+    ];
+
+    /// `(tilt, spin)` in degrees. From `view_rotation`, the viewing
+    /// direction is `(-sin s, cos s sin t, cos s cos t)` in LPS+, image right
+    /// `(cos s, sin s sin t, sin s cos t)` and image down `(0, cos t, -sin t)`:
+    /// the four side views have the head up, the superior and inferior views
+    /// the face up.
+    pub fn angles(self) -> (f32, f32) {
+        match self {
+            NamedView::Anterior => (90.0, 0.0),
+            NamedView::Posterior => (90.0, 180.0),
+            NamedView::Left => (90.0, 90.0),
+            NamedView::Right => (90.0, -90.0),
+            NamedView::Superior => (0.0, 180.0),
+            NamedView::Inferior => (0.0, 0.0),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            NamedView::Anterior => "anterior",
+            NamedView::Posterior => "posterior",
+            NamedView::Left => "left",
+            NamedView::Right => "right",
+            NamedView::Superior => "superior",
+            NamedView::Inferior => "inferior",
+        }
+    }
+
+    /// The view with `params`' tilt and spin added as offsets.
+    pub fn apply(self, params: &RenderParams) -> RenderParams {
+        let (t, s) = self.angles();
+        RenderParams { tilt_deg: t + params.tilt_deg, spin_deg: s + params.spin_deg, ..*params }
+    }
+}
+
+impl std::str::FromStr for NamedView {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let lower = s.trim().to_ascii_lowercase();
+        Self::ALL
+            .into_iter()
+            .find(|v| v.name() == lower)
+            .ok_or_else(|| format!("{s:?} is not a view: anterior, posterior, left, right, superior or inferior"))
+    }
+}
+
+impl std::fmt::Display for NamedView {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A montage grid, `COLSxROWS`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Grid {
+    pub cols: u32,
+    pub rows: u32,
+}
+
+impl std::str::FromStr for Grid {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("{s:?} is not a grid: COLSxROWS, e.g. 2x2");
+        let (c, r) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+        let (cols, rows) = (c.trim().parse::<u32>().map_err(|_| bad())?, r.trim().parse::<u32>().map_err(|_| bad())?);
+        if cols == 0 || rows == 0 || cols > 64 || rows > 64 {
+            return Err(bad());
+        }
+        Ok(Grid { cols, rows })
+    }
+}
+
+/// A sphere in the scene's mm space.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    pub centre: DVec3,
+    pub radius: f64,
+}
+
+/// A close approximation of the smallest sphere enclosing `points`:
+/// Ritter's sphere, then Larsson's refinement (shrink a little, grow back
+/// over the points, keep the smallest), then the radius that encloses every
+/// point exactly from the final centre. Typically within 1 to 2 % of the
+/// optimum.
+pub fn enclosing_sphere(points: &[DVec3]) -> Option<Sphere> {
+    let first = *points.first()?;
+    let farthest = |from: DVec3| {
+        points.iter().copied().max_by(|a, b| a.distance_squared(from).total_cmp(&b.distance_squared(from))).unwrap()
+    };
+    let a = farthest(first);
+    let b = farthest(a);
+    let grow = |mut s: Sphere, order: &mut dyn Iterator<Item = usize>| {
+        for i in order {
+            let p = points[i];
+            let d = p.distance(s.centre);
+            if d > s.radius {
+                let r = 0.5 * (s.radius + d);
+                s.centre += (p - s.centre) * ((d - r) / d);
+                s.radius = r;
+            }
+        }
+        s
+    };
+    let n = points.len();
+    let mut best = grow(Sphere { centre: 0.5 * (a + b), radius: 0.5 * a.distance(b) }, &mut (0..n));
+    // Larsson's iterations, visiting the points in a different order each
+    // time (a fixed stride, so the result does not depend on a random seed).
+    let mut s = best;
+    for k in 0..24usize {
+        let shrink = if k < 12 { 0.95 } else { 0.995 };
+        s.radius *= shrink;
+        let stride = [1usize, 7919, 104_729, 15_485_863][k % 4] % n.max(1);
+        let stride = if stride == 0 || gcd(stride, n) != 1 { 1 } else { stride };
+        let start = (k * 2_654_435_761) % n;
+        s = grow(s, &mut (0..n).map(|i| (start + i * stride) % n));
+        if s.radius < best.radius {
+            best = s;
+        } else {
+            s = best;
+        }
+    }
+    let radius = points.iter().map(|p| p.distance(best.centre)).fold(0.0, f64::max);
+    Some(Sphere { centre: best.centre, radius })
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// The smallest sphere (approximately, see [`enclosing_sphere`]) around
+/// the scene's visible voxels, in mm. Only the first and last visible voxel
+/// of each row can be extreme, so their centres are the points; the radius
+/// then grows by half the largest voxel side, to the voxels' faces.
+pub fn visible_sphere(scene: &Scene) -> Option<Sphere> {
+    let (lo, hi) = scene.occupancy.visible_box?;
+    let lv = &scene.labels;
+    let d = lv.dims;
+    let drawn = scene.objects.visibility();
+    let is_drawn = |l: u16| drawn.get(l as usize).copied().unwrap_or(false);
+    let s = DVec3::from(scene.spacing.map(|v| v as f64));
+    let mut points = Vec::new();
+    for z in lo[2].max(0) as usize..(hi[2] as usize).min(d.nz) {
+        for y in lo[1].max(0) as usize..(hi[1] as usize).min(d.ny) {
+            let row = d.index(0, y, z);
+            let xs = lo[0].max(0) as usize..(hi[0] as usize).min(d.nx);
+            let labels = &lv.labels[row + xs.start..row + xs.end];
+            let Some(first) = labels.iter().position(|&l| is_drawn(l)) else { continue };
+            let last = labels.iter().rposition(|&l| is_drawn(l)).unwrap();
+            for x in [first, last] {
+                let c = DVec3::new((xs.start + x) as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5);
+                points.push(c * s);
+            }
+        }
+    }
+    let sphere = enclosing_sphere(&points)?;
+    Some(Sphere { radius: sphere.radius + 0.5 * s.max_element(), ..sphere })
+}
+
+/// Sets the view's centre and scale for `mode`: the volume (the default
+/// geometry) or the visible objects' sphere with the 5 % margin. With
+/// nothing visible, objects frames the volume.
+pub fn apply_frame(scene: &Scene, params: &mut RenderParams, mode: FrameMode) {
+    params.centre = None;
+    params.fit_mm = None;
+    if mode == FrameMode::Objects {
+        if let Some(sphere) = visible_sphere(scene) {
+            let s = DVec3::from(scene.spacing.map(|v| v as f64));
+            params.centre = Some((sphere.centre / s).as_vec3().to_array());
+            params.fit_mm = Some(sphere.radius as f32 * FIT_MARGIN);
+        }
+    }
+}
+
+/// Letters of the patient directions an image direction points to, in
+/// LPS+ (x to the left, y posterior, z superior): the largest component
+/// first, and any other more than 22.5 degrees off the image axis.
+pub fn direction_letters(v: Vec3) -> String {
+    let letters = [('R', 'L'), ('A', 'P'), ('I', 'S')];
+    let mut parts: Vec<(f32, char)> = (0..3)
+        .filter(|&a| v[a].abs() > 0.383)
+        .map(|a| (v[a].abs(), if v[a] > 0.0 { letters[a].1 } else { letters[a].0 }))
+        .collect();
+    parts.sort_by(|a, b| b.0.total_cmp(&a.0));
+    parts.into_iter().map(|(_, c)| c).collect()
+}
+
+/// The orientation letters at the image's edges: top, bottom, left, right.
+pub fn edge_letters(params: &RenderParams) -> [String; 4] {
+    let r = view_rotation(params.tilt_deg, params.spin_deg);
+    let (right, down) = (r * Vec3::X, r * Vec3::Y);
+    [direction_letters(-down), direction_letters(down), direction_letters(-right), direction_letters(right)]
+}
+
+/// A finished picture: RGBA rows, either opaque or (background `none`)
+/// with the coverage as alpha.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Picture {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+impl Picture {
+    /// A frame on its background, with orientation letters if asked.
+    pub fn of_frame(frame: &Frame, background: Background, letters: Option<&[String; 4]>) -> Self {
+        let mut p = Picture { width: frame.width, height: frame.height, rgba: frame.on_background(background) };
+        if let Some(l) = letters {
+            text::draw_edge_letters(&mut p, l, background);
+        }
+        p
+    }
+
+    /// Tiles of the same size in a grid of `cols` columns, row by row;
+    /// empty cells are the background.
+    pub fn montage(tiles: &[Picture], cols: u32, rows: u32, background: Background) -> Result<Picture> {
+        let Some(first) = tiles.first() else { bail!("a montage needs at least one view") };
+        if tiles.len() > (cols * rows) as usize {
+            bail!("{} views do not fit a grid of {cols} x {rows}", tiles.len());
+        }
+        let (tw, th) = (first.width as usize, first.height as usize);
+        let (w, h) = (tw * cols as usize, th * rows as usize);
+        let fill = match background {
+            Background::Color(c) => [c[0], c[1], c[2], 255],
+            Background::None => [0; 4],
+        };
+        let mut rgba: Vec<u8> = fill.iter().copied().cycle().take(w * h * 4).collect();
+        for (i, t) in tiles.iter().enumerate() {
+            assert_eq!((t.width as usize, t.height as usize), (tw, th), "montage tiles differ in size");
+            let (cx, cy) = (i % cols as usize, i / cols as usize);
+            for y in 0..th {
+                let dst = ((cy * th + y) * w + cx * tw) * 4;
+                rgba[dst..dst + tw * 4].copy_from_slice(&t.rgba[y * tw * 4..(y + 1) * tw * 4]);
+            }
+        }
+        Ok(Picture { width: w as u32, height: h as u32, rgba })
+    }
+
+    /// Writes the PNG (atomically: a temporary file renamed into place).
+    pub fn write_png(&self, path: &std::path::Path) -> Result<()> {
+        crate::io::png::write_rgba(path, self.width, self.height, &self.rgba)
+    }
+}
+
+/// How `render` and `batch` draw pictures of a loaded scene.
+#[derive(Clone, Debug)]
+pub struct PictureOptions {
+    /// Tilt, spin, size, shading; the named view (if any) already applied.
+    pub params: RenderParams,
+    pub frame: FrameMode,
+    pub background: Background,
+    pub orientation_labels: bool,
+    /// A montage of these views (`params`' tilt and spin as offsets), in a
+    /// grid of `grid` (default one row).
+    pub views: Vec<NamedView>,
+    pub grid: Option<Grid>,
+}
+
+#[cfg(feature = "gpu")]
+/// Renders the picture `opts` asks for: one view, or a montage of several
+/// at the same scale. Returns the picture and the first view's frame (for
+/// `--ids`).
+pub fn render_picture(
+    session: &mut session::Session,
+    scene: &Scene,
+    opts: &PictureOptions,
+    mut report: impl FnMut(&str, std::time::Duration),
+) -> Result<(Picture, Frame)> {
+    let mut params = opts.params;
+    apply_frame(scene, &mut params, opts.frame);
+    let views: Vec<RenderParams> =
+        if opts.views.is_empty() { vec![params] } else { opts.views.iter().map(|v| v.apply(&params)).collect() };
+    let mut tiles = Vec::with_capacity(views.len());
+    let mut first = None;
+    for p in &views {
+        let mut frame = session.render(scene, p, &mut report)?;
+        if p.normalize {
+            frame.normalize();
+        }
+        let letters = opts.orientation_labels.then(|| edge_letters(p));
+        tiles.push(Picture::of_frame(&frame, opts.background, letters.as_ref()));
+        first.get_or_insert(frame);
+    }
+    let picture = if tiles.len() == 1 {
+        tiles.pop().unwrap()
+    } else {
+        let grid = opts.grid.unwrap_or(Grid { cols: tiles.len() as u32, rows: 1 });
+        Picture::montage(&tiles, grid.cols, grid.rows, opts.background)?
+    };
+    Ok((picture, first.expect("at least one view")))
+}

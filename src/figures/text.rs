@@ -1,0 +1,122 @@
+//! Orientation letters in PNGs: text rasterised with `ab_glyph` from the
+//! shipped font (`assets/fonts/`, an ASCII subset of DejaVu Sans Bold under
+//! its Bitstream Vera licence).
+
+use super::Picture;
+use crate::frame::Background;
+use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
+
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-Bold-ASCII.ttf");
+
+fn font() -> FontRef<'static> {
+    FontRef::try_from_slice(FONT).expect("the shipped font parses")
+}
+
+/// Coverage (0..1) of `text` at `px` pixels high, in a tight box: width,
+/// height and the row-major values.
+pub fn rasterise(text: &str, px: f32) -> (usize, usize, Vec<f32>) {
+    let font = font();
+    let scaled = font.as_scaled(PxScale::from(px));
+    let mut x = 0.0f32;
+    let mut glyphs = Vec::new();
+    let mut prev = None;
+    for c in text.chars() {
+        let id = scaled.glyph_id(c);
+        if let Some(p) = prev {
+            x += scaled.kern(p, id);
+        }
+        glyphs.push(id.with_scale_and_position(px, point(x, scaled.ascent())));
+        x += scaled.h_advance(id);
+        prev = Some(id);
+    }
+    let outlined: Vec<_> = glyphs.into_iter().filter_map(|g| font.outline_glyph(g)).collect();
+    if outlined.is_empty() {
+        return (0, 0, Vec::new());
+    }
+    let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    for g in &outlined {
+        let b = g.px_bounds();
+        (x0, y0, x1, y1) = (x0.min(b.min.x), y0.min(b.min.y), x1.max(b.max.x), y1.max(b.max.y));
+    }
+    let (w, h) = ((x1 - x0).ceil() as usize, (y1 - y0).ceil() as usize);
+    let mut cov = vec![0.0f32; w * h];
+    for g in &outlined {
+        let b = g.px_bounds();
+        let (ox, oy) = ((b.min.x - x0) as i64, (b.min.y - y0) as i64);
+        g.draw(|gx, gy, c| {
+            let (x, y) = (ox + gx as i64, oy + gy as i64);
+            if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
+                let v = &mut cov[y as usize * w + x as usize];
+                *v = (*v + c).min(1.0);
+            }
+        });
+    }
+    (w, h, cov)
+}
+
+/// Draws `text` with its top-left corner at `(x, y)`: `color` over the
+/// picture, with a one-pixel halo of `halo` so it reads on any image.
+fn draw_text(p: &mut Picture, text: &str, px: f32, x: i64, y: i64, color: [u8; 3], halo: [u8; 3]) {
+    let (w, h, cov) = rasterise(text, px);
+    let (pw, ph) = (p.width as i64, p.height as i64);
+    // The halo: the coverage dilated by one pixel.
+    let at = |cx: i64, cy: i64| {
+        if cx < 0 || cy < 0 || cx >= w as i64 || cy >= h as i64 {
+            0.0
+        } else {
+            cov[cy as usize * w + cx as usize]
+        }
+    };
+    for cy in -1..=h as i64 {
+        for cx in -1..=w as i64 {
+            let (tx, ty) = (x + cx, y + cy);
+            if tx < 0 || ty < 0 || tx >= pw || ty >= ph {
+                continue;
+            }
+            let mut ring = 0.0f32;
+            for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (0, 0)] {
+                ring = ring.max(at(cx + dx, cy + dy));
+            }
+            let ink = at(cx, cy);
+            if ring <= 0.0 {
+                continue;
+            }
+            let i = (ty * pw + tx) as usize * 4;
+            let px = &mut p.rgba[i..i + 4];
+            for k in 0..3 {
+                let under = px[k] as f32 * (1.0 - ring) + halo[k] as f32 * ring;
+                px[k] = (under * (1.0 - ink) + color[k] as f32 * ink).round() as u8;
+            }
+            px[3] = px[3].max((ring * 255.0).round() as u8);
+        }
+    }
+}
+
+/// Text height in pixels for a picture: about a twentieth of the shorter
+/// side, at least 9 pixels.
+pub fn label_px(width: u32, height: u32) -> f32 {
+    (width.min(height) as f32 / 20.0).clamp(9.0, 48.0)
+}
+
+/// Writes the orientation letters (top, bottom, left, right) at the middle
+/// of each edge, white on dark backgrounds and black on light ones.
+pub fn draw_edge_letters(p: &mut Picture, letters: &[String; 4], background: Background) {
+    let px = label_px(p.width, p.height);
+    let (color, halo) = if background.is_light() { ([0; 3], [255; 3]) } else { ([255; 3], [0; 3]) };
+    let margin = (px * 0.3).round() as i64 + 1;
+    let (pw, ph) = (p.width as i64, p.height as i64);
+    for (i, text) in letters.iter().enumerate() {
+        if text.is_empty() {
+            continue;
+        }
+        let (w, h, _) = rasterise(text, px);
+        let (w, h) = (w as i64, h as i64);
+        let (x, y) = match i {
+            0 => ((pw - w) / 2, margin),
+            1 => ((pw - w) / 2, ph - h - margin),
+            2 => (margin, (ph - h) / 2),
+            _ => (pw - w - margin, (ph - h) / 2),
+        };
+        draw_text(p, text, px, x, y, color, halo);
+    }
+}
