@@ -150,6 +150,11 @@ impl ViewerApp {
         }) {
             Ok(r) => {
                 self.state.dirty = true;
+                if self.state.fit_on_load {
+                    self.state.fit_to_visible(&r.scene);
+                    self.initial.centre = self.state.params.centre;
+                    self.initial.fit_mm = self.state.params.fit_mm;
+                }
                 Phase::Ready(Box::new(r))
             }
             Err(e) => {
@@ -272,12 +277,26 @@ impl ViewerApp {
         ui.add(egui::Slider::new(&mut s.params.tilt_deg, -180.0..=180.0).text("tilt").suffix("°"));
         ui.add(egui::Slider::new(&mut s.params.spin_deg, -180.0..=180.0).text("spin").suffix("°"));
         ui.add(egui::Slider::new(&mut s.params.zoom, 0.1..=20.0).logarithmic(true).text("zoom"));
+        ui.horizontal_wrapped(|ui| {
+            for v in crate::figures::NamedView::ALL {
+                if ui.button(v.name()).on_hover_text(format!("look from the {v} side")).clicked() {
+                    s.set_view(v);
+                }
+            }
+        });
+        let mut fit = false;
         ui.horizontal(|ui| {
             if ui.button("Reset view").clicked() {
                 s.reset_view(&self.initial);
             }
+            fit = ui.button("Fit to visible").on_hover_text("centre and scale on the visible objects").clicked();
             ui.collapsing("?", |ui| ui.label(super::state::KEY_HELP));
         });
+        if fit {
+            if let Phase::Ready(r) = &self.phase {
+                s.fit_to_visible(&r.scene);
+            }
+        }
         ui.separator();
         ui.heading("Shading");
         let mut surface = s.input.surface.mode;
@@ -468,6 +487,7 @@ impl ViewerApp {
                 ui.painter().rect_filled(rect, 0.0, egui::Color32::BLACK);
                 let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
                 ui.painter().image(id, rect, uv, egui::Color32::WHITE);
+                paint_orientation_letters(ui.painter(), rect, &self.state.params);
                 response
             })
             .inner;
@@ -493,6 +513,24 @@ impl ViewerApp {
             let d = response.drag_delta();
             self.state.drag(d.x, d.y);
         }
+    }
+}
+
+/// The patient directions (A/P, L/R, S/I) at the middle of the image's
+/// edges, as in the PNGs of `--orientation-labels`.
+fn paint_orientation_letters(painter: &egui::Painter, rect: egui::Rect, params: &RenderParams) {
+    let [top, bottom, left, right] = crate::figures::edge_letters(params);
+    let font = egui::FontId::proportional(15.0);
+    let m = 6.0;
+    let spots = [
+        (top, egui::pos2(rect.center().x, rect.min.y + m), egui::Align2::CENTER_TOP),
+        (bottom, egui::pos2(rect.center().x, rect.max.y - m), egui::Align2::CENTER_BOTTOM),
+        (left, egui::pos2(rect.min.x + m, rect.center().y), egui::Align2::LEFT_CENTER),
+        (right, egui::pos2(rect.max.x - m, rect.center().y), egui::Align2::RIGHT_CENTER),
+    ];
+    for (text, pos, align) in spots {
+        painter.text(pos + egui::vec2(1.0, 1.0), align, &text, font.clone(), egui::Color32::BLACK);
+        painter.text(pos, align, &text, font.clone(), egui::Color32::from_gray(230));
     }
 }
 

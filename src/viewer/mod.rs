@@ -23,8 +23,12 @@ pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
 
 /// Opens the viewer window and runs until it is closed.
 pub fn run(args: &ViewerArgs, frames: u32) -> Result<()> {
-    let mut state = ViewerState::new(args.input.options(), args.view.params());
+    let mut params = args.view.params();
+    // The image follows the panel: a square of its shorter side.
+    params.height = None;
+    let mut state = ViewerState::new(args.input.options(), params);
     state.spin_frames = frames;
+    state.fit_on_load = args.view.frame == crate::figures::FrameMode::Objects;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("surfcast"),
         renderer: eframe::Renderer::Wgpu,

@@ -40,6 +40,9 @@ pub struct ViewerState {
     /// For `--frames N`: frames still to spin, and the times so far.
     pub spin_frames: u32,
     pub frame_times: Vec<f64>,
+    /// Fit the view to the visible objects once the scene is loaded
+    /// (`--frame objects`).
+    pub fit_on_load: bool,
 }
 
 impl ViewerState {
@@ -59,7 +62,24 @@ impl ViewerState {
             filter: String::new(),
             spin_frames: 0,
             frame_times: Vec::new(),
+            fit_on_load: false,
         }
+    }
+
+    /// One of the six named views (the view buttons); zoom and framing kept.
+    pub fn set_view(&mut self, view: crate::figures::NamedView) {
+        let (tilt, spin) = view.angles();
+        self.params.tilt_deg = wrap_degrees(tilt);
+        self.params.spin_deg = wrap_degrees(spin);
+        self.dirty = true;
+    }
+
+    /// "Fit to visible": centre and scale on the visible objects' sphere
+    /// (with the 5 % margin), at zoom 1; with nothing visible, the volume.
+    pub fn fit_to_visible(&mut self, scene: &crate::scene::Scene) {
+        crate::figures::apply_frame(scene, &mut self.params, crate::figures::FrameMode::Objects);
+        self.params.zoom = 1.0;
+        self.dirty = true;
     }
 
     /// A mouse drag by `(dx, dy)` points: right spins, up tilts.
