@@ -195,32 +195,62 @@ fn gcd(a: usize, b: usize) -> usize {
 }
 
 /// The smallest sphere (approximately, see [`enclosing_sphere`]) around
-/// the scene's visible voxels, in mm. Only the first and last visible voxel
-/// of each row can be extreme, so their centres are the points; the radius
-/// then grows by half the largest voxel side, to the voxels' faces.
+/// the scene's visible voxels, in mm. Only the first and the last visible
+/// voxel of each line along x, y or z can be extreme, so the points are the
+/// centres of their outer faces along that line: for a voxelised ball the
+/// sphere is the ball's, where the cubes' corners would add half a voxel.
 pub fn visible_sphere(scene: &Scene) -> Option<Sphere> {
     let (lo, hi) = scene.occupancy.visible_box?;
     let lv = &scene.labels;
     let d = lv.dims;
     let drawn = scene.objects.visibility();
     let is_drawn = |l: u16| drawn.get(l as usize).copied().unwrap_or(false);
+    let lo = lo.map(|v| v.max(0) as usize);
+    let hi = [(hi[0] as usize).min(d.nx), (hi[1] as usize).min(d.ny), (hi[2] as usize).min(d.nz)];
+    if (0..3).any(|a| lo[a] >= hi[a]) {
+        return None;
+    }
+    let n = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+    // Per line along y (indexed by x, z) and along z (by x, y): the first
+    // and last visible voxel.
+    let mut y_ext = vec![(usize::MAX, 0usize); n[0] * n[2]];
+    let mut z_ext = vec![(usize::MAX, 0usize); n[0] * n[1]];
     let s = DVec3::from(scene.spacing.map(|v| v as f64));
     let mut points = Vec::new();
-    for z in lo[2].max(0) as usize..(hi[2] as usize).min(d.nz) {
-        for y in lo[1].max(0) as usize..(hi[1] as usize).min(d.ny) {
+    let face = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) * s;
+    for z in lo[2]..hi[2] {
+        for y in lo[1]..hi[1] {
             let row = d.index(0, y, z);
-            let xs = lo[0].max(0) as usize..(hi[0] as usize).min(d.nx);
-            let labels = &lv.labels[row + xs.start..row + xs.end];
-            let Some(first) = labels.iter().position(|&l| is_drawn(l)) else { continue };
-            let last = labels.iter().rposition(|&l| is_drawn(l)).unwrap();
-            for x in [first, last] {
-                let c = DVec3::new((xs.start + x) as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5);
-                points.push(c * s);
+            let mut first = None;
+            let mut last = 0;
+            for x in lo[0]..hi[0] {
+                if is_drawn(lv.labels[row + x]) {
+                    first.get_or_insert(x);
+                    last = x;
+                    let ye = &mut y_ext[(z - lo[2]) * n[0] + x - lo[0]];
+                    *ye = (ye.0.min(y), ye.1.max(y));
+                    let ze = &mut z_ext[(y - lo[1]) * n[0] + x - lo[0]];
+                    *ze = (ze.0.min(z), ze.1.max(z));
+                }
+            }
+            if let Some(first) = first {
+                let (cy, cz) = (y as f64 + 0.5, z as f64 + 0.5);
+                points.push(face(first as f64, cy, cz));
+                points.push(face(last as f64 + 1.0, cy, cz));
             }
         }
     }
-    let sphere = enclosing_sphere(&points)?;
-    Some(Sphere { radius: sphere.radius + 0.5 * s.max_element(), ..sphere })
+    for (i, &(a, b)) in y_ext.iter().enumerate().filter(|(_, e)| e.0 != usize::MAX) {
+        let (x, z) = ((i % n[0] + lo[0]) as f64 + 0.5, (i / n[0] + lo[2]) as f64 + 0.5);
+        points.push(face(x, a as f64, z));
+        points.push(face(x, b as f64 + 1.0, z));
+    }
+    for (i, &(a, b)) in z_ext.iter().enumerate().filter(|(_, e)| e.0 != usize::MAX) {
+        let (x, y) = ((i % n[0] + lo[0]) as f64 + 0.5, (i / n[0] + lo[1]) as f64 + 0.5);
+        points.push(face(x, y, a as f64));
+        points.push(face(x, y, b as f64 + 1.0));
+    }
+    enclosing_sphere(&points)
 }
 
 /// Sets the view's centre and scale for `mode`: the volume (the default

@@ -92,10 +92,10 @@ fn draw_text(p: &mut Picture, text: &str, px: f32, x: i64, y: i64, color: [u8; 3
     }
 }
 
-/// Text height in pixels for a picture: about a twentieth of the shorter
-/// side, at least 9 pixels.
+/// Text height in pixels for a picture: a fourteenth of the shorter side,
+/// from 10 to 64 pixels.
 pub fn label_px(width: u32, height: u32) -> f32 {
-    (width.min(height) as f32 / 20.0).clamp(9.0, 48.0)
+    (width.min(height) as f32 / 14.0).clamp(10.0, 64.0)
 }
 
 /// Writes the orientation letters (top, bottom, left, right) at the middle
