@@ -1,0 +1,235 @@
+//! `surfcast batch`: the list, shards, failures that do not stop the batch,
+//! resuming, and the JSON report, on small volumes the tests write.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use surfcast::cli::Shard;
+use surfcast::figures::batch::{default_output_name, parse_list, report_line, take_shard, Status};
+use surfcast::io::scn;
+use surfcast::volume::{Dims, Samples, Volume};
+
+fn surfcast(args: &[&str], stdin: Option<&str>) -> (i32, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_surfcast"))
+        .args(args)
+        .stdin(if stdin.is_some() { Stdio::piped() } else { Stdio::null() })
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    if let Some(text) = stdin {
+        use std::io::Write;
+        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
+    }
+    let out = child.wait_with_output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into())
+}
+
+/// A box of label 1 whose size depends on `k`, so every volume differs.
+fn write_volume(dir: &Path, name: &str, k: usize) -> PathBuf {
+    let d = Dims::new(20, 18, 16);
+    let mut labels = vec![0u8; d.len()];
+    for z in 3..13 {
+        for y in 3..(8 + k % 8) {
+            for x in 4..(9 + k % 10) {
+                labels[d.index(x, y, z)] = 1 + (x > 10) as u8;
+            }
+        }
+    }
+    let path = dir.join(name);
+    scn::write(std::fs::File::create(&path).unwrap(), &Volume::new(d, [1.0, 1.0, 1.5], Samples::U8(labels))).unwrap();
+    path
+}
+
+fn report(path: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("not JSON: {l}: {e}")))
+        .collect()
+}
+
+#[test]
+fn list_lines_and_output_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let spaced = dir.path().join("with space.scn");
+    std::fs::write(&spaced, b"x").unwrap();
+    let text = format!(
+        "# comment\n\na/b/scan1.nii.gz\nscan2.seg.nrrd custom\nscan3.mgz\tsub/named.png\n{}\n",
+        spaced.display()
+    );
+    let e = parse_list(&text).unwrap();
+    let got: Vec<(usize, String, String)> =
+        e.iter().map(|e| (e.line, e.input.display().to_string(), e.output.display().to_string())).collect();
+    assert_eq!(
+        got,
+        vec![
+            (3, "a/b/scan1.nii.gz".into(), "scan1.png".into()),
+            (4, "scan2.seg.nrrd".into(), "custom.png".into()),
+            (5, "scan3.mgz".into(), "sub/named.png".into()),
+            (6, spaced.display().to_string(), "with space.png".into()),
+        ]
+    );
+    assert_eq!(default_output_name(Path::new("x/T1.nii")), PathBuf::from("T1.png"));
+    // Two lines writing one output is an error up front, naming both.
+    let err = parse_list("a/s.nii\nb/s.nii.gz\n").unwrap_err().to_string();
+    assert!(err.contains("line 2") && err.contains("line 1"), "{err}");
+    assert!(parse_list("a.nii ../escape.png\n").is_err(), "outputs stay in --out-dir");
+}
+
+#[test]
+fn shards_partition_the_list() {
+    let text: String = (0..23).map(|i| format!("v{i}.nii\n")).collect();
+    let all = parse_list(&text).unwrap();
+    for n in [1usize, 2, 3, 7, 30] {
+        let mut seen = Vec::new();
+        for k in 0..n {
+            let part = take_shard(all.clone(), Some(Shard { index: k, count: n }));
+            // Every N-th from the K-th (K from 0).
+            assert!(part.iter().all(|e| (e.line - 1) % n == k), "shard {k}/{n}");
+            seen.extend(part);
+        }
+        seen.sort_by_key(|e| e.line);
+        assert_eq!(seen, all, "shards of {n} cover the list once");
+    }
+    assert!("2/2".parse::<Shard>().is_err(), "K counts from 0");
+    assert!("0/0".parse::<Shard>().is_err());
+    assert_eq!("1/4".parse::<Shard>(), Ok(Shard { index: 1, count: 4 }));
+}
+
+#[test]
+fn report_lines_are_json() {
+    let line = report_line(
+        Path::new("dir/a \"quoted\"\\name.nii"),
+        &[PathBuf::from("out/a.png")],
+        &Status::Failed("bad\nheader\t\u{1}".into()),
+        1.5,
+    );
+    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+    assert_eq!(v["input"], "dir/a \"quoted\"\\name.nii");
+    assert_eq!(v["outputs"][0], "out/a.png");
+    assert_eq!(v["status"], "failed");
+    assert_eq!(v["error"], "bad\nheader\t\u{1}");
+    assert_eq!(v["seconds"], 1.5);
+    let v: serde_json::Value = serde_json::from_str(&report_line(Path::new("a"), &[], &Status::Ok, 0.0)).unwrap();
+    assert!(v["error"].is_null());
+}
+
+#[test]
+fn batch_renders_reports_failures_goes_on_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let good: Vec<PathBuf> = (0..3).map(|k| write_volume(d, &format!("good{k}.scn"), k)).collect();
+    let broken = d.join("broken.scn");
+    std::fs::write(&broken, b"not an SCN file at all").unwrap();
+    let missing = d.join("missing.nii.gz");
+    let list = d.join("list.txt");
+    let lines = [
+        good[0].display().to_string(),
+        format!("{}\tbroken-out", broken.display()),
+        good[1].display().to_string(),
+        missing.display().to_string(),
+        format!("{}   third", good[2].display()),
+    ];
+    std::fs::write(&list, lines.join("\n") + "\n").unwrap();
+    let out = d.join("out");
+    let rep = d.join("report.jsonl");
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["batch", list.to_str().unwrap(), "--out-dir", out.to_str().unwrap(), "--size", "40"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        a.extend(["--report".into(), rep.display().to_string(), "--tilt".into(), "90".into()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        surfcast(&a.iter().map(String::as_str).collect::<Vec<_>>(), None)
+    };
+    let (code, err) = run(&[]);
+    assert_ne!(code, 0, "a failed volume makes the exit status non-zero: {err}");
+    assert!(err.contains("broken.scn") && err.contains("missing.nii.gz"), "failures are named: {err}");
+    let outputs = [out.join("good0.png"), out.join("good1.png"), out.join("third.png")];
+    for o in &outputs {
+        assert!(o.exists(), "{} was written despite the failures", o.display());
+    }
+    assert!(!out.join("broken-out.png").exists());
+    let r = report(&rep);
+    assert_eq!(r.len(), 5, "one report line per input");
+    let status: Vec<&str> = r.iter().map(|v| v["status"].as_str().unwrap()).collect();
+    assert_eq!(status, ["ok", "failed", "ok", "failed", "ok"]);
+    for (v, line) in r.iter().zip(&lines) {
+        assert!(line.starts_with(v["input"].as_str().unwrap()));
+        assert!(v["seconds"].as_f64().unwrap() >= 0.0);
+        assert_eq!(v["error"].is_null(), v["status"] == "ok");
+    }
+    assert!(r[1]["error"].as_str().unwrap().contains("broken.scn"));
+    assert_eq!(r[0]["outputs"][0].as_str().unwrap(), outputs[0].to_str().unwrap());
+    // Each picture is what `render` draws of that volume.
+    let single = d.join("single.png");
+    let (code, err) = surfcast(
+        &["render", good[1].to_str().unwrap(), "--size", "40", "--tilt", "90", "-o", single.to_str().unwrap(), "-q"],
+        None,
+    );
+    assert_eq!(code, 0, "{err}");
+    let img = |p: &Path| image::open(p).unwrap().to_rgba8();
+    assert_eq!(img(&outputs[1]), img(&single));
+    assert_ne!(img(&outputs[0]), img(&outputs[1]), "different volumes, different pictures");
+
+    // A rerun skips what exists (and still reports the failures).
+    let stamp = |p: &Path| std::fs::metadata(p).unwrap().modified().unwrap();
+    let before: Vec<_> = outputs.iter().map(|o| stamp(o)).collect();
+    std::fs::remove_file(&outputs[1]).unwrap();
+    let (code, _) = run(&[]);
+    assert_ne!(code, 0);
+    let r = report(&rep);
+    assert_eq!(r.len(), 10, "the report is appended to");
+    let status: Vec<&str> = r[5..].iter().map(|v| v["status"].as_str().unwrap()).collect();
+    assert_eq!(status, ["skipped", "failed", "ok", "failed", "skipped"], "only the missing output is redone");
+    assert_eq!(stamp(&outputs[0]), before[0]);
+    assert_eq!(stamp(&outputs[2]), before[2]);
+    // --force redoes everything.
+    let (_, _) = run(&["--force"]);
+    let r = report(&rep);
+    let status: Vec<&str> = r[10..].iter().map(|v| v["status"].as_str().unwrap()).collect();
+    assert_eq!(status, ["ok", "failed", "ok", "failed", "ok"]);
+}
+
+#[test]
+fn batch_shards_and_montages_from_standard_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let text: String = (0..5).map(|k| format!("{}\n", write_volume(d, &format!("v{k}.scn"), k).display())).collect();
+    let out = d.join("out");
+    for k in 0..2 {
+        let shard = format!("{k}/2");
+        let rep = d.join(format!("r{k}.jsonl"));
+        let (code, err) = surfcast(
+            &[
+                "batch",
+                "-",
+                "--out-dir",
+                out.to_str().unwrap(),
+                "--shard",
+                &shard,
+                "--views",
+                "anterior,left",
+                "--size",
+                "24",
+                "--report",
+                rep.to_str().unwrap(),
+                "-q",
+            ],
+            Some(&text),
+        );
+        assert_eq!(code, 0, "{err}");
+        let inputs: Vec<String> = report(&rep).iter().map(|v| v["input"].as_str().unwrap().to_string()).collect();
+        let want: Vec<String> =
+            (0..5).filter(|i| i % 2 == k).map(|i| d.join(format!("v{i}.scn")).display().to_string()).collect();
+        assert_eq!(inputs, want, "shard {k}/2 takes every second line from line {k} (0-based)");
+    }
+    for k in 0..5 {
+        let img = image::open(out.join(format!("v{k}.png"))).unwrap();
+        assert_eq!((img.width(), img.height()), (48, 24), "a montage of two views in a row");
+    }
+}
