@@ -266,13 +266,11 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
         Ok(())
     })?;
     let secs = started.elapsed().as_secs_f64();
-    if !args.quiet || failed > 0 {
-        eprintln!(
-            "batch: {done} rendered, {skipped} skipped, {failed} failed in {secs:.1} s ({:.1} images/minute) on {}",
-            done as f64 * 60.0 / secs.max(1e-9),
-            session.device()
-        );
-    }
+    eprintln!(
+        "batch: {done} rendered, {skipped} skipped, {failed} failed in {secs:.1} s ({:.1} images/minute) on {}",
+        done as f64 * 60.0 / secs.max(1e-9),
+        session.device()
+    );
     Ok(failed)
 }
 

@@ -16,6 +16,8 @@ pub struct Session {
     /// The renderer of the scene loaded last; `None` with a GPU when that
     /// scene renders on the CPU (the GPU failed on it).
     renderer: Option<GpuRenderer>,
+    /// A renderer kept for its pipelines while a volume renders on the CPU.
+    spare: Option<GpuRenderer>,
     require_gpu: bool,
     warn: bool,
     warned: bool,
@@ -40,7 +42,7 @@ impl Session {
                 Err(e) => return Err(e),
             }
         };
-        Ok(Self { ctx, renderer: None, require_gpu, warn, warned: false, frame: Frame::new(0, 0) })
+        Ok(Self { ctx, renderer: None, spare: None, require_gpu, warn, warned: false, frame: Frame::new(0, 0) })
     }
 
     /// What renders: the GPU adapter, or the CPU.
@@ -64,7 +66,7 @@ impl Session {
             eprintln!("surfcast: warning: {e:#}; falling back to the CPU renderer");
             self.warned = true;
         }
-        self.renderer = None;
+        self.spare = self.renderer.take().or(self.spare.take());
         Ok(())
     }
 
@@ -72,12 +74,22 @@ impl Session {
     /// of it. Call it again for every new scene (and after its objects
     /// change).
     pub fn load(&mut self, scene: &Scene) -> Result<()> {
-        self.renderer = None;
-        if let Some(ctx) = &self.ctx {
-            match GpuRenderer::new(ctx, scene) {
-                Ok(r) => self.renderer = Some(r),
-                Err(e) => self.fall_back(e)?,
-            }
+        let Some(ctx) = &self.ctx else { return Ok(()) };
+        // Keep the shader and pipelines of the last volume: only the
+        // textures change.
+        let result = match self.renderer.take().or_else(|| self.spare.take()) {
+            Some(mut r) => match r.replace_scene(ctx, scene) {
+                Ok(()) => Ok(r),
+                Err(e) => {
+                    self.spare = Some(r);
+                    Err(e)
+                }
+            },
+            None => GpuRenderer::new(ctx, scene),
+        };
+        match result {
+            Ok(r) => self.renderer = Some(r),
+            Err(e) => self.fall_back(e)?,
         }
         Ok(())
     }

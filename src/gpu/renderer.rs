@@ -252,6 +252,30 @@ impl GpuRenderer {
         ctx.checked("creating the renderer", || Self::create(ctx, scene))
     }
 
+    /// Takes another scene (another volume), keeping the shader and its
+    /// pipelines: what `batch` does between volumes. Fails like
+    /// [`GpuRenderer::new`] when the volume does not fit the adapter.
+    pub fn replace_scene(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
+        let dims = scene.dims();
+        if dims.iter().any(|&d| d > limit) {
+            bail!(
+                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
+                dims[0], dims[1], dims[2], ctx.adapter
+            );
+        }
+        Self::check_field_fits(ctx, scene)?;
+        // The bind group names the old textures: new targets with the new.
+        self.targets = None;
+        let smooth = scene.field.is_some();
+        ctx.checked("uploading the volume", || {
+            self.scene = Self::upload_scene(ctx, scene);
+            self.ensure_pipeline(ctx, smooth);
+        })?;
+        self.normals_from_field = smooth;
+        Ok(())
+    }
+
     /// Fails when the smooth field is larger than a storage buffer binding
     /// may be on this adapter.
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
