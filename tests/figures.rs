@@ -500,3 +500,24 @@ fn parsers_of_the_figure_options() {
     ]);
     assert!(code != 0 && err.contains("do not fit"), "{err}");
 }
+
+#[test]
+fn viewer_view_buttons_and_fit_to_visible() {
+    use surfcast::viewer::ViewerState;
+    let scene = scene_of(marked_body(), NormalMethod::Object, None);
+    let mut s = ViewerState::new(surfcast::scene::InputOptions::default(), RenderParams::default());
+    s.dirty = false;
+    s.set_view(NamedView::Left);
+    assert_eq!((s.params.tilt_deg, s.params.spin_deg), (90.0, 90.0));
+    assert!(s.dirty);
+    s.set_view(NamedView::Posterior);
+    // Wrapped into [-180, 180).
+    assert_eq!((s.params.tilt_deg, s.params.spin_deg), (90.0, -180.0));
+    s.params.zoom = 3.0;
+    s.fit_to_visible(&scene);
+    let mut want = RenderParams::default();
+    apply_frame(&scene, &mut want, FrameMode::Objects);
+    assert_eq!((s.params.centre, s.params.fit_mm, s.params.zoom), (want.centre, want.fit_mm, 1.0));
+    let line = s.command_line(&scene.objects, &scene.objects);
+    assert!(line.contains("--frame objects") && line.contains("--tilt 90 --spin -180"), "{line}");
+}
