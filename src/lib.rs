@@ -20,6 +20,7 @@ pub mod cli;
 pub mod commands;
 pub mod cpu_render;
 pub mod cuts;
+pub mod figures;
 pub mod frame;
 #[cfg(feature = "gpu")]
 pub mod gpu;

@@ -448,12 +448,15 @@ pub fn intensity_field(
 }
 
 impl SurfaceField {
-    /// Whether cell `c` (0..=n per axis, corners voxels `c - 1` to `c`) may
-    /// have a visible corner, from the mark of its lowest corner; cells on
-    /// the volume's low faces read the mark of the voxel above, which
-    /// covers their corners inside.
+    /// Whether the surface may cross cell `c` (0..=n per axis, corners
+    /// voxels `c - 1` to `c`), from the mark of its lowest corner; cells on
+    /// the volume's low faces, whose lowest corner is outside, may (as the
+    /// shader's `cell_may_hold_surface` says).
     pub fn marked(&self, dims: [usize; 3], c: [usize; 3]) -> bool {
-        let v = [0, 1, 2].map(|a| c[a].saturating_sub(1).min(dims[a] - 1));
+        if c.contains(&0) {
+            return true;
+        }
+        let v = [0, 1, 2].map(|a| (c[a] - 1).min(dims[a] - 1));
         self.values[v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
     }
 

@@ -281,3 +281,35 @@ fn the_cap_of_a_mid_plane_clip_shows_the_cut_objects() {
         }
     }
 }
+
+#[test]
+fn objects_cut_by_the_volume_faces_are_closed_alike_with_skipping() {
+    // A block filling the low corner of the volume, cut by its low faces
+    // (whose cells have corners outside), with a translucent ball inside.
+    let lv = phantom([40, 36, 32], [1.0; 3], |x, y, z| {
+        if ((x - 8.0).powi(2) + (y - 8.0).powi(2) + (z - 8.0).powi(2)).sqrt() < 5.0 {
+            2
+        } else {
+            (x < 20.0 && y < 22.0 && z < 18.0) as u16
+        }
+    });
+    for m in MODES {
+        let mut scene = scene_in(lv.clone(), m);
+        for opacity in [1.0, 0.4] {
+            set_opacity(&mut scene, 1, opacity);
+            for (tilt, spin) in [(0.0, 0.0), (90.0, 0.0), (90.0, 90.0), (-35.0, 50.0), (150.0, -120.0)] {
+                let p = RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(64), ..Default::default() };
+                let plain = cpu_render::render(&scene, &p, false);
+                for (who, f) in both(&scene, &p) {
+                    let d = compare(&f, &plain);
+                    assert!(
+                        d.frac_over_3 <= 0.005,
+                        "{m} {who} opacity {opacity} at tilt {tilt} spin {spin}: {:.2} % differ from the plain traversal",
+                        d.frac_over_3 * 100.0
+                    );
+                }
+                assert_eq!(cpu_render::render(&scene, &p, true), plain, "{m}: skipping changed the image");
+            }
+        }
+    }
+}

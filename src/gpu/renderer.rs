@@ -282,6 +282,30 @@ impl GpuRenderer {
         ctx.checked("creating the renderer", || Self::create(ctx, scene))
     }
 
+    /// Takes another scene (another volume), keeping the shader and its
+    /// pipelines: what `batch` does between volumes. Fails like
+    /// [`GpuRenderer::new`] when the volume does not fit the adapter.
+    pub fn replace_scene(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
+        let dims = scene.dims();
+        if dims.iter().any(|&d| d > limit) {
+            bail!(
+                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
+                dims[0], dims[1], dims[2], ctx.adapter
+            );
+        }
+        Self::check_field_fits(ctx, scene)?;
+        // The bind group names the old textures: new targets with the new.
+        self.targets = None;
+        let smooth = scene.field.is_some();
+        ctx.checked("uploading the volume", || {
+            self.scene = Self::upload_scene(ctx, scene);
+            self.ensure_pipeline(ctx, smooth, scene.objects.any_translucent());
+        })?;
+        self.normals_from_field = smooth;
+        Ok(())
+    }
+
     /// Fails when the smooth field is larger than a storage buffer binding
     /// may be on this adapter.
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
@@ -610,11 +634,11 @@ impl GpuRenderer {
     }
 
     /// Fails when the image is larger than the device's 2D texture limit.
-    pub fn check_image_size(ctx: &GpuContext, side: u32) -> Result<()> {
+    pub fn check_image_size(ctx: &GpuContext, width: u32, height: u32) -> Result<()> {
         let limit = ctx.device.limits().max_texture_dimension_2d;
-        if side > limit {
+        if width.max(height) > limit {
             bail!(
-                "an image of {side} x {side} pixels is larger than this GPU's 2D texture limit of {limit} ({})",
+                "an image of {width} x {height} pixels is larger than this GPU's 2D texture limit of {limit} ({})",
                 ctx.adapter
             );
         }
@@ -624,7 +648,7 @@ impl GpuRenderer {
     /// Renders a frame and waits for the GPU, without reading it back.
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, params: &RenderParams, skip: bool) -> Result<()> {
         let g = scene.geometry(params);
-        Self::check_image_size(ctx, g.width)?;
+        Self::check_image_size(ctx, g.width, g.height)?;
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         self.encode(ctx, &mut encoder, scene, &g, params, skip);
         ctx.queue.submit([encoder.finish()]);

@@ -53,6 +53,9 @@ pub struct ViewerState {
     pub frame_times: Vec<f64>,
     /// The crop box and cut plane, once the volume's size is known.
     pub cuts: Option<super::cut_controls::CutControls>,
+    /// Fit the view to the visible objects once the scene is loaded
+    /// (`--frame objects`).
+    pub fit_on_load: bool,
 }
 
 impl ViewerState {
@@ -76,6 +79,7 @@ impl ViewerState {
             filter: String::new(),
             spin_frames: 0,
             frame_times: Vec::new(),
+            fit_on_load: false,
             cuts: None,
         }
     }
@@ -86,6 +90,22 @@ impl ViewerState {
         if let Some(c) = &self.cuts {
             self.params.cuts = c.cuts(self.params.tilt_deg, self.params.spin_deg);
         }
+    }
+
+    /// One of the six named views (the view buttons); zoom and framing kept.
+    pub fn set_view(&mut self, view: crate::figures::NamedView) {
+        let (tilt, spin) = view.angles();
+        self.params.tilt_deg = wrap_degrees(tilt);
+        self.params.spin_deg = wrap_degrees(spin);
+        self.dirty = true;
+    }
+
+    /// "Fit to visible": centre and scale on the visible objects' sphere
+    /// (with the 5 % margin), at zoom 1; with nothing visible, the volume.
+    pub fn fit_to_visible(&mut self, scene: &crate::scene::Scene) {
+        crate::figures::apply_frame(scene, &mut self.params, crate::figures::FrameMode::Objects);
+        self.params.zoom = 1.0;
+        self.dirty = true;
     }
 
     /// A mouse drag by `(dx, dy)` points: right spins, up tilts.
