@@ -363,12 +363,12 @@ fn refine(c: vec4<f32>, b: vec4<f32>) -> f32 {
 // the mark in the lowest bit of its lowest corner's value (see
 // surface::SurfaceField::mark_cells); cells on the volume's low faces are
 // looked at in full.
-fn cell_may_hold_surface(c: vec3<i32>) -> bool {
+fn cell_may_hold_surface(c: vec3<i32>, layer: u32) -> bool {
     let lowest = c - vec3<i32>(1);
     if any(lowest < vec3<i32>(0)) {
         return true;
     }
-    return (field_bits(lowest) & 1u) != 0u;
+    return (field_bits_of(layer * u.composite.z + voxel_index(lowest)) & 1u) != 0u;
 }
 
 // The 8 field values at the corners of cell c (voxels c - 1 to c), corner
@@ -699,27 +699,41 @@ fn step_on(mask: vec3<bool>) {
     }
 }
 
-// Marches on to the next surface (as trace::March::next_surface): where the
-// ray enters a visible object from anything else (voxel mode), or crosses
-// into a layer of the field (smooth mode); a cut face inside an object is
-// one too. The probes only detect; the hit is completed after the march.
-fn next_surface() -> Hit {
+// What the probe found, kept for completing the hit (as trace's Crossing).
+struct Found {
+    label: u32,
+    layer: u32,
+    corners: Corners,
+    cubic: vec4<f32>,
+    bracket: vec4<f32>,
+}
+
+var<private> found: Found;
+
+// What one step of the march did.
+const STEPPED: u32 = 0u;
+const FOUND: u32 = 1u;
+const ENDED: u32 = 2u;
+
+// One step of the march to the next surface (as the loop of
+// trace::March::next_surface): a jump over empty space, a probe that finds
+// where the ray enters a visible object from anything else (voxel mode)
+// or crosses into a layer of the field (smooth mode; a cut face inside an
+// object is one too), or a step on to the next voxel or cell.
+fn march_step() -> u32 {
     let smooth_surface = smooth_mode();
     let skip = u.image.z != 0u;
     let shift = u.blocks.x;
     // One layer unless compositing.
     let layers = select(1u, u.composite.y, COMPOSITE);
-    // What the probe found, kept for after the march.
-    var found = false;
-    var label = 0u;
-    var layer = 0u;
-    var corners = Corners(vec4<f32>(0.0), vec4<f32>(0.0));
-    var cubic = vec4<f32>(0.0);
-    var bracket = vec4<f32>(0.0);
-    while m.steps_left > 0u {
+    var hit_found = false;
+    {
+        if m.steps_left == 0u {
+            return ENDED;
+        }
         m.steps_left -= 1u;
         if any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end {
-            return miss();
+            return ENDED;
         }
         if skip && (!COMPOSITE || m.entered < 0) {
             let block = m.v >> vec3<u32>(shift);
@@ -740,7 +754,7 @@ fn next_surface() -> Hit {
                         m.prev_label = 0u;
                     }
                     m.tmax = next_cross(m.v);
-                    continue;
+                    return STEPPED;
                 }
             }
         }
@@ -748,13 +762,21 @@ fn next_surface() -> Hit {
         let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
         // The probes (as trace::probe_voxel and trace::March::probe_cell).
         if smooth_surface {
-            // (A cut face may open the ray into an object's inside: its first
-            // cell is looked at in full.)
-            if cell_may_hold_surface(m.v) || m.t == m.cap_t {
+            {
                 let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
                 var inside_after = 0u;
                 var best_s = FAR;
-                for (var k = 0u; k < layers; k++) {
+                for (var k = 0u; k < 4u; k++) {
+                    if k >= layers {
+                        break;
+                    }
+                    // A layer whose surface cannot cross the cell leaves the
+                    // ray as it was, except on a cut face, where the ray may
+                    // start inside (as trace::March::probe_cell).
+                    if !cell_may_hold_surface(m.v, k) && m.t != m.cap_t {
+                        inside_after |= m.inside & (1u << k);
+                        continue;
+                    }
                     let q = cell_corners(m.v, k);
                     if !any(max(q.lo, q.hi) >= vec4<f32>(0.0)) {
                         continue;
@@ -784,28 +806,25 @@ fn next_surface() -> Hit {
                         if layers > 1u {
                             sk = refine(cb, br);
                         }
-                        if !found || sk < best_s {
-                            found = true;
+                        if !hit_found || sk < best_s {
+                            hit_found = true;
                             best_s = sk;
-                            layer = k;
-                            corners = q;
-                            cubic = cb;
-                            bracket = br;
+                            found = Found(0u, k, q, cb, br);
                         }
                     }
                 }
                 if COMPOSITE {
                     m.inside = inside_after;
                 }
-                if found {
-                    break;
+                if hit_found {
+                    return FOUND;
                 }
             }
         } else {
-            label = textureLoad(label_texture, m.v, 0).r;
+            let label = textureLoad(label_texture, m.v, 0).r;
             if visible(label) && (!COMPOSITE || label != m.prev_label) {
-                found = true;
-                break;
+                found.label = label;
+                return FOUND;
             }
             if COMPOSITE {
                 m.prev_label = label;
@@ -813,19 +832,38 @@ fn next_surface() -> Hit {
         }
         step_on(mask);
     }
-    if !found {
-        return miss();
-    }
-    var hit = Hit(true, label, m.v, m.t, m.axis, vec3<f32>(0.0), false, 0u);
-    if smooth_surface {
-        hit = cell_hit(m.v, m.t, corners, cubic, bracket);
-        hit.layer = layer;
+    return STEPPED;
+}
+
+// The hit the last step found, completed: refined, labelled and with its
+// normal in smooth mode (as trace::cell_hit), on a cut face a cap.
+fn complete_hit() -> Hit {
+    var hit = Hit(true, found.label, m.v, m.t, m.axis, vec3<f32>(0.0), false, 0u);
+    if smooth_mode() {
+        hit = cell_hit(m.v, m.t, found.corners, found.cubic, found.bracket);
+        hit.layer = found.layer;
     }
     if hit.t == m.cap_t {
         hit.cap = true;
         hit.normal = m.cap_normal;
     }
     return hit;
+}
+
+// Marches on to the next surface (as trace::March::next_surface). The
+// probes only detect; the hit is completed after the march, so that the
+// SIMD lanes of a group do that work together.
+fn next_surface() -> Hit {
+    loop {
+        let r = march_step();
+        if r == ENDED {
+            return miss();
+        }
+        if r == FOUND {
+            return complete_hit();
+        }
+    }
+    return miss();
 }
 
 // After a translucent surface: on past it (as trace::March::pass).
@@ -930,21 +968,36 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var alpha = 0.0;
     var first = 0u;
     if start_march() {
-        loop {
+        if !COMPOSITE {
             let hit = next_surface();
-            if !hit.found {
-                break;
-            }
-            if first == 0u {
+            if hit.found {
                 first = hit.label;
+                color = shade(hit);
+                alpha = 1.0;
             }
-            let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
-            color = color + (1.0 - alpha) * opacity * shade(hit);
-            alpha = alpha + (1.0 - alpha) * opacity;
-            if !COMPOSITE || opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
-                break;
+        } else {
+            // One loop of steps, a surface now and then, rather than a
+            // march per surface: lanes that pass a surface go on without
+            // waiting for the others to find theirs.
+            loop {
+                let r = march_step();
+                if r == ENDED {
+                    break;
+                }
+                if r == FOUND {
+                    let hit = complete_hit();
+                    if first == 0u {
+                        first = hit.label;
+                    }
+                    let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
+                    color = color + (1.0 - alpha) * opacity * shade(hit);
+                    alpha = alpha + (1.0 - alpha) * opacity;
+                    if opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
+                        break;
+                    }
+                    pass_surface(hit);
+                }
             }
-            pass_surface(hit);
         }
     }
     let px = vec2<i32>(pixel);

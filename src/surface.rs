@@ -453,37 +453,45 @@ impl SurfaceField {
     /// the volume's low faces, whose lowest corner is outside, may (as the
     /// shader's `cell_may_hold_surface` says).
     pub fn marked(&self, dims: [usize; 3], c: [usize; 3]) -> bool {
+        (0..self.layers).any(|k| self.marked_in(dims, c, k))
+    }
+
+    /// Whether the surface of `layer` may cross cell `c` (as [`marked`]).
+    ///
+    /// [`marked`]: SurfaceField::marked
+    #[inline]
+    pub fn marked_in(&self, dims: [usize; 3], c: [usize; 3], layer: usize) -> bool {
         if c.contains(&0) {
             return true;
         }
+        let n = dims[0] * dims[1] * dims[2];
         let v = [0, 1, 2].map(|a| (c[a] - 1).min(dims[a] - 1));
-        self.values[v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
+        self.values[layer * n + v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
     }
 
-    /// Sets the lowest mantissa bit of each value (of layer 0) to whether
+    /// Sets the lowest mantissa bit of each value of layer k to whether
     /// the cell whose lowest corner is this voxel (the voxel and its seven
-    /// neighbours above) has corners on both sides of some layer's surface
+    /// neighbours above) has corners on both sides of the layer's surface
     /// (`layers[k]`: the voxels inside layer k; beyond the volume is
-    /// outside): only there can the trilinear field cross zero. The march
-    /// reads one value to pass any other cell, empty or deep inside an
-    /// object, and the jump cubes skip blocks of them. The values are at
-    /// least 1e-3 from zero, normal 16-bit floats whose sign the bit cannot
-    /// change.
+    /// outside): only there can its trilinear field cross zero. The march
+    /// reads one value a layer to pass any other cell, empty or deep
+    /// inside an object, and the jump cubes skip blocks of them. The values
+    /// are at least 1e-3 from zero, normal 16-bit floats whose sign the bit
+    /// cannot change.
     fn mark_cells(&mut self, layers: &[&[bool]], dims: [usize; 3]) {
         let n = dims[0] * dims[1] * dims[2];
-        let mut marked = vec![false; n];
-        for inside in layers {
+        for (k, inside) in layers.iter().enumerate() {
             let mut any_in = inside.to_vec();
             let mut any_out: Vec<bool> = inside.par_iter().map(|&b| !b).collect();
             for axis in 0..3 {
                 any_in = window_any(&any_in, dims, axis, 0, 1, false);
                 any_out = window_any(&any_out, dims, axis, 0, 1, true);
             }
-            marked.par_iter_mut().zip(any_in.par_iter().zip(any_out.par_iter())).for_each(|(m, (&i, &o))| *m |= i && o);
+            let values = &mut self.values[k * n..(k + 1) * n];
+            values.par_iter_mut().zip(any_in.par_iter().zip(any_out.par_iter())).for_each(|(v, (&i, &o))| {
+                *v = f16::from_bits((v.to_bits() & !1) | (i && o) as u16);
+            });
         }
-        self.values[..n].par_iter_mut().zip(marked.par_iter()).for_each(|(v, &a)| {
-            *v = f16::from_bits((v.to_bits() & !1) | a as u16);
-        });
     }
 }
 

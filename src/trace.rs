@@ -429,7 +429,15 @@ impl<'a, 'g> March<'a, 'g> {
         let len = (t_out.min(self.t_cut_end) - t).max(0.0);
         let mut best: Option<(usize, Crossing, f32)> = None;
         let mut inside_after = 0u32;
+        let dims = self.ray.g.dims.map(|d| d as usize);
+        let cell = c.map(|x| x as usize);
         for layer in 0..field.layers {
+            // A layer whose surface cannot cross the cell leaves the ray as
+            // it was, except on a cut face, where the ray may start inside.
+            if !field.marked_in(dims, cell, layer) && t != self.cap_t {
+                inside_after |= self.inside & (1 << layer);
+                continue;
+            }
             let Some(x) = find_crossing(&self.ray, c, t, len, field, layer, self.inside_rule(layer)) else {
                 continue;
             };
