@@ -1,12 +1,14 @@
 //! `surfcast bench`: load, normals and upload times, then frame times over a
 //! full turn at tilt 90 (the spin changes every frame, so nothing carries
 //! over), for the GPU with and without read-back and for the CPU reference,
-//! in both surface modes.
+//! in both surface modes; beside the GPU frames, in turn, the floor (a
+//! dispatch over the same pixels that writes them and traces nothing) and,
+//! with `--also-size`, frames of a second image size.
 
 use crate::cli::BenchArgs;
 use crate::cpu_render;
 use crate::frame::Frame;
-use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::gpu::{floor::FloorPass, renderer::GpuRenderer, GpuContext};
 use crate::scene::{compute_normals, load_input, Scene, Stopwatch};
 use crate::surface::{SurfaceMode, SurfaceOptions};
 use crate::view::RenderParams;
@@ -29,6 +31,25 @@ pub fn summarize(mut ms: Vec<f64>) -> Summary {
     let n = ms.len();
     let median = if n % 2 == 1 { ms[n / 2] } else { 0.5 * (ms[n / 2 - 1] + ms[n / 2]) };
     Summary { median, min: ms[0], max: ms[n - 1] }
+}
+
+/// The `p`-th percentile (0 to 100) by nearest rank: the smallest value
+/// that at least `p` % of the values are at or below; 0 for none.
+pub fn percentile(ms: &[f64], p: f64) -> f64 {
+    if ms.is_empty() {
+        return 0.0;
+    }
+    let mut sorted = ms.to_vec();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let rank = (p / 100.0 * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
+}
+
+/// Milliseconds `f` takes.
+fn timed(f: impl FnOnce() -> Result<()>) -> Result<f64> {
+    let start = Instant::now();
+    f()?;
+    Ok(start.elapsed().as_secs_f64() * 1e3)
 }
 
 fn frame_params(size: u32, i: u32, frames: u32) -> RenderParams {
@@ -57,12 +78,24 @@ struct ModeTimes {
     /// Time to make the mode's field and jump cubes and upload them.
     prepare_ms: f64,
     gpu: Summary,
+    /// The floor, each frame right after a GPU frame.
+    floor: Summary,
+    floor_frames: Vec<f64>,
     gpu_rb: Summary,
     plain: Option<Summary>,
     cpu: Summary,
     /// With `--translucent` or `--with-crop`: GPU frames of the opaque,
     /// translucent and cropped scene, timed frame by frame in turn.
     see_inside: Option<SeeInside>,
+    /// With `--also-size`: frames of both sides, timed in turn.
+    bigger: Option<Bigger>,
+}
+
+/// Frames of `--size` and of `--also-size`, the same views in turn.
+struct Bigger {
+    side: u32,
+    base: Summary,
+    big: Summary,
 }
 
 /// Medians of frames timed in turn, so that the ratios compare like with
@@ -92,6 +125,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let skip_ms = sw.lap().as_secs_f64() * 1e3;
     let ctx = GpuContext::new()?;
     let mut renderer = GpuRenderer::new(&ctx, &scene)?;
+    let mut floor = FloorPass::new(&ctx)?;
+    if let Some(side) = args.also_size {
+        GpuRenderer::check_image_size(&ctx, side)?;
+    }
     ctx.wait()?;
     let upload_ms = sw.lap().as_secs_f64() * 1e3;
     eprintln!(
@@ -132,7 +169,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             t.scene.set_surface(SurfaceOptions { mode, ..opts.surface });
             t.renderer.update_objects(&ctx, &t.scene)?;
         }
-        let mut m = time_mode(args, &ctx, &mut renderer, &scene, mode, prepare_ms)?;
+        let mut m = time_mode(args, &ctx, &mut renderer, &mut floor, &scene, mode, prepare_ms)?;
         m.see_inside = time_see_inside(args, &ctx, &mut renderer, &scene, translucent.as_mut())?;
         times.push(m);
     }
@@ -147,6 +184,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for t in &times {
         eprintln!("{:>28}: {:8.1} ms", format!("{} field + upload", t.mode), t.prepare_ms);
         line(&format!("{} GPU frame", t.mode), &t.gpu);
+        line(&format!("{} floor, in turn", t.mode), &t.floor);
+        eprintln!("{:>28}: {:8.2}", format!("{} GPU frame / floor", t.mode), t.gpu.median / t.floor.median);
         line(&format!("{} GPU frame + read-back", t.mode), &t.gpu_rb);
         if let Some(p) = &t.plain {
             line(&format!("{} GPU frame, no skipping", t.mode), p);
@@ -163,11 +202,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 eprintln!("{:>28}: {:8.2}", "cropped / uncut", x.median / s.opaque.median);
             }
         }
+        if let Some(b) = &t.bigger {
+            line(&format!("{} {} px, in turn", t.mode, args.size), &b.base);
+            line(&format!("{} {} px, in turn", t.mode, b.side), &b.big);
+            eprintln!("{:>28}: {:8.2}", format!("{} / {}", b.side, args.size), b.big.median / b.base.median);
+        }
     }
     let of = |m: SurfaceMode| times.iter().find(|t| t.mode == m).expect("both modes were timed");
     let (voxel, smooth) = (of(SurfaceMode::Voxel), of(SurfaceMode::Smooth));
     let ratio = smooth.gpu.median / voxel.gpu.median;
     eprintln!("{:>28}: {ratio:8.2}", "smooth / voxel GPU frame");
+    // The floor of both modes' frames together.
+    let floor_all = summarize(floor_frames(&times));
+    eprintln!("{:>28}: median {:8.2} ms", "floor, both modes", floor_all.median);
     eprintln!("{:>28}: {texture_bytes} ({:.1} MiB)", "GPU texture bytes", texture_bytes as f64 / (1 << 20) as f64);
     if times.iter().any(|t| t.gpu.max > 5.0 * t.gpu.min) {
         eprintln!(
@@ -183,13 +230,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
         for t in &times {
             json += &format!(
-                ",\"{m}_prepare_ms\":{:.3},\"{m}_gpu_frame_ms\":{:.3},\"{m}_gpu_frame_readback_ms\":{:.3},\"{m}_cpu_frame_ms\":{:.3}",
+                ",\"{m}_prepare_ms\":{:.3},\"{m}_gpu_frame_ms\":{:.3},\"{m}_gpu_frame_readback_ms\":{:.3},\"{m}_cpu_frame_ms\":{:.3},\"{m}_floor_ms\":{:.3},\"{m}_over_floor\":{:.3}",
                 t.prepare_ms,
                 t.gpu.median,
                 t.gpu_rb.median,
                 t.cpu.median,
+                t.floor.median,
+                t.gpu.median / t.floor.median,
                 m = t.mode
             );
+            if let Some(b) = &t.bigger {
+                json += &format!(
+                    ",\"{m}_gpu_frame_{s}_in_turn_ms\":{:.3},\"{m}_gpu_frame_{big}_ms\":{:.3},\"{m}_{big}_over_{s}\":{:.3}",
+                    b.base.median,
+                    b.big.median,
+                    b.big.median / b.base.median,
+                    m = t.mode,
+                    s = args.size,
+                    big = b.side
+                );
+            }
             if let Some(p) = &t.plain {
                 json += &format!(",\"{}_gpu_frame_no_skip_ms\":{:.3}", t.mode, p.median);
             }
@@ -212,6 +272,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 }
             }
         }
+        json += &format!(",\"floor_ms\":{:.3}", floor_all.median);
+        if let Some(side) = args.also_size {
+            json += &format!(",\"also_size\":{side}");
+        }
         json += &format!(
             ",\"smooth_over_voxel\":{ratio:.3},\"size\":{},\"frames\":{},\"dims\":[{},{},{}]}}",
             args.size, args.frames, dims.nx, dims.ny, dims.nz
@@ -227,6 +291,7 @@ fn time_mode(
     args: &BenchArgs,
     ctx: &GpuContext,
     renderer: &mut GpuRenderer,
+    floor: &mut FloorPass,
     scene: &Scene,
     mode: SurfaceMode,
     prepare_ms: f64,
@@ -240,11 +305,19 @@ fn time_mode(
         let start = Instant::now();
         renderer.render(ctx, scene, &frame_params(args.size, i, 36), true)?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
+        floor.render(ctx, args.size, args.size)?;
         best = best.min(ms);
         settled = if ms < 2.0 * best { settled + 1 } else { 0 };
         i += 1;
     }
-    let gpu = time_frames(args.frames, args.size, |p| renderer.render(ctx, scene, p, true))?;
+    // The frames, each followed by the floor over the same pixels.
+    let (mut gpu_ms, mut floor_ms) = (Vec::new(), Vec::new());
+    for i in 0..args.frames {
+        let p = frame_params(args.size, i, args.frames);
+        gpu_ms.push(timed(|| renderer.render(ctx, scene, &p, true))?);
+        floor_ms.push(timed(|| floor.render(ctx, args.size, args.size))?);
+    }
+    let (gpu, floor) = (summarize(gpu_ms), summarize(floor_ms.clone()));
     let mut frame = Frame::new(0, 0);
     let gpu_rb = time_frames(args.frames, args.size, |p| {
         renderer.render(ctx, scene, p, true)?;
@@ -259,7 +332,36 @@ fn time_mode(
         cpu_render::render_into(scene, p, true, &mut frame);
         Ok(())
     })?;
-    Ok(ModeTimes { mode, prepare_ms, gpu, gpu_rb, plain, cpu, see_inside: None })
+    let bigger = match args.also_size {
+        Some(side) => Some(time_bigger(args, ctx, renderer, scene, side)?),
+        None => None,
+    };
+    Ok(ModeTimes { mode, prepare_ms, gpu, floor, floor_frames: floor_ms, gpu_rb, plain, cpu, see_inside: None, bigger })
+}
+
+/// The floor frames of every mode.
+fn floor_frames(times: &[ModeTimes]) -> Vec<f64> {
+    times.iter().flat_map(|t| t.floor_frames.iter().copied()).collect()
+}
+
+/// Frames of `--size` and of `side`, the same view in turn.
+fn time_bigger(
+    args: &BenchArgs,
+    ctx: &GpuContext,
+    renderer: &mut GpuRenderer,
+    scene: &Scene,
+    side: u32,
+) -> Result<Bigger> {
+    // The new size's targets, and the driver, warm up first.
+    for i in 0..5 {
+        renderer.render(ctx, scene, &frame_params(side, i, 36), true)?;
+    }
+    let (mut base, mut big) = (Vec::new(), Vec::new());
+    for i in 0..args.frames {
+        base.push(timed(|| renderer.render(ctx, scene, &frame_params(args.size, i, args.frames), true))?);
+        big.push(timed(|| renderer.render(ctx, scene, &frame_params(side, i, args.frames), true))?);
+    }
+    Ok(Bigger { side, base: summarize(base), big: summarize(big) })
 }
 
 /// With `--translucent` or `--with-crop`: the opaque frame, the translucent
@@ -306,4 +408,22 @@ fn time_see_inside(
         translucent: (!seen.is_empty()).then(|| summarize(seen)),
         cropped: (!cropped.is_empty()).then(|| summarize(cropped)),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_go_by_nearest_rank() {
+        let ms: Vec<f64> = (1..=20).rev().map(f64::from).collect();
+        assert_eq!(percentile(&ms, 95.0), 19.0);
+        assert_eq!(percentile(&ms, 50.0), 10.0);
+        assert_eq!(percentile(&ms, 100.0), 20.0);
+        assert_eq!(percentile(&ms, 0.0), 1.0);
+        assert_eq!(percentile(&[7.0], 95.0), 7.0);
+        assert_eq!(percentile(&[], 95.0), 0.0);
+        let s = summarize(vec![3.0, 1.0, 2.0, 10.0]);
+        assert_eq!((s.median, s.min, s.max), (2.5, 1.0, 10.0));
+    }
 }

@@ -282,6 +282,9 @@ pub struct BenchArgs {
     /// Also time frames with this crop (as render's --crop), frame by frame beside the uncut ones.
     #[arg(long = "with-crop", value_name = "X0:X1,Y0:Y1,Z0:Z1", value_parser = parse_crop, allow_hyphen_values = true)]
     pub with_crop: Option<[[Option<i32>; 2]; 3]>,
+    /// Also time frames of this side (e.g. 1024), frame by frame beside the --size ones, with the same views.
+    #[arg(long, value_name = "SIDE")]
+    pub also_size: Option<u32>,
     /// Print one JSON object on one line.
     #[arg(long)]
     pub json: bool,

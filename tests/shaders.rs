@@ -1,4 +1,7 @@
-//! Every WGSL file parses and validates with naga.
+//! Every WGSL file parses and validates with naga; the floor pass writes
+//! every pixel.
+
+mod common;
 
 #[test]
 fn every_wgsl_file_validates() {
@@ -17,7 +20,7 @@ fn every_wgsl_file_validates() {
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
         n += 1;
     }
-    assert!(n >= 1, "no shaders found in {}", dir.display());
+    assert!(n >= 2, "render.wgsl and floor.wgsl not both found in {}", dir.display());
 }
 
 #[test]
@@ -25,4 +28,31 @@ fn the_renderer_uses_the_shader_on_disk() {
     let on_disk =
         std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render.wgsl")).unwrap();
     assert_eq!(surfcast::gpu::renderer::SHADER_SOURCE, on_disk);
+}
+
+#[test]
+fn the_floor_uses_the_shader_on_disk() {
+    let on_disk =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/floor.wgsl")).unwrap();
+    assert_eq!(surfcast::gpu::floor::FLOOR_SOURCE, on_disk);
+}
+
+#[test]
+fn the_floor_writes_every_pixel_of_both_textures() {
+    let Some(ctx) = common::gpu() else { return };
+    let mut floor = surfcast::gpu::floor::FloorPass::new(&ctx).unwrap();
+    // Sides that are not multiples of the 8 x 8 workgroups, and a second
+    // size after the first.
+    for (w, h) in [(37u32, 29u32), (64, 8)] {
+        floor.render(&ctx, w, h).unwrap();
+        let f = floor.read_back(&ctx).unwrap();
+        assert_eq!((f.width, f.height), (w, h));
+        for y in 0..h {
+            for x in 0..w {
+                let i = (y * w + x) as usize;
+                assert_eq!(&f.rgba[4 * i..4 * i + 4], &[x as u8, y as u8, 0, 255], "colour of pixel ({x}, {y})");
+                assert_eq!(f.ids[i], (x + y * w) as u16, "id of pixel ({x}, {y})");
+            }
+        }
+    }
 }

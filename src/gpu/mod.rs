@@ -1,7 +1,10 @@
 //! GPU set-up apart from the algorithm: instance, adapter and device with
 //! the adapter's own limits, and error capture (validation errors, lost
-//! device) turned into `Result`s. The renderer itself is in [`renderer`].
+//! device) turned into `Result`s. The renderer itself is in [`renderer`];
+//! [`floor`] is the bench's floor, a dispatch that writes every pixel and
+//! traces nothing.
 
+pub mod floor;
 pub mod renderer;
 
 use anyhow::{anyhow, bail, Result};

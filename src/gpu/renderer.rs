@@ -113,6 +113,9 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
         .unwrap_or([0; 4])
 }
 
+/// How many image sizes keep their targets.
+const MAX_TARGETS: usize = 2;
+
 /// Where the pipeline of a surface mode, with or without compositing, is.
 fn pipeline_index(smooth: bool, composite: bool) -> usize {
     smooth as usize + 2 * composite as usize
@@ -120,6 +123,9 @@ fn pipeline_index(smooth: bool, composite: bool) -> usize {
 
 /// Output textures and read-back buffers for one image size.
 struct Targets {
+    /// Which targets these are: a new number whenever targets are made, so
+    /// that the viewer knows when to point egui at a new texture.
+    serial: u64,
     width: u32,
     height: u32,
     color: wgpu::Texture,
@@ -159,7 +165,12 @@ pub struct GpuRenderer {
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     scene: SceneTextures,
-    targets: Option<Targets>,
+    /// The targets of the last [`MAX_TARGETS`] image sizes, the last
+    /// frame's first: the viewer's level of detail and `bench
+    /// --also-size` switch sizes every frame without making new textures.
+    targets: Vec<Targets>,
+    /// The serial of the next targets made.
+    next_serial: u64,
     /// Whether the normal texture holds the smooth field's normals.
     normals_from_field: bool,
 }
@@ -353,7 +364,8 @@ impl GpuRenderer {
             layout,
             uniforms,
             scene: textures,
-            targets: None,
+            targets: Vec::new(),
+            next_serial: 0,
             normals_from_field: smooth,
         };
         renderer.ensure_pipeline(ctx, smooth, scene.objects.any_translucent());
@@ -474,7 +486,7 @@ impl GpuRenderer {
             // The field appeared or went: a new buffer, so new bind groups.
             s.bytes = s.bytes - s.field.size() + wanted;
             s.field = Self::upload_field(ctx, scene);
-            self.targets = None;
+            self.targets.clear();
         }
         Ok(())
     }
@@ -485,7 +497,9 @@ impl GpuRenderer {
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
-        if self.targets.as_ref().is_some_and(|t| (t.width, t.height) == (width, height)) {
+        if let Some(i) = self.targets.iter().position(|t| (t.width, t.height) == (width, height)) {
+            // The last frame's targets go first.
+            self.targets[..=i].rotate_right(1);
             return;
         }
         let device = &ctx.device;
@@ -550,19 +564,25 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        self.targets = Some(Targets {
-            width,
-            height,
-            background,
-            zeros,
-            color_readback: readback("color readback"),
-            ids_readback: readback("ids readback"),
-            color,
-            color_view: color_view.clone(),
-            ids,
-            bind_group,
-            padded_row,
-        });
+        self.targets.truncate(MAX_TARGETS - 1);
+        self.targets.insert(
+            0,
+            Targets {
+                serial: self.next_serial,
+                width,
+                height,
+                background,
+                zeros,
+                color_readback: readback("color readback"),
+                ids_readback: readback("ids readback"),
+                color,
+                color_view: color_view.clone(),
+                ids,
+                bind_group,
+                padded_row,
+            },
+        );
+        self.next_serial += 1;
     }
 
     /// Encodes one frame of geometry `g` (from `scene.geometry(params)`)
@@ -582,7 +602,7 @@ impl GpuRenderer {
         self.ensure_pipeline(ctx, smooth, composite);
         let u = Uniforms::new(g, params, scene, skip);
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
-        let t = self.targets.as_ref().expect("targets were just made");
+        let t = self.targets.first().expect("targets were just made");
         let r = u.region;
         if r != [0, 0, g.width, g.height] {
             let extent = wgpu::Extent3d { width: g.width, height: g.height, depth_or_array_layers: 1 };
@@ -633,12 +653,19 @@ impl GpuRenderer {
 
     /// The colour output of the last frame (the viewer draws it).
     pub fn color_view(&self) -> Option<&wgpu::TextureView> {
-        self.targets.as_ref().map(|t| &t.color_view)
+        self.targets.first().map(|t| &t.color_view)
+    }
+
+    /// The colour output of the last frame with its targets' serial, which
+    /// changes whenever the view is another texture (a new size, or targets
+    /// made again after [`Self::update_objects`]).
+    pub fn color_target(&self) -> Option<(&wgpu::TextureView, u64)> {
+        self.targets.first().map(|t| (&t.color_view, t.serial))
     }
 
     /// Copies the last frame back into `frame` (resized if needed).
     pub fn read_back(&self, ctx: &GpuContext, frame: &mut Frame) -> Result<()> {
-        let Some(t) = &self.targets else { bail!("nothing has been rendered yet") };
+        let Some(t) = self.targets.first() else { bail!("nothing has been rendered yet") };
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         let extent = wgpu::Extent3d { width: t.width, height: t.height, depth_or_array_layers: 1 };
         for (tex, buf) in [(&t.color, &t.color_readback), (&t.ids, &t.ids_readback)] {
