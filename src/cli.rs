@@ -296,9 +296,25 @@ pub struct ViewerArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
-    /// Spin through N frames, print the median frame time, and close.
+    /// Spin through N frames, print the median and 95th percentile frame times (at full resolution, then with the level of detail), and close.
     #[arg(long, default_value_t = 0)]
     pub frames: u32,
+    /// While the view turns, render at a half or a quarter side when the last full frame took longer than --frame-budget-ms.
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    pub lod: OnOff,
+    /// The time a frame may take while the view turns, for the level of detail.
+    #[arg(long, value_name = "MS", default_value_t = DEFAULT_FRAME_BUDGET_MS)]
+    pub frame_budget_ms: f64,
+}
+
+/// The viewer's default `--frame-budget-ms`.
+pub const DEFAULT_FRAME_BUDGET_MS: f64 = 33.0;
+
+/// A switch.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OnOff {
+    On,
+    Off,
 }
 
 /// The `surfcast render ...` command line that reproduces a view.

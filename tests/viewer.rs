@@ -530,3 +530,80 @@ fn picking_an_object_scrolls_the_table_to_its_row() {
     let r = row_cell(&h, 80);
     assert!(r.min.y >= 0.0 && r.max.y <= height, "row 80 scrolled into sight: {r:?}");
 }
+
+#[test]
+fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness(dir.path()) else { return };
+    let side = h.state().state.params.size.unwrap();
+    assert_eq!(h.state().read_frame().unwrap().width, side, "full resolution at rest");
+    // The last full frame took 100 ms, over the 33 ms budget: a quarter of
+    // the pixels (half the side) fits.
+    h.state_mut().state.full_frame_ms = Some(100.0);
+    let start = h.state().image_rect.unwrap().center();
+    h.event(Event::PointerMoved(start));
+    h.event(Event::PointerButton {
+        pos: start,
+        button: PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.step();
+    h.event(Event::PointerMoved(start + egui::vec2(10.0, 0.0)));
+    h.step();
+    let f = h.state().read_frame().unwrap();
+    assert_eq!((f.width, f.height), (side / 2, side / 2), "dragging after a slow frame: half the side");
+    assert!(f.ids.contains(&1) && f.ids.contains(&2), "the reduced image shows the objects");
+    assert_eq!(h.state().state.shown_divisor, 2);
+    // Five pointer moves in one frame make one render, of their sum (the
+    // harness runs a frame per queued event: these go into one frame's input).
+    let (renders, spin) = (h.state().state.renders, h.state().state.params.spin_deg);
+    for i in 1..=5 {
+        h.input_mut().events.push(Event::PointerMoved(start + egui::vec2(10.0 + 4.0 * i as f32, 0.0)));
+    }
+    h.step();
+    assert_eq!(h.state().state.renders, renders + 1, "one render for a frame's five moves");
+    let turned = h.state().state.params.spin_deg - spin;
+    let expected = 20.0 * surfcast::viewer::state::DEGREES_PER_POINT;
+    assert!((turned - expected).abs() < 1e-3, "turned {turned}°, expected {expected}°");
+    // Held still: nothing new to render.
+    h.step();
+    assert_eq!(h.state().state.renders, renders + 1);
+    assert_eq!(h.state().read_frame().unwrap().width, side / 2, "still held: still reduced");
+    let end = start + egui::vec2(30.0, 0.0);
+    h.event(Event::PointerButton {
+        pos: end,
+        button: PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    h.step();
+    h.step();
+    h.step();
+    assert_eq!(h.state().read_frame().unwrap().width, side, "released: full resolution");
+    assert_eq!(h.state().state.renders, renders + 2, "full resolution once");
+    assert_eq!(h.state().state.shown_divisor, 1);
+    // A view key held down turns the view at the reduced size too.
+    h.state_mut().state.full_frame_ms = Some(1000.0);
+    h.key_down(egui::Key::ArrowRight);
+    h.step();
+    assert_eq!(h.state().read_frame().unwrap().width, side / 4, "key held after a 1 s frame: a quarter side");
+    h.key_up(egui::Key::ArrowRight);
+    h.step();
+    h.step();
+    assert_eq!(h.state().read_frame().unwrap().width, side, "key released: full resolution");
+    // With the level of detail off, a drag renders at full resolution.
+    h.state_mut().state.lod = false;
+    h.state_mut().state.full_frame_ms = Some(1000.0);
+    h.event(Event::PointerMoved(start));
+    h.event(Event::PointerButton {
+        pos: start,
+        button: PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.step();
+    h.event(Event::PointerMoved(start + egui::vec2(10.0, 0.0)));
+    h.step();
+    assert_eq!(h.state().read_frame().unwrap().width, side, "--lod off");
+}

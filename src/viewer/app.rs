@@ -2,7 +2,9 @@
 //! the scene. The volume is rendered by the same [`GpuRenderer`] as
 //! `render`, on eframe's own wgpu device, into a storage texture that egui
 //! draws directly (no read-back per frame). It renders only when something
-//! changed.
+//! changed, at most once a frame (a frame's input events coalesce into one
+//! render), and while the view turns at the level of detail's resolution
+//! (see [`super::state::lod_divisor`]), scaled up by egui.
 
 use super::state::ViewerState;
 use crate::cpu_render;
@@ -53,7 +55,8 @@ struct Ready {
     loaded_objects: crate::objects::ObjectTable,
     gpu: GpuContext,
     renderer: GpuRenderer,
-    texture: Option<(egui::TextureId, u32)>,
+    /// egui's texture, and the serial of the renderer's targets it shows.
+    texture: Option<(egui::TextureId, u64)>,
     /// Normals of the other method, once computed, to switch back cheaply.
     other_normals: Option<Normals>,
     recomputing: Option<Pending<Normals>>,
@@ -71,13 +74,38 @@ pub struct ViewerApp {
     phase: Phase,
     /// Where the image was drawn last (points), for tests and picking.
     pub image_rect: Option<egui::Rect>,
+    /// The egui frame of the last render: one render a frame at most.
+    rendered_frame: Option<u64>,
+    /// When the last `--frames` frame was rendered.
+    spin_last: Option<Instant>,
 }
+
+/// Frames the `--frames` spin renders first in each round, not timed.
+pub(crate) const SPIN_WARMUP: u32 = 5;
+
+/// The keys that turn or zoom the view: held down, the view is turning.
+const VIEW_KEYS: [egui::Key; 7] = [
+    egui::Key::ArrowLeft,
+    egui::Key::ArrowRight,
+    egui::Key::ArrowUp,
+    egui::Key::ArrowDown,
+    egui::Key::Plus,
+    egui::Key::Equals,
+    egui::Key::Minus,
+];
 
 impl ViewerApp {
     /// Starts loading in the background; the window opens at once.
     pub fn new(state: ViewerState) -> Self {
         let job = load_job(state.input.clone(), state.normals);
-        Self { initial: state.params, phase: Phase::Loading(spawn(job)), state, image_rect: None }
+        Self {
+            initial: state.params,
+            phase: Phase::Loading(spawn(job)),
+            state,
+            image_rect: None,
+            rendered_frame: None,
+            spin_last: None,
+        }
     }
 
     pub fn is_ready(&self) -> bool {
@@ -179,12 +207,19 @@ impl ViewerApp {
         };
     }
 
-    fn render_if_dirty(&mut self, frame: &eframe::Frame) {
+    /// Renders when something changed: once a frame at most, never in a
+    /// pass egui will throw away, at the level of detail's divisor.
+    fn render_if_dirty(&mut self, ctx: &egui::Context, frame: &eframe::Frame) {
         let Phase::Ready(r) = &mut self.phase else { return };
         if !self.state.dirty {
             return;
         }
         let Some(rs) = frame.wgpu_render_state() else { return };
+        let frame_nr = ctx.cumulative_frame_nr();
+        if ctx.will_discard() || self.rendered_frame == Some(frame_nr) {
+            ctx.request_repaint();
+            return;
+        }
         let start = Instant::now();
         if let Err(e) = GpuRenderer::check_image_size(&r.gpu, self.state.params.size.unwrap_or(0)) {
             self.state.status = format!("{e:#}");
@@ -192,35 +227,44 @@ impl ViewerApp {
             return;
         }
         self.state.sync_cuts();
-        let g = r.scene.geometry(&self.state.params);
+        let divisor = self.state.render_divisor();
+        let params = RenderParams {
+            size: self.state.params.size.map(|s| super::state::lod_side(s, divisor)),
+            ..self.state.params
+        };
+        let g = r.scene.geometry(&params);
         let result = r.gpu.checked("rendering", || {
             let mut encoder = r.gpu.device.create_command_encoder(&Default::default());
-            r.renderer.encode(&r.gpu, &mut encoder, &r.scene, &g, &self.state.params, true);
+            r.renderer.encode(&r.gpu, &mut encoder, &r.scene, &g, &params, true);
             r.gpu.queue.submit([encoder.finish()]);
         });
         let result = result.and_then(|_| r.gpu.wait());
-        self.state.dirty = false;
+        self.rendered_frame = Some(frame_nr);
         if let Err(e) = result {
+            self.state.dirty = false;
             self.state.status = format!("{e:#}");
             return;
         }
         let ms = start.elapsed().as_secs_f64() * 1e3;
-        self.state.last_frame_ms = Some(ms);
+        self.state.rendered(divisor, ms);
         if self.state.spin_frames > 0 {
             self.state.frame_times.push(ms);
+            if let Some(last) = self.spin_last {
+                self.state.frame_intervals.push(start.duration_since(last).as_secs_f64() * 1e3);
+            }
+            self.spin_last = Some(start);
         }
-        let side = self.state.params.size.unwrap_or(0);
-        let view = r.renderer.color_view().expect("rendered");
+        let (view, serial) = r.renderer.color_target().expect("rendered");
         let mut egui_renderer = rs.renderer.write();
         match r.texture {
-            Some((_, s)) if s == side => {}
+            Some((_, s)) if s == serial => {}
             Some((id, _)) => {
                 egui_renderer.update_egui_texture_from_wgpu_texture(&rs.device, view, wgpu::FilterMode::Nearest, id);
-                r.texture = Some((id, side));
+                r.texture = Some((id, serial));
             }
             None => {
                 let id = egui_renderer.register_native_texture(&rs.device, view, wgpu::FilterMode::Nearest);
-                r.texture = Some((id, side));
+                r.texture = Some((id, serial));
             }
         }
     }
@@ -331,9 +375,10 @@ impl ViewerApp {
             s.dirty = true;
         }
         ui.separator();
-        match s.last_frame_ms {
-            Some(ms) => ui.label(format!("last frame: {ms:.1} ms")),
-            None => ui.label("last frame: -"),
+        match (s.last_frame_ms, s.shown_divisor) {
+            (Some(ms), 1) => ui.label(format!("last frame: {ms:.1} ms")),
+            (Some(ms), d) => ui.label(format!("last frame: {ms:.1} ms (1/{d} side while turning)")),
+            (None, _) => ui.label("last frame: -"),
         };
         ui.label(hover);
         ui.separator();
@@ -556,20 +601,32 @@ impl ViewerApp {
         let avail = ui.available_size();
         let side = ((avail.x.min(avail.y) * ppp).floor() as u32).max(16);
         self.state.set_size(side);
-        self.render_if_dirty(frame);
+        if !matches!(self.phase, Phase::Ready(_)) {
+            return;
+        }
+        let size = egui::vec2(side as f32 / ppp, side as f32 / ppp);
+        let response =
+            ui.centered_and_justified(|ui| ui.allocate_exact_size(size, egui::Sense::click_and_drag()).1).inner;
+        // This frame's input first, so that this frame's render shows it;
+        // egui sums a frame's pointer moves into one delta, so however many
+        // events came, they make one render.
+        if response.dragged() {
+            let d = response.drag_delta();
+            self.state.drag(d.x, d.y);
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+            self.state.scroll(scroll);
+        }
+        self.state.settle();
+        self.render_if_dirty(ui.ctx(), frame);
         let Phase::Ready(r) = &self.phase else { return };
         let Some((id, _)) = r.texture else { return };
-        let size = egui::vec2(side as f32 / ppp, side as f32 / ppp);
-        let response = ui
-            .centered_and_justified(|ui| {
-                let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
-                // The frame's background has coverage 0: black under it.
-                ui.painter().rect_filled(rect, 0.0, egui::Color32::BLACK);
-                let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
-                ui.painter().image(id, rect, uv, egui::Color32::WHITE);
-                response
-            })
-            .inner;
+        // The frame's background has coverage 0: black under it. A reduced
+        // image (the level of detail) is scaled up to the same rect.
+        ui.painter().rect_filled(response.rect, 0.0, egui::Color32::BLACK);
+        let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+        ui.painter().image(id, response.rect, uv, egui::Color32::WHITE);
         self.image_rect = Some(response.rect);
         let g = r.scene.geometry(&self.state.params);
         self.crop_outline(ui, response.rect, &g);
@@ -583,18 +640,68 @@ impl ViewerApp {
         };
         if response.hovered() {
             self.state.hover = pick(response.hover_pos());
-            let scroll = ui.input(|i| i.smooth_scroll_delta.y);
-            self.state.scroll(scroll);
         }
         if response.clicked() {
             self.state.pick(pick(response.interact_pointer_pos()).map(|(l, _)| l));
             // The table, drawn before the image, scrolls to the row next frame.
             ui.ctx().request_repaint();
         }
-        if response.dragged() {
-            let d = response.drag_delta();
-            self.state.drag(d.x, d.y);
+    }
+
+    /// Whether the view is turning this frame: something dragged (the
+    /// image, a slider, a panel's edge), a view key held, or the `--frames`
+    /// round with the level of detail.
+    fn turning(&self, ctx: &egui::Context) -> bool {
+        let keys = !ctx.egui_wants_keyboard_input() && ctx.input(|i| VIEW_KEYS.iter().any(|&k| i.key_down(k)));
+        ctx.dragged_id().is_some() || keys || (self.state.spin_frames > 0 && self.state.spin_lod)
+    }
+
+    /// `--frames N`: after a frame was rendered, the next step of the spin,
+    /// and at the end of a round its line on stdout. The first round is at
+    /// full resolution; then, with the level of detail on, a second round
+    /// with it.
+    fn spin_step(&mut self, ctx: &egui::Context) {
+        self.state.spin_frames -= 1;
+        if self.state.spin_frames == 0 {
+            let skip = (SPIN_WARMUP as usize).min(self.state.frame_times.len());
+            let times = &self.state.frame_times[skip..];
+            let intervals = &self.state.frame_intervals[skip.min(self.state.frame_intervals.len())..];
+            let s = crate::bench::summarize(times.to_vec());
+            let full = self.state.params.size.unwrap_or(0);
+            let d = self.state.shown_divisor;
+            let what = if self.state.spin_lod {
+                format!(
+                    "level of detail (budget {} ms, 1/{d} side, {} px)",
+                    self.state.frame_budget_ms,
+                    super::state::lod_side(full, d)
+                )
+            } else {
+                "full resolution".to_string()
+            };
+            println!(
+                "viewer frames, {what}: {} at {full} px, render median {:.2} ms, p95 {:.2} ms (min {:.2}, max {:.2}); \
+                 frame to frame median {:.2} ms, p95 {:.2} ms",
+                times.len(),
+                s.median,
+                crate::bench::percentile(times, 95.0),
+                s.min,
+                s.max,
+                crate::bench::summarize(intervals.to_vec()).median,
+                crate::bench::percentile(intervals, 95.0),
+            );
+            if self.state.spin_lod || !self.state.lod {
+                ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                return;
+            }
+            self.state.spin_lod = true;
+            self.state.spin_frames = self.state.spin_total + SPIN_WARMUP;
+            self.state.frame_times.clear();
+            self.state.frame_intervals.clear();
+            self.spin_last = None;
         }
+        self.state.params.spin_deg = super::state::wrap_degrees(self.state.params.spin_deg + 10.0);
+        self.state.dirty = true;
+        ctx.request_repaint();
     }
 }
 
@@ -608,6 +715,8 @@ impl eframe::App for ViewerApp {
             Phase::Failed(_) => None,
         };
         self.keys(ui.ctx());
+        self.state.interacting = self.turning(ui.ctx());
+        let renders = self.state.renders;
         egui::Panel::left("controls").resizable(true).default_size(280.0).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
         });
@@ -625,24 +734,8 @@ impl eframe::App for ViewerApp {
             self.image(ui, frame);
         });
         // --frames N: spin one step a frame, then report and close.
-        if self.state.spin_frames > 0 && matches!(self.phase, Phase::Ready(_)) && !self.state.frame_times.is_empty() {
-            self.state.spin_frames -= 1;
-            if self.state.spin_frames == 0 {
-                let s = crate::bench::summarize(self.state.frame_times.clone());
-                println!(
-                    "viewer frames: {} at {} px, median {:.2} ms (min {:.2}, max {:.2})",
-                    self.state.frame_times.len(),
-                    self.state.params.size.unwrap_or(0),
-                    s.median,
-                    s.min,
-                    s.max
-                );
-                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
-            } else {
-                self.state.params.spin_deg = super::state::wrap_degrees(self.state.params.spin_deg + 10.0);
-                self.state.dirty = true;
-                ui.ctx().request_repaint();
-            }
+        if self.state.spin_frames > 0 && self.state.renders > renders {
+            self.spin_step(ui.ctx());
         }
     }
 }

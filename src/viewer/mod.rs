@@ -25,7 +25,10 @@ pub fn wgpu_setup() -> egui_wgpu::WgpuSetup {
 /// Opens the viewer window and runs until it is closed.
 pub fn run(args: &ViewerArgs, frames: u32) -> Result<()> {
     let mut state = ViewerState::new(args.input.options(), args.view.params()?);
-    state.spin_frames = frames;
+    state.lod = args.lod == crate::cli::OnOff::On;
+    state.frame_budget_ms = args.frame_budget_ms;
+    state.spin_frames = frames + app::SPIN_WARMUP * (frames > 0) as u32;
+    state.spin_total = frames;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("surfcast"),
         renderer: eframe::Renderer::Wgpu,

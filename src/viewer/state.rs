@@ -12,6 +12,30 @@ use std::collections::BTreeSet;
 pub const DEGREES_PER_POINT: f32 = 0.4;
 /// Zoom factor per point of scroll.
 const ZOOM_PER_POINT: f32 = 1.002;
+/// The time a frame may take while the view turns (`--frame-budget-ms`).
+pub const DEFAULT_FRAME_BUDGET_MS: f64 = crate::cli::DEFAULT_FRAME_BUDGET_MS;
+/// The most the level of detail divides the image side by.
+pub const MAX_LOD_DIVISOR: u32 = 4;
+
+/// The level of detail while the view turns (as VTK's desired update
+/// rate): the number the image side is divided by (1, 2 or 4) so that a
+/// frame fits in `budget_ms`, from the time the last full-resolution frame
+/// took. A frame's time goes roughly with its pixels, so a side of 1/d
+/// takes 1/d² of it; the smallest such d that fits, at most
+/// [`MAX_LOD_DIVISOR`]. Full resolution while no full frame was timed.
+pub fn lod_divisor(last_full_ms: Option<f64>, budget_ms: f64) -> u32 {
+    let Some(ms) = last_full_ms else { return 1 };
+    let mut d = 1;
+    while d < MAX_LOD_DIVISOR && ms / (d * d) as f64 > budget_ms {
+        d *= 2;
+    }
+    d
+}
+
+/// The side rendered for a panel of `side` pixels at divisor `d`.
+pub fn lod_side(side: u32, d: u32) -> u32 {
+    (side / d.max(1)).max(16)
+}
 
 /// Everything the viewer shows and edits, except the scene itself.
 #[derive(Clone, Debug)]
@@ -42,15 +66,35 @@ pub struct ViewerState {
     pub dirty: bool,
     /// Wall-clock time of the last render (encode, GPU, wait).
     pub last_frame_ms: Option<f64>,
+    /// The level of detail is on (`--lod on`, the default).
+    pub lod: bool,
+    /// The time a frame may take while the view turns.
+    pub frame_budget_ms: f64,
+    /// The view is being turned this frame: a drag (of the image, a slider
+    /// or a panel's edge), a view key held down, or the `--frames` spin
+    /// with the level of detail. Set by the app at the start of a frame.
+    pub interacting: bool,
+    /// Time of the last render at full resolution.
+    pub full_frame_ms: Option<f64>,
+    /// The divisor of the image on screen (1: full resolution).
+    pub shown_divisor: u32,
+    /// Renders so far (one a frame at most: input events coalesce).
+    pub renders: u64,
     /// Where "Save PNG" writes.
     pub save_path: String,
     /// A line for the status bar (last save, last error).
     pub status: String,
     /// The object table's filter: rows whose name or number holds it.
     pub filter: String,
-    /// For `--frames N`: frames still to spin, and the times so far.
+    /// For `--frames N`: frames still to spin, and the render times and
+    /// the times from one rendered frame to the next so far.
     pub spin_frames: u32,
     pub frame_times: Vec<f64>,
+    pub frame_intervals: Vec<f64>,
+    /// N, and whether this round of the spin is the one with the level of
+    /// detail (the first is at full resolution).
+    pub spin_total: u32,
+    pub spin_lod: bool,
     /// The crop box and cut plane, once the volume's size is known.
     pub cuts: Option<super::cut_controls::CutControls>,
 }
@@ -71,12 +115,50 @@ impl ViewerState {
             hover: None,
             dirty: true,
             last_frame_ms: None,
+            lod: true,
+            frame_budget_ms: DEFAULT_FRAME_BUDGET_MS,
+            interacting: false,
+            full_frame_ms: None,
+            shown_divisor: 1,
+            renders: 0,
+            spin_lod: false,
+            spin_total: 0,
+            frame_intervals: Vec::new(),
             save_path: "surfcast.png".into(),
             status: String::new(),
             filter: String::new(),
             spin_frames: 0,
             frame_times: Vec::new(),
             cuts: None,
+        }
+    }
+
+    /// The divisor of the next render: the level of detail's while the
+    /// view turns, else full resolution.
+    pub fn render_divisor(&self) -> u32 {
+        if self.lod && self.interacting {
+            lod_divisor(self.full_frame_ms, self.frame_budget_ms)
+        } else {
+            1
+        }
+    }
+
+    /// After the turning stopped (the mouse released), the reduced image
+    /// on screen is rendered again once at full resolution.
+    pub fn settle(&mut self) {
+        if !self.interacting && self.shown_divisor != 1 {
+            self.dirty = true;
+        }
+    }
+
+    /// Records a render at `divisor` that took `ms`.
+    pub fn rendered(&mut self, divisor: u32, ms: f64) {
+        self.dirty = false;
+        self.renders += 1;
+        self.shown_divisor = divisor;
+        self.last_frame_ms = Some(ms);
+        if divisor == 1 {
+            self.full_frame_ms = Some(ms);
         }
     }
 
@@ -363,6 +445,44 @@ mod tests {
             t.objects[i + 1].name = n.to_string();
         }
         t
+    }
+
+    #[test]
+    fn the_level_of_detail_divides_the_side_until_the_frame_fits() {
+        let b = DEFAULT_FRAME_BUDGET_MS;
+        assert_eq!(lod_divisor(None, b), 1, "no full frame timed yet");
+        assert_eq!(lod_divisor(Some(20.0), b), 1);
+        assert_eq!(lod_divisor(Some(b), b), 1, "exactly on budget");
+        assert_eq!(lod_divisor(Some(34.0), b), 2);
+        assert_eq!(lod_divisor(Some(4.0 * b), b), 2, "a quarter of the pixels fits");
+        assert_eq!(lod_divisor(Some(4.0 * b + 1.0), b), 4);
+        assert_eq!(lod_divisor(Some(1000.0), b), MAX_LOD_DIVISOR, "never below a quarter side");
+        assert_eq!(lod_divisor(Some(10.0), 5.0), 2, "the budget counts");
+        assert_eq!(lod_divisor(Some(f64::NAN), b), 1);
+        assert_eq!((lod_side(624, 2), lod_side(624, 4), lod_side(40, 4), lod_side(624, 1)), (312, 156, 16, 624));
+    }
+
+    #[test]
+    fn turning_renders_reduced_and_stopping_renders_full_once() {
+        let mut s = ViewerState::new(InputOptions::default(), RenderParams::default());
+        s.rendered(1, 100.0);
+        assert_eq!(s.render_divisor(), 1, "not turning");
+        s.interacting = true;
+        s.drag(5.0, 0.0);
+        assert_eq!(s.render_divisor(), 2, "100 ms over a 33 ms budget: half the side");
+        s.rendered(2, 26.0);
+        assert_eq!(s.full_frame_ms, Some(100.0), "reduced frames do not change the full frame's time");
+        s.settle();
+        assert!(!s.dirty, "still turning: nothing to redo");
+        s.interacting = false;
+        s.settle();
+        assert!(s.dirty && s.render_divisor() == 1, "released: render at full resolution");
+        s.rendered(1, 90.0);
+        s.settle();
+        assert!(!s.dirty, "once");
+        s.lod = false;
+        s.interacting = true;
+        assert_eq!(s.render_divisor(), 1, "--lod off");
     }
 
     #[test]
