@@ -607,3 +607,22 @@ fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
     h.step();
     assert_eq!(h.state().read_frame().unwrap().width, side, "--lod off");
 }
+
+#[test]
+fn the_window_shows_the_new_image_after_the_surface_switch() {
+    // The switch makes the renderer's targets again at the same size: the
+    // window must show the new texture, not keep the old one.
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness(dir.path()) else { return };
+    let r = h.state().image_rect.unwrap();
+    let crop = |shot: &image::RgbaImage| -> Vec<u8> {
+        let (x, y) = (r.min.x as u32, r.min.y as u32);
+        image::imageops::crop_imm(shot, x, y, r.width() as u32, r.height() as u32).to_image().into_raw()
+    };
+    let smooth = crop(&h.render().unwrap());
+    h.get_by_role_and_label(Role::RadioButton, "voxel").click();
+    h.step();
+    h.step();
+    let voxel = crop(&h.render().unwrap());
+    assert!(smooth != voxel, "the window still shows the smooth surfaces");
+}
