@@ -28,7 +28,10 @@ pub fn run(args: &ViewerArgs, frames: u32) -> Result<()> {
     // The image follows the panel: a square of its shorter side.
     params.height = None;
     let mut state = ViewerState::new(args.input.options(), params);
-    state.spin_frames = frames;
+    state.lod = args.lod == crate::cli::OnOff::On;
+    state.frame_budget_ms = args.frame_budget_ms;
+    state.spin_frames = frames + app::SPIN_WARMUP * (frames > 0) as u32;
+    state.spin_total = frames;
     state.fit_on_load = args.view.frame == crate::figures::FrameMode::Objects;
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("surfcast"),
