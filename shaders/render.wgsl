@@ -359,10 +359,10 @@ fn refine(c: vec4<f32>, b: vec4<f32>) -> f32 {
     return false_position(c, b.x, b.y, b.z, b.w);
 }
 
-// Whether cell c has corners on both sides of some layer's surface, from
-// the mark in the lowest bit of its lowest corner's value (see
-// surface::SurfaceField::mark_cells); cells on the volume's low faces are
-// looked at in full.
+// Whether cell c has corners on both sides of the surface of a layer, from
+// the mark in the lowest bit of its lowest corner's value in that layer
+// (see surface::SurfaceField::mark_cells); cells on the volume's low faces
+// are looked at in full.
 fn cell_may_hold_surface(c: vec3<i32>, layer: u32) -> bool {
     let lowest = c - vec3<i32>(1);
     if any(lowest < vec3<i32>(0)) {
@@ -561,7 +561,6 @@ struct March {
     entered: i32,
 }
 
-var<private> m: March;
 
 // The part of the ray the cuts keep (as cuts::kept_interval).
 struct Kept {
@@ -615,7 +614,7 @@ fn kept_interval() -> Kept {
 
 // The ray's entry into the volume, the cuts and (with skipping) the visible
 // objects' box (as trace::March::start); false if it meets none of them.
-fn start_march() -> bool {
+fn start_march(m: ptr<function, March>) -> bool {
     // The grid: voxels, or cells between voxel centres (shifted by half a
     // voxel, one more per axis).
     var n = u.dims.xyz;
@@ -675,21 +674,21 @@ fn start_march() -> bool {
     if cap_t == t {
         occupied = v >> vec3<u32>(u.blocks.x);
     }
-    m = March(n, v, t, axis, next_cross(v), t_end, t_cut_end, cap_t, cap_normal, occupied,
+    *m = March(n, v, t, axis, next_cross(v), t_end, t_cut_end, cap_t, cap_normal, occupied,
         u32(n.x + n.y + n.z) + 8u, 0u, 0u, -1);
     return true;
 }
 
 // The axis of the next plane the ray crosses (ties to the lower axis), as
 // a mask.
-fn next_axis_mask() -> vec3<bool> {
+fn next_axis_mask(m: ptr<function, March>) -> vec3<bool> {
     let ax = m.tmax.x <= m.tmax.y && m.tmax.x <= m.tmax.z;
     let ay = !ax && m.tmax.y <= m.tmax.z;
     return vec3<bool>(ax, ay, !ax && !ay);
 }
 
 // Moves on across the next plane (as trace::March::step).
-fn step_on(mask: vec3<bool>) {
+fn step_on(m: ptr<function, March>, mask: vec3<bool>) {
     m.t = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
     m.axis = select(select(2u, 1u, mask.y), 0u, mask.x);
     m.v = m.v + select(vec3<i32>(0), u.step.xyz, mask);
@@ -699,41 +698,27 @@ fn step_on(mask: vec3<bool>) {
     }
 }
 
-// What the probe found, kept for completing the hit (as trace's Crossing).
-struct Found {
-    label: u32,
-    layer: u32,
-    corners: Corners,
-    cubic: vec4<f32>,
-    bracket: vec4<f32>,
-}
-
-var<private> found: Found;
-
-// What one step of the march did.
-const STEPPED: u32 = 0u;
-const FOUND: u32 = 1u;
-const ENDED: u32 = 2u;
-
-// One step of the march to the next surface (as the loop of
-// trace::March::next_surface): a jump over empty space, a probe that finds
-// where the ray enters a visible object from anything else (voxel mode)
-// or crosses into a layer of the field (smooth mode; a cut face inside an
-// object is one too), or a step on to the next voxel or cell.
-fn march_step() -> u32 {
+// Marches on to the next surface (as trace::March::next_surface): where the
+// ray enters a visible object from anything else (voxel mode), or crosses
+// into a layer of the field (smooth mode); a cut face inside an object is
+// one too. The probes only detect; the hit is completed after the march.
+fn next_surface(m: ptr<function, March>) -> Hit {
     let smooth_surface = smooth_mode();
     let skip = u.image.z != 0u;
     let shift = u.blocks.x;
     // One layer unless compositing.
     let layers = select(1u, u.composite.y, COMPOSITE);
-    var hit_found = false;
-    {
-        if m.steps_left == 0u {
-            return ENDED;
-        }
+    // What the probe found, kept for after the march.
+    var found = false;
+    var label = 0u;
+    var layer = 0u;
+    var corners = Corners(vec4<f32>(0.0), vec4<f32>(0.0));
+    var cubic = vec4<f32>(0.0);
+    var bracket = vec4<f32>(0.0);
+    while m.steps_left > 0u {
         m.steps_left -= 1u;
         if any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end {
-            return ENDED;
+            return miss();
         }
         if skip && (!COMPOSITE || m.entered < 0) {
             let block = m.v >> vec3<u32>(shift);
@@ -754,26 +739,26 @@ fn march_step() -> u32 {
                         m.prev_label = 0u;
                     }
                     m.tmax = next_cross(m.v);
-                    return STEPPED;
+                    continue;
                 }
             }
         }
-        let mask = next_axis_mask();
+        let mask = next_axis_mask(m);
         let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
         // The probes (as trace::probe_voxel and trace::March::probe_cell).
         if smooth_surface {
-            {
+            // (A cut face may open the ray into an object's inside: its first
+            // cell is looked at in full. Compositing looks at the layers'
+            // marks one by one.)
+            if COMPOSITE || cell_may_hold_surface(m.v, 0u) || m.t == m.cap_t {
                 let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
                 var inside_after = 0u;
                 var best_s = FAR;
-                for (var k = 0u; k < 4u; k++) {
-                    if k >= layers {
-                        break;
-                    }
+                for (var k = 0u; k < layers; k++) {
                     // A layer whose surface cannot cross the cell leaves the
                     // ray as it was, except on a cut face, where the ray may
                     // start inside (as trace::March::probe_cell).
-                    if !cell_may_hold_surface(m.v, k) && m.t != m.cap_t {
+                    if COMPOSITE && !cell_may_hold_surface(m.v, k) && m.t != m.cap_t {
                         inside_after |= m.inside & (1u << k);
                         continue;
                     }
@@ -806,42 +791,42 @@ fn march_step() -> u32 {
                         if layers > 1u {
                             sk = refine(cb, br);
                         }
-                        if !hit_found || sk < best_s {
-                            hit_found = true;
+                        if !found || sk < best_s {
+                            found = true;
                             best_s = sk;
-                            found = Found(0u, k, q, cb, br);
+                            layer = k;
+                            corners = q;
+                            cubic = cb;
+                            bracket = br;
                         }
                     }
                 }
                 if COMPOSITE {
                     m.inside = inside_after;
                 }
-                if hit_found {
-                    return FOUND;
+                if found {
+                    break;
                 }
             }
         } else {
-            let label = textureLoad(label_texture, m.v, 0).r;
+            label = textureLoad(label_texture, m.v, 0).r;
             if visible(label) && (!COMPOSITE || label != m.prev_label) {
-                found.label = label;
-                return FOUND;
+                found = true;
+                break;
             }
             if COMPOSITE {
                 m.prev_label = label;
             }
         }
-        step_on(mask);
+        step_on(m, mask);
     }
-    return STEPPED;
-}
-
-// The hit the last step found, completed: refined, labelled and with its
-// normal in smooth mode (as trace::cell_hit), on a cut face a cap.
-fn complete_hit() -> Hit {
-    var hit = Hit(true, found.label, m.v, m.t, m.axis, vec3<f32>(0.0), false, 0u);
-    if smooth_mode() {
-        hit = cell_hit(m.v, m.t, found.corners, found.cubic, found.bracket);
-        hit.layer = found.layer;
+    if !found {
+        return miss();
+    }
+    var hit = Hit(true, label, m.v, m.t, m.axis, vec3<f32>(0.0), false, 0u);
+    if smooth_surface {
+        hit = cell_hit(m.v, m.t, corners, cubic, bracket);
+        hit.layer = layer;
     }
     if hit.t == m.cap_t {
         hit.cap = true;
@@ -850,24 +835,8 @@ fn complete_hit() -> Hit {
     return hit;
 }
 
-// Marches on to the next surface (as trace::March::next_surface). The
-// probes only detect; the hit is completed after the march, so that the
-// SIMD lanes of a group do that work together.
-fn next_surface() -> Hit {
-    loop {
-        let r = march_step();
-        if r == ENDED {
-            return miss();
-        }
-        if r == FOUND {
-            return complete_hit();
-        }
-    }
-    return miss();
-}
-
 // After a translucent surface: on past it (as trace::March::pass).
-fn pass_surface(hit: Hit) {
+fn pass_surface(m: ptr<function, March>, hit: Hit) {
     if smooth_mode() {
         // The same cell again, from the hit on.
         m.t = hit.t;
@@ -876,7 +845,7 @@ fn pass_surface(hit: Hit) {
     } else {
         // On to the next voxel, out of the hit one.
         m.prev_label = hit.label;
-        step_on(next_axis_mask());
+        step_on(m, next_axis_mask(m));
     }
 }
 
@@ -967,37 +936,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var color = vec3<f32>(0.0);
     var alpha = 0.0;
     var first = 0u;
-    if start_march() {
-        if !COMPOSITE {
-            let hit = next_surface();
-            if hit.found {
+    var m: March;
+    if start_march(&m) {
+        loop {
+            let hit = next_surface(&m);
+            if !hit.found {
+                break;
+            }
+            if first == 0u {
                 first = hit.label;
-                color = shade(hit);
-                alpha = 1.0;
             }
-        } else {
-            // One loop of steps, a surface now and then, rather than a
-            // march per surface: lanes that pass a surface go on without
-            // waiting for the others to find theirs.
-            loop {
-                let r = march_step();
-                if r == ENDED {
-                    break;
-                }
-                if r == FOUND {
-                    let hit = complete_hit();
-                    if first == 0u {
-                        first = hit.label;
-                    }
-                    let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
-                    color = color + (1.0 - alpha) * opacity * shade(hit);
-                    alpha = alpha + (1.0 - alpha) * opacity;
-                    if opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
-                        break;
-                    }
-                    pass_surface(hit);
-                }
+            let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
+            color = color + (1.0 - alpha) * opacity * shade(hit);
+            alpha = alpha + (1.0 - alpha) * opacity;
+            if !COMPOSITE || opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
+                break;
             }
+            pass_surface(&m, hit);
         }
     }
     let px = vec2<i32>(pixel);

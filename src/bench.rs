@@ -85,7 +85,7 @@ struct ModeTimes {
     plain: Option<Summary>,
     cpu: Summary,
     /// With `--translucent` or `--with-crop`: GPU frames of the opaque,
-    /// translucent and cropped scene, timed frame by frame in turn.
+    /// translucent and cropped scene, timed in turn.
     see_inside: Option<SeeInside>,
     /// With `--also-size`: frames of both sides, timed in turn.
     bigger: Option<Bigger>,
@@ -98,8 +98,8 @@ struct Bigger {
     big: Summary,
 }
 
-/// Medians of frames timed in turn, so that the ratios compare like with
-/// like on a noisy machine.
+/// Medians of frames timed in turn (frame by frame, or block by block),
+/// so that the ratios compare like with like on a noisy machine.
 struct SeeInside {
     opaque: Summary,
     translucent: Option<Summary>,
@@ -392,16 +392,28 @@ fn time_see_inside(
         f()?;
         Ok(start.elapsed().as_secs_f64() * 1e3)
     };
-    for i in 0..args.frames {
-        let p = frame_params(args.size, i, args.frames);
-        opaque.push(timed(&mut || renderer.render(ctx, scene, &p, true))?);
-        if let Some(t) = translucent.as_deref_mut() {
+    // The cropped frames in turn with the uncut ones (one renderer, one
+    // pipeline). The translucent scene has its own renderer and pipeline,
+    // and lavapipe slows down badly when two pipelines alternate frame by
+    // frame: its frames come as a block between two blocks of opaque ones.
+    let opaque_block = |opaque: &mut Vec<f64>, cropped: &mut Vec<f64>, renderer: &mut GpuRenderer| -> Result<()> {
+        for i in 0..args.frames {
+            let p = frame_params(args.size, i, args.frames);
+            opaque.push(timed(&mut || renderer.render(ctx, scene, &p, true))?);
+            if let Some(cuts) = crop {
+                let pc = RenderParams { cuts, ..p };
+                cropped.push(timed(&mut || renderer.render(ctx, scene, &pc, true))?);
+            }
+        }
+        Ok(())
+    };
+    opaque_block(&mut opaque, &mut cropped, renderer)?;
+    if let Some(t) = translucent.as_deref_mut() {
+        for i in 0..args.frames {
+            let p = frame_params(args.size, i, args.frames);
             seen.push(timed(&mut || t.renderer.render(ctx, &t.scene, &p, true))?);
         }
-        if let Some(cuts) = crop {
-            let pc = RenderParams { cuts, ..p };
-            cropped.push(timed(&mut || renderer.render(ctx, scene, &pc, true))?);
-        }
+        opaque_block(&mut opaque, &mut cropped, renderer)?;
     }
     Ok(Some(SeeInside {
         opaque: summarize(opaque),

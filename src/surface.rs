@@ -461,10 +461,18 @@ impl SurfaceField {
     /// [`marked`]: SurfaceField::marked
     #[inline]
     pub fn marked_in(&self, dims: [usize; 3], c: [usize; 3], layer: usize) -> bool {
-        if c.contains(&0) {
-            return true;
-        }
         let n = dims[0] * dims[1] * dims[2];
+        if c.contains(&0) {
+            // Its corners below are outside (negative): the surface may
+            // cross it where a corner inside the volume is inside the layer.
+            let lo = c.map(|v| v.saturating_sub(1));
+            let hi = [0, 1, 2].map(|a| c[a].min(dims[a] - 1));
+            return (lo[2]..=hi[2]).any(|z| {
+                (lo[1]..=hi[1]).any(|y| {
+                    (lo[0]..=hi[0]).any(|x| self.values[layer * n + x + dims[0] * (y + dims[1] * z)].to_f32() > 0.0)
+                })
+            });
+        }
         let v = [0, 1, 2].map(|a| (c[a] - 1).min(dims[a] - 1));
         self.values[layer * n + v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
     }

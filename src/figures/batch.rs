@@ -187,6 +187,11 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
     let picture = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
     let mut session = Session::new(args.cpu, args.gpu, true)?;
     let n = entries.len();
+    // Done / total with an ETA on a terminal; the per-volume lines go above
+    // it there, and alone elsewhere.
+    let bar =
+        if args.quiet { indicatif::ProgressBar::hidden() } else { crate::progress_bars::bar(n as u64, "rendering") };
+    let say = |line: String| if bar.is_hidden() { eprintln!("{line}") } else { bar.println(line) };
     let started = Instant::now();
     let (mut done, mut skipped, mut failed) = (0usize, 0usize, 0usize);
     let out_dir = args.out_dir.clone();
@@ -232,30 +237,31 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
                 Status::Ok => {
                     done += 1;
                     if !args.quiet {
-                        eprintln!(
+                        say(format!(
                             "[{}/{n}] ok {} -> {} ({seconds:.2} s)",
                             k + 1,
                             entry.input.display(),
                             outputs[0].display()
-                        );
+                        ));
                     }
                 }
                 Status::Skipped => {
                     skipped += 1;
                     if !args.quiet {
-                        eprintln!(
+                        say(format!(
                             "[{}/{n}] skipped {} ({} exists)",
                             k + 1,
                             entry.input.display(),
                             outputs[0].display()
-                        );
+                        ));
                     }
                 }
                 Status::Failed(err) => {
                     failed += 1;
-                    eprintln!("[{}/{n}] FAILED {} (list line {}): {err}", k + 1, entry.input.display(), entry.line);
+                    say(format!("[{}/{n}] FAILED {} (list line {}): {err}", k + 1, entry.input.display(), entry.line));
                 }
             }
+            bar.inc(1);
             if let Some(f) = &mut report {
                 let line = report_line(&entry.input, &outputs, &status, seconds) + "\n";
                 // One write per line, so shards appending to one file do not
@@ -265,6 +271,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
         }
         Ok(())
     })?;
+    bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
         "batch: {done} rendered, {skipped} skipped, {failed} failed in {secs:.1} s ({:.1} images/minute) on {}",
