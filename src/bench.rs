@@ -408,7 +408,7 @@ fn time_see_inside(
         Ok(())
     };
     opaque_block(&mut opaque, &mut cropped, renderer)?;
-    if let Some(t) = translucent.as_deref_mut() {
+    if let Some(t) = translucent {
         for i in 0..args.frames {
             let p = frame_params(args.size, i, args.frames);
             seen.push(timed(&mut || t.renderer.render(ctx, &t.scene, &p, true))?);
