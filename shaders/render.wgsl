@@ -1,16 +1,19 @@
 // Surface rendering of a label volume: one invocation per pixel.
 //
 // The same algorithm as src/trace.rs, operation for operation: box
-// intersection, exact traversal (Amanatides and Woo) to the first visible
-// surface, with exact jumps over empty blocks, then Phong with a headlight
-// and depth shading. Crossing times are always computed as
+// intersection, the cuts' interval (src/cuts.rs), exact traversal
+// (Amanatides and Woo) from surface to surface with exact jumps over empty
+// blocks, Phong with a headlight and depth shading of each, composited
+// front to back by opacity. Crossing times are always computed as
 // (k - o) * inv_dir so that jumps land where the plain traversal would.
 // One march serves both surface modes: it walks voxels and probes each for
-// a visible label (voxel mode), or walks the trilinear cells between voxel
-// centres and probes each for the field's zero crossing (smooth mode; see
-// src/surface.rs, whose Cell, crossing_bracket and refine are mirrored
+// a visible label other than the one it comes from (voxel mode), or walks
+// the trilinear cells between voxel centres and probes each for a zero
+// crossing into a layer of the field (smooth mode; see src/surface.rs,
+// whose Cell, crossing_bracket, reentry_bracket and refine are mirrored
 // here). The probe only detects; the hit is completed once, after the
-// march, so that the SIMD lanes of a group do that work together.
+// march, so that the SIMD lanes of a group do that work together. Where
+// the ray enters through a cut face inside an object, the hit is a cap.
 
 struct Uniforms {
     origin: vec4<f32>,

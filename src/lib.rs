@@ -3,10 +3,13 @@
 //! The pipeline: [`io`] reads a volume into a [`volume::Volume`]; [`labels`]
 //! makes a label map; [`normals`] estimates surface normals once per volume;
 //! [`occupancy`] records which blocks hold which labels; [`surface`] makes
-//! the field of the smooth surfaces; a [`scene::Scene`] holds all of it. [`view`] turns [`view::RenderParams`] into ray geometry,
-//! which the GPU renderer ([`gpu`], `shaders/render.wgsl`) and the CPU
-//! reference ([`cpu_render`], [`trace`]) both draw into a [`frame::Frame`].
-//! [`cli`], [`commands`], [`bench`] and [`viewer`] are the front ends.
+//! the field of the smooth surfaces; a [`scene::Scene`] holds all of it.
+//! [`view`] turns [`view::RenderParams`] (with the [`cuts`]) into ray
+//! geometry, which the GPU renderer ([`gpu`], `shaders/render.wgsl`) and
+//! the CPU reference ([`cpu_render`], [`trace`]) both draw into a
+//! [`frame::Frame`], compositing translucent objects.
+//! [`cli`], [`commands`], [`bench`], [`figures`] (framing, views,
+//! montages, turntables, batch) and [`viewer`] are the front ends.
 //! Long work reports through [`progress::Progress`]; the command line's
 //! bars on stderr are [`progress_bars`].
 

@@ -1,10 +1,14 @@
 //! The per-pixel algorithm on the CPU, step for step what `shaders/render.wgsl`
-//! does: box intersection, exact voxel traversal (Amanatides and Woo) to the
-//! first visible surface, optionally skipping empty blocks, then Phong with
-//! a headlight and depth shading. One march serves both surface modes: it
-//! walks voxels and probes each for a visible label (voxel mode), or walks
-//! the trilinear cells between voxel centres and probes each for the
-//! field's zero crossing (smooth mode, see `surface`).
+//! does: box intersection, the cuts' interval (see `cuts`), exact voxel
+//! traversal (Amanatides and Woo) from surface to surface, optionally
+//! skipping empty blocks, Phong with a headlight and depth shading of each,
+//! composited front to back by opacity ([`render_ray`]). One march
+//! ([`March`]) serves both surface modes: it walks voxels and probes each
+//! for a visible label other than the one it comes from (voxel mode), or
+//! walks the trilinear cells between voxel centres and probes each for a
+//! zero crossing into a layer of the field (smooth mode, see `surface`).
+//! Where the ray enters through a cut face inside an object, the hit is a
+//! cap, lit with the plane's normal.
 //!
 //! Skipping is exact: the traversal processes plane crossings in the order
 //! (t, axis), and a jump over an empty block lands in precisely the voxel the
