@@ -313,3 +313,43 @@ fn objects_cut_by_the_volume_faces_are_closed_alike_with_skipping() {
         }
     }
 }
+
+#[test]
+fn four_translucent_balls_in_a_row_add_up_by_the_over_rule() {
+    // More translucent objects than smooth mode has layers for: the last
+    // two share one, and, apart, each still counts.
+    let centres = [10.0f32, 26.0, 42.0, 58.0];
+    let lv = phantom([24, 24, 70], [1.0; 3], |x, y, z| {
+        let r = |zc: f32| ((x - 12.0).powi(2) + (y - 12.0).powi(2) + (z - zc).powi(2)).sqrt();
+        centres.iter().position(|&zc| r(zc) < 6.0).map_or(0, |k| k as u16 + 1)
+    });
+    let p = RenderParams { size: Some(60), ..Default::default() };
+    let c = p.size.unwrap() / 2;
+    for m in MODES {
+        let mut scene = scene_in(lv.clone(), m);
+        // Each ball's own shade at the centre pixel, alone and opaque.
+        let mut alone = Vec::new();
+        for k in 1..=4u16 {
+            scene.objects.show_only(&[k]);
+            scene.objects_changed();
+            alone.push(both(&scene, &p).into_iter().map(|(_, f)| pixel(&f, c, c)).collect::<Vec<_>>());
+        }
+        scene.objects.set_all_visible(true);
+        for k in 1..=4u16 {
+            scene.objects.objects[k as usize].opacity = 0.5;
+        }
+        scene.objects_changed();
+        for (i, (who, f)) in both(&scene, &p).into_iter().enumerate() {
+            let got = pixel(&f, c, c);
+            for ch in 0..3 {
+                let expected: f32 = (0..4).map(|k| 0.5f32.powi(k as i32 + 1) * alone[k][i][ch] as f32).sum();
+                assert!(
+                    (got[ch] as f32 - expected).abs() <= 2.0,
+                    "{m} {who}: channel {ch} is {}, the over rule gives {expected:.1}",
+                    got[ch]
+                );
+            }
+            assert_eq!(got[3], (255.0f32 * (1.0 - 0.5f32.powi(4))).round() as u8, "{m} {who}: coverage");
+        }
+    }
+}
