@@ -34,7 +34,7 @@ struct Uniforms {
     box_hi: vec4<i32>,
     // width, height, skip (1/0), max steps
     image: vec4<u32>,
-    // block shift, block grid size x, y, start of this frame's octant plane
+    // block shift, block grid size x, y, 0 (this frame's octant alone is bound)
     blocks: vec4<u32>,
     // dispatched pixels: x0, y0, x1, y1 (exclusive)
     region: vec4<u32>,

@@ -112,9 +112,20 @@ struct TranslucentScene {
     renderer: GpuRenderer,
 }
 
+/// Peak resident memory of this process in MiB (Linux: `VmHWM`), if known.
+pub fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
 pub fn run(args: &BenchArgs) -> Result<()> {
+    let started = Instant::now();
+    let mut first_image_ms: Option<f64> = None;
     let mut opts = args.input.options();
     opts.upsample = args.upsample.max(1);
+    opts.tile_z = args.tile_z.max(1);
     let mut sw = Stopwatch::start();
     let input = load_input(&opts)?;
     let read_ms = sw.lap().as_secs_f64() * 1e3;
@@ -159,12 +170,23 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         Some(TranslucentScene { scene, renderer })
     };
     let mut times = Vec::new();
+    let mut skipped = Vec::new();
     for mode in [other, opts.surface.mode] {
         let mut sw = Stopwatch::start();
         scene.set_surface(SurfaceOptions { mode, ..opts.surface });
-        renderer.update_objects(&ctx, &scene)?;
+        // A mode past the GPU's limits (the smooth field of a whole-body
+        // volume) is reported, and the other still timed.
+        if let Err(e) = renderer.update_objects(&ctx, &scene) {
+            eprintln!("{mode}: not timed: {e:#}");
+            skipped.push(mode);
+            continue;
+        }
         ctx.wait()?;
         let prepare_ms = sw.lap().as_secs_f64() * 1e3;
+        if first_image_ms.is_none() {
+            renderer.render(&ctx, &scene, &frame_params(args.size, 0, 36), true)?;
+            first_image_ms = Some(started.elapsed().as_secs_f64() * 1e3);
+        }
         if let Some(t) = &mut translucent {
             t.scene.set_surface(SurfaceOptions { mode, ..opts.surface });
             t.renderer.update_objects(&ctx, &t.scene)?;
@@ -208,10 +230,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             eprintln!("{:>28}: {:8.2}", format!("{} / {}", b.side, args.size), b.big.median / b.base.median);
         }
     }
-    let of = |m: SurfaceMode| times.iter().find(|t| t.mode == m).expect("both modes were timed");
-    let (voxel, smooth) = (of(SurfaceMode::Voxel), of(SurfaceMode::Smooth));
-    let ratio = smooth.gpu.median / voxel.gpu.median;
-    eprintln!("{:>28}: {ratio:8.2}", "smooth / voxel GPU frame");
+    let of = |m: SurfaceMode| times.iter().find(|t| t.mode == m);
+    let ratio = match (of(SurfaceMode::Voxel), of(SurfaceMode::Smooth)) {
+        (Some(voxel), Some(smooth)) => Some(smooth.gpu.median / voxel.gpu.median),
+        _ => None,
+    };
+    if let Some(ratio) = ratio {
+        eprintln!("{:>28}: {ratio:8.2}", "smooth / voxel GPU frame");
+    }
+    let first_image_ms = first_image_ms.unwrap_or(f64::NAN);
+    let peak_rss_mb = peak_rss_mb().unwrap_or(f64::NAN);
+    eprintln!("{:>28}: {first_image_ms:8.1} ms", "first image (from start)");
+    eprintln!("{:>28}: {peak_rss_mb:8.1} MiB", "peak resident memory");
     // The floor of both modes' frames together.
     let floor_all = summarize(floor_frames(&times));
     eprintln!("{:>28}: median {:8.2} ms", "floor, both modes", floor_all.median);
@@ -223,7 +253,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
     }
     if args.json {
-        let main = of(opts.surface.mode);
+        let Some(main) = of(opts.surface.mode).or(times.first()) else {
+            anyhow::bail!("no surface mode could be timed on this GPU");
+        };
         let mut json = format!(
             "{{\"surface\":\"{}\",\"read_ms\":{read_ms:.3},\"normals_ms\":{normals_ms:.3},\"skip_structure_ms\":{skip_ms:.3},\"upload_ms\":{upload_ms:.3},\"gpu_frame_ms\":{:.3},\"gpu_frame_min_ms\":{:.3},\"gpu_frame_max_ms\":{:.3},\"gpu_frame_readback_ms\":{:.3},\"cpu_frame_ms\":{:.3},\"texture_bytes\":{texture_bytes}",
             main.mode, main.gpu.median, main.gpu.min, main.gpu.max, main.gpu_rb.median, main.cpu.median
@@ -272,12 +304,24 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 }
             }
         }
-        json += &format!(",\"floor_ms\":{:.3}", floor_all.median);
+        let number = |v: f64| if v.is_finite() { format!("{v:.1}") } else { "null".into() };
+        json += &format!(
+            ",\"floor_ms\":{:.3},\"first_image_ms\":{},\"peak_rss_mb\":{}",
+            floor_all.median,
+            number(first_image_ms),
+            number(peak_rss_mb)
+        );
+        if let Some(ratio) = ratio {
+            json += &format!(",\"smooth_over_voxel\":{ratio:.3}");
+        }
+        for m in &skipped {
+            json += &format!(",\"{m}_skipped\":true");
+        }
         if let Some(side) = args.also_size {
             json += &format!(",\"also_size\":{side}");
         }
         json += &format!(
-            ",\"smooth_over_voxel\":{ratio:.3},\"size\":{},\"frames\":{},\"dims\":[{},{},{}]}}",
+            ",\"size\":{},\"frames\":{},\"dims\":[{},{},{}]}}",
             args.size, args.frames, dims.nx, dims.ny, dims.nz
         );
         println!("{json}");

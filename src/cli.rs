@@ -156,6 +156,7 @@ impl InputArgs {
             ignore_spacing: self.ignore_spacing,
             limits: ReadLimits { max_voxel_bytes: self.max_memory.saturating_mul(1 << 20) },
             upsample: 1,
+            tile_z: 1,
             surface: SurfaceOptions { mode: self.surface, smooth_mm: self.smooth },
         }
     }
@@ -366,6 +367,9 @@ pub struct BenchArgs {
     /// Upsample the volume by this factor on every axis first.
     #[arg(long, default_value_t = 1)]
     pub upsample: usize,
+    /// Then stack this many copies along z (a whole-body-sized volume from the shipped head: --upsample 2 --tile-z 4 is 512 x 512 x 864 from the cranium).
+    #[arg(long, default_value_t = 1)]
+    pub tile_z: usize,
     /// Also time the plain traversal, without empty-space skipping.
     #[arg(long)]
     pub no_skip_too: bool,

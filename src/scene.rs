@@ -39,6 +39,8 @@ pub struct InputOptions {
     pub limits: ReadLimits,
     /// Nearest-neighbour upsampling factor (benchmarks).
     pub upsample: usize,
+    /// Copies stacked along z after upsampling (benchmarks).
+    pub tile_z: usize,
     /// Voxel or smooth surfaces.
     pub surface: SurfaceOptions,
 }
@@ -79,6 +81,9 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     if opts.upsample > 1 {
         vol = vol.upsample(opts.upsample);
     }
+    if opts.tile_z > 1 {
+        vol = vol.tile_z(opts.tile_z);
+    }
     let file_labels = std::mem::take(&mut vol.meta.label_table);
     let (labels, mut intensity) = match &opts.threshold {
         Some(t) => {
@@ -96,6 +101,9 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         let mut s = read_volume_with_progress(path, &opts.limits, progress)?;
         if opts.upsample > 1 {
             s = s.upsample(opts.upsample);
+        }
+        if opts.tile_z > 1 {
+            s = s.tile_z(opts.tile_z);
         }
         if s.dims != labels.dims {
             bail!(

@@ -213,4 +213,16 @@ impl Volume {
         )
         .with_meta(self.meta.clone())
     }
+
+    /// `copies` copies of the volume stacked along z (benchmarks: a
+    /// whole-body-sized volume from a head).
+    pub fn tile_z(&self, copies: usize) -> Volume {
+        if copies <= 1 {
+            return self.clone();
+        }
+        let d = self.dims;
+        let out = Dims::new(d.nx, d.ny, d.nz * copies);
+        let slab = d.len();
+        Volume::new(out, self.spacing, self.samples.gather(out.len(), |i| i % slab)).with_meta(self.meta.clone())
+    }
 }

@@ -83,7 +83,8 @@ impl Uniforms {
                 BLOCK_SHIFT,
                 bd[0] as u32,
                 bd[1] as u32,
-                crate::occupancy::octant(g.step) * (bd[0] * bd[1] * bd[2]) as u32,
+                // This frame's octant is bound alone (see `octant_stride`).
+                0,
             ],
             region: region(g, scene, skip),
             surface: [smooth, outside, g.spacing.x, g.spacing.y],
@@ -145,7 +146,9 @@ struct SceneTextures {
     label: wgpu::TextureView,
     normal_texture: wgpu::Texture,
     normal: wgpu::TextureView,
+    /// The jump cubes of the 8 ray octants, `octant_stride` bytes apart.
     jump_cubes: wgpu::Buffer,
+    octant_stride: u64,
     objects: wgpu::Buffer,
     /// The smooth surface's field, two 16-bit floats a word (one word in
     /// voxel mode).
@@ -199,6 +202,37 @@ fn storage_buffer_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
         },
         count: None,
     }
+}
+
+/// A read-only storage buffer bound one window at a time, at an offset
+/// given per dispatch (the jump cubes: one ray octant's plane a frame).
+fn windowed_storage_buffer_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    let mut e = storage_buffer_entry(binding);
+    if let wgpu::BindingType::Buffer { has_dynamic_offset, .. } = &mut e.ty {
+        *has_dynamic_offset = true;
+    }
+    e
+}
+
+/// Bytes between the jump cubes of two ray octants in their buffer: room
+/// for either grid's blocks (cells: one block more), at the adapter's
+/// offset alignment. A frame binds one octant's window, so whole-body
+/// volumes stay under the storage-buffer binding limit.
+fn octant_stride(ctx: &GpuContext, occ: &crate::occupancy::Occupancy) -> u64 {
+    let align = ctx.device.limits().min_storage_buffer_offset_alignment.max(4) as u64;
+    let blocks = occ.cell_block_dims().iter().product::<usize>().max(occ.forward.len() / 8);
+    (blocks as u64).next_multiple_of(align)
+}
+
+/// Writes the jump cubes, one octant's plane at each stride.
+fn write_jump_cubes(ctx: &GpuContext, buffer: &wgpu::Buffer, occ: &crate::occupancy::Occupancy, stride: u64) {
+    let plane = occ.forward.len() / 8;
+    let mut bytes = vec![0u8; (8 * stride) as usize];
+    for o in 0..8 {
+        let at = o * stride as usize;
+        bytes[at..at + plane].copy_from_slice(&occ.forward[o * plane..(o + 1) * plane]);
+    }
+    ctx.queue.write_buffer(buffer, 0, &bytes);
 }
 
 fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
@@ -360,7 +394,7 @@ impl GpuRenderer {
                 },
                 texture_entry(1, S::Uint, D::D3),
                 texture_entry(2, S::Float { filterable: false }, D::D3),
-                storage_buffer_entry(3),
+                windowed_storage_buffer_entry(3),
                 storage_buffer_entry(4),
                 storage_entry(5, wgpu::TextureFormat::Rgba8Unorm),
                 storage_entry(6, wgpu::TextureFormat::R32Uint),
@@ -434,15 +468,14 @@ impl GpuRenderer {
         let normal_bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
         let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_bytes);
         let occ = &scene.occupancy;
-        // Room for the jump cubes of either grid (cells: one block more).
-        let most_blocks = 8 * occ.cell_block_dims().iter().product::<usize>();
+        let octant_stride = octant_stride(ctx, occ);
         let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("jump_cubes"),
-            size: most_blocks.max(occ.forward.len()).next_multiple_of(4) as u64,
+            size: 8 * octant_stride,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        write_padded(ctx, &jump_cubes, &occ.forward);
+        write_jump_cubes(ctx, &jump_cubes, occ, octant_stride);
         let packed = scene.packed_objects();
         let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("objects"),
@@ -459,6 +492,7 @@ impl GpuRenderer {
             normal: view(&normal_tex),
             normal_texture: normal_tex,
             jump_cubes,
+            octant_stride,
             objects,
             field,
             bytes,
@@ -494,7 +528,7 @@ impl GpuRenderer {
         Self::check_field_fits(ctx, scene)?;
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
         let occ = &scene.occupancy;
-        write_padded(ctx, &self.scene.jump_cubes, &occ.forward);
+        write_jump_cubes(ctx, &self.scene.jump_cubes, occ, self.scene.octant_stride);
         if scene.field.is_some() || self.normals_from_field {
             // The normals follow the field, or return to the voxel ones.
             self.update_normals(ctx, scene);
@@ -556,7 +590,14 @@ impl GpuRenderer {
                 wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&s.label) },
                 wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&s.normal) },
-                wgpu::BindGroupEntry { binding: 3, resource: s.jump_cubes.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &s.jump_cubes,
+                        offset: 0,
+                        size: std::num::NonZeroU64::new(s.octant_stride),
+                    }),
+                },
                 wgpu::BindGroupEntry { binding: 4, resource: s.objects.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
                 wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
@@ -646,7 +687,8 @@ impl GpuRenderer {
         });
         let pipeline = self.pipelines[pipeline_index(smooth, composite)].as_ref();
         pass.set_pipeline(pipeline.expect("the pipeline was just made"));
-        pass.set_bind_group(0, &t.bind_group, &[]);
+        let octant = crate::occupancy::octant(g.step) as u64;
+        pass.set_bind_group(0, &t.bind_group, &[(octant * self.scene.octant_stride) as u32]);
         let (w, h) = (r[2] - r[0], r[3] - r[1]);
         if w > 0 && h > 0 {
             pass.dispatch_workgroups(w.div_ceil(WORKGROUP), h.div_ceil(WORKGROUP), 1);
