@@ -936,10 +936,25 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Every surface the ray crosses, front to back, each adding its shaded
     // colour by the "over" rule, until an opaque one or until enough is
     // covered (as trace::render_ray).
+    let px = vec2<i32>(pixel);
+    var m: March;
+    if !COMPOSITE {
+        // Opaque: the first surface is the pixel.
+        if start_march(&m) {
+            let hit = next_surface(&m);
+            if hit.found {
+                textureStore(out_color, px, vec4<f32>(shade(hit), 1.0));
+                textureStore(out_ids, px, vec4<u32>(hit.label, 0u, 0u, 0u));
+                return;
+            }
+        }
+        textureStore(out_color, px, vec4<f32>(0.0));
+        textureStore(out_ids, px, vec4<u32>(0u));
+        return;
+    }
     var color = vec3<f32>(0.0);
     var alpha = 0.0;
     var first = 0u;
-    var m: March;
     if start_march(&m) {
         loop {
             let hit = next_surface(&m);
@@ -952,13 +967,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let opacity = bitcast<f32>(objects[2u * hit.label + 1u]);
             color = color + (1.0 - alpha) * opacity * shade(hit);
             alpha = alpha + (1.0 - alpha) * opacity;
-            if !COMPOSITE || opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
+            if opacity >= 1.0 || alpha >= OPAQUE_ENOUGH {
                 break;
             }
             pass_surface(&m, hit);
         }
     }
-    let px = vec2<i32>(pixel);
     textureStore(out_color, px, vec4<f32>(color, alpha));
     textureStore(out_ids, px, vec4<u32>(first, 0u, 0u, 0u));
 }
