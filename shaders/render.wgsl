@@ -214,6 +214,10 @@ fn smooth_mode() -> bool {
 // image is the same.
 override COMPOSITE: bool = false;
 
+// Compositing in smooth mode: the field's layers, a pipeline constant so
+// that the loop over them unrolls.
+override LAYERS: u32 = 1u;
+
 fn miss() -> Hit {
     return Hit(false, 0u, vec3<i32>(0), 0.0, 0u, vec3<f32>(0.0), false, 0u);
 }
@@ -710,7 +714,7 @@ fn next_surface(m: ptr<function, March>) -> Hit {
     let skip = u.image.z != 0u;
     let shift = u.blocks.x;
     // One layer unless compositing.
-    let layers = select(1u, u.composite.y, COMPOSITE);
+    let layers = select(1u, LAYERS, COMPOSITE);
     // What the probe found, kept for after the march.
     var found = false;
     var label = 0u;

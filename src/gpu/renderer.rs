@@ -117,10 +117,32 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
 /// How many image sizes keep their targets.
 const MAX_TARGETS: usize = 2;
 
-/// Where the pipeline of a surface mode, with or without compositing, is.
-fn pipeline_index(smooth: bool, composite: bool) -> usize {
-    smooth as usize + 2 * composite as usize
+/// What a pipeline is specialised for: the surface mode, and whether it
+/// composites, over how many layers of the smooth field (0: opaque).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct PipelineKey {
+    smooth: bool,
+    layers: usize,
 }
+
+impl PipelineKey {
+    fn of(scene: &Scene) -> Self {
+        let layers = match &scene.field {
+            _ if !scene.objects.any_translucent() => 0,
+            Some(f) => f.layers,
+            None => 1,
+        };
+        Self { smooth: scene.field.is_some(), layers }
+    }
+
+    /// Where its pipeline is kept.
+    fn index(self) -> usize {
+        self.smooth as usize + 2 * self.layers
+    }
+}
+
+/// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per mode.
+const PIPELINES: usize = 2 * (crate::surface::MAX_LAYERS + 1);
 
 /// Output textures and read-back buffers for one image size.
 struct Targets {
@@ -159,12 +181,12 @@ struct SceneTextures {
 pub struct GpuRenderer {
     module: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
-    /// One pipeline per surface mode and compositing (see
-    /// [`pipeline_index`]), made when first used: the shader's
-    /// `SMOOTH_SURFACE` constant leaves each only its probe, and `COMPOSITE`
+    /// One pipeline per [`PipelineKey`], made when first used: the shader's
+    /// `SMOOTH_SURFACE` constant leaves each only its probe, `COMPOSITE`
     /// keeps the work of going on past translucent surfaces out of the
-    /// opaque pipelines.
-    pipelines: [Option<wgpu::ComputePipeline>; 4],
+    /// opaque pipelines, and `LAYERS` unrolls the loop over the field's
+    /// layers.
+    pipelines: [Option<wgpu::ComputePipeline>; PIPELINES],
     layout: wgpu::BindGroupLayout,
     uniforms: wgpu::Buffer,
     scene: SceneTextures,
@@ -345,7 +367,7 @@ impl GpuRenderer {
         let smooth = scene.field.is_some();
         ctx.checked("uploading the volume", || {
             self.scene = Self::upload_scene(ctx, scene);
-            self.ensure_pipeline(ctx, smooth, scene.objects.any_translucent());
+            self.ensure_pipeline(ctx, PipelineKey::of(scene));
         })?;
         self.normals_from_field = smooth;
         Ok(())
@@ -418,7 +440,7 @@ impl GpuRenderer {
         let mut renderer = Self {
             module,
             pipeline_layout,
-            pipelines: [None, None, None, None],
+            pipelines: Default::default(),
             layout,
             uniforms,
             scene: textures,
@@ -426,28 +448,31 @@ impl GpuRenderer {
             next_serial: 0,
             normals_from_field: smooth,
         };
-        renderer.ensure_pipeline(ctx, smooth, scene.objects.any_translucent());
+        renderer.ensure_pipeline(ctx, PipelineKey::of(scene));
         renderer
     }
 
-    /// Makes the pipeline of a surface mode if it is not there yet.
-    /// The pipeline of a surface mode, with compositing or without (see
-    /// [`pipeline_index`]), made when first asked for.
-    fn ensure_pipeline(&mut self, ctx: &GpuContext, smooth: bool, composite: bool) {
-        let name = match (smooth, composite) {
-            (false, false) => "surfcast render (voxel)",
-            (true, false) => "surfcast render (smooth)",
-            (false, true) => "surfcast render (voxel, compositing)",
-            (true, true) => "surfcast render (smooth, compositing)",
-        };
-        self.pipelines[pipeline_index(smooth, composite)].get_or_insert_with(|| {
+    /// The pipeline of `key` (see [`PipelineKey`]), made when first asked
+    /// for: the shader's constants leave it only its mode's probe and, when
+    /// compositing, its number of layers, so that their loop unrolls.
+    fn ensure_pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) {
+        let name = format!(
+            "surfcast render ({}{})",
+            if key.smooth { "smooth" } else { "voxel" },
+            if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() }
+        );
+        self.pipelines[key.index()].get_or_insert_with(|| {
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(name),
+                label: Some(&name),
                 layout: Some(&self.pipeline_layout),
                 module: &self.module,
                 entry_point: Some("main"),
                 compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &[("SMOOTH_SURFACE", smooth as u32 as f64), ("COMPOSITE", composite as u32 as f64)],
+                    constants: &[
+                        ("SMOOTH_SURFACE", key.smooth as u32 as f64),
+                        ("COMPOSITE", (key.layers > 0) as u32 as f64),
+                        ("LAYERS", key.layers.max(1) as f64),
+                    ],
                     ..Default::default()
                 },
                 cache: None,
@@ -663,8 +688,8 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
-        let (smooth, composite) = (scene.field.is_some(), scene.objects.any_translucent());
-        self.ensure_pipeline(ctx, smooth, composite);
+        let key = PipelineKey::of(scene);
+        self.ensure_pipeline(ctx, key);
         let u = Uniforms::new(g, params, scene, skip);
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.first().expect("targets were just made");
@@ -685,7 +710,7 @@ impl GpuRenderer {
             label: Some("surfcast render"),
             timestamp_writes: None,
         });
-        let pipeline = self.pipelines[pipeline_index(smooth, composite)].as_ref();
+        let pipeline = self.pipelines[key.index()].as_ref();
         pass.set_pipeline(pipeline.expect("the pipeline was just made"));
         let octant = crate::occupancy::octant(g.step) as u64;
         pass.set_bind_group(0, &t.bind_group, &[(octant * self.scene.octant_stride) as u32]);
