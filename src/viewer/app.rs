@@ -187,7 +187,18 @@ impl ViewerApp {
             );
             let mut scene = Scene::with_normals(input, normals, spacing);
             scene.set_surface(self.state.input.surface);
-            let renderer = GpuRenderer::new(&gpu, &scene)?;
+            let renderer = match GpuRenderer::new(&gpu, &scene) {
+                // Smooth surfaces past the GPU's limits (a whole-body
+                // volume's field): voxel surfaces, which fit, and a line
+                // saying why.
+                Err(e) if scene.field.is_some() => {
+                    scene.set_surface(crate::surface::SurfaceOptions { mode: SurfaceMode::Voxel, ..scene.surface });
+                    self.state.input.surface.mode = SurfaceMode::Voxel;
+                    self.state.status = format!("showing voxel surfaces: {e:#}");
+                    GpuRenderer::new(&gpu, &scene)?
+                }
+                other => other?,
+            };
             let loaded_objects = scene.objects.clone();
             Ok(Ready { scene, loaded_objects, gpu, renderer, texture: None, other_normals: None, recomputing: None })
         }) {
