@@ -42,7 +42,8 @@ struct Uniforms {
     surface: vec4<f32>,
     // voxel size in mm (z)
     spacing_z: vec4<f32>,
-    // 0, layers of the field, voxels a layer, anything cut (1/0)
+    // 0, 0 (the layers are the pipeline constant LAYERS), voxels a layer,
+    // anything cut (1/0)
     composite: vec4<u32>,
     // the kept box of the cuts in the grid's coordinates (FAR: not cut)
     cut_lo: vec4<f32>,
@@ -236,11 +237,6 @@ fn field_bits_of(i: u32) -> u32 {
 
 fn field_of(i: u32) -> f32 {
     return unpack2x16float(field_bits_of(i)).x;
-}
-
-// The 16 bits of the field at voxel v (in the volume).
-fn field_bits(v: vec3<i32>) -> u32 {
-    return field_bits_of(voxel_index(v));
 }
 
 // The field of layer `layer` at voxel v, `outside` beyond the volume.

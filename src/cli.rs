@@ -312,6 +312,18 @@ pub fn picture_options(
     })
 }
 
+/// Which renderer draws: the GPU with a fallback to the CPU reference, the
+/// CPU alone, or the GPU alone.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct DeviceArgs {
+    /// Use the CPU reference renderer.
+    #[arg(long, conflicts_with = "gpu")]
+    pub cpu: bool,
+    /// Require the GPU (no fallback to the CPU renderer).
+    #[arg(long)]
+    pub gpu: bool,
+}
+
 #[derive(Args, Debug)]
 pub struct RenderArgs {
     #[command(flatten)]
@@ -328,12 +340,8 @@ pub struct RenderArgs {
     /// Also write a 16-bit PNG of the label under each pixel.
     #[arg(long, value_name = "IDS.png")]
     pub ids: Option<PathBuf>,
-    /// Use the CPU reference renderer.
-    #[arg(long, conflicts_with = "gpu")]
-    pub cpu: bool,
-    /// Require the GPU (no fallback to the CPU renderer).
-    #[arg(long)]
-    pub gpu: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Print nothing on success (errors still go to stderr).
     #[arg(short, long, conflicts_with = "verbose")]
     pub quiet: bool,
@@ -417,12 +425,8 @@ pub struct TurntableArgs {
     /// Output: OUT.gif (looping), or a directory of numbered PNGs (frame_0000.png, ...).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Use the CPU reference renderer.
-    #[arg(long, conflicts_with = "gpu")]
-    pub cpu: bool,
-    /// Require the GPU (no fallback to the CPU renderer).
-    #[arg(long)]
-    pub gpu: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Print nothing on success (errors still go to stderr).
     #[arg(short, long)]
     pub quiet: bool,
@@ -474,12 +478,8 @@ pub struct BatchArgs {
     /// Append one JSON line per volume to this file: input, outputs, status, seconds, error.
     #[arg(long, value_name = "FILE.jsonl")]
     pub report: Option<PathBuf>,
-    /// Use the CPU reference renderer.
-    #[arg(long, conflicts_with = "gpu")]
-    pub cpu: bool,
-    /// Require the GPU (no fallback to the CPU renderer).
-    #[arg(long)]
-    pub gpu: bool,
+    #[command(flatten)]
+    pub device: DeviceArgs,
     /// Print only failures and the summary.
     #[arg(short, long)]
     pub quiet: bool,

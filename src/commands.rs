@@ -78,7 +78,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     let scene = load_scene_with_progress(&opts, report, &Bars::new(!args.quiet))?;
     picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let mut sw = Stopwatch::start();
-    let mut session = Session::new(args.cpu, args.gpu, !args.quiet)?;
+    let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
     session.load(&scene)?;
     if session.is_gpu() {
         report("GPU set-up", sw.lap());

@@ -185,7 +185,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
         None => None,
     };
     let picture = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
-    let mut session = Session::new(args.cpu, args.gpu, true)?;
+    let mut session = Session::new(args.device.cpu, args.device.gpu, true)?;
     let n = entries.len();
     // Done / total with an ETA on a terminal; the per-volume lines go above
     // it there, and alone elsewhere.

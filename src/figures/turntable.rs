@@ -53,7 +53,7 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     let scene = load_scene(&opts, |_, _| {})?;
     let mut base = args.view.params()?;
     apply_frame(&scene, &mut base, args.view.frame);
-    let mut session = Session::new(args.cpu, args.gpu, !args.quiet)?;
+    let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
     session.load(&scene)?;
     let background = args.picture.background;
     let mut sink = match kind {

@@ -4,6 +4,7 @@
 //! texture (the renderer's formats) and traces nothing. What a frame costs
 //! above it is the traversal's; `surfcast bench` reports it as `floor_ms`.
 
+use super::renderer::{storage_entry, uniform_entry};
 use super::GpuContext;
 use crate::frame::Frame;
 use anyhow::{anyhow, Result};
@@ -28,19 +29,6 @@ pub struct FloorPass {
     targets: Option<FloorTargets>,
 }
 
-fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::StorageTexture {
-            access: wgpu::StorageTextureAccess::WriteOnly,
-            format,
-            view_dimension: wgpu::TextureViewDimension::D2,
-        },
-        count: None,
-    }
-}
-
 impl FloorPass {
     pub fn new(ctx: &GpuContext) -> Result<Self> {
         ctx.checked("creating the floor pass", || {
@@ -52,16 +40,7 @@ impl FloorPass {
             let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("floor bind group layout"),
                 entries: &[
-                    wgpu::BindGroupLayoutEntry {
-                        binding: 0,
-                        visibility: wgpu::ShaderStages::COMPUTE,
-                        ty: wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: false,
-                            min_binding_size: None,
-                        },
-                        count: None,
-                    },
+                    uniform_entry(0),
                     storage_entry(1, wgpu::TextureFormat::Rgba8Unorm),
                     storage_entry(2, wgpu::TextureFormat::R32Uint),
                 ],

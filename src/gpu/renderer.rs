@@ -51,9 +51,9 @@ impl Uniforms {
         // With nothing visible, an empty box makes every ray miss at once.
         let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
         let bd = scene.occupancy.grid_block_dims;
-        let (smooth, outside, layers) = match &scene.field {
-            Some(f) => (1.0, f.outside, f.layers as u32),
-            None => (0.0, 0.0, 1),
+        let (smooth, outside) = match &scene.field {
+            Some(f) => (1.0, f.outside),
+            None => (0.0, 0.0),
         };
         // The cuts in the grid's coordinates: cells are voxels shifted by
         // one half in smooth mode.
@@ -89,7 +89,7 @@ impl Uniforms {
             region: region(g, scene, skip),
             surface: [smooth, outside, g.spacing.x, g.spacing.y],
             spacing_z: [g.spacing.z, 0.0, 0.0, 0.0],
-            composite: [0, layers, voxels, !cuts.is_empty() as u32],
+            composite: [0, 0, voxels, !cuts.is_empty() as u32],
             cut_lo: v4(cuts.lo),
             cut_hi: v4(cuts.hi),
             planes,
@@ -257,7 +257,22 @@ fn write_jump_cubes(ctx: &GpuContext, buffer: &wgpu::Buffer, occ: &crate::occupa
     ctx.queue.write_buffer(buffer, 0, &bytes);
 }
 
-fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
+/// A uniform buffer binding of the compute stage.
+pub(super) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+/// A write-only 2D storage texture binding of the compute stage.
+pub(super) fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
@@ -337,15 +352,7 @@ impl GpuRenderer {
     /// Uploads the scene. Fails with a clear message when the volume is
     /// larger than the adapter's 3D texture limit.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
-        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
-        let dims = scene.dims();
-        if dims.iter().any(|&d| d > limit) {
-            bail!(
-                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
-                dims[0], dims[1], dims[2], ctx.adapter
-            );
-        }
-        Self::check_field_fits(ctx, scene)?;
+        Self::check_fits(ctx, scene)?;
         ctx.checked("creating the renderer", || Self::create(ctx, scene))
     }
 
@@ -353,15 +360,7 @@ impl GpuRenderer {
     /// pipelines: what `batch` does between volumes. Fails like
     /// [`GpuRenderer::new`] when the volume does not fit the adapter.
     pub fn replace_scene(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
-        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
-        let dims = scene.dims();
-        if dims.iter().any(|&d| d > limit) {
-            bail!(
-                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
-                dims[0], dims[1], dims[2], ctx.adapter
-            );
-        }
-        Self::check_field_fits(ctx, scene)?;
+        Self::check_fits(ctx, scene)?;
         // The bind group names the old textures: new targets with the new.
         self.targets.clear();
         let smooth = scene.field.is_some();
@@ -371,6 +370,20 @@ impl GpuRenderer {
         })?;
         self.normals_from_field = smooth;
         Ok(())
+    }
+
+    /// Fails when the volume is larger than the adapter's 3D texture limit
+    /// or its smooth field than a storage buffer binding may be.
+    fn check_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
+        let dims = scene.dims();
+        if dims.iter().any(|&d| d > limit) {
+            bail!(
+                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
+                dims[0], dims[1], dims[2], ctx.adapter
+            );
+        }
+        Self::check_field_fits(ctx, scene)
     }
 
     /// Fails when the smooth field is larger than a storage buffer binding
@@ -404,16 +417,7 @@ impl GpuRenderer {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("surfcast bind group layout"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
+                uniform_entry(0),
                 texture_entry(1, S::Uint, D::D3),
                 texture_entry(2, S::Float { filterable: false }, D::D3),
                 windowed_storage_buffer_entry(3),
