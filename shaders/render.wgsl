@@ -53,6 +53,9 @@ struct Uniforms {
     planes: array<vec4<f32>, 6>,
     plane_normals: array<vec4<f32>, 6>,
     n_planes: vec4<u32>,
+    // Words of the field per binding (0xffffffff: one holds it all), and
+    // how many bindings it takes.
+    field_parts: vec4<u32>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -69,6 +72,11 @@ struct Uniforms {
 // fastest (smooth mode; one word otherwise). A buffer, as buffer loads are
 // cheaper than 3D texture loads on software Vulkan.
 @group(0) @binding(7) var<storage, read> field_words: array<u32>;
+// A field over the storage-buffer binding limit (whole-body volumes) goes
+// on in these, `u.field_parts.x` words each.
+@group(0) @binding(8) var<storage, read> field_words_1: array<u32>;
+@group(0) @binding(9) var<storage, read> field_words_2: array<u32>;
+@group(0) @binding(10) var<storage, read> field_words_3: array<u32>;
 
 const FAR: f32 = 1e30;
 
@@ -232,7 +240,23 @@ fn voxel_index(v: vec3<i32>) -> u32 {
 
 // The 16 bits of the field at voxel index i.
 fn field_bits_of(i: u32) -> u32 {
-    return (field_words[i >> 1u] >> ((i & 1u) * 16u)) & 0xffffu;
+    return (field_word(i >> 1u) >> ((i & 1u) * 16u)) & 0xffffu;
+}
+
+// Word w of the field, in whichever binding holds it.
+fn field_word(w: u32) -> u32 {
+    let per = u.field_parts.x;
+    if w < per {
+        return field_words[w];
+    }
+    let part = w / per;
+    let r = w - part * per;
+    if part == 1u {
+        return field_words_1[r];
+    } else if part == 2u {
+        return field_words_2[r];
+    }
+    return field_words_3[r];
 }
 
 fn field_of(i: u32) -> f32 {
@@ -731,16 +755,19 @@ fn next_surface(m: ptr<function, March>) -> Hit {
                 if d == 0u {
                     m.occupied = block;
                 } else {
+                    // Jumped blocks hold no visible voxel (voxel mode), or
+                    // no surface (smooth mode): the ray is in the same
+                    // layers after them as before. Compositing in voxel
+                    // mode jumps the insides of objects too: the ray is in
+                    // the label it jumped from.
+                    if COMPOSITE && !smooth_surface {
+                        let jumped_from = textureLoad(label_texture, m.v, 0).r;
+                        m.prev_label = select(0u, jumped_from, visible(jumped_from));
+                    }
                     let e = cube_exit(m.v, shift, i32(d) - 1);
                     m.v = advance(m.v, e.t, e.axis, e.k);
                     m.t = e.t;
                     m.axis = e.axis;
-                    // Jumped blocks hold no visible voxel (voxel mode), or
-                    // no surface (smooth mode): the ray is in the same
-                    // layers after them as before.
-                    if COMPOSITE {
-                        m.prev_label = 0u;
-                    }
                     m.tmax = next_cross(m.v);
                     continue;
                 }

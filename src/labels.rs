@@ -4,6 +4,7 @@
 
 use crate::volume::{Dims, Samples, Volume};
 use anyhow::{bail, Result};
+use rayon::prelude::*;
 
 /// A label map in LPS+ order; `labels[dims.index(x, y, z)]`.
 #[derive(Clone, Debug)]
@@ -26,14 +27,14 @@ pub struct LabelStats {
 impl LabelVolume {
     pub fn new(dims: Dims, spacing: [f32; 3], labels: Vec<u16>) -> Self {
         assert_eq!(dims.len(), labels.len());
-        let max_label = labels.iter().copied().max().unwrap_or(0);
+        let max_label = labels.par_iter().copied().max().unwrap_or(0);
         Self { dims, spacing, labels, max_label }
     }
 
     /// Interprets a volume's samples as labels: integers in 0..=65535.
     pub fn from_volume(vol: &Volume) -> Result<Self> {
         let labels: Vec<u16> = match &vol.samples {
-            Samples::U8(v) => v.iter().map(|&x| x as u16).collect(),
+            Samples::U8(v) => v.par_iter().map(|&x| x as u16).collect(),
             Samples::U16(v) => v.clone(),
             Samples::I16(v) => {
                 if let Some(bad) = v.iter().find(|&&x| x < 0) {
@@ -83,26 +84,47 @@ impl LabelVolume {
     }
 
     /// Count and bounding box per label, indexed by label (0..=max_label).
+    /// In parallel over slices, a run of one label at a time along x.
     pub fn stats(&self) -> Vec<LabelStats> {
         let d = self.dims;
         let empty = LabelStats { count: 0, min: [u32::MAX; 3], max: [0; 3] };
-        let mut stats = vec![empty; self.max_label as usize + 1];
-        let mut i = 0;
-        for z in 0..d.nz as u32 {
-            for y in 0..d.ny as u32 {
-                for x in 0..d.nx as u32 {
-                    let s = &mut stats[self.labels[i] as usize];
-                    i += 1;
-                    s.count += 1;
-                    let p = [x, y, z];
-                    for a in 0..3 {
-                        s.min[a] = s.min[a].min(p[a]);
-                        s.max[a] = s.max[a].max(p[a]);
-                    }
+        let n = self.max_label as usize + 1;
+        let plane = (d.nx * d.ny).max(1);
+        let merge = |mut a: Vec<LabelStats>, b: Vec<LabelStats>| {
+            for (s, t) in a.iter_mut().zip(b) {
+                s.count += t.count;
+                for k in 0..3 {
+                    s.min[k] = s.min[k].min(t.min[k]);
+                    s.max[k] = s.max[k].max(t.max[k]);
                 }
             }
-        }
-        stats
+            a
+        };
+        self.labels
+            .par_chunks(plane)
+            .enumerate()
+            .fold(
+                || vec![empty; n],
+                |mut stats, (z, slice)| {
+                    for (y, row) in slice.chunks(d.nx.max(1)).enumerate() {
+                        let mut x0 = 0;
+                        while x0 < row.len() {
+                            let l = row[x0];
+                            let x1 = x0 + row[x0..].iter().position(|&m| m != l).unwrap_or(row.len() - x0);
+                            let s = &mut stats[l as usize];
+                            s.count += (x1 - x0) as u64;
+                            let (lo, hi) = ([x0 as u32, y as u32, z as u32], [x1 as u32 - 1, y as u32, z as u32]);
+                            for k in 0..3 {
+                                s.min[k] = s.min[k].min(lo[k]);
+                                s.max[k] = s.max[k].max(hi[k]);
+                            }
+                            x0 = x1;
+                        }
+                    }
+                    stats
+                },
+            )
+            .reduce(|| vec![empty; n], merge)
     }
 }
 

@@ -16,6 +16,12 @@
 //! surface when one of its cells has a visible corner, which the smooth
 //! field marks: [`Occupancy::update_cells`] builds the jump cubes over those
 //! blocks of cells instead.
+//!
+//! Compositing in voxel mode goes on past translucent surfaces, through
+//! the objects' insides: [`Occupancy::update_through_objects`] lets rays
+//! jump blocks where no drawn object meets another label. Such a cube
+//! holds one label throughout (a box is 6-connected), so the ray leaves it
+//! in the label it entered with.
 
 use crate::labels::{LabelStats, LabelVolume};
 use crate::surface::SurfaceMode;
@@ -32,6 +38,14 @@ pub struct Occupancy {
     /// Labels held by each block: `block_labels[block_start[b]..block_start[b + 1]]`.
     block_start: Vec<u32>,
     block_labels: Vec<u16>,
+    /// Per entry of `block_labels`: whether that label has a voxel in the
+    /// block with a 6-neighbour of another label (outside the volume counts
+    /// as background). Made when compositing first needs it.
+    border_labels: Option<Vec<bool>>,
+    /// The jump cubes pass through the insides of objects (compositing,
+    /// voxel mode): after a jump the ray is in the label of the voxel it
+    /// jumped from, if drawn, rather than in empty space.
+    pub through_objects: bool,
     /// Per label, its bounding box (inclusive), if present.
     label_boxes: Vec<Option<([i32; 3], [i32; 3])>>,
     /// The grid the jump cubes are built over: voxels, or trilinear cells.
@@ -52,7 +66,9 @@ fn blocks(n: usize, shift: u32) -> usize {
 }
 
 impl Occupancy {
-    pub fn build(lv: &LabelVolume, stats: &[LabelStats], visible: &[bool]) -> Self {
+    /// The labels of each block; no jump cubes yet (see [`Occupancy::update`]
+    /// and the other `update_` functions).
+    pub fn build(lv: &LabelVolume, stats: &[LabelStats]) -> Self {
         let d = lv.dims;
         let b = 1usize << BLOCK_SHIFT;
         let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
@@ -97,18 +113,18 @@ impl Occupancy {
         block_start.push(total);
         let label_boxes =
             stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
-        let mut occ = Self {
+        Self {
             block_dims,
             block_start,
             block_labels,
+            border_labels: None,
+            through_objects: false,
             label_boxes,
             surface: SurfaceMode::Voxel,
             grid_block_dims: block_dims,
             forward: Vec::new(),
             visible_box: None,
-        };
-        occ.update(visible);
-        occ
+        }
     }
 
     /// Blocks per axis of the trilinear cell grid (one cell more per axis
@@ -130,27 +146,77 @@ impl Occupancy {
             })
             .collect();
         self.set_jump_cubes(&holds_visible, self.block_dims, SurfaceMode::Voxel, visible);
+        self.through_objects = false;
+    }
+
+    /// Voxel mode with compositing: jump cubes over the blocks where no
+    /// drawn (`visible`) object meets another label, so rays pass the
+    /// insides of translucent objects too.
+    pub fn update_through_objects(&mut self, lv: &LabelVolume, visible: &[bool]) {
+        if self.border_labels.is_none() {
+            self.border_labels = Some(self.border_flags(lv));
+        }
+        let borders = self.border_labels.as_deref().unwrap_or_default();
+        let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
+        let n_blocks = self.block_dims.iter().product::<usize>();
+        let holds: Vec<bool> = (0..n_blocks)
+            .into_par_iter()
+            .map(|b| {
+                let range = self.block_start[b] as usize..self.block_start[b + 1] as usize;
+                self.block_labels[range.clone()].iter().zip(&borders[range]).any(|(&l, &border)| border && is_vis(l))
+            })
+            .collect();
+        self.set_jump_cubes(&holds, self.block_dims, SurfaceMode::Voxel, visible);
+        self.through_objects = true;
+    }
+
+    /// [`Occupancy::border_labels`], block row by block row (the order of
+    /// `block_labels`).
+    fn border_flags(&self, lv: &LabelVolume) -> Vec<bool> {
+        let d = lv.dims;
+        let b = 1usize << BLOCK_SHIFT;
+        let [bx, by, bz] = self.block_dims;
+        let rows: Vec<Vec<bool>> = (0..by * bz)
+            .into_par_iter()
+            .map(|row| {
+                let (y0, z0) = ((row % by) * b, (row / by) * b);
+                let (y1, z1) = ((y0 + b).min(d.ny), (z0 + b).min(d.nz));
+                let first = self.block_start[row * bx] as usize;
+                let mut flags = vec![false; self.block_start[(row + 1) * bx] as usize - first];
+                for block_x in 0..bx {
+                    let block = block_x + row * bx;
+                    let start = self.block_start[block] as usize;
+                    let set = &self.block_labels[start..self.block_start[block + 1] as usize];
+                    let (x0, x1) = (block_x * b, ((block_x + 1) * b).min(d.nx));
+                    for z in z0..z1 {
+                        for y in y0..y1 {
+                            for x in x0..x1 {
+                                let l = lv.labels[d.index(x, y, z)];
+                                if l == 0 || !crate::normals::is_border(lv, [x, y, z]) {
+                                    continue;
+                                }
+                                if let Some(k) = set.iter().position(|&s| s == l) {
+                                    flags[start - first + k] = true;
+                                }
+                            }
+                        }
+                    }
+                }
+                flags
+            })
+            .collect();
+        rows.concat()
     }
 
     /// Smooth mode, exactly: the jump cubes over blocks of cells from
-    /// whether each cell (0..=n per axis) has a visible corner, which the
-    /// smooth field records (see `surface::SurfaceField::marked`). Tighter
-    /// than [`Occupancy::update`]'s blocks of voxels, so rays walk fewer
-    /// cells near surfaces.
-    pub fn update_cells(&mut self, visible: &[bool], dims: [usize; 3], marked: impl Fn([usize; 3]) -> bool + Sync) {
-        let cell_blocks = self.cell_block_dims();
-        let [bx, by, bz] = cell_blocks;
-        let b = 1usize << BLOCK_SHIFT;
-        let holds: Vec<bool> = (0..bx * by * bz)
-            .into_par_iter()
-            .map(|i| {
-                let block = [i % bx, (i / bx) % by, i / (bx * by)];
-                let lo = block.map(|v| v * b);
-                let hi = [0, 1, 2].map(|a| (lo[a] + b).min(dims[a] + 1));
-                (lo[2]..hi[2]).any(|z| (lo[1]..hi[1]).any(|y| (lo[0]..hi[0]).any(|x| marked([x, y, z]))))
-            })
-            .collect();
-        self.set_jump_cubes(&holds, cell_blocks, SurfaceMode::Smooth, visible);
+    /// whether each block of cells (`cell_block_dims`) holds a cell with a
+    /// visible corner, which the smooth field records (see
+    /// `surface::SurfaceField::marked_blocks`). Tighter than
+    /// [`Occupancy::update`]'s blocks of voxels, so rays walk fewer cells
+    /// near surfaces.
+    pub fn update_cells(&mut self, visible: &[bool], holds: &[bool]) {
+        self.set_jump_cubes(holds, self.cell_block_dims(), SurfaceMode::Smooth, visible);
+        self.through_objects = false;
     }
 
     fn set_jump_cubes(&mut self, holds: &[bool], dims: [usize; 3], surface: SurfaceMode, visible: &[bool]) {
@@ -195,6 +261,20 @@ pub fn octant(step: [i32; 3]) -> u32 {
     (step[0] < 0) as u32 | ((step[1] < 0) as u32) << 1 | ((step[2] < 0) as u32) << 2
 }
 
+/// The steps (1 or -1 per axis) of an octant's rays.
+fn octant_steps(octant: u32) -> [i64; 3] {
+    [0, 1, 2].map(|a| if octant & (1 << a) != 0 { -1 } else { 1 })
+}
+
+/// The indices 0..n in sweep order for rays stepping `d`: the far end first.
+fn order(n: usize, d: i64) -> Vec<usize> {
+    if d > 0 {
+        (0..n).rev().collect()
+    } else {
+        (0..n).collect()
+    }
+}
+
 /// For one octant: the side of the largest empty cube starting at each block
 /// and extending in the octant's directions. A cube of side k + 1 at b is b
 /// with the cubes of side k at its 7 neighbours ahead, so one sweep from the
@@ -203,36 +283,100 @@ fn forward_cubes(holds_visible: &[bool], dims: [usize; 3], octant: u32) -> Vec<u
     let [nx, ny, nz] = dims;
     let cap = MAX_BLOCK_DISTANCE;
     let mut out = vec![0u8; holds_visible.len()];
-    let dir = [0, 1, 2].map(|a| if octant & (1 << a) != 0 { -1i64 } else { 1 });
-    let order = |n: usize, d: i64| -> Vec<usize> {
-        if d > 0 {
-            (0..n).rev().collect()
-        } else {
-            (0..n).collect()
-        }
+    let dir = octant_steps(octant);
+    let (ys, zs) = (order(ny, dir[1]), order(nz, dir[2]));
+    let xs = order(nx, dir[0]);
+    // The neighbour ahead along an axis, if inside the grid.
+    let ahead = |v: usize, a: usize, n: usize| -> Option<usize> {
+        let w = v as i64 + dir[a];
+        (w >= 0 && (w as usize) < n).then_some(w as usize)
     };
-    let (xs, ys, zs) = (order(nx, dir[0]), order(ny, dir[1]), order(nz, dir[2]));
-    let at = |x: i64, y: i64, z: i64| -> Option<usize> {
-        (x >= 0 && y >= 0 && z >= 0 && (x as usize) < nx && (y as usize) < ny && (z as usize) < nz)
-            .then(|| x as usize + nx * (y as usize + ny * z as usize))
-    };
+    // Per row: the least over the three rows ahead (y, z, both) of the block
+    // and its neighbour ahead in x (6 of the 7 neighbours, vectorised);
+    // then, along the row in sweep order, the 7th (the next block in x).
+    let mut least_ahead = vec![cap; nx];
     for &z in &zs {
         for &y in &ys {
+            least_ahead.fill(cap);
+            let rows = [
+                ahead(y, 1, ny).map(|y1| (y1, z)),
+                ahead(z, 2, nz).map(|z1| (y, z1)),
+                ahead(y, 1, ny).zip(ahead(z, 2, nz)),
+            ];
+            for (ry, rz) in rows.into_iter().flatten() {
+                let row = &out[nx * (ry + ny * rz)..nx * (ry + ny * rz + 1)];
+                least_ahead.iter_mut().zip(row).for_each(|(m, &v)| *m = (*m).min(v));
+                // And the row's blocks one ahead in x.
+                if dir[0] > 0 {
+                    least_ahead[..nx - 1].iter_mut().zip(&row[1..]).for_each(|(m, &v)| *m = (*m).min(v));
+                } else {
+                    least_ahead[1..].iter_mut().zip(&row[..nx - 1]).for_each(|(m, &v)| *m = (*m).min(v));
+                }
+            }
+            let at = nx * (y + ny * z);
+            let (holds, row) = (&holds_visible[at..at + nx], &mut out[at..at + nx]);
+            let mut next = cap; // the block ahead in x (none: no limit)
             for &x in &xs {
-                let i = x + nx * (y + ny * z);
-                if holds_visible[i] {
-                    continue; // out[i] stays 0
-                }
-                let mut least = cap;
-                for d in 1..8u32 {
-                    let (dx, dy, dz) = ((d & 1) as i64, ((d >> 1) & 1) as i64, ((d >> 2) & 1) as i64);
-                    if let Some(j) = at(x as i64 + dx * dir[0], y as i64 + dy * dir[1], z as i64 + dz * dir[2]) {
-                        least = least.min(out[j]);
-                    }
-                }
-                out[i] = least.saturating_add(1).min(cap);
+                next = if holds[x] { 0 } else { least_ahead[x].min(next).saturating_add(1).min(cap) };
+                row[x] = next;
             }
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sweep, one block at a time over its 7 neighbours ahead: the
+    /// definition the row-wise sweep must equal.
+    fn forward_cubes_by_neighbours(holds_visible: &[bool], dims: [usize; 3], octant: u32) -> Vec<u8> {
+        let [nx, ny, nz] = dims;
+        let cap = MAX_BLOCK_DISTANCE;
+        let mut out = vec![0u8; holds_visible.len()];
+        let dir = octant_steps(octant);
+        let (xs, ys, zs) = (order(nx, dir[0]), order(ny, dir[1]), order(nz, dir[2]));
+        let at = |x: i64, y: i64, z: i64| -> Option<usize> {
+            (x >= 0 && y >= 0 && z >= 0 && (x as usize) < nx && (y as usize) < ny && (z as usize) < nz)
+                .then(|| x as usize + nx * (y as usize + ny * z as usize))
+        };
+        for &z in &zs {
+            for &y in &ys {
+                for &x in &xs {
+                    let i = x + nx * (y + ny * z);
+                    if holds_visible[i] {
+                        continue; // out[i] stays 0
+                    }
+                    let mut least = cap;
+                    for d in 1..8u32 {
+                        let (dx, dy, dz) = ((d & 1) as i64, ((d >> 1) & 1) as i64, ((d >> 2) & 1) as i64);
+                        if let Some(j) = at(x as i64 + dx * dir[0], y as i64 + dy * dir[1], z as i64 + dz * dir[2]) {
+                            least = least.min(out[j]);
+                        }
+                    }
+                    out[i] = least.saturating_add(1).min(cap);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_row_sweep_equals_the_block_by_block_sweep() {
+        // A pseudo-random grid with runs of empty blocks, odd sizes.
+        let dims = [13, 7, 9];
+        let mut seed = 12345u32;
+        let holds: Vec<bool> = (0..dims.iter().product::<usize>())
+            .map(|_| {
+                seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+                (seed >> 24) < 20
+            })
+            .collect();
+        for octant in 0..8 {
+            let fast = forward_cubes(&holds, dims, octant);
+            assert_eq!(fast, forward_cubes_by_neighbours(&holds, dims, octant), "octant {octant}");
+            assert!(fast.iter().any(|&d| d > 2), "octant {octant}: some cubes must be large");
+        }
+    }
 }

@@ -6,7 +6,7 @@ use crate::io::{colors::read_color_table, read_volume_with_progress};
 use crate::labels::{LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::objects::{LabelRef, ObjectTable};
-use crate::occupancy::Occupancy;
+use crate::occupancy::{Occupancy, BLOCK_SHIFT};
 use crate::progress::{stage, Progress, Silent};
 use crate::surface::{self, SurfaceField, SurfaceMode, SurfaceOptions};
 use crate::trace::TraceData;
@@ -199,7 +199,15 @@ impl Scene {
     /// background thread), with voxel surfaces: [`Scene::set_surface`]
     /// chooses.
     pub fn with_normals(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
-        let occupancy = Occupancy::build(&input.labels, &input.stats, &input.objects.visibility());
+        let mut scene = Self::unsurfaced(input, normals, spacing);
+        scene.rebuild_surface();
+        scene
+    }
+
+    /// [`Scene::with_normals`] with the jump cubes not made yet:
+    /// [`Scene::set_surface`] makes them once, for the mode it is given.
+    pub fn unsurfaced(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
+        let occupancy = Occupancy::build(&input.labels, &input.stats);
         let packed_objects = input.objects.packed();
         Scene {
             labels: input.labels,
@@ -220,7 +228,8 @@ impl Scene {
     /// Switches the surface mode (or the smoothing): rebuilds the field and
     /// the jump cubes when they change.
     pub fn set_surface(&mut self, surface: SurfaceOptions) {
-        if surface == self.surface && (surface.mode == SurfaceMode::Voxel || self.field.is_some()) {
+        let built = !self.occupancy.forward.is_empty();
+        if built && surface == self.surface && (surface.mode == SurfaceMode::Voxel || self.field.is_some()) {
             return;
         }
         self.surface = surface;
@@ -239,8 +248,10 @@ impl Scene {
         match &self.field {
             Some(field) => {
                 let dims = self.dims();
-                self.occupancy.update_cells(&visible, dims, |c| field.marked(dims, c));
+                let holds = field.marked_blocks(dims, BLOCK_SHIFT, self.occupancy.cell_block_dims());
+                self.occupancy.update_cells(&visible, &holds);
             }
+            None if self.objects.any_translucent() => self.occupancy.update_through_objects(&self.labels, &visible),
             None => self.occupancy.update(&visible),
         }
     }
@@ -278,7 +289,11 @@ impl Scene {
         let visibility_changed =
             packed.iter().zip(&self.packed_objects).step_by(2).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;
-        let layers_changed = self.field.is_some() && self.layer_plan().0 != self.field_layers;
+        let layers_changed = match self.field {
+            Some(_) => self.layer_plan().0 != self.field_layers,
+            // Compositing jumps through objects (see `Occupancy`).
+            None => self.objects.any_translucent() != self.occupancy.through_objects,
+        };
         if visibility_changed || layers_changed {
             self.rebuild_surface();
         }
@@ -366,7 +381,7 @@ pub fn load_scene_with_progress(
     if !normals.is_pending() {
         report("normals", sw.lap());
     }
-    let mut scene = stage(progress, "skip structure", || Scene::with_normals(input, normals, spacing));
+    let mut scene = stage(progress, "skip structure", || Scene::unsurfaced(input, normals, spacing));
     report("skip struct", sw.lap());
     let what = match opts.surface.mode {
         SurfaceMode::Smooth => "smooth field",

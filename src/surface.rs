@@ -211,20 +211,22 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = lv.labels.par_iter().map(|&l| is_visible(l)).collect();
-    let mask: Vec<f32> = inside.par_iter().map(|&b| b as u32 as f32).collect();
+    let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
-    let blurred = blur(&mask, dims, sigma);
+    let mut scratch = Vec::new();
+    let blurred = blur(&inside, mask, dims, sigma, &mut scratch);
     let (nx, ny) = (dims[0], dims[1]);
     let n = dims.map(|d| d as i64);
-    let values = (0..blurred.len())
-        .into_par_iter()
-        .map(|i| {
+    let mut values = vec![f16::ZERO; blurred.len()];
+    values.par_chunks_mut((nx * ny).max(1)).enumerate().for_each(|(z, plane)| {
+        for (j, out) in plane.iter_mut().enumerate() {
+            let i = j + nx * ny * z;
             let mut value = blurred[i] - 0.5;
             if inside[i] {
                 // Keep the surface at least THIN_REACH of a voxel out from
                 // the centre towards each 6-neighbour outside, so that thin
                 // plates and vessels keep some thickness.
-                let v = [(i % nx) as i64, ((i / nx) % ny) as i64, (i / (nx * ny)) as i64];
+                let v = [(j % nx) as i64, (j / nx) as i64, z as i64];
                 for a in 0..3 {
                     for step in [-1i64, 1] {
                         let mut q = v;
@@ -242,14 +244,14 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
                     }
                 }
             }
-            f16::from_f32(constrain(value, inside[i], MASK_MARGIN))
-        })
-        .collect();
+            *out = f16::from_f32(constrain(value, inside[i], MASK_MARGIN));
+        }
+    });
     // Normals from a wider filter, free of the constraint (which pins the
     // surface to voxel centres here and there); across structures one voxel
     // thin, where it says little, from the surface's own filter.
-    let wide = blur(&mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR));
-    drop(mask);
+    let wide = blur(&inside, mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR), &mut scratch);
+    drop(scratch);
     let band = band_voxels(&inside, dims);
     let normals = band_normals(&band, dims, |v| {
         // One voxel thin along an axis: both neighbours along it are out.
@@ -334,63 +336,79 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
 /// The visible voxels with a voxel outside (or the volume's edge) in their
 /// 3 x 3 x 3 neighbourhood: the corners of the cells the surface may cross.
 fn band_voxels(inside: &[bool], dims: [usize; 3]) -> Vec<bool> {
-    // Dilate "outside" by one voxel along each axis in turn.
-    let mut out: Vec<bool> = inside.par_iter().map(|&b| !b).collect();
-    for axis in 0..3 {
-        out = window_any(&out, dims, axis, -1, 1, true);
-    }
-    inside.par_iter().zip(out.par_iter()).map(|(&i, &o)| i && o).collect()
+    let mut band = vec![false; inside.len()];
+    box_any(inside, dims, -1..=1, |&b| !b, true, &mut band, |i, out_near, band| *band = inside[i] && out_near);
+    band
 }
 
-/// Per voxel, whether any of `src` at offsets `lo..=hi` along `axis` is
-/// set; beyond the volume reads as `edge`. Row by row, so that the inner
-/// loops run along x.
-fn window_any(src: &[bool], dims: [usize; 3], axis: usize, lo: i64, hi: i64, edge: bool) -> Vec<bool> {
-    let [nx, ny, nz] = dims;
-    let mut out = vec![false; src.len()];
-    let len = dims[axis] as i64;
-    // For one output row (y, z): OR of the source rows at the offsets.
-    let rows = |o: &mut [bool], y: usize, z: usize| {
-        if axis == 0 {
-            let row = &src[nx * (y + ny * z)..nx * (y + ny * z + 1)];
-            for (x, out) in o.iter_mut().enumerate() {
-                *out = (lo..=hi).any(|d| {
-                    let k = x as i64 + d;
-                    if k < 0 || k >= len {
+/// For each voxel `i`, whether `pick` holds for any voxel of `src` in the
+/// box of `offsets` along every axis (beyond the volume: `edge`),
+/// given to `set` with the voxel's `out`. Slice by slice in parallel, each
+/// row the OR of the rows of the box's (y, z) offsets, then a window along
+/// x, so that it vectorises and needs no volume-sized temporaries.
+fn box_any<T: Send>(
+    src: &[bool],
+    dims: [usize; 3],
+    offsets: std::ops::RangeInclusive<i64>,
+    pick: impl Fn(&bool) -> bool + Sync,
+    edge: bool,
+    out: &mut [T],
+    set: impl Fn(usize, bool, &mut T) + Sync,
+) {
+    let [nx, ny, nz] = dims.map(|n| n as i64);
+    let (lo, hi) = (*offsets.start(), *offsets.end());
+    let plane = (nx * ny).max(1) as usize;
+    out.par_chunks_mut(plane).enumerate().for_each(|(z, out_plane)| {
+        let z = z as i64;
+        let mut rows_any = vec![false; nx as usize];
+        for y in 0..ny {
+            rows_any.fill(false);
+            for dz in lo..=hi {
+                for dy in lo..=hi {
+                    let (yy, zz) = (y + dy, z + dz);
+                    if yy < 0 || zz < 0 || yy >= ny || zz >= nz {
+                        if edge {
+                            rows_any.fill(true);
+                        }
+                        continue;
+                    }
+                    let at = (nx * (yy + ny * zz)) as usize;
+                    rows_any.iter_mut().zip(&src[at..at + nx as usize]).for_each(|(a, b)| *a |= pick(b));
+                }
+            }
+            for x in 0..nx {
+                let near = (lo..=hi).any(|dx| {
+                    let xx = x + dx;
+                    if xx < 0 || xx >= nx {
                         edge
                     } else {
-                        row[k as usize]
+                        rows_any[xx as usize]
                     }
                 });
+                let j = (x + nx * y) as usize;
+                set(j + plane * z as usize, near, &mut out_plane[j]);
             }
-            return;
         }
-        let c = if axis == 1 { y } else { z } as i64;
-        for d in lo..=hi {
-            let k = c + d;
-            if k < 0 || k >= len {
-                if edge {
-                    o.iter_mut().for_each(|v| *v = true);
-                }
-                continue;
-            }
-            let (sy, sz) = if axis == 1 { (k as usize, z) } else { (y, k as usize) };
-            let row = &src[nx * (sy + ny * sz)..nx * (sy + ny * sz + 1)];
-            o.iter_mut().zip(row).for_each(|(v, &r)| *v |= r);
-        }
-    };
-    out.par_chunks_mut(nx).enumerate().for_each(|(r, o)| rows(o, r % ny, r / ny));
-    let _ = nz;
-    out
+    });
 }
 
-/// A separable Gaussian of `sigma` voxels per axis; outside counts as zero.
-fn blur(src: &[f32], dims: [usize; 3], sigma: [f32; 3]) -> Vec<f32> {
-    let mut b = gaussian_pass(src, dims, 0, &gaussian_kernel(sigma[0]));
-    for axis in 1..3 {
-        b = gaussian_pass(&b, dims, axis, &gaussian_kernel(sigma[axis]));
-    }
-    b
+/// A separable Gaussian of `sigma` voxels per axis of `src` (read as
+/// `value`); outside counts as zero. `scratch` is a buffer the passes share
+/// (reused across calls: each fresh buffer of a volume's size costs a page
+/// fault every 4 KiB).
+fn blur<T: Copy + Sync>(
+    src: &[T],
+    value: impl Fn(T) -> f32 + Sync,
+    dims: [usize; 3],
+    sigma: [f32; 3],
+    scratch: &mut Vec<f32>,
+) -> Vec<f32> {
+    let mut out = vec![0f32; src.len()];
+    scratch.resize(src.len(), 0.0);
+    gaussian_pass_x(src, &value, dims[0], &gaussian_kernel(sigma[0]), &mut out);
+    gaussian_pass(&out, dims, 1, &gaussian_kernel(sigma[1]), scratch);
+    gaussian_pass(scratch, dims, 2, &gaussian_kernel(sigma[2]), &mut out);
+    out
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -432,7 +450,8 @@ pub fn intensity_field(
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let band = band_voxels(&inside, dims);
-    let filtered = blur(&exact, dims, sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR));
+    let sigma = sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR);
+    let filtered = blur(&exact, |v| v, dims, sigma, &mut Vec::new());
     let normals = band_normals(&band, dims, |v| {
         let (grad, thin) = ridge_gradient(&|q| sample(&filtered, dims, q, outside), v, spacing);
         // Across structures the filter thins out, the field's own.
@@ -477,6 +496,37 @@ impl SurfaceField {
         self.values[layer * n + v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
     }
 
+    /// Per block of cells (`1 << shift` cells a side, `blocks` per axis, x
+    /// fastest): whether one of its cells is [`marked`]. Interior cells
+    /// read the marks of their lowest corner directly.
+    ///
+    /// [`marked`]: SurfaceField::marked
+    pub fn marked_blocks(&self, dims: [usize; 3], shift: u32, blocks: [usize; 3]) -> Vec<bool> {
+        let n = dims[0] * dims[1] * dims[2];
+        let b = 1usize << shift;
+        let [bx, by, _] = blocks;
+        let mut out = vec![false; blocks.iter().product()];
+        out.par_chunks_mut(bx).enumerate().for_each(|(row, holds)| {
+            let (block_y, block_z) = (row % by, row / by);
+            for (block_x, hold) in holds.iter_mut().enumerate() {
+                let lo = [block_x * b, block_y * b, block_z * b];
+                let hi = [0, 1, 2].map(|a| (lo[a] + b).min(dims[a] + 1));
+                *hold = (lo[2]..hi[2]).any(|z| {
+                    (lo[1]..hi[1]).any(|y| {
+                        (lo[0]..hi[0]).any(|x| {
+                            if x == 0 || y == 0 || z == 0 {
+                                return self.marked(dims, [x, y, z]);
+                            }
+                            let i = x - 1 + dims[0] * (y - 1 + dims[1] * (z - 1));
+                            (0..self.layers).any(|k| self.values[k * n + i].to_bits() & 1 == 1)
+                        })
+                    })
+                });
+            }
+        });
+        out
+    }
+
     /// Sets the lowest mantissa bit of each value of layer k to whether
     /// the cell whose lowest corner is this voxel (the voxel and its seven
     /// neighbours above) has corners on both sides of the layer's surface
@@ -489,16 +539,31 @@ impl SurfaceField {
     fn mark_cells(&mut self, layers: &[&[bool]], dims: [usize; 3]) {
         let n = dims[0] * dims[1] * dims[2];
         for (k, inside) in layers.iter().enumerate() {
-            let mut any_in = inside.to_vec();
-            let mut any_out: Vec<bool> = inside.par_iter().map(|&b| !b).collect();
-            for axis in 0..3 {
-                any_in = window_any(&any_in, dims, axis, 0, 1, false);
-                any_out = window_any(&any_out, dims, axis, 0, 1, true);
-            }
             let values = &mut self.values[k * n..(k + 1) * n];
-            values.par_iter_mut().zip(any_in.par_iter().zip(any_out.par_iter())).for_each(|(v, (&i, &o))| {
-                *v = f16::from_bits((v.to_bits() & !1) | (i && o) as u16);
-            });
+            // Two passes over the cell's corners: one finds an inside
+            // corner, the other an outside one.
+            box_any(
+                inside,
+                dims,
+                0..=1,
+                |&b| b,
+                false,
+                values,
+                |_, any_in, v| {
+                    *v = f16::from_bits((v.to_bits() & !1) | any_in as u16);
+                },
+            );
+            box_any(
+                inside,
+                dims,
+                0..=1,
+                |&b| !b,
+                true,
+                values,
+                |_, any_out, v| {
+                    *v = f16::from_bits(v.to_bits() & !(!any_out as u16));
+                },
+            );
         }
     }
 }
@@ -524,37 +589,48 @@ fn gaussian_kernel(sigma: f32) -> Vec<f32> {
     w.into_iter().map(|x| x / sum).collect()
 }
 
-/// One axis of a separable filter; outside the volume counts as zero.
-fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32]) -> Vec<f32> {
+/// The filter along x, row by row, into `out`; outside the volume counts as
+/// zero. Tap by tap across the row, so that it vectorises; each output sums
+/// its taps in the same order as a window would.
+fn gaussian_pass_x<T: Copy + Sync>(
+    src: &[T],
+    value: &(impl Fn(T) -> f32 + Sync),
+    nx: usize,
+    kernel: &[f32],
+    out: &mut [f32],
+) {
+    let r = (kernel.len() / 2) as i64;
+    out.par_chunks_mut(nx).zip(src.par_chunks(nx)).for_each(|(o, row)| {
+        o.fill(0.0);
+        if row.iter().all(|&v| value(v) == 0.0) {
+            return; // most rows of a label map's mask are empty
+        }
+        for (k, &w) in kernel.iter().enumerate() {
+            let d = k as i64 - r;
+            let (lo, hi) = ((-d).max(0) as usize, (nx as i64 - d).clamp(0, nx as i64) as usize);
+            if lo >= hi {
+                continue;
+            }
+            let from = &row[(lo as i64 + d) as usize..(hi as i64 + d) as usize];
+            o[lo..hi].iter_mut().zip(from).for_each(|(a, &b)| *a += w * value(b));
+        }
+    });
+}
+
+/// The filter along y (`axis` 1) or z (2), from `src` into `out`; outside
+/// the volume counts as zero.
+fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32], out: &mut [f32]) {
     let [nx, ny, nz] = dims;
     let r = (kernel.len() / 2) as i64;
-    let mut out = vec![0f32; src.len()];
     let plane = nx * ny;
     // Rows (along x) holding anything: the others add nothing.
     let busy: Vec<bool> = src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
     match axis {
-        0 => out.par_chunks_mut(nx).zip(src.par_chunks(nx)).for_each(|(o, row)| {
-            if row.iter().all(|&v| v == 0.0) {
-                return; // most rows of a label map's mask are empty
-            }
-            for x in 0..nx as i64 {
-                let interior = x >= r && x + r < nx as i64;
-                o[x as usize] = if interior {
-                    let window = &row[(x - r) as usize..(x + r + 1) as usize];
-                    window.iter().zip(kernel).map(|(&v, &w)| v * w).sum()
-                } else {
-                    let mut acc = 0.0;
-                    for (k, &w) in kernel.iter().enumerate() {
-                        let xx = x + k as i64 - r;
-                        if xx >= 0 && xx < nx as i64 {
-                            acc += w * row[xx as usize];
-                        }
-                    }
-                    acc
-                };
-            }
-        }),
         1 => out.par_chunks_mut(plane).zip(src.par_chunks(plane)).enumerate().for_each(|(z, (o, p))| {
+            // Written before it is read: a fresh page read first maps the
+            // zero page, and the write after it costs a copy and a TLB
+            // flush on every core.
+            o.fill(0.0);
             for y in 0..ny as i64 {
                 let orow = &mut o[y as usize * nx..(y as usize + 1) * nx];
                 for (k, &w) in kernel.iter().enumerate() {
@@ -568,6 +644,7 @@ fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32]) -> 
         }),
         _ => out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
             let (y, z) = (row % ny, row / ny);
+            o.fill(0.0);
             for (k, &w) in kernel.iter().enumerate() {
                 let zz = z as i64 + k as i64 - r;
                 if zz >= 0 && zz < nz as i64 && busy[y + ny * zz as usize] {
@@ -577,7 +654,6 @@ fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32]) -> 
             }
         }),
     }
-    out
 }
 
 /// The 8 field values at the corners of a trilinear cell, corner `i` at

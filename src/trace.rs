@@ -360,8 +360,13 @@ impl<'a, 'g> March<'a, 'g> {
                         self.ray.advance(&mut self.v, te, a, k);
                         // Jumped blocks hold no visible voxel (voxel mode), or
                         // no surface (smooth mode): the ray is in the same
-                        // layers after them as before.
-                        (self.t, self.axis, self.prev_label) = (te, a, 0);
+                        // layers after them as before. Compositing in voxel
+                        // mode jumps the insides of objects too: the ray is
+                        // in the label it jumped from.
+                        let jumped_from = self.data.label_at(v);
+                        let in_label = self.data.occupancy.through_objects && self.data.visible(jumped_from);
+                        (self.t, self.axis) = (te, a);
+                        self.prev_label = if in_label { jumped_from } else { 0 };
                         self.tmax = std::array::from_fn(|b| self.ray.next_cross(b, self.v[b]));
                         continue;
                     }

@@ -4,6 +4,7 @@
 
 use crate::io::colors::LabelEntry;
 use anyhow::{bail, Result};
+use rayon::prelude::*;
 
 /// Default cap on the bytes of voxel data a reader will accept (4 GiB).
 pub const DEFAULT_MAX_VOXEL_BYTES: u64 = 4 << 30;
@@ -145,18 +146,28 @@ impl Samples {
         }
         (lo, hi)
     }
-    /// A reordered copy of `n` samples, `out[i] = self[src(i)]`, with no
-    /// index table (which would be several times the volume's size).
-    pub fn gather(&self, n: usize, src: impl Fn(usize) -> usize) -> Samples {
-        fn g<T: Copy>(v: &[T], n: usize, src: impl Fn(usize) -> usize) -> Vec<T> {
-            (0..n).map(|i| v[src(i)]).collect()
+    /// A reordered copy of the samples into a volume of `dims`: output voxel
+    /// `(x, y, z)` is `self[src(x, y, z)]`. With no index table (which
+    /// would be several times the volume's size), row by row in parallel.
+    pub fn gather(&self, dims: Dims, src: impl Fn(usize, usize, usize) -> usize + Sync) -> Samples {
+        fn g<T: Copy + Send + Sync + Default>(
+            v: &[T],
+            dims: Dims,
+            src: &(impl Fn(usize, usize, usize) -> usize + Sync),
+        ) -> Vec<T> {
+            let mut out = vec![T::default(); dims.len()];
+            out.par_chunks_mut(dims.nx.max(1)).enumerate().for_each(|(row, o)| {
+                let (y, z) = (row % dims.ny, row / dims.ny);
+                o.iter_mut().enumerate().for_each(|(x, o)| *o = v[src(x, y, z)]);
+            });
+            out
         }
         match self {
-            Samples::U8(v) => Samples::U8(g(v, n, src)),
-            Samples::U16(v) => Samples::U16(g(v, n, src)),
-            Samples::I16(v) => Samples::I16(g(v, n, src)),
-            Samples::I32(v) => Samples::I32(g(v, n, src)),
-            Samples::F32(v) => Samples::F32(g(v, n, src)),
+            Samples::U8(v) => Samples::U8(g(v, dims, &src)),
+            Samples::U16(v) => Samples::U16(g(v, dims, &src)),
+            Samples::I16(v) => Samples::I16(g(v, dims, &src)),
+            Samples::I32(v) => Samples::I32(g(v, dims, &src)),
+            Samples::F32(v) => Samples::F32(g(v, dims, &src)),
         }
     }
 }
@@ -201,17 +212,10 @@ impl Volume {
         }
         let d = self.dims;
         let out = Dims::new(d.nx * factor, d.ny * factor, d.nz * factor);
-        let src = |i: usize| {
-            let (x, y, z) = (i % out.nx, (i / out.nx) % out.ny, i / (out.nx * out.ny));
-            d.index(x / factor, y / factor, z / factor)
-        };
+        let src = |x: usize, y: usize, z: usize| d.index(x / factor, y / factor, z / factor);
         let f = factor as f32;
-        Volume::new(
-            out,
-            [self.spacing[0] / f, self.spacing[1] / f, self.spacing[2] / f],
-            self.samples.gather(out.len(), src),
-        )
-        .with_meta(self.meta.clone())
+        Volume::new(out, [self.spacing[0] / f, self.spacing[1] / f, self.spacing[2] / f], self.samples.gather(out, src))
+            .with_meta(self.meta.clone())
     }
 
     /// `copies` copies of the volume stacked along z (benchmarks: a
@@ -222,7 +226,7 @@ impl Volume {
         }
         let d = self.dims;
         let out = Dims::new(d.nx, d.ny, d.nz * copies);
-        let slab = d.len();
-        Volume::new(out, self.spacing, self.samples.gather(out.len(), |i| i % slab)).with_meta(self.meta.clone())
+        let src = |x: usize, y: usize, z: usize| d.index(x, y, z % d.nz);
+        Volume::new(out, self.spacing, self.samples.gather(out, src)).with_meta(self.meta.clone())
     }
 }

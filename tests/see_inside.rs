@@ -353,3 +353,58 @@ fn four_translucent_balls_in_a_row_add_up_by_the_over_rule() {
         }
     }
 }
+
+/// Nested objects: a translucent ball holding an opaque ball, a cavity of
+/// background and a translucent cube that touches the opaque ball.
+fn nested_objects() -> LabelVolume {
+    phantom([48, 48, 48], [1.0; 3], |x, y, z| {
+        let r = |c: [f32; 3]| ((x - c[0]).powi(2) + (y - c[1]).powi(2) + (z - c[2]).powi(2)).sqrt();
+        if r([24.0, 24.0, 30.0]) < 6.0 {
+            2
+        } else if r([16.0, 30.0, 18.0]) < 4.5 {
+            0
+        } else if (27.0..35.0).contains(&x) && (14.0..22.0).contains(&y) && (16.0..25.0).contains(&z) {
+            3
+        } else if r([24.0, 24.0, 24.0]) < 20.0 {
+            1
+        } else {
+            0
+        }
+    })
+}
+
+#[test]
+fn jumps_through_translucent_insides_stay_exact() {
+    let mut scene = scene_in(nested_objects(), SurfaceMode::Voxel);
+    assert!(!scene.occupancy.through_objects, "opaque objects: jumps stop at objects");
+    set_opacity(&mut scene, 1, 0.4);
+    set_opacity(&mut scene, 3, 0.5);
+    assert!(scene.occupancy.through_objects, "compositing: jumps pass the insides of objects");
+    for (tilt, spin) in [(0.0, 0.0), (33.0, 71.0), (118.0, 205.0), (90.0, 90.0), (180.0, 0.0)] {
+        let p = RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(72), ..Default::default() };
+        let skip = cpu_render::render(&scene, &p, true);
+        let plain = cpu_render::render(&scene, &p, false);
+        assert_eq!(skip, plain, "tilt {tilt} spin {spin}: jumping through objects changed the image");
+        assert!(skip.ids.contains(&1), "tilt {tilt} spin {spin}: the translucent ball must show");
+        if let [(_, cpu), (_, gpu)] = both(&scene, &p).as_slice() {
+            let d = compare(cpu, gpu);
+            assert!(
+                d.frac_over_3 <= 0.01,
+                "tilt {tilt} spin {spin}: GPU and CPU differ on {:.2} % of pixels",
+                d.frac_over_3 * 100.0
+            );
+        }
+    }
+    // The opaque ball inside shows through.
+    let p = RenderParams { size: Some(72), ..Default::default() };
+    let with_inner = cpu_render::render(&scene, &p, true);
+    scene.objects.objects[2].visible = false;
+    scene.objects_changed();
+    assert_ne!(cpu_render::render(&scene, &p, true).rgba, with_inner.rgba, "the inner ball must show through");
+    scene.objects.objects[2].visible = true;
+    scene.objects_changed();
+    // Back to opaque: the jump cubes stop at objects again.
+    set_opacity(&mut scene, 1, 1.0);
+    set_opacity(&mut scene, 3, 1.0);
+    assert!(!scene.occupancy.through_objects);
+}

@@ -21,6 +21,9 @@ pub struct GpuContext {
     /// Adapter name and backend, for reports.
     pub adapter: String,
     errors: Arc<Mutex<Vec<String>>>,
+    /// The largest storage buffer binding the renderer makes: the device's
+    /// limit, or less for tests ([`GpuContext::limit_storage_bindings`]).
+    storage_binding_limit: u64,
 }
 
 /// Backends to try: `WGPU_BACKEND` if set, else Vulkan (and Metal/DX12 on
@@ -59,7 +62,20 @@ impl GpuContext {
                 lost.lock().unwrap().push(format!("GPU device lost ({reason:?}): {msg}"));
             }
         });
-        Self { device, queue, adapter, errors }
+        let storage_binding_limit = device.limits().max_storage_buffer_binding_size;
+        Self { device, queue, adapter, errors, storage_binding_limit }
+    }
+
+    /// The largest storage buffer binding the renderer makes.
+    pub fn storage_binding_limit(&self) -> u64 {
+        self.storage_binding_limit
+    }
+
+    /// Makes the renderer keep its storage buffer bindings under `bytes`
+    /// (no higher than the device's limit): tests reach the limits of
+    /// whole-body volumes with small ones.
+    pub fn limit_storage_bindings(&mut self, bytes: u64) {
+        self.storage_binding_limit = bytes.min(self.device.limits().max_storage_buffer_binding_size);
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes and fails

@@ -41,6 +41,9 @@ pub struct Uniforms {
     planes: [[f32; 4]; crate::cuts::MAX_CLIPS],
     plane_normals: [[f32; 4]; crate::cuts::MAX_CLIPS],
     n_planes: [u32; 4],
+    /// Words of the field per binding (`u32::MAX` when one holds it all),
+    /// and how many bindings it takes.
+    field_parts: [u32; 4],
 }
 
 impl Uniforms {
@@ -95,6 +98,7 @@ impl Uniforms {
             planes,
             plane_normals,
             n_planes: [cuts.n_planes as u32, 0, 0, 0],
+            field_parts: [u32::MAX, 1, 0, 0],
         }
     }
 }
@@ -173,8 +177,11 @@ struct SceneTextures {
     octant_stride: u64,
     objects: wgpu::Buffer,
     /// The smooth surface's field, two 16-bit floats a word (one word in
-    /// voxel mode).
-    field: wgpu::Buffer,
+    /// voxel mode), in up to [`FIELD_PARTS`] buffers of `field_part_words`
+    /// words each (the last shorter), each under the storage-buffer binding
+    /// limit: a whole-body volume's field is several times that limit.
+    field: Vec<wgpu::Buffer>,
+    field_part_words: u64,
     bytes: u64,
 }
 
@@ -244,6 +251,34 @@ fn octant_stride(ctx: &GpuContext, occ: &crate::occupancy::Occupancy) -> u64 {
     let align = ctx.device.limits().min_storage_buffer_offset_alignment.max(4) as u64;
     let blocks = occ.cell_block_dims().iter().product::<usize>().max(occ.forward.len() / 8);
     (blocks as u64).next_multiple_of(align)
+}
+
+/// The most storage buffers the smooth field is split into (the shader's
+/// `field_words` to `field_words_3`).
+pub const FIELD_PARTS: usize = 4;
+
+/// The bytes of the scene's field as the GPU holds them (a word of zeros
+/// in voxel mode).
+fn field_bytes(scene: &Scene) -> &[u8] {
+    match &scene.field {
+        Some(f) => bytemuck::cast_slice(&f.values),
+        None => &[0; 4],
+    }
+}
+
+/// How `bytes` of field split under a binding `limit`: the bytes of each
+/// part (a whole number of words) and how many parts.
+fn field_split(bytes: u64, limit: u64) -> (u64, usize) {
+    let part = (limit / 4 * 4).max(4);
+    if bytes <= part {
+        return (bytes.next_multiple_of(4).max(4), 1);
+    }
+    (part, bytes.div_ceil(part) as usize)
+}
+
+/// The bind group entry of field part `k` (the first part past the last).
+fn field_entry(binding: u32, parts: &[wgpu::Buffer], k: usize) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry { binding, resource: parts.get(k).unwrap_or(&parts[0]).as_entire_binding() }
 }
 
 /// Writes the jump cubes, one octant's plane at each stride.
@@ -383,18 +418,30 @@ impl GpuRenderer {
                 dims[0], dims[1], dims[2], ctx.adapter
             );
         }
+        let stride = octant_stride(ctx, &scene.occupancy);
+        if stride > ctx.storage_binding_limit() {
+            bail!(
+                "the skip structure of a {} x {} x {} volume needs {} MiB per ray octant, over this GPU's storage buffer limit of {} MiB ({}); use --cpu",
+                dims[0],
+                dims[1],
+                dims[2],
+                stride >> 20,
+                ctx.storage_binding_limit() >> 20,
+                ctx.adapter
+            );
+        }
         Self::check_field_fits(ctx, scene)
     }
 
-    /// Fails when the smooth field is larger than a storage buffer binding
-    /// may be on this adapter.
+    /// Fails when the smooth field needs more than [`FIELD_PARTS`]
+    /// storage buffer bindings on this adapter.
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
-        let limit = ctx.device.limits().max_storage_buffer_binding_size;
-        let bytes = scene.field.as_ref().map_or(0, |f| f.values.len() as u64 * 2);
-        if bytes > limit {
+        let limit = ctx.storage_binding_limit();
+        let bytes = field_bytes(scene).len() as u64;
+        if field_split(bytes, limit).1 > FIELD_PARTS {
             let d = scene.dims();
             bail!(
-                "the smooth surface of a {} x {} x {} volume needs {} MiB, over this GPU's storage buffer limit of {} MiB ({}); use --surface voxel or --cpu",
+                "the smooth surface of a {} x {} x {} volume needs {} MiB, over this GPU's {FIELD_PARTS} storage buffers of {} MiB ({}); use --surface voxel or --cpu",
                 d[0],
                 d[1],
                 d[2],
@@ -425,6 +472,9 @@ impl GpuRenderer {
                 storage_entry(5, wgpu::TextureFormat::Rgba8Unorm),
                 storage_entry(6, wgpu::TextureFormat::R32Uint),
                 storage_buffer_entry(7),
+                storage_buffer_entry(8),
+                storage_buffer_entry(9),
+                storage_buffer_entry(10),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -513,8 +563,9 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
-        let field = Self::upload_field(ctx, scene);
-        let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field.size();
+        let (field, field_part_words) = Self::upload_field(ctx, scene);
+        let field_size: u64 = field.iter().map(|b| b.size()).sum();
+        let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field_size;
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         SceneTextures {
             label: view(&label_tex),
@@ -524,25 +575,35 @@ impl GpuRenderer {
             octant_stride,
             objects,
             field,
+            field_part_words,
             bytes,
         }
     }
 
-    /// The field buffer of the scene's smooth surface; one word when there
-    /// is none.
-    fn upload_field(ctx: &GpuContext, scene: &Scene) -> wgpu::Buffer {
-        let bytes: &[u8] = match &scene.field {
-            Some(f) => bytemuck::cast_slice(&f.values),
-            None => &[0; 4],
-        };
-        let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("field"),
-            size: bytes.len().next_multiple_of(4) as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        write_padded(ctx, &buffer, bytes);
-        buffer
+    /// The field buffers of the scene's smooth surface (one word when there
+    /// is none), and the words each holds (see [`field_split`]).
+    fn upload_field(ctx: &GpuContext, scene: &Scene) -> (Vec<wgpu::Buffer>, u64) {
+        let bytes = field_bytes(scene);
+        let (part_bytes, _) = field_split(bytes.len() as u64, ctx.storage_binding_limit());
+        let buffers = bytes
+            .chunks(part_bytes as usize)
+            .map(|part| {
+                let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("field"),
+                    size: part.len().next_multiple_of(4) as u64,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                write_padded(ctx, &buffer, part);
+                buffer
+            })
+            .collect();
+        (buffers, part_bytes / 4)
+    }
+
+    /// How many storage buffers hold the smooth field (see [`FIELD_PARTS`]).
+    pub fn field_bindings(&self) -> usize {
+        self.scene.field.len()
     }
 
     /// Bytes of GPU textures holding the scene.
@@ -564,15 +625,18 @@ impl GpuRenderer {
         }
         self.normals_from_field = scene.field.is_some();
         let s = &mut self.scene;
-        let wanted = scene.field.as_ref().map_or(4, |f| (f.values.len() * 2).next_multiple_of(4)) as u64;
-        if wanted == s.field.size() {
-            if let Some(f) = &scene.field {
-                write_padded(ctx, &s.field, bytemuck::cast_slice(&f.values));
+        let bytes = field_bytes(scene);
+        let sizes: Vec<u64> = s.field.iter().map(|b| b.size()).collect();
+        let wanted: Vec<u64> =
+            bytes.chunks(s.field_part_words as usize * 4).map(|p| p.len().next_multiple_of(4) as u64).collect();
+        if sizes == wanted {
+            for (buffer, part) in s.field.iter().zip(bytes.chunks(s.field_part_words as usize * 4)) {
+                write_padded(ctx, buffer, part);
             }
         } else {
-            // The field appeared or went: a new buffer, so new bind groups.
-            s.bytes = s.bytes - s.field.size() + wanted;
-            s.field = Self::upload_field(ctx, scene);
+            // The field appeared or went: new buffers, so new bind groups.
+            (s.field, s.field_part_words) = Self::upload_field(ctx, scene);
+            s.bytes = s.bytes - sizes.iter().sum::<u64>() + s.field.iter().map(|b| b.size()).sum::<u64>();
             self.targets.clear();
         }
         Ok(())
@@ -630,7 +694,11 @@ impl GpuRenderer {
                 wgpu::BindGroupEntry { binding: 4, resource: s.objects.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
                 wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
-                wgpu::BindGroupEntry { binding: 7, resource: s.field.as_entire_binding() },
+                // Bindings past the field's parts repeat its first.
+                field_entry(7, &s.field, 0),
+                field_entry(8, &s.field, 1),
+                field_entry(9, &s.field, 2),
+                field_entry(10, &s.field, 3),
             ],
         });
         let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -694,7 +762,10 @@ impl GpuRenderer {
         self.ensure_targets(ctx, g.width, g.height);
         let key = PipelineKey::of(scene);
         self.ensure_pipeline(ctx, key);
-        let u = Uniforms::new(g, params, scene, skip);
+        let mut u = Uniforms::new(g, params, scene, skip);
+        if self.scene.field.len() > 1 {
+            u.field_parts = [self.scene.field_part_words as u32, self.scene.field.len() as u32, 0, 0];
+        }
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.first().expect("targets were just made");
         let r = u.region;

@@ -81,12 +81,12 @@ pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3])
     let dims = Dims::new(out[0], out[1], out[2]);
     debug_assert_eq!(dims.len(), samples.len());
     let identity = o.axis == [0, 1, 2] && o.flip == [false; 3];
-    let samples = if identity { samples } else { samples.gather(dims.len(), reorder(sides, &o, dims)) };
+    let samples = if identity { samples } else { samples.gather(dims, reorder(sides, &o)) };
     Ok((dims, spacing, samples))
 }
 
 /// Maps each output voxel (LPS+ order) to the index of its input voxel.
-fn reorder(in_dims: [usize; 3], o: &Orientation, out: Dims) -> impl Fn(usize) -> usize {
+fn reorder(in_dims: [usize; 3], o: &Orientation) -> impl Fn(usize, usize, usize) -> usize + Sync {
     // Input stride along each output axis, and the input offset of output 0.
     let in_stride = [1, in_dims[0], in_dims[0] * in_dims[1]];
     let mut stride = [0isize; 3];
@@ -100,10 +100,7 @@ fn reorder(in_dims: [usize; 3], o: &Orientation, out: Dims) -> impl Fn(usize) ->
             stride[o.axis[i]] = s;
         }
     }
-    move |i| {
-        let (x, y, z) = ((i % out.nx) as isize, ((i / out.nx) % out.ny) as isize, (i / (out.nx * out.ny)) as isize);
-        (base + x * stride[0] + y * stride[1] + z * stride[2]) as usize
-    }
+    move |x, y, z| (base + x as isize * stride[0] + y as isize * stride[1] + z as isize * stride[2]) as usize
 }
 
 /// Element types of raw voxel data, as the readers name them.

@@ -185,7 +185,7 @@ impl ViewerApp {
                 rs.queue.clone(),
                 format!("{:?}", rs.adapter.get_info().name),
             );
-            let mut scene = Scene::with_normals(input, normals, spacing);
+            let mut scene = Scene::unsurfaced(input, normals, spacing);
             scene.set_surface(self.state.input.surface);
             let renderer = match GpuRenderer::new(&gpu, &scene) {
                 // Smooth surfaces past the GPU's limits (a whole-body
