@@ -243,10 +243,14 @@ fn field_bits_of(i: u32) -> u32 {
     return (field_word(i >> 1u) >> ((i & 1u) * 16u)) & 0xffffu;
 }
 
+// The field is split across bindings (whole-body volumes): only then is the
+// binding of a word looked for (lavapipe runs both sides of a branch).
+override FIELD_SPLIT: bool = false;
+
 // Word w of the field, in whichever binding holds it.
 fn field_word(w: u32) -> u32 {
     let per = u.field_parts.x;
-    if w < per {
+    if !FIELD_SPLIT || w < per {
         return field_words[w];
     }
     let part = w / per;

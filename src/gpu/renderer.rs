@@ -121,32 +121,36 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
 /// How many image sizes keep their targets.
 const MAX_TARGETS: usize = 2;
 
-/// What a pipeline is specialised for: the surface mode, and whether it
-/// composites, over how many layers of the smooth field (0: opaque).
+/// What a pipeline is specialised for: the surface mode, whether it
+/// composites, over how many layers of the smooth field (0: opaque), and
+/// whether the field is split across bindings.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct PipelineKey {
     smooth: bool,
     layers: usize,
+    split_field: bool,
 }
 
 impl PipelineKey {
-    fn of(scene: &Scene) -> Self {
+    /// The key for `scene` with its field in `field_parts` buffers.
+    fn of(scene: &Scene, field_parts: usize) -> Self {
         let layers = match &scene.field {
             _ if !scene.objects.any_translucent() => 0,
             Some(f) => f.layers,
             None => 1,
         };
-        Self { smooth: scene.field.is_some(), layers }
+        Self { smooth: scene.field.is_some(), layers, split_field: field_parts > 1 }
     }
 
     /// Where its pipeline is kept.
     fn index(self) -> usize {
-        self.smooth as usize + 2 * self.layers
+        self.smooth as usize + 2 * self.layers + 2 * (crate::surface::MAX_LAYERS + 1) * self.split_field as usize
     }
 }
 
-/// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per mode.
-const PIPELINES: usize = 2 * (crate::surface::MAX_LAYERS + 1);
+/// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
+/// mode, with the field whole or split.
+const PIPELINES: usize = 4 * (crate::surface::MAX_LAYERS + 1);
 
 /// Output textures and read-back buffers for one image size.
 struct Targets {
@@ -401,7 +405,7 @@ impl GpuRenderer {
         let smooth = scene.field.is_some();
         ctx.checked("uploading the volume", || {
             self.scene = Self::upload_scene(ctx, scene);
-            self.ensure_pipeline(ctx, PipelineKey::of(scene));
+            self.ensure_pipeline(ctx, PipelineKey::of(scene, self.scene.field.len()));
         })?;
         self.normals_from_field = smooth;
         Ok(())
@@ -502,18 +506,20 @@ impl GpuRenderer {
             next_serial: 0,
             normals_from_field: smooth,
         };
-        renderer.ensure_pipeline(ctx, PipelineKey::of(scene));
+        renderer.ensure_pipeline(ctx, PipelineKey::of(scene, renderer.scene.field.len()));
         renderer
     }
 
     /// The pipeline of `key` (see [`PipelineKey`]), made when first asked
     /// for: the shader's constants leave it only its mode's probe and, when
-    /// compositing, its number of layers, so that their loop unrolls.
+    /// compositing, its number of layers, so that their loop unrolls; only
+    /// a split field pays for finding its binding.
     fn ensure_pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) {
         let name = format!(
-            "surfcast render ({}{})",
+            "surfcast render ({}{}{})",
             if key.smooth { "smooth" } else { "voxel" },
-            if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() }
+            if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
+            if key.split_field { ", field split" } else { "" }
         );
         self.pipelines[key.index()].get_or_insert_with(|| {
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -526,6 +532,7 @@ impl GpuRenderer {
                         ("SMOOTH_SURFACE", key.smooth as u32 as f64),
                         ("COMPOSITE", (key.layers > 0) as u32 as f64),
                         ("LAYERS", key.layers.max(1) as f64),
+                        ("FIELD_SPLIT", key.split_field as u32 as f64),
                     ],
                     ..Default::default()
                 },
@@ -760,7 +767,7 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
-        let key = PipelineKey::of(scene);
+        let key = PipelineKey::of(scene, self.scene.field.len());
         self.ensure_pipeline(ctx, key);
         let mut u = Uniforms::new(g, params, scene, skip);
         if self.scene.field.len() > 1 {
