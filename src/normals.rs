@@ -19,6 +19,7 @@
 use crate::labels::LabelVolume;
 use glam::Vec3;
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// Radius of the gradient ball, in voxels.
 pub const RADIUS: i32 = 3;
@@ -157,19 +158,27 @@ fn ball(spacing: [f32; 3]) -> (Vec<BallOffset>, Vec3) {
     (out, moment)
 }
 
-/// Squared distance (mm^2) from each voxel to the nearest voxel of another
-/// label (outside the volume counts as another label), exact up to `cap`
-/// mm and clamped to `cap^2` beyond. The separable passes stay exact for
-/// several labels because a voxel of another label contributes 0 to a
-/// partial minimum, so each pass masks by "same label as the output voxel".
-pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) -> Vec<f32> {
+/// Squared distance (mm^2) from each voxel of the slices `planes` to the
+/// nearest voxel of another label (outside the volume counts as another
+/// label), exact up to `cap` mm and clamped to `cap^2` beyond; slice after
+/// slice, x fastest. Only the slices within `cap` of `planes` are read, so
+/// a whole-body volume is done a slab at a time. The separable passes stay
+/// exact for several labels because a voxel of another label contributes 0
+/// to a partial minimum, so each pass masks by "same label as the output
+/// voxel".
+pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32, planes: Range<usize>) -> Vec<f32> {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx, d.ny, d.nz);
+    let plane = nx * ny;
     let cap2 = cap * cap;
     let lab = &lv.labels;
-    // Pass x: distance along the row to the nearest other label.
-    let mut g = vec![0f32; d.len()];
-    g.par_chunks_mut(nx).zip(lab.par_chunks(nx)).for_each(|(out, row)| {
+    // The slices the z pass reads: `planes` widened by its window.
+    let kz = ((cap / spacing[2]).ceil() as usize).min(nz);
+    let read = planes.start.saturating_sub(kz)..(planes.end + kz).min(nz);
+    // Pass x, on the slices read: distance along the row to the nearest
+    // other label.
+    let mut g = vec![0f32; read.len() * plane];
+    g.par_chunks_mut(nx).zip(lab[read.start * plane..read.end * plane].par_chunks(nx)).for_each(|(out, row)| {
         let dx = spacing[0];
         let mut last: i64 = -1; // position of the last voxel of another label (or the face)
         for x in 0..nx {
@@ -187,20 +196,21 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
             out[x] = (v * v).min(cap2);
         }
     });
-    // Passes y and z: windowed minimum of masked partial distances.
-    // `along_z`: the pass runs along z (else y); the stride alone cannot
-    // tell them apart when ny is 1.
-    let pass = |src: &[f32], along_z: bool, n: usize, step: f32, out: &mut [f32]| {
-        let stride = if along_z { nx * ny } else { nx };
+    // Passes y and z: windowed minimum of masked partial distances. `src`
+    // holds the slices from `src_z0` on, `out` those from `out_z0` on;
+    // `along_z`: the pass runs along z (else y; the stride alone cannot tell
+    // them apart when ny is 1).
+    let pass = |src: &[f32], src_z0: usize, along_z: bool, step: f32, out: &mut [f32], out_z0: usize| {
+        let n = if along_z { nz } else { ny };
         let k_max = ((cap / step).ceil() as i64).min(n as i64);
-        let plane = nx * ny;
-        out.par_chunks_mut(plane).enumerate().for_each(|(z, out_plane)| {
+        out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
+            let z = out_z0 + dz;
             for y in 0..ny {
-                let row_at = z * plane + y * nx;
                 let pos = if along_z { z } else { y } as i64;
                 let out_row = &mut out_plane[y * nx..(y + 1) * nx];
-                out_row.copy_from_slice(&src[row_at..row_at + nx]);
-                let here = &lab[row_at..row_at + nx];
+                let at_src = |yy: usize, zz: usize| (zz - src_z0) * plane + yy * nx;
+                out_row.copy_from_slice(&src[at_src(y, z)..at_src(y, z) + nx]);
+                let here = &lab[z * plane + y * nx..z * plane + (y + 1) * nx];
                 for k in -k_max..=k_max {
                     if k == 0 {
                         continue;
@@ -217,8 +227,9 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
                         }
                         continue;
                     }
-                    let at = (row_at as i64 + k * stride as i64) as usize;
-                    let (other, other_lab) = (&src[at..at + nx], &lab[at..at + nx]);
+                    let (yy, zz) = if along_z { (y, p as usize) } else { (p as usize, z) };
+                    let other = &src[at_src(yy, zz)..at_src(yy, zz) + nx];
+                    let other_lab = &lab[zz * plane + yy * nx..zz * plane + (yy + 1) * nx];
                     // Branch-free so that it vectorises.
                     for ((o, (&ov, &ol)), &hl) in out_row.iter_mut().zip(other.iter().zip(other_lab)).zip(here) {
                         let v = if ol == hl { ov } else { 0.0 } + c;
@@ -228,9 +239,10 @@ pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32) ->
             }
         });
     };
-    let mut h = vec![0f32; d.len()];
-    pass(&g, false, ny, spacing[1], &mut h);
-    pass(&h, true, nz, spacing[2], &mut g);
+    let mut h = vec![0f32; read.len() * plane];
+    pass(&g, read.start, false, spacing[1], &mut h, read.start);
+    g.truncate(planes.len() * plane);
+    pass(&h, read.start, true, spacing[2], &mut g, planes.start);
     g
 }
 
@@ -251,6 +263,19 @@ pub fn compute_with_progress(
     spacing: [f32; 3],
     progress: &dyn crate::progress::Progress,
 ) -> Normals {
+    compute_in_slabs(lv, method, scene, spacing, progress, SLAB_VOXELS)
+}
+
+/// [`compute_with_progress`], the distance transform done in slabs of at
+/// most `slab_voxels` voxels (at least 16 slices).
+fn compute_in_slabs(
+    lv: &LabelVolume,
+    method: NormalMethod,
+    scene: Option<&[f32]>,
+    spacing: [f32; 3],
+    progress: &dyn crate::progress::Progress,
+    slab_voxels: usize,
+) -> Normals {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
     let (ball, moment) = ball(spacing);
@@ -258,15 +283,7 @@ pub fn compute_with_progress(
     let max_spacing = spacing.iter().cloned().fold(0.0, f32::max);
     let edt_share = if method == NormalMethod::Object { d.nz / 3 } else { 0 };
     progress.start("normals", (d.nz + edt_share) as u64);
-    let object_field = match method {
-        NormalMethod::Object => {
-            let mut d2 = distance_to_other_label(lv, spacing, (RADIUS + 1) as f32 * max_spacing * 1.01);
-            d2.par_iter_mut().for_each(|v| *v = v.sqrt());
-            progress.advance(edt_share as u64);
-            Some(d2)
-        }
-        NormalMethod::Scene => None,
-    };
+    let cap = (RADIUS + 1) as f32 * max_spacing * 1.01;
     let scene_outside = scene.map(|s| s.iter().cloned().fold(f32::INFINITY, f32::min)).unwrap_or(0.0);
     let half_voxel = 0.5 * spacing.iter().cloned().fold(f32::INFINITY, f32::min);
     let plane = d.nx * d.ny;
@@ -278,139 +295,177 @@ pub fn compute_with_progress(
     let axes = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z];
 
     let mut encoded = vec![[0i8; 2]; d.len()];
-    let fallbacks = encoded
-        .par_chunks_mut(plane)
-        .enumerate()
-        .map(|(z, out)| {
-            let z = z as i32;
-            let mut counts = [0u64; 4];
-            for y in 0..ny {
-                for x in 0..nx {
-                    let i = (x + nx * (y + ny * z)) as usize;
-                    let l = lab[i];
-                    if l == 0 {
-                        continue;
-                    }
-                    let label_at = |x: i32, y: i32, z: i32| -> Option<u16> {
-                        if x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz {
-                            None
-                        } else {
-                            Some(lab[(x + nx * (y + ny * z)) as usize])
-                        }
-                    };
-                    // Which 6-neighbours are of another label.
-                    let nb = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)];
-                    let mut open = [false; 6];
-                    for (k, (dx, dy, dz)) in nb.iter().enumerate() {
-                        open[k] = label_at(x + dx, y + dy, z + dz) != Some(l);
-                    }
-                    if !open.iter().any(|&o| o) {
-                        continue;
-                    }
-                    // Out with a margin, so the 2-byte encoding (under a
-                    // degree of error) cannot turn it inwards.
-                    let points_out = |n: Vec3| {
-                        let n = n.normalize_or_zero();
-                        open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 0.03)
-                    };
-                    let inside = x >= RADIUS
-                        && y >= RADIUS
-                        && z >= RADIUS
-                        && x < nx - RADIUS
-                        && y < ny - RADIUS
-                        && z < nz - RADIUS;
-                    // One pass over the ball: the estimate and the label gradient.
-                    let field = |q: Option<usize>, same: bool, d: [i32; 3]| -> f32 {
-                        match (&object_field, scene) {
-                            // Signed distance: positive inside, minus the
-                            // distance to the object outside it. Distances run
-                            // between voxel centres; the surface lies half a
-                            // voxel before the first outside one.
-                            (Some(dist), _) => match q {
-                                Some(q) if same => dist[q] - half_voxel,
-                                Some(q) => half_voxel - dist[q],
-                                None => {
-                                    half_voxel - outside_distance([x + d[0], y + d[1], z + d[2]], [nx, ny, nz], spacing)
-                                }
-                            },
-                            (None, Some(s)) => q.map_or(scene_outside, |q| s[q]),
-                            (None, None) => 0.0,
-                        }
-                    };
-                    let centre = field(Some(i), true, [0; 3]);
-                    let (est, out_dir) = if inside {
-                        // Fast path: the whole ball is in the volume.
-                        match (&object_field, scene) {
-                            (Some(dist), _) => ball_sum(&units, &linear, i, l, lab, centre, |q, same| {
-                                if same {
-                                    dist[q] - half_voxel
-                                } else {
-                                    half_voxel - dist[q]
-                                }
-                            }),
-                            (None, Some(s)) => ball_sum(&units, &linear, i, l, lab, centre, |q, _| s[q]),
-                            (None, None) => (Vec3::ZERO, Vec3::ZERO),
-                        }
-                    } else {
-                        let mut est = Vec3::ZERO;
-                        let mut out_dir = Vec3::ZERO;
-                        for b in &ball {
-                            let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
-                            let q = (qx >= 0 && qy >= 0 && qz >= 0 && qx < nx && qy < ny && qz < nz)
-                                .then(|| (qx + nx * (qy + ny * qz)) as usize);
-                            let same = q.is_some_and(|q| lab[q] == l);
-                            if !same {
-                                out_dir += b.unit;
-                            }
-                            est += (field(q, same, b.d) - centre) * b.unit;
-                        }
-                        (est, out_dir)
-                    };
-                    // Distance and brightness grow into the object: the
-                    // outward normal is minus the gradient.
-                    let mut n = -(est / moment);
-                    if method == NormalMethod::Scene && n.dot(out_dir) < 0.0 {
-                        n = -n;
-                    }
-                    let out_dir = out_dir / moment;
-                    let open_sum: Vec3 = open.iter().zip(&axes).filter(|(o, _)| **o).map(|(_, a)| *a).sum();
-                    let (normal, stage) = if n.length_squared() > 1e-12 && points_out(n) {
-                        (n, 0)
-                    } else if out_dir.length_squared() > 1e-12 && points_out(out_dir) {
-                        (out_dir, 1)
-                    } else if let Some(n) = thin_normal(
-                        &ball,
-                        |b| {
-                            let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
-                            qx >= 0
-                                && qy >= 0
-                                && qz >= 0
-                                && qx < nx
-                                && qy < ny
-                                && qz < nz
-                                && lab[(qx + nx * (qy + ny * qz)) as usize] == l
-                        },
-                        spacing,
-                    )
-                    .map(|n| if points_out(n) { n } else { -n })
-                    .filter(|&n| points_out(n))
-                    {
-                        (n, 2)
-                    } else if open_sum.length_squared() > 0.5 {
-                        (open_sum, 2)
-                    } else {
-                        (axes[open.iter().position(|&o| o).unwrap()], 3)
-                    };
-                    counts[stage] += 1;
-                    out[(x + nx * y) as usize] = encode_octahedral(normal.normalize());
-                }
+    let mut fallbacks = [0u64; 4];
+    // A slab of slices at a time, so the distance transform's buffers stay
+    // small (a whole-body volume's would be 8 bytes a voxel).
+    let slab = (slab_voxels / plane.max(1)).max(16).min(d.nz.max(1));
+    for z0 in (0..d.nz).step_by(slab) {
+        let z1 = (z0 + slab).min(d.nz);
+        let object_field = match method {
+            NormalMethod::Object => {
+                let near = z0.saturating_sub(RADIUS as usize)..(z1 + RADIUS as usize).min(d.nz);
+                let mut d2 = distance_to_other_label(lv, spacing, cap, near.clone());
+                d2.par_iter_mut().for_each(|v| *v = v.sqrt());
+                progress.advance((z1 * edt_share / d.nz - z0 * edt_share / d.nz) as u64);
+                Some(DistanceSlab { values: d2, base: near.start * plane })
             }
-            progress.advance(1);
-            counts
-        })
-        .reduce(|| [0u64; 4], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]);
+            NormalMethod::Scene => None,
+        };
+        let counts = encoded[z0 * plane..z1 * plane]
+            .par_chunks_mut(plane)
+            .enumerate()
+            .map(|(dz, out)| {
+                let z = (z0 + dz) as i32;
+                let mut counts = [0u64; 4];
+                for y in 0..ny {
+                    for x in 0..nx {
+                        let i = (x + nx * (y + ny * z)) as usize;
+                        let l = lab[i];
+                        if l == 0 {
+                            continue;
+                        }
+                        let label_at = |x: i32, y: i32, z: i32| -> Option<u16> {
+                            if x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz {
+                                None
+                            } else {
+                                Some(lab[(x + nx * (y + ny * z)) as usize])
+                            }
+                        };
+                        // Which 6-neighbours are of another label.
+                        let nb = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)];
+                        let mut open = [false; 6];
+                        for (k, (dx, dy, dz)) in nb.iter().enumerate() {
+                            open[k] = label_at(x + dx, y + dy, z + dz) != Some(l);
+                        }
+                        if !open.iter().any(|&o| o) {
+                            continue;
+                        }
+                        // Out with a margin, so the 2-byte encoding (under a
+                        // degree of error) cannot turn it inwards.
+                        let points_out = |n: Vec3| {
+                            let n = n.normalize_or_zero();
+                            open.iter().zip(&axes).any(|(&o, a)| o && n.dot(*a) > 0.03)
+                        };
+                        let inside = x >= RADIUS
+                            && y >= RADIUS
+                            && z >= RADIUS
+                            && x < nx - RADIUS
+                            && y < ny - RADIUS
+                            && z < nz - RADIUS;
+                        // One pass over the ball: the estimate and the label gradient.
+                        let field = |q: Option<usize>, same: bool, d: [i32; 3]| -> f32 {
+                            match (&object_field, scene) {
+                                // Signed distance: positive inside, minus the
+                                // distance to the object outside it. Distances run
+                                // between voxel centres; the surface lies half a
+                                // voxel before the first outside one.
+                                (Some(dist), _) => match q {
+                                    Some(q) if same => dist.at(q) - half_voxel,
+                                    Some(q) => half_voxel - dist.at(q),
+                                    None => {
+                                        half_voxel
+                                            - outside_distance([x + d[0], y + d[1], z + d[2]], [nx, ny, nz], spacing)
+                                    }
+                                },
+                                (None, Some(s)) => q.map_or(scene_outside, |q| s[q]),
+                                (None, None) => 0.0,
+                            }
+                        };
+                        let centre = field(Some(i), true, [0; 3]);
+                        let (est, out_dir) = if inside {
+                            // Fast path: the whole ball is in the volume.
+                            match (&object_field, scene) {
+                                (Some(dist), _) => ball_sum(&units, &linear, i, l, lab, centre, |q, same| {
+                                    if same {
+                                        dist.at(q) - half_voxel
+                                    } else {
+                                        half_voxel - dist.at(q)
+                                    }
+                                }),
+                                (None, Some(s)) => ball_sum(&units, &linear, i, l, lab, centre, |q, _| s[q]),
+                                (None, None) => (Vec3::ZERO, Vec3::ZERO),
+                            }
+                        } else {
+                            let mut est = Vec3::ZERO;
+                            let mut out_dir = Vec3::ZERO;
+                            for b in &ball {
+                                let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
+                                let q = (qx >= 0 && qy >= 0 && qz >= 0 && qx < nx && qy < ny && qz < nz)
+                                    .then(|| (qx + nx * (qy + ny * qz)) as usize);
+                                let same = q.is_some_and(|q| lab[q] == l);
+                                if !same {
+                                    out_dir += b.unit;
+                                }
+                                est += (field(q, same, b.d) - centre) * b.unit;
+                            }
+                            (est, out_dir)
+                        };
+                        // Distance and brightness grow into the object: the
+                        // outward normal is minus the gradient.
+                        let mut n = -(est / moment);
+                        if method == NormalMethod::Scene && n.dot(out_dir) < 0.0 {
+                            n = -n;
+                        }
+                        let out_dir = out_dir / moment;
+                        let open_sum: Vec3 = open.iter().zip(&axes).filter(|(o, _)| **o).map(|(_, a)| *a).sum();
+                        let (normal, stage) = if n.length_squared() > 1e-12 && points_out(n) {
+                            (n, 0)
+                        } else if out_dir.length_squared() > 1e-12 && points_out(out_dir) {
+                            (out_dir, 1)
+                        } else if let Some(n) = thin_normal(
+                            &ball,
+                            |b| {
+                                let (qx, qy, qz) = (x + b.d[0], y + b.d[1], z + b.d[2]);
+                                qx >= 0
+                                    && qy >= 0
+                                    && qz >= 0
+                                    && qx < nx
+                                    && qy < ny
+                                    && qz < nz
+                                    && lab[(qx + nx * (qy + ny * qz)) as usize] == l
+                            },
+                            spacing,
+                        )
+                        .map(|n| if points_out(n) { n } else { -n })
+                        .filter(|&n| points_out(n))
+                        {
+                            (n, 2)
+                        } else if open_sum.length_squared() > 0.5 {
+                            (open_sum, 2)
+                        } else {
+                            (axes[open.iter().position(|&o| o).unwrap()], 3)
+                        };
+                        counts[stage] += 1;
+                        out[(x + nx * y) as usize] = encode_octahedral(normal.normalize());
+                    }
+                }
+                progress.advance(1);
+                counts
+            })
+            .reduce(|| [0u64; 4], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]);
+        for (f, c) in fallbacks.iter_mut().zip(counts) {
+            *f += c;
+        }
+    }
     progress.finish();
     Normals { encoded, method, fallbacks }
+}
+
+/// Voxels a slab of the normals' distance transform holds, at most.
+const SLAB_VOXELS: usize = 16 << 20;
+
+/// The distances (mm) of a slab of slices, from voxel index `base` on.
+struct DistanceSlab {
+    values: Vec<f32>,
+    base: usize,
+}
+
+impl DistanceSlab {
+    /// The distance at voxel index `q` (within the slab).
+    #[inline(always)]
+    fn at(&self, q: usize) -> f32 {
+        self.values[q - self.base]
+    }
 }
 
 /// Sums `(value(q) - centre) * unit` and the units towards voxels of another
@@ -495,4 +550,37 @@ pub fn is_border(lv: &LabelVolume, p: [usize; 3]) -> bool {
             lv.get(hi[0], hi[1], hi[2]) != l
         })
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::Dims;
+
+    #[test]
+    fn normals_in_slabs_equal_normals_in_one_piece() {
+        // Balls of several labels, touching and cut by the volume's faces,
+        // over 70 slices: slabs of 16 slices split them everywhere.
+        let (nx, ny, nz) = (23, 19, 70);
+        let centres = [[5.0, 6.0, 3.0, 6.0], [14.0, 9.0, 20.0, 8.0], [11.0, 12.0, 33.0, 5.0], [17.0, 4.0, 52.0, 9.0]];
+        let mut labels = Vec::new();
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let p = [x as f32 + 0.5, y as f32 + 0.5, z as f32 + 0.5];
+                    let inside = centres.iter().position(|c| {
+                        (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2) < c[3] * c[3]
+                    });
+                    labels.push(inside.map_or(0, |k| k as u16 + 1));
+                }
+            }
+        }
+        let lv = LabelVolume::new(Dims::new(nx, ny, nz), [0.8, 0.9, 1.7], labels);
+        let silent = &crate::progress::Silent;
+        let whole = compute_in_slabs(&lv, NormalMethod::Object, None, lv.spacing, silent, usize::MAX);
+        let slabs = compute_in_slabs(&lv, NormalMethod::Object, None, lv.spacing, silent, 16 * nx * ny);
+        assert!(whole.encoded.iter().filter(|e| **e != [0, 0]).count() > 1000, "many border voxels");
+        assert_eq!(whole.encoded, slabs.encoded);
+        assert_eq!(whole.fallbacks, slabs.fallbacks);
+    }
 }

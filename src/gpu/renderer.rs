@@ -288,12 +288,18 @@ fn field_entry(binding: u32, parts: &[wgpu::Buffer], k: usize) -> wgpu::BindGrou
 /// Writes the jump cubes, one octant's plane at each stride.
 fn write_jump_cubes(ctx: &GpuContext, buffer: &wgpu::Buffer, occ: &crate::occupancy::Occupancy, stride: u64) {
     let plane = occ.forward.len() / 8;
-    let mut bytes = vec![0u8; (8 * stride) as usize];
     for o in 0..8 {
-        let at = o * stride as usize;
-        bytes[at..at + plane].copy_from_slice(&occ.forward[o * plane..(o + 1) * plane]);
+        write_padded(ctx, buffer, o as u64 * stride, &occ.forward[o * plane..(o + 1) * plane]);
+        flush_staging(ctx);
     }
-    ctx.queue.write_buffer(buffer, 0, &bytes);
+}
+
+/// Submits the writes queued so far and waits for them, which frees their
+/// staging copies: a whole-body volume's uploads, queued all at once,
+/// would hold a second copy of the volume (in host memory on lavapipe).
+fn flush_staging(ctx: &GpuContext) {
+    ctx.queue.submit(std::iter::empty());
+    let _ = ctx.device.poll(wgpu::PollType::wait_indefinitely());
 }
 
 /// A uniform buffer binding of the compute stage.
@@ -324,13 +330,13 @@ pub(super) fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::
     }
 }
 
-fn upload_3d(
+fn upload_3d<'a>(
     ctx: &GpuContext,
     label: &str,
     dims: [usize; 3],
     format: wgpu::TextureFormat,
     texel_bytes: u32,
-    data: &[u8],
+    slices: impl Fn(std::ops::Range<usize>) -> std::borrow::Cow<'a, [u8]>,
 ) -> wgpu::Texture {
     let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
@@ -343,13 +349,20 @@ fn upload_3d(
         usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
-    write_3d(ctx, &texture, dims, texel_bytes, data);
+    write_3d(ctx, &texture, dims, texel_bytes, slices);
     texture
 }
 
-fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, dims: [usize; 3], texel_bytes: u32, data: &[u8]) {
+/// Writes a 3D texture a slab of slices at a time (`slices(z0..z1)` gives
+/// their texels), each slab's staging freed before the next.
+fn write_3d<'a>(
+    ctx: &GpuContext,
+    texture: &wgpu::Texture,
+    dims: [usize; 3],
+    texel_bytes: u32,
+    slices: impl Fn(std::ops::Range<usize>) -> std::borrow::Cow<'a, [u8]>,
+) {
     let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
-    // Upload a slab of slices at a time to bound the staging memory.
     let slice_bytes = dims[0] * dims[1] * texel_bytes as usize;
     let slices_per_write = ((64usize << 20) / slice_bytes.max(1)).max(1);
     let mut z = 0;
@@ -362,7 +375,7 @@ fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, dims: [usize; 3], texel_b
                 origin: wgpu::Origin3d { x: 0, y: 0, z: z as u32 },
                 aspect: wgpu::TextureAspect::All,
             },
-            &data[z * slice_bytes..(z + n) * slice_bytes],
+            &slices(z..z + n),
             wgpu::TexelCopyBufferLayout {
                 offset: 0,
                 bytes_per_row: Some(dims[0] as u32 * texel_bytes),
@@ -370,20 +383,21 @@ fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, dims: [usize; 3], texel_b
             },
             wgpu::Extent3d { depth_or_array_layers: n as u32, ..size },
         );
+        flush_staging(ctx);
         z += n;
     }
 }
 
 /// Writes bytes to a buffer, padded with zeros to a multiple of four.
-fn write_padded(ctx: &GpuContext, buffer: &wgpu::Buffer, bytes: &[u8]) {
+fn write_padded(ctx: &GpuContext, buffer: &wgpu::Buffer, offset: u64, bytes: &[u8]) {
     let whole = bytes.len() / 4 * 4;
     if whole > 0 {
-        ctx.queue.write_buffer(buffer, 0, &bytes[..whole]);
+        ctx.queue.write_buffer(buffer, offset, &bytes[..whole]);
     }
     if whole < bytes.len() {
         let mut tail = [0u8; 4];
         tail[..bytes.len() - whole].copy_from_slice(&bytes[whole..]);
-        ctx.queue.write_buffer(buffer, whole as u64, &tail);
+        ctx.queue.write_buffer(buffer, offset + whole as u64, &tail);
     }
 }
 
@@ -544,15 +558,21 @@ impl GpuRenderer {
     fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
         let dims = scene.dims();
         let labels = &scene.labels.labels;
+        let slice = dims[0] * dims[1];
         let (label_tex, label_bytes) = if scene.labels.max_label <= 255 {
-            let bytes: Vec<u8> = labels.iter().map(|&l| l as u8).collect();
-            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R8Uint, 1, &bytes), bytes.len() as u64)
+            // One byte a label, made a slab at a time.
+            let narrow = |z: std::ops::Range<usize>| {
+                labels[z.start * slice..z.end * slice].iter().map(|&l| l as u8).collect::<Vec<u8>>().into()
+            };
+            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R8Uint, 1, narrow), labels.len() as u64)
         } else {
             let bytes: &[u8] = bytemuck::cast_slice(labels);
-            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R16Uint, 2, bytes), bytes.len() as u64)
+            let slices = |z: std::ops::Range<usize>| bytes[z.start * slice * 2..z.end * slice * 2].into();
+            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R16Uint, 2, slices), bytes.len() as u64)
         };
         let normal_bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
-        let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_bytes);
+        let normal_slices = |z: std::ops::Range<usize>| normal_bytes[z.start * slice * 2..z.end * slice * 2].into();
+        let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_slices);
         let occ = &scene.occupancy;
         let octant_stride = octant_stride(ctx, occ);
         let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -601,7 +621,8 @@ impl GpuRenderer {
                     usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 });
-                write_padded(ctx, &buffer, part);
+                write_padded(ctx, &buffer, 0, part);
+                flush_staging(ctx);
                 buffer
             })
             .collect();
@@ -638,7 +659,8 @@ impl GpuRenderer {
             bytes.chunks(s.field_part_words as usize * 4).map(|p| p.len().next_multiple_of(4) as u64).collect();
         if sizes == wanted {
             for (buffer, part) in s.field.iter().zip(bytes.chunks(s.field_part_words as usize * 4)) {
-                write_padded(ctx, buffer, part);
+                write_padded(ctx, buffer, 0, part);
+                flush_staging(ctx);
             }
         } else {
             // The field appeared or went: new buffers, so new bind groups.
@@ -651,7 +673,9 @@ impl GpuRenderer {
 
     /// Re-uploads the normals after they were recomputed (same volume).
     pub fn update_normals(&self, ctx: &GpuContext, scene: &Scene) {
-        write_3d(ctx, &self.scene.normal_texture, scene.dims(), 2, bytemuck::cast_slice(scene.normals_in_use()));
+        let bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
+        let slice = 2 * scene.dims()[0] * scene.dims()[1];
+        write_3d(ctx, &self.scene.normal_texture, scene.dims(), 2, |z| bytes[z.start * slice..z.end * slice].into());
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
