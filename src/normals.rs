@@ -17,6 +17,7 @@
 //! the object, fallbacks guarantee a unit normal that points out.
 
 use crate::labels::LabelVolume;
+use crate::volume::Slab;
 use glam::Vec3;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -307,7 +308,7 @@ fn compute_in_slabs(
                 let mut d2 = distance_to_other_label(lv, spacing, cap, near.clone());
                 d2.par_iter_mut().for_each(|v| *v = v.sqrt());
                 progress.advance((z1 * edt_share / d.nz - z0 * edt_share / d.nz) as u64);
-                Some(DistanceSlab { values: d2, base: near.start * plane })
+                Some(Slab { values: d2, base: near.start * plane })
             }
             NormalMethod::Scene => None,
         };
@@ -453,20 +454,6 @@ fn compute_in_slabs(
 
 /// Voxels a slab of the normals' distance transform holds, at most.
 const SLAB_VOXELS: usize = 16 << 20;
-
-/// The distances (mm) of a slab of slices, from voxel index `base` on.
-struct DistanceSlab {
-    values: Vec<f32>,
-    base: usize,
-}
-
-impl DistanceSlab {
-    /// The distance at voxel index `q` (within the slab).
-    #[inline(always)]
-    fn at(&self, q: usize) -> f32 {
-        self.values[q - self.base]
-    }
-}
 
 /// Sums `(value(q) - centre) * unit` and the units towards voxels of another
 /// label over a ball lying wholly inside the volume (`linear` offsets).

@@ -37,6 +37,7 @@
 //! with one load.
 
 use crate::labels::LabelVolume;
+use crate::volume::Slab;
 use half::f16;
 use rayon::prelude::*;
 
@@ -213,15 +214,55 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     let inside: Vec<bool> = lv.labels.par_iter().map(|&l| is_visible(l)).collect();
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
-    let mut scratch = Vec::new();
-    let blurred = blur(&inside, mask, dims, sigma, &mut scratch);
-    let (nx, ny) = (dims[0], dims[1]);
+    let [nx, ny, nz] = dims;
+    let plane = nx * ny;
+    let mut values = vec![f16::ZERO; inside.len()];
+    let mut normals = vec![[0i8; 2]; inside.len()];
+    let mut scratch = BlurScratch::default();
+    // A slab of slices at a time: the filtered masks of a whole-body volume
+    // would be 8 bytes a voxel. Each slab's filters cover one slice more on
+    // either side, which the values and gradients read.
+    let slab = (SLAB_VOXELS / plane.max(1)).max(16).min(nz.max(1));
+    for z0 in (0..nz).step_by(slab) {
+        let z1 = (z0 + slab).min(nz);
+        let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
+        let blurred = blur_planes(&inside, mask, dims, sigma, near.clone(), &mut scratch);
+        mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, dims);
+        // Normals from a wider filter, free of the constraint (which pins the
+        // surface to voxel centres here and there); across structures one
+        // voxel thin, where it says little, from the surface's own filter.
+        let wide = blur_planes(&inside, mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR), near, &mut scratch);
+        band_normals(&inside, dims, (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
+            // One voxel thin along an axis: both neighbours along it are out.
+            let is_in = |a: usize, step: i32| {
+                let mut q = v;
+                q[a] += step;
+                (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
+                    && inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)]
+            };
+            let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
+            let field = if thin { &blurred } else { &wide };
+            ridge_gradient(&|q| field.sample(dims, q, 0.0) - 0.5, v, spacing).0
+        });
+    }
+    let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
+    field.mark_cells(&[&inside], dims);
+    field
+}
+
+/// Voxels the slabs of [`label_field`] hold, at most.
+const SLAB_VOXELS: usize = 16 << 20;
+
+/// The field's values on the slices from `z0` on (`out`): the filtered
+/// mask minus one half, constrained to the mask's sign.
+fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, dims: [usize; 3]) {
+    let [nx, ny, _] = dims;
     let n = dims.map(|d| d as i64);
-    let mut values = vec![f16::ZERO; blurred.len()];
-    values.par_chunks_mut((nx * ny).max(1)).enumerate().for_each(|(z, plane)| {
+    out.par_chunks_mut((nx * ny).max(1)).enumerate().for_each(|(dz, plane)| {
+        let z = z0 + dz;
         for (j, out) in plane.iter_mut().enumerate() {
             let i = j + nx * ny * z;
-            let mut value = blurred[i] - 0.5;
+            let mut value = blurred.at(i) - 0.5;
             if inside[i] {
                 // Keep the surface at least THIN_REACH of a voxel out from
                 // the centre towards each 6-neighbour outside, so that thin
@@ -238,7 +279,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
                             if inside[j] {
                                 continue;
                             }
-                            blurred[j] - 0.5
+                            blurred.at(j) - 0.5
                         };
                         value = value.max(-outside_value * THIN_REACH / (1.0 - THIN_REACH));
                     }
@@ -247,52 +288,32 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
             *out = f16::from_f32(constrain(value, inside[i], MASK_MARGIN));
         }
     });
-    // Normals from a wider filter, free of the constraint (which pins the
-    // surface to voxel centres here and there); across structures one voxel
-    // thin, where it says little, from the surface's own filter.
-    let wide = blur(&inside, mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR), &mut scratch);
-    drop(scratch);
-    let band = band_voxels(&inside, dims);
-    let normals = band_normals(&band, dims, |v| {
-        // One voxel thin along an axis: both neighbours along it are out.
-        let is_in = |a: usize, step: i32| {
-            let mut q = v;
-            q[a] += step;
-            (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
-                && inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)]
-        };
-        let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
-        let field: &[f32] = if thin { &blurred } else { &wide };
-        ridge_gradient(&|q| sample(field, dims, q, 0.0) - 0.5, v, spacing).0
-    });
-    let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
-    field.mark_cells(&[&inside], dims);
-    field
 }
 
-/// `f` at voxel `v`, or `outside` beyond the volume.
-#[inline]
-fn sample(f: &[f32], dims: [usize; 3], v: [i32; 3], outside: f32) -> f32 {
-    if (0..3).any(|a| v[a] < 0 || v[a] as usize >= dims[a]) {
-        outside
-    } else {
-        f[v[0] as usize + dims[0] * (v[1] as usize + dims[1] * v[2] as usize)]
-    }
-}
-
-/// The normals of the band voxels: minus `gradient` at each, encoded; zero
-/// elsewhere.
-fn band_normals(band: &[bool], dims: [usize; 3], gradient: impl Fn([i32; 3]) -> glam::Vec3 + Sync) -> Vec<[i8; 2]> {
+/// The normals of the band voxels on the slices from `out.0` on (`out.1`):
+/// minus `gradient` at each, encoded. The band: the visible voxels with a
+/// voxel outside (or the volume's edge) in their 3 x 3 x 3 neighbourhood,
+/// the corners of the cells the surface may cross; the others stay zero.
+fn band_normals(
+    inside: &[bool],
+    dims: [usize; 3],
+    out: (usize, &mut [[i8; 2]]),
+    gradient: impl Fn([i32; 3]) -> glam::Vec3 + Sync,
+) {
     let (nx, ny) = (dims[0], dims[1]);
-    (0..band.len())
-        .into_par_iter()
-        .map(|i| {
-            if !band[i] {
-                return [0, 0];
+    box_any(
+        inside,
+        dims,
+        -1..=1,
+        |&b| !b,
+        true,
+        out,
+        |i, out_near, normal| {
+            if inside[i] && out_near {
+                *normal = encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32]));
             }
-            encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32]))
-        })
-        .collect()
+        },
+    );
 }
 
 /// The octahedral code of minus `grad` (the field grows inwards), or zero.
@@ -333,17 +354,9 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
     (glam::Vec3::from(g), thin)
 }
 
-/// The visible voxels with a voxel outside (or the volume's edge) in their
-/// 3 x 3 x 3 neighbourhood: the corners of the cells the surface may cross.
-fn band_voxels(inside: &[bool], dims: [usize; 3]) -> Vec<bool> {
-    let mut band = vec![false; inside.len()];
-    box_any(inside, dims, -1..=1, |&b| !b, true, &mut band, |i, out_near, band| *band = inside[i] && out_near);
-    band
-}
-
-/// For each voxel `i`, whether `pick` holds for any voxel of `src` in the
-/// box of `offsets` along every axis (beyond the volume: `edge`),
-/// given to `set` with the voxel's `out`. Slice by slice in parallel, each
+/// For each voxel `i` of the slices from `out.0` on, whether `pick` holds
+/// for any voxel of `src` in the box of `offsets` along every axis (beyond
+/// the volume: `edge`), given to `set` with the voxel's element of `out.1`. Slice by slice in parallel, each
 /// row the OR of the rows of the box's (y, z) offsets, then a window along
 /// x, so that it vectorises and needs no volume-sized temporaries.
 fn box_any<T: Send>(
@@ -352,14 +365,15 @@ fn box_any<T: Send>(
     offsets: std::ops::RangeInclusive<i64>,
     pick: impl Fn(&bool) -> bool + Sync,
     edge: bool,
-    out: &mut [T],
+    out: (usize, &mut [T]),
     set: impl Fn(usize, bool, &mut T) + Sync,
 ) {
     let [nx, ny, nz] = dims.map(|n| n as i64);
     let (lo, hi) = (*offsets.start(), *offsets.end());
     let plane = (nx * ny).max(1) as usize;
-    out.par_chunks_mut(plane).enumerate().for_each(|(z, out_plane)| {
-        let z = z as i64;
+    let (z0, out) = out;
+    out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
+        let z = (z0 + dz) as i64;
         let mut rows_any = vec![false; nx as usize];
         for y in 0..ny {
             rows_any.fill(false);
@@ -392,23 +406,40 @@ fn box_any<T: Send>(
     });
 }
 
+/// The buffers [`blur_planes`] works in, kept from slab to slab: each
+/// fresh buffer costs a page fault every 4 KiB.
+#[derive(Default)]
+struct BlurScratch {
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
 /// A separable Gaussian of `sigma` voxels per axis of `src` (read as
-/// `value`); outside counts as zero. `scratch` is a buffer the passes share
-/// (reused across calls: each fresh buffer of a volume's size costs a page
-/// fault every 4 KiB).
-fn blur<T: Copy + Sync>(
+/// `value`; outside the volume counts as zero), on the slices `planes`: the
+/// x and y passes run on the slices the z pass's window reaches.
+fn blur_planes<T: Copy + Sync>(
     src: &[T],
     value: impl Fn(T) -> f32 + Sync,
     dims: [usize; 3],
     sigma: [f32; 3],
-    scratch: &mut Vec<f32>,
-) -> Vec<f32> {
-    let mut out = vec![0f32; src.len()];
-    scratch.resize(src.len(), 0.0);
-    gaussian_pass_x(src, &value, dims[0], &gaussian_kernel(sigma[0]), &mut out);
-    gaussian_pass(&out, dims, 1, &gaussian_kernel(sigma[1]), scratch);
-    gaussian_pass(scratch, dims, 2, &gaussian_kernel(sigma[2]), &mut out);
-    out
+    planes: std::ops::Range<usize>,
+    scratch: &mut BlurScratch,
+) -> Slab {
+    let [nx, ny, nz] = dims;
+    let plane = nx * ny;
+    let kernel_z = gaussian_kernel(sigma[2]);
+    let rz = kernel_z.len() / 2;
+    let read = planes.start.saturating_sub(rz)..(planes.end + rz).min(nz);
+    let len = read.len() * plane;
+    for buffer in [&mut scratch.x, &mut scratch.y] {
+        buffer.clear();
+        buffer.resize(len, 0.0);
+    }
+    gaussian_pass_x(&src[read.start * plane..read.end * plane], &value, nx, &gaussian_kernel(sigma[0]), &mut scratch.x);
+    gaussian_pass_y(&scratch.x, [nx, ny], &gaussian_kernel(sigma[1]), &mut scratch.y);
+    let mut out = vec![0f32; planes.len() * plane];
+    gaussian_pass_z(&scratch.y, read.start, dims, &kernel_z, (planes.start, &mut out));
+    Slab { values: out, base: planes.start * plane }
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -449,14 +480,15 @@ pub fn intensity_field(
     let outside = if lowest.is_finite() { signed(lowest, false) } else { -1.0 };
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
-    let band = band_voxels(&inside, dims);
     let sigma = sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR);
-    let filtered = blur(&exact, |v| v, dims, sigma, &mut Vec::new());
-    let normals = band_normals(&band, dims, |v| {
-        let (grad, thin) = ridge_gradient(&|q| sample(&filtered, dims, q, outside), v, spacing);
+    let filtered = blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], &mut BlurScratch::default());
+    let exact = Slab { values: exact, base: 0 };
+    let mut normals = vec![[0i8; 2]; inside.len()];
+    band_normals(&inside, dims, (0, &mut normals), |v| {
+        let (grad, thin) = ridge_gradient(&|q| filtered.sample(dims, q, outside), v, spacing);
         // Across structures the filter thins out, the field's own.
         if thin {
-            ridge_gradient(&|q| sample(&exact, dims, q, outside), v, spacing).0
+            ridge_gradient(&|q| exact.sample(dims, q, outside), v, spacing).0
         } else {
             grad
         }
@@ -548,7 +580,7 @@ impl SurfaceField {
                 0..=1,
                 |&b| b,
                 false,
-                values,
+                (0, &mut *values),
                 |_, any_in, v| {
                     *v = f16::from_bits((v.to_bits() & !1) | any_in as u16);
                 },
@@ -559,7 +591,7 @@ impl SurfaceField {
                 0..=1,
                 |&b| !b,
                 true,
-                values,
+                (0, values),
                 |_, any_out, v| {
                     *v = f16::from_bits(v.to_bits() & !(!any_out as u16));
                 },
@@ -617,43 +649,55 @@ fn gaussian_pass_x<T: Copy + Sync>(
     });
 }
 
-/// The filter along y (`axis` 1) or z (2), from `src` into `out`; outside
-/// the volume counts as zero.
-fn gaussian_pass(src: &[f32], dims: [usize; 3], axis: usize, kernel: &[f32], out: &mut [f32]) {
-    let [nx, ny, nz] = dims;
+/// The filter along y, slice by slice, from `src` into `out` (slices of
+/// `dims` voxels); outside the volume counts as zero.
+fn gaussian_pass_y(src: &[f32], dims: [usize; 2], kernel: &[f32], out: &mut [f32]) {
+    let [nx, ny] = dims;
     let r = (kernel.len() / 2) as i64;
     let plane = nx * ny;
-    // Rows (along x) holding anything: the others add nothing.
-    let busy: Vec<bool> = src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
-    match axis {
-        1 => out.par_chunks_mut(plane).zip(src.par_chunks(plane)).enumerate().for_each(|(z, (o, p))| {
-            // Written before it is read: a fresh page read first maps the
-            // zero page, and the write after it costs a copy and a TLB
-            // flush on every core.
-            o.fill(0.0);
-            for y in 0..ny as i64 {
-                let orow = &mut o[y as usize * nx..(y as usize + 1) * nx];
-                for (k, &w) in kernel.iter().enumerate() {
-                    let yy = y + k as i64 - r;
-                    if yy >= 0 && yy < ny as i64 && busy[yy as usize + ny * z] {
-                        let srow = &p[yy as usize * nx..(yy as usize + 1) * nx];
-                        orow.iter_mut().zip(srow).for_each(|(a, &b)| *a += w * b);
-                    }
+    out.par_chunks_mut(plane).zip(src.par_chunks(plane)).for_each(|(o, p)| {
+        // Written before it is read: a fresh page read first maps the zero
+        // page, and the write after it costs a copy and a TLB flush on
+        // every core.
+        o.fill(0.0);
+        // Rows (along x) holding anything: the others add nothing.
+        let busy: Vec<bool> = p.chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
+        for y in 0..ny as i64 {
+            let orow = &mut o[y as usize * nx..(y as usize + 1) * nx];
+            for (k, &w) in kernel.iter().enumerate() {
+                let yy = y + k as i64 - r;
+                if yy >= 0 && yy < ny as i64 && busy[yy as usize] {
+                    let srow = &p[yy as usize * nx..(yy as usize + 1) * nx];
+                    orow.iter_mut().zip(srow).for_each(|(a, &b)| *a += w * b);
                 }
             }
-        }),
-        _ => out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
-            let (y, z) = (row % ny, row / ny);
-            o.fill(0.0);
-            for (k, &w) in kernel.iter().enumerate() {
-                let zz = z as i64 + k as i64 - r;
-                if zz >= 0 && zz < nz as i64 && busy[y + ny * zz as usize] {
-                    let at = nx * (y + ny * zz as usize);
+        }
+    });
+}
+
+/// The filter along z into the slices from `out.0` on (`out.1`), from the
+/// slices of `src` from `src_z0` on (all that the window reaches); outside
+/// the volume counts as zero.
+fn gaussian_pass_z(src: &[f32], src_z0: usize, dims: [usize; 3], kernel: &[f32], out: (usize, &mut [f32])) {
+    let [nx, ny, nz] = dims;
+    let r = (kernel.len() / 2) as i64;
+    let (out_z0, out) = out;
+    // Rows (along x) holding anything: the others add nothing.
+    let busy: Vec<bool> = src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
+    out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
+        let (y, z) = (row % ny, out_z0 + row / ny);
+        o.fill(0.0);
+        for (k, &w) in kernel.iter().enumerate() {
+            let zz = z as i64 + k as i64 - r;
+            if zz >= 0 && zz < nz as i64 {
+                let src_row = y + ny * (zz as usize - src_z0);
+                if busy[src_row] {
+                    let at = nx * src_row;
                     o.iter_mut().zip(&src[at..at + nx]).for_each(|(a, &b)| *a += w * b);
                 }
             }
-        }),
-    }
+        }
+    });
 }
 
 /// The 8 field values at the corners of a trilinear cell, corner `i` at

@@ -230,3 +230,28 @@ impl Volume {
         Volume::new(out, self.spacing, self.samples.gather(out, src)).with_meta(self.meta.clone())
     }
 }
+
+/// Some whole slices of a volume's values (x fastest), from voxel index
+/// `base` on: what slab-by-slab passes over whole-body volumes keep.
+pub struct Slab {
+    pub values: Vec<f32>,
+    pub base: usize,
+}
+
+impl Slab {
+    /// The value at voxel index `i` (on these slices).
+    #[inline(always)]
+    pub fn at(&self, i: usize) -> f32 {
+        self.values[i - self.base]
+    }
+
+    /// The value at voxel `v`, or `outside` beyond the volume.
+    #[inline]
+    pub fn sample(&self, dims: [usize; 3], v: [i32; 3], outside: f32) -> f32 {
+        if (0..3).any(|a| v[a] < 0 || v[a] as usize >= dims[a]) {
+            outside
+        } else {
+            self.at(v[0] as usize + dims[0] * (v[1] as usize + dims[1] * v[2] as usize))
+        }
+    }
+}
