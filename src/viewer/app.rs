@@ -12,7 +12,7 @@ use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
 use crate::normals::{NormalMethod, Normals};
 use crate::progress::Counter;
-use crate::scene::{load_input_with_progress, InputOptions, LoadedInput, Scene};
+use crate::scene::{InputOptions, Scene};
 use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use eframe::egui;
@@ -36,17 +36,19 @@ fn spawn<T: Send + 'static>(job: impl FnOnce(&Counter) -> anyhow::Result<T> + Se
     Pending { rx, progress }
 }
 
-type Loaded = (LoadedInput, Normals, [f32; 3]);
+/// The scene as loaded, with what its surface mode needs (the smooth field,
+/// or voxel normals): all made in the background, so that the window stays
+/// live with a progress bar while a whole-body volume loads.
+type Loaded = Scene;
 
-fn load_job(opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
-    move |progress| {
-        let input = load_input_with_progress(&opts, progress)?;
-        let spacing = if opts.ignore_spacing { [1.0; 3] } else { input.labels.spacing };
-        let normals =
-            crate::normals::compute_with_progress(&input.labels, method, input.intensity.as_deref(), spacing, progress);
-        Ok((input, normals, spacing))
-    }
+fn load_job(mut opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
+    opts.normals = method;
+    move |progress| crate::scene::load_scene_with_progress(&opts, |_, _| {}, progress)
 }
+
+/// The largest volume whose voxel normals are made in the background after
+/// a smooth first image.
+const BACKGROUND_NORMALS_VOXELS: usize = 64 << 20;
 
 /// The loaded scene and its GPU side.
 struct Ready {
@@ -60,6 +62,9 @@ struct Ready {
     /// Normals of the other method, once computed, to switch back cheaply.
     other_normals: Option<Normals>,
     recomputing: Option<Pending<Normals>>,
+    /// Voxel normals, made in the background after a smooth first image,
+    /// so that switching to voxel surfaces is quick.
+    voxel_normals: Option<Pending<Normals>>,
 }
 
 enum Phase {
@@ -78,6 +83,8 @@ pub struct ViewerApp {
     rendered_frame: Option<u64>,
     /// When the last `--frames` frame was rendered.
     spin_last: Option<Instant>,
+    /// When loading started (the window opens at once).
+    opened: Instant,
 }
 
 /// Frames the `--frames` spin renders first in each round, not timed.
@@ -105,6 +112,7 @@ impl ViewerApp {
             image_rect: None,
             rendered_frame: None,
             spin_last: None,
+            opened: Instant::now(),
         }
     }
 
@@ -178,15 +186,13 @@ impl ViewerApp {
             Err(std::sync::mpsc::TryRecvError::Empty) => return,
             Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("loading stopped unexpectedly")),
         };
-        self.phase = match result.and_then(|(input, normals, spacing)| {
+        self.phase = match result.and_then(|mut scene| {
             let rs = frame.wgpu_render_state().ok_or_else(|| anyhow::anyhow!("eframe is not running on wgpu"))?;
             let gpu = GpuContext::from_device(
                 rs.device.clone(),
                 rs.queue.clone(),
                 format!("{:?}", rs.adapter.get_info().name),
             );
-            let mut scene = Scene::unsurfaced(input, normals, spacing);
-            scene.set_surface(self.state.input.surface);
             let renderer = match GpuRenderer::new(&gpu, &scene) {
                 // Smooth surfaces past the GPU's limits (a whole-body
                 // volume's field): voxel surfaces, which fit, and a line
@@ -200,7 +206,28 @@ impl ViewerApp {
                 other => other?,
             };
             let loaded_objects = scene.objects.clone();
-            Ok(Ready { scene, loaded_objects, gpu, renderer, texture: None, other_normals: None, recomputing: None })
+            // Smooth surfaces bring their own normals: the voxel ones
+            // follow in the background, from a copy of the labels (not for
+            // whole-body volumes, where that copy would cost too much: voxel
+            // mode computes them when asked for).
+            let small = scene.labels.labels.len() <= BACKGROUND_NORMALS_VOXELS;
+            let voxel_normals = (small && scene.normals.is_pending()).then(|| {
+                let (labels, intensity) = (scene.labels.clone(), scene.intensity.clone());
+                let (method, spacing) = (scene.normals.method, scene.spacing);
+                spawn(move |p| {
+                    Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
+                })
+            });
+            Ok(Ready {
+                scene,
+                loaded_objects,
+                gpu,
+                renderer,
+                texture: None,
+                other_normals: None,
+                recomputing: None,
+                voxel_normals,
+            })
         }) {
             Ok(r) => {
                 self.state.dirty = true;
@@ -308,6 +335,15 @@ impl ViewerApp {
 
     fn poll_recompute(&mut self) {
         let Phase::Ready(r) = &mut self.phase else { return };
+        if let Some(Ok(result)) = r.voxel_normals.as_ref().map(|p| p.rx.try_recv()) {
+            r.voxel_normals = None;
+            // Unless voxel mode or another method asked for them first.
+            match result {
+                Ok(n) if r.scene.normals.is_pending() && r.scene.normals.method == n.method => r.scene.normals = n,
+                Ok(_) => {}
+                Err(e) => self.state.status = format!("{e:#}"),
+            }
+        }
         let Some(p) = &r.recomputing else { return };
         let Ok(result) = p.rx.try_recv() else { return };
         r.recomputing = None;
@@ -783,7 +819,11 @@ impl eframe::App for ViewerApp {
             }
             self.image(ui, frame);
         });
-        // --frames N: spin one step a frame, then report and close.
+        // --frames N: say when the first image came (from the window's
+        // opening), spin one step a frame, then report and close.
+        if self.state.spin_frames > 0 && renders == 0 && self.state.renders > 0 {
+            eprintln!("viewer: first image {:.2} s after opening", self.opened.elapsed().as_secs_f64());
+        }
         if self.state.spin_frames > 0 && self.state.renders > renders {
             self.spin_step(ui.ctx());
         }
