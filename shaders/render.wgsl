@@ -53,8 +53,7 @@ struct Uniforms {
     planes: array<vec4<f32>, 6>,
     plane_normals: array<vec4<f32>, 6>,
     n_planes: vec4<u32>,
-    // Words of the field per binding (0xffffffff: one holds it all), and
-    // how many bindings it takes.
+    // Words of the field per binding (0xffffffff: one holds it all).
     field_parts: vec4<u32>,
 }
 

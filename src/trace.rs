@@ -363,10 +363,9 @@ impl<'a, 'g> March<'a, 'g> {
                         // layers after them as before. Compositing in voxel
                         // mode jumps the insides of objects too: the ray is
                         // in the label it jumped from.
-                        let jumped_from = self.data.label_at(v);
-                        let in_label = self.data.occupancy.through_objects && self.data.visible(jumped_from);
+                        let jumped_from = if self.data.occupancy.through_objects { self.data.label_at(v) } else { 0 };
                         (self.t, self.axis) = (te, a);
-                        self.prev_label = if in_label { jumped_from } else { 0 };
+                        self.prev_label = if self.data.visible(jumped_from) { jumped_from } else { 0 };
                         self.tmax = std::array::from_fn(|b| self.ray.next_cross(b, self.v[b]));
                         continue;
                     }

@@ -34,6 +34,37 @@ fn phantom_file(dir: &std::path::Path) -> std::path::PathBuf {
 
 /// A harness with the app loaded and the first frame rendered, or None
 /// (skipped) without a GPU outside CI.
+/// Moves the pointer to `start` and presses the primary button there.
+fn press(h: &mut Harness<'static, ViewerApp>, start: egui::Pos2) {
+    h.event(Event::PointerMoved(start));
+    h.event(Event::PointerButton {
+        pos: start,
+        button: PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.step();
+}
+
+/// Releases the primary button at `end`.
+fn release(h: &mut Harness<'static, ViewerApp>, end: egui::Pos2) {
+    h.event(Event::PointerButton {
+        pos: end,
+        button: PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
+    h.step();
+}
+
+/// Presses the primary button at `start` and drags 10 points right, a
+/// frame each.
+fn press_and_drag(h: &mut Harness<'static, ViewerApp>, start: egui::Pos2) {
+    press(h, start);
+    h.event(Event::PointerMoved(start + egui::vec2(10.0, 0.0)));
+    h.step();
+}
+
 fn ready_harness(dir: &std::path::Path) -> Option<Harness<'static, ViewerApp>> {
     ready_harness_with(InputOptions { input: phantom_file(dir), ..Default::default() })
 }
@@ -236,26 +267,13 @@ fn a_drag_rotates() {
     let Some(mut h) = ready_harness(dir.path()) else { return };
     let before = h.state().read_frame().unwrap();
     let start = h.state().image_rect.unwrap().center();
-    h.event(Event::PointerMoved(start));
-    h.event(Event::PointerButton {
-        pos: start,
-        button: PointerButton::Primary,
-        pressed: true,
-        modifiers: Default::default(),
-    });
-    h.step();
+    press(&mut h, start);
     for i in 1..=10 {
         h.event(Event::PointerMoved(start + egui::vec2(5.0 * i as f32, -3.0 * i as f32)));
         h.step();
     }
     let end = start + egui::vec2(50.0, -30.0);
-    h.event(Event::PointerButton {
-        pos: end,
-        button: PointerButton::Primary,
-        pressed: false,
-        modifiers: Default::default(),
-    });
-    h.step();
+    release(&mut h, end);
     h.step();
     let p = h.state().state.params;
     assert!(p.spin_deg > 10.0, "dragging right spins (spin {})", p.spin_deg);
@@ -541,16 +559,7 @@ fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
     // the pixels (half the side) fits.
     h.state_mut().state.full_frame_ms = Some(100.0);
     let start = h.state().image_rect.unwrap().center();
-    h.event(Event::PointerMoved(start));
-    h.event(Event::PointerButton {
-        pos: start,
-        button: PointerButton::Primary,
-        pressed: true,
-        modifiers: Default::default(),
-    });
-    h.step();
-    h.event(Event::PointerMoved(start + egui::vec2(10.0, 0.0)));
-    h.step();
+    press_and_drag(&mut h, start);
     let f = h.state().read_frame().unwrap();
     assert_eq!((f.width, f.height), (side / 2, side / 2), "dragging after a slow frame: half the side");
     assert!(f.ids.contains(&1) && f.ids.contains(&2), "the reduced image shows the objects");
@@ -571,13 +580,7 @@ fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
     assert_eq!(h.state().state.renders, renders + 1);
     assert_eq!(h.state().read_frame().unwrap().width, side / 2, "still held: still reduced");
     let end = start + egui::vec2(30.0, 0.0);
-    h.event(Event::PointerButton {
-        pos: end,
-        button: PointerButton::Primary,
-        pressed: false,
-        modifiers: Default::default(),
-    });
-    h.step();
+    release(&mut h, end);
     h.step();
     h.step();
     assert_eq!(h.state().read_frame().unwrap().width, side, "released: full resolution");
@@ -595,16 +598,7 @@ fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
     // With the level of detail off, a drag renders at full resolution.
     h.state_mut().state.lod = false;
     h.state_mut().state.full_frame_ms = Some(1000.0);
-    h.event(Event::PointerMoved(start));
-    h.event(Event::PointerButton {
-        pos: start,
-        button: PointerButton::Primary,
-        pressed: true,
-        modifiers: Default::default(),
-    });
-    h.step();
-    h.event(Event::PointerMoved(start + egui::vec2(10.0, 0.0)));
-    h.step();
+    press_and_drag(&mut h, start);
     assert_eq!(h.state().read_frame().unwrap().width, side, "--lod off");
 }
 

@@ -4,7 +4,7 @@
 //! texture (the renderer's formats) and traces nothing. What a frame costs
 //! above it is the traversal's; `surfcast bench` reports it as `floor_ms`.
 
-use super::renderer::{storage_entry, uniform_entry};
+use super::renderer::{storage_entry, target_texture, uniform_entry};
 use super::GpuContext;
 use crate::frame::Frame;
 use anyhow::{anyhow, Result};
@@ -72,24 +72,9 @@ impl FloorPass {
         if self.targets.as_ref().is_some_and(|t| (t.width, t.height) == (width, height)) {
             return;
         }
-        let make = |label, format| {
-            ctx.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                // The renderer's usages, so the textures are laid out alike.
-                usage: wgpu::TextureUsages::STORAGE_BINDING
-                    | wgpu::TextureUsages::TEXTURE_BINDING
-                    | wgpu::TextureUsages::COPY_SRC
-                    | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            })
-        };
-        let color = make("floor color", wgpu::TextureFormat::Rgba8Unorm);
-        let ids = make("floor ids", wgpu::TextureFormat::R32Uint);
+        // The renderer's kind of target, so the textures are laid out alike.
+        let color = target_texture(ctx, "floor color", width, height, wgpu::TextureFormat::Rgba8Unorm);
+        let ids = target_texture(ctx, "floor ids", width, height, wgpu::TextureFormat::R32Uint);
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("floor bind group"),

@@ -41,8 +41,7 @@ pub struct Uniforms {
     planes: [[f32; 4]; crate::cuts::MAX_CLIPS],
     plane_normals: [[f32; 4]; crate::cuts::MAX_CLIPS],
     n_planes: [u32; 4],
-    /// Words of the field per binding (`u32::MAX` when one holds it all),
-    /// and how many bindings it takes.
+    /// Words of the field per binding (`u32::MAX` when one holds it all).
     field_parts: [u32; 4],
 }
 
@@ -98,7 +97,7 @@ impl Uniforms {
             planes,
             plane_normals,
             n_planes: [cuts.n_planes as u32, 0, 0, 0],
-            field_parts: [u32::MAX, 1, 0, 0],
+            field_parts: [u32::MAX, 0, 0, 0],
         }
     }
 }
@@ -386,6 +385,30 @@ fn write_3d<'a>(
         flush_staging(ctx);
         z += n;
     }
+}
+
+/// A 2D target a compute pass writes and the frame is read back or shown
+/// from (the floor pass makes its own alike).
+pub(super) fn target_texture(
+    ctx: &GpuContext,
+    label: &str,
+    width: u32,
+    height: u32,
+    format: wgpu::TextureFormat,
+) -> wgpu::Texture {
+    ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::STORAGE_BINDING
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    })
 }
 
 /// Writes bytes to a buffer, padded with zeros to a multiple of four.
@@ -685,23 +708,8 @@ impl GpuRenderer {
             return;
         }
         let device = &ctx.device;
-        let make = |label, format| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage: wgpu::TextureUsages::STORAGE_BINDING
-                    | wgpu::TextureUsages::TEXTURE_BINDING
-                    | wgpu::TextureUsages::COPY_SRC
-                    | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            })
-        };
-        let color = make("out_color", wgpu::TextureFormat::Rgba8Unorm);
-        let ids = make("out_ids", wgpu::TextureFormat::R32Uint);
+        let color = target_texture(ctx, "out_color", width, height, wgpu::TextureFormat::Rgba8Unorm);
+        let ids = target_texture(ctx, "out_ids", width, height, wgpu::TextureFormat::R32Uint);
         // The shader writes the gamma-encoded values a PNG holds, which is
         // also what egui expects to sample, so the viewer shows this view.
         let color_view = color.create_view(&Default::default());
@@ -795,7 +803,7 @@ impl GpuRenderer {
         self.ensure_pipeline(ctx, key);
         let mut u = Uniforms::new(g, params, scene, skip);
         if self.scene.field.len() > 1 {
-            u.field_parts = [self.scene.field_part_words as u32, self.scene.field.len() as u32, 0, 0];
+            u.field_parts[0] = self.scene.field_part_words as u32;
         }
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.first().expect("targets were just made");
