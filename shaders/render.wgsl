@@ -55,6 +55,10 @@ struct Uniforms {
     n_planes: vec4<u32>,
     // Words of the field per binding (0xffffffff: one holds it all).
     field_parts: vec4<u32>,
+    // Bricks (src/gpu/volume_textures.rs): the long axis as a mask, the
+    // bricks' depth in w; what each brick adds to a texel's coordinates.
+    brick_long: vec4<i32>,
+    brick_step: vec4<i32>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -200,12 +204,33 @@ fn inside_volume(v: vec3<i32>) -> bool {
     return all(v >= vec3<i32>(0)) && all(v < u.dims.xyz);
 }
 
+// A volume longer than the 3D texture limit lies in bricks side by side:
+// only then is a voxel's texel computed (as Bricks::texel).
+override BRICKS: bool = false;
+
+// The texel of voxel v (inside the volume) in the label and normal textures.
+fn texel(v: vec3<i32>) -> vec3<i32> {
+    if !BRICKS {
+        return v;
+    }
+    let brick = dot(v, u.brick_long.xyz) / u.brick_long.w;
+    return v + u.brick_step.xyz * brick;
+}
+
+fn label_of(v: vec3<i32>) -> u32 {
+    return textureLoad(label_texture, texel(v), 0).r;
+}
+
+fn normal_code(v: vec3<i32>) -> vec2<f32> {
+    return textureLoad(normal_texture, texel(v), 0).xy;
+}
+
 // The label of voxel v, 0 outside the volume.
 fn label_at(v: vec3<i32>) -> u32 {
     if !inside_volume(v) {
         return 0u;
     }
-    return textureLoad(label_texture, v, 0).r;
+    return label_of(v);
 }
 
 // Smooth or voxel surfaces: a pipeline constant, so that each mode's
@@ -515,7 +540,7 @@ fn blend_corner(b: Blend, c: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Ble
         r.best = i;
         r.best_w = w;
     }
-    let code = textureLoad(normal_texture, c - vec3<i32>(1) + corner(i), 0).xy;
+    let code = normal_code(c - vec3<i32>(1) + corner(i));
     if any(code != vec2<f32>(0.0)) {
         let n = decode_normal(code);
         r.sum = r.sum + n * (w * sgn(dot(n, u.to_viewer.xyz)));
@@ -764,7 +789,7 @@ fn next_surface(m: ptr<function, March>) -> Hit {
                     // mode jumps the insides of objects too: the ray is in
                     // the label it jumped from.
                     if COMPOSITE && !smooth_surface {
-                        let jumped_from = textureLoad(label_texture, m.v, 0).r;
+                        let jumped_from = label_of(m.v);
                         m.prev_label = select(0u, jumped_from, visible(jumped_from));
                     }
                     let e = cube_exit(m.v, shift, i32(d) - 1);
@@ -842,7 +867,7 @@ fn next_surface(m: ptr<function, March>) -> Hit {
                 }
             }
         } else {
-            label = textureLoad(label_texture, m.v, 0).r;
+            label = label_of(m.v);
             if visible(label) && (!COMPOSITE || label != m.prev_label) {
                 found = true;
                 break;
@@ -902,7 +927,7 @@ fn decode_normal(e: vec2<f32>) -> vec3<f32> {
 
 // cos(theta) of a voxel hit (as trace::voxel_cos), two-sided.
 fn voxel_cos(hit: Hit) -> f32 {
-    let normal = decode_normal(textureLoad(normal_texture, hit.voxel, 0).xy);
+    let normal = decode_normal(normal_code(hit.voxel));
     return thin_cos(hit, abs(dot(normal, u.to_viewer.xyz)), hit.axis);
 }
 

@@ -1,12 +1,15 @@
 //! Whole-body volumes against the GPU's limits, reached with small volumes
-//! through a test-only lower storage-buffer binding limit: a smooth field
-//! over the limit is split across bindings and renders the same, and what
+//! through test-only lower limits: a smooth field over the storage-buffer
+//! binding limit is split across bindings and renders the same, a volume
+//! longer than the 3D texture limit renders the same in bricks, and what
 //! cannot fit fails with a line naming the limit.
 
 mod common;
 use common::*;
 use surfcast::frame::compare;
 use surfcast::gpu::renderer::GpuRenderer;
+use surfcast::labels::LabelVolume;
+use surfcast::normals::NormalMethod;
 use surfcast::objects::LabelRef;
 use surfcast::scene::{load_scene, InputOptions, Scene};
 use surfcast::surface::{SurfaceMode, SurfaceOptions};
@@ -79,4 +82,83 @@ fn a_skip_structure_over_the_binding_limit_fails_with_one_clear_line() {
     let Err(e) = GpuRenderer::new(&ctx, &scene) else { panic!("jump cubes over the limit must be refused") };
     let msg = format!("{e:#}");
     assert!(msg.contains("skip structure") && msg.contains("per ray octant"), "unclear: {msg}");
+}
+
+/// A long thin volume, `long` voxels along `axis`, 30 and 14 across: a rod
+/// along it (label 1), balls on the bricks' seams (2), a one-voxel plate
+/// across it on a seam (3) touching a block (4), and the rod's ends at the
+/// volume's faces, anisotropic voxels.
+fn long_volume(axis: usize, long: usize) -> LabelVolume {
+    let mut n = [30, 14, 30];
+    n[axis] = long;
+    // Across the long axis: 30 voxels (a), then 14 (b, always y).
+    let across = [if axis == 2 { 0 } else { 2 }, 1];
+    phantom(n, [1.0, 1.0, 1.5], |x, y, z| {
+        let p = [x, y, z];
+        let (a, b, t) = (p[across[0]], p[across[1]], p[axis]);
+        let rod = (a - 10.0).powi(2) + (b - 7.0).powi(2) < 12.0;
+        let ball =
+            [50.0, 100.0, 163.0].iter().any(|&c| (a - 21.0).powi(2) + (b - 7.0).powi(2) + (t - c).powi(2) < 30.0);
+        if rod {
+            1
+        } else if ball {
+            2
+        } else if (t - 149.5).abs() < 0.6 && a > 15.0 {
+            3
+        } else if (150.0..160.0).contains(&t) && a > 24.0 {
+            4
+        } else {
+            0
+        }
+    })
+}
+
+#[test]
+fn a_volume_longer_than_the_texture_limit_renders_in_bricks_as_whole() {
+    let Some(mut ctx) = gpu() else { return };
+    let views = [(90.0, 0.0), (90.0, 90.0), (60.0, -35.0), (20.0, 130.0)];
+    for axis in [2, 0] {
+        for mode in [SurfaceMode::Voxel, SurfaceMode::Smooth] {
+            for rod_opacity in [1.0, 0.4] {
+                let mut scene = scene_of(long_volume(axis, 200), NormalMethod::Object, None);
+                scene.set_surface(SurfaceOptions { mode, ..Default::default() });
+                scene.objects.objects[1].opacity = rod_opacity;
+                scene.objects_changed();
+                let case = format!("axis {axis}, {mode:?}, rod opacity {rod_opacity}");
+                let params = |(tilt, spin)| RenderParams {
+                    tilt_deg: tilt,
+                    spin_deg: spin,
+                    size: Some(128),
+                    ..Default::default()
+                };
+                ctx.limit_textures_3d(u32::MAX);
+                let mut whole = GpuRenderer::new(&ctx, &scene).unwrap();
+                // 200 under 64: four bricks of 50, side by side along y.
+                ctx.limit_textures_3d(64);
+                let mut bricked = GpuRenderer::new(&ctx, &scene).unwrap();
+                assert_eq!(
+                    bricked.texture_dims(),
+                    {
+                        let mut d = [30, 56, 30];
+                        d[axis] = 50;
+                        d
+                    },
+                    "{case}"
+                );
+                for &v in &views {
+                    let want = whole.render_frame(&ctx, &scene, &params(v), true).unwrap();
+                    let got = bricked.render_frame(&ctx, &scene, &params(v), true).unwrap();
+                    assert!(want.rgba.iter().any(|&c| c > 0), "{case}, view {v:?}: nothing drawn");
+                    assert_eq!(got, want, "{case}, view {v:?}: bricks changed the image");
+                    let cpu = surfcast::cpu_render::render(&scene, &params(v), true);
+                    let d = compare(&cpu, &got);
+                    assert!(
+                        d.frac_over_3 <= 0.01,
+                        "{case}, view {v:?}: GPU and CPU differ on {:.2} % of pixels",
+                        d.frac_over_3 * 100.0
+                    );
+                }
+            }
+        }
+    }
 }

@@ -65,32 +65,55 @@ fn no_adapter_falls_back_to_the_cpu_or_says_what_to_install() {
 }
 
 #[test]
-fn a_volume_past_the_3d_texture_limit_is_a_clear_error_and_render_falls_back() {
-    let Some(ctx) = common::gpu() else { return };
-    let limit = ctx.device.limits().max_texture_dimension_3d as usize;
-    let dims = Dims::new(limit + 1, 2, 2);
-    let labels: Vec<u16> = (0..dims.len()).map(|i| (i % 3 == 0) as u16).collect();
-    let scene = common::scene_of(LabelVolume::new(dims, [1.0; 3], labels.clone()), NormalMethod::Object, None);
-    let err = match GpuRenderer::new(&ctx, &scene) {
-        Ok(_) => panic!("a {}-voxel side must not fit a {limit} limit", limit + 1),
+fn a_volume_past_the_3d_texture_limit_even_in_bricks_is_a_clear_error_and_render_falls_back() {
+    let Some(mut ctx) = common::gpu() else { return };
+    let striped = |dims: Dims| -> Vec<u16> { (0..dims.len()).map(|i| (i % 3 == 0) as u16).collect() };
+    let scene_of =
+        |dims: Dims| common::scene_of(LabelVolume::new(dims, [1.0; 3], striped(dims)), NormalMethod::Object, None);
+    // Under a test-only limit of 16: one long axis goes in bricks, two
+    // cannot.
+    ctx.limit_textures_3d(16);
+    assert!(GpuRenderer::new(&ctx, &scene_of(Dims::new(17, 2, 2))).is_ok(), "one long axis fits in bricks");
+    let err = match GpuRenderer::new(&ctx, &scene_of(Dims::new(17, 17, 2))) {
+        Ok(_) => panic!("two sides over a 16 limit must not fit"),
         Err(e) => format!("{e:#}"),
     };
-    assert!(err.contains(&format!("3D texture limit of {limit}")), "{err}");
-    // The command line warns with the limit and renders on the CPU.
+    assert!(err.contains("3D texture limit of 16") && err.contains("even in bricks") && !err.contains('\n'), "{err}");
+    ctx.limit_textures_3d(u32::MAX);
+    let limit = ctx.texture_3d_limit() as usize;
+    // The command line at the device's own limit: a side past it renders on
+    // the GPU, in bricks, as the CPU does.
     let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("long.scn");
-    write_scn(&p, dims, labels.iter().map(|&l| l as u8).collect());
-    let out = dir.path().join("long.png");
-    let run = |extra: &[&str]| {
+    let run = |p: &Path, extra: &[&str]| {
+        let out = dir.path().join("long.png");
         let mut args = vec!["render", p.to_str().unwrap(), "--size", "64", "-o", out.to_str().unwrap()];
         args.extend_from_slice(extra);
-        Command::new(env!("CARGO_BIN_EXE_surfcast")).args(&args).output().unwrap()
+        let r = Command::new(env!("CARGO_BIN_EXE_surfcast")).args(&args).output().unwrap();
+        (r, image::open(&out).ok().map(|i| i.to_rgba8()))
     };
-    let r = run(&[]);
+    let long = dir.path().join("long.scn");
+    let dims = Dims::new(limit + 1, 2, 2);
+    write_scn(&long, dims, striped(dims).iter().map(|&l| l as u8).collect());
+    let (gpu, gpu_image) = run(&long, &["--gpu"]);
+    assert!(gpu.status.success(), "{}", String::from_utf8_lossy(&gpu.stderr));
+    let (_, cpu_image) = run(&long, &["--cpu"]);
+    let (gpu_image, cpu_image) = (gpu_image.unwrap(), cpu_image.unwrap());
+    let differ = gpu_image.pixels().zip(cpu_image.pixels()).filter(|(a, b)| a != b).count();
+    assert!(differ * 100 <= gpu_image.len() / 4, "{differ} pixels differ between the bricked GPU and the CPU");
+    // Two sides past it warn with the limit and render on the CPU (only
+    // where that volume is small enough for a test).
+    if limit > 4096 {
+        eprintln!("skipping the fallback check: a {limit} x {limit} slice is too big for a test");
+        return;
+    }
+    let wide = dir.path().join("wide.scn");
+    let dims = Dims::new(limit + 1, limit + 1, 1);
+    write_scn(&wide, dims, striped(dims).iter().map(|&l| l as u8).collect());
+    let (r, image) = run(&wide, &[]);
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert!(r.status.success(), "{stderr}");
+    assert!(r.status.success() && image.is_some(), "{stderr}");
     assert!(stderr.contains(&format!("limit of {limit}")) && stderr.contains("CPU renderer"), "{stderr}");
-    let r = run(&["--gpu"]);
+    let (r, _) = run(&wide, &["--gpu"]);
     assert!(!r.status.success());
     assert!(String::from_utf8_lossy(&r.stderr).contains(&format!("limit of {limit}")));
 }

@@ -1,11 +1,13 @@
 //! GPU set-up apart from the algorithm: instance, adapter and device with
 //! the adapter's own limits, and error capture (validation errors, lost
-//! device) turned into `Result`s. The renderer itself is in [`renderer`];
-//! [`floor`] is the bench's floor, a dispatch that writes every pixel and
+//! device) turned into `Result`s. The renderer itself is in [`renderer`],
+//! the volume's 3D textures (in bricks past the limit per side) in
+//! [`volume_textures`]; [`floor`] is the bench's floor, a dispatch that writes every pixel and
 //! traces nothing.
 
 pub mod floor;
 pub mod renderer;
+pub mod volume_textures;
 
 use anyhow::{anyhow, bail, Result};
 use std::sync::{Arc, Mutex};
@@ -24,6 +26,9 @@ pub struct GpuContext {
     /// The largest storage buffer binding the renderer makes: the device's
     /// limit, or less for tests ([`GpuContext::limit_storage_bindings`]).
     storage_binding_limit: u64,
+    /// The longest side of a 3D texture the renderer makes: the device's
+    /// limit, or less for tests ([`GpuContext::limit_textures_3d`]).
+    texture_3d_limit: u32,
 }
 
 /// Backends to try: `WGPU_BACKEND` if set, else Vulkan (and Metal/DX12 on
@@ -63,7 +68,8 @@ impl GpuContext {
             }
         });
         let storage_binding_limit = device.limits().max_storage_buffer_binding_size;
-        Self { device, queue, adapter, errors, storage_binding_limit }
+        let texture_3d_limit = device.limits().max_texture_dimension_3d;
+        Self { device, queue, adapter, errors, storage_binding_limit, texture_3d_limit }
     }
 
     /// The largest storage buffer binding the renderer makes.
@@ -76,6 +82,18 @@ impl GpuContext {
     /// whole-body volumes with small ones.
     pub fn limit_storage_bindings(&mut self, bytes: u64) {
         self.storage_binding_limit = bytes.min(self.device.limits().max_storage_buffer_binding_size);
+    }
+
+    /// The longest side of a 3D texture the renderer makes.
+    pub fn texture_3d_limit(&self) -> u32 {
+        self.texture_3d_limit
+    }
+
+    /// Makes the renderer keep its 3D textures' sides under `texels` (no
+    /// higher than the device's limit): tests reach the bricks of
+    /// whole-body volumes with small ones.
+    pub fn limit_textures_3d(&mut self, texels: u32) {
+        self.texture_3d_limit = texels.min(self.device.limits().max_texture_dimension_3d);
     }
 
     /// Runs `f` inside validation and out-of-memory error scopes and fails

@@ -3,6 +3,7 @@
 //! colour and a label-id storage texture. `render` reads them back; the
 //! viewer shows the colour texture directly.
 
+use super::volume_textures::{flush_staging, upload_3d, write_3d, Bricks};
 use super::GpuContext;
 use crate::frame::Frame;
 use crate::occupancy::BLOCK_SHIFT;
@@ -43,6 +44,8 @@ pub struct Uniforms {
     n_planes: [u32; 4],
     /// Words of the field per binding (`u32::MAX` when one holds it all).
     field_parts: [u32; 4],
+    /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
+    bricks: [[i32; 4]; 2],
 }
 
 impl Uniforms {
@@ -98,6 +101,7 @@ impl Uniforms {
             plane_normals,
             n_planes: [cuts.n_planes as u32, 0, 0, 0],
             field_parts: [u32::MAX, 0, 0, 0],
+            bricks: [[0, 0, 0, 1], [0; 4]],
         }
     }
 }
@@ -121,35 +125,43 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
 const MAX_TARGETS: usize = 2;
 
 /// What a pipeline is specialised for: the surface mode, whether it
-/// composites, over how many layers of the smooth field (0: opaque), and
-/// whether the field is split across bindings.
+/// composites, over how many layers of the smooth field (0: opaque),
+/// whether the field is split across bindings, and whether the textures
+/// hold the volume in bricks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct PipelineKey {
     smooth: bool,
     layers: usize,
     split_field: bool,
+    bricked: bool,
 }
 
 impl PipelineKey {
-    /// The key for `scene` with its field in `field_parts` buffers.
-    fn of(scene: &Scene, field_parts: usize) -> Self {
+    /// The key for `scene` as `textures` hold it.
+    fn of(scene: &Scene, textures: &SceneTextures) -> Self {
         let layers = match &scene.field {
             _ if !scene.objects.any_translucent() => 0,
             Some(f) => f.layers,
             None => 1,
         };
-        Self { smooth: scene.field.is_some(), layers, split_field: field_parts > 1 }
+        Self {
+            smooth: scene.field.is_some(),
+            layers,
+            split_field: textures.field.len() > 1,
+            bricked: textures.bricks.is_folded(),
+        }
     }
 
     /// Where its pipeline is kept.
     fn index(self) -> usize {
-        self.smooth as usize + 2 * self.layers + 2 * (crate::surface::MAX_LAYERS + 1) * self.split_field as usize
+        let per_mode = 2 * (crate::surface::MAX_LAYERS + 1);
+        self.smooth as usize + 2 * self.layers + per_mode * (self.split_field as usize + 2 * self.bricked as usize)
     }
 }
 
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
-/// mode, with the field whole or split.
-const PIPELINES: usize = 4 * (crate::surface::MAX_LAYERS + 1);
+/// mode, with the field whole or split, the volume whole or in bricks.
+const PIPELINES: usize = 8 * (crate::surface::MAX_LAYERS + 1);
 
 /// Output textures and read-back buffers for one image size.
 struct Targets {
@@ -172,6 +184,8 @@ struct Targets {
 
 /// Textures a scene lives in on the GPU.
 struct SceneTextures {
+    /// Where voxels lie in the label and normal textures.
+    bricks: Bricks,
     label: wgpu::TextureView,
     normal_texture: wgpu::Texture,
     normal: wgpu::TextureView,
@@ -293,14 +307,6 @@ fn write_jump_cubes(ctx: &GpuContext, buffer: &wgpu::Buffer, occ: &crate::occupa
     }
 }
 
-/// Submits the writes queued so far and waits for them, which frees their
-/// staging copies: a whole-body volume's uploads, queued all at once,
-/// would hold a second copy of the volume (in host memory on lavapipe).
-fn flush_staging(ctx: &GpuContext) {
-    ctx.queue.submit(std::iter::empty());
-    let _ = ctx.device.poll(wgpu::PollType::wait_indefinitely());
-}
-
 /// A uniform buffer binding of the compute stage.
 pub(super) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
@@ -326,64 +332,6 @@ pub(super) fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::
             view_dimension: wgpu::TextureViewDimension::D2,
         },
         count: None,
-    }
-}
-
-fn upload_3d<'a>(
-    ctx: &GpuContext,
-    label: &str,
-    dims: [usize; 3],
-    format: wgpu::TextureFormat,
-    texel_bytes: u32,
-    slices: impl Fn(std::ops::Range<usize>) -> std::borrow::Cow<'a, [u8]>,
-) -> wgpu::Texture {
-    let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
-    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D3,
-        format,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
-    write_3d(ctx, &texture, dims, texel_bytes, slices);
-    texture
-}
-
-/// Writes a 3D texture a slab of slices at a time (`slices(z0..z1)` gives
-/// their texels), each slab's staging freed before the next.
-fn write_3d<'a>(
-    ctx: &GpuContext,
-    texture: &wgpu::Texture,
-    dims: [usize; 3],
-    texel_bytes: u32,
-    slices: impl Fn(std::ops::Range<usize>) -> std::borrow::Cow<'a, [u8]>,
-) {
-    let size = wgpu::Extent3d { width: dims[0] as u32, height: dims[1] as u32, depth_or_array_layers: dims[2] as u32 };
-    let slice_bytes = dims[0] * dims[1] * texel_bytes as usize;
-    let slices_per_write = ((64usize << 20) / slice_bytes.max(1)).max(1);
-    let mut z = 0;
-    while z < dims[2] {
-        let n = slices_per_write.min(dims[2] - z);
-        ctx.queue.write_texture(
-            wgpu::TexelCopyTextureInfo {
-                texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d { x: 0, y: 0, z: z as u32 },
-                aspect: wgpu::TextureAspect::All,
-            },
-            &slices(z..z + n),
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(dims[0] as u32 * texel_bytes),
-                rows_per_image: Some(dims[1] as u32),
-            },
-            wgpu::Extent3d { depth_or_array_layers: n as u32, ..size },
-        );
-        flush_staging(ctx);
-        z += n;
     }
 }
 
@@ -442,20 +390,21 @@ impl GpuRenderer {
         let smooth = scene.field.is_some();
         ctx.checked("uploading the volume", || {
             self.scene = Self::upload_scene(ctx, scene);
-            self.ensure_pipeline(ctx, PipelineKey::of(scene, self.scene.field.len()));
+            self.ensure_pipeline(ctx, PipelineKey::of(scene, &self.scene));
         })?;
         self.normals_from_field = smooth;
         Ok(())
     }
 
-    /// Fails when the volume is larger than the adapter's 3D texture limit
-    /// or its smooth field than a storage buffer binding may be.
+    /// Fails when the volume cannot fit the adapter's 3D texture limit even
+    /// in bricks (see [`Bricks::plan`]), or its skip structure or smooth
+    /// field the storage buffer bindings.
     fn check_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
-        let limit = ctx.device.limits().max_texture_dimension_3d as usize;
+        let limit = ctx.texture_3d_limit() as usize;
         let dims = scene.dims();
-        if dims.iter().any(|&d| d > limit) {
+        if Bricks::plan(dims, limit).is_none() {
             bail!(
-                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side ({}); use --cpu",
+                "the volume is {} x {} x {} voxels, larger than this GPU's 3D texture limit of {limit} per side can hold even in bricks ({}); use --cpu",
                 dims[0], dims[1], dims[2], ctx.adapter
             );
         }
@@ -535,7 +484,7 @@ impl GpuRenderer {
         let mut renderer = Self {
             module,
             pipeline_layout,
-            pipelines: Default::default(),
+            pipelines: std::array::from_fn(|_| None),
             layout,
             uniforms,
             scene: textures,
@@ -543,7 +492,7 @@ impl GpuRenderer {
             next_serial: 0,
             normals_from_field: smooth,
         };
-        renderer.ensure_pipeline(ctx, PipelineKey::of(scene, renderer.scene.field.len()));
+        renderer.ensure_pipeline(ctx, PipelineKey::of(scene, &renderer.scene));
         renderer
     }
 
@@ -553,10 +502,11 @@ impl GpuRenderer {
     /// a split field pays for finding its binding.
     fn ensure_pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) {
         let name = format!(
-            "surfcast render ({}{}{})",
+            "surfcast render ({}{}{}{})",
             if key.smooth { "smooth" } else { "voxel" },
             if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
-            if key.split_field { ", field split" } else { "" }
+            if key.split_field { ", field split" } else { "" },
+            if key.bricked { ", bricks" } else { "" }
         );
         self.pipelines[key.index()].get_or_insert_with(|| {
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -570,6 +520,7 @@ impl GpuRenderer {
                         ("COMPOSITE", (key.layers > 0) as u32 as f64),
                         ("LAYERS", key.layers.max(1) as f64),
                         ("FIELD_SPLIT", key.split_field as u32 as f64),
+                        ("BRICKS", key.bricked as u32 as f64),
                     ],
                     ..Default::default()
                 },
@@ -580,6 +531,7 @@ impl GpuRenderer {
 
     fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
         let dims = scene.dims();
+        let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("check_fits came first");
         let labels = &scene.labels.labels;
         let slice = dims[0] * dims[1];
         let (label_tex, label_bytes) = if scene.labels.max_label <= 255 {
@@ -587,15 +539,15 @@ impl GpuRenderer {
             let narrow = |z: std::ops::Range<usize>| {
                 labels[z.start * slice..z.end * slice].iter().map(|&l| l as u8).collect::<Vec<u8>>().into()
             };
-            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R8Uint, 1, narrow), labels.len() as u64)
+            (upload_3d(ctx, "label_texture", &bricks, wgpu::TextureFormat::R8Uint, 1, narrow), labels.len() as u64)
         } else {
             let bytes: &[u8] = bytemuck::cast_slice(labels);
             let slices = |z: std::ops::Range<usize>| bytes[z.start * slice * 2..z.end * slice * 2].into();
-            (upload_3d(ctx, "label_texture", dims, wgpu::TextureFormat::R16Uint, 2, slices), bytes.len() as u64)
+            (upload_3d(ctx, "label_texture", &bricks, wgpu::TextureFormat::R16Uint, 2, slices), bytes.len() as u64)
         };
         let normal_bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
         let normal_slices = |z: std::ops::Range<usize>| normal_bytes[z.start * slice * 2..z.end * slice * 2].into();
-        let normal_tex = upload_3d(ctx, "normal_texture", dims, wgpu::TextureFormat::Rg8Snorm, 2, normal_slices);
+        let normal_tex = upload_3d(ctx, "normal_texture", &bricks, wgpu::TextureFormat::Rg8Snorm, 2, normal_slices);
         let occ = &scene.occupancy;
         let octant_stride = octant_stride(ctx, occ);
         let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -618,6 +570,7 @@ impl GpuRenderer {
         let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field_size;
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         SceneTextures {
+            bricks,
             label: view(&label_tex),
             normal: view(&normal_tex),
             normal_texture: normal_tex,
@@ -655,6 +608,12 @@ impl GpuRenderer {
     /// How many storage buffers hold the smooth field (see [`FIELD_PARTS`]).
     pub fn field_bindings(&self) -> usize {
         self.scene.field.len()
+    }
+
+    /// The size of the label and normal textures: the volume's, or its
+    /// bricks' side by side (see [`Bricks`]).
+    pub fn texture_dims(&self) -> [usize; 3] {
+        self.scene.bricks.texture_dims
     }
 
     /// Bytes of GPU textures holding the scene.
@@ -698,7 +657,9 @@ impl GpuRenderer {
     pub fn update_normals(&self, ctx: &GpuContext, scene: &Scene) {
         let bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
         let slice = 2 * scene.dims()[0] * scene.dims()[1];
-        write_3d(ctx, &self.scene.normal_texture, scene.dims(), 2, |z| bytes[z.start * slice..z.end * slice].into());
+        write_3d(ctx, &self.scene.normal_texture, &self.scene.bricks, 2, |z| {
+            bytes[z.start * slice..z.end * slice].into()
+        });
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {
@@ -799,12 +760,13 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
-        let key = PipelineKey::of(scene, self.scene.field.len());
+        let key = PipelineKey::of(scene, &self.scene);
         self.ensure_pipeline(ctx, key);
         let mut u = Uniforms::new(g, params, scene, skip);
         if self.scene.field.len() > 1 {
             u.field_parts[0] = self.scene.field_part_words as u32;
         }
+        u.bricks = self.scene.bricks.uniforms();
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.first().expect("targets were just made");
         let r = u.region;
