@@ -55,7 +55,7 @@ struct Uniforms {
     n_planes: vec4<u32>,
     // Words of the field per binding (0xffffffff: one holds it all).
     field_parts: vec4<u32>,
-    // Bricks (src/gpu/volume_textures.rs): the long axis as a mask, the
+    // Bricks (src/gpu/upload.rs): the long axis as a mask, the
     // bricks' depth in w; what each brick adds to a texel's coordinates.
     brick_long: vec4<i32>,
     brick_step: vec4<i32>,

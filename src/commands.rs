@@ -5,7 +5,7 @@
 
 use crate::cli::{Cli, CompletionsArgs, InfoArgs, ManArgs, RenderArgs, ShellName};
 use crate::cpu_render;
-use crate::figures::{render_picture, session::Session};
+use crate::figures::{picture_views, render_views, session::Session};
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
 use crate::io::read_volume_with_progress;
@@ -18,6 +18,13 @@ use anyhow::Result;
 use clap::CommandFactory;
 use std::io::Write;
 use std::time::Duration;
+
+/// From this many voxels (whole-body volumes), `render` drops the scene's
+/// voxel arrays once they are on the GPU, whose textures live in host
+/// memory on software adapters: the peak is then about one copy, not two.
+/// Smaller volumes keep them, so that a GPU failure at any point still
+/// falls back to the CPU.
+const RELEASE_VOXELS: usize = 32 << 20;
 
 fn report(stage: &str, d: Duration) {
     eprintln!("{stage:>12}: {:8.1} ms", d.as_secs_f64() * 1e3);
@@ -75,15 +82,20 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         }
     };
     let picture_opts = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
-    let scene = load_scene_with_progress(&opts, report, &Bars::new(!args.quiet))?;
+    let mut scene = load_scene_with_progress(&opts, report, &Bars::new(!args.quiet))?;
     picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
+    let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
-    session.load(&scene)?;
+    if scene.dims().iter().product::<usize>() >= RELEASE_VOXELS {
+        session.load_releasing(&mut scene)?;
+    } else {
+        session.load(&scene)?;
+    }
     if session.is_gpu() {
         report("GPU set-up", sw.lap());
     }
-    let (picture, frame) = render_picture(&mut session, &scene, &picture_opts, report)?;
+    let (picture, frame) = render_views(&mut session, &scene, &picture_opts, &views, report)?;
     let mut sw = Stopwatch::start();
     picture.write_png(&args.output)?;
     if let Some(ids) = &args.ids {

@@ -2,7 +2,7 @@
 //! volume without passing a visible object.
 //!
 //! Per block (2^BLOCK_SHIFT voxels a side) the set of labels it holds is
-//! recorded once per volume. From those sets and the current visibility we
+//! recorded once per volume, when voxel mode first needs it. From those sets and the current visibility we
 //! derive, cheaply, for each of the 8 ray octants and each block, the side
 //! (in blocks) of the largest empty cube that starts at the block and
 //! extends in the octant's directions (0 for a block holding a visible
@@ -35,13 +35,9 @@ pub const MAX_BLOCK_DISTANCE: u8 = 255;
 #[derive(Clone, Debug)]
 pub struct Occupancy {
     pub block_dims: [usize; 3],
-    /// Labels held by each block: `block_labels[block_start[b]..block_start[b + 1]]`.
-    block_start: Vec<u32>,
-    block_labels: Vec<u16>,
-    /// Per entry of `block_labels`: whether that label has a voxel in the
-    /// block with a 6-neighbour of another label (outside the volume counts
-    /// as background). Made when compositing first needs it.
-    border_labels: Option<Vec<bool>>,
+    /// The labels of each block, made when voxel mode first needs them
+    /// (smooth mode's jump cubes come from the field).
+    lists: Option<BlockLists>,
     /// The jump cubes pass through the insides of objects (compositing,
     /// voxel mode): after a jump the ray is in the label of the voxel it
     /// jumped from, if drawn, rather than in empty space.
@@ -65,13 +61,22 @@ fn blocks(n: usize, shift: u32) -> usize {
     (n + (1 << shift) - 1) >> shift
 }
 
-impl Occupancy {
-    /// The labels of each block; no jump cubes yet (see [`Occupancy::update`]
-    /// and the other `update_` functions).
-    pub fn build(lv: &LabelVolume, stats: &[LabelStats]) -> Self {
+/// Per block of voxels, the labels it holds:
+/// `labels[start[b]..start[b + 1]]`.
+#[derive(Clone, Debug)]
+struct BlockLists {
+    start: Vec<u32>,
+    labels: Vec<u16>,
+    /// Per entry of `labels`: whether that label has a voxel in the block
+    /// with a 6-neighbour of another label (outside the volume counts as
+    /// background). Made when compositing first needs it.
+    borders: Option<Vec<bool>>,
+}
+
+impl BlockLists {
+    fn build(lv: &LabelVolume, block_dims: [usize; 3]) -> Self {
         let d = lv.dims;
         let b = 1usize << BLOCK_SHIFT;
-        let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
         // One row of blocks per task: per block, its distinct labels (a
         // handful) appended to a flat list, with the count per block.
         let (bx, by, bz) = (block_dims[0], block_dims[1], block_dims[2]);
@@ -100,93 +105,46 @@ impl Occupancy {
                 (counts, labels)
             })
             .collect();
-        let mut block_start = Vec::with_capacity(bx * by * bz + 1);
-        let mut block_labels = Vec::new();
+        let mut start = Vec::with_capacity(bx * by * bz + 1);
+        let mut all = Vec::new();
         let mut total = 0u32;
         for (counts, labels) in rows {
             for c in counts {
-                block_start.push(total);
+                start.push(total);
                 total += c;
             }
-            block_labels.extend(labels);
+            all.extend(labels);
         }
-        block_start.push(total);
-        let label_boxes =
-            stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
-        Self {
-            block_dims,
-            block_start,
-            block_labels,
-            border_labels: None,
-            through_objects: false,
-            label_boxes,
-            surface: SurfaceMode::Voxel,
-            grid_block_dims: block_dims,
-            forward: Vec::new(),
-            visible_box: None,
-        }
+        start.push(total);
+        Self { start, labels: all, borders: None }
     }
 
-    /// Blocks per axis of the trilinear cell grid (one cell more per axis
-    /// than voxels).
-    pub fn cell_block_dims(&self) -> [usize; 3] {
-        self.block_dims.map(|b| b + 1)
+    fn range(&self, b: usize) -> std::ops::Range<usize> {
+        self.start[b] as usize..self.start[b + 1] as usize
     }
 
-    /// Rebuilds the voxel grid's jump cubes and the visible box for new
-    /// visibility (`visible[label]`).
-    pub fn update(&mut self, visible: &[bool]) {
-        let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
-        let n_blocks = self.block_dims.iter().product::<usize>();
-        let holds_visible: Vec<bool> = (0..n_blocks)
-            .into_par_iter()
-            .map(|b| {
-                let set = &self.block_labels[self.block_start[b] as usize..self.block_start[b + 1] as usize];
-                set.iter().any(|&l| is_vis(l))
-            })
-            .collect();
-        self.set_jump_cubes(&holds_visible, self.block_dims, SurfaceMode::Voxel, visible);
-        self.through_objects = false;
+    /// The labels of block `b`.
+    fn of(&self, b: usize) -> &[u16] {
+        &self.labels[self.range(b)]
     }
 
-    /// Voxel mode with compositing: jump cubes over the blocks where no
-    /// drawn (`visible`) object meets another label, so rays pass the
-    /// insides of translucent objects too.
-    pub fn update_through_objects(&mut self, lv: &LabelVolume, visible: &[bool]) {
-        if self.border_labels.is_none() {
-            self.border_labels = Some(self.border_flags(lv));
-        }
-        let borders = self.border_labels.as_deref().unwrap_or_default();
-        let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
-        let n_blocks = self.block_dims.iter().product::<usize>();
-        let holds: Vec<bool> = (0..n_blocks)
-            .into_par_iter()
-            .map(|b| {
-                let range = self.block_start[b] as usize..self.block_start[b + 1] as usize;
-                self.block_labels[range.clone()].iter().zip(&borders[range]).any(|(&l, &border)| border && is_vis(l))
-            })
-            .collect();
-        self.set_jump_cubes(&holds, self.block_dims, SurfaceMode::Voxel, visible);
-        self.through_objects = true;
-    }
-
-    /// [`Occupancy::border_labels`], block row by block row (the order of
-    /// `block_labels`).
-    fn border_flags(&self, lv: &LabelVolume) -> Vec<bool> {
+    /// [`BlockLists::borders`], block row by block row (the order of
+    /// `labels`).
+    fn border_flags(&self, lv: &LabelVolume, block_dims: [usize; 3]) -> Vec<bool> {
         let d = lv.dims;
         let b = 1usize << BLOCK_SHIFT;
-        let [bx, by, bz] = self.block_dims;
+        let [bx, by, bz] = block_dims;
         let rows: Vec<Vec<bool>> = (0..by * bz)
             .into_par_iter()
             .map(|row| {
                 let (y0, z0) = ((row % by) * b, (row / by) * b);
                 let (y1, z1) = ((y0 + b).min(d.ny), (z0 + b).min(d.nz));
-                let first = self.block_start[row * bx] as usize;
-                let mut flags = vec![false; self.block_start[(row + 1) * bx] as usize - first];
+                let first = self.start[row * bx] as usize;
+                let mut flags = vec![false; self.start[(row + 1) * bx] as usize - first];
                 for block_x in 0..bx {
                     let block = block_x + row * bx;
-                    let start = self.block_start[block] as usize;
-                    let set = &self.block_labels[start..self.block_start[block + 1] as usize];
+                    let start = self.start[block] as usize;
+                    let set = &self.labels[start..self.start[block + 1] as usize];
                     let (x0, x1) = (block_x * b, ((block_x + 1) * b).min(d.nx));
                     for z in z0..z1 {
                         for y in y0..y1 {
@@ -206,6 +164,75 @@ impl Occupancy {
             })
             .collect();
         rows.concat()
+    }
+}
+
+impl Occupancy {
+    /// The block grid and the labels' boxes; no jump cubes yet (see
+    /// [`Occupancy::update`] and the other `update_` functions).
+    pub fn build(lv: &LabelVolume, stats: &[LabelStats]) -> Self {
+        let d = lv.dims;
+        let block_dims = [blocks(d.nx, BLOCK_SHIFT), blocks(d.ny, BLOCK_SHIFT), blocks(d.nz, BLOCK_SHIFT)];
+        let label_boxes =
+            stats.iter().map(|s| (s.count > 0).then(|| (s.min.map(|v| v as i32), s.max.map(|v| v as i32)))).collect();
+        Self {
+            block_dims,
+            lists: None,
+            through_objects: false,
+            label_boxes,
+            surface: SurfaceMode::Voxel,
+            grid_block_dims: block_dims,
+            forward: Vec::new(),
+            visible_box: None,
+        }
+    }
+
+    /// The blocks' label lists, made when first asked for.
+    fn lists(&mut self, lv: &LabelVolume) -> &mut BlockLists {
+        let block_dims = self.block_dims;
+        self.lists.get_or_insert_with(|| BlockLists::build(lv, block_dims))
+    }
+
+    /// Blocks per axis of the trilinear cell grid (one cell more per axis
+    /// than voxels).
+    pub fn cell_block_dims(&self) -> [usize; 3] {
+        self.block_dims.map(|b| b + 1)
+    }
+
+    /// Rebuilds the voxel grid's jump cubes and the visible box for new
+    /// visibility (`visible[label]`).
+    pub fn update(&mut self, lv: &LabelVolume, visible: &[bool]) {
+        let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
+        let n_blocks = self.block_dims.iter().product::<usize>();
+        let lists = self.lists(lv);
+        let holds_visible: Vec<bool> =
+            (0..n_blocks).into_par_iter().map(|b| lists.of(b).iter().any(|&l| is_vis(l))).collect();
+        self.set_jump_cubes(&holds_visible, self.block_dims, SurfaceMode::Voxel, visible);
+        self.through_objects = false;
+    }
+
+    /// Voxel mode with compositing: jump cubes over the blocks where no
+    /// drawn (`visible`) object meets another label, so rays pass the
+    /// insides of translucent objects too.
+    pub fn update_through_objects(&mut self, lv: &LabelVolume, visible: &[bool]) {
+        let block_dims = self.block_dims;
+        let lists = self.lists(lv);
+        if lists.borders.is_none() {
+            lists.borders = Some(lists.border_flags(lv, block_dims));
+        }
+        let lists = &*lists;
+        let borders = lists.borders.as_deref().unwrap_or_default();
+        let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
+        let n_blocks = block_dims.iter().product::<usize>();
+        let holds: Vec<bool> = (0..n_blocks)
+            .into_par_iter()
+            .map(|b| {
+                let range = lists.range(b);
+                lists.labels[range.clone()].iter().zip(&borders[range]).any(|(&l, &border)| border && is_vis(l))
+            })
+            .collect();
+        self.set_jump_cubes(&holds, self.block_dims, SurfaceMode::Voxel, visible);
+        self.through_objects = true;
     }
 
     /// Smooth mode, exactly: the jump cubes over blocks of cells from
@@ -236,6 +263,12 @@ impl Occupancy {
             }
         }
         self.visible_box = bbox;
+    }
+
+    /// Drops the blocks' label lists, which only new visibility needs (a
+    /// scene that renders once: see `Scene::release_labels`).
+    pub fn release_label_lists(&mut self) {
+        self.lists = None;
     }
 
     /// The visible box in the coordinates of the grid the jump cubes cover:

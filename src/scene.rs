@@ -186,6 +186,9 @@ pub struct Scene {
     packed_objects: Vec<u32>,
     /// The layer of each label in `field` (see `surface::layer_plan`).
     field_layers: Vec<u8>,
+    /// Whether voxel arrays were dropped once on the GPU (see
+    /// [`Scene::release_labels`]): then only the GPU can draw the scene.
+    voxels_released: bool,
 }
 
 impl Scene {
@@ -222,6 +225,7 @@ impl Scene {
             thresholds: input.thresholds,
             packed_objects,
             field_layers: Vec::new(),
+            voxels_released: false,
         }
     }
 
@@ -252,7 +256,7 @@ impl Scene {
                 self.occupancy.update_cells(&visible, &holds);
             }
             None if self.objects.any_translucent() => self.occupancy.update_through_objects(&self.labels, &visible),
-            None => self.occupancy.update(&visible),
+            None => self.occupancy.update(&self.labels, &visible),
         }
     }
 
@@ -305,6 +309,50 @@ impl Scene {
             Some(f) => &f.normals,
             None => &self.normals.encoded,
         }
+    }
+
+    /// Drops the labels, the intensities and the blocks' label lists (the
+    /// GPU holds the labels): `render` of a whole-body volume, whose
+    /// textures live in host memory on lavapipe beside these. The scene
+    /// then renders on the GPU only and its objects and surface mode must
+    /// not change.
+    pub fn release_labels(&mut self) {
+        self.labels.labels = Vec::new();
+        self.intensity = None;
+        self.occupancy.release_label_lists();
+        self.voxels_released = true;
+    }
+
+    /// Drops the jump cubes once on the GPU (as [`Scene::release_labels`]);
+    /// the visible box stays.
+    pub fn release_jump_cubes(&mut self) {
+        self.occupancy.forward = Vec::new();
+        self.voxels_released = true;
+    }
+
+    /// Drops the normals, voxel and smooth, once on the GPU (as
+    /// [`Scene::release_labels`]).
+    pub fn release_normals(&mut self) {
+        self.normals.encoded = Vec::new();
+        if let Some(f) = &mut self.field {
+            f.normals = Vec::new();
+        }
+        self.voxels_released = true;
+    }
+
+    /// Drops the smooth field's values once on the GPU (as
+    /// [`Scene::release_labels`]); its layers and outside value stay.
+    pub fn release_field(&mut self) {
+        if let Some(f) = &mut self.field {
+            f.values = Vec::new();
+        }
+        self.voxels_released = true;
+    }
+
+    /// Whether any voxel array was dropped: the CPU renderer cannot draw
+    /// the scene any more.
+    pub fn voxels_released(&self) -> bool {
+        self.voxels_released
     }
 
     pub fn packed_objects(&self) -> &[u32] {
@@ -381,15 +429,12 @@ pub fn load_scene_with_progress(
     if !normals.is_pending() {
         report("normals", sw.lap());
     }
-    let mut scene = stage(progress, "skip structure", || Scene::unsurfaced(input, normals, spacing));
-    report("skip struct", sw.lap());
-    let what = match opts.surface.mode {
-        SurfaceMode::Smooth => "smooth field",
-        SurfaceMode::Voxel => "skip structure",
+    let mut scene = Scene::unsurfaced(input, normals, spacing);
+    let (what, short) = match opts.surface.mode {
+        SurfaceMode::Smooth => ("smooth field", "smooth field"),
+        SurfaceMode::Voxel => ("skip structure", "skip struct"),
     };
     stage(progress, what, || scene.set_surface(opts.surface));
-    if opts.surface.mode == SurfaceMode::Smooth {
-        report("smooth field", sw.lap());
-    }
+    report(short, sw.lap());
     Ok(scene)
 }

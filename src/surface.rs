@@ -251,7 +251,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
 }
 
 /// Voxels the slabs of [`label_field`] hold, at most.
-const SLAB_VOXELS: usize = 16 << 20;
+const SLAB_VOXELS: usize = 8 << 20;
 
 /// The field's values on the slices from `z0` on (`out`): the filtered
 /// mask minus one half, constrained to the mask's sign.

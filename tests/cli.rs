@@ -439,3 +439,64 @@ fn no_progress_bars_when_stderr_is_not_a_terminal() {
         .unwrap();
     assert!(o.status.success() && o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn a_whole_body_sized_render_gives_its_voxels_to_the_gpu_and_draws_as_the_cpu() {
+    // Past 32 M voxels `render` drops the scene's arrays once on the GPU;
+    // framing the objects reads the labels before that.
+    let dir = tempfile::tempdir().unwrap();
+    let d = Dims::new(512, 256, 256);
+    let mut labels = vec![0u8; d.len()];
+    for z in 0..d.nz {
+        for y in 0..d.ny {
+            for x in 0..d.nx {
+                let r2 = |cx: f32, c: f32| (x as f32 - cx).powi(2) + (y as f32 - c).powi(2) + (z as f32 - c).powi(2);
+                labels[d.index(x, y, z)] = if r2(300.0, 128.0) < 900.0 {
+                    1
+                } else if r2(380.0, 128.0) < 400.0 {
+                    2
+                } else {
+                    0
+                };
+            }
+        }
+    }
+    let p = dir.path().join("big.scn");
+    scn::write(std::fs::File::create(&p).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(labels))).unwrap();
+    let render = |device: &str, name: &str| {
+        let out = dir.path().join(format!("{name}.png"));
+        let ids = dir.path().join(format!("{name}_ids.png"));
+        let (o, s) = (out.to_str().unwrap(), ids.to_str().unwrap());
+        let args = [
+            "render",
+            p.to_str().unwrap(),
+            device,
+            "--surface",
+            "voxel",
+            "--frame",
+            "objects",
+            "--size",
+            "96",
+            "-o",
+            o,
+            "--ids",
+            s,
+        ];
+        let (code, _, err) = surfcast(&args);
+        assert_eq!(code, 0, "{device}: {err}");
+        (image::open(&out).unwrap().to_rgba8(), read_ids(&ids).2)
+    };
+    let (gpu, gpu_ids) = render("--gpu", "gpu");
+    let (cpu, cpu_ids) = render("--cpu", "cpu");
+    // Framed on the objects: they cover about a fifth of the picture (a
+    // hundredth when the whole box is framed).
+    let covered = gpu_ids.iter().filter(|&&l| l != 0).count() as f64 / gpu_ids.len() as f64;
+    assert!(covered > 0.1, "the objects are not framed: {covered:.3} of the picture");
+    let differ = gpu
+        .pixels()
+        .zip(cpu.pixels())
+        .filter(|(a, b)| a.0.iter().zip(b.0.iter()).any(|(x, y)| x.abs_diff(*y) > 3))
+        .count();
+    assert!(differ * 100 <= gpu_ids.len(), "{differ} pixels differ between the GPU and the CPU");
+    assert_eq!(gpu_ids, cpu_ids, "the ids differ");
+}

@@ -2,7 +2,8 @@
 //! through test-only lower limits: a smooth field over the storage-buffer
 //! binding limit is split across bindings and renders the same, a volume
 //! longer than the 3D texture limit renders the same in bricks, and what
-//! cannot fit fails with a line naming the limit.
+//! cannot fit fails with a line naming the limit. A scene that gives its
+//! arrays up once on the GPU (whole-body `render`) renders the same.
 
 mod common;
 use common::*;
@@ -160,5 +161,63 @@ fn a_volume_longer_than_the_texture_limit_renders_in_bricks_as_whole() {
                 }
             }
         }
+    }
+}
+
+#[test]
+fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
+    let Some(mut ctx) = gpu() else { return };
+    let views = [(90.0, 0.0), (60.0, -35.0)];
+    let params = |(tilt, spin)| RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(96), ..Default::default() };
+    // The head CT; then the long volume in bricks with its field split, so
+    // that slabs are given back brick by brick and part by part.
+    for (bricked, mode, opacity) in [
+        (false, SurfaceMode::Voxel, 1.0),
+        (false, SurfaceMode::Smooth, 0.4),
+        (true, SurfaceMode::Smooth, 1.0),
+        (true, SurfaceMode::Voxel, 0.4),
+    ] {
+        let case = format!("bricked {bricked}, {mode:?}, opacity {opacity}");
+        let mut scene = if bricked {
+            let mut s = scene_of(long_volume(2, 200), NormalMethod::Object, None);
+            s.set_surface(SurfaceOptions { mode, ..Default::default() });
+            s
+        } else {
+            let mut s = head(1.0);
+            s.set_surface(SurfaceOptions { mode, ..Default::default() });
+            s
+        };
+        scene.objects.objects[1].opacity = opacity;
+        scene.objects_changed();
+        if bricked {
+            ctx.limit_textures_3d(64);
+            let field_bytes = scene.field.as_ref().map_or(4, |f| f.values.len() as u64 * 2);
+            // Over the jump cubes' octant plane (with its alignment).
+            let octant = scene.occupancy.cell_block_dims().iter().product::<usize>() as u64 + 512;
+            ctx.limit_storage_bindings((field_bytes / 3 + 6).max(octant));
+        }
+        let mut kept = GpuRenderer::new(&ctx, &scene).unwrap();
+        let want: Vec<_> = views.iter().map(|&v| kept.render_frame(&ctx, &scene, &params(v), true).unwrap()).collect();
+        assert!(!scene.voxels_released());
+        let mut released = GpuRenderer::new_releasing(&ctx, &mut scene).unwrap();
+        assert!(scene.voxels_released(), "{case}");
+        assert!(scene.labels.labels.is_empty() && scene.normals_in_use().is_empty(), "{case}: voxels kept");
+        assert!(
+            scene.occupancy.forward.is_empty() && scene.field.as_ref().is_none_or(|f| f.values.is_empty()),
+            "{case}"
+        );
+        assert_eq!(scene.field.is_some(), mode == SurfaceMode::Smooth, "{case}: the field's shape stays");
+        if bricked {
+            assert_eq!(released.texture_dims(), [30, 56, 50], "{case}: in bricks");
+            let parts = if mode == SurfaceMode::Smooth { 3 } else { 1 };
+            assert_eq!(released.field_bindings(), parts, "{case}: the field in parts");
+        }
+        for (&v, want) in views.iter().zip(&want) {
+            let got = released.render_frame(&ctx, &scene, &params(v), true).unwrap();
+            assert!(want.rgba.iter().any(|&c| c > 0), "{case}, view {v:?}: nothing drawn");
+            assert!(&got == want, "{case}, view {v:?}: the released scene renders differently");
+        }
+        ctx.limit_textures_3d(u32::MAX);
+        ctx.limit_storage_bindings(u64::MAX);
     }
 }

@@ -360,15 +360,36 @@ pub fn render_picture(
     session: &mut session::Session,
     scene: &Scene,
     opts: &PictureOptions,
-    mut report: impl FnMut(&str, std::time::Duration),
+    report: impl FnMut(&str, std::time::Duration),
 ) -> Result<(Picture, Frame)> {
+    let views = picture_views(scene, opts);
+    render_views(session, scene, opts, &views, report)
+}
+
+/// The views of a picture: one, or its montage's, framed as asked (which
+/// reads the labels).
+pub fn picture_views(scene: &Scene, opts: &PictureOptions) -> Vec<RenderParams> {
     let mut params = opts.params;
     apply_frame(scene, &mut params, opts.frame);
-    let views: Vec<RenderParams> =
-        if opts.views.is_empty() { vec![params] } else { opts.views.iter().map(|v| v.apply(&params)).collect() };
+    if opts.views.is_empty() {
+        vec![params]
+    } else {
+        opts.views.iter().map(|v| v.apply(&params)).collect()
+    }
+}
+
+/// [`render_picture`] of views made by [`picture_views`].
+#[cfg(feature = "gpu")]
+pub fn render_views(
+    session: &mut session::Session,
+    scene: &Scene,
+    opts: &PictureOptions,
+    views: &[RenderParams],
+    mut report: impl FnMut(&str, std::time::Duration),
+) -> Result<(Picture, Frame)> {
     let mut tiles = Vec::with_capacity(views.len());
     let mut first = None;
-    for p in &views {
+    for p in views {
         let mut frame = session.render(scene, p, &mut report)?;
         if p.normalize {
             frame.normalize();

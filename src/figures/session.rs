@@ -58,8 +58,10 @@ impl Session {
         self.renderer.is_some()
     }
 
-    fn fall_back(&mut self, e: anyhow::Error) -> Result<()> {
-        if self.require_gpu {
+    fn fall_back(&mut self, e: anyhow::Error, scene: &Scene) -> Result<()> {
+        // A scene whose voxels went to the GPU alone has nothing left for
+        // the CPU to draw.
+        if self.require_gpu || scene.voxels_released() {
             return Err(e);
         }
         if self.warn && !self.warned {
@@ -89,7 +91,21 @@ impl Session {
         };
         match result {
             Ok(r) => self.renderer = Some(r),
-            Err(e) => self.fall_back(e)?,
+            Err(e) => self.fall_back(e, scene)?,
+        }
+        Ok(())
+    }
+
+    /// [`Session::load`] for a scene that renders here only: once on the
+    /// GPU, its voxel arrays are dropped (see
+    /// [`GpuRenderer::new_releasing`]), so that a whole-body volume is not
+    /// held twice. Its frames can then no longer fall back to the CPU.
+    pub fn load_releasing(&mut self, scene: &mut Scene) -> Result<()> {
+        let Some(ctx) = &self.ctx else { return Ok(()) };
+        self.spare = self.renderer.take().or(self.spare.take());
+        match GpuRenderer::new_releasing(ctx, scene) {
+            Ok(r) => self.renderer = Some(r),
+            Err(e) => self.fall_back(e, scene)?,
         }
         Ok(())
     }
@@ -113,7 +129,7 @@ impl Session {
                     report("read-back", sw.lap());
                     return Ok(self.frame.clone());
                 }
-                Err(e) => self.fall_back(e)?,
+                Err(e) => self.fall_back(e, scene)?,
             }
         }
         cpu_render::render_into(scene, params, true, &mut self.frame);

@@ -3,7 +3,7 @@
 //! colour and a label-id storage texture. `render` reads them back; the
 //! viewer shows the colour texture directly.
 
-use super::volume_textures::{flush_staging, upload_3d, write_3d, Bricks};
+use super::upload::{upload_3d, write_3d, write_buffer, Borrowed, Bricks, Discarding, Labels, Narrowed, Slabs};
 use super::GpuContext;
 use crate::frame::Frame;
 use crate::occupancy::BLOCK_SHIFT;
@@ -11,6 +11,8 @@ use crate::scene::Scene;
 use crate::view::{RenderParams, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
+use std::borrow::Cow;
+use std::ops::Range;
 
 pub const SHADER_SOURCE: &str = include_str!("../../shaders/render.wgsl");
 const WORKGROUP: u32 = 8;
@@ -298,13 +300,35 @@ fn field_entry(binding: u32, parts: &[wgpu::Buffer], k: usize) -> wgpu::BindGrou
     wgpu::BindGroupEntry { binding, resource: parts.get(k).unwrap_or(&parts[0]).as_entire_binding() }
 }
 
-/// Writes the jump cubes, one octant's plane at each stride.
-fn write_jump_cubes(ctx: &GpuContext, buffer: &wgpu::Buffer, occ: &crate::occupancy::Occupancy, stride: u64) {
-    let plane = occ.forward.len() / 8;
+/// Writes the jump cubes (bytes of `cubes`), one octant's plane at each
+/// stride.
+fn write_jump_cubes(ctx: &GpuContext, buffer: &wgpu::Buffer, cubes: &mut dyn Slabs, len: usize, stride: u64) {
+    let plane = len / 8;
     for o in 0..8 {
-        write_padded(ctx, buffer, o as u64 * stride, &occ.forward[o * plane..(o + 1) * plane]);
-        flush_staging(ctx);
+        let mut octant = Offset { inner: &mut *cubes, by: o * plane };
+        write_buffer(ctx, buffer, o as u64 * stride, &mut octant, plane);
     }
+}
+
+/// The slabs of `inner` from `by` units on.
+struct Offset<'a> {
+    inner: &'a mut dyn Slabs,
+    by: usize,
+}
+
+impl Slabs for Offset<'_> {
+    fn slab(&self, r: Range<usize>) -> Cow<'_, [u8]> {
+        self.inner.slab(r.start + self.by..r.end + self.by)
+    }
+
+    fn uploaded(&mut self, r: Range<usize>) {
+        self.inner.uploaded(r.start + self.by..r.end + self.by);
+    }
+}
+
+/// Borrowed bytes as slabs of `unit` bytes.
+fn slabs_of(bytes: &[u8], unit: usize) -> Borrowed<'_> {
+    Borrowed { bytes, unit }
 }
 
 /// A uniform buffer binding of the compute stage.
@@ -359,25 +383,116 @@ pub(super) fn target_texture(
     })
 }
 
-/// Writes bytes to a buffer, padded with zeros to a multiple of four.
-fn write_padded(ctx: &GpuContext, buffer: &wgpu::Buffer, offset: u64, bytes: &[u8]) {
-    let whole = bytes.len() / 4 * 4;
-    if whole > 0 {
-        ctx.queue.write_buffer(buffer, offset, &bytes[..whole]);
+/// The scene an upload reads, and whether it drops each voxel array once
+/// that is on the GPU.
+enum Upload<'a> {
+    Keep(&'a Scene),
+    Release(&'a mut Scene),
+}
+
+impl Upload<'_> {
+    fn scene(&self) -> &Scene {
+        match self {
+            Upload::Keep(s) => s,
+            Upload::Release(s) => s,
+        }
     }
-    if whole < bytes.len() {
-        let mut tail = [0u8; 4];
-        tail[..bytes.len() - whole].copy_from_slice(&bytes[whole..]);
-        ctx.queue.write_buffer(buffer, offset + whole as u64, &tail);
+
+    fn release(&mut self, part: fn(&mut Scene)) {
+        if let Upload::Release(s) = self {
+            part(s);
+        }
+    }
+
+    /// One of the scene's arrays as slabs of `unit` bytes: when releasing,
+    /// each slab's memory goes back to the system once on the GPU.
+    fn slabs(&mut self, array: VoxelArray, unit: usize) -> Box<dyn Slabs + '_> {
+        match self {
+            Upload::Keep(s) => Box::new(slabs_of(array.bytes(s), unit)),
+            Upload::Release(s) => {
+                if array.held(s) {
+                    Box::new(Discarding { bytes: array.bytes_mut(s), unit })
+                } else {
+                    Box::new(slabs_of(array.bytes(s), unit))
+                }
+            }
+        }
     }
 }
+
+/// The scene's arrays that go to the GPU as they are.
+#[derive(Clone, Copy)]
+enum VoxelArray {
+    Field,
+    Normals,
+    JumpCubes,
+}
+
+impl VoxelArray {
+    /// Whether the scene holds the array itself (not a stand-in).
+    fn held(self, scene: &Scene) -> bool {
+        !matches!(self, VoxelArray::Field) || scene.field.is_some()
+    }
+
+    fn bytes(self, scene: &Scene) -> &[u8] {
+        match self {
+            VoxelArray::Field => field_bytes(scene),
+            VoxelArray::Normals => bytemuck::cast_slice(scene.normals_in_use()),
+            VoxelArray::JumpCubes => &scene.occupancy.forward,
+        }
+    }
+
+    /// The array's bytes, which [`VoxelArray::held`] says are the scene's.
+    fn bytes_mut(self, scene: &mut Scene) -> &mut [u8] {
+        match (self, &mut scene.field) {
+            (VoxelArray::Field, Some(f)) => bytemuck::cast_slice_mut(&mut f.values),
+            (VoxelArray::Field, None) => &mut [],
+            (VoxelArray::Normals, Some(f)) => bytemuck::cast_slice_mut(&mut f.normals),
+            (VoxelArray::Normals, None) => bytemuck::cast_slice_mut(&mut scene.normals.encoded),
+            (VoxelArray::JumpCubes, _) => &mut scene.occupancy.forward,
+        }
+    }
+}
+
+/// The label texture (one byte a label up to 255, else two) and its bytes.
+fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgpu::Texture, u64) {
+    let slice = bricks.dims[0] * bricks.dims[1];
+    let wide = source.scene().labels.max_label > 255;
+    let bytes = source.scene().labels.labels.len() as u64 * if wide { 2 } else { 1 };
+    let labels = match source {
+        Upload::Keep(s) => Labels::Kept(&s.labels.labels),
+        Upload::Release(s) => Labels::Released(&mut s.labels.labels),
+    };
+    let texture = match labels {
+        Labels::Kept(l) if wide => {
+            upload_3d(ctx, "label_texture", bricks, R16, 2, &mut slabs_of(bytemuck::cast_slice(l), 2 * slice))
+        }
+        Labels::Released(l) if wide => {
+            let mut slabs = Discarding { bytes: bytemuck::cast_slice_mut(l), unit: 2 * slice };
+            upload_3d(ctx, "label_texture", bricks, R16, 2, &mut slabs)
+        }
+        labels => upload_3d(ctx, "label_texture", bricks, R8, 1, &mut Narrowed { labels, slice }),
+    };
+    (texture, bytes)
+}
+
+const R8: wgpu::TextureFormat = wgpu::TextureFormat::R8Uint;
+const R16: wgpu::TextureFormat = wgpu::TextureFormat::R16Uint;
 
 impl GpuRenderer {
     /// Uploads the scene. Fails with a clear message when the volume is
     /// larger than the adapter's 3D texture limit.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, scene))
+        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Keep(scene)))
+    }
+
+    /// [`GpuRenderer::new`], dropping each of the scene's voxel arrays once
+    /// it is on the GPU (see [`Scene::release_labels`]), so that a
+    /// whole-body volume is not held twice at the peak.
+    pub fn new_releasing(ctx: &GpuContext, scene: &mut Scene) -> Result<Self> {
+        Self::check_fits(ctx, scene)?;
+        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Release(scene)))
     }
 
     /// Takes another scene (another volume), keeping the shader and its
@@ -389,7 +504,7 @@ impl GpuRenderer {
         self.targets.clear();
         let smooth = scene.field.is_some();
         ctx.checked("uploading the volume", || {
-            self.scene = Self::upload_scene(ctx, scene);
+            self.scene = Self::upload_scene(ctx, &mut Upload::Keep(scene));
             self.ensure_pipeline(ctx, PipelineKey::of(scene, &self.scene));
         })?;
         self.normals_from_field = smooth;
@@ -443,7 +558,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    fn create(ctx: &GpuContext, scene: &Scene) -> Self {
+    fn create(ctx: &GpuContext, mut source: Upload) -> Self {
         let device = &ctx.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("render.wgsl"),
@@ -479,8 +594,9 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let textures = Self::upload_scene(ctx, &mut source);
+        let scene = source.scene();
         let smooth = scene.field.is_some();
-        let textures = Self::upload_scene(ctx, scene);
         let mut renderer = Self {
             module,
             pipeline_layout,
@@ -529,34 +645,31 @@ impl GpuRenderer {
         });
     }
 
-    fn upload_scene(ctx: &GpuContext, scene: &Scene) -> SceneTextures {
-        let dims = scene.dims();
+    /// Uploads the scene, in the order that holds least at once when the
+    /// source is released as it goes: labels first (the CPU's two bytes a
+    /// voxel become one), then the field, the normals and the jump cubes.
+    fn upload_scene(ctx: &GpuContext, source: &mut Upload) -> SceneTextures {
+        let dims = source.scene().dims();
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("check_fits came first");
-        let labels = &scene.labels.labels;
-        let slice = dims[0] * dims[1];
-        let (label_tex, label_bytes) = if scene.labels.max_label <= 255 {
-            // One byte a label, made a slab at a time.
-            let narrow = |z: std::ops::Range<usize>| {
-                labels[z.start * slice..z.end * slice].iter().map(|&l| l as u8).collect::<Vec<u8>>().into()
-            };
-            (upload_3d(ctx, "label_texture", &bricks, wgpu::TextureFormat::R8Uint, 1, narrow), labels.len() as u64)
-        } else {
-            let bytes: &[u8] = bytemuck::cast_slice(labels);
-            let slices = |z: std::ops::Range<usize>| bytes[z.start * slice * 2..z.end * slice * 2].into();
-            (upload_3d(ctx, "label_texture", &bricks, wgpu::TextureFormat::R16Uint, 2, slices), bytes.len() as u64)
-        };
-        let normal_bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
-        let normal_slices = |z: std::ops::Range<usize>| normal_bytes[z.start * slice * 2..z.end * slice * 2].into();
-        let normal_tex = upload_3d(ctx, "normal_texture", &bricks, wgpu::TextureFormat::Rg8Snorm, 2, normal_slices);
-        let occ = &scene.occupancy;
-        let octant_stride = octant_stride(ctx, occ);
+        let (label_tex, label_bytes) = upload_labels(ctx, source, &bricks);
+        source.release(Scene::release_labels);
+        let (field, field_part_words) = Self::upload_field(ctx, source);
+        source.release(Scene::release_field);
+        let normal_bytes = VoxelArray::Normals.bytes(source.scene()).len() as u64;
+        let mut normals = source.slabs(VoxelArray::Normals, 2 * dims[0] * dims[1]);
+        let normal_tex = upload_3d(ctx, "normal_texture", &bricks, wgpu::TextureFormat::Rg8Snorm, 2, &mut *normals);
+        drop(normals);
+        source.release(Scene::release_normals);
+        let octant_stride = octant_stride(ctx, &source.scene().occupancy);
         let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("jump_cubes"),
             size: 8 * octant_stride,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        write_jump_cubes(ctx, &jump_cubes, occ, octant_stride);
+        let cube_bytes = source.scene().occupancy.forward.len();
+        write_jump_cubes(ctx, &jump_cubes, &mut *source.slabs(VoxelArray::JumpCubes, 1), cube_bytes, octant_stride);
+        let scene = source.scene();
         let packed = scene.packed_objects();
         let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("objects"),
@@ -565,9 +678,9 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
-        let (field, field_part_words) = Self::upload_field(ctx, scene);
+        source.release(Scene::release_jump_cubes);
         let field_size: u64 = field.iter().map(|b| b.size()).sum();
-        let bytes = label_bytes + normal_bytes.len() as u64 + jump_cubes.size() + field_size;
+        let bytes = label_bytes + normal_bytes + jump_cubes.size() + field_size;
         let view = |t: &wgpu::Texture| t.create_view(&Default::default());
         SceneTextures {
             bricks,
@@ -585,20 +698,21 @@ impl GpuRenderer {
 
     /// The field buffers of the scene's smooth surface (one word when there
     /// is none), and the words each holds (see [`field_split`]).
-    fn upload_field(ctx: &GpuContext, scene: &Scene) -> (Vec<wgpu::Buffer>, u64) {
-        let bytes = field_bytes(scene);
-        let (part_bytes, _) = field_split(bytes.len() as u64, ctx.storage_binding_limit());
-        let buffers = bytes
-            .chunks(part_bytes as usize)
-            .map(|part| {
+    fn upload_field(ctx: &GpuContext, source: &mut Upload) -> (Vec<wgpu::Buffer>, u64) {
+        let len = field_bytes(source.scene()).len();
+        let (part_bytes, _) = field_split(len as u64, ctx.storage_binding_limit());
+        let mut field = source.slabs(VoxelArray::Field, 1);
+        let buffers = (0..len)
+            .step_by(part_bytes as usize)
+            .map(|start| {
+                let part = (len - start).min(part_bytes as usize);
                 let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some("field"),
-                    size: part.len().next_multiple_of(4) as u64,
+                    size: part.next_multiple_of(4) as u64,
                     usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 });
-                write_padded(ctx, &buffer, 0, part);
-                flush_staging(ctx);
+                write_buffer(ctx, &buffer, 0, &mut Offset { inner: &mut *field, by: start }, part);
                 buffer
             })
             .collect();
@@ -627,8 +741,8 @@ impl GpuRenderer {
     pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
         Self::check_field_fits(ctx, scene)?;
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
-        let occ = &scene.occupancy;
-        write_jump_cubes(ctx, &self.scene.jump_cubes, occ, self.scene.octant_stride);
+        let cubes = &scene.occupancy.forward;
+        write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), cubes.len(), self.scene.octant_stride);
         if scene.field.is_some() || self.normals_from_field {
             // The normals follow the field, or return to the voxel ones.
             self.update_normals(ctx, scene);
@@ -641,12 +755,11 @@ impl GpuRenderer {
             bytes.chunks(s.field_part_words as usize * 4).map(|p| p.len().next_multiple_of(4) as u64).collect();
         if sizes == wanted {
             for (buffer, part) in s.field.iter().zip(bytes.chunks(s.field_part_words as usize * 4)) {
-                write_padded(ctx, buffer, 0, part);
-                flush_staging(ctx);
+                write_buffer(ctx, buffer, 0, &mut slabs_of(part, 1), part.len());
             }
         } else {
             // The field appeared or went: new buffers, so new bind groups.
-            (s.field, s.field_part_words) = Self::upload_field(ctx, scene);
+            (s.field, s.field_part_words) = Self::upload_field(ctx, &mut Upload::Keep(scene));
             s.bytes = s.bytes - sizes.iter().sum::<u64>() + s.field.iter().map(|b| b.size()).sum::<u64>();
             self.targets.clear();
         }
@@ -657,9 +770,7 @@ impl GpuRenderer {
     pub fn update_normals(&self, ctx: &GpuContext, scene: &Scene) {
         let bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
         let slice = 2 * scene.dims()[0] * scene.dims()[1];
-        write_3d(ctx, &self.scene.normal_texture, &self.scene.bricks, 2, |z| {
-            bytes[z.start * slice..z.end * slice].into()
-        });
+        write_3d(ctx, &self.scene.normal_texture, &self.scene.bricks, 2, &mut slabs_of(bytes, slice));
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {

@@ -1,5 +1,10 @@
-//! A volume's 3D textures (labels, normals) under the adapter's limit per
-//! side, and their upload a slab of slices at a time.
+//! How a volume's arrays get to the GPU: its 3D textures (labels,
+//! normals) under the adapter's limit per side, and every upload a slab at
+//! a time, each slab's staging freed before the next and, for a scene
+//! that gives its arrays up once on the GPU (`render` of a whole-body
+//! volume), each slab's memory given back as soon as it is there: on
+//! lavapipe the GPU's copies live in host memory too, and a volume held
+//! twice would double the peak.
 //!
 //! A volume longer than the limit along one axis (a whole-body scan of
 //! 6000 slices, where the limit is 4096 or 2048) is cut along that axis
@@ -111,15 +116,107 @@ impl Bricks {
     }
 }
 
-/// A 3D texture laid out by `bricks`, filled from `slices(z0..z1)`: the
-/// texels of the volume's slices z0 to z1, x fastest.
-pub fn upload_3d<'a>(
+/// Where an upload's bytes come from, a slab at a time: the slabs are
+/// ranges of units (a texture's slices, a buffer's bytes).
+pub trait Slabs {
+    /// The bytes of units `r`.
+    fn slab(&self, r: Range<usize>) -> Cow<'_, [u8]>;
+    /// Units `r` are on the GPU, and nothing reads them again.
+    fn uploaded(&mut self, _r: Range<usize>) {}
+}
+
+/// Borrowed bytes, `unit` bytes a unit.
+pub struct Borrowed<'a> {
+    pub bytes: &'a [u8],
+    pub unit: usize,
+}
+
+impl Slabs for Borrowed<'_> {
+    fn slab(&self, r: Range<usize>) -> Cow<'_, [u8]> {
+        Cow::Borrowed(&self.bytes[r.start * self.unit..r.end * self.unit])
+    }
+}
+
+/// Labels up to 255 as one byte each, narrowed a slab of `slice` labels a
+/// unit at a time.
+pub struct Narrowed<'a> {
+    pub labels: Labels<'a>,
+    pub slice: usize,
+}
+
+/// Labels kept by their owner, or given back slab by slab once on the GPU
+/// (as [`Discarding`]).
+pub enum Labels<'a> {
+    Kept(&'a [u16]),
+    Released(&'a mut [u16]),
+}
+
+impl Slabs for Narrowed<'_> {
+    fn slab(&self, z: Range<usize>) -> Cow<'_, [u8]> {
+        let labels: &[u16] = match &self.labels {
+            Labels::Kept(l) => l,
+            Labels::Released(l) => l,
+        };
+        labels[z.start * self.slice..z.end * self.slice].iter().map(|&l| l as u8).collect::<Vec<u8>>().into()
+    }
+
+    fn uploaded(&mut self, z: Range<usize>) {
+        if let Labels::Released(l) = &mut self.labels {
+            discard(bytemuck::cast_slice_mut(&mut l[z.start * self.slice..z.end * self.slice]));
+        }
+    }
+}
+
+/// An array whose memory goes back to the system slab by slab once on the
+/// GPU (it reads as zeros after): the owner drops it after the upload.
+pub struct Discarding<'a> {
+    pub bytes: &'a mut [u8],
+    /// Bytes a unit.
+    pub unit: usize,
+}
+
+impl Slabs for Discarding<'_> {
+    fn slab(&self, r: Range<usize>) -> Cow<'_, [u8]> {
+        Cow::Borrowed(&self.bytes[r.start * self.unit..r.end * self.unit])
+    }
+
+    fn uploaded(&mut self, r: Range<usize>) {
+        discard(&mut self.bytes[r.start * self.unit..r.end * self.unit]);
+    }
+}
+
+/// Gives the whole pages inside `bytes` back to the system; they read as
+/// zeros after, as if written so (Linux; elsewhere nothing happens, and the
+/// memory goes when its owner drops it).
+fn discard(bytes: &mut [u8]) {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: sysconf has no preconditions.
+        let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) }.max(1) as usize;
+        let start = bytes.as_mut_ptr() as usize;
+        let (lo, hi) = (start.next_multiple_of(page), (start + bytes.len()) / page * page);
+        if hi > lo {
+            // SAFETY: the pages lie inside `bytes`, borrowed mutably, and
+            // MADV_DONTNEED on private memory only makes them read as
+            // zeros: no other memory is touched.
+            unsafe {
+                libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_DONTNEED);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = bytes;
+}
+
+/// A 3D texture laid out by `bricks`, filled from `slices`: the texels of
+/// the volume's slices z0 to z1, x fastest, for each range z0..z1.
+pub fn upload_3d(
     ctx: &GpuContext,
     label: &str,
     bricks: &Bricks,
     format: wgpu::TextureFormat,
     texel_bytes: u32,
-    slices: impl Fn(Range<usize>) -> Cow<'a, [u8]>,
+    slices: &mut dyn Slabs,
 ) -> wgpu::Texture {
     let [w, h, d] = bricks.texture_dims.map(|n| n as u32);
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
@@ -136,19 +233,19 @@ pub fn upload_3d<'a>(
     texture
 }
 
+/// About the most bytes an upload stages at once: a whole-body volume
+/// queued at once would hold a second copy of itself.
+const STAGING_BYTES: usize = 8 << 20;
+
 /// Writes a texture laid out by `bricks` brick by brick, a slab of slices
-/// at a time (about 64 MB), each slab's staging freed before the next: a
-/// whole-body volume queued at once would hold a second copy of itself.
-pub fn write_3d<'a>(
-    ctx: &GpuContext,
-    texture: &wgpu::Texture,
-    bricks: &Bricks,
-    texel_bytes: u32,
-    slices: impl Fn(Range<usize>) -> Cow<'a, [u8]>,
-) {
+/// at a time (about [`STAGING_BYTES`]), each slab's staging freed before
+/// the next.
+pub fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bricks: &Bricks, texel_bytes: u32, slices: &mut dyn Slabs) {
     let [nx, ny, _] = bricks.dims;
+    // Bricks across x or y each read part of the same slices.
+    let read_once = bricks.fold.is_none_or(|f| f.long == 2);
     let slice_bytes = nx * ny * texel_bytes as usize;
-    let slices_per_write = ((64usize << 20) / slice_bytes.max(1)).max(1);
+    let slices_per_write = (STAGING_BYTES / slice_bytes.max(1)).max(1);
     for brick in bricks.bricks() {
         let (lo, hi) = (brick.lo, brick.hi);
         let mut z = lo[2];
@@ -165,7 +262,7 @@ pub fn write_3d<'a>(
                     },
                     aspect: wgpu::TextureAspect::All,
                 },
-                &slices(z..z + n),
+                &slices.slab(z..z + n),
                 // The brick's rows are read out of whole slices.
                 wgpu::TexelCopyBufferLayout {
                     offset: ((lo[1] * nx + lo[0]) * texel_bytes as usize) as u64,
@@ -179,8 +276,31 @@ pub fn write_3d<'a>(
                 },
             );
             flush_staging(ctx);
+            if read_once {
+                slices.uploaded(z..z + n);
+            }
             z += n;
         }
+    }
+}
+
+/// Writes `bytes` to a buffer from `offset`, padded with zeros to a multiple
+/// of four, [`STAGING_BYTES`] at a time.
+pub fn write_buffer(ctx: &GpuContext, buffer: &wgpu::Buffer, offset: u64, bytes: &mut dyn Slabs, len: usize) {
+    let whole = len / 4 * 4;
+    let mut at = 0;
+    while at < whole {
+        let end = (at + STAGING_BYTES).min(whole);
+        ctx.queue.write_buffer(buffer, offset + at as u64, &bytes.slab(at..end));
+        flush_staging(ctx);
+        bytes.uploaded(at..end);
+        at = end;
+    }
+    if whole < len {
+        let mut tail = [0u8; 4];
+        tail[..len - whole].copy_from_slice(&bytes.slab(whole..len));
+        ctx.queue.write_buffer(buffer, offset + whole as u64, &tail);
+        flush_staging(ctx);
     }
 }
 
@@ -242,6 +362,25 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn discarded_slabs_read_as_zeros_and_the_rest_is_kept() {
+        let mut bytes = vec![7u8; 64 << 10];
+        let mut slabs = Discarding { bytes: &mut bytes, unit: 1024 };
+        assert!(slabs.slab(3..4).iter().all(|&b| b == 7));
+        slabs.uploaded(8..40);
+        // The whole pages inside bytes 8 Ki..40 Ki are given back; the
+        // rest, partial pages included, keeps its bytes.
+        let base = bytes.as_ptr() as usize;
+        let page = 4096;
+        let lo = (base + (8 << 10)).next_multiple_of(page) - base;
+        let hi = (base + (40 << 10)) / page * page - base;
+        assert!(hi > lo);
+        if cfg!(target_os = "linux") {
+            assert!(bytes[lo..hi].iter().all(|&b| b == 0));
+        }
+        assert!(bytes[..lo].iter().chain(&bytes[hi..]).all(|&b| b == 7));
     }
 
     #[test]
