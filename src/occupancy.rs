@@ -248,8 +248,13 @@ impl Occupancy {
 
     fn set_jump_cubes(&mut self, holds: &[bool], dims: [usize; 3], surface: SurfaceMode, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
-        let planes: Vec<Vec<u8>> = (0..8u32).into_par_iter().map(|o| forward_cubes(holds, dims, o)).collect();
-        self.forward = planes.concat();
+        // Into the planes of the last update, as they are: each sweep
+        // writes every block before it reads it.
+        self.forward.resize(8 * holds.len(), 0);
+        self.forward
+            .par_chunks_mut(holds.len().max(1))
+            .enumerate()
+            .for_each(|(o, plane)| forward_cubes_into(holds, dims, o as u32, plane));
         self.surface = surface;
         self.grid_block_dims = dims;
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
@@ -308,14 +313,22 @@ fn order(n: usize, d: i64) -> Vec<usize> {
     }
 }
 
-/// For one octant: the side of the largest empty cube starting at each block
-/// and extending in the octant's directions. A cube of side k + 1 at b is b
-/// with the cubes of side k at its 7 neighbours ahead, so one sweep from the
-/// far corner gives it: 1 + the least of those 7 (0 where occupied).
+/// [`forward_cubes_into`] a new plane.
+#[cfg(test)]
 fn forward_cubes(holds_visible: &[bool], dims: [usize; 3], octant: u32) -> Vec<u8> {
+    let mut out = vec![0u8; holds_visible.len()];
+    forward_cubes_into(holds_visible, dims, octant, &mut out);
+    out
+}
+
+/// For one octant, into `out` (whose old contents do not matter): the side
+/// of the largest empty cube starting at each block and extending in the
+/// octant's directions. A cube of side k + 1 at b is b with the cubes of
+/// side k at its 7 neighbours ahead, so one sweep from the far corner gives
+/// it: 1 + the least of those 7 (0 where occupied).
+fn forward_cubes_into(holds_visible: &[bool], dims: [usize; 3], octant: u32, out: &mut [u8]) {
     let [nx, ny, nz] = dims;
     let cap = MAX_BLOCK_DISTANCE;
-    let mut out = vec![0u8; holds_visible.len()];
     let dir = octant_steps(octant);
     let (ys, zs) = (order(ny, dir[1]), order(nz, dir[2]));
     let xs = order(nx, dir[0]);
@@ -355,7 +368,6 @@ fn forward_cubes(holds_visible: &[bool], dims: [usize; 3], octant: u32) -> Vec<u
             }
         }
     }
-    out
 }
 
 #[cfg(test)]

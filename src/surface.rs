@@ -216,9 +216,11 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     let sigma = sigma_voxels(smooth_mm, spacing);
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
-    let mut values = vec![f16::ZERO; inside.len()];
+    // Zeroed by the system as first touched (mask_values writes them all).
+    let mut values: Vec<f16> = bytemuck::zeroed_vec(inside.len());
     let mut normals = vec![[0i8; 2]; inside.len()];
     let mut scratch = BlurScratch::default();
+    let (mut blurred, mut wide) = (Slab::default(), Slab::default());
     // A slab of slices at a time: the filtered masks of a whole-body volume
     // would be 8 bytes a voxel. Each slab's filters cover one slice more on
     // either side, which the values and gradients read.
@@ -226,12 +228,12 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     for z0 in (0..nz).step_by(slab) {
         let z1 = (z0 + slab).min(nz);
         let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
-        let blurred = blur_planes(&inside, mask, dims, sigma, near.clone(), &mut scratch);
+        blur_planes(&inside, mask, dims, sigma, near.clone(), &mut scratch, &mut blurred);
         mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, dims);
         // Normals from a wider filter, free of the constraint (which pins the
         // surface to voxel centres here and there); across structures one
         // voxel thin, where it says little, from the surface's own filter.
-        let wide = blur_planes(&inside, mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR), near, &mut scratch);
+        blur_planes(&inside, mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR), near, &mut scratch, &mut wide);
         band_normals(&inside, dims, (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
             // One voxel thin along an axis: both neighbours along it are out.
             let is_in = |a: usize, step: i32| {
@@ -415,8 +417,11 @@ struct BlurScratch {
 }
 
 /// A separable Gaussian of `sigma` voxels per axis of `src` (read as
-/// `value`; outside the volume counts as zero), on the slices `planes`: the
-/// x and y passes run on the slices the z pass's window reaches.
+/// `value`; outside the volume counts as zero), on the slices `planes`,
+/// into `out`: the x and y passes run on the slices the z pass's window
+/// reaches. The buffers are reused from slab to slab as they are (each pass
+/// writes all it reads): fresh ones cost page faults and zeroing that took
+/// a quarter of the field's time on whole-body volumes.
 fn blur_planes<T: Copy + Sync>(
     src: &[T],
     value: impl Fn(T) -> f32 + Sync,
@@ -424,7 +429,8 @@ fn blur_planes<T: Copy + Sync>(
     sigma: [f32; 3],
     planes: std::ops::Range<usize>,
     scratch: &mut BlurScratch,
-) -> Slab {
+    out: &mut Slab,
+) {
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
     let kernel_z = gaussian_kernel(sigma[2]);
@@ -432,14 +438,13 @@ fn blur_planes<T: Copy + Sync>(
     let read = planes.start.saturating_sub(rz)..(planes.end + rz).min(nz);
     let len = read.len() * plane;
     for buffer in [&mut scratch.x, &mut scratch.y] {
-        buffer.clear();
         buffer.resize(len, 0.0);
     }
     gaussian_pass_x(&src[read.start * plane..read.end * plane], &value, nx, &gaussian_kernel(sigma[0]), &mut scratch.x);
     gaussian_pass_y(&scratch.x, [nx, ny], &gaussian_kernel(sigma[1]), &mut scratch.y);
-    let mut out = vec![0f32; planes.len() * plane];
-    gaussian_pass_z(&scratch.y, read.start, dims, &kernel_z, (planes.start, &mut out));
-    Slab { values: out, base: planes.start * plane }
+    out.values.resize(planes.len() * plane, 0.0);
+    out.base = planes.start * plane;
+    gaussian_pass_z(&scratch.y, read.start, dims, &kernel_z, (planes.start, &mut out.values));
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -481,7 +486,8 @@ pub fn intensity_field(
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let sigma = sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR);
-    let filtered = blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], &mut BlurScratch::default());
+    let mut filtered = Slab::default();
+    blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], &mut BlurScratch::default(), &mut filtered);
     let exact = Slab { values: exact, base: 0 };
     let mut normals = vec![[0i8; 2]; inside.len()];
     band_normals(&inside, dims, (0, &mut normals), |v| {

@@ -233,6 +233,7 @@ impl Volume {
 
 /// Some whole slices of a volume's values (x fastest), from voxel index
 /// `base` on: what slab-by-slab passes over whole-body volumes keep.
+#[derive(Default)]
 pub struct Slab {
     pub values: Vec<f32>,
     pub base: usize,
