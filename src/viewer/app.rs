@@ -87,6 +87,9 @@ pub struct ViewerApp {
     opened: Instant,
 }
 
+/// How often the window repaints while work goes on in the background.
+const BUSY_REPAINT: Duration = Duration::from_millis(500);
+
 /// Frames the `--frames` spin renders first in each round, not timed.
 pub(crate) const SPIN_WARMUP: u32 = 5;
 
@@ -811,7 +814,10 @@ impl eframe::App for ViewerApp {
             if let Some((what, fraction)) = busy {
                 let what = if what.is_empty() { "loading".to_string() } else { what };
                 ui.add(egui::ProgressBar::new(fraction).text(format!("{what}… {:.0} %", fraction * 100.0)));
-                ui.ctx().request_repaint_after(Duration::from_millis(100));
+                // Twice a second: on a software adapter every repaint of the
+                // window takes the cores the loading needs (at ten a second
+                // a whole-body volume's first image came 3 to 4 s later).
+                ui.ctx().request_repaint_after(BUSY_REPAINT);
             }
             if let Phase::Failed(e) = &self.phase {
                 ui.colored_label(egui::Color32::LIGHT_RED, e);
