@@ -1,12 +1,14 @@
 //! GPU set-up apart from the algorithm: instance, adapter and device with
 //! the adapter's own limits, and error capture (validation errors, lost
-//! device) turned into `Result`s. The renderer itself is in [`renderer`];
-//! how a volume's arrays get to the GPU (3D textures in bricks past the
+//! device) turned into `Result`s. The renderer itself is in [`renderer`],
+//! the scene's textures and buffers in [`scene_textures`]; how a volume's
+//! arrays get to the GPU (3D textures in bricks past the
 //! limit per side, slab by slab) in [`upload`]; [`floor`] is the bench's
 //! floor, a dispatch that writes every pixel and traces nothing.
 
 pub mod floor;
 pub mod renderer;
+pub mod scene_textures;
 pub mod upload;
 
 use anyhow::{anyhow, bail, Result};
