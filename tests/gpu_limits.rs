@@ -30,6 +30,17 @@ fn head(skin_opacity: f32) -> Scene {
     load_scene(&opts, |_, _| {}).unwrap()
 }
 
+/// A view of `size` pixels at (tilt, spin).
+fn view((tilt, spin): (f32, f32), size: u32) -> RenderParams {
+    RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(size), ..Default::default() }
+}
+
+/// The GPU frame `got` of `params` agrees with the CPU reference.
+fn assert_like_cpu(scene: &Scene, params: &RenderParams, got: &surfcast::frame::Frame, case: &str) {
+    let d = compare(&surfcast::cpu_render::render(scene, params, true), got);
+    assert!(d.frac_over_3 <= 0.01, "{case}: GPU and CPU differ on {:.2} % of pixels", d.frac_over_3 * 100.0);
+}
+
 #[test]
 fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
     let Some(mut ctx) = gpu() else { return };
@@ -37,8 +48,7 @@ fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
         let scene = head(skin_opacity);
         let field_bytes = scene.field.as_ref().unwrap().values.len() as u64 * 2;
         let views = [(90.0, 0.0), (90.0, 90.0), (60.0, -35.0)];
-        let params =
-            |(tilt, spin)| RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(128), ..Default::default() };
+        let params = |v| view(v, 128);
         let mut whole = GpuRenderer::new(&ctx, &scene).unwrap();
         assert_eq!(whole.field_bindings(), 1);
         let reference: Vec<_> =
@@ -50,13 +60,7 @@ fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
         for (&v, want) in views.iter().zip(&reference) {
             let got = split.render_frame(&ctx, &scene, &params(v), true).unwrap();
             assert_eq!(&got, want, "opacity {skin_opacity}, view {v:?}: the split field changed the image");
-            let cpu = surfcast::cpu_render::render(&scene, &params(v), true);
-            let d = compare(&cpu, &got);
-            assert!(
-                d.frac_over_3 <= 0.01,
-                "view {v:?}: GPU and CPU differ on {:.2} % of pixels",
-                d.frac_over_3 * 100.0
-            );
+            assert_like_cpu(&scene, &params(v), &got, &format!("view {v:?}"));
         }
         ctx.limit_storage_bindings(u64::MAX);
     }
@@ -126,12 +130,7 @@ fn a_volume_longer_than_the_texture_limit_renders_in_bricks_as_whole() {
                 scene.objects.objects[1].opacity = rod_opacity;
                 scene.objects_changed();
                 let case = format!("axis {axis}, {mode:?}, rod opacity {rod_opacity}");
-                let params = |(tilt, spin)| RenderParams {
-                    tilt_deg: tilt,
-                    spin_deg: spin,
-                    size: Some(128),
-                    ..Default::default()
-                };
+                let params = |v| view(v, 128);
                 ctx.limit_textures_3d(u32::MAX);
                 let mut whole = GpuRenderer::new(&ctx, &scene).unwrap();
                 // 200 under 64: four bricks of 50, side by side along y.
@@ -151,13 +150,7 @@ fn a_volume_longer_than_the_texture_limit_renders_in_bricks_as_whole() {
                     let got = bricked.render_frame(&ctx, &scene, &params(v), true).unwrap();
                     assert!(want.rgba.iter().any(|&c| c > 0), "{case}, view {v:?}: nothing drawn");
                     assert_eq!(got, want, "{case}, view {v:?}: bricks changed the image");
-                    let cpu = surfcast::cpu_render::render(&scene, &params(v), true);
-                    let d = compare(&cpu, &got);
-                    assert!(
-                        d.frac_over_3 <= 0.01,
-                        "{case}, view {v:?}: GPU and CPU differ on {:.2} % of pixels",
-                        d.frac_over_3 * 100.0
-                    );
+                    assert_like_cpu(&scene, &params(v), &got, &format!("{case}, view {v:?}"));
                 }
             }
         }
@@ -168,7 +161,7 @@ fn a_volume_longer_than_the_texture_limit_renders_in_bricks_as_whole() {
 fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
     let Some(mut ctx) = gpu() else { return };
     let views = [(90.0, 0.0), (60.0, -35.0)];
-    let params = |(tilt, spin)| RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(96), ..Default::default() };
+    let params = |v| view(v, 96);
     // The head CT; then the long volume in bricks with its field split, so
     // that slabs are given back brick by brick and part by part.
     for (bricked, mode, opacity) in [
@@ -178,15 +171,8 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         (true, SurfaceMode::Voxel, 0.4),
     ] {
         let case = format!("bricked {bricked}, {mode:?}, opacity {opacity}");
-        let mut scene = if bricked {
-            let mut s = scene_of(long_volume(2, 200), NormalMethod::Object, None);
-            s.set_surface(SurfaceOptions { mode, ..Default::default() });
-            s
-        } else {
-            let mut s = head(1.0);
-            s.set_surface(SurfaceOptions { mode, ..Default::default() });
-            s
-        };
+        let mut scene = if bricked { scene_of(long_volume(2, 200), NormalMethod::Object, None) } else { head(1.0) };
+        scene.set_surface(SurfaceOptions { mode, ..Default::default() });
         scene.objects.objects[1].opacity = opacity;
         scene.objects_changed();
         if bricked {
