@@ -11,8 +11,12 @@
 // the trilinear cells between voxel centres and probes each for a zero
 // crossing into a layer of the field (smooth mode; see src/surface.rs,
 // whose Cell, crossing_bracket, reentry_bracket and refine are mirrored
-// here). The probe only detects; the hit is completed once, after the
-// march, so that the SIMD lanes of a group do that work together. Where
+// here). Costly work is kept out of the loops that lanes leave at
+// different steps, so that the SIMD lanes of a group do it together (a
+// software implementation runs a branch whenever any lane takes it): the
+// march stops at cells that the marks say may hold a surface, and probes
+// them after its loop; the probe only detects, and the hit is completed
+// once, after the march. Where
 // the ray enters through a cut face inside an object, the hit is a cap.
 
 struct Uniforms {
@@ -753,27 +757,38 @@ fn step_on(m: ptr<function, March>, mask: vec3<bool>) {
     }
 }
 
-// Marches on to the next surface (as trace::March::next_surface): where the
-// ray enters a visible object from anything else (voxel mode), or crosses
-// into a layer of the field (smooth mode); a cut face inside an object is
-// one too. The probes only detect; the hit is completed after the march.
-fn next_surface(m: ptr<function, March>) -> Hit {
-    let smooth_surface = smooth_mode();
+// The layers whose surface the march should look for in the cell it is in,
+// one bit each (smooth mode): those whose surface may cross it (their
+// marks), or every layer where the ray came in through a cut face, as it
+// may start inside any (as trace::March::probe_layers). A ray that passed a
+// surface in this cell is marked there still.
+fn probe_layers(m: ptr<function, March>) -> u32 {
+    let layers = select(1u, LAYERS, COMPOSITE);
+    if m.t == m.cap_t {
+        return (1u << layers) - 1u;
+    }
+    var marked = 0u;
+    for (var k = 0u; k < layers; k++) {
+        marked |= select(0u, 1u << k, cell_may_hold_surface(m.v, k));
+    }
+    return marked;
+}
+
+// Marches on, jumping empty blocks, to the next voxel or cell worth a
+// probe (as trace::March::next_candidate): in voxel mode, where the ray
+// enters a visible object from anything else (the probe itself, one load;
+// its label in `found`); in smooth mode, a cell with `probe_layers` (those
+// layers in `found`). False
+// where the ray leaves the march first. Kept apart from the smooth probe so
+// that the SIMD lanes of a group run that costly probe together: a software
+// implementation runs a branch whenever any lane takes it.
+fn next_candidate(m: ptr<function, March>, found: ptr<function, u32>) -> bool {
     let skip = u.image.z != 0u;
     let shift = u.blocks.x;
-    // One layer unless compositing.
-    let layers = select(1u, LAYERS, COMPOSITE);
-    // What the probe found, kept for after the march.
-    var found = false;
-    var label = 0u;
-    var layer = 0u;
-    var corners = Corners(vec4<f32>(0.0), vec4<f32>(0.0));
-    var cubic = vec4<f32>(0.0);
-    var bracket = vec4<f32>(0.0);
     while m.steps_left > 0u {
         m.steps_left -= 1u;
         if any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end {
-            return miss();
+            return false;
         }
         if skip && (!COMPOSITE || m.entered < 0) {
             let block = m.v >> vec3<u32>(shift);
@@ -788,7 +803,7 @@ fn next_surface(m: ptr<function, March>) -> Hit {
                     // layers after them as before. Compositing in voxel
                     // mode jumps the insides of objects too: the ray is in
                     // the label it jumped from.
-                    if COMPOSITE && !smooth_surface {
+                    if COMPOSITE && !smooth_mode() {
                         let jumped_from = label_of(m.v);
                         m.prev_label = select(0u, jumped_from, visible(jumped_from));
                     }
@@ -801,96 +816,144 @@ fn next_surface(m: ptr<function, March>) -> Hit {
                 }
             }
         }
-        let mask = next_axis_mask(m);
-        let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
-        // The probes (as trace::probe_voxel and trace::March::probe_cell).
-        if smooth_surface {
-            // (A cut face may open the ray into an object's inside: its first
-            // cell is looked at in full. Compositing looks at the layers'
-            // marks one by one.)
-            if COMPOSITE || cell_may_hold_surface(m.v, 0u) || m.t == m.cap_t {
-                let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
-                var inside_after = 0u;
-                var best_s = FAR;
-                for (var k = 0u; k < layers; k++) {
-                    // A layer whose surface cannot cross the cell leaves the
-                    // ray as it was, except on a cut face, where the ray may
-                    // start inside (as trace::March::probe_cell).
-                    if COMPOSITE && !cell_may_hold_surface(m.v, k) && m.t != m.cap_t {
-                        inside_after |= m.inside & (1u << k);
-                        continue;
-                    }
-                    let q = cell_corners(m.v, k);
-                    if !any(max(q.lo, q.hi) >= vec4<f32>(0.0)) {
-                        continue;
-                    }
-                    let cb = cell_cubic(cell_coefficients(q), cell_entry(m.v, m.t), u.dir.xyz);
-                    // Inside the layer where the probe starts (as
-                    // trace::March::inside_rule).
-                    var inside = COMPOSITE && (m.inside & (1u << k)) != 0u;
-                    if COMPOSITE && m.entered >= 0 {
-                        inside = u32(m.entered) == k || (u32(m.entered) != k && cb.w >= 0.0);
-                    }
-                    var br: vec4<f32>;
-                    if inside {
-                        br = reentry_bracket(cb, len);
-                    } else {
-                        br = crossing_bracket(cb, len);
-                    }
-                    // Which layers the ray is in where it leaves the cell
-                    // matters only when it may go on past a surface.
-                    if COMPOSITE && eval_cubic(cb, max(t_next - m.t, 0.0)) >= 0.0 {
-                        inside_after |= 1u << k;
-                    }
-                    if br.x >= 0.0 {
-                        // Several layers crossing in one cell (rare): the
-                        // nearest.
-                        var sk = 0.0;
-                        if layers > 1u {
-                            sk = refine(cb, br);
-                        }
-                        if !found || sk < best_s {
-                            found = true;
-                            best_s = sk;
-                            layer = k;
-                            corners = q;
-                            cubic = cb;
-                            bracket = br;
-                        }
-                    }
-                }
-                if COMPOSITE {
-                    m.inside = inside_after;
-                }
-                if found {
-                    break;
-                }
+        // What to stop at (as trace::probe_voxel and
+        // trace::March::probe_layers).
+        if smooth_mode() {
+            let layers = probe_layers(m);
+            if layers != 0u {
+                *found = layers;
+                return true;
             }
         } else {
-            label = label_of(m.v);
-            if visible(label) && (!COMPOSITE || label != m.prev_label) {
-                found = true;
-                break;
+            let l = label_of(m.v);
+            if visible(l) && (!COMPOSITE || l != m.prev_label) {
+                *found = l;
+                return true;
             }
             if COMPOSITE {
-                m.prev_label = label;
+                m.prev_label = l;
             }
         }
-        step_on(m, mask);
+        step_on(m, next_axis_mask(m));
     }
-    if !found {
-        return miss();
+    return false;
+}
+
+// What the smooth probe of a cell found: the first crossing into a layer
+// there (the nearest, if several), with what completing the hit needs.
+struct Crossing {
+    found: bool,
+    layer: u32,
+    corners: Corners,
+    cubic: vec4<f32>,
+    bracket: vec4<f32>,
+    // the crossing's place in the cell (compared between layers)
+    s: f32,
+}
+
+// The probe of layer k of the cell the ray is in, from the ray's place to
+// len further (as trace::find_crossing): a crossing nearer than x's goes
+// in x; `inside_after` gets whether the ray is inside the layer at the
+// cell's exit, t_next.
+fn probe_layer(m: ptr<function, March>, k: u32, len: f32, t_next: f32, x: ptr<function, Crossing>,
+    inside_after: ptr<function, u32>) {
+    let q = cell_corners(m.v, k);
+    if !any(max(q.lo, q.hi) >= vec4<f32>(0.0)) {
+        return;
     }
+    let cb = cell_cubic(cell_coefficients(q), cell_entry(m.v, m.t), u.dir.xyz);
+    // Inside the layer where the probe starts (as trace::March::inside_rule).
+    var inside = COMPOSITE && (m.inside & (1u << k)) != 0u;
+    if COMPOSITE && m.entered >= 0 {
+        inside = u32(m.entered) == k || (u32(m.entered) != k && cb.w >= 0.0);
+    }
+    var br: vec4<f32>;
+    if inside {
+        br = reentry_bracket(cb, len);
+    } else {
+        br = crossing_bracket(cb, len);
+    }
+    // Which layers the ray is in where it leaves the cell matters only when
+    // it may go on past a surface.
+    if COMPOSITE && eval_cubic(cb, max(t_next - m.t, 0.0)) >= 0.0 {
+        *inside_after |= 1u << k;
+    }
+    if br.x >= 0.0 {
+        // Several layers crossing in one cell (rare): the nearest.
+        var sk = 0.0;
+        if COMPOSITE && LAYERS > 1u {
+            sk = refine(cb, br);
+        }
+        if !x.found || sk < x.s {
+            *x = Crossing(true, k, q, cb, br, sk);
+        }
+    }
+}
+
+// Smooth mode: the first crossing into one of `layers` (bits) in the cell
+// the ray is in (as trace::March::probe_cell); updates which layers the ray
+// is inside where it leaves the cell. Compositing looks at the layers one by
+// one, a loop as long as the lane with most (mostly one) rather than over
+// every layer.
+fn probe_cell(m: ptr<function, March>, layers: u32) -> Crossing {
+    let mask = next_axis_mask(m);
+    let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
+    let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
+    var x = Crossing(false, 0u, Corners(vec4<f32>(0.0), vec4<f32>(0.0)), vec4<f32>(0.0), vec4<f32>(0.0), FAR);
+    // A layer whose surface cannot cross the cell leaves the ray as it was.
+    var inside_after = m.inside & ~layers;
+    if COMPOSITE {
+        var todo = layers;
+        while todo != 0u {
+            let k = firstTrailingBit(todo);
+            todo &= todo - 1u;
+            probe_layer(m, k, len, t_next, &x, &inside_after);
+        }
+        m.inside = inside_after;
+    } else {
+        probe_layer(m, 0u, len, t_next, &x, &inside_after);
+    }
+    return x;
+}
+
+// The hit at the ray's voxel or cell, once a probe found it: of `label`
+// (voxel mode), or at crossing x (smooth mode); a cap on a cut face.
+fn surface_hit(m: ptr<function, March>, label: u32, x: Crossing) -> Hit {
     var hit = Hit(true, label, m.v, m.t, m.axis, vec3<f32>(0.0), false, 0u);
-    if smooth_surface {
-        hit = cell_hit(m.v, m.t, corners, cubic, bracket);
-        hit.layer = layer;
+    if smooth_mode() {
+        hit = cell_hit(m.v, m.t, x.corners, x.cubic, x.bracket);
+        hit.layer = x.layer;
     }
     if hit.t == m.cap_t {
         hit.cap = true;
         hit.normal = m.cap_normal;
     }
     return hit;
+}
+
+// Marches on to the next surface (as trace::March::next_surface): where the
+// ray enters a visible object from anything else (voxel mode), or crosses
+// into a layer of the field (smooth mode); a cut face inside an object is
+// one too. The probes only detect; the hit is completed after the march,
+// so that the lanes of a group do that together.
+fn next_surface(m: ptr<function, March>) -> Hit {
+    // voxel mode: the label found; smooth mode: the layers to probe
+    var found = 0u;
+    var x: Crossing;
+    loop {
+        if !next_candidate(m, &found) {
+            return miss();
+        }
+        if !smooth_mode() {
+            break;
+        }
+        x = probe_cell(m, found);
+        if x.found {
+            break;
+        }
+        step_on(m, next_axis_mask(m));
+    }
+    return surface_hit(m, found, x);
 }
 
 // After a translucent surface: on past it (as trace::March::pass).

@@ -343,6 +343,32 @@ impl<'a, 'g> March<'a, 'g> {
     /// object from anything else (voxel mode), or crosses into a layer of
     /// the field (smooth mode); a cut face inside an object is one too.
     pub fn next_surface(&mut self) -> Option<Hit> {
+        loop {
+            let mut hit = match self.next_candidate()? {
+                Candidate::Voxel(hit) => hit,
+                Candidate::Cell(field, layers) => match self.probe_cell(field, layers) {
+                    Some(hit) => hit,
+                    None => {
+                        self.step(self.next_axis());
+                        continue;
+                    }
+                },
+            };
+            if hit.t == self.cap_t {
+                hit.cap = true;
+                hit.normal = Some(self.cap_normal);
+            }
+            return Some(hit);
+        }
+    }
+
+    /// Marches on, jumping empty blocks, to the next voxel or cell worth a
+    /// probe: in voxel mode, where the ray enters a visible object from
+    /// anything else (the probe itself); in smooth mode, a cell with
+    /// [`probe_layers`](Self::probe_layers). `None` where the ray leaves
+    /// the march first. (The shader keeps the costly smooth probe out of
+    /// this loop, so that SIMD lanes run it together.)
+    fn next_candidate(&mut self) -> Option<Candidate<'a>> {
         while self.steps_left > 0 {
             self.steps_left -= 1;
             let v = self.v;
@@ -371,22 +397,37 @@ impl<'a, 'g> March<'a, 'g> {
                     }
                 }
             }
-            let a = self.next_axis();
-            let found = match self.data.field {
-                None => probe_voxel(v, self.t, self.axis, self.prev_label, self.data),
-                Some(field) => self.probe_cell(field, self.tmax[a]),
-            };
-            if let Some(mut hit) = found {
-                if hit.t == self.cap_t {
-                    hit.cap = true;
-                    hit.normal = Some(self.cap_normal);
+            match self.data.field {
+                None => {
+                    if let Some(hit) = probe_voxel(v, self.t, self.axis, self.prev_label, self.data) {
+                        return Some(Candidate::Voxel(hit));
+                    }
                 }
-                return Some(hit);
+                Some(field) => {
+                    let layers = self.probe_layers(field);
+                    if layers != 0 {
+                        return Some(Candidate::Cell(field, layers));
+                    }
+                }
             }
             self.prev_label = self.data.label_at(v);
-            self.step(a);
+            self.step(self.next_axis());
         }
         None
+    }
+
+    /// Smooth mode: the layers whose surface to look for in the current
+    /// cell, one bit each: those whose surface may cross it (their marks),
+    /// or every layer where the ray came in through a cut face, as it may
+    /// start inside any. A ray that passed a surface in this cell is marked
+    /// there still.
+    fn probe_layers(&self, field: &SurfaceField) -> u32 {
+        if self.t == self.cap_t {
+            return (1 << field.layers) - 1;
+        }
+        let dims = self.ray.g.dims.map(|d| d as usize);
+        let cell = self.v.map(|x| x as usize);
+        (0..field.layers).filter(|&k| field.marked_in(dims, cell, k)).fold(0, |bits, k| bits | 1 << k)
     }
 
     /// The axis of the next plane the ray crosses (ties to the lower axis).
@@ -429,23 +470,18 @@ impl<'a, 'g> March<'a, 'g> {
         }
     }
 
-    /// Smooth mode: the first crossing into a layer of the field in the
-    /// current cell before `t_out` (its exit); updates which layers the
-    /// ray is inside where it leaves the cell.
-    fn probe_cell(&mut self, field: &SurfaceField, t_out: f32) -> Option<Hit> {
+    /// Smooth mode: the first crossing into one of `layers` (bits) in the
+    /// current cell before it leaves the cell; updates which layers the ray
+    /// is inside where it leaves.
+    fn probe_cell(&mut self, field: &SurfaceField, layers: u32) -> Option<Hit> {
         let (c, t) = (self.v, self.t);
+        let t_out = self.tmax[self.next_axis()];
         let len = (t_out.min(self.t_cut_end) - t).max(0.0);
         let mut best: Option<(usize, Crossing, f32)> = None;
-        let mut inside_after = 0u32;
-        let dims = self.ray.g.dims.map(|d| d as usize);
-        let cell = c.map(|x| x as usize);
-        for layer in 0..field.layers {
-            // A layer whose surface cannot cross the cell leaves the ray as
-            // it was, except on a cut face, where the ray may start inside.
-            if !field.marked_in(dims, cell, layer) && t != self.cap_t {
-                inside_after |= self.inside & (1 << layer);
-                continue;
-            }
+        // A layer whose surface cannot cross the cell leaves the ray as it
+        // was.
+        let mut inside_after = self.inside & !layers;
+        for layer in (0..field.layers).filter(|&k| layers & (1 << k) != 0) {
             let Some(x) = find_crossing(&self.ray, c, t, len, field, layer, self.inside_rule(layer)) else {
                 continue;
             };
@@ -476,6 +512,13 @@ impl<'a, 'g> March<'a, 'g> {
             None => Some(self.inside & (1 << layer) != 0),
         }
     }
+}
+
+/// Where the march stops to probe: a voxel mode hit, or a cell and the
+/// layers of the field to probe there.
+enum Candidate<'a> {
+    Voxel(Hit),
+    Cell(&'a SurfaceField, u32),
 }
 
 /// Voxel mode: the ray, entering voxel `v` at `t` through a face of
