@@ -847,8 +847,19 @@ struct Crossing {
     corners: Corners,
     cubic: vec4<f32>,
     bracket: vec4<f32>,
-    // the crossing's place in the cell (compared between layers)
-    s: f32,
+}
+
+// Whether the crossing in bracket b of cubic c comes before the one in
+// b_old of c_old (as trace::nearer): refined only where the brackets
+// overlap (rare).
+fn nearer(c: vec4<f32>, b: vec4<f32>, c_old: vec4<f32>, b_old: vec4<f32>) -> bool {
+    if b.z < b_old.x {
+        return true;
+    }
+    if b.x >= b_old.z {
+        return false;
+    }
+    return refine(c, b) < refine(c_old, b_old);
 }
 
 // The probe of layer k of the cell the ray is in, from the ray's place to
@@ -878,15 +889,9 @@ fn probe_layer(m: ptr<function, March>, k: u32, len: f32, t_next: f32, x: ptr<fu
     if COMPOSITE && eval_cubic(cb, max(t_next - m.t, 0.0)) >= 0.0 {
         *inside_after |= 1u << k;
     }
-    if br.x >= 0.0 {
-        // Several layers crossing in one cell (rare): the nearest.
-        var sk = 0.0;
-        if COMPOSITE && LAYERS > 1u {
-            sk = refine(cb, br);
-        }
-        if !x.found || sk < x.s {
-            *x = Crossing(true, k, q, cb, br, sk);
-        }
+    // Several layers crossing in one cell (rare): the nearest.
+    if br.x >= 0.0 && (!x.found || nearer(cb, br, x.cubic, x.bracket)) {
+        *x = Crossing(true, k, q, cb, br);
     }
 }
 
@@ -899,7 +904,7 @@ fn probe_cell(m: ptr<function, March>, layers: u32) -> Crossing {
     let mask = next_axis_mask(m);
     let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
     let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
-    var x = Crossing(false, 0u, Corners(vec4<f32>(0.0), vec4<f32>(0.0)), vec4<f32>(0.0), vec4<f32>(0.0), FAR);
+    var x = Crossing(false, 0u, Corners(vec4<f32>(0.0), vec4<f32>(0.0)), vec4<f32>(0.0), vec4<f32>(0.0));
     // A layer whose surface cannot cross the cell leaves the ray as it was.
     var inside_after = m.inside & ~layers;
     if COMPOSITE {

@@ -27,8 +27,13 @@
 //! too (the bone under translucent skin), so the field has layers
 //! ([`layer_plan`]): layer 0 for the opaque objects together, as above, and
 //! one for each translucent object (up to [`MAX_LAYERS`]; further ones
-//! share the last layer). With every object opaque there is one layer and
-//! the field is the one described above.
+//! share the last layer), taken together with the opaque objects. A ray
+//! stops at an opaque object and never goes on inside one, so a
+//! translucent object needs no surface where it touches an opaque one (the
+//! skin on the bone): the ray meets layer 0's there. That spares the march
+//! a second band of cells to probe, and the translucent object's outer
+//! surface is the one it has when opaque. With every object opaque there
+//! is one layer and the field is the one described above.
 //!
 //! The field is stored as 16-bit floats, the GPU's `r16float` texture: the
 //! CPU reference reads the same values. The lowest mantissa bit of each
@@ -135,15 +140,16 @@ pub fn layer_plan(drawn: &[bool], opacity: &[f32]) -> (Vec<u8>, usize) {
 }
 
 /// The field of every layer: `build` makes one layer's field from the
-/// labels it holds. Normals are each voxel's own layer's; the cell marks
-/// (in layer 0's values) are for the union of the layers.
+/// labels it holds (a translucent layer holds the opaque objects too: see
+/// the module doc). Normals are each voxel's own layer's.
 pub fn layered_field(
     lv: &LabelVolume,
     layer_of: &[u8],
     layers: usize,
     build: impl Fn(&[bool]) -> SurfaceField,
 ) -> SurfaceField {
-    let members = |k: usize| -> Vec<bool> { layer_of.iter().map(|&l| l as usize == k).collect() };
+    let holds = |k: usize, l: u8| l as usize == k || (k > 0 && l == 0);
+    let members = |k: usize| -> Vec<bool> { layer_of.iter().map(|&l| holds(k, l)).collect() };
     if layers == 1 {
         return build(&members(0));
     }
@@ -164,7 +170,7 @@ pub fn layered_field(
         values.extend_from_slice(&f.values);
     }
     let inside: Vec<Vec<bool>> = (0..layers)
-        .map(|k| lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&m| m as usize == k)).collect())
+        .map(|k| lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&m| holds(k, m))).collect())
         .collect();
     let mut field = SurfaceField { values, layers, outside, normals };
     field.mark_cells(&inside.iter().map(|m| m.as_slice()).collect::<Vec<_>>(), lv.dims.as_array());

@@ -477,7 +477,7 @@ impl<'a, 'g> March<'a, 'g> {
         let (c, t) = (self.v, self.t);
         let t_out = self.tmax[self.next_axis()];
         let len = (t_out.min(self.t_cut_end) - t).max(0.0);
-        let mut best: Option<(usize, Crossing, f32)> = None;
+        let mut best: Option<(usize, Crossing)> = None;
         // A layer whose surface cannot cross the cell leaves the ray as it
         // was.
         let mut inside_after = self.inside & !layers;
@@ -488,16 +488,13 @@ impl<'a, 'g> March<'a, 'g> {
             if cubic_at(&x.cubic, (t_out - t).max(0.0)) >= 0.0 {
                 inside_after |= 1 << layer;
             }
-            if let Some(bracket) = x.bracket {
-                // Several layers crossing in one cell (rare): the nearest.
-                let s = if field.layers > 1 { refine(&x.cubic, &bracket) } else { 0.0 };
-                if best.as_ref().is_none_or(|b| s < b.2) {
-                    best = Some((layer, x, s));
-                }
+            // Several layers crossing in one cell (rare): the nearest.
+            if x.bracket.is_some() && best.as_ref().is_none_or(|(_, b)| nearer(&x, b)) {
+                best = Some((layer, x));
             }
         }
         self.inside = inside_after;
-        let (layer, x, _) = best?;
+        let (layer, x) = best?;
         Some(cell_hit(&self.ray, c, t, &x, layer, self.data))
     }
 
@@ -545,6 +542,19 @@ struct Crossing {
     cubic: [f32; 4],
     /// The bracket of the crossing into the layer, if the ray crosses.
     bracket: Option<[f32; 4]>,
+}
+
+/// Whether crossing `x` comes before `old` in their cell (both have a
+/// bracket): refined only where the brackets overlap (rare).
+fn nearer(x: &Crossing, old: &Crossing) -> bool {
+    let (b, b_old) = (x.bracket.expect("a crossing"), old.bracket.expect("a crossing"));
+    if b[2] < b_old[0] {
+        return true;
+    }
+    if b[0] >= b_old[2] {
+        return false;
+    }
+    refine(&x.cubic, &b) < refine(&old.cubic, &b_old)
 }
 
 /// Smooth mode: where the ray enters cell `c` at `t`, in cell coordinates.

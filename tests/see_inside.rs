@@ -1,4 +1,5 @@
 //! Opacity and cuts: compositing against the opaque renders it is made of,
+//! translucent skin that keeps its opaque outer surface,
 //! opacity 0 and 1, a crop's flat cap, clips against crops, exact skipping,
 //! and the GPU against the CPU reference, in both surface modes.
 
@@ -86,6 +87,59 @@ fn a_translucent_ball_adds_half_its_shade_over_the_ball_behind() {
             let c = p.size.unwrap() / 2;
             assert_eq!(pixel(&f, c, c)[3], 128, "{m} {who}: coverage of one surface of opacity 0.5");
         }
+    }
+}
+
+/// A shell of skin (label 1) 1.5 voxels thick on a ball of bone (label 2).
+fn skin_on_bone() -> LabelVolume {
+    phantom([40, 40, 40], [1.0; 3], |x, y, z| {
+        let r = ((x - 20.0).powi(2) + (y - 20.0).powi(2) + (z - 20.0).powi(2)).sqrt();
+        if r < 11.0 {
+            2
+        } else if r < 12.5 {
+            1
+        } else {
+            0
+        }
+    })
+}
+
+#[test]
+fn translucent_skin_keeps_the_outer_surface_it_has_when_opaque() {
+    // Smooth mode: the skin's layer holds the bone too, so thin skin on
+    // bone is not filtered thinner when it turns translucent; the first
+    // surface is where the opaque render has it.
+    let p = RenderParams { tilt_deg: 20.0, spin_deg: 30.0, size: Some(128), ..Default::default() };
+    let mut scene = scene_in(skin_on_bone(), SurfaceMode::Smooth);
+    let g = scene.geometry(&p);
+    let first_hits = |scene: &Scene| -> Vec<Option<(u16, f32)>> {
+        (0..g.height)
+            .flat_map(|v| (0..g.width).map(move |u| (u, v)))
+            .map(|(u, v)| cpu_render::pick(scene, &g, u, v).map(|h| (h.label, h.t)))
+            .collect()
+    };
+    let opaque = first_hits(&scene);
+    set_opacity(&mut scene, 1, 0.4);
+    let translucent = first_hits(&scene);
+    let mut hits = 0;
+    for (i, (a, b)) in opaque.iter().zip(&translucent).enumerate() {
+        match (a, b) {
+            (Some((la, ta)), Some((lb, tb))) => {
+                hits += 1;
+                assert_eq!(la, lb, "pixel {i}: the first surface's label");
+                assert!((ta - tb).abs() < 1e-3, "pixel {i}: the first surface at {tb} mm, opaque at {ta} mm");
+            }
+            (None, None) => {}
+            _ => panic!("pixel {i}: hit {a:?} when opaque, {b:?} when translucent"),
+        }
+    }
+    assert!(hits > 1000, "the ball must cover the image's centre ({hits} hits)");
+    // And the bone shows through the skin.
+    for (who, f) in both(&scene, &p) {
+        let c = p.size.unwrap() / 2;
+        let i = (c * f.width + c) as usize;
+        assert_eq!(f.ids[i], 1, "{who}: ids keep the skin, the first surface");
+        assert_eq!(pixel(&f, c, c)[3], 255, "{who}: the opaque bone covers the pixel");
     }
 }
 
