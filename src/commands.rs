@@ -88,6 +88,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     let mut sw = Stopwatch::start();
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
     if scene.dims().iter().product::<usize>() >= RELEASE_VOXELS {
+        scene.keep_octants_of(&views);
         session.load_releasing(&mut scene)?;
     } else {
         session.load(&scene)?;

@@ -48,11 +48,17 @@ pub struct Occupancy {
     pub surface: SurfaceMode,
     /// Blocks per axis of that grid.
     pub grid_block_dims: [usize; 3],
-    /// Per octant (8 planes of `grid_block_dims` blocks, x fastest), the
+    /// Per octant (planes of `grid_block_dims` blocks, x fastest), the
     /// side of the empty cube ahead of each block; 0 for a block that may
     /// hold a visible surface. Octant bits: 1 = moving to lower x, 2 =
-    /// lower y, 4 = lower z.
+    /// lower y, 4 = lower z. The planes of the octants in `octants`, in
+    /// octant order.
     pub forward: Vec<u8>,
+    /// The ray octants whose planes `forward` holds, one bit each: all 8,
+    /// unless a scene that renders only known views keeps theirs
+    /// ([`Occupancy::keep_octants`]; a whole-body volume's 8 planes are a
+    /// byte a voxel).
+    pub octants: u8,
     /// Bounding box of the visible objects: min inclusive, max exclusive.
     pub visible_box: Option<([i32; 3], [i32; 3])>,
 }
@@ -183,6 +189,7 @@ impl Occupancy {
             surface: SurfaceMode::Voxel,
             grid_block_dims: block_dims,
             forward: Vec::new(),
+            octants: ALL_OCTANTS,
             visible_box: None,
         }
     }
@@ -250,11 +257,12 @@ impl Occupancy {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
         // Into the planes of the last update, as they are: each sweep
         // writes every block before it reads it.
-        self.forward.resize(8 * holds.len(), 0);
+        let kept: Vec<u32> = (0..8).filter(|&o| self.octants & (1 << o) != 0).collect();
+        self.forward.resize(kept.len() * holds.len(), 0);
         self.forward
             .par_chunks_mut(holds.len().max(1))
-            .enumerate()
-            .for_each(|(o, plane)| forward_cubes_into(holds, dims, o as u32, plane));
+            .zip(&kept)
+            .for_each(|(plane, &o)| forward_cubes_into(holds, dims, o, plane));
         self.surface = surface;
         self.grid_block_dims = dims;
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
@@ -288,11 +296,51 @@ impl Occupancy {
 
     /// The empty-cube side ahead of grid block `b` (in range) for `octant`.
     #[inline]
+    /// The jump cube of block `b` for rays of `octant`; 0 (no jump, still
+    /// exact) for an octant not kept.
     pub fn forward_at(&self, octant: u32, b: [i32; 3]) -> u8 {
-        let [bx, by, bz] = self.grid_block_dims;
-        self.forward[octant as usize * bx * by * bz + b[0] as usize + bx * (b[1] as usize + by * b[2] as usize)]
+        let [bx, by, _] = self.grid_block_dims;
+        match self.plane_slot(octant) {
+            Some(slot) => {
+                self.forward[slot * self.plane_len() + b[0] as usize + bx * (b[1] as usize + by * b[2] as usize)]
+            }
+            None => 0,
+        }
+    }
+
+    /// Blocks in one octant's plane of jump cubes.
+    pub fn plane_len(&self) -> usize {
+        self.grid_block_dims.iter().product()
+    }
+
+    /// Where `octant`'s plane is in `forward` (in planes), if kept.
+    pub fn plane_slot(&self, octant: u32) -> Option<usize> {
+        (self.octants & (1 << octant) != 0).then(|| (self.octants & ((1u16 << octant) - 1) as u8).count_ones() as usize)
+    }
+
+    /// Keeps the jump cubes of these ray octants only (bits, as
+    /// [`octant`]), for a scene that renders known views: the other
+    /// planes' memory goes back at once, and later updates build the
+    /// kept ones alone.
+    pub fn keep_octants(&mut self, octants: u8) {
+        let plane = self.plane_len();
+        let mut slot = 0;
+        for o in 0..8 {
+            if let (Some(from), true) = (self.plane_slot(o), octants & (1 << o) != 0) {
+                if !self.forward.is_empty() {
+                    self.forward.copy_within(from * plane..(from + 1) * plane, slot * plane);
+                }
+                slot += 1;
+            }
+        }
+        self.octants &= octants;
+        self.forward.truncate(slot * plane);
+        self.forward.shrink_to_fit();
     }
 }
+
+/// Every ray octant (see [`Occupancy::octants`]).
+pub const ALL_OCTANTS: u8 = 0xff;
 
 /// The octant of a ray direction given as steps (-1, 0, 1) per axis.
 pub fn octant(step: [i32; 3]) -> u32 {

@@ -323,6 +323,15 @@ impl Scene {
         self.voxels_released = true;
     }
 
+    /// Keeps the jump cubes of the ray octants of these views only, for a
+    /// scene that renders no others (`render`): a whole-body volume's 8
+    /// planes are a byte a voxel. Other views would still render exactly,
+    /// without skipping.
+    pub fn keep_octants_of(&mut self, views: &[RenderParams]) {
+        let octants = views.iter().fold(0u8, |bits, p| bits | 1 << crate::occupancy::octant(self.geometry(p).step));
+        self.occupancy.keep_octants(octants);
+    }
+
     /// Drops the jump cubes once on the GPU (as [`Scene::release_labels`]);
     /// the visible box stays.
     pub fn release_jump_cubes(&mut self) {

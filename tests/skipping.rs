@@ -64,6 +64,41 @@ fn speckle(n: [usize; 3], density: u32) -> surfcast::labels::LabelVolume {
 }
 
 #[test]
+fn a_scene_keeping_its_views_octants_renders_every_view_as_before() {
+    // `render` keeps only the jump cubes of the views it draws. Those views
+    // use them; any other is traced without skipping, as exactly.
+    for smooth in [false, true] {
+        let make = || {
+            let mut scene = scene_of(speckle([48, 40, 36], 3), NormalMethod::Object, None);
+            if smooth {
+                scene.set_surface(surfcast::surface::SurfaceOptions::default());
+            }
+            scene
+        };
+        let full = make();
+        let mut kept = make();
+        let views: Vec<RenderParams> = angles()
+            .into_iter()
+            .map(|(tilt, spin)| RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(96), ..Default::default() })
+            .collect();
+        kept.keep_octants_of(&views[..2]);
+        let octants = kept.occupancy.octants;
+        assert!(octants.count_ones() <= 2 && octants != 0, "smooth {smooth}: octants {octants:08b}");
+        assert_eq!(kept.occupancy.forward.len(), octants.count_ones() as usize * kept.occupancy.plane_len());
+        let gpu = gpu();
+        for p in &views {
+            let reference = cpu_render::render(&full, p, true);
+            assert_eq!(cpu_render::render(&kept, p, true), reference, "smooth {smooth}: CPU, {p:?}");
+            if let Some(ctx) = &gpu {
+                let expected = GpuRenderer::new(ctx, &full).unwrap().render_frame(ctx, &full, p, true).unwrap();
+                let frame = GpuRenderer::new(ctx, &kept).unwrap().render_frame(ctx, &kept, p, true).unwrap();
+                assert!(frame == expected, "smooth {smooth}: GPU, tilt {} spin {}", p.tilt_deg, p.spin_deg);
+            }
+        }
+    }
+}
+
+#[test]
 fn skipping_is_exact_on_sparse_random_voxels() {
     let scene = scene_of(speckle([70, 53, 41], 2), NormalMethod::Object, None);
     assert_identical(&scene, "speckle", 160);

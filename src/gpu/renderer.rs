@@ -5,7 +5,8 @@
 //! the colour texture directly.
 
 use super::scene_textures::{
-    field_bytes, field_split, octant_stride, slabs_of, write_jump_cubes, SceneTextures, Upload, FIELD_PARTS,
+    field_bytes, field_split, jump_cube_planes, octant_stride, slabs_of, write_jump_cubes, SceneTextures, Upload,
+    FIELD_PARTS,
 };
 use super::upload::{write_3d, write_buffer, Bricks};
 use super::GpuContext;
@@ -489,8 +490,14 @@ impl GpuRenderer {
     pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
         Self::check_field_fits(ctx, scene)?;
         ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
+        let planes = jump_cube_planes(&scene.occupancy);
+        anyhow::ensure!(
+            (planes.0 as u64).div_ceil(planes.1.max(1) as u64) * self.scene.octant_stride
+                <= self.scene.jump_cubes.size(),
+            "the skip structure holds more ray octants than were uploaded"
+        );
         let cubes = &scene.occupancy.forward;
-        write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), cubes.len(), self.scene.octant_stride);
+        write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), planes, self.scene.octant_stride);
         if scene.field.is_some() || self.normals_from_field {
             // The normals follow the field, or return to the voxel ones.
             self.update_normals(ctx, scene);
@@ -621,6 +628,10 @@ impl GpuRenderer {
         self.ensure_targets(ctx, g.width, g.height);
         let key = PipelineKey::of(scene, &self.scene);
         self.ensure_pipeline(ctx, key);
+        // A view whose ray octant's jump cubes were not kept (a scene made
+        // for other views) is traced without skipping, as exactly.
+        let slot = scene.occupancy.plane_slot(crate::occupancy::octant(g.step));
+        let skip = skip && slot.is_some();
         let mut u = Uniforms::new(g, params, scene, skip);
         if self.scene.field.len() > 1 {
             u.field_parts[0] = self.scene.field_part_words as u32;
@@ -647,8 +658,8 @@ impl GpuRenderer {
         });
         let pipeline = self.pipelines[key.index()].as_ref();
         pass.set_pipeline(pipeline.expect("the pipeline was just made"));
-        let octant = crate::occupancy::octant(g.step) as u64;
-        pass.set_bind_group(0, &t.bind_group, &[(octant * self.scene.octant_stride) as u32]);
+        let offset = slot.unwrap_or(0) as u64 * self.scene.octant_stride;
+        pass.set_bind_group(0, &t.bind_group, &[offset as u32]);
         let (w, h) = (r[2] - r[0], r[3] - r[1]);
         if w > 0 && h > 0 {
             pass.dispatch_workgroups(w.div_ceil(WORKGROUP), h.div_ceil(WORKGROUP), 1);

@@ -37,7 +37,7 @@ pub(super) struct SceneTextures {
 /// volumes stay under the storage-buffer binding limit.
 pub(super) fn octant_stride(ctx: &GpuContext, occ: &crate::occupancy::Occupancy) -> u64 {
     let align = ctx.device.limits().min_storage_buffer_offset_alignment.max(4) as u64;
-    let blocks = occ.cell_block_dims().iter().product::<usize>().max(occ.forward.len() / 8);
+    let blocks = occ.cell_block_dims().iter().product::<usize>().max(occ.plane_len());
     (blocks as u64).next_multiple_of(align)
 }
 
@@ -64,20 +64,24 @@ pub(super) fn field_split(bytes: u64, limit: u64) -> (u64, usize) {
     (part, bytes.div_ceil(part) as usize)
 }
 
-/// Writes the jump cubes (bytes of `cubes`), one octant's plane at each
-/// stride.
+/// Writes the jump cubes (`cubes`, planes of `plane` bytes), one kept
+/// octant's plane at each stride.
 pub(super) fn write_jump_cubes(
     ctx: &GpuContext,
     buffer: &wgpu::Buffer,
     cubes: &mut dyn Slabs,
-    len: usize,
+    (len, plane): (usize, usize),
     stride: u64,
 ) {
-    let plane = len / 8;
-    for o in 0..8 {
-        let mut octant = Offset { inner: &mut *cubes, by: o * plane };
-        write_buffer(ctx, buffer, o as u64 * stride, &mut octant, plane);
+    for slot in 0..len / plane.max(1) {
+        let mut octant = Offset { inner: &mut *cubes, by: slot * plane };
+        write_buffer(ctx, buffer, slot as u64 * stride, &mut octant, plane);
     }
+}
+
+/// The bytes of the jump cubes and of one octant's plane.
+pub(super) fn jump_cube_planes(occ: &crate::occupancy::Occupancy) -> (usize, usize) {
+    (occ.forward.len(), occ.plane_len())
 }
 
 /// The slabs of `inner` from `by` units on.
@@ -214,14 +218,17 @@ impl SceneTextures {
         drop(normals);
         source.release(Scene::release_normals);
         let octant_stride = octant_stride(ctx, &source.scene().occupancy);
+        // The kept octants' planes (all 8 unless the scene renders known
+        // views only).
+        let planes = source.scene().occupancy.octants.count_ones().max(1) as u64;
         let jump_cubes = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("jump_cubes"),
-            size: 8 * octant_stride,
+            size: planes * octant_stride,
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let cube_bytes = source.scene().occupancy.forward.len();
-        write_jump_cubes(ctx, &jump_cubes, &mut *source.slabs(VoxelArray::JumpCubes, 1), cube_bytes, octant_stride);
+        let cubes = jump_cube_planes(&source.scene().occupancy);
+        write_jump_cubes(ctx, &jump_cubes, &mut *source.slabs(VoxelArray::JumpCubes, 1), cubes, octant_stride);
         let scene = source.scene();
         let packed = scene.packed_objects();
         let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {
