@@ -5,13 +5,14 @@
 
 use crate::cli::{Cli, CompletionsArgs, InfoArgs, ManArgs, RenderArgs, ShellName};
 use crate::cpu_render;
-use crate::figures::{picture_views, render_views, session::Session};
+use crate::figures::{picture_views, render_views, session::Session, views_of};
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
 use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
+use crate::occupancy::ALL_OCTANTS;
 use crate::progress_bars::Bars;
-use crate::scene::{load_scene_with_progress, Scene, Stopwatch};
+use crate::scene::{load_scene_keeping, Scene, Stopwatch};
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
 use anyhow::Result;
@@ -82,13 +83,22 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         }
     };
     let picture_opts = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
-    let mut scene = load_scene_with_progress(&opts, report, &Bars::new(!args.quiet))?;
+    // A whole-body scene keeps the jump cubes of its views' ray octants
+    // only.
+    let octants = |scene: &Scene| {
+        let whole_body = scene.dims().iter().product::<usize>() >= RELEASE_VOXELS;
+        if whole_body {
+            scene.octants_of(&views_of(&picture_opts.params, &picture_opts))
+        } else {
+            ALL_OCTANTS
+        }
+    };
+    let mut scene = load_scene_keeping(&opts, report, &Bars::new(!args.quiet), octants)?;
     picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
     if scene.dims().iter().product::<usize>() >= RELEASE_VOXELS {
-        scene.keep_octants_of(&views);
         session.load_releasing(&mut scene)?;
     } else {
         session.load(&scene)?;

@@ -6,7 +6,7 @@ use crate::io::{colors::read_color_table, read_volume_with_progress};
 use crate::labels::{LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::objects::{LabelRef, ObjectTable};
-use crate::occupancy::{Occupancy, BLOCK_SHIFT};
+use crate::occupancy::{Occupancy, ALL_OCTANTS, BLOCK_SHIFT};
 use crate::progress::{stage, Progress, Silent};
 use crate::surface::{self, SurfaceField, SurfaceMode, SurfaceOptions};
 use crate::trace::TraceData;
@@ -323,13 +323,18 @@ impl Scene {
         self.voxels_released = true;
     }
 
-    /// Keeps the jump cubes of the ray octants of these views only, for a
-    /// scene that renders no others (`render`): a whole-body volume's 8
-    /// planes are a byte a voxel. Other views would still render exactly,
-    /// without skipping.
+    /// The ray octants of these views, one bit each: the jump cubes that a
+    /// scene rendering no others needs (a whole-body volume's 8 planes are
+    /// a byte a voxel). Other views still render exactly, without
+    /// skipping.
+    pub fn octants_of(&self, views: &[RenderParams]) -> u8 {
+        views.iter().fold(0u8, |bits, p| bits | 1 << crate::occupancy::octant(self.geometry(p).step))
+    }
+
+    /// Keeps the jump cubes of these views' ray octants only (see
+    /// [`Scene::octants_of`]).
     pub fn keep_octants_of(&mut self, views: &[RenderParams]) {
-        let octants = views.iter().fold(0u8, |bits, p| bits | 1 << crate::occupancy::octant(self.geometry(p).step));
-        self.occupancy.keep_octants(octants);
+        self.occupancy.keep_octants(self.octants_of(views));
     }
 
     /// Drops the jump cubes once on the GPU (as [`Scene::release_labels`]);
@@ -413,8 +418,20 @@ pub fn load_scene(opts: &InputOptions, report: impl FnMut(&str, Duration)) -> Re
 /// field" (steps unknown). Each stage ends before its time is reported.
 pub fn load_scene_with_progress(
     opts: &InputOptions,
+    report: impl FnMut(&str, Duration),
+    progress: &dyn Progress,
+) -> Result<Scene> {
+    load_scene_keeping(opts, report, progress, |_| ALL_OCTANTS)
+}
+
+/// [`load_scene_with_progress`] that builds the jump cubes of the ray
+/// octants `octants` gives for the volume only (a scene that renders known
+/// views: see [`Scene::octants_of`]).
+pub fn load_scene_keeping(
+    opts: &InputOptions,
     mut report: impl FnMut(&str, Duration),
     progress: &dyn Progress,
+    octants: impl FnOnce(&Scene) -> u8,
 ) -> Result<Scene> {
     let mut sw = Stopwatch::start();
     let input = load_input_with_progress(opts, progress)?;
@@ -439,6 +456,7 @@ pub fn load_scene_with_progress(
         report("normals", sw.lap());
     }
     let mut scene = Scene::unsurfaced(input, normals, spacing);
+    scene.occupancy.octants = octants(&scene);
     let (what, short) = match opts.surface.mode {
         SurfaceMode::Smooth => ("smooth field", "smooth field"),
         SurfaceMode::Voxel => ("skip structure", "skip struct"),

@@ -85,6 +85,16 @@ fn a_scene_keeping_its_views_octants_renders_every_view_as_before() {
         let octants = kept.occupancy.octants;
         assert!(octants.count_ones() <= 2 && octants != 0, "smooth {smooth}: octants {octants:08b}");
         assert_eq!(kept.occupancy.forward.len(), octants.count_ones() as usize * kept.occupancy.plane_len());
+        // Built for those octants alone, as `render` builds a whole-body
+        // scene.
+        let mut built = make();
+        built.occupancy.octants = octants;
+        // (New visibility, then the old again, so that the cubes are built.)
+        built.objects.hide(&[1]);
+        built.objects_changed();
+        built.objects.objects[1].visible = true;
+        built.objects_changed();
+        assert!(built.occupancy.forward == kept.occupancy.forward, "smooth {smooth}: the kept planes, built");
         let gpu = gpu();
         for p in &views {
             let reference = cpu_render::render(&full, p, true);

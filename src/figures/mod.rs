@@ -371,10 +371,16 @@ pub fn render_picture(
 pub fn picture_views(scene: &Scene, opts: &PictureOptions) -> Vec<RenderParams> {
     let mut params = opts.params;
     apply_frame(scene, &mut params, opts.frame);
+    views_of(&params, opts)
+}
+
+/// The views of a picture turned from `params`, before any framing: their
+/// directions are already those of [`picture_views`].
+pub fn views_of(params: &RenderParams, opts: &PictureOptions) -> Vec<RenderParams> {
     if opts.views.is_empty() {
-        vec![params]
+        vec![*params]
     } else {
-        opts.views.iter().map(|v| v.apply(&params)).collect()
+        opts.views.iter().map(|v| v.apply(params)).collect()
     }
 }
 
