@@ -47,7 +47,7 @@ struct Uniforms {
     // voxel size in mm (z)
     spacing_z: vec4<f32>,
     // 0, 0 (the layers are the pipeline constant LAYERS), voxels a layer,
-    // anything cut (1/0)
+    // anything cut (1/0; the pipelines go by the constant CUTS)
     composite: vec4<u32>,
     // the kept box of the cuts in the grid's coordinates (FAR: not cut)
     cut_lo: vec4<f32>,
@@ -621,6 +621,10 @@ struct March {
 }
 
 
+// Frames with cuts: a pipeline constant, as a software implementation runs
+// the cuts' code on every pixel, cut or not.
+override CUTS: bool = false;
+
 // The part of the ray the cuts keep (as cuts::kept_interval).
 struct Kept {
     hit: bool,
@@ -696,7 +700,7 @@ fn start_march(m: ptr<function, March>) -> bool {
     var cap_t = -1.0;
     var cap_normal = vec3<f32>(0.0);
     var t_cut_end = FAR;
-    if u.composite.w != 0u {
+    if CUTS {
         let kept = kept_interval();
         if !kept.hit {
             return false;

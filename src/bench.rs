@@ -421,14 +421,23 @@ fn time_see_inside(
         return Ok(None);
     }
     let crop = args.with_crop.map(|crop| crate::cuts::Cuts { crop, ..Default::default() });
-    if let Some(t) = translucent.as_deref_mut() {
-        // Warm its pipeline up as time_mode did the opaque one's.
+    // Warm the other pipelines up as time_mode did the opaque one's: the
+    // translucent scene's, and the cut frames' (cuts are a pipeline
+    // constant).
+    let warm_up = |f: &mut dyn FnMut(u32) -> Result<()>| -> Result<()> {
         let warm = Instant::now();
         let mut i = 0;
         while warm.elapsed().as_secs_f64() < 3.0 {
-            t.renderer.render(ctx, &t.scene, &frame_params(args.size, i, 36), true)?;
+            f(i)?;
             i += 1;
         }
+        Ok(())
+    };
+    if let Some(t) = translucent.as_deref_mut() {
+        warm_up(&mut |i| t.renderer.render(ctx, &t.scene, &frame_params(args.size, i, 36), true))?;
+    }
+    if let Some(cuts) = crop {
+        warm_up(&mut |i| renderer.render(ctx, scene, &RenderParams { cuts, ..frame_params(args.size, i, 36) }, true))?;
     }
     let (mut opaque, mut seen, mut cropped) = (Vec::new(), Vec::new(), Vec::new());
     let timed = |f: &mut dyn FnMut() -> Result<()>| -> Result<f64> {
@@ -436,28 +445,25 @@ fn time_see_inside(
         f()?;
         Ok(start.elapsed().as_secs_f64() * 1e3)
     };
-    // The cropped frames in turn with the uncut ones (one renderer, one
-    // pipeline). The translucent scene has its own renderer and pipeline,
-    // and lavapipe slows down badly when two pipelines alternate frame by
-    // frame: its frames come as a block between two blocks of opaque ones.
-    let opaque_block = |opaque: &mut Vec<f64>, cropped: &mut Vec<f64>, renderer: &mut GpuRenderer| -> Result<()> {
+    // Each kind of frame has its own pipeline, and lavapipe slows down badly
+    // when two pipelines alternate frame by frame: the cropped frames and
+    // the translucent ones come as blocks, each between two blocks of
+    // opaque ones.
+    let block = |out: &mut Vec<f64>, f: &mut dyn FnMut(&RenderParams) -> Result<()>| -> Result<()> {
         for i in 0..args.frames {
             let p = frame_params(args.size, i, args.frames);
-            opaque.push(timed(&mut || renderer.render(ctx, scene, &p, true))?);
-            if let Some(cuts) = crop {
-                let pc = RenderParams { cuts, ..p };
-                cropped.push(timed(&mut || renderer.render(ctx, scene, &pc, true))?);
-            }
+            out.push(timed(&mut || f(&p))?);
         }
         Ok(())
     };
-    opaque_block(&mut opaque, &mut cropped, renderer)?;
+    block(&mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
+    if let Some(cuts) = crop {
+        block(&mut cropped, &mut |p| renderer.render(ctx, scene, &RenderParams { cuts, ..*p }, true))?;
+        block(&mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
+    }
     if let Some(t) = translucent {
-        for i in 0..args.frames {
-            let p = frame_params(args.size, i, args.frames);
-            seen.push(timed(&mut || t.renderer.render(ctx, &t.scene, &p, true))?);
-        }
-        opaque_block(&mut opaque, &mut cropped, renderer)?;
+        block(&mut seen, &mut |p| t.renderer.render(ctx, &t.scene, p, true))?;
+        block(&mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
     }
     Ok(Some(SeeInside {
         opaque: summarize(opaque),

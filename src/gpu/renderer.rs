@@ -131,19 +131,22 @@ const MAX_TARGETS: usize = 2;
 
 /// What a pipeline is specialised for: the surface mode, whether it
 /// composites, over how many layers of the smooth field (0: opaque),
-/// whether the field is split across bindings, and whether the textures
-/// hold the volume in bricks.
+/// whether the field is split across bindings, whether the textures hold
+/// the volume in bricks, and whether the frame has cuts (a software
+/// implementation runs the cuts' code on every pixel otherwise too).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct PipelineKey {
     smooth: bool,
     layers: usize,
     split_field: bool,
     bricked: bool,
+    cut: bool,
 }
 
 impl PipelineKey {
-    /// The key for `scene` as `textures` hold it.
-    fn of(scene: &Scene, textures: &SceneTextures) -> Self {
+    /// The key for `scene` as `textures` hold it, and frames with or
+    /// without cuts.
+    fn of(scene: &Scene, textures: &SceneTextures, cut: bool) -> Self {
         let layers = match &scene.field {
             _ if !scene.objects.any_translucent() => 0,
             Some(f) => f.layers,
@@ -154,19 +157,23 @@ impl PipelineKey {
             layers,
             split_field: textures.field.len() > 1,
             bricked: textures.bricks.is_folded(),
+            cut,
         }
     }
 
     /// Where its pipeline is kept.
     fn index(self) -> usize {
         let per_mode = 2 * (crate::surface::MAX_LAYERS + 1);
-        self.smooth as usize + 2 * self.layers + per_mode * (self.split_field as usize + 2 * self.bricked as usize)
+        self.smooth as usize
+            + 2 * self.layers
+            + per_mode * (self.split_field as usize + 2 * self.bricked as usize + 4 * self.cut as usize)
     }
 }
 
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
-/// mode, with the field whole or split, the volume whole or in bricks.
-const PIPELINES: usize = 8 * (crate::surface::MAX_LAYERS + 1);
+/// mode, with the field whole or split, the volume whole or in bricks,
+/// with cuts or without.
+const PIPELINES: usize = 16 * (crate::surface::MAX_LAYERS + 1);
 
 /// Output textures and read-back buffers for one image size.
 struct Targets {
@@ -328,7 +335,7 @@ impl GpuRenderer {
         let smooth = scene.field.is_some();
         ctx.checked("uploading the volume", || {
             self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene));
-            self.ensure_pipeline(ctx, PipelineKey::of(scene, &self.scene));
+            self.ensure_pipeline(ctx, PipelineKey::of(scene, &self.scene, false));
         })?;
         self.normals_from_field = smooth;
         Ok(())
@@ -431,7 +438,7 @@ impl GpuRenderer {
             next_serial: 0,
             normals_from_field: smooth,
         };
-        renderer.ensure_pipeline(ctx, PipelineKey::of(scene, &renderer.scene));
+        renderer.ensure_pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false));
         renderer
     }
 
@@ -441,11 +448,12 @@ impl GpuRenderer {
     /// a split field pays for finding its binding.
     fn ensure_pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) {
         let name = format!(
-            "surfcast render ({}{}{}{})",
+            "surfcast render ({}{}{}{}{})",
             if key.smooth { "smooth" } else { "voxel" },
             if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
             if key.split_field { ", field split" } else { "" },
-            if key.bricked { ", bricks" } else { "" }
+            if key.bricked { ", bricks" } else { "" },
+            if key.cut { ", cut" } else { "" }
         );
         self.pipelines[key.index()].get_or_insert_with(|| {
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -460,6 +468,7 @@ impl GpuRenderer {
                         ("LAYERS", key.layers.max(1) as f64),
                         ("FIELD_SPLIT", key.split_field as u32 as f64),
                         ("BRICKS", key.bricked as u32 as f64),
+                        ("CUTS", key.cut as u32 as f64),
                     ],
                     ..Default::default()
                 },
@@ -626,7 +635,7 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
-        let key = PipelineKey::of(scene, &self.scene);
+        let key = PipelineKey::of(scene, &self.scene, !params.cuts.is_empty());
         self.ensure_pipeline(ctx, key);
         // A view whose ray octant's jump cubes were not kept (a scene made
         // for other views) is traced without skipping, as exactly.
