@@ -46,8 +46,8 @@ struct Uniforms {
     surface: vec4<f32>,
     // voxel size in mm (z)
     spacing_z: vec4<f32>,
-    // 0, 0 (the layers are the pipeline constant LAYERS), voxels a layer,
-    // anything cut (1/0; the pipelines go by the constant CUTS)
+    // 0, 0 (the layers are the pipeline constant LAYERS), voxels a layer, 0
+    // (whether anything is cut is the pipeline constant CUTS)
     composite: vec4<u32>,
     // the kept box of the cuts in the grid's coordinates (FAR: not cut)
     cut_lo: vec4<f32>,
@@ -904,8 +904,7 @@ fn probe_layer(m: ptr<function, March>, k: u32, len: f32, t_next: f32, x: ptr<fu
 // is inside where it leaves the cell. Compositing looks at the layers one by
 // one, a loop as long as the lane with most (mostly one) rather than over
 // every layer.
-fn probe_cell(m: ptr<function, March>, layers: u32) -> Crossing {
-    let mask = next_axis_mask(m);
+fn probe_cell(m: ptr<function, March>, layers: u32, mask: vec3<bool>) -> Crossing {
     let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
     let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
     var x = Crossing(false, 0u, Corners(vec4<f32>(0.0), vec4<f32>(0.0)), vec4<f32>(0.0), vec4<f32>(0.0));
@@ -956,11 +955,14 @@ fn next_surface(m: ptr<function, March>) -> Hit {
         if !smooth_mode() {
             break;
         }
-        x = probe_cell(m, found);
+        // The cell's exit: where the probe ends, and where the march goes
+        // on if it finds nothing.
+        let mask = next_axis_mask(m);
+        x = probe_cell(m, found, mask);
         if x.found {
             break;
         }
-        step_on(m, next_axis_mask(m));
+        step_on(m, mask);
     }
     return surface_hit(m, found, x);
 }

@@ -83,11 +83,11 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         }
     };
     let picture_opts = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
+    let whole_body = |scene: &Scene| scene.dims().iter().product::<usize>() >= RELEASE_VOXELS;
     // A whole-body scene keeps the jump cubes of its views' ray octants
     // only.
     let octants = |scene: &Scene| {
-        let whole_body = scene.dims().iter().product::<usize>() >= RELEASE_VOXELS;
-        if whole_body {
+        if whole_body(scene) {
             scene.octants_of(&views_of(&picture_opts.params, &picture_opts))
         } else {
             ALL_OCTANTS
@@ -98,7 +98,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
-    if scene.dims().iter().product::<usize>() >= RELEASE_VOXELS {
+    if whole_body(&scene) {
         session.load_releasing(&mut scene)?;
     } else {
         session.load(&scene)?;

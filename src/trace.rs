@@ -346,13 +346,18 @@ impl<'a, 'g> March<'a, 'g> {
         loop {
             let mut hit = match self.next_candidate()? {
                 Candidate::Voxel(hit) => hit,
-                Candidate::Cell(field, layers) => match self.probe_cell(field, layers) {
-                    Some(hit) => hit,
-                    None => {
-                        self.step(self.next_axis());
-                        continue;
+                Candidate::Cell(field, layers) => {
+                    // The cell's exit: where the probe ends, and where the
+                    // march goes on if it finds nothing.
+                    let exit = self.next_axis();
+                    match self.probe_cell(field, layers, exit) {
+                        Some(hit) => hit,
+                        None => {
+                            self.step(exit);
+                            continue;
+                        }
                     }
-                },
+                }
             };
             if hit.t == self.cap_t {
                 hit.cap = true;
@@ -471,11 +476,11 @@ impl<'a, 'g> March<'a, 'g> {
     }
 
     /// Smooth mode: the first crossing into one of `layers` (bits) in the
-    /// current cell before it leaves the cell; updates which layers the ray
-    /// is inside where it leaves.
-    fn probe_cell(&mut self, field: &SurfaceField, layers: u32) -> Option<Hit> {
+    /// current cell before it leaves the cell across a plane of axis
+    /// `exit`; updates which layers the ray is inside where it leaves.
+    fn probe_cell(&mut self, field: &SurfaceField, layers: u32, exit: usize) -> Option<Hit> {
         let (c, t) = (self.v, self.t);
-        let t_out = self.tmax[self.next_axis()];
+        let t_out = self.tmax[exit];
         let len = (t_out.min(self.t_cut_end) - t).max(0.0);
         let mut best: Option<(usize, Crossing)> = None;
         // A layer whose surface cannot cross the cell leaves the ray as it

@@ -99,7 +99,7 @@ impl Uniforms {
             region: region(g, scene, skip),
             surface: [smooth, outside, g.spacing.x, g.spacing.y],
             spacing_z: [g.spacing.z, 0.0, 0.0, 0.0],
-            composite: [0, 0, voxels, !cuts.is_empty() as u32],
+            composite: [0, 0, voxels, 0],
             cut_lo: v4(cuts.lo),
             cut_hi: v4(cuts.hi),
             planes,
