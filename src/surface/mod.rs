@@ -41,9 +41,16 @@
 //! ([`SurfaceField::mark_cells`]), which lets the shader pass most cells
 //! with one load.
 
+mod blur;
+mod cell;
+
+pub use cell::{crossing_bracket, cubic_at, first_crossing, reentry_bracket, refine, Cell};
+
 use crate::labels::LabelVolume;
 use crate::volume::Slab;
+use blur::{blur_planes, kernel_radius, BlurScratch, Runs};
 use half::f16;
+use half::slice::HalfFloatSliceExt;
 use rayon::prelude::*;
 
 /// How objects are drawn.
@@ -173,7 +180,7 @@ pub fn layered_field(
         .map(|k| lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&m| holds(k, m))).collect())
         .collect();
     let mut field = SurfaceField { values, layers, outside, normals };
-    field.mark_cells(&inside.iter().map(|m| m.as_slice()).collect::<Vec<_>>(), lv.dims.as_array());
+    field.mark_cells(&inside.iter().map(|m| m.as_slice()).collect::<Vec<_>>(), None, lv.dims.as_array());
     field
 }
 
@@ -215,11 +222,31 @@ pub fn sigma_voxels(smooth_mm: f32, spacing: [f32; 3]) -> [f32; 3] {
 /// The field of the visible objects of a label map: the Gaussian-filtered
 /// visible mask minus one half, constrained to the mask's sign.
 pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth_mm: f32) -> SurfaceField {
+    label_field_computing(lv, visible, spacing, smooth_mm, Runs::mixed)
+}
+
+/// [`label_field`], computing the filters on the runs that `computed`
+/// gives (from the visible mask, the dims and the surface filter's radii):
+/// the field is the same wherever they include [`Runs::mixed`].
+fn label_field_computing(
+    lv: &LabelVolume,
+    visible: &[bool],
+    spacing: [f32; 3],
+    smooth_mm: f32,
+    computed: impl FnOnce(&[bool], [usize; 3], [usize; 3]) -> Runs,
+) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
     let inside: Vec<bool> = lv.labels.par_iter().map(|&l| is_visible(l)).collect();
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
+    // Elsewhere the filtered mask is constant, the field is plus or minus
+    // one half, no cell holds the surface and no voxel needs a normal
+    // (band voxels, and the voxels their gradients read, are within two
+    // voxels of both sides, and the filter reaches at least three): the
+    // filters, values, normals and marks are computed on these runs alone,
+    // a fifth of a whole-body volume.
+    let mixed = computed(&inside, dims, sigma.map(kernel_radius));
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
     // Zeroed by the system as first touched (mask_values writes them all).
@@ -234,13 +261,14 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
     for z0 in (0..nz).step_by(slab) {
         let z1 = (z0 + slab).min(nz);
         let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
-        blur_planes(&inside, mask, dims, sigma, near.clone(), &mut scratch, &mut blurred);
-        mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, dims);
+        blur_planes(&inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
+        mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, &mixed, dims);
         // Normals from a wider filter, free of the constraint (which pins the
         // surface to voxel centres here and there); across structures one
         // voxel thin, where it says little, from the surface's own filter.
-        blur_planes(&inside, mask, dims, sigma.map(|s| s * NORMAL_SIGMA_FACTOR), near, &mut scratch, &mut wide);
-        band_normals(&inside, dims, (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
+        let wide_sigma = sigma.map(|s| s * NORMAL_SIGMA_FACTOR);
+        blur_planes(&inside, mask, dims, wide_sigma, near, Some(&mixed), &mut scratch, &mut wide);
+        band_normals(&inside, dims, Some(&mixed), (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
             // One voxel thin along an axis: both neighbours along it are out.
             let is_in = |a: usize, step: i32| {
                 let mut q = v;
@@ -254,7 +282,7 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
         });
     }
     let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
-    field.mark_cells(&[&inside], dims);
+    field.mark_cells(&[&inside], Some(&mixed), dims);
     field
 }
 
@@ -262,40 +290,59 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
 const SLAB_VOXELS: usize = 8 << 20;
 
 /// The field's values on the slices from `z0` on (`out`): the filtered
-/// mask minus one half, constrained to the mask's sign.
-fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, dims: [usize; 3]) {
-    let [nx, ny, _] = dims;
-    let n = dims.map(|d| d as i64);
-    out.par_chunks_mut((nx * ny).max(1)).enumerate().for_each(|(dz, plane)| {
-        let z = z0 + dz;
-        for (j, out) in plane.iter_mut().enumerate() {
-            let i = j + nx * ny * z;
-            let mut value = blurred.at(i) - 0.5;
-            if inside[i] {
-                // Keep the surface at least THIN_REACH of a voxel out from
-                // the centre towards each 6-neighbour outside, so that thin
-                // plates and vessels keep some thickness.
-                let v = [(j % nx) as i64, (j / nx) as i64, z as i64];
-                for a in 0..3 {
-                    for step in [-1i64, 1] {
-                        let mut q = v;
-                        q[a] += step;
-                        let outside_value = if q[a] < 0 || q[a] >= n[a] {
-                            -0.5
-                        } else {
-                            let j = q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize);
-                            if inside[j] {
-                                continue;
+/// mask minus one half, constrained to the mask's sign, on the `mixed`
+/// runs; plus or minus one half on the others, which is what 16 bits make
+/// of the constant filtered mask there (0, or the kernel's sum, 1 to
+/// within 1e-6).
+fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
+    let [nx, ny, nz] = dims;
+    let plane = nx * ny;
+    let constant =
+        [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)));
+    out.par_chunks_mut(plane.max(1)).enumerate().for_each_init(
+        || vec![0f32; nx],
+        |row_values, (dz, out_plane)| {
+            let z = z0 + dz;
+            for (y, row) in out_plane.chunks_mut(nx.max(1)).enumerate() {
+                let at = nx * (y + ny * z);
+                row.iter_mut().zip(&inside[at..at + nx]).for_each(|(out, &b)| *out = constant[b as usize]);
+                for span in mixed.ranges(y, z, nx) {
+                    for x in span.clone() {
+                        let i = at + x;
+                        let mut value = blurred.at(i) - 0.5;
+                        // Keep the surface at least THIN_REACH of a voxel
+                        // out from the centre towards each 6-neighbour
+                        // outside, so that thin plates and vessels keep some
+                        // thickness.
+                        let interior = x > 0 && y > 0 && z > 0 && x + 1 < nx && y + 1 < ny && z + 1 < nz;
+                        let enclosed = interior
+                            && [i - 1, i + 1, i - nx, i + nx, i - plane, i + plane].map(|j| inside[j]) == [true; 6];
+                        if inside[i] && !enclosed {
+                            for a in 0..3 {
+                                for step in [-1i64, 1] {
+                                    let mut q = [x as i64, y as i64, z as i64];
+                                    q[a] += step;
+                                    let outside_value = if q[a] < 0 || q[a] >= dims[a] as i64 {
+                                        -0.5
+                                    } else {
+                                        let j = q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize);
+                                        if inside[j] {
+                                            continue;
+                                        }
+                                        blurred.at(j) - 0.5
+                                    };
+                                    value = value.max(-outside_value * THIN_REACH / (1.0 - THIN_REACH));
+                                }
                             }
-                            blurred.at(j) - 0.5
-                        };
-                        value = value.max(-outside_value * THIN_REACH / (1.0 - THIN_REACH));
+                        }
+                        row_values[x] = constrain(value, inside[i], MASK_MARGIN);
                     }
+                    // In bulk: one at a time is a call each.
+                    row[span.clone()].convert_from_f32_slice(&row_values[span]);
                 }
             }
-            *out = f16::from_f32(constrain(value, inside[i], MASK_MARGIN));
-        }
-    });
+        },
+    );
 }
 
 /// The normals of the band voxels on the slices from `out.0` on (`out.1`):
@@ -305,6 +352,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, dims
 fn band_normals(
     inside: &[bool],
     dims: [usize; 3],
+    computed: Option<&Runs>,
     out: (usize, &mut [[i8; 2]]),
     gradient: impl Fn([i32; 3]) -> glam::Vec3 + Sync,
 ) {
@@ -315,6 +363,7 @@ fn band_normals(
         -1..=1,
         |&b| !b,
         true,
+        computed,
         out,
         |i, out_near, normal| {
             if inside[i] && out_near {
@@ -364,15 +413,18 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
 
 /// For each voxel `i` of the slices from `out.0` on, whether `pick` holds
 /// for any voxel of `src` in the box of `offsets` along every axis (beyond
-/// the volume: `edge`), given to `set` with the voxel's element of `out.1`. Slice by slice in parallel, each
+/// the volume: `edge`), given to `set` with the voxel's element of `out.1`
+/// (only on the `computed` runs, if given). Slice by slice in parallel, each
 /// row the OR of the rows of the box's (y, z) offsets, then a window along
 /// x, so that it vectorises and needs no volume-sized temporaries.
+#[allow(clippy::too_many_arguments)]
 fn box_any<T: Send>(
     src: &[bool],
     dims: [usize; 3],
     offsets: std::ops::RangeInclusive<i64>,
     pick: impl Fn(&bool) -> bool + Sync,
     edge: bool,
+    computed: Option<&Runs>,
     out: (usize, &mut [T]),
     set: impl Fn(usize, bool, &mut T) + Sync,
 ) {
@@ -384,6 +436,9 @@ fn box_any<T: Send>(
         let z = (z0 + dz) as i64;
         let mut rows_any = vec![false; nx as usize];
         for y in 0..ny {
+            if computed.is_some_and(|runs| !runs.any_in_row(y as usize, z as usize)) {
+                continue;
+            }
             rows_any.fill(false);
             for dz in lo..=hi {
                 for dy in lo..=hi {
@@ -398,7 +453,7 @@ fn box_any<T: Send>(
                     rows_any.iter_mut().zip(&src[at..at + nx as usize]).for_each(|(a, b)| *a |= pick(b));
                 }
             }
-            for x in 0..nx {
+            let mut visit = |x: i64| {
                 let near = (lo..=hi).any(|dx| {
                     let xx = x + dx;
                     if xx < 0 || xx >= nx {
@@ -409,48 +464,13 @@ fn box_any<T: Send>(
                 });
                 let j = (x + nx * y) as usize;
                 set(j + plane * z as usize, near, &mut out_plane[j]);
+            };
+            match computed {
+                None => (0..nx).for_each(&mut visit),
+                Some(runs) => runs.ranges(y as usize, z as usize, nx as usize).flatten().for_each(|x| visit(x as i64)),
             }
         }
     });
-}
-
-/// The buffers [`blur_planes`] works in, kept from slab to slab: each
-/// fresh buffer costs a page fault every 4 KiB.
-#[derive(Default)]
-struct BlurScratch {
-    x: Vec<f32>,
-    y: Vec<f32>,
-}
-
-/// A separable Gaussian of `sigma` voxels per axis of `src` (read as
-/// `value`; outside the volume counts as zero), on the slices `planes`,
-/// into `out`: the x and y passes run on the slices the z pass's window
-/// reaches. The buffers are reused from slab to slab as they are (each pass
-/// writes all it reads): fresh ones cost page faults and zeroing that took
-/// a quarter of the field's time on whole-body volumes.
-fn blur_planes<T: Copy + Sync>(
-    src: &[T],
-    value: impl Fn(T) -> f32 + Sync,
-    dims: [usize; 3],
-    sigma: [f32; 3],
-    planes: std::ops::Range<usize>,
-    scratch: &mut BlurScratch,
-    out: &mut Slab,
-) {
-    let [nx, ny, nz] = dims;
-    let plane = nx * ny;
-    let kernel_z = gaussian_kernel(sigma[2]);
-    let rz = kernel_z.len() / 2;
-    let read = planes.start.saturating_sub(rz)..(planes.end + rz).min(nz);
-    let len = read.len() * plane;
-    for buffer in [&mut scratch.x, &mut scratch.y] {
-        buffer.resize(len, 0.0);
-    }
-    gaussian_pass_x(&src[read.start * plane..read.end * plane], &value, nx, &gaussian_kernel(sigma[0]), &mut scratch.x);
-    gaussian_pass_y(&scratch.x, [nx, ny], &gaussian_kernel(sigma[1]), &mut scratch.y);
-    out.values.resize(planes.len() * plane, 0.0);
-    out.base = planes.start * plane;
-    gaussian_pass_z(&scratch.y, read.start, dims, &kernel_z, (planes.start, &mut out.values));
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -493,10 +513,10 @@ pub fn intensity_field(
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let sigma = sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR);
     let mut filtered = Slab::default();
-    blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], &mut BlurScratch::default(), &mut filtered);
+    blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], None, &mut BlurScratch::default(), &mut filtered);
     let exact = Slab { values: exact, base: 0 };
     let mut normals = vec![[0i8; 2]; inside.len()];
-    band_normals(&inside, dims, (0, &mut normals), |v| {
+    band_normals(&inside, dims, None, (0, &mut normals), |v| {
         let (grad, thin) = ridge_gradient(&|q| filtered.sample(dims, q, outside), v, spacing);
         // Across structures the filter thins out, the field's own.
         if thin {
@@ -506,7 +526,7 @@ pub fn intensity_field(
         }
     });
     let mut field = SurfaceField { values, layers: 1, outside, normals };
-    field.mark_cells(&[&inside], dims);
+    field.mark_cells(&[&inside], None, dims);
     field
 }
 
@@ -542,32 +562,50 @@ impl SurfaceField {
 
     /// Per block of cells (`1 << shift` cells a side, `blocks` per axis, x
     /// fastest): whether one of its cells is [`marked`]. Interior cells
-    /// read the marks of their lowest corner directly.
+    /// read the marks of their lowest corner: per row of blocks, the marks
+    /// of its voxel rows are ORed along x first, so that it vectorises.
     ///
     /// [`marked`]: SurfaceField::marked
     pub fn marked_blocks(&self, dims: [usize; 3], shift: u32, blocks: [usize; 3]) -> Vec<bool> {
         let n = dims[0] * dims[1] * dims[2];
         let b = 1usize << shift;
         let [bx, by, _] = blocks;
+        // The cells of block `block` along axis `a` (0..=dims[a]).
+        let cells = |a: usize, block: usize| block * b..((block + 1) * b).min(dims[a] + 1);
         let mut out = vec![false; blocks.iter().product()];
-        out.par_chunks_mut(bx).enumerate().for_each(|(row, holds)| {
-            let (block_y, block_z) = (row % by, row / by);
-            for (block_x, hold) in holds.iter_mut().enumerate() {
-                let lo = [block_x * b, block_y * b, block_z * b];
-                let hi = [0, 1, 2].map(|a| (lo[a] + b).min(dims[a] + 1));
-                *hold = (lo[2]..hi[2]).any(|z| {
-                    (lo[1]..hi[1]).any(|y| {
-                        (lo[0]..hi[0]).any(|x| {
-                            if x == 0 || y == 0 || z == 0 {
-                                return self.marked(dims, [x, y, z]);
-                            }
-                            let i = x - 1 + dims[0] * (y - 1 + dims[1] * (z - 1));
-                            (0..self.layers).any(|k| self.values[k * n + i].to_bits() & 1 == 1)
+        out.par_chunks_mut(bx).enumerate().for_each_init(
+            || vec![false; dims[0]],
+            |marks, (row, holds)| {
+                let (block_y, block_z) = (row % by, row / by);
+                // Per voxel x: whether a cell of the row with that lowest
+                // corner (y and z from 1 on) is marked in any layer.
+                marks.fill(false);
+                for z in cells(2, block_z).filter(|&z| z > 0) {
+                    for y in cells(1, block_y).filter(|&y| y > 0) {
+                        for k in 0..self.layers {
+                            let at = k * n + dims[0] * (y - 1 + dims[1] * (z - 1));
+                            let values = &self.values[at..at + dims[0]];
+                            marks.iter_mut().zip(values).for_each(|(m, v)| *m |= v.to_bits() & 1 == 1);
+                        }
+                    }
+                }
+                for (block_x, hold) in holds.iter_mut().enumerate() {
+                    *hold = cells(0, block_x).any(|x| x > 0 && marks[x - 1]);
+                }
+                // Cells on the volume's low faces: their lowest corner is
+                // outside.
+                for (block_x, hold) in holds.iter_mut().enumerate() {
+                    if *hold || (block_x > 0 && block_y > 0 && block_z > 0) {
+                        continue;
+                    }
+                    *hold = cells(2, block_z).any(|z| {
+                        cells(1, block_y).any(|y| {
+                            cells(0, block_x).any(|x| (x == 0 || y == 0 || z == 0) && self.marked(dims, [x, y, z]))
                         })
-                    })
-                });
-            }
-        });
+                    });
+                }
+            },
+        );
         out
     }
 
@@ -579,8 +617,9 @@ impl SurfaceField {
     /// reads one value a layer to pass any other cell, empty or deep
     /// inside an object, and the jump cubes skip blocks of them. The values
     /// are at least 1e-3 from zero, normal 16-bit floats whose sign the bit
-    /// cannot change.
-    fn mark_cells(&mut self, layers: &[&[bool]], dims: [usize; 3]) {
+    /// cannot change. With `computed`, only its runs are marked: the values
+    /// of the others are plus or minus one half, whose bit is clear.
+    fn mark_cells(&mut self, layers: &[&[bool]], computed: Option<&Runs>, dims: [usize; 3]) {
         let n = dims[0] * dims[1] * dims[2];
         for (k, inside) in layers.iter().enumerate() {
             let values = &mut self.values[k * n..(k + 1) * n];
@@ -592,6 +631,7 @@ impl SurfaceField {
                 0..=1,
                 |&b| b,
                 false,
+                computed,
                 (0, &mut *values),
                 |_, any_in, v| {
                     *v = f16::from_bits((v.to_bits() & !1) | any_in as u16);
@@ -603,6 +643,7 @@ impl SurfaceField {
                 0..=1,
                 |&b| !b,
                 true,
+                computed,
                 (0, values),
                 |_, any_out, v| {
                     *v = f16::from_bits(v.to_bits() & !(!any_out as u16));
@@ -624,288 +665,77 @@ fn constrain(value: f32, inside: bool, margin: f32) -> f32 {
     }
 }
 
-/// A normalised Gaussian of standard deviation `sigma` (voxels), three
-/// sigmas to either side.
-fn gaussian_kernel(sigma: f32) -> Vec<f32> {
-    let r = (3.0 * sigma).ceil().max(1.0) as i32;
-    let w: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
-    let sum: f32 = w.iter().sum();
-    w.into_iter().map(|x| x / sum).collect()
-}
-
-/// The filter along x, row by row, into `out`; outside the volume counts as
-/// zero. Tap by tap across the row, so that it vectorises; each output sums
-/// its taps in the same order as a window would.
-fn gaussian_pass_x<T: Copy + Sync>(
-    src: &[T],
-    value: &(impl Fn(T) -> f32 + Sync),
-    nx: usize,
-    kernel: &[f32],
-    out: &mut [f32],
-) {
-    let r = (kernel.len() / 2) as i64;
-    out.par_chunks_mut(nx).zip(src.par_chunks(nx)).for_each(|(o, row)| {
-        o.fill(0.0);
-        if row.iter().all(|&v| value(v) == 0.0) {
-            return; // most rows of a label map's mask are empty
-        }
-        for (k, &w) in kernel.iter().enumerate() {
-            let d = k as i64 - r;
-            let (lo, hi) = ((-d).max(0) as usize, (nx as i64 - d).clamp(0, nx as i64) as usize);
-            if lo >= hi {
-                continue;
-            }
-            let from = &row[(lo as i64 + d) as usize..(hi as i64 + d) as usize];
-            o[lo..hi].iter_mut().zip(from).for_each(|(a, &b)| *a += w * value(b));
-        }
-    });
-}
-
-/// The filter along y, slice by slice, from `src` into `out` (slices of
-/// `dims` voxels); outside the volume counts as zero.
-fn gaussian_pass_y(src: &[f32], dims: [usize; 2], kernel: &[f32], out: &mut [f32]) {
-    let [nx, ny] = dims;
-    let r = (kernel.len() / 2) as i64;
-    let plane = nx * ny;
-    out.par_chunks_mut(plane).zip(src.par_chunks(plane)).for_each(|(o, p)| {
-        // Written before it is read: a fresh page read first maps the zero
-        // page, and the write after it costs a copy and a TLB flush on
-        // every core.
-        o.fill(0.0);
-        // Rows (along x) holding anything: the others add nothing.
-        let busy: Vec<bool> = p.chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
-        for y in 0..ny as i64 {
-            let orow = &mut o[y as usize * nx..(y as usize + 1) * nx];
-            for (k, &w) in kernel.iter().enumerate() {
-                let yy = y + k as i64 - r;
-                if yy >= 0 && yy < ny as i64 && busy[yy as usize] {
-                    let srow = &p[yy as usize * nx..(yy as usize + 1) * nx];
-                    orow.iter_mut().zip(srow).for_each(|(a, &b)| *a += w * b);
-                }
-            }
-        }
-    });
-}
-
-/// The filter along z into the slices from `out.0` on (`out.1`), from the
-/// slices of `src` from `src_z0` on (all that the window reaches); outside
-/// the volume counts as zero.
-fn gaussian_pass_z(src: &[f32], src_z0: usize, dims: [usize; 3], kernel: &[f32], out: (usize, &mut [f32])) {
-    let [nx, ny, nz] = dims;
-    let r = (kernel.len() / 2) as i64;
-    let (out_z0, out) = out;
-    // Rows (along x) holding anything: the others add nothing.
-    let busy: Vec<bool> = src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect();
-    out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
-        let (y, z) = (row % ny, out_z0 + row / ny);
-        o.fill(0.0);
-        for (k, &w) in kernel.iter().enumerate() {
-            let zz = z as i64 + k as i64 - r;
-            if zz >= 0 && zz < nz as i64 {
-                let src_row = y + ny * (zz as usize - src_z0);
-                if busy[src_row] {
-                    let at = nx * src_row;
-                    o.iter_mut().zip(&src[at..at + nx]).for_each(|(a, &b)| *a += w * b);
-                }
-            }
-        }
-    });
-}
-
-/// The 8 field values at the corners of a trilinear cell, corner `i` at
-/// offset `(i & 1, (i >> 1) & 1, (i >> 2) & 1)`, and the cell maths the
-/// smooth traversal needs; `shaders/render.wgsl` has the same functions.
-#[derive(Clone, Copy, Debug)]
-pub struct Cell {
-    /// Coefficients of `phi(x, y, z) = k0 + k1 x + k2 y + k3 z + k4 xy +
-    /// k5 xz + k6 yz + k7 xyz` on the unit cell.
-    k: [f32; 8],
-}
-
-impl Cell {
-    pub fn new(c: &[f32; 8]) -> Self {
-        let k = [
-            c[0],
-            c[1] - c[0],
-            c[2] - c[0],
-            c[4] - c[0],
-            c[3] - c[1] - c[2] + c[0],
-            c[5] - c[1] - c[4] + c[0],
-            c[6] - c[2] - c[4] + c[0],
-            c[7] - c[3] - c[5] - c[6] + c[1] + c[2] + c[4] - c[0],
-        ];
-        Self { k }
-    }
-
-    /// The field along the ray `p + d * s` as cubic coefficients
-    /// `[a3, a2, a1, a0]` in `s`.
-    pub fn cubic(&self, p: [f32; 3], d: [f32; 3]) -> [f32; 4] {
-        let k = &self.k;
-        let [x, y, z] = p;
-        let [dx, dy, dz] = d;
-        let a0 = k[0] + k[1] * x + k[2] * y + k[3] * z + k[4] * x * y + k[5] * x * z + k[6] * y * z + k[7] * x * y * z;
-        let a1 = k[1] * dx
-            + k[2] * dy
-            + k[3] * dz
-            + k[4] * (x * dy + y * dx)
-            + k[5] * (x * dz + z * dx)
-            + k[6] * (y * dz + z * dy)
-            + k[7] * (x * y * dz + x * z * dy + y * z * dx);
-        let a2 = k[4] * dx * dy + k[5] * dx * dz + k[6] * dy * dz + k[7] * (x * dy * dz + y * dx * dz + z * dx * dy);
-        let a3 = k[7] * dx * dy * dz;
-        [a3, a2, a1, a0]
-    }
-
-    /// Gradient of the field at `p` (cell units).
-    pub fn gradient(&self, p: [f32; 3]) -> [f32; 3] {
-        let k = &self.k;
-        let [x, y, z] = p;
-        [
-            k[1] + k[4] * y + k[5] * z + k[7] * y * z,
-            k[2] + k[4] * x + k[6] * z + k[7] * x * z,
-            k[3] + k[5] * x + k[6] * y + k[7] * x * y,
-        ]
-    }
-}
-
-#[inline]
-fn eval_cubic(c: &[f32; 4], s: f32) -> f32 {
-    ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
-}
-
-/// The first `s` in `[0, len]` where the cubic `c` turns from negative to
-/// non-negative, if any: [`crossing_bracket`], then [`refine`].
-pub fn first_crossing(c: &[f32; 4], len: f32) -> Option<f32> {
-    crossing_bracket(c, len).map(|b| refine(c, &b))
-}
-
-/// A bracket `[sa, fa, sb, fb]` of the first `s` in `[0, len]` where the
-/// cubic `c` (`[a3, a2, a1, a0]`) turns from negative to non-negative: split
-/// at the cubic's turning points so that each piece is monotonic, and take
-/// the first piece whose end is not negative.
-pub fn crossing_bracket(c: &[f32; 4], len: f32) -> Option<[f32; 4]> {
-    if c[3] >= 0.0 {
-        return Some([0.0, c[3], 0.0, c[3]]);
-    }
-    let (mut sa, mut fa) = (0.0f32, c[3]);
-    for sb in piece_ends(c, len) {
-        let fb = eval_cubic(c, sb);
-        if fb >= 0.0 {
-            return Some([sa, fa, sb, fb]);
-        }
-        (sa, fa) = (sb, fb);
-    }
-    None
-}
-
-/// As [`crossing_bracket`], for a ray already inside at `s = 0` (it
-/// entered there or before): the first entry after it has left, which a
-/// monotonic piece ending negative shows.
-pub fn reentry_bracket(c: &[f32; 4], len: f32) -> Option<[f32; 4]> {
-    let (mut sa, mut fa, mut left) = (0.0f32, c[3], false);
-    for sb in piece_ends(c, len) {
-        let fb = eval_cubic(c, sb);
-        if left && fb >= 0.0 {
-            return Some([sa, fa, sb, fb]);
-        }
-        left |= fb < 0.0;
-        (sa, fa) = (sb, fb);
-    }
-    None
-}
-
-/// The ends of the cubic's monotonic pieces on `[0, len]`: its turning
-/// points there (else `len`), in order, then `len`.
-#[inline]
-fn piece_ends(c: &[f32; 4], len: f32) -> [f32; 3] {
-    // Turning points: roots of 3 a3 s^2 + 2 a2 s + a1.
-    let (qa, qb, qc) = (3.0 * c[0], 2.0 * c[1], c[2]);
-    let (mut r0, mut r1) = (len, len);
-    if qa.abs() > 1e-12 {
-        let disc = qb * qb - 4.0 * qa * qc;
-        if disc > 0.0 {
-            let sq = disc.sqrt();
-            let (u, w) = ((-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa));
-            (r0, r1) = (u.min(w), u.max(w));
-        }
-    } else if qb.abs() > 1e-12 {
-        r0 = -qc / qb;
-    }
-    let split = |r: f32| if r > 0.0 && r < len { r } else { len };
-    let (b0, b1) = (split(r0), split(r1));
-    [b0.min(b1), b0.max(b1), len]
-}
-
-/// The value of the cubic `c` at `s`.
-#[inline]
-pub fn cubic_at(c: &[f32; 4], s: f32) -> f32 {
-    eval_cubic(c, s)
-}
-
-/// The crossing inside a bracket of [`crossing_bracket`].
-pub fn refine(c: &[f32; 4], b: &[f32; 4]) -> f32 {
-    if b[1] >= 0.0 {
-        return b[0];
-    }
-    false_position(c, b[0], b[1], b[2], b[3])
-}
-
-/// Refines a bracket `fa < 0 <= fb` of a monotonic piece by false
-/// position with the Illinois rule (an end kept twice has its value
-/// halved), which converges fast on curved pieces too.
-fn false_position(c: &[f32; 4], mut sa: f32, mut fa: f32, mut sb: f32, mut fb: f32) -> f32 {
-    let mut side = 0i32;
-    for _ in 0..5 {
-        let sm = sa - fa * (sb - sa) / (fb - fa);
-        let fm = eval_cubic(c, sm);
-        if fm >= 0.0 {
-            (sb, fb) = (sm, fm);
-            if side == -1 {
-                fa *= 0.5;
-            }
-            side = -1;
-        } else {
-            (sa, fa) = (sm, fm);
-            if side == 1 {
-                fb *= 0.5;
-            }
-            side = 1;
-        }
-    }
-    (sa - fa * (sb - sa) / (fb - fa)).clamp(sa, sb)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn crossing_of_a_linear_field_is_exact() {
-        // phi = x - 0.3 along x from 0: crossing at 0.3.
-        let c: [f32; 8] = std::array::from_fn(|i| (i & 1) as f32 - 0.3);
-        let cell = Cell::new(&c);
-        let cubic = cell.cubic([0.0, 0.5, 0.5], [1.0, 0.0, 0.0]);
-        let s = first_crossing(&cubic, 1.0).unwrap();
-        assert!((s - 0.3).abs() < 1e-5, "{s}");
-        assert_eq!(cell.gradient([0.3, 0.5, 0.5]), [1.0, 0.0, 0.0]);
+    /// Labels 1 (a ball cut by the low x face, a one-voxel plate and a
+    /// one-voxel rod) and 2 (a ball touching label 1's), on a volume whose
+    /// rows are not a whole number of runs.
+    fn test_labels() -> LabelVolume {
+        let dims = crate::volume::Dims::new(75, 46, 37);
+        let [nx, ny, _] = [75usize, 46, 37];
+        let labels = (0..75 * 46 * 37)
+            .map(|i| {
+                let (x, y, z) = ((i % nx) as f32, ((i / nx) % ny) as f32, (i / (nx * ny)) as f32);
+                let ball = |c: [f32; 3], r: f32| (x - c[0]).powi(2) + (y - c[1]).powi(2) + (z - c[2]).powi(2) < r * r;
+                if ball([3.0, 20.0, 18.0], 9.0)
+                    || (x == 40.0 && y > 5.0 && z > 4.0 && z < 30.0)
+                    || (y == 40.0 && z == 9.0)
+                {
+                    1
+                } else if ball([58.0, 22.0, 18.0], 11.0) {
+                    2
+                } else {
+                    0
+                }
+            })
+            .collect();
+        LabelVolume::new(dims, [0.8, 0.8, 2.0], labels)
     }
 
     #[test]
-    fn a_bump_inside_the_segment_is_found() {
-        // Only the edge x = y = 1 is inside; a ray from (0, 0.9) to
-        // (0.9, 0) is outside at both ends and inside in the middle.
-        let mut c = [-0.2f32; 8];
-        c[3] = 1.0;
-        c[7] = 1.0;
-        let cell = Cell::new(&c);
-        let cubic = cell.cubic([0.0, 0.9, 0.5], [0.9, -0.9, 0.0]);
-        assert!(eval_cubic(&cubic, 0.0) < 0.0 && eval_cubic(&cubic, 1.0) < 0.0);
-        let s = first_crossing(&cubic, 1.0).unwrap();
-        let v = eval_cubic(&cubic, s);
-        assert!(v.abs() < 1e-4 && s > 0.0 && s < 0.5, "{s} {v}");
-        // Farther from the edge it stays outside.
-        let cubic = cell.cubic([0.0, 0.5, 0.5], [0.5, -0.5, 0.0]);
-        assert_eq!(first_crossing(&cubic, 1.0), None);
+    fn the_field_computed_on_the_mixed_runs_alone_equals_the_full_one() {
+        let lv = test_labels();
+        let dims = lv.dims.as_array();
+        for visible in [[false, true, true], [false, true, false], [false, false, true]] {
+            let sparse = label_field(&lv, &visible, lv.spacing, 1.3);
+            let full = label_field_computing(&lv, &visible, lv.spacing, 1.3, |_, dims, _| Runs::every(dims));
+            let bits = |f: &SurfaceField| f.values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert!(bits(&sparse) == bits(&full), "values differ for {visible:?}");
+            assert!(sparse.normals == full.normals, "normals differ for {visible:?}");
+            assert!(sparse.normals.iter().filter(|n| **n != [0, 0]).count() > 100);
+            let mixed = Runs::mixed(
+                &lv.labels.iter().map(|&l| visible[l as usize]).collect::<Vec<_>>(),
+                dims,
+                sigma_voxels(1.3, lv.spacing).map(kernel_radius),
+            );
+            let flagged = (0..dims[1] * dims[2]).filter(|&r| mixed.any_in_row(r % dims[1], r / dims[1])).count();
+            assert!(flagged < dims[1] * dims[2], "every row is mixed: the test shows nothing");
+        }
+    }
+
+    #[test]
+    fn marked_blocks_are_the_blocks_of_the_marked_cells() {
+        let lv = test_labels();
+        let dims = lv.dims.as_array();
+        let (layer_of, layers) = layer_plan(&[false, true, true], &[1.0, 0.4, 1.0]);
+        assert_eq!(layers, 2);
+        let field = layered_field(&lv, &layer_of, layers, |m| label_field(&lv, m, lv.spacing, 1.0));
+        for shift in [1, 2] {
+            let b = 1usize << shift;
+            let blocks = dims.map(|d| (d + 1).div_ceil(b));
+            let holds = field.marked_blocks(dims, shift, blocks);
+            let mut some = 0;
+            for (i, &hold) in holds.iter().enumerate() {
+                let block = [i % blocks[0], (i / blocks[0]) % blocks[1], i / (blocks[0] * blocks[1])];
+                let cells = |a: usize| block[a] * b..((block[a] + 1) * b).min(dims[a] + 1);
+                let any = cells(2).any(|z| cells(1).any(|y| cells(0).any(|x| field.marked(dims, [x, y, z]))));
+                assert_eq!(hold, any, "block {block:?} of {b}");
+                some += hold as usize;
+            }
+            assert!(some > 0 && some < holds.len());
+        }
     }
 
     #[test]
@@ -923,12 +753,5 @@ mod tests {
             assert_eq!(marked, x <= 1 && y <= 1 && z <= 1, "voxel {x} {y} {z}");
             assert_eq!(f.values[i].to_f32() > 0.0, i == 13);
         }
-    }
-
-    #[test]
-    fn the_kernel_is_normalised() {
-        let k = gaussian_kernel(1.3);
-        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
-        assert_eq!(k.len(), 9);
     }
 }

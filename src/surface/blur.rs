@@ -1,0 +1,454 @@
+//! The separable Gaussian filter of the smooth field: a kernel, one pass
+//! per axis, and [`blur_planes`], which runs them on a slab of slices,
+//! everywhere or only on the [`Runs`] that need it.
+//!
+//! A label map's filtered mask is constant wherever the filter reads only
+//! visible voxels or only others, which is most of a whole-body volume.
+//! [`Runs::mixed`] says where it is not, in runs of [`RUN`] voxels along
+//! x; each pass then computes the runs the next one reads, and nothing
+//! else. What it computes it sums in the same order as the full filter, so
+//! those values are the same to the bit.
+
+use crate::volume::Slab;
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// The buffers [`blur_planes`] works in, kept from slab to slab: each
+/// fresh buffer costs a page fault every 4 KiB.
+#[derive(Default)]
+pub(super) struct BlurScratch {
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
+/// A separable Gaussian of `sigma` voxels per axis of `src` (read as
+/// `value`; outside the volume counts as zero), on the slices `planes`,
+/// into `out`: the x and y passes run on the slices the z pass's window
+/// reaches. The buffers are reused from slab to slab as they are (each pass
+/// writes all it reads): fresh ones cost page faults and zeroing that took
+/// a quarter of the field's time on whole-body volumes.
+///
+/// With `need`, only its runs of `out` are computed (the others hold
+/// whatever the buffers held), and only the runs of the x and y passes
+/// they read.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn blur_planes<T: Copy + Sync>(
+    src: &[T],
+    value: impl Fn(T) -> f32 + Sync,
+    dims: [usize; 3],
+    sigma: [f32; 3],
+    planes: Range<usize>,
+    need: Option<&Runs>,
+    scratch: &mut BlurScratch,
+    out: &mut Slab,
+) {
+    let [nx, ny, nz] = dims;
+    let plane = nx * ny;
+    let kernels = sigma.map(gaussian_kernel);
+    let radii = kernels.each_ref().map(|k| k.len() / 2);
+    let read = planes.start.saturating_sub(radii[2])..(planes.end + radii[2]).min(nz);
+    let len = read.len() * plane;
+    for buffer in [&mut scratch.x, &mut scratch.y] {
+        buffer.resize(len, 0.0);
+    }
+    // What each pass must compute for the next: the y pass the slices the
+    // z pass's window reaches, the x pass the rows the y pass's does.
+    let need_y = need.map(|z| z.widened_z(radii[2], 0, read.clone(), nz));
+    let need_x = need_y.as_ref().map(|y| y.widened_y(radii[1], 0));
+    let src = &src[read.start * plane..read.end * plane];
+    let rows_x = RowRuns { need: need_x.as_ref(), z0: read.start, dims };
+    gaussian_pass_x(src, &value, rows_x, &kernels[0], &mut scratch.x);
+    let rows_y = RowRuns { need: need_y.as_ref(), z0: read.start, dims };
+    gaussian_pass_y(&scratch.x, rows_y, &kernels[1], &mut scratch.y);
+    out.values.resize(planes.len() * plane, 0.0);
+    out.base = planes.start * plane;
+    gaussian_pass_z(&scratch.y, read.start, RowRuns { need, z0: planes.start, dims }, &kernels[2], &mut out.values);
+}
+
+/// A normalised Gaussian of standard deviation `sigma` (voxels), three
+/// sigmas to either side.
+pub(super) fn gaussian_kernel(sigma: f32) -> Vec<f32> {
+    let r = (3.0 * sigma).ceil().max(1.0) as i32;
+    let w: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
+    let sum: f32 = w.iter().sum();
+    w.into_iter().map(|x| x / sum).collect()
+}
+
+/// How far [`gaussian_kernel`] reaches to either side, in voxels.
+pub(super) fn kernel_radius(sigma: f32) -> usize {
+    gaussian_kernel(sigma).len() / 2
+}
+
+/// The rows of a pass's output, from slice `z0` on, and the x ranges of
+/// each that it computes: all of it, or the runs of `need`.
+#[derive(Clone, Copy)]
+struct RowRuns<'a> {
+    need: Option<&'a Runs>,
+    z0: usize,
+    dims: [usize; 3],
+}
+
+impl RowRuns<'_> {
+    /// Whether anything is computed on output row `row`.
+    #[inline]
+    fn any(&self, row: usize) -> bool {
+        let ny = self.dims[1];
+        self.need.is_none_or(|runs| runs.any_in_row(row % ny, self.z0 + row / ny))
+    }
+
+    /// Calls `f` with each x range to compute on output row `row`.
+    #[inline]
+    fn each(&self, row: usize, mut f: impl FnMut(Range<usize>)) {
+        let [nx, ny, _] = self.dims;
+        match self.need {
+            None => f(0..nx),
+            Some(runs) => runs.ranges(row % ny, self.z0 + row / ny, nx).for_each(f),
+        }
+    }
+}
+
+/// The filter along x, row by row, into `out`; outside the volume counts as
+/// zero. Tap by tap across the row, so that it vectorises; each output sums
+/// its taps in the same order as a window would.
+fn gaussian_pass_x<T: Copy + Sync>(
+    src: &[T],
+    value: &(impl Fn(T) -> f32 + Sync),
+    rows: RowRuns,
+    kernel: &[f32],
+    out: &mut [f32],
+) {
+    let nx = rows.dims[0];
+    let r = (kernel.len() / 2) as i64;
+    out.par_chunks_mut(nx).zip(src.par_chunks(nx)).enumerate().for_each_init(
+        || vec![0f32; nx],
+        |values, (i, (o, row))| {
+            if rows.need.is_none() && row.iter().all(|&v| value(v) == 0.0) {
+                o.fill(0.0);
+                return; // most rows of a label map's mask are empty
+            }
+            if !rows.any(i) {
+                return;
+            }
+            // Read once, not once a tap.
+            values.iter_mut().zip(row).for_each(|(a, &b)| *a = value(b));
+            rows.each(i, |span| {
+                o[span.clone()].fill(0.0);
+                for (k, &w) in kernel.iter().enumerate() {
+                    let d = k as i64 - r;
+                    let lo = (span.start as i64).max(-d);
+                    let hi = (span.end as i64).min(nx as i64 - d);
+                    if lo >= hi {
+                        continue;
+                    }
+                    let from = &values[(lo + d) as usize..(hi + d) as usize];
+                    o[lo as usize..hi as usize].iter_mut().zip(from).for_each(|(a, &b)| *a += w * b);
+                }
+            });
+        },
+    );
+}
+
+/// The filter along y, slice by slice, from `src` into `out`; outside the
+/// volume counts as zero.
+fn gaussian_pass_y(src: &[f32], rows: RowRuns, kernel: &[f32], out: &mut [f32]) {
+    let [nx, ny, _] = rows.dims;
+    let r = (kernel.len() / 2) as i64;
+    let plane = nx * ny;
+    out.par_chunks_mut(plane).zip(src.par_chunks(plane)).enumerate().for_each(|(z, (o, p))| {
+        // Rows (along x) holding anything: the others add nothing. Only
+        // rows that a sparse pass computed are read.
+        let busy: Vec<bool> = match rows.need {
+            None => p.chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
+            Some(_) => vec![true; ny],
+        };
+        for y in 0..ny {
+            rows.each(y + ny * z, |span| {
+                let orow = &mut o[y * nx + span.start..y * nx + span.end];
+                orow.fill(0.0);
+                for (k, &w) in kernel.iter().enumerate() {
+                    let yy = y as i64 + k as i64 - r;
+                    if yy >= 0 && yy < ny as i64 && busy[yy as usize] {
+                        let at = yy as usize * nx;
+                        orow.iter_mut().zip(&p[at + span.start..at + span.end]).for_each(|(a, &b)| *a += w * b);
+                    }
+                }
+            });
+        }
+    });
+}
+
+/// The filter along z into the slices from `rows.z0` on (`out`), from the
+/// slices of `src` from `src_z0` on (all that the window reaches); outside
+/// the volume counts as zero.
+fn gaussian_pass_z(src: &[f32], src_z0: usize, rows: RowRuns, kernel: &[f32], out: &mut [f32]) {
+    let [nx, ny, nz] = rows.dims;
+    let r = (kernel.len() / 2) as i64;
+    // Rows (along x) holding anything: the others add nothing. Only rows
+    // that a sparse pass computed are read.
+    let busy: Vec<bool> = match rows.need {
+        None => src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
+        Some(_) => vec![true; src.len() / nx.max(1)],
+    };
+    out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
+        let (y, z) = (row % ny, rows.z0 + row / ny);
+        rows.each(row, |span| {
+            let o = &mut o[span.clone()];
+            o.fill(0.0);
+            for (k, &w) in kernel.iter().enumerate() {
+                let zz = z as i64 + k as i64 - r;
+                if zz >= 0 && zz < nz as i64 {
+                    let src_row = y + ny * (zz as usize - src_z0);
+                    if busy[src_row] {
+                        let at = nx * src_row;
+                        o.iter_mut().zip(&src[at + span.start..at + span.end]).for_each(|(a, &b)| *a += w * b);
+                    }
+                }
+            }
+        });
+    });
+}
+
+/// Voxels along x in one run of [`Runs`].
+pub(super) const RUN: usize = 32;
+
+/// Per row (y, z) of some slices, a flag per run of [`RUN`] voxels along x
+/// (the last run of a row may be shorter): which runs a pass must compute.
+#[derive(Clone, Debug, PartialEq)]
+pub(super) struct Runs {
+    per_row: usize,
+    ny: usize,
+    /// The first slice these rows are on.
+    z0: usize,
+    flags: Vec<u8>,
+}
+
+/// The flags of [`Runs::mixed`] before they are combined.
+const HOLDS_IN: u8 = 1;
+const HOLDS_OUT: u8 = 2;
+
+impl Runs {
+    /// The runs whose box filter of `radius` voxels per axis reads both
+    /// voxels of `inside` and others (beyond the volume is outside): where
+    /// a filtered mask is not constant. The others read as 0 or as the
+    /// kernel's sum.
+    pub(super) fn mixed(inside: &[bool], dims: [usize; 3], radius: [usize; 3]) -> Runs {
+        let [nx, ny, nz] = dims;
+        let per_row = nx.div_ceil(RUN).max(1);
+        let mut flags = vec![0u8; per_row * ny * nz];
+        flags.par_chunks_mut(per_row).zip(inside.par_chunks(nx.max(1))).for_each_init(
+            || vec![0u8; per_row],
+            |own, (out, row)| {
+                for (f, run) in own.iter_mut().zip(row.chunks(RUN)) {
+                    let ins = run.iter().filter(|&&b| b).count();
+                    *f = if ins > 0 { HOLDS_IN } else { 0 } | if ins < run.len() { HOLDS_OUT } else { 0 };
+                }
+                // The runs each run's window reaches along x, and beyond
+                // the volume's faces.
+                for (s, f) in out.iter_mut().enumerate() {
+                    let lo = (s * RUN) as i64 - radius[0] as i64;
+                    let hi = ((s + 1) * RUN).min(nx) as i64 - 1 + radius[0] as i64;
+                    let edge = if lo < 0 || hi >= nx as i64 { HOLDS_OUT } else { 0 };
+                    let (a, b) = (lo.max(0) as usize / RUN, (hi.min(nx as i64 - 1) as usize) / RUN);
+                    *f = own[a..=b].iter().fold(edge, |acc, &g| acc | g);
+                }
+            },
+        );
+        let runs = Runs { per_row, ny, z0: 0, flags }.widened_y(radius[1], HOLDS_OUT);
+        let mut runs = runs.widened_z(radius[2], HOLDS_OUT, 0..nz, nz);
+        runs.flags.par_iter_mut().for_each(|f| *f = (*f == HOLDS_IN | HOLDS_OUT) as u8);
+        runs
+    }
+
+    /// Every run of a volume: the full filter.
+    #[cfg(test)]
+    pub(super) fn every(dims: [usize; 3]) -> Runs {
+        let per_row = dims[0].div_ceil(RUN).max(1);
+        Runs { per_row, ny: dims[1], z0: 0, flags: vec![1; per_row * dims[1] * dims[2]] }
+    }
+
+    /// The slices these rows are on.
+    fn planes(&self) -> Range<usize> {
+        self.z0..self.z0 + self.flags.len() / (self.per_row * self.ny).max(1)
+    }
+
+    /// The flags of row (y, z).
+    #[inline]
+    fn row(&self, y: usize, z: usize) -> &[u8] {
+        let at = self.per_row * (y + self.ny * (z - self.z0));
+        &self.flags[at..at + self.per_row]
+    }
+
+    /// Whether any run of row (y, z) is flagged.
+    #[inline]
+    pub(super) fn any_in_row(&self, y: usize, z: usize) -> bool {
+        self.row(y, z).iter().any(|&f| f != 0)
+    }
+
+    /// The x ranges of the flagged runs of row (y, z) (of `nx` voxels),
+    /// neighbours merged.
+    #[inline]
+    pub(super) fn ranges(&self, y: usize, z: usize, nx: usize) -> impl Iterator<Item = Range<usize>> + '_ {
+        let row = self.row(y, z);
+        let mut s = 0;
+        std::iter::from_fn(move || {
+            while s < row.len() && row[s] == 0 {
+                s += 1;
+            }
+            if s == row.len() {
+                return None;
+            }
+            let start = s;
+            while s < row.len() && row[s] != 0 {
+                s += 1;
+            }
+            Some(start * RUN..(s * RUN).min(nx))
+        })
+    }
+
+    /// Each run's flags ORed with those of the runs up to `r` rows away
+    /// along y, and with `edge` where that reaches beyond the volume.
+    fn widened_y(&self, r: usize, edge: u8) -> Runs {
+        let (per_row, ny) = (self.per_row, self.ny);
+        let mut flags = vec![0u8; self.flags.len()];
+        flags.par_chunks_mut(per_row * ny).zip(self.flags.par_chunks(per_row * ny)).for_each(|(out, p)| {
+            for y in 0..ny {
+                let o = &mut out[y * per_row..(y + 1) * per_row];
+                if y < r || y + r >= ny {
+                    o.fill(edge);
+                }
+                for yy in y.saturating_sub(r)..(y + r + 1).min(ny) {
+                    o.iter_mut().zip(&p[yy * per_row..(yy + 1) * per_row]).for_each(|(a, &b)| *a |= b);
+                }
+            }
+        });
+        Runs { flags, ..*self }
+    }
+
+    /// On the slices `planes`, each run's flags ORed with those of the
+    /// runs up to `r` slices away along z (these runs cover them, clipped
+    /// to the volume's `nz` slices), and with `edge` where that reaches
+    /// beyond the volume.
+    fn widened_z(&self, r: usize, edge: u8, planes: Range<usize>, nz: usize) -> Runs {
+        let plane = self.per_row * self.ny;
+        let mut flags = vec![0u8; planes.len() * plane];
+        let have = self.planes();
+        flags.par_chunks_mut(plane.max(1)).enumerate().for_each(|(dz, out)| {
+            let z = planes.start + dz;
+            if z < r || z + r >= nz {
+                out.fill(edge);
+            }
+            for zz in z.saturating_sub(r)..(z + r + 1).min(nz) {
+                assert!(have.contains(&zz), "slice {zz} is not in the runs' {have:?}");
+                let at = (zz - self.z0) * plane;
+                out.iter_mut().zip(&self.flags[at..at + plane]).for_each(|(a, &b)| *a |= b);
+            }
+        });
+        Runs { flags, z0: planes.start, ..*self }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_kernel_is_normalised() {
+        let k = gaussian_kernel(1.3);
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        assert_eq!(k.len(), 9);
+    }
+
+    /// A mask of a ball and a slab touching the volume's low x face, with
+    /// anisotropic radii, for the sparse filter's tests.
+    fn test_mask(dims: [usize; 3]) -> Vec<bool> {
+        let [nx, ny, nz] = dims;
+        (0..nx * ny * nz)
+            .map(|i| {
+                let (x, y, z) = ((i % nx) as f32, ((i / nx) % ny) as f32, (i / (nx * ny)) as f32);
+                let ball = (x - 70.0).powi(2) + (y - 20.0).powi(2) + ((z - 14.0) * 1.5).powi(2) < 100.0;
+                ball || (x < 3.0 && y > 30.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_run_is_mixed_where_its_window_holds_both_sides() {
+        let dims = [100, 41, 29];
+        let inside = test_mask(dims);
+        let radius = [5, 2, 3];
+        let runs = Runs::mixed(&inside, dims, radius);
+        let [nx, ny, nz] = dims.map(|d| d as i64);
+        // Whether the box of x in `xs` and the radii along y and z around
+        // (y, z) holds voxels of both sides (beyond the volume is out).
+        let both_sides = |xs: Range<i64>, y: i64, z: i64| {
+            let (mut ins, mut outs) = (false, false);
+            for x in xs {
+                for yy in y - 2..=y + 2 {
+                    for zz in z - 3..=z + 3 {
+                        let held = x >= 0 && yy >= 0 && zz >= 0 && x < nx && yy < ny && zz < nz;
+                        let v = held && inside[(x + nx * (yy + ny * zz)) as usize];
+                        ins |= v;
+                        outs |= !v;
+                    }
+                }
+            }
+            ins && outs
+        };
+        for z in 0..nz {
+            for y in 0..ny {
+                for (s, &flag) in runs.row(y as usize, z as usize).iter().enumerate() {
+                    let (x0, x1) = ((s * RUN) as i64, ((s + 1) * RUN).min(nx as usize) as i64);
+                    // Flagged where the window holds both sides; and, since
+                    // whole runs are read, never where the window widened
+                    // to the runs it touches does not.
+                    if both_sides(x0 - 5..x1 + 5, y, z) {
+                        assert_eq!(flag, 1, "run {s} of row {y} {z}");
+                    }
+                    let (w0, w1) = (
+                        ((x0 - 5).max(0) / RUN as i64) * RUN as i64,
+                        ((x1 + 5).min(nx) as usize).next_multiple_of(RUN) as i64,
+                    );
+                    if flag == 1 {
+                        assert!(both_sides(w0.min(x0 - 5)..w1.max(x1 + 5), y, z), "run {s} of row {y} {z}");
+                    }
+                }
+            }
+        }
+        assert!(runs.flags.contains(&0) && runs.flags.contains(&1));
+    }
+
+    #[test]
+    fn a_sparse_filter_computes_its_runs_to_the_bit() {
+        let dims = [100, 41, 29];
+        let inside = test_mask(dims);
+        let mask = |b: bool| b as u32 as f32;
+        let sigma = [1.7, 0.9, 1.2];
+        let radius = sigma.map(kernel_radius);
+        let need = Runs::mixed(&inside, dims, radius);
+        let plane = dims[0] * dims[1];
+        for planes in [0..dims[2], 3..17, 20..29] {
+            let (mut dense, mut sparse) = (Slab::default(), Slab::default());
+            blur_planes(&inside, mask, dims, sigma, planes.clone(), None, &mut BlurScratch::default(), &mut dense);
+            let mut scratch = BlurScratch::default();
+            // Scratch holding garbage, as it does from a slab before.
+            scratch.x = vec![7.0; 3 * dims[0] * dims[1] * dims[2]];
+            scratch.y = scratch.x.clone();
+            blur_planes(&inside, mask, dims, sigma, planes.clone(), Some(&need), &mut scratch, &mut sparse);
+            let (mut computed, mut constant) = (0, 0);
+            for i in planes.start * plane..planes.end * plane {
+                let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / plane);
+                if need.row(y, z)[x / RUN] == 1 {
+                    assert_eq!(dense.at(i).to_bits(), sparse.at(i).to_bits(), "voxel {x} {y} {z}");
+                    computed += 1;
+                } else {
+                    // Constant: no visible voxel near, or nothing else.
+                    let v = dense.at(i);
+                    assert!(v == 0.0 || (v - 1.0).abs() < 1e-5, "voxel {x} {y} {z}: {v}");
+                    assert_eq!(v == 0.0, !inside[i]);
+                    constant += 1;
+                }
+            }
+            assert!(computed > 0 && constant > 0, "{computed} {constant}");
+        }
+    }
+}
