@@ -227,36 +227,51 @@ const HOLDS_IN: u8 = 1;
 const HOLDS_OUT: u8 = 2;
 
 impl Runs {
-    /// The runs whose box filter of `radius` voxels per axis reads both
-    /// voxels of `inside` and others (beyond the volume is outside): where
-    /// a filtered mask is not constant. The others read as 0 or as the
-    /// kernel's sum.
-    pub(super) fn mixed(inside: &[bool], dims: [usize; 3], radius: [usize; 3]) -> Runs {
+    /// Per run of `inside` (a mask of `dims` voxels): whether it holds
+    /// voxels of the mask, others, or both; what [`Runs::mixed_within`]
+    /// reads.
+    pub(super) fn sides(inside: &[bool], dims: [usize; 3]) -> Runs {
         let [nx, ny, nz] = dims;
         let per_row = nx.div_ceil(RUN).max(1);
         let mut flags = vec![0u8; per_row * ny * nz];
-        flags.par_chunks_mut(per_row).zip(inside.par_chunks(nx.max(1))).for_each_init(
-            || vec![0u8; per_row],
-            |own, (out, row)| {
-                for (f, run) in own.iter_mut().zip(row.chunks(RUN)) {
-                    let ins = run.iter().filter(|&&b| b).count();
-                    *f = if ins > 0 { HOLDS_IN } else { 0 } | if ins < run.len() { HOLDS_OUT } else { 0 };
-                }
-                // The runs each run's window reaches along x, and beyond
-                // the volume's faces.
-                for (s, f) in out.iter_mut().enumerate() {
-                    let lo = (s * RUN) as i64 - radius[0] as i64;
-                    let hi = ((s + 1) * RUN).min(nx) as i64 - 1 + radius[0] as i64;
-                    let edge = if lo < 0 || hi >= nx as i64 { HOLDS_OUT } else { 0 };
-                    let (a, b) = (lo.max(0) as usize / RUN, (hi.min(nx as i64 - 1) as usize) / RUN);
-                    *f = own[a..=b].iter().fold(edge, |acc, &g| acc | g);
-                }
-            },
-        );
-        let runs = Runs { per_row, ny, z0: 0, flags }.widened_y(radius[1], HOLDS_OUT);
+        flags.par_chunks_mut(per_row).zip(inside.par_chunks(nx.max(1))).for_each(|(out, row)| {
+            for (f, run) in out.iter_mut().zip(row.chunks(RUN)) {
+                let ins = run.iter().filter(|&&b| b).count();
+                *f = if ins > 0 { HOLDS_IN } else { 0 } | if ins < run.len() { HOLDS_OUT } else { 0 };
+            }
+        });
+        Runs { per_row, ny, z0: 0, flags }
+    }
+
+    /// From the [`Runs::sides`] of a volume `nx` voxels wide: the runs
+    /// whose box filter of `radius` voxels per axis reads both voxels of
+    /// the mask and others (beyond the volume is outside), where a filtered
+    /// mask is not constant. The others read as 0 or as the kernel's sum.
+    pub(super) fn mixed_within(&self, nx: usize, radius: [usize; 3]) -> Runs {
+        let per_row = self.per_row;
+        let mut flags = vec![0u8; self.flags.len()];
+        flags.par_chunks_mut(per_row).zip(self.flags.par_chunks(per_row)).for_each(|(out, own)| {
+            // The runs each run's window reaches along x, and beyond the
+            // volume's faces.
+            for (s, f) in out.iter_mut().enumerate() {
+                let lo = (s * RUN) as i64 - radius[0] as i64;
+                let hi = ((s + 1) * RUN).min(nx) as i64 - 1 + radius[0] as i64;
+                let edge = if lo < 0 || hi >= nx as i64 { HOLDS_OUT } else { 0 };
+                let (a, b) = (lo.max(0) as usize / RUN, (hi.min(nx as i64 - 1) as usize) / RUN);
+                *f = own[a..=b].iter().fold(edge, |acc, &g| acc | g);
+            }
+        });
+        let nz = self.planes().end;
+        let runs = Runs { flags, ..*self }.widened_y(radius[1], HOLDS_OUT);
         let mut runs = runs.widened_z(radius[2], HOLDS_OUT, 0..nz, nz);
         runs.flags.par_iter_mut().for_each(|f| *f = (*f == HOLDS_IN | HOLDS_OUT) as u8);
         runs
+    }
+
+    /// [`Runs::mixed_within`] of the runs of `inside`.
+    #[cfg(test)]
+    pub(super) fn mixed(inside: &[bool], dims: [usize; 3], radius: [usize; 3]) -> Runs {
+        Runs::sides(inside, dims).mixed_within(dims[0], radius)
     }
 
     /// Every run of a volume: the full filter.

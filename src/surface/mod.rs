@@ -222,18 +222,18 @@ pub fn sigma_voxels(smooth_mm: f32, spacing: [f32; 3]) -> [f32; 3] {
 /// The field of the visible objects of a label map: the Gaussian-filtered
 /// visible mask minus one half, constrained to the mask's sign.
 pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth_mm: f32) -> SurfaceField {
-    label_field_computing(lv, visible, spacing, smooth_mm, Runs::mixed)
+    label_field_computing(lv, visible, spacing, smooth_mm, |sides, dims, radius| sides.mixed_within(dims[0], radius))
 }
 
-/// [`label_field`], computing the filters on the runs that `computed`
-/// gives (from the visible mask, the dims and the surface filter's radii):
-/// the field is the same wherever they include [`Runs::mixed`].
+/// [`label_field`], computing on the runs that `computed` gives (from the
+/// [`Runs::sides`] of the visible mask, the dims and a filter's radii):
+/// the field is the same wherever they include [`Runs::mixed_within`].
 fn label_field_computing(
     lv: &LabelVolume,
     visible: &[bool],
     spacing: [f32; 3],
     smooth_mm: f32,
-    computed: impl FnOnce(&[bool], [usize; 3], [usize; 3]) -> Runs,
+    computed: impl Fn(&Runs, [usize; 3], [usize; 3]) -> Runs,
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
@@ -241,12 +241,17 @@ fn label_field_computing(
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
     // Elsewhere the filtered mask is constant, the field is plus or minus
-    // one half, no cell holds the surface and no voxel needs a normal
-    // (band voxels, and the voxels their gradients read, are within two
-    // voxels of both sides, and the filter reaches at least three): the
-    // filters, values, normals and marks are computed on these runs alone,
-    // a fifth of a whole-body volume.
-    let mixed = computed(&inside, dims, sigma.map(kernel_radius));
+    // one half, no cell holds the surface and no voxel needs a normal: the
+    // filter, values and marks are computed on these runs alone, a fifth of
+    // a whole-body volume.
+    let sides = Runs::sides(&inside, dims);
+    let mixed = computed(&sides, dims, sigma.map(kernel_radius));
+    // The band voxels and the voxels their gradients read are within two
+    // voxels of both sides: the normals and their wider filter are
+    // computed there alone (and the surface's filter, which reaches three
+    // voxels at least, is there too).
+    let band = computed(&sides, dims, [2; 3]);
+    drop(sides);
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
     // Zeroed by the system as first touched (mask_values writes them all).
@@ -267,8 +272,8 @@ fn label_field_computing(
         // surface to voxel centres here and there); across structures one
         // voxel thin, where it says little, from the surface's own filter.
         let wide_sigma = sigma.map(|s| s * NORMAL_SIGMA_FACTOR);
-        blur_planes(&inside, mask, dims, wide_sigma, near, Some(&mixed), &mut scratch, &mut wide);
-        band_normals(&inside, dims, Some(&mixed), (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
+        blur_planes(&inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
+        band_normals(&inside, dims, Some(&band), (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
             // One voxel thin along an axis: both neighbours along it are out.
             let is_in = |a: usize, step: i32| {
                 let mut q = v;
@@ -435,6 +440,7 @@ fn box_any<T: Send>(
     out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
         let z = (z0 + dz) as i64;
         let mut rows_any = vec![false; nx as usize];
+        let mut near_row = vec![false; nx as usize];
         for y in 0..ny {
             if computed.is_some_and(|runs| !runs.any_in_row(y as usize, z as usize)) {
                 continue;
@@ -453,21 +459,25 @@ fn box_any<T: Send>(
                     rows_any.iter_mut().zip(&src[at..at + nx as usize]).for_each(|(a, b)| *a |= pick(b));
                 }
             }
-            let mut visit = |x: i64| {
-                let near = (lo..=hi).any(|dx| {
-                    let xx = x + dx;
-                    if xx < 0 || xx >= nx {
-                        edge
-                    } else {
-                        rows_any[xx as usize]
-                    }
-                });
-                let j = (x + nx * y) as usize;
-                set(j + plane * z as usize, near, &mut out_plane[j]);
-            };
+            // The window along x, tap by tap across the row.
+            near_row.fill(false);
+            for dx in lo..=hi {
+                // The x whose neighbour x + dx is in the volume.
+                let (from, to) = ((-dx).max(0) as usize, (nx - dx).clamp(0, nx) as usize);
+                if edge {
+                    near_row[..from.min(nx as usize)].fill(true);
+                    near_row[to.max(from)..].fill(true);
+                }
+                if from < to {
+                    let taps = &rows_any[(from as i64 + dx) as usize..(to as i64 + dx) as usize];
+                    near_row[from..to].iter_mut().zip(taps).for_each(|(a, &b)| *a |= b);
+                }
+            }
+            let row = (nx * y) as usize;
+            let mut visit = |x: usize| set(row + x + plane * z as usize, near_row[x], &mut out_plane[row + x]);
             match computed {
-                None => (0..nx).for_each(&mut visit),
-                Some(runs) => runs.ranges(y as usize, z as usize, nx as usize).flatten().for_each(|x| visit(x as i64)),
+                None => (0..nx as usize).for_each(&mut visit),
+                Some(runs) => runs.ranges(y as usize, z as usize, nx as usize).flatten().for_each(visit),
             }
         }
     });
