@@ -40,6 +40,13 @@
 //! marks whether the cell above the voxel may hold the surface
 //! ([`SurfaceField::mark_cells`]), which lets the shader pass most cells
 //! with one load.
+//!
+//! A label map's filtered mask is constant (0, or the kernel's sum) away
+//! from its objects' borders, so [`label_field`] filters, constrains,
+//! marks and takes normals only on the runs of voxels within the filter's
+//! reach of a border (`blur::Runs`), and writes plus or minus one half
+//! elsewhere: the same field to the bit, in a fraction of the time on
+//! whole-body volumes. The cell maths the traversal uses are in `cell`.
 
 mod blur;
 mod cell;
