@@ -252,8 +252,7 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
                 .with_context(|| format!("data file {}", path.display()))?
         }
     };
-    let samples = orient::decode(&raw, h.ty, h.big_endian)?;
-    drop(raw);
+    let samples = orient::decode(raw, h.ty, h.big_endian)?;
     let mut lps = [[0f64; 4]; 3];
     for r in 0..3 {
         for c in 0..3 {

@@ -108,8 +108,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
         }
     }
     let raw = read_payload(&mut r, bytes, false)?;
-    let samples = orient::decode(&raw, h.ty, true)?;
-    drop(raw);
+    let samples = orient::decode(raw, h.ty, true)?;
     let sides = h.sides.map(|s| s as usize);
     let (dims, spacing, samples) = reorient(samples, sides, &h.vox2ras()).context("bad MGH header")?;
     Ok(Volume::new(dims, spacing, samples))

@@ -297,7 +297,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
         extensions(&between[4.min(between.len())..], h.big_endian, &mut meta);
     }
     let raw = read_payload(&mut r, bytes, false)?;
-    let samples = decode(&raw, &h)?;
+    let samples = decode(raw, &h)?;
     let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
     let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
@@ -336,7 +336,7 @@ fn memfind(hay: &[u8], needle: &[u8]) -> Option<usize> {
     hay.windows(needle.len()).position(|w| w == needle)
 }
 
-fn decode(raw: &[u8], h: &Header) -> Result<Samples> {
+fn decode(raw: Vec<u8>, h: &Header) -> Result<Samples> {
     let ty = match h.datatype {
         2 => Element::U8,
         256 => Element::I8,

@@ -357,8 +357,7 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
                 .with_context(|| format!("data file {}", path.display()))?
         }
     };
-    let samples = orient::decode(&raw, h.ty, h.big_endian)?;
-    drop(raw);
+    let samples = orient::decode(raw, h.ty, h.big_endian)?;
     let affine = h.affine_ras()?;
     let s3 = sides.map(|s| s as usize);
     let mut meta = VolumeMeta::default();

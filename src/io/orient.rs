@@ -132,7 +132,7 @@ impl Element {
 /// Decodes raw voxel bytes (a whole number of elements) into samples.
 /// int8 widens to int16, uint32 and the 64-bit integers narrow to int32
 /// (values outside its range are refused), float64 narrows to float32.
-pub fn decode(raw: &[u8], ty: Element, big_endian: bool) -> Result<Samples> {
+pub fn decode(raw: Vec<u8>, ty: Element, big_endian: bool) -> Result<Samples> {
     macro_rules! conv {
         ($t:ty, $n:expr) => {
             raw.chunks_exact($n).map(|c| {
@@ -156,7 +156,7 @@ pub fn decode(raw: &[u8], ty: Element, big_endian: bool) -> Result<Samples> {
         Ok(Samples::I32(out))
     }
     Ok(match ty {
-        Element::U8 => Samples::U8(raw.to_vec()),
+        Element::U8 => Samples::U8(raw), // as read: no copy
         Element::I8 => Samples::I16(raw.iter().map(|&b| b as i8 as i16).collect()),
         Element::I16 => Samples::I16(conv!(i16, 2).collect()),
         Element::U16 => Samples::U16(conv!(u16, 2).collect()),
