@@ -170,6 +170,37 @@ impl Samples {
             Samples::F32(v) => Samples::F32(g(v, dims, &src)),
         }
     }
+
+    /// Reverses the samples (a volume of `dims`, x fastest) along the axes
+    /// `flip` names, in place: what [`Samples::gather`] does for a flip
+    /// alone, without a second volume to allocate.
+    pub fn flip(&mut self, dims: Dims, flip: [bool; 3]) {
+        fn f<T: Send>(v: &mut [T], dims: Dims, flip: [bool; 3]) {
+            let (nx, plane) = (dims.nx.max(1), (dims.nx * dims.ny).max(1));
+            if flip[0] {
+                v.par_chunks_mut(nx).for_each(|row| row.reverse());
+            }
+            if flip[1] {
+                v.par_chunks_mut(plane).for_each(|p| {
+                    let (low, high) = p.split_at_mut(nx * (dims.ny / 2));
+                    let high = &mut high[nx * (dims.ny % 2)..];
+                    low.chunks_mut(nx).zip(high.chunks_mut(nx).rev()).for_each(|(a, b)| a.swap_with_slice(b));
+                });
+            }
+            if flip[2] {
+                let (low, high) = v.split_at_mut(plane * (dims.nz / 2));
+                let high = &mut high[plane * (dims.nz % 2)..];
+                low.par_chunks_mut(plane).zip(high.par_chunks_mut(plane).rev()).for_each(|(a, b)| a.swap_with_slice(b));
+            }
+        }
+        match self {
+            Samples::U8(v) => f(v, dims, flip),
+            Samples::U16(v) => f(v, dims, flip),
+            Samples::I16(v) => f(v, dims, flip),
+            Samples::I32(v) => f(v, dims, flip),
+            Samples::F32(v) => f(v, dims, flip),
+        }
+    }
 }
 
 /// What a file says besides its voxels.

@@ -80,8 +80,14 @@ pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3])
     }
     let dims = Dims::new(out[0], out[1], out[2]);
     debug_assert_eq!(dims.len(), samples.len());
-    let identity = o.axis == [0, 1, 2] && o.flip == [false; 3];
-    let samples = if identity { samples } else { samples.gather(dims, reorder(sides, &o)) };
+    let samples = if o.axis == [0, 1, 2] {
+        // Flips alone (RAS+ files turned to LPS+, most of them): in place.
+        let mut samples = samples;
+        samples.flip(dims, o.flip);
+        samples
+    } else {
+        samples.gather(dims, reorder(sides, &o))
+    };
     Ok((dims, spacing, samples))
 }
 
@@ -167,4 +173,25 @@ pub fn decode(raw: Vec<u8>, ty: Element, big_endian: bool) -> Result<Samples> {
         Element::F32 => Samples::F32(conv!(f32, 4).collect()),
         Element::F64 => Samples::F32(conv!(f64, 8).map(|x| x as f32).collect()),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_flip_in_place_equals_the_gathered_flip() {
+        for sides in [[5, 4, 3], [2, 3, 4], [1, 1, 2]] {
+            let dims = Dims::new(sides[0], sides[1], sides[2]);
+            let values: Vec<u16> = (0..dims.len() as u16).collect();
+            for bits in 0..8 {
+                let flip = [bits & 1 != 0, bits & 2 != 0, bits & 4 != 0];
+                let o = Orientation { axis: [0, 1, 2], flip, spacing: [1.0; 3] };
+                let gathered = Samples::U16(values.clone()).gather(dims, reorder(sides, &o));
+                let mut flipped = Samples::U16(values.clone());
+                flipped.flip(dims, flip);
+                assert_eq!(flipped, gathered, "{sides:?} flipped along {flip:?}");
+            }
+        }
+    }
 }
