@@ -247,6 +247,10 @@ fn label_field_computing(
     let inside: Vec<bool> = lv.labels.par_iter().map(|&l| is_visible(l)).collect();
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
+    // Normals come from a wider filter, free of the constraint (which pins
+    // the surface to voxel centres here and there); across structures one
+    // voxel thin, where it says little, from the surface's own filter.
+    let wide_sigma = sigma.map(|s| s * NORMAL_SIGMA_FACTOR);
     // Elsewhere the filtered mask is constant, the field is plus or minus
     // one half, no cell holds the surface and no voxel needs a normal: the
     // filter, values and marks are computed on these runs alone, a fifth of
@@ -275,10 +279,6 @@ fn label_field_computing(
         let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
         blur_planes(&inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
         mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, &mixed, dims);
-        // Normals from a wider filter, free of the constraint (which pins the
-        // surface to voxel centres here and there); across structures one
-        // voxel thin, where it says little, from the surface's own filter.
-        let wide_sigma = sigma.map(|s| s * NORMAL_SIGMA_FACTOR);
         blur_planes(&inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
         band_normals(&inside, dims, Some(&band), (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
             // One voxel thin along an axis: both neighbours along it are out.
@@ -307,11 +307,10 @@ const SLAB_VOXELS: usize = 8 << 20;
 /// of the constant filtered mask there (0, or the kernel's sum, 1 to
 /// within 1e-6).
 fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
-    let [nx, ny, nz] = dims;
-    let plane = nx * ny;
+    let [nx, ny, _] = dims;
     let constant =
         [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)));
-    out.par_chunks_mut(plane.max(1)).enumerate().for_each_init(
+    out.par_chunks_mut((nx * ny).max(1)).enumerate().for_each_init(
         || vec![0f32; nx],
         |row_values, (dz, out_plane)| {
             let z = z0 + dz;
@@ -326,10 +325,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
                         // out from the centre towards each 6-neighbour
                         // outside, so that thin plates and vessels keep some
                         // thickness.
-                        let interior = x > 0 && y > 0 && z > 0 && x + 1 < nx && y + 1 < ny && z + 1 < nz;
-                        let enclosed = interior
-                            && [i - 1, i + 1, i - nx, i + nx, i - plane, i + plane].map(|j| inside[j]) == [true; 6];
-                        if inside[i] && !enclosed {
+                        if inside[i] {
                             for a in 0..3 {
                                 for step in [-1i64, 1] {
                                     let mut q = [x as i64, y as i64, z as i64];
