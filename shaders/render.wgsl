@@ -999,10 +999,23 @@ fn decode_normal(e: vec2<f32>) -> vec3<f32> {
     return normalize(vec3<f32>(x, y, z));
 }
 
+// A preview, with no normals yet: voxels lit by their entry faces (a
+// pipeline constant, as trace's face_lit).
+override FACE_LIT: bool = false;
+
 // cos(theta) of a voxel hit (as trace::voxel_cos), two-sided.
 fn voxel_cos(hit: Hit) -> f32 {
+    if FACE_LIT {
+        return face_cos(hit);
+    }
     let normal = decode_normal(normal_code(hit.voxel));
     return thin_cos(hit, abs(dot(normal, u.to_viewer.xyz)), hit.axis);
+}
+
+// cos(theta) of a voxel hit lit by the face the ray entered it by (as
+// trace::face_cos).
+fn face_cos(hit: Hit) -> f32 {
+    return abs(u.to_viewer[hit.axis]);
 }
 
 // A voxel one voxel thin along axis is lit at least like that face (as

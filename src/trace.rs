@@ -50,6 +50,9 @@ pub struct TraceData<'a> {
     pub objects: &'a [u32],
     /// The smooth surface's field: present in smooth mode.
     pub field: Option<&'a SurfaceField>,
+    /// Voxel surfaces lit by their entry faces, with no normals yet (a
+    /// preview: see `Scene::preview`); the shader's `FACE_LIT`.
+    pub face_lit: bool,
     pub dims: [i32; 3],
 }
 
@@ -675,8 +678,17 @@ pub fn shade_linear(g: &ViewGeometry, hit: &Hit, data: &TraceData, shading: &Sha
 /// viewer's side, so a normal facing away, possible only on structures one
 /// voxel thin whose both sides are "out", is turned round).
 fn voxel_cos(g: &ViewGeometry, hit: &Hit, data: &TraceData) -> f32 {
+    if data.face_lit {
+        return face_cos(g, hit);
+    }
     let cos = decode_octahedral(data.normals[data.index(hit.voxel)]).dot(g.to_viewer).abs();
     thin_cos(g, hit, data, cos, hit.axis)
+}
+
+/// `cos(theta)` of a voxel hit lit by the face the ray entered it by, as
+/// a preview has no normals (two-sided, as [`voxel_cos`]).
+fn face_cos(g: &ViewGeometry, hit: &Hit) -> f32 {
+    g.to_viewer[hit.axis].abs()
 }
 
 /// A voxel one voxel thin along `axis` (the axis of the face the ray meets:

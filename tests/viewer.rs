@@ -620,3 +620,53 @@ fn the_window_shows_the_new_image_after_the_surface_switch() {
     let voxel = crop(&h.render().unwrap());
     assert!(smooth != voxel, "the window still shows the smooth surfaces");
 }
+
+#[test]
+fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(reference) = ready_harness(dir.path()) else { return };
+    let want = reference.state().read_frame().unwrap();
+    drop(reference);
+    // The same volume, as if it were whole-body sized.
+    let input = InputOptions { input: dir.path().join("two.scn"), ..Default::default() };
+    let mut state = ViewerState::new(input.clone(), RenderParams::default());
+    state.preview_voxels = 0;
+    state.hold_refinement = true;
+    let mut h = Harness::builder()
+        .with_size([1100.0, 700.0])
+        .wgpu_setup(surfcast::viewer::wgpu_setup())
+        .build_eframe(|_cc| ViewerApp::new(state));
+    let start = Instant::now();
+    while h.state().image_rect.is_none() {
+        assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
+        assert!(start.elapsed() < Duration::from_secs(60), "no preview came");
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.step();
+    assert!(h.state().is_preview() && !h.state().is_ready());
+    // The preview is the CPU reference's face-lit voxel image.
+    let preview = h.state().read_frame().unwrap();
+    let scene = surfcast::scene::load_scene_or_preview(&input, &surfcast::progress::Silent, 0).unwrap();
+    assert!(scene.face_lit());
+    let params = RenderParams { size: Some(preview.width), ..h.state().state.params };
+    let cpu = surfcast::cpu_render::render(&scene, &params, true);
+    assert_eq!((cpu.width, cpu.height), (preview.width, preview.height));
+    let ids = cpu.ids.iter().zip(&preview.ids).filter(|(a, b)| a != b).count();
+    let colours = cpu.rgba.iter().zip(&preview.rgba).filter(|(a, b)| a.abs_diff(**b) > 2).count();
+    assert!(cpu.ids.iter().filter(|&&l| l != 0).count() > 1000);
+    assert!(ids <= 3 && colours <= 12, "{ids} ids and {colours} colour bytes differ from the CPU's preview");
+    // Refined in the background, it becomes the image shown without one.
+    h.state_mut().state.hold_refinement = false;
+    while !h.state().is_ready() {
+        assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
+        assert!(start.elapsed() < Duration::from_secs(60), "the preview was not refined");
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.step();
+    h.step();
+    let after = h.state().read_frame().unwrap();
+    assert!(after.rgba != preview.rgba, "still the preview");
+    assert!(after == want, "the refined image differs from the one shown without a preview");
+}

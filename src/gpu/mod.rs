@@ -18,7 +18,9 @@ use std::sync::{Arc, Mutex};
 pub const NO_ADAPTER_HELP: &str = "no usable GPU adapter with compute support was found; install a Vulkan driver \
 (on Debian or Ubuntu, the software one: `sudo apt-get install mesa-vulkan-drivers libvulkan1`)";
 
-/// A device and queue, with a record of errors reported outside any scope.
+/// A device and queue, with a record of errors reported outside any scope
+/// (a clone shares them: another thread's uploads).
+#[derive(Clone)]
 pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,

@@ -5,8 +5,8 @@
 //! the colour texture directly.
 
 use super::scene_textures::{
-    field_bytes, field_split, jump_cube_planes, octant_stride, slabs_of, write_jump_cubes, SceneTextures, Upload,
-    FIELD_PARTS,
+    field_bytes, field_split, jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes,
+    SceneTextures, SurfaceTextures, Upload, FIELD_PARTS,
 };
 use super::upload::{write_3d, write_buffer, Bricks};
 use super::GpuContext;
@@ -141,6 +141,7 @@ struct PipelineKey {
     split_field: bool,
     bricked: bool,
     cut: bool,
+    face_lit: bool,
 }
 
 impl PipelineKey {
@@ -158,6 +159,7 @@ impl PipelineKey {
             split_field: textures.field.len() > 1,
             bricked: textures.bricks.is_folded(),
             cut,
+            face_lit: scene.face_lit(),
         }
     }
 
@@ -166,14 +168,18 @@ impl PipelineKey {
         let per_mode = 2 * (crate::surface::MAX_LAYERS + 1);
         self.smooth as usize
             + 2 * self.layers
-            + per_mode * (self.split_field as usize + 2 * self.bricked as usize + 4 * self.cut as usize)
+            + per_mode
+                * (self.split_field as usize
+                    + 2 * self.bricked as usize
+                    + 4 * self.cut as usize
+                    + 8 * self.face_lit as usize)
     }
 }
 
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
 /// mode, with the field whole or split, the volume whole or in bricks,
-/// with cuts or without.
-const PIPELINES: usize = 16 * (crate::surface::MAX_LAYERS + 1);
+/// with cuts or without, lit by normals or (a preview) by faces.
+const PIPELINES: usize = 32 * (crate::surface::MAX_LAYERS + 1);
 
 /// Output textures and read-back buffers for one image size.
 struct Targets {
@@ -371,15 +377,19 @@ impl GpuRenderer {
     /// Fails when the smooth field needs more than [`FIELD_PARTS`]
     /// storage buffer bindings on this adapter.
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        Self::check_field_bytes(ctx, scene.dims(), field_bytes(scene).len() as u64)
+    }
+
+    /// Fails when `bytes` of smooth field for a `dims` volume need more
+    /// than [`FIELD_PARTS`] storage buffer bindings on this adapter.
+    pub fn check_field_bytes(ctx: &GpuContext, dims: [usize; 3], bytes: u64) -> Result<()> {
         let limit = ctx.storage_binding_limit();
-        let bytes = field_bytes(scene).len() as u64;
         if field_split(bytes, limit).1 > FIELD_PARTS {
-            let d = scene.dims();
             bail!(
                 "the smooth surface of a {} x {} x {} volume needs {} MiB, over this GPU's {FIELD_PARTS} storage buffers of {} MiB ({}); use --surface voxel or --cpu",
-                d[0],
-                d[1],
-                d[2],
+                dims[0],
+                dims[1],
+                dims[2],
                 bytes >> 20,
                 limit >> 20,
                 ctx.adapter
@@ -448,12 +458,13 @@ impl GpuRenderer {
     /// a split field pays for finding its binding.
     fn ensure_pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) {
         let name = format!(
-            "surfcast render ({}{}{}{}{})",
+            "surfcast render ({}{}{}{}{}{})",
             if key.smooth { "smooth" } else { "voxel" },
             if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
             if key.split_field { ", field split" } else { "" },
             if key.bricked { ", bricks" } else { "" },
-            if key.cut { ", cut" } else { "" }
+            if key.cut { ", cut" } else { "" },
+            if key.face_lit { ", face lit" } else { "" }
         );
         self.pipelines[key.index()].get_or_insert_with(|| {
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -469,6 +480,7 @@ impl GpuRenderer {
                         ("FIELD_SPLIT", key.split_field as u32 as f64),
                         ("BRICKS", key.bricked as u32 as f64),
                         ("CUTS", key.cut as u32 as f64),
+                        ("FACE_LIT", key.face_lit as u32 as f64),
                     ],
                     ..Default::default()
                 },
@@ -498,17 +510,10 @@ impl GpuRenderer {
     /// [`Scene::objects_changed`] or [`Scene::set_surface`] first).
     pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
         Self::check_field_fits(ctx, scene)?;
-        ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
-        let planes = jump_cube_planes(&scene.occupancy);
-        anyhow::ensure!(
-            (planes.0 as u64).div_ceil(planes.1.max(1) as u64) * self.scene.octant_stride
-                <= self.scene.jump_cubes.size(),
-            "the skip structure holds more ray octants than were uploaded"
-        );
-        let cubes = &scene.occupancy.forward;
-        write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), planes, self.scene.octant_stride);
-        if scene.field.is_some() || self.normals_from_field {
-            // The normals follow the field, or return to the voxel ones.
+        self.write_objects(ctx, scene)?;
+        if scene.field.is_some() || self.normals_from_field || self.normals_placeholder() && !scene.face_lit() {
+            // The normals follow the field, return to the voxel ones, or
+            // come at last after a preview.
             self.update_normals(ctx, scene);
         }
         self.normals_from_field = scene.field.is_some();
@@ -530,11 +535,72 @@ impl GpuRenderer {
         Ok(())
     }
 
-    /// Re-uploads the normals after they were recomputed (same volume).
-    pub fn update_normals(&self, ctx: &GpuContext, scene: &Scene) {
+    /// Whether the normal texture is a preview's placeholder.
+    fn normals_placeholder(&self) -> bool {
+        self.scene.normal_texture.size() != self.scene.bricks.extent()
+    }
+
+    /// Uploads a refined scene's smooth field and normals, apart from any
+    /// renderer: on another thread, while the renderer draws the preview.
+    pub fn upload_surface(
+        ctx: &GpuContext,
+        dims: [usize; 3],
+        field: Option<&crate::surface::SurfaceField>,
+        normals: &[[i8; 2]],
+    ) -> Result<SurfaceTextures> {
+        let bytes: &[u8] = match field {
+            Some(f) => bytemuck::cast_slice(&f.values),
+            None => &[0; 4],
+        };
+        Self::check_field_bytes(ctx, dims, bytes.len() as u64)?;
+        ctx.checked("uploading the surfaces", || {
+            SurfaceTextures::upload(ctx, dims, bytes, bytemuck::cast_slice(normals))
+        })
+    }
+
+    /// Takes the field and normals [`GpuRenderer::upload_surface`] made for
+    /// `scene` (refined: see `Scene::refined`), and its objects and jump
+    /// cubes.
+    pub fn take_surface(&mut self, ctx: &GpuContext, scene: &Scene, surface: SurfaceTextures) -> Result<()> {
+        self.write_objects(ctx, scene)?;
+        let s = &mut self.scene;
+        let old: u64 = s.field.iter().map(|b| b.size()).sum();
+        s.bytes = s.bytes - old + surface.field.iter().map(|b| b.size()).sum::<u64>();
+        (s.field, s.field_part_words) = (surface.field, surface.field_part_words);
+        s.set_normals(surface.normal_texture);
+        self.normals_from_field = scene.field.is_some();
+        // The bind groups name the old field and normals.
+        self.targets.clear();
+        Ok(())
+    }
+
+    /// Writes the objects and the jump cubes.
+    fn write_objects(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
+        ctx.queue.write_buffer(&self.scene.objects, 0, bytemuck::cast_slice(scene.packed_objects()));
+        let planes = jump_cube_planes(&scene.occupancy);
+        anyhow::ensure!(
+            (planes.0 as u64).div_ceil(planes.1.max(1) as u64) * self.scene.octant_stride
+                <= self.scene.jump_cubes.size(),
+            "the skip structure holds more ray octants than were uploaded"
+        );
+        let cubes = &scene.occupancy.forward;
+        write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), planes, self.scene.octant_stride);
+        Ok(())
+    }
+
+    /// Re-uploads the normals after they were recomputed (same volume),
+    /// or made at last (a preview has a placeholder texture).
+    pub fn update_normals(&mut self, ctx: &GpuContext, scene: &Scene) {
         let bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
         let slice = 2 * scene.dims()[0] * scene.dims()[1];
-        write_3d(ctx, &self.scene.normal_texture, &self.scene.bricks, 2, &mut slabs_of(bytes, slice));
+        let s = &mut self.scene;
+        if s.normal_texture.size() == s.bricks.extent() {
+            write_3d(ctx, &s.normal_texture, &s.bricks, 2, &mut slabs_of(bytes, slice));
+        } else {
+            s.set_normals(normal_texture(ctx, &s.bricks, &mut slabs_of(bytes, slice)));
+            // The bind groups name the placeholder.
+            self.targets.clear();
+        }
     }
 
     fn ensure_targets(&mut self, ctx: &GpuContext, width: u32, height: u32) {

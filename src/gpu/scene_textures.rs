@@ -198,6 +198,18 @@ fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgp
     (texture, bytes)
 }
 
+/// The normal texture, laid out by `bricks`, filled from `normals`.
+pub(super) fn normal_texture(ctx: &GpuContext, bricks: &Bricks, normals: &mut dyn Slabs) -> wgpu::Texture {
+    upload_3d(ctx, "normal_texture", bricks, NORMALS, 2, normals)
+}
+
+/// A one-texel normal texture, for a scene that has no normals yet.
+fn normal_placeholder(ctx: &GpuContext) -> wgpu::Texture {
+    let one = Bricks::plan([1; 3], 1).expect("one texel fits");
+    normal_texture(ctx, &one, &mut slabs_of(&[0; 2], 2))
+}
+
+const NORMALS: wgpu::TextureFormat = wgpu::TextureFormat::Rg8Snorm;
 const R8: wgpu::TextureFormat = wgpu::TextureFormat::R8Uint;
 const R16: wgpu::TextureFormat = wgpu::TextureFormat::R16Uint;
 
@@ -213,9 +225,12 @@ impl SceneTextures {
         let (field, field_part_words) = Self::upload_field(ctx, source);
         source.release(Scene::release_field);
         let normal_bytes = VoxelArray::Normals.bytes(source.scene()).len() as u64;
-        let mut normals = source.slabs(VoxelArray::Normals, 2 * dims[0] * dims[1]);
-        let normal_tex = upload_3d(ctx, "normal_texture", &bricks, wgpu::TextureFormat::Rg8Snorm, 2, &mut *normals);
-        drop(normals);
+        let normal_tex = if normal_bytes == 0 {
+            // A preview (no normals yet): the smallest texture, never read.
+            normal_placeholder(ctx)
+        } else {
+            normal_texture(ctx, &bricks, &mut *source.slabs(VoxelArray::Normals, 2 * dims[0] * dims[1]))
+        };
         source.release(Scene::release_normals);
         let octant_stride = octant_stride(ctx, &source.scene().occupancy);
         // The kept octants' planes (all 8 unless the scene renders known
@@ -256,26 +271,60 @@ impl SceneTextures {
         }
     }
 
+    /// Takes a new normal texture (bind groups made before name the old).
+    pub(super) fn set_normals(&mut self, texture: wgpu::Texture) {
+        let old = self.normal_texture.size();
+        let bytes = |e: wgpu::Extent3d| 2 * e.width as u64 * e.height as u64 * e.depth_or_array_layers as u64;
+        self.bytes = self.bytes - bytes(old) + bytes(texture.size());
+        self.normal = texture.create_view(&Default::default());
+        self.normal_texture = texture;
+    }
+
     /// The field buffers of the scene's smooth surface (one word when there
     /// is none), and the words each holds (see [`field_split`]).
     pub(super) fn upload_field(ctx: &GpuContext, source: &mut Upload) -> (Vec<wgpu::Buffer>, u64) {
         let len = field_bytes(source.scene()).len();
-        let (part_bytes, _) = field_split(len as u64, ctx.storage_binding_limit());
-        let mut field = source.slabs(VoxelArray::Field, 1);
-        let buffers = (0..len)
-            .step_by(part_bytes as usize)
-            .map(|start| {
-                let part = (len - start).min(part_bytes as usize);
-                let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("field"),
-                    size: part.next_multiple_of(4) as u64,
-                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                });
-                write_buffer(ctx, &buffer, 0, &mut Offset { inner: &mut *field, by: start }, part);
-                buffer
-            })
-            .collect();
-        (buffers, part_bytes / 4)
+        field_buffers(ctx, &mut *source.slabs(VoxelArray::Field, 1), len)
     }
+}
+
+/// A refined scene's smooth field and normals, uploaded apart from the
+/// renderer's scene (on the viewer's refinement thread) for
+/// [`super::renderer::GpuRenderer::take_surface`].
+pub struct SurfaceTextures {
+    pub(super) field: Vec<wgpu::Buffer>,
+    pub(super) field_part_words: u64,
+    pub(super) normal_texture: wgpu::Texture,
+}
+
+impl SurfaceTextures {
+    /// Uploads `field` (the bytes of a smooth field, or a word of zeros in
+    /// voxel mode) and `normals` for a volume of `dims`.
+    pub(super) fn upload(ctx: &GpuContext, dims: [usize; 3], field: &[u8], normals: &[u8]) -> Self {
+        let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("the volume is on the GPU already");
+        let (field, field_part_words) = field_buffers(ctx, &mut slabs_of(field, 1), field.len());
+        let normal_texture = normal_texture(ctx, &bricks, &mut slabs_of(normals, 2 * dims[0] * dims[1]));
+        Self { field, field_part_words, normal_texture }
+    }
+}
+
+/// `len` bytes of field from `field` in buffers under the binding limit
+/// (see [`field_split`]), and the words each holds.
+fn field_buffers(ctx: &GpuContext, field: &mut dyn Slabs, len: usize) -> (Vec<wgpu::Buffer>, u64) {
+    let (part_bytes, _) = field_split(len as u64, ctx.storage_binding_limit());
+    let buffers = (0..len)
+        .step_by(part_bytes as usize)
+        .map(|start| {
+            let part = (len - start).min(part_bytes as usize);
+            let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("field"),
+                size: part.next_multiple_of(4) as u64,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            write_buffer(ctx, &buffer, 0, &mut Offset { inner: &mut *field, by: start }, part);
+            buffer
+        })
+        .collect();
+    (buffers, part_bytes / 4)
 }

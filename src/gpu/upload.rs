@@ -111,6 +111,12 @@ impl Bricks {
         [long, step]
     }
 
+    /// The texture's size.
+    pub fn extent(&self) -> wgpu::Extent3d {
+        let [width, height, depth_or_array_layers] = self.texture_dims.map(|n| n as u32);
+        wgpu::Extent3d { width, height, depth_or_array_layers }
+    }
+
     pub fn is_folded(&self) -> bool {
         self.fold.is_some()
     }

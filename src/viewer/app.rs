@@ -9,10 +9,10 @@
 use super::state::ViewerState;
 use crate::cpu_render;
 use crate::frame::Frame;
-use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::gpu::{renderer::GpuRenderer, scene_textures::SurfaceTextures, GpuContext};
 use crate::normals::{NormalMethod, Normals};
 use crate::progress::Counter;
-use crate::scene::{InputOptions, Scene};
+use crate::scene::{InputOptions, Refined, Scene};
 use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use eframe::egui;
@@ -41,10 +41,20 @@ fn spawn<T: Send + 'static>(job: impl FnOnce(&Counter) -> anyhow::Result<T> + Se
 /// live with a progress bar while a whole-body volume loads.
 type Loaded = Scene;
 
-fn load_job(mut opts: InputOptions, method: NormalMethod) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
+fn load_job(
+    mut opts: InputOptions,
+    method: NormalMethod,
+    preview_voxels: usize,
+) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
     opts.normals = method;
-    move |progress| crate::scene::load_scene_with_progress(&opts, |_, _| {}, progress)
+    move |progress| crate::scene::load_scene_or_preview(&opts, progress, preview_voxels)
 }
+
+/// From this many voxels (whole-body volumes) the viewer shows a preview
+/// first (voxel surfaces lit by their faces, see `Scene::preview`), a
+/// second or two after reading, and makes the smooth field (or voxel
+/// normals) in the background: 2 to 4 s more on 2 cores.
+pub const PREVIEW_VOXELS: usize = 32 << 20;
 
 /// The largest volume whose voxel normals are made in the background after
 /// a smooth first image.
@@ -62,6 +72,9 @@ struct Ready {
     /// Normals of the other method, once computed, to switch back cheaply.
     other_normals: Option<Normals>,
     recomputing: Option<Pending<Normals>>,
+    /// The surface mode's field or normals, made in the background while a
+    /// preview is shown (the scene lent its voxels to it).
+    refining: Option<Pending<(Refined, SurfaceTextures)>>,
     /// Voxel normals, made in the background after a smooth first image,
     /// so that switching to voxel surfaces is quick.
     voxel_normals: Option<Pending<Normals>>,
@@ -107,7 +120,7 @@ const VIEW_KEYS: [egui::Key; 7] = [
 impl ViewerApp {
     /// Starts loading in the background; the window opens at once.
     pub fn new(state: ViewerState) -> Self {
-        let job = load_job(state.input.clone(), state.normals);
+        let job = load_job(state.input.clone(), state.normals, state.preview_voxels);
         Self {
             initial: state.params,
             phase: Phase::Loading(spawn(job)),
@@ -119,8 +132,20 @@ impl ViewerApp {
         }
     }
 
+    /// Loaded, at full quality, with nothing computing.
     pub fn is_ready(&self) -> bool {
-        matches!(self.phase, Phase::Ready(ref r) if r.recomputing.is_none())
+        matches!(self.phase, Phase::Ready(ref r) if r.recomputing.is_none() && r.refining.is_none() && !r.scene.face_lit())
+    }
+
+    /// Whether the image is a preview that is being refined.
+    pub fn is_preview(&self) -> bool {
+        matches!(self.phase, Phase::Ready(ref r) if r.scene.face_lit())
+    }
+
+    /// Whether the scene's objects and surface may change now (not while
+    /// a refinement holds its voxels).
+    fn editable(&self) -> bool {
+        matches!(self.phase, Phase::Ready(ref r) if r.refining.is_none())
     }
 
     pub fn error(&self) -> Option<&str> {
@@ -229,6 +254,7 @@ impl ViewerApp {
                 texture: None,
                 other_normals: None,
                 recomputing: None,
+                refining: None,
                 voxel_normals,
             })
         }) {
@@ -318,7 +344,7 @@ impl ViewerApp {
 
     fn switch_normals(&mut self, method: NormalMethod) {
         let Phase::Ready(r) = &mut self.phase else { return };
-        if method == r.scene.normals.method || r.recomputing.is_some() {
+        if method == r.scene.normals.method || r.recomputing.is_some() || r.refining.is_some() {
             return;
         }
         self.state.normals = method;
@@ -334,6 +360,68 @@ impl ViewerApp {
         r.recomputing = Some(spawn(move |p| {
             Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
         }));
+    }
+
+    /// After the preview's first image: the surface mode's field (or
+    /// normals) in the background; smooth surfaces past the GPU's limits
+    /// become voxel ones, with a line saying why (as on loading).
+    fn start_refinement(&mut self) {
+        let Phase::Ready(r) = &mut self.phase else { return };
+        if !r.scene.face_lit() || r.refining.is_some() || self.state.renders == 0 || self.state.hold_refinement {
+            return;
+        }
+        let mut refinement = r.scene.refinement(self.state.input.surface);
+        if refinement.surface().mode == SurfaceMode::Smooth {
+            if let Err(e) = GpuRenderer::check_field_bytes(&r.gpu, r.scene.dims(), refinement.field_bytes()) {
+                self.state.input.surface.mode = SurfaceMode::Voxel;
+                self.state.status = format!("showing voxel surfaces: {e:#}");
+                refinement = refinement.to(self.state.input.surface);
+            }
+        }
+        let (gpu, dims) = (r.gpu.clone(), r.scene.dims());
+        r.refining = Some(spawn(move |p| {
+            let done = refinement.run(p);
+            let (field, normals) = done.surface_arrays();
+            let textures = GpuRenderer::upload_surface(&gpu, dims, field, normals)?;
+            Ok((done, textures))
+        }));
+    }
+
+    /// A finished refinement replaces the preview, with any object edits
+    /// made meanwhile.
+    fn poll_refinement(&mut self) {
+        let Phase::Ready(r) = &mut self.phase else { return };
+        let Some(p) = &r.refining else { return };
+        let result = match p.rx.try_recv() {
+            Ok(r) => r,
+            Err(std::sync::mpsc::TryRecvError::Empty) => return,
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("refining stopped unexpectedly")),
+        };
+        r.refining = None;
+        match result {
+            Ok((done, textures)) => {
+                r.scene.refined(done);
+                let edited = r.scene.objects.packed() != r.scene.packed_objects();
+                let result = r.renderer.take_surface(&r.gpu, &r.scene, textures).and_then(|_| {
+                    if !edited {
+                        return Ok(());
+                    }
+                    // Edits made meanwhile (by keys or the API: the table
+                    // is disabled).
+                    r.scene.objects_changed();
+                    r.renderer.update_objects(&r.gpu, &r.scene)
+                });
+                if let Err(e) = result {
+                    self.state.status = format!("{e:#}");
+                }
+                self.state.dirty = true;
+                if self.state.spin_frames > 0 {
+                    eprintln!("viewer: refined image {:.2} s after opening", self.opened.elapsed().as_secs_f64());
+                }
+            }
+            // The scene lent its voxels to the lost work.
+            Err(e) => self.phase = Phase::Failed(format!("{e:#}")),
+        }
     }
 
     fn poll_recompute(&mut self) {
@@ -362,6 +450,10 @@ impl ViewerApp {
 
     fn objects_changed(&mut self) {
         if let Phase::Ready(r) = &mut self.phase {
+            if r.refining.is_some() {
+                // Applied once the refinement gives the voxels back.
+                return;
+            }
             r.scene.objects_changed();
             if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
                 self.state.status = format!("{e:#}");
@@ -386,6 +478,7 @@ impl ViewerApp {
 
     fn controls(&mut self, ui: &mut egui::Ui) {
         let hover = self.hover_line();
+        let editable = self.editable();
         let s = &mut self.state;
         let before = s.params;
         ui.heading("View");
@@ -416,16 +509,20 @@ impl ViewerApp {
         ui.heading("Shading");
         let mut surface = s.input.surface.mode;
         ui.horizontal(|ui| {
-            ui.label("surface");
-            ui.radio_value(&mut surface, SurfaceMode::Smooth, "smooth");
-            ui.radio_value(&mut surface, SurfaceMode::Voxel, "voxel");
+            ui.add_enabled_ui(editable, |ui| {
+                ui.label("surface");
+                ui.radio_value(&mut surface, SurfaceMode::Smooth, "smooth");
+                ui.radio_value(&mut surface, SurfaceMode::Voxel, "voxel");
+            });
         });
         let mut method = s.normals;
         if s.has_scene {
-            ui.horizontal(|ui| {
-                ui.label("normals");
-                ui.radio_value(&mut method, NormalMethod::Object, "object");
-                ui.radio_value(&mut method, NormalMethod::Scene, "scene");
+            ui.add_enabled_ui(editable, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label("normals");
+                    ui.radio_value(&mut method, NormalMethod::Object, "object");
+                    ui.radio_value(&mut method, NormalMethod::Scene, "scene");
+                })
             });
         }
         let sh = &mut s.params.shading;
@@ -456,7 +553,8 @@ impl ViewerApp {
             let label = ui.label("PNG file");
             ui.text_edit_singleline(&mut self.state.save_path).labelled_by(label.id);
         });
-        let save = ui.button("Save PNG").clicked();
+        // A preview's image is not what the command line draws.
+        let save = ui.add_enabled(editable, egui::Button::new("Save PNG")).clicked();
         if let Phase::Ready(r) = &self.phase {
             let line = self.state.command_line(&r.scene.objects, &r.loaded_objects);
             ui.label("Equivalent command:");
@@ -542,7 +640,8 @@ impl ViewerApp {
                         self.objects_changed();
                     }
                 }
-                Some(KeyAction::Save) => self.save_png(),
+                Some(KeyAction::Save) if self.editable() => self.save_png(),
+                Some(KeyAction::Save) => {}
                 None => {}
             }
         }
@@ -566,6 +665,9 @@ impl ViewerApp {
     /// Smooth or voxel surfaces: the scene rebuilds its field and jump
     /// cubes, the renderer takes them.
     fn switch_surface(&mut self, mode: SurfaceMode) {
+        if !self.editable() {
+            return;
+        }
         self.state.input.surface.mode = mode;
         if let Phase::Ready(r) = &mut self.phase {
             r.scene.set_surface(self.state.input.surface);
@@ -584,6 +686,10 @@ impl ViewerApp {
         let Phase::Ready(r) = &mut self.phase else { return };
         let s = &mut self.state;
         ui.heading("Objects");
+        if r.refining.is_some() {
+            ui.label("(while the surfaces are made)");
+            ui.disable();
+        }
         let mut changed = false;
         ui.horizontal(|ui| {
             if ui.button("show all").clicked() {
@@ -706,8 +812,13 @@ impl ViewerApp {
             (p.x >= 0.0 && p.y >= 0.0 && p.x < g.width as f32 && p.y < g.height as f32)
                 .then_some((p.x as u32, p.y as u32))
         };
+        // Picking traces the CPU's voxels, lent to a refinement meanwhile.
+        let lent = r.refining.is_some();
         let pick = |pos: Option<egui::Pos2>| {
-            pos.and_then(pixel_of).and_then(|(u, v)| cpu_render::pick(&r.scene, &g, u, v)).map(|h| (h.label, h.voxel))
+            pos.filter(|_| !lent)
+                .and_then(pixel_of)
+                .and_then(|(u, v)| cpu_render::pick(&r.scene, &g, u, v))
+                .map(|h| (h.label, h.voxel))
         };
         if response.hovered() {
             self.state.hover = pick(response.hover_pos());
@@ -797,10 +908,15 @@ fn paint_orientation_letters(painter: &egui::Painter, rect: egui::Rect, params: 
 impl eframe::App for ViewerApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.poll_loading(frame);
+        self.poll_refinement();
         self.poll_recompute();
         let busy = match &self.phase {
             Phase::Loading(p) => Some((p.progress.what(), p.progress.fraction())),
-            Phase::Ready(r) => r.recomputing.as_ref().map(|p| (p.progress.what(), p.progress.fraction())),
+            Phase::Ready(r) => match (&r.refining, &r.recomputing) {
+                (Some(p), _) => Some((p.progress.what(), p.progress.fraction())),
+                (None, Some(p)) => Some((p.progress.what(), p.progress.fraction())),
+                (None, None) => None,
+            },
             Phase::Failed(_) => None,
         };
         self.keys(ui.ctx());
@@ -825,12 +941,15 @@ impl eframe::App for ViewerApp {
             }
             self.image(ui, frame);
         });
+        // Once the preview is on screen, its refinement may take the cores.
+        self.start_refinement();
         // --frames N: say when the first image came (from the window's
         // opening), spin one step a frame, then report and close.
         if self.state.spin_frames > 0 && renders == 0 && self.state.renders > 0 {
             eprintln!("viewer: first image {:.2} s after opening", self.opened.elapsed().as_secs_f64());
         }
-        if self.state.spin_frames > 0 && self.state.renders > renders {
+        // The spin times full-quality frames only.
+        if self.state.spin_frames > 0 && self.state.renders > renders && self.is_ready() {
             self.spin_step(ui.ctx());
         }
     }

@@ -99,6 +99,11 @@ pub struct ViewerState {
     pub cuts: Option<super::cut_controls::CutControls>,
     /// Fit the view to the visible objects once the scene is loaded
     /// (`--frame objects`).
+    /// From this many voxels the first image is a preview, refined in
+    /// the background (tests lower it).
+    pub preview_voxels: usize,
+    /// Keeps a preview from being refined (tests look at it first).
+    pub hold_refinement: bool,
     pub fit_on_load: bool,
 }
 
@@ -133,6 +138,8 @@ impl ViewerState {
             spin_frames: 0,
             frame_times: Vec::new(),
             fit_on_load: false,
+            preview_voxels: super::app::PREVIEW_VOXELS,
+            hold_refinement: false,
             cuts: None,
         }
     }

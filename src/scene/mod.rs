@@ -1,6 +1,7 @@
 //! A prepared scene: the label volume, its normals, the object table and the
 //! occupancy structure, built once per volume and read by both renderers.
-//! Loading follows the input options every front end shares.
+//! Loading follows the input options every front end shares; a big
+//! volume's preview and its refinement are in `scene/preview.rs`.
 
 use crate::io::{colors::read_color_table, read_volume_with_progress};
 use crate::labels::{LabelStats, LabelVolume};
@@ -15,6 +16,9 @@ use crate::volume::ReadLimits;
 use anyhow::{bail, Result};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+
+mod preview;
+pub use preview::{Refined, Refinement};
 
 /// Input options shared by `render`, `view`, `bench` and `info`.
 #[derive(Clone, Debug, Default)]
@@ -189,6 +193,30 @@ pub struct Scene {
     /// Whether voxel arrays were dropped once on the GPU (see
     /// [`Scene::release_labels`]): then only the GPU can draw the scene.
     voxels_released: bool,
+    /// Voxel surfaces lit by the face each ray enters, with no normals or
+    /// field made yet (see [`Scene::preview`]).
+    face_lit: bool,
+}
+
+/// The smooth field of `surface` over the labels' layers `layer_of`: the
+/// scan's iso-surfaces where the labels are its thresholds, else the
+/// filtered masks'.
+fn smooth_field(
+    lv: &LabelVolume,
+    intensity: Option<&[f32]>,
+    thresholds: Option<&[f64]>,
+    layer_of: &[u8],
+    layers: usize,
+    spacing: [f32; 3],
+    surface: SurfaceOptions,
+) -> SurfaceField {
+    let smooth_mm = surface.smooth_mm;
+    match (thresholds, intensity) {
+        (Some(t), Some(intensity)) => surface::layered_field(lv, layer_of, layers, |m| {
+            surface::intensity_field(lv, intensity, t, m, spacing, smooth_mm)
+        }),
+        _ => surface::layered_field(lv, layer_of, layers, |m| surface::label_field(lv, m, spacing, smooth_mm)),
+    }
 }
 
 impl Scene {
@@ -226,6 +254,7 @@ impl Scene {
             packed_objects,
             field_layers: Vec::new(),
             voxels_released: false,
+            face_lit: false,
         }
     }
 
@@ -233,10 +262,12 @@ impl Scene {
     /// the jump cubes when they change.
     pub fn set_surface(&mut self, surface: SurfaceOptions) {
         let built = !self.occupancy.forward.is_empty();
-        if built && surface == self.surface && (surface.mode == SurfaceMode::Voxel || self.field.is_some()) {
+        let made = surface.mode == SurfaceMode::Voxel && !self.face_lit || self.field.is_some();
+        if built && surface == self.surface && made {
             return;
         }
         self.surface = surface;
+        self.face_lit = false;
         if surface.mode == SurfaceMode::Voxel && self.normals.is_pending() {
             let method = self.normals.method;
             self.normals = normals::compute(&self.labels, method, self.intensity.as_deref(), self.spacing);
@@ -248,6 +279,11 @@ impl Scene {
     /// visibility.
     fn rebuild_surface(&mut self) {
         self.rebuild_field();
+        self.rebuild_jump_cubes();
+    }
+
+    /// The jump cubes for the current field (or voxel mode) and visibility.
+    fn rebuild_jump_cubes(&mut self) {
         let visible = self.objects.visibility();
         match &self.field {
             Some(field) => {
@@ -270,17 +306,17 @@ impl Scene {
     /// The smooth field for the current objects (none in voxel mode).
     fn rebuild_field(&mut self) {
         let (layer_of, layers) = self.layer_plan();
-        let (lv, spacing, smooth_mm) = (&self.labels, self.spacing, self.surface.smooth_mm);
-        self.field = match (self.surface.mode, &self.thresholds, &self.intensity) {
-            (SurfaceMode::Voxel, _, _) => None,
-            (SurfaceMode::Smooth, Some(t), Some(intensity)) => {
-                Some(surface::layered_field(lv, &layer_of, layers, |m| {
-                    surface::intensity_field(lv, intensity, t, m, spacing, smooth_mm)
-                }))
-            }
-            (SurfaceMode::Smooth, _, _) => {
-                Some(surface::layered_field(lv, &layer_of, layers, |m| surface::label_field(lv, m, spacing, smooth_mm)))
-            }
+        self.field = match self.surface.mode {
+            SurfaceMode::Voxel => None,
+            SurfaceMode::Smooth => Some(smooth_field(
+                &self.labels,
+                self.intensity.as_deref(),
+                self.thresholds.as_deref(),
+                &layer_of,
+                layers,
+                self.spacing,
+                self.surface,
+            )),
         };
         self.field_layers = layer_of;
     }
@@ -388,6 +424,7 @@ impl Scene {
             occupancy: &self.occupancy,
             objects: &self.packed_objects,
             field: self.field.as_ref(),
+            face_lit: self.face_lit,
             dims: self.dims().map(|d| d as i32),
         }
     }
@@ -424,6 +461,21 @@ pub fn load_scene_with_progress(
     load_scene_keeping(opts, report, progress, |_| ALL_OCTANTS)
 }
 
+/// [`load_scene_with_progress`] for the viewer: a volume of at least
+/// `preview_voxels` voxels comes as a [`Scene::preview`] of the surface
+/// mode asked for, for [`Scene::refinement`] to refine.
+pub fn load_scene_or_preview(opts: &InputOptions, progress: &dyn Progress, preview_voxels: usize) -> Result<Scene> {
+    let input = load_input_with_progress(opts, progress)?;
+    if input.labels.labels.len() < preview_voxels {
+        return prepare_scene(input, opts, |_, _| {}, progress, |_| ALL_OCTANTS, Stopwatch::start());
+    }
+    let spacing = scene_spacing(&input, opts.ignore_spacing);
+    let mut scene = Scene::unsurfaced(input, Normals::pending(opts.normals), spacing);
+    scene.surface = opts.surface;
+    stage(progress, "skip structure", || scene.preview());
+    Ok(scene)
+}
+
 /// [`load_scene_with_progress`] that builds the jump cubes of the ray
 /// octants `octants` gives for the volume only (a scene that renders known
 /// views: see [`Scene::octants_of`]).
@@ -436,6 +488,19 @@ pub fn load_scene_keeping(
     let mut sw = Stopwatch::start();
     let input = load_input_with_progress(opts, progress)?;
     report("read", sw.lap());
+    prepare_scene(input, opts, report, progress, octants, sw)
+}
+
+/// The scene of a loaded input: normals in voxel mode, the smooth field in
+/// smooth mode, and the jump cubes (of the ray octants `octants` gives).
+fn prepare_scene(
+    input: LoadedInput,
+    opts: &InputOptions,
+    mut report: impl FnMut(&str, Duration),
+    progress: &dyn Progress,
+    octants: impl FnOnce(&Scene) -> u8,
+    mut sw: Stopwatch,
+) -> Result<Scene> {
     // Smooth surfaces bring their own normals: the voxel ones wait until
     // voxel mode is asked for.
     let (normals, spacing) = match opts.surface.mode {

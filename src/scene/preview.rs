@@ -1,0 +1,150 @@
+//! The preview of a big volume and its refinement: a scene drawn at once
+//! as voxel surfaces lit by the faces the rays enter, while what its
+//! surface mode needs (the smooth field, or voxel normals) is made on
+//! another thread from the voxels the scene lends it.
+
+use super::{smooth_field, Scene};
+use crate::labels::LabelVolume;
+use crate::normals::{self, NormalMethod, Normals};
+use crate::progress::{stage, Progress};
+use crate::surface::{SurfaceField, SurfaceMode, SurfaceOptions};
+
+/// What refining a preview to a surface mode computes (the smooth field,
+/// or voxel normals), with the voxel arrays it reads taken out of the
+/// scene, so that it runs on another thread while the preview is drawn
+/// (see [`Scene::refinement`]).
+pub struct Refinement {
+    labels: LabelVolume,
+    intensity: Option<Vec<f32>>,
+    thresholds: Option<Vec<f64>>,
+    spacing: [f32; 3],
+    surface: SurfaceOptions,
+    method: NormalMethod,
+    layer_of: Vec<u8>,
+    layers: usize,
+}
+
+/// A finished [`Refinement`], for [`Scene::refined`].
+pub struct Refined {
+    labels: Vec<u16>,
+    intensity: Option<Vec<f32>>,
+    surface: SurfaceOptions,
+    field: Option<SurfaceField>,
+    field_layers: Vec<u8>,
+    normals: Option<Normals>,
+}
+
+impl Refined {
+    /// The smooth field (smooth mode), and the normals the renderers read.
+    pub fn surface_arrays(&self) -> (Option<&SurfaceField>, &[[i8; 2]]) {
+        match (&self.field, &self.normals) {
+            (Some(f), _) => (Some(f), &f.normals),
+            (None, Some(n)) => (None, &n.encoded),
+            (None, None) => (None, &[]),
+        }
+    }
+}
+
+impl Refinement {
+    /// The surface mode it refines to.
+    pub fn surface(&self) -> SurfaceOptions {
+        self.surface
+    }
+
+    /// The same work refining to another surface mode.
+    pub fn to(self, surface: SurfaceOptions) -> Self {
+        Self { surface, ..self }
+    }
+
+    /// Bytes of the smooth field it makes (none in voxel mode).
+    pub fn field_bytes(&self) -> u64 {
+        match self.surface.mode {
+            SurfaceMode::Smooth => 2 * self.labels.labels.len() as u64 * self.layers as u64,
+            SurfaceMode::Voxel => 0,
+        }
+    }
+
+    /// Computes the field or the normals, reporting to `progress`.
+    pub fn run(self, progress: &dyn Progress) -> Refined {
+        let Refinement { labels, intensity, thresholds, spacing, surface, method, layer_of, layers } = self;
+        let (field, normals) = match surface.mode {
+            SurfaceMode::Smooth => {
+                let field = stage(progress, "smooth field", || {
+                    smooth_field(
+                        &labels,
+                        intensity.as_deref(),
+                        thresholds.as_deref(),
+                        &layer_of,
+                        layers,
+                        spacing,
+                        surface,
+                    )
+                });
+                (Some(field), None)
+            }
+            SurfaceMode::Voxel => {
+                (None, Some(normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, progress)))
+            }
+        };
+        Refined { labels: labels.labels, intensity, surface, field, field_layers: layer_of, normals }
+    }
+}
+
+impl Scene {
+    /// Voxel surfaces lit by the face each ray enters, with only the jump
+    /// cubes made: a first image of a whole-body volume within a second or
+    /// two of reading it, while [`Scene::refinement`] makes what the
+    /// surface mode asked for. The renderers draw it as they draw voxel
+    /// surfaces, with each hit's normal the entry face's.
+    pub fn preview(&mut self) {
+        self.surface = SurfaceOptions { mode: SurfaceMode::Voxel, ..self.surface };
+        self.face_lit = true;
+        self.field = None;
+        self.rebuild_surface();
+    }
+
+    /// Whether the scene is a [`Scene::preview`].
+    pub fn face_lit(&self) -> bool {
+        self.face_lit
+    }
+
+    /// The work that turns this preview into `surface`, taking the labels
+    /// and intensities with it (the scene keeps its size, objects and jump
+    /// cubes, and draws the preview on the GPU meanwhile; nothing may
+    /// change its objects or read its voxels until [`Scene::refined`]).
+    pub fn refinement(&mut self, surface: SurfaceOptions) -> Refinement {
+        let (layer_of, layers) = self.layer_plan();
+        let lv = &mut self.labels;
+        let labels = LabelVolume {
+            dims: lv.dims,
+            spacing: lv.spacing,
+            labels: std::mem::take(&mut lv.labels),
+            max_label: lv.max_label,
+        };
+        Refinement {
+            labels,
+            intensity: self.intensity.take(),
+            thresholds: self.thresholds.clone(),
+            spacing: self.spacing,
+            surface,
+            method: self.normals.method,
+            layer_of,
+            layers,
+        }
+    }
+
+    /// Takes a finished refinement: the voxel arrays back, the field or
+    /// normals, and the jump cubes of the new mode.
+    pub fn refined(&mut self, r: Refined) {
+        self.labels.labels = r.labels;
+        self.intensity = r.intensity;
+        self.surface = r.surface;
+        self.field = r.field;
+        self.field_layers = r.field_layers;
+        if let Some(n) = r.normals {
+            self.normals = n;
+        }
+        self.face_lit = false;
+        self.rebuild_jump_cubes();
+    }
+}
