@@ -6,14 +6,122 @@ use crate::volume::{Dims, Samples, Volume};
 use anyhow::{bail, Result};
 use rayon::prelude::*;
 
-/// A label map in LPS+ order; `labels[dims.index(x, y, z)]`.
+/// A label map in LPS+ order; `labels.get(dims.index(x, y, z))`.
 #[derive(Clone, Debug)]
 pub struct LabelVolume {
     pub dims: Dims,
     pub spacing: [f32; 3],
-    pub labels: Vec<u16>,
+    pub labels: LabelData,
     /// Largest label present (0 for an empty map).
     pub max_label: u16,
+}
+
+/// The labels, x fastest: a byte each where the largest is at most 255
+/// (a whole-body map of up to 255 structures takes half the memory, and
+/// the GPU's texture takes the bytes as they are), else two.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum LabelData {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+}
+
+/// Runs `$body` with `$lab` bound to the labels as a slice of their own
+/// type (`u8` or `u16`, see [`Label`]): loops over every
+/// voxel are compiled once per type, not matched per voxel.
+#[macro_export]
+macro_rules! with_labels {
+    ($data:expr, $lab:ident => $body:expr) => {
+        match $data {
+            $crate::labels::LabelData::U8(v) => {
+                let $lab: &[u8] = v;
+                $body
+            }
+            $crate::labels::LabelData::U16(v) => {
+                let $lab: &[u16] = v;
+                $body
+            }
+        }
+    };
+}
+
+/// A label as stored: `u8` or `u16`.
+pub trait Label: Copy + Eq + Send + Sync + 'static {
+    fn widen(self) -> u16;
+}
+
+impl Label for u8 {
+    #[inline(always)]
+    fn widen(self) -> u16 {
+        self as u16
+    }
+}
+
+impl Label for u16 {
+    #[inline(always)]
+    fn widen(self) -> u16 {
+        self
+    }
+}
+
+impl Default for LabelData {
+    fn default() -> Self {
+        LabelData::U8(Vec::new())
+    }
+}
+
+impl LabelData {
+    /// `labels` as bytes where `max` allows.
+    pub fn narrowed(labels: Vec<u16>, max: u16) -> Self {
+        if max <= u8::MAX as u16 {
+            LabelData::U8(labels.par_iter().map(|&l| l as u8).collect())
+        } else {
+            LabelData::U16(labels)
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        with_labels!(self, lab => lab.len())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The label of voxel `i`.
+    #[inline]
+    pub fn get(&self, i: usize) -> u16 {
+        match self {
+            LabelData::U8(v) => v[i] as u16,
+            LabelData::U16(v) => v[i],
+        }
+    }
+
+    /// `f` of every label, in parallel.
+    pub fn par_map<T: Send>(&self, f: impl Fn(u16) -> T + Sync + Send) -> Vec<T> {
+        with_labels!(self, lab => lab.par_iter().map(|&l| f(l.widen())).collect())
+    }
+
+    /// Every label, widened.
+    pub fn to_vec(&self) -> Vec<u16> {
+        with_labels!(self, lab => lab.iter().map(|&l| l.widen()).collect())
+    }
+
+    /// The labels' bytes as the GPU's texture takes them, and the bytes a
+    /// label.
+    pub fn bytes(&self) -> (&[u8], u32) {
+        match self {
+            LabelData::U8(v) => (v, 1),
+            LabelData::U16(v) => (bytemuck::cast_slice(v), 2),
+        }
+    }
+
+    /// [`LabelData::bytes`], to give back slab by slab once uploaded.
+    pub fn bytes_mut(&mut self) -> (&mut [u8], u32) {
+        match self {
+            LabelData::U8(v) => (v, 1),
+            LabelData::U16(v) => (bytemuck::cast_slice_mut(v), 2),
+        }
+    }
 }
 
 /// Voxel count and bounding box of one label.
@@ -25,16 +133,33 @@ pub struct LabelStats {
 }
 
 impl LabelVolume {
+    /// Labels as given, kept as bytes where the largest allows.
     pub fn new(dims: Dims, spacing: [f32; 3], labels: Vec<u16>) -> Self {
         assert_eq!(dims.len(), labels.len());
         let max_label = labels.par_iter().copied().max().unwrap_or(0);
-        Self { dims, spacing, labels, max_label }
+        Self { dims, spacing, labels: LabelData::narrowed(labels, max_label), max_label }
+    }
+
+    /// Labels read as bytes, kept as they are.
+    pub fn from_bytes(dims: Dims, spacing: [f32; 3], labels: Vec<u8>) -> Self {
+        assert_eq!(dims.len(), labels.len());
+        let max_label = labels.par_iter().copied().max().unwrap_or(0) as u16;
+        Self { dims, spacing, labels: LabelData::U8(labels), max_label }
+    }
+
+    /// [`LabelVolume::from_volume`], taking the volume: 8-bit samples are
+    /// kept as they are read, with no copy.
+    pub fn from_volume_owned(vol: Volume) -> Result<Self> {
+        match vol.samples {
+            Samples::U8(v) => Ok(Self::from_bytes(vol.dims, vol.spacing, v)),
+            _ => Self::from_volume(&vol),
+        }
     }
 
     /// Interprets a volume's samples as labels: integers in 0..=65535.
     pub fn from_volume(vol: &Volume) -> Result<Self> {
         let labels: Vec<u16> = match &vol.samples {
-            Samples::U8(v) => v.par_iter().map(|&x| x as u16).collect(),
+            Samples::U8(v) => return Ok(Self::from_bytes(vol.dims, vol.spacing, v.clone())),
             Samples::U16(v) => v.clone(),
             Samples::I16(v) => {
                 if let Some(bad) = v.iter().find(|&&x| x < 0) {
@@ -80,7 +205,7 @@ impl LabelVolume {
 
     #[inline]
     pub fn get(&self, x: usize, y: usize, z: usize) -> u16 {
-        self.labels[self.dims.index(x, y, z)]
+        self.labels.get(self.dims.index(x, y, z))
     }
 
     /// Count and bounding box per label, indexed by label (0..=max_label).
@@ -100,7 +225,7 @@ impl LabelVolume {
             }
             a
         };
-        self.labels
+        with_labels!(&self.labels, labels => labels
             .par_chunks(plane)
             .enumerate()
             .fold(
@@ -111,7 +236,7 @@ impl LabelVolume {
                         while x0 < row.len() {
                             let l = row[x0];
                             let x1 = x0 + row[x0..].iter().position(|&m| m != l).unwrap_or(row.len() - x0);
-                            let s = &mut stats[l as usize];
+                            let s = &mut stats[l.widen() as usize];
                             s.count += (x1 - x0) as u64;
                             let (lo, hi) = ([x0 as u32, y as u32, z as u32], [x1 as u32 - 1, y as u32, z as u32]);
                             for k in 0..3 {
@@ -124,7 +249,7 @@ impl LabelVolume {
                     stats
                 },
             )
-            .reduce(|| vec![empty; n], merge)
+            .reduce(|| vec![empty; n], merge))
     }
 }
 
@@ -136,4 +261,35 @@ pub fn parse_thresholds(text: &str) -> Result<Vec<f64>> {
             _ => Err(anyhow::anyhow!("--threshold: {t:?} is not a finite number")),
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_are_bytes_up_to_255_and_read_the_same_either_way() {
+        let dims = Dims::new(4, 2, 2);
+        let labels: Vec<u16> = (0..16).map(|i| [0, 7, 255, 3][i % 4]).collect();
+        let narrow = LabelVolume::new(dims, [1.0; 3], labels.clone());
+        assert!(matches!(narrow.labels, LabelData::U8(_)));
+        assert_eq!((narrow.max_label, narrow.labels.to_vec()), (255, labels.clone()));
+        assert_eq!(narrow.labels.bytes().1, 1);
+        let mut wide_labels = labels.clone();
+        wide_labels[5] = 256;
+        let wide = LabelVolume::new(dims, [1.0; 3], wide_labels.clone());
+        assert!(matches!(wide.labels, LabelData::U16(_)));
+        assert_eq!((wide.max_label, wide.labels.to_vec()), (256, wide_labels.clone()));
+        assert_eq!(wide.labels.bytes(), (bytemuck::cast_slice::<u16, u8>(&wide_labels), 2));
+        for i in 0..16 {
+            assert_eq!(narrow.labels.get(i), labels[i]);
+            assert_eq!(wide.labels.get(i), wide_labels[i]);
+        }
+        assert_eq!(narrow.labels.par_map(|l| l * 2), labels.iter().map(|l| l * 2).collect::<Vec<_>>());
+        // 8-bit samples are kept as read.
+        let vol = Volume::new(dims, [1.0; 3], Samples::U8(labels.iter().map(|&l| l as u8).collect()));
+        let kept = LabelVolume::from_volume_owned(vol).unwrap();
+        assert_eq!((kept.labels, kept.max_label), (narrow.labels.clone(), 255));
+        assert_eq!(narrow.stats()[7].count, 4);
+    }
 }

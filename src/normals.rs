@@ -16,8 +16,9 @@
 //! voxels do not tilt the normals. Where an estimate vanishes or points into
 //! the object, fallbacks guarantee a unit normal that points out.
 
-use crate::labels::LabelVolume;
+use crate::labels::{Label, LabelVolume};
 use crate::volume::Slab;
+use crate::with_labels;
 use glam::Vec3;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -168,11 +169,20 @@ fn ball(spacing: [f32; 3]) -> (Vec<BallOffset>, Vec3) {
 /// to a partial minimum, so each pass masks by "same label as the output
 /// voxel".
 pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32, planes: Range<usize>) -> Vec<f32> {
+    with_labels!(&lv.labels, lab => distance_to_other_label_of(lv, lab, spacing, cap, planes))
+}
+
+fn distance_to_other_label_of<L: Label>(
+    lv: &LabelVolume,
+    lab: &[L],
+    spacing: [f32; 3],
+    cap: f32,
+    planes: Range<usize>,
+) -> Vec<f32> {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx, d.ny, d.nz);
     let plane = nx * ny;
     let cap2 = cap * cap;
-    let lab = &lv.labels;
     // The slices the z pass reads: `planes` widened by its window.
     let kz = ((cap / spacing[2]).ceil() as usize).min(nz);
     let read = planes.start.saturating_sub(kz)..(planes.end + kz).min(nz);
@@ -277,10 +287,21 @@ fn compute_in_slabs(
     progress: &dyn crate::progress::Progress,
     slab_voxels: usize,
 ) -> Normals {
+    with_labels!(&lv.labels, lab => compute_in_slabs_of(lv, lab, method, scene, spacing, progress, slab_voxels))
+}
+
+fn compute_in_slabs_of<L: Label>(
+    lv: &LabelVolume,
+    lab: &[L],
+    method: NormalMethod,
+    scene: Option<&[f32]>,
+    spacing: [f32; 3],
+    progress: &dyn crate::progress::Progress,
+    slab_voxels: usize,
+) -> Normals {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx as i32, d.ny as i32, d.nz as i32);
     let (ball, moment) = ball(spacing);
-    let lab = &lv.labels;
     let max_spacing = spacing.iter().cloned().fold(0.0, f32::max);
     let edt_share = if method == NormalMethod::Object { d.nz / 3 } else { 0 };
     progress.start("normals", (d.nz + edt_share) as u64);
@@ -322,10 +343,10 @@ fn compute_in_slabs(
                     for x in 0..nx {
                         let i = (x + nx * (y + ny * z)) as usize;
                         let l = lab[i];
-                        if l == 0 {
+                        if l.widen() == 0 {
                             continue;
                         }
-                        let label_at = |x: i32, y: i32, z: i32| -> Option<u16> {
+                        let label_at = |x: i32, y: i32, z: i32| -> Option<L> {
                             if x < 0 || y < 0 || z < 0 || x >= nx || y >= ny || z >= nz {
                                 None
                             } else {
@@ -458,12 +479,12 @@ const SLAB_VOXELS: usize = 16 << 20;
 /// Sums `(value(q) - centre) * unit` and the units towards voxels of another
 /// label over a ball lying wholly inside the volume (`linear` offsets).
 #[inline(always)]
-fn ball_sum(
+fn ball_sum<L: Label>(
     units: &[[f32; 3]],
     linear: &[isize],
     i: usize,
-    l: u16,
-    lab: &[u16],
+    l: L,
+    lab: &[L],
     centre: f32,
     value: impl Fn(usize, bool) -> f32,
 ) -> (Vec3, Vec3) {

@@ -23,8 +23,9 @@
 //! holds one label throughout (a box is 6-connected), so the ray leaves it
 //! in the label it entered with.
 
-use crate::labels::{LabelStats, LabelVolume};
+use crate::labels::{Label, LabelStats, LabelVolume};
 use crate::surface::SurfaceMode;
+use crate::with_labels;
 use rayon::prelude::*;
 
 pub const BLOCK_SHIFT: u32 = 1;
@@ -99,11 +100,13 @@ impl BlockLists {
                     for z in z0..z1 {
                         for y in y0..y1 {
                             let at = d.index(0, y, z);
-                            for &l in &lv.labels[at + x0..at + x1] {
-                                if l != 0 && !labels[start..].contains(&l) {
-                                    labels.push(l);
+                            with_labels!(&lv.labels, lab => {
+                                for l in lab[at + x0..at + x1].iter().map(|l| l.widen()) {
+                                    if l != 0 && !labels[start..].contains(&l) {
+                                        labels.push(l);
+                                    }
                                 }
-                            }
+                            });
                         }
                     }
                     counts.push((labels.len() - start) as u32);
@@ -155,7 +158,7 @@ impl BlockLists {
                     for z in z0..z1 {
                         for y in y0..y1 {
                             for x in x0..x1 {
-                                let l = lv.labels[d.index(x, y, z)];
+                                let l = lv.labels.get(d.index(x, y, z));
                                 if l == 0 || !crate::normals::is_border(lv, [x, y, z]) {
                                     continue;
                                 }

@@ -15,6 +15,7 @@
 //! plain traversal would reach at the block's exit crossing, because both use
 //! the same crossing times `(k - o) * inv_dir`.
 
+use crate::labels::LabelData;
 use crate::normals::{decode_octahedral, sign};
 use crate::occupancy::{Occupancy, BLOCK_SHIFT};
 use crate::surface::{crossing_bracket, cubic_at, reentry_bracket, refine, Cell, SurfaceField, SurfaceMode};
@@ -42,7 +43,7 @@ pub struct Hit {
 
 /// The per-volume data the traversal reads.
 pub struct TraceData<'a> {
-    pub labels: &'a [u16],
+    pub labels: &'a LabelData,
     pub normals: &'a [[i8; 2]],
     pub occupancy: &'a Occupancy,
     /// Packed object words, two per label (see `ObjectTable::packed`), as
@@ -80,7 +81,7 @@ impl TraceData<'_> {
         if (0..3).any(|a| v[a] < 0 || v[a] >= self.dims[a]) {
             return 0;
         }
-        self.labels[self.index(v)]
+        self.labels.get(self.index(v))
     }
 }
 

@@ -20,7 +20,8 @@ fn check_ball(spacing: [f32; 3], params: RenderParams, method: NormalMethod) {
     let c_mm = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * s * 0.5;
     let r_mm = 64.0 * spacing[0];
     let lv = phantom(n, spacing, |x, y, z| ((Vec3::new(x, y, z) * s - c_mm).length() < r_mm) as u16);
-    let intensity = (method == NormalMethod::Scene).then(|| lv.labels.iter().map(|&l| l as f32 * 1000.0).collect());
+    let intensity =
+        (method == NormalMethod::Scene).then(|| lv.labels.to_vec().iter().map(|&l| l as f32 * 1000.0).collect());
     let scene = scene_of(lv, method, intensity);
     let g = scene.geometry(&params);
     for (who, frame) in both(&scene, &params) {
@@ -246,4 +247,64 @@ fn default_size_is_the_diagonal_and_size_keeps_everything_in_view() {
         scene.geometry(&RenderParams::default()).width,
         ((20f64 * 20.0 + 20.0 * 20.0 + 20.0 * 20.0).sqrt()).ceil() as u32
     );
+}
+
+#[test]
+fn labels_past_255_are_kept_in_two_bytes_and_drawn_alike() {
+    // The same three objects numbered within a byte and past it: the
+    // first map is kept a byte a label, the second two bytes, and both
+    // draw the same image (ids aside) on either renderer, in either mode.
+    let objects = |x: f32, y: f32, z: f32, big: bool| -> u16 {
+        let k = if (x - 12.0).powi(2) + (y - 14.0).powi(2) + (z - 12.0).powi(2) < 49.0 {
+            1
+        } else if (10.0..30.0).contains(&x) && (22.0..26.0).contains(&y) && (4.0..20.0).contains(&z) {
+            2
+        } else if (x - 24.0).powi(2) + (y - 10.0).powi(2) + (z - 14.0).powi(2) < 25.0 {
+            3
+        } else {
+            0
+        };
+        match (k, big) {
+            (0, _) => 0,
+            (k, false) => k,
+            (k, true) => [0, 300, 4000, 65535][k as usize],
+        }
+    };
+    let small = phantom([36, 32, 26], [1.0, 1.0, 1.5], |x, y, z| objects(x, y, z, false));
+    let big = phantom([36, 32, 26], [1.0, 1.0, 1.5], |x, y, z| objects(x, y, z, true));
+    assert!(matches!(small.labels, surfcast::labels::LabelData::U8(_)));
+    assert!(matches!(big.labels, surfcast::labels::LabelData::U16(_)));
+    assert_eq!(big.max_label, 65535);
+    let as_small = |l: u16| match l {
+        300 => 1,
+        4000 => 2,
+        65535 => 3,
+        l => l,
+    };
+    assert_eq!(big.labels.to_vec().into_iter().map(as_small).collect::<Vec<_>>(), small.labels.to_vec());
+    let stats = big.stats();
+    assert_eq!(stats.len(), 65536);
+    assert_eq!((stats[300].count, stats[4000].count, stats[65535].count), {
+        let s = small.stats();
+        (s[1].count, s[2].count, s[3].count)
+    });
+    for surface in [surfcast::surface::SurfaceMode::Voxel, surfcast::surface::SurfaceMode::Smooth] {
+        let opts = surfcast::surface::SurfaceOptions { mode: surface, ..Default::default() };
+        let mut a = scene_of(small.clone(), NormalMethod::Object, None);
+        let mut b = scene_of(big.clone(), NormalMethod::Object, None);
+        // The same colours, so that the images compare.
+        for (s, l) in [(1, 300), (2, 4000), (3, 65535)] {
+            b.objects.objects[l].color = a.objects.objects[s].color;
+        }
+        b.objects_changed();
+        a.set_surface(opts);
+        b.set_surface(opts);
+        let p = RenderParams { size: Some(120), tilt_deg: 40.0, spin_deg: 30.0, ..Default::default() };
+        let (fa, fb) = (both(&a, &p), both(&b, &p));
+        for ((who, x), (_, y)) in fa.iter().zip(&fb) {
+            assert!(y.ids.iter().filter(|&&l| l == 65535).count() > 100, "{who} {surface}: label 65535 drawn");
+            assert_eq!(x.ids, y.ids.iter().map(|&l| as_small(l)).collect::<Vec<_>>(), "{who} {surface}: ids");
+            assert!(x.rgba == y.rgba, "{who} {surface}: the images differ");
+        }
+    }
 }

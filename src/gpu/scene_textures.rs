@@ -5,7 +5,7 @@
 //! scene that keeps its arrays or gives each up once it is on the GPU.
 //! [`super::renderer`] binds them and draws.
 
-use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Labels, Narrowed, Slabs};
+use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Slabs};
 use super::GpuContext;
 use crate::scene::Scene;
 use std::borrow::Cow;
@@ -176,26 +176,24 @@ impl VoxelArray {
     }
 }
 
-/// The label texture (one byte a label up to 255, else two) and its bytes.
+/// The label texture (one byte a label up to 255, else two, as the scene
+/// holds them) and its bytes.
 fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgpu::Texture, u64) {
     let slice = bricks.dims[0] * bricks.dims[1];
-    let wide = source.scene().labels.max_label > 255;
-    let bytes = source.scene().labels.labels.len() as u64 * if wide { 2 } else { 1 };
-    let labels = match source {
-        Upload::Keep(s) => Labels::Kept(&s.labels.labels),
-        Upload::Release(s) => Labels::Released(&mut s.labels.labels),
-    };
-    let texture = match labels {
-        Labels::Kept(l) if wide => {
-            upload_3d(ctx, "label_texture", bricks, R16, 2, &mut slabs_of(bytemuck::cast_slice(l), 2 * slice))
+    let (bytes, unit) = source.scene().labels.labels.bytes();
+    let (len, format) = (bytes.len() as u64, if unit == 1 { R8 } else { R16 });
+    let texture = match source {
+        Upload::Keep(s) => {
+            let (bytes, unit) = s.labels.labels.bytes();
+            upload_3d(ctx, "label_texture", bricks, format, unit, &mut slabs_of(bytes, unit as usize * slice))
         }
-        Labels::Released(l) if wide => {
-            let mut slabs = Discarding { bytes: bytemuck::cast_slice_mut(l), unit: 2 * slice };
-            upload_3d(ctx, "label_texture", bricks, R16, 2, &mut slabs)
+        Upload::Release(s) => {
+            let (bytes, unit) = s.labels.labels.bytes_mut();
+            let mut slabs = Discarding { bytes, unit: unit as usize * slice };
+            upload_3d(ctx, "label_texture", bricks, format, unit, &mut slabs)
         }
-        labels => upload_3d(ctx, "label_texture", bricks, R8, 1, &mut Narrowed { labels, slice }),
     };
-    (texture, bytes)
+    (texture, len)
 }
 
 /// The normal texture, laid out by `bricks`, filled from `normals`.

@@ -143,36 +143,6 @@ impl Slabs for Borrowed<'_> {
     }
 }
 
-/// Labels up to 255 as one byte each, narrowed a slab of `slice` labels a
-/// unit at a time.
-pub struct Narrowed<'a> {
-    pub labels: Labels<'a>,
-    pub slice: usize,
-}
-
-/// Labels kept by their owner, or given back slab by slab once on the GPU
-/// (as [`Discarding`]).
-pub enum Labels<'a> {
-    Kept(&'a [u16]),
-    Released(&'a mut [u16]),
-}
-
-impl Slabs for Narrowed<'_> {
-    fn slab(&self, z: Range<usize>) -> Cow<'_, [u8]> {
-        let labels: &[u16] = match &self.labels {
-            Labels::Kept(l) => l,
-            Labels::Released(l) => l,
-        };
-        labels[z.start * self.slice..z.end * self.slice].iter().map(|&l| l as u8).collect::<Vec<u8>>().into()
-    }
-
-    fn uploaded(&mut self, z: Range<usize>) {
-        if let Labels::Released(l) = &mut self.labels {
-            discard(bytemuck::cast_slice_mut(&mut l[z.start * self.slice..z.end * self.slice]));
-        }
-    }
-}
-
 /// An array whose memory goes back to the system slab by slab once on the
 /// GPU (it reads as zeros after): the owner drops it after the upload.
 pub struct Discarding<'a> {

@@ -4,7 +4,7 @@
 //! volume's preview and its refinement are in `scene/preview.rs`.
 
 use crate::io::{colors::read_color_table, read_volume_with_progress};
-use crate::labels::{LabelStats, LabelVolume};
+use crate::labels::{LabelData, LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::objects::{LabelRef, ObjectTable};
 use crate::occupancy::{Occupancy, ALL_OCTANTS, BLOCK_SHIFT};
@@ -95,9 +95,8 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
                 LabelVolume::from_thresholds(&vol, t).map_err(|e| e.context(opts.input.display().to_string()))?;
             (labels, Some(vol.samples.to_f32()))
         }
-        None => (LabelVolume::from_volume(&vol).map_err(|e| e.context(opts.input.display().to_string()))?, None),
+        None => (LabelVolume::from_volume_owned(vol).map_err(|e| e.context(opts.input.display().to_string()))?, None),
     };
-    drop(vol);
     // The smooth surface follows the scan only where the labels came from it.
     let mut thresholds = opts.threshold.clone();
     if let Some(path) = &opts.scene {
@@ -353,7 +352,7 @@ impl Scene {
     /// then renders on the GPU only and its objects and surface mode must
     /// not change.
     pub fn release_labels(&mut self) {
-        self.labels.labels = Vec::new();
+        self.labels.labels = LabelData::default();
         self.intensity = None;
         self.occupancy.release_label_lists();
         self.voxels_released = true;

@@ -4,7 +4,7 @@
 //! another thread from the voxels the scene lends it.
 
 use super::{smooth_field, Scene};
-use crate::labels::LabelVolume;
+use crate::labels::{LabelData, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::progress::{stage, Progress};
 use crate::surface::{SurfaceField, SurfaceMode, SurfaceOptions};
@@ -26,7 +26,7 @@ pub struct Refinement {
 
 /// A finished [`Refinement`], for [`Scene::refined`].
 pub struct Refined {
-    labels: Vec<u16>,
+    labels: LabelData,
     intensity: Option<Vec<f32>>,
     surface: SurfaceOptions,
     field: Option<SurfaceField>,

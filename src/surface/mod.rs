@@ -53,8 +53,9 @@ mod cell;
 
 pub use cell::{crossing_bracket, cubic_at, first_crossing, reentry_bracket, refine, Cell};
 
-use crate::labels::LabelVolume;
+use crate::labels::{Label, LabelVolume};
 use crate::volume::Slab;
+use crate::with_labels;
 use blur::{blur_planes, kernel_radius, BlurScratch, Runs};
 use half::f16;
 use half::slice::HalfFloatSliceExt;
@@ -169,23 +170,21 @@ pub fn layered_field(
     }
     let fields: Vec<SurfaceField> = (0..layers).map(|k| build(&members(k))).collect();
     let n = lv.labels.len();
-    let normals = lv
-        .labels
+    let normals = with_labels!(&lv.labels, lab => lab
         .par_iter()
         .enumerate()
-        .map(|(i, &l)| match layer_of.get(l as usize) {
+        .map(|(i, &l)| match layer_of.get(l.widen() as usize) {
             Some(&k) if (k as usize) < layers => fields[k as usize].normals[i],
             _ => [0, 0],
         })
-        .collect();
+        .collect());
     let outside = fields.iter().map(|f| f.outside).fold(f32::MIN, f32::max);
     let mut values = Vec::with_capacity(n * layers);
     for f in &fields {
         values.extend_from_slice(&f.values);
     }
-    let inside: Vec<Vec<bool>> = (0..layers)
-        .map(|k| lv.labels.par_iter().map(|&l| layer_of.get(l as usize).is_some_and(|&m| holds(k, m))).collect())
-        .collect();
+    let inside: Vec<Vec<bool>> =
+        (0..layers).map(|k| lv.labels.par_map(|l| layer_of.get(l as usize).is_some_and(|&m| holds(k, m)))).collect();
     let mut field = SurfaceField { values, layers, outside, normals };
     field.mark_cells(&inside.iter().map(|m| m.as_slice()).collect::<Vec<_>>(), None, lv.dims.as_array());
     field
@@ -244,7 +243,7 @@ fn label_field_computing(
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
-    let inside: Vec<bool> = lv.labels.par_iter().map(|&l| is_visible(l)).collect();
+    let inside: Vec<bool> = lv.labels.par_map(is_visible);
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
     // Normals come from a wider filter, free of the constraint (which pins
@@ -517,8 +516,11 @@ pub fn intensity_field(
         let d = if d.is_finite() { d } else { 1.0 };
         constrain(if inside { d } else { -d }, inside, margin)
     };
-    let exact: Vec<f32> =
-        intensity.par_iter().zip(lv.labels.par_iter()).map(|(&v, &l)| signed(v, is_visible(l as usize))).collect();
+    let exact: Vec<f32> = with_labels!(&lv.labels, lab => intensity
+        .par_iter()
+        .zip(lab.par_iter())
+        .map(|(&v, &l)| signed(v, is_visible(l.widen() as usize)))
+        .collect());
     let values: Vec<f16> = exact.par_iter().map(|&v| f16::from_f32(v)).collect();
     // Outside the volume reads as the darkest intensity would.
     let outside = if lowest.is_finite() { signed(lowest, false) } else { -1.0 };
@@ -719,7 +721,7 @@ mod tests {
             assert!(sparse.normals == full.normals, "normals differ for {visible:?}");
             assert!(sparse.normals.iter().filter(|n| **n != [0, 0]).count() > 100);
             let mixed = Runs::mixed(
-                &lv.labels.iter().map(|&l| visible[l as usize]).collect::<Vec<_>>(),
+                &lv.labels.par_map(|l| visible[l as usize]),
                 dims,
                 sigma_voxels(1.3, lv.spacing).map(kernel_radius),
             );
