@@ -109,11 +109,15 @@ impl Scene {
     }
 
     /// The work that turns this preview into `surface`, taking the labels
-    /// and intensities with it (the scene keeps its size, objects and jump
-    /// cubes, and draws the preview on the GPU meanwhile; nothing may
+    /// and intensities with it (the scene keeps its size, objects and
+    /// visible box, and draws the preview on the GPU meanwhile; nothing may
     /// change its objects or read its voxels until [`Scene::refined`]).
     pub fn refinement(&mut self, surface: SurfaceOptions) -> Refinement {
         let (layer_of, layers) = self.layer_plan();
+        // The preview's jump cubes are on the GPU; [`Scene::refined`]
+        // makes the new mode's (a byte a voxel for the 8 ray octants of a
+        // whole-body volume, not held while the field is made).
+        self.occupancy.forward = Vec::new();
         let lv = &mut self.labels;
         let labels = LabelVolume {
             dims: lv.dims,
