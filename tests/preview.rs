@@ -28,26 +28,28 @@ fn box_and_ball() -> LabelVolume {
     })
 }
 
-/// The scene as the viewer's load makes it for a big volume: no normals,
-/// a preview of `surface`.
-fn preview_of(lv: LabelVolume, surface: SurfaceOptions) -> Scene {
+/// A scene with no normals yet, label 1 white.
+fn unsurfaced(lv: LabelVolume, surface: SurfaceOptions) -> Scene {
     let spacing = lv.spacing;
     let mut scene =
         Scene::unsurfaced(LoadedInput::from_labels(lv, None), Normals::pending(NormalMethod::Object), spacing);
     scene.objects.objects[1].color = [255, 255, 255];
     scene.objects_changed();
     scene.surface = surface;
+    scene
+}
+
+/// The scene as the viewer's load makes it for a big volume: a preview of
+/// `surface`.
+fn preview_of(lv: LabelVolume, surface: SurfaceOptions) -> Scene {
+    let mut scene = unsurfaced(lv, surface);
     scene.preview();
     scene
 }
 
 /// The scene made at once in `surface`, as without a preview.
 fn direct(lv: LabelVolume, surface: SurfaceOptions) -> Scene {
-    let spacing = lv.spacing;
-    let mut scene =
-        Scene::unsurfaced(LoadedInput::from_labels(lv, None), Normals::pending(NormalMethod::Object), spacing);
-    scene.objects.objects[1].color = [255, 255, 255];
-    scene.objects_changed();
+    let mut scene = unsurfaced(lv, SurfaceOptions::voxel());
     scene.set_surface(surface);
     scene
 }
