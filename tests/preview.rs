@@ -113,23 +113,9 @@ fn refining_a_preview_gives_the_scene_and_images_made_without_one() {
         let surface = SurfaceOptions { mode, ..Default::default() };
         let mut refined = preview_of(box_and_ball(), surface);
         let preview_frames: Vec<_> = views().iter().map(|p| cpu_render::render(&refined, p, true)).collect();
-        let gpu = gpu();
-        let mut renderer = gpu.as_ref().map(|ctx| GpuRenderer::new(ctx, &refined).unwrap());
-        // The renderer has drawn the preview (its bind groups name the
-        // placeholders) before it takes the refined surfaces.
-        if let (Some(ctx), Some(r)) = (&gpu, &mut renderer) {
-            for p in views() {
-                r.render_frame(ctx, &refined, &p, true).unwrap();
-            }
-        }
         let work = refined.refinement(surface);
         assert!(refined.labels.labels.is_empty(), "the refinement takes the labels");
-        let done = work.run(&Silent);
-        let textures = gpu.as_ref().map(|ctx| {
-            let (field, normals) = done.surface_arrays();
-            GpuRenderer::upload_surface(ctx, refined.dims(), field, normals).unwrap()
-        });
-        refined.refined(done);
+        refined.refined(work.run(&Silent));
         let made = direct(box_and_ball(), surface);
         assert!(!refined.face_lit());
         assert_eq!(refined.labels.labels, made.labels.labels);
@@ -143,19 +129,56 @@ fn refining_a_preview_gives_the_scene_and_images_made_without_one() {
             _ => panic!("{mode}: one scene has a field and the other not"),
         }
         assert_eq!(refined.occupancy.forward, made.occupancy.forward, "{mode}: jump cubes");
-        let mut fresh = gpu.as_ref().map(|ctx| GpuRenderer::new(ctx, &made).unwrap());
-        if let (Some(ctx), Some(r), Some(t)) = (&gpu, &mut renderer, textures) {
-            r.take_surface(ctx, &refined, t).unwrap();
-        }
         for (p, preview) in views().iter().zip(&preview_frames) {
             let a = cpu_render::render(&refined, p, true);
             assert!(a == cpu_render::render(&made, p, true), "{mode}: the refined CPU image differs");
             assert!(a.rgba != preview.rgba, "{mode}: the refined image is still the preview");
-            if let (Some(ctx), Some(r), Some(f)) = (&gpu, &mut renderer, &mut fresh) {
-                let refined_gpu = r.render_frame(ctx, &refined, p, true).unwrap();
-                let made_gpu = f.render_frame(ctx, &made, p, true).unwrap();
-                assert!(refined_gpu == made_gpu, "{mode}: the refined GPU image differs from a fresh renderer's");
+        }
+    }
+}
+
+#[test]
+fn a_refinement_uploaded_apart_replaces_the_preview_on_the_gpu() {
+    let Some(ctx) = gpu() else { return };
+    for mode in [SurfaceMode::Smooth, SurfaceMode::Voxel] {
+        let surface = SurfaceOptions { mode, ..Default::default() };
+        let mut refined = preview_of(box_and_ball(), surface);
+        let mut renderer = GpuRenderer::new(&ctx, &refined).unwrap();
+        // The renderer has drawn the preview (its bind groups name the
+        // placeholders) before it takes the refined surfaces.
+        for p in views() {
+            renderer.render_frame(&ctx, &refined, &p, true).unwrap();
+        }
+        let mut done = refined.refinement(surface).run(&Silent);
+        let textures = GpuRenderer::upload_refined(&ctx, refined.dims(), &mut done).unwrap();
+        refined.refined(done);
+        renderer.take_surface(&ctx, &refined, textures).unwrap();
+        let mut made = direct(box_and_ball(), surface);
+        let mut fresh = GpuRenderer::new(&ctx, &made).unwrap();
+        // A smooth field's normals are on the GPU alone; voxel ones stay.
+        let smooth = mode == SurfaceMode::Smooth;
+        assert_eq!(refined.normals_in_use().is_empty(), smooth, "{mode}");
+        assert_eq!(refined.voxels_released(), smooth, "{mode}");
+        for p in views() {
+            let a = renderer.render_frame(&ctx, &refined, &p, true).unwrap();
+            assert!(a == fresh.render_frame(&ctx, &made, &p, true).unwrap(), "{mode}: the GPU images differ");
+            // Picking still finds what the image shows.
+            let g = refined.geometry(&p);
+            for (u, v) in [(80, 80), (60, 90), (100, 70), (40, 40)] {
+                let (x, y) = (cpu_render::pick(&refined, &g, u, v), cpu_render::pick(&made, &g, u, v));
+                assert_eq!(x.map(|h| (h.label, h.voxel)), y.map(|h| (h.label, h.voxel)), "{mode}: pick at ({u}, {v})");
             }
         }
+        // A colour edit after it (the normals are not uploaded again).
+        for scene in [&mut refined, &mut made] {
+            scene.objects.objects[2].color = [10, 200, 30];
+            scene.objects_changed();
+        }
+        renderer.update_objects(&ctx, &refined).unwrap();
+        fresh.update_objects(&ctx, &made).unwrap();
+        let p = views()[1];
+        let a = renderer.render_frame(&ctx, &refined, &p, true).unwrap();
+        assert!(a == fresh.render_frame(&ctx, &made, &p, true).unwrap(), "{mode}: after a colour edit");
+        assert!(a.ids.contains(&2));
     }
 }

@@ -540,22 +540,29 @@ impl GpuRenderer {
         self.scene.normal_texture.size() != self.scene.bricks.extent()
     }
 
-    /// Uploads a refined scene's smooth field and normals, apart from any
-    /// renderer: on another thread, while the renderer draws the preview.
-    pub fn upload_surface(
+    /// Uploads a refinement's smooth field and normals apart from any
+    /// renderer (on the refinement's thread, while the renderer draws the
+    /// preview). A smooth field's normals are given back to the system slab
+    /// by slab as they go (see `Refined::normals_on_gpu`): on lavapipe the
+    /// GPU's copy lives in host memory too.
+    pub fn upload_refined(
         ctx: &GpuContext,
         dims: [usize; 3],
-        field: Option<&crate::surface::SurfaceField>,
-        normals: &[[i8; 2]],
+        done: &mut crate::scene::Refined,
     ) -> Result<SurfaceTextures> {
-        let bytes: &[u8] = match field {
-            Some(f) => bytemuck::cast_slice(&f.values),
+        let (values, normals, release) = done.surface_arrays_mut();
+        let bytes: &[u8] = match values {
+            Some(v) => bytemuck::cast_slice(v),
             None => &[0; 4],
         };
         Self::check_field_bytes(ctx, dims, bytes.len() as u64)?;
-        ctx.checked("uploading the surfaces", || {
-            SurfaceTextures::upload(ctx, dims, bytes, bytemuck::cast_slice(normals))
-        })
+        let normals: &mut [u8] = bytemuck::cast_slice_mut(normals);
+        let textures =
+            ctx.checked("uploading the surfaces", || SurfaceTextures::upload(ctx, dims, bytes, normals, release))?;
+        if release {
+            done.normals_on_gpu();
+        }
+        Ok(textures)
     }
 
     /// Takes the field and normals [`GpuRenderer::upload_surface`] made for
@@ -592,6 +599,11 @@ impl GpuRenderer {
     /// or made at last (a preview has a placeholder texture).
     pub fn update_normals(&mut self, ctx: &GpuContext, scene: &Scene) {
         let bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
+        if bytes.is_empty() && !self.normals_placeholder() {
+            // Given up once on the GPU (a refined whole-body field's), which
+            // still holds them.
+            return;
+        }
         let slice = 2 * scene.dims()[0] * scene.dims()[1];
         let s = &mut self.scene;
         if s.normal_texture.size() == s.bricks.extent() {

@@ -297,11 +297,17 @@ pub struct SurfaceTextures {
 
 impl SurfaceTextures {
     /// Uploads `field` (the bytes of a smooth field, or a word of zeros in
-    /// voxel mode) and `normals` for a volume of `dims`.
-    pub(super) fn upload(ctx: &GpuContext, dims: [usize; 3], field: &[u8], normals: &[u8]) -> Self {
+    /// voxel mode) and `normals` for a volume of `dims`, giving the
+    /// normals' memory back slab by slab when `release`.
+    pub(super) fn upload(ctx: &GpuContext, dims: [usize; 3], field: &[u8], normals: &mut [u8], release: bool) -> Self {
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("the volume is on the GPU already");
         let (field, field_part_words) = field_buffers(ctx, &mut slabs_of(field, 1), field.len());
-        let normal_texture = normal_texture(ctx, &bricks, &mut slabs_of(normals, 2 * dims[0] * dims[1]));
+        let unit = 2 * dims[0] * dims[1];
+        let normal_texture = if release {
+            normal_texture(ctx, &bricks, &mut Discarding { bytes: normals, unit })
+        } else {
+            normal_texture(ctx, &bricks, &mut slabs_of(normals, unit))
+        };
         Self { field, field_part_words, normal_texture }
     }
 }

@@ -8,6 +8,7 @@ use crate::labels::{LabelData, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::progress::{stage, Progress};
 use crate::surface::{SurfaceField, SurfaceMode, SurfaceOptions};
+use half::f16;
 
 /// What refining a preview to a surface mode computes (the smooth field,
 /// or voxel normals), with the voxel arrays it reads taken out of the
@@ -32,15 +33,30 @@ pub struct Refined {
     field: Option<SurfaceField>,
     field_layers: Vec<u8>,
     normals: Option<Normals>,
+    /// Whether the smooth field's normals went to the GPU alone.
+    normals_on_gpu: bool,
 }
 
 impl Refined {
-    /// The smooth field (smooth mode), and the normals the renderers read.
-    pub fn surface_arrays(&self) -> (Option<&SurfaceField>, &[[i8; 2]]) {
-        match (&self.field, &self.normals) {
-            (Some(f), _) => (Some(f), &f.normals),
-            (None, Some(n)) => (None, &n.encoded),
-            (None, None) => (None, &[]),
+    /// The smooth field's values (smooth mode), the normals the renderers
+    /// read, and whether those may be given up once on the GPU (a smooth
+    /// field's: voxel normals stay, for switching back to them).
+    pub fn surface_arrays_mut(&mut self) -> (Option<&[f16]>, &mut [[i8; 2]], bool) {
+        match (&mut self.field, &mut self.normals) {
+            (Some(f), _) => (Some(&f.values), &mut f.normals, true),
+            (None, Some(n)) => (None, &mut n.encoded, false),
+            (None, None) => (None, &mut [], false),
+        }
+    }
+
+    /// The smooth field's normals are on the GPU alone: the CPU copy goes
+    /// (its pages went back to the system as it was uploaded). The scene
+    /// then draws on the GPU only; picking, which needs no normals, still
+    /// traces on the CPU.
+    pub fn normals_on_gpu(&mut self) {
+        if let Some(f) = &mut self.field {
+            f.normals = Vec::new();
+            self.normals_on_gpu = true;
         }
     }
 }
@@ -86,7 +102,15 @@ impl Refinement {
                 (None, Some(normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, progress)))
             }
         };
-        Refined { labels: labels.labels, intensity, surface, field, field_layers: layer_of, normals }
+        Refined {
+            labels: labels.labels,
+            intensity,
+            surface,
+            field,
+            field_layers: layer_of,
+            normals,
+            normals_on_gpu: false,
+        }
     }
 }
 
@@ -148,6 +172,7 @@ impl Scene {
         if let Some(n) = r.normals {
             self.normals = n;
         }
+        self.voxels_released |= r.normals_on_gpu;
         self.face_lit = false;
         self.rebuild_jump_cubes();
     }

@@ -380,9 +380,8 @@ impl ViewerApp {
         }
         let (gpu, dims) = (r.gpu.clone(), r.scene.dims());
         r.refining = Some(spawn(move |p| {
-            let done = refinement.run(p);
-            let (field, normals) = done.surface_arrays();
-            let textures = GpuRenderer::upload_surface(&gpu, dims, field, normals)?;
+            let mut done = refinement.run(p);
+            let textures = GpuRenderer::upload_refined(&gpu, dims, &mut done)?;
             Ok((done, textures))
         }));
     }
