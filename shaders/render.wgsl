@@ -57,7 +57,8 @@ struct Uniforms {
     planes: array<vec4<f32>, 6>,
     plane_normals: array<vec4<f32>, 6>,
     n_planes: vec4<u32>,
-    // Words of the field per binding (0xffffffff: one holds it all).
+    // Words of the field per binding (0xffffffff: one holds it all), a
+    // power of two, and its log2.
     field_parts: vec4<u32>,
     // Bricks (src/gpu/upload.rs): the long axis as a mask, the
     // bricks' depth in w; what each brick adds to a texel's coordinates.
@@ -80,7 +81,7 @@ struct Uniforms {
 // cheaper than 3D texture loads on software Vulkan.
 @group(0) @binding(7) var<storage, read> field_words: array<u32>;
 // A field over the storage-buffer binding limit (whole-body volumes) goes
-// on in these, `u.field_parts.x` words each.
+// on in these, `u.field_parts.x` words each (2^field_parts.y).
 @group(0) @binding(8) var<storage, read> field_words_1: array<u32>;
 @group(0) @binding(9) var<storage, read> field_words_2: array<u32>;
 @group(0) @binding(10) var<storage, read> field_words_3: array<u32>;
@@ -275,14 +276,16 @@ fn field_bits_of(i: u32) -> u32 {
 // binding of a word looked for (lavapipe runs both sides of a branch).
 override FIELD_SPLIT: bool = false;
 
-// Word w of the field, in whichever binding holds it.
+// Word w of the field, in whichever binding holds it: parts of 2^k words,
+// so that a shift finds the part (an integer division per load is costly in
+// SIMD lanes).
 fn field_word(w: u32) -> u32 {
     let per = u.field_parts.x;
     if !FIELD_SPLIT || w < per {
         return field_words[w];
     }
-    let part = w / per;
-    let r = w - part * per;
+    let part = w >> u.field_parts.y;
+    let r = w & (per - 1u);
     if part == 1u {
         return field_words_1[r];
     } else if part == 2u {

@@ -53,10 +53,15 @@ fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
         assert_eq!(whole.field_bindings(), 1);
         let reference: Vec<_> =
             views.iter().map(|&v| whole.render_frame(&ctx, &scene, &params(v), true).unwrap()).collect();
-        // Three parts, the last shorter, with an odd number of words each.
-        ctx.limit_storage_bindings(field_bytes / 3 + 6);
+        // Parts of a power of two of words (the shader finds a word's part
+        // with a shift): the smallest that makes four parts at most, so
+        // three or four, the last shorter.
+        let limit = (field_bytes / 4).next_power_of_two().max(4);
+        ctx.limit_storage_bindings(limit);
         let mut split = GpuRenderer::new(&ctx, &scene).unwrap();
-        assert_eq!(split.field_bindings(), 3, "opacity {skin_opacity}: the field must take three bindings");
+        let parts = split.field_bindings();
+        assert_eq!(parts as u64, field_bytes.div_ceil(limit), "opacity {skin_opacity}: parts of the limit each");
+        assert!(parts >= 3, "opacity {skin_opacity}: the field must take three bindings or four, not {parts}");
         for (&v, want) in views.iter().zip(&reference) {
             let got = split.render_frame(&ctx, &scene, &params(v), true).unwrap();
             assert_eq!(&got, want, "opacity {skin_opacity}, view {v:?}: the split field changed the image");
@@ -180,7 +185,7 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
             let field_bytes = scene.field.as_ref().map_or(4, |f| f.values.len() as u64 * 2);
             // Over the jump cubes' octant plane (with its alignment).
             let octant = scene.occupancy.cell_block_dims().iter().product::<usize>() as u64 + 512;
-            ctx.limit_storage_bindings((field_bytes / 3 + 6).max(octant));
+            ctx.limit_storage_bindings((field_bytes / 4).next_power_of_two().max(octant));
         }
         let mut kept = GpuRenderer::new(&ctx, &scene).unwrap();
         let want: Vec<_> = views.iter().map(|&v| kept.render_frame(&ctx, &scene, &params(v), true).unwrap()).collect();
@@ -195,8 +200,11 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         assert_eq!(scene.field.is_some(), mode == SurfaceMode::Smooth, "{case}: the field's shape stays");
         if bricked {
             assert_eq!(released.texture_dims(), [30, 56, 50], "{case}: in bricks");
-            let parts = if mode == SurfaceMode::Smooth { 3 } else { 1 };
-            assert_eq!(released.field_bindings(), parts, "{case}: the field in parts");
+            let parts = released.field_bindings();
+            match mode {
+                SurfaceMode::Smooth => assert!((2..=4).contains(&parts), "{case}: the field in {parts} parts"),
+                SurfaceMode::Voxel => assert_eq!(parts, 1, "{case}: one word of field"),
+            }
         }
         for (&v, want) in views.iter().zip(&want) {
             let got = released.render_frame(&ctx, &scene, &params(v), true).unwrap();

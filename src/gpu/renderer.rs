@@ -47,7 +47,8 @@ pub struct Uniforms {
     planes: [[f32; 4]; crate::cuts::MAX_CLIPS],
     plane_normals: [[f32; 4]; crate::cuts::MAX_CLIPS],
     n_planes: [u32; 4],
-    /// Words of the field per binding (`u32::MAX` when one holds it all).
+    /// Words of the field per binding (`u32::MAX` when one holds it all), a
+    /// power of two, and its log2.
     field_parts: [u32; 4],
     /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
     bricks: [[i32; 4]; 2],
@@ -721,7 +722,8 @@ impl GpuRenderer {
         let skip = skip && slot.is_some();
         let mut u = Uniforms::new(g, params, scene, skip);
         if self.scene.field.len() > 1 {
-            u.field_parts[0] = self.scene.field_part_words as u32;
+            let words = self.scene.field_part_words as u32;
+            u.field_parts = [words, words.ilog2(), 0, 0];
         }
         u.bricks = self.scene.bricks.uniforms();
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));

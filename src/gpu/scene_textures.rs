@@ -55,9 +55,11 @@ pub(super) fn field_bytes(scene: &Scene) -> &[u8] {
 }
 
 /// How `bytes` of field split under a binding `limit`: the bytes of each
-/// part (a whole number of words) and how many parts.
+/// part (a power of two of words, which the shader's `field_word` divides
+/// by with a shift) and how many parts.
 pub(super) fn field_split(bytes: u64, limit: u64) -> (u64, usize) {
-    let part = (limit / 4 * 4).max(4);
+    let words = (limit / 4).max(1);
+    let part = 4 * (1u64 << words.ilog2());
     if bytes <= part {
         return (bytes.next_multiple_of(4).max(4), 1);
     }
@@ -331,4 +333,26 @@ fn field_buffers(ctx: &GpuContext, field: &mut dyn Slabs, len: usize) -> (Vec<wg
         })
         .collect();
     (buffers, part_bytes / 4)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::field_split;
+
+    #[test]
+    fn field_parts_are_powers_of_two_of_words_under_the_limit_and_cover_the_field() {
+        for (bytes, limit) in
+            [(10u64, 1u64 << 27), (1 << 27, 1 << 27), ((1 << 27) + 4, 1 << 27), (1000, 100), (999, 160)]
+        {
+            let (part, parts) = field_split(bytes, limit);
+            let words = part / 4;
+            assert!(words.is_power_of_two() || parts == 1, "{bytes} under {limit}: {words} words a part");
+            assert!(part <= limit.max(4) || parts == 1, "{bytes} under {limit}: parts of {part}");
+            assert!(part * parts as u64 >= bytes && part * (parts as u64 - 1) < bytes, "{bytes}: {parts} of {part}");
+        }
+        // 128 MiB on lavapipe: 2^25 words, the whole binding.
+        assert_eq!(field_split(472 << 20, 1 << 27), (1 << 27, 4));
+        // A limit that is no power of two: the power of two below it.
+        assert_eq!(field_split(1000, 100).0, 64);
+    }
 }
