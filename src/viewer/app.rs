@@ -910,14 +910,15 @@ impl eframe::App for ViewerApp {
         self.poll_refinement();
         self.poll_recompute();
         let busy = match &self.phase {
-            Phase::Loading(p) => Some((p.progress.what(), p.progress.fraction())),
+            Phase::Loading(p) => Some(&p.progress),
             Phase::Ready(r) => match (&r.refining, &r.recomputing) {
-                (Some(p), _) => Some((p.progress.what(), p.progress.fraction())),
-                (None, Some(p)) => Some((p.progress.what(), p.progress.fraction())),
+                (Some(p), _) => Some(&p.progress),
+                (None, Some(p)) => Some(&p.progress),
                 (None, None) => None,
             },
             Phase::Failed(_) => None,
-        };
+        }
+        .map(|p| (p.what(), (p.counts().1 > 0).then(|| p.fraction())));
         self.keys(ui.ctx());
         self.state.interacting = self.turning(ui.ctx());
         let renders = self.state.renders;
@@ -928,7 +929,15 @@ impl eframe::App for ViewerApp {
         egui::CentralPanel::default().show(ui, |ui| {
             if let Some((what, fraction)) = busy {
                 let what = if what.is_empty() { "loading".to_string() } else { what };
-                ui.add(egui::ProgressBar::new(fraction).text(format!("{what}… {:.0} %", fraction * 100.0)));
+                // A stage of unknown length (the smooth field) says so, with
+                // no percentage that would stay at 0 (and no animation,
+                // which would repaint all the time).
+                let text = match fraction {
+                    Some(f) => format!("{what}… {:.0} %", f * 100.0),
+                    None if self.is_preview() => format!("{what}… (showing a preview)"),
+                    None => format!("{what}…"),
+                };
+                ui.add(egui::ProgressBar::new(fraction.unwrap_or(0.0)).text(text));
                 // Twice a second: on a software adapter every repaint of the
                 // window takes the cores the loading needs (at ten a second
                 // a whole-body volume's first image came 3 to 4 s later).
