@@ -566,7 +566,7 @@ impl GpuRenderer {
         Ok(textures)
     }
 
-    /// Takes the field and normals [`GpuRenderer::upload_surface`] made for
+    /// Takes the field and normals [`GpuRenderer::upload_refined`] made for
     /// `scene` (refined: see `Scene::refined`), and its objects and jump
     /// cubes.
     pub fn take_surface(&mut self, ctx: &GpuContext, scene: &Scene, surface: SurfaceTextures) -> Result<()> {
