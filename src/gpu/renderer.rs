@@ -529,8 +529,8 @@ impl GpuRenderer {
             }
         } else {
             // The field appeared or went: new buffers, so new bind groups.
-            (s.field, s.field_part_words) = SceneTextures::upload_field(ctx, &mut Upload::Keep(scene));
-            s.bytes = s.bytes - sizes.iter().sum::<u64>() + s.field.iter().map(|b| b.size()).sum::<u64>();
+            let (field, part_words) = SceneTextures::upload_field(ctx, &mut Upload::Keep(scene));
+            s.set_field(field, part_words);
             self.targets.clear();
         }
         Ok(())
@@ -572,9 +572,7 @@ impl GpuRenderer {
     pub fn take_surface(&mut self, ctx: &GpuContext, scene: &Scene, surface: SurfaceTextures) -> Result<()> {
         self.write_objects(ctx, scene)?;
         let s = &mut self.scene;
-        let old: u64 = s.field.iter().map(|b| b.size()).sum();
-        s.bytes = s.bytes - old + surface.field.iter().map(|b| b.size()).sum::<u64>();
-        (s.field, s.field_part_words) = (surface.field, surface.field_part_words);
+        s.set_field(surface.field, surface.field_part_words);
         s.set_normals(surface.normal_texture);
         self.normals_from_field = scene.field.is_some();
         // The bind groups name the old field and normals.
@@ -606,8 +604,9 @@ impl GpuRenderer {
             return;
         }
         let slice = 2 * scene.dims()[0] * scene.dims()[1];
+        let placeholder = self.normals_placeholder();
         let s = &mut self.scene;
-        if s.normal_texture.size() == s.bricks.extent() {
+        if !placeholder {
             write_3d(ctx, &s.normal_texture, &s.bricks, 2, &mut slabs_of(bytes, slice));
         } else {
             s.set_normals(normal_texture(ctx, &s.bricks, &mut slabs_of(bytes, slice)));

@@ -182,8 +182,11 @@ impl VoxelArray {
 /// holds them) and its bytes.
 fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgpu::Texture, u64) {
     let slice = bricks.dims[0] * bricks.dims[1];
-    let (bytes, unit) = source.scene().labels.labels.bytes();
-    let (len, format) = (bytes.len() as u64, if unit == 1 { R8 } else { R16 });
+    let (len, unit) = {
+        let (bytes, unit) = source.scene().labels.labels.bytes();
+        (bytes.len() as u64, unit)
+    };
+    let format = if unit == 1 { R8 } else { R16 };
     let texture = match source {
         Upload::Keep(s) => {
             let (bytes, unit) = s.labels.labels.bytes();
@@ -278,6 +281,14 @@ impl SceneTextures {
         self.bytes = self.bytes - bytes(old) + bytes(texture.size());
         self.normal = texture.create_view(&Default::default());
         self.normal_texture = texture;
+    }
+
+    /// Takes new field buffers of `part_words` words each (bind groups made
+    /// before name the old).
+    pub(super) fn set_field(&mut self, field: Vec<wgpu::Buffer>, part_words: u64) {
+        let size = |f: &[wgpu::Buffer]| f.iter().map(|b| b.size()).sum::<u64>();
+        self.bytes = self.bytes - size(&self.field) + size(&field);
+        (self.field, self.field_part_words) = (field, part_words);
     }
 
     /// The field buffers of the scene's smooth surface (one word when there
