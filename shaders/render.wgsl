@@ -57,9 +57,14 @@ struct Uniforms {
     planes: array<vec4<f32>, 6>,
     plane_normals: array<vec4<f32>, 6>,
     n_planes: vec4<u32>,
-    // Words of the field per binding (0xffffffff: one holds it all), a
-    // power of two, and its log2.
+    // Words of the field's pool per binding (0xffffffff: one holds it
+    // all), a power of two, and its log2.
     field_parts: vec4<u32>,
+    // The field's pages (src/gpu/field_pages.rs): pages along x and y,
+    // pages a layer, mark words a layer; where the page entries and the
+    // normal entries start in page_table.
+    pages: vec4<u32>,
+    table_at: vec4<u32>,
     // Bricks (src/gpu/upload.rs): the long axis as a mask, the
     // bricks' depth in w; what each brick adds to a texel's coordinates.
     brick_long: vec4<i32>,
@@ -76,15 +81,20 @@ struct Uniforms {
 @group(0) @binding(4) var<storage, read> objects: array<u32>;
 @group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
-// The smooth surface's field per voxel as 16-bit floats, two a word, x
-// fastest (smooth mode; one word otherwise). A buffer, as buffer loads are
-// cheaper than 3D texture loads on software Vulkan.
+// The smooth surface's field in pages of 8 x 8 x 8 cells where it varies
+// (src/gpu/field_pages.rs), their values as 16-bit floats, two a word
+// (smooth mode; one word otherwise). Buffers, as buffer loads are cheaper
+// than 3D texture loads on software Vulkan.
 @group(0) @binding(7) var<storage, read> field_words: array<u32>;
-// A field over the storage-buffer binding limit (whole-body volumes) goes
-// on in these, `u.field_parts.x` words each (2^field_parts.y).
+// A pool over the storage-buffer binding limit goes on in these,
+// `u.field_parts.x` words each (2^field_parts.y).
 @group(0) @binding(8) var<storage, read> field_words_1: array<u32>;
 @group(0) @binding(9) var<storage, read> field_words_2: array<u32>;
 @group(0) @binding(10) var<storage, read> field_words_3: array<u32>;
+// The cell marks (a bit a cell), the page entries of each layer and the
+// normals' (see FieldPages::table). In smooth mode the normal texture is
+// the normals' atlas of 9 x 9 x 9 texel pages.
+@group(0) @binding(11) var<storage, read> page_table: array<u32>;
 
 const FAR: f32 = 1e30;
 
@@ -267,16 +277,12 @@ fn voxel_index(v: vec3<i32>) -> u32 {
     return w.x + n.x * (w.y + n.y * w.z);
 }
 
-// The 16 bits of the field at voxel index i.
-fn field_bits_of(i: u32) -> u32 {
-    return (field_word(i >> 1u) >> ((i & 1u) * 16u)) & 0xffffu;
-}
-
-// The field is split across bindings (whole-body volumes): only then is the
-// binding of a word looked for (lavapipe runs both sides of a branch).
+// The field's pool is split across bindings (whole-body volumes): only then
+// is the binding of a word looked for (lavapipe runs both sides of a
+// branch).
 override FIELD_SPLIT: bool = false;
 
-// Word w of the field, in whichever binding holds it: parts of 2^k words,
+// Word w of the pool, in whichever binding holds it: parts of 2^k words,
 // so that a shift finds the part (an integer division per load is costly in
 // SIMD lanes).
 fn field_word(w: u32) -> u32 {
@@ -294,15 +300,43 @@ fn field_word(w: u32) -> u32 {
     return field_words_3[r];
 }
 
-fn field_of(i: u32) -> f32 {
-    return unpack2x16float(field_bits_of(i)).x;
+const PAGE_SIDE: u32 = 9u;
+
+// The page of cell c (0 to dims per axis; its corners c - 1 and c lie in
+// it), as FieldPages::page_of.
+fn page_of(c: vec3<i32>) -> u32 {
+    let p = vec3<u32>(c) >> vec3<u32>(3u);
+    return p.x + u.pages.x * (p.y + u.pages.y * p.z);
+}
+
+// The offset of cell c's lowest corner in its page.
+fn page_offset(c: vec3<i32>) -> u32 {
+    let l = vec3<u32>(c) & vec3<u32>(7u);
+    return l.x + PAGE_SIDE * (l.y + PAGE_SIDE * l.z);
+}
+
+// The page entry of cell c's page in layer `layer`.
+fn page_entry(c: vec3<i32>, layer: u32) -> u32 {
+    return page_table[u.table_at.x + layer * u.pages.z + page_of(c)];
+}
+
+// The 16 bits at offset `at` of the page of `entry` (as FieldPages::bits;
+// pages of one value share one, so this is the same load everywhere).
+fn page_bits(entry: u32, at: u32) -> u32 {
+    let i = entry + at;
+    return (field_word(i >> 1u) >> ((i & 1u) * 16u)) & 0xffffu;
+}
+
+fn page_value(entry: u32, at: u32) -> f32 {
+    return unpack2x16float(page_bits(entry, at)).x;
 }
 
 // The field of layer `layer` at voxel v, `outside` beyond the volume.
 fn field_at(v: vec3<i32>, layer: u32) -> f32 {
-    // A load at a clamped voxel and a select: no branch per corner.
-    let i = voxel_index(clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)));
-    let value = field_of(layer * u.composite.z + i);
+    // A load at a clamped voxel and a select: no branch per corner. Voxel
+    // v is the lowest corner of cell v + 1.
+    let c = clamp(v, vec3<i32>(0), u.dims.xyz - vec3<i32>(1)) + vec3<i32>(1);
+    let value = page_value(page_entry(c, layer), page_offset(c));
     return select(u.surface.y, value, inside_volume(v));
 }
 
@@ -430,7 +464,8 @@ fn cell_may_hold_surface(c: vec3<i32>, layer: u32) -> bool {
     if any(lowest < vec3<i32>(0)) {
         return true;
     }
-    return (field_bits_of(layer * u.composite.z + voxel_index(lowest)) & 1u) != 0u;
+    let i = voxel_index(lowest);
+    return ((page_table[layer * u.pages.w + (i >> 5u)] >> (i & 31u)) & 1u) != 0u;
 }
 
 // The 8 field values at the corners of cell c (voxels c - 1 to c), corner
@@ -444,13 +479,19 @@ struct Corners {
 fn cell_corners(c: vec3<i32>, layer: u32) -> Corners {
     let base = c - vec3<i32>(1);
     if all(base >= vec3<i32>(0)) && all(c < u.dims.xyz) {
-        // Inside the volume: offsets from one index, no clamps.
-        let i = layer * u.composite.z + voxel_index(base);
-        let sy = u32(u.dims.x);
-        let sz = sy * u32(u.dims.y);
+        // Inside the volume: one page, offsets from one corner, no clamps.
+        let e = page_entry(c, layer);
+        let i = page_offset(c);
+        let sy = PAGE_SIDE;
+        let sz = PAGE_SIDE * PAGE_SIDE;
         return Corners(
-            vec4<f32>(field_of(i), field_of(i + 1u), field_of(i + sy), field_of(i + sy + 1u)),
-            vec4<f32>(field_of(i + sz), field_of(i + sz + 1u), field_of(i + sz + sy), field_of(i + sz + sy + 1u)),
+            vec4<f32>(page_value(e, i), page_value(e, i + 1u), page_value(e, i + sy), page_value(e, i + sy + 1u)),
+            vec4<f32>(
+                page_value(e, i + sz),
+                page_value(e, i + sz + 1u),
+                page_value(e, i + sz + sy),
+                page_value(e, i + sz + sy + 1u),
+            ),
         );
     }
     return Corners(
@@ -536,7 +577,15 @@ struct Blend {
     sum: vec3<f32>,
 }
 
-fn blend_corner(b: Blend, c: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Blend {
+// Smooth mode: where cell c's lowest corner lies in the normals' atlas (as
+// FieldPages::normal; pages without normals share one of zeros).
+fn normal_texel(c: vec3<i32>) -> vec3<i32> {
+    let e = page_table[u.table_at.y + page_of(c)];
+    let at = vec3<u32>(e, e >> 10u, e >> 20u) & vec3<u32>(1023u);
+    return vec3<i32>(at * PAGE_SIDE + (vec3<u32>(c) & vec3<u32>(7u)));
+}
+
+fn blend_corner(b: Blend, n: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Blend {
     if value <= 0.0 {
         return b;
     }
@@ -547,7 +596,7 @@ fn blend_corner(b: Blend, c: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Ble
         r.best = i;
         r.best_w = w;
     }
-    let code = normal_code(c - vec3<i32>(1) + corner(i));
+    let code = textureLoad(normal_texture, n + corner(i), 0).xy;
     if any(code != vec2<f32>(0.0)) {
         let n = decode_normal(code);
         r.sum = r.sum + n * (w * sgn(dot(n, u.to_viewer.xyz)));
@@ -572,14 +621,15 @@ fn cell_hit(c: vec3<i32>, t: f32, q: Corners, cubic: vec4<f32>, bracket: vec4<f3
     let d = u.dir.xyz;
     let p = clamp(cell_entry(c, t) + d * s, vec3<f32>(0.0), vec3<f32>(1.0));
     var b = Blend(0u, -1.0, vec3<f32>(0.0));
-    b = blend_corner(b, c, 0u, q.lo.x, p);
-    b = blend_corner(b, c, 1u, q.lo.y, p);
-    b = blend_corner(b, c, 2u, q.lo.z, p);
-    b = blend_corner(b, c, 3u, q.lo.w, p);
-    b = blend_corner(b, c, 4u, q.hi.x, p);
-    b = blend_corner(b, c, 5u, q.hi.y, p);
-    b = blend_corner(b, c, 6u, q.hi.z, p);
-    b = blend_corner(b, c, 7u, q.hi.w, p);
+    let n = normal_texel(c);
+    b = blend_corner(b, n, 0u, q.lo.x, p);
+    b = blend_corner(b, n, 1u, q.lo.y, p);
+    b = blend_corner(b, n, 2u, q.lo.z, p);
+    b = blend_corner(b, n, 3u, q.lo.w, p);
+    b = blend_corner(b, n, 4u, q.hi.x, p);
+    b = blend_corner(b, n, 5u, q.hi.y, p);
+    b = blend_corner(b, n, 6u, q.hi.z, p);
+    b = blend_corner(b, n, 7u, q.hi.w, p);
     let voxel = c - vec3<i32>(1) + corner(b.best);
     let label = label_at(voxel);
     var normal = u.to_viewer.xyz;

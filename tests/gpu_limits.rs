@@ -1,6 +1,7 @@
 //! Whole-body volumes against the GPU's limits, reached with small volumes
-//! through test-only lower limits: a smooth field over the storage-buffer
-//! binding limit is split across bindings and renders the same, a volume
+//! through test-only lower limits: a smooth field whose pages' pool is over
+//! the storage-buffer binding limit is split across bindings and renders
+//! the same, a volume
 //! longer than the 3D texture limit renders the same in bricks, and what
 //! cannot fit fails with a line naming the limit. A scene that gives its
 //! arrays up once on the GPU (whole-body `render`) renders the same.
@@ -8,6 +9,7 @@
 mod common;
 use common::*;
 use surfcast::frame::compare;
+use surfcast::gpu::field_pages::FieldPages;
 use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::labels::LabelVolume;
 use surfcast::normals::NormalMethod;
@@ -30,6 +32,13 @@ fn head(skin_opacity: f32) -> Scene {
     load_scene(&opts, |_, _| {}).unwrap()
 }
 
+/// The bytes of the pool of the scene's smooth field as the GPU holds it
+/// (see `gpu::field_pages`), or of its one word in voxel mode.
+fn pool_bytes(scene: &Scene) -> u64 {
+    let Some(field) = &scene.field else { return 4 };
+    FieldPages::build(field, scene.dims(), 4096).unwrap().pool.len() as u64 * 2
+}
+
 /// A view of `size` pixels at (tilt, spin).
 fn view((tilt, spin): (f32, f32), size: u32) -> RenderParams {
     RenderParams { tilt_deg: tilt, spin_deg: spin, size: Some(size), ..Default::default() }
@@ -46,7 +55,7 @@ fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
     let Some(mut ctx) = gpu() else { return };
     for skin_opacity in [1.0, 0.4] {
         let scene = head(skin_opacity);
-        let field_bytes = scene.field.as_ref().unwrap().values.len() as u64 * 2;
+        let field_bytes = pool_bytes(&scene);
         let views = [(90.0, 0.0), (90.0, 90.0), (60.0, -35.0)];
         let params = |v| view(v, 128);
         let mut whole = GpuRenderer::new(&ctx, &scene).unwrap();
@@ -75,8 +84,7 @@ fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
 fn a_field_past_every_binding_fails_with_one_clear_line() {
     let Some(mut ctx) = gpu() else { return };
     let scene = head(1.0);
-    let field_bytes = scene.field.as_ref().unwrap().values.len() as u64 * 2;
-    ctx.limit_storage_bindings(field_bytes / 5);
+    ctx.limit_storage_bindings(pool_bytes(&scene) / 5);
     let Err(e) = GpuRenderer::new(&ctx, &scene) else { panic!("a field over 4 bindings must be refused") };
     let msg = format!("{e:#}");
     assert!(msg.contains("storage buffers of") && msg.contains("--surface voxel"), "unclear: {msg}");
@@ -182,7 +190,7 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         scene.objects_changed();
         if bricked {
             ctx.limit_textures_3d(64);
-            let field_bytes = scene.field.as_ref().map_or(4, |f| f.values.len() as u64 * 2);
+            let field_bytes = pool_bytes(&scene);
             // Over the jump cubes' octant plane (with its alignment).
             let octant = scene.occupancy.cell_block_dims().iter().product::<usize>() as u64 + 512;
             ctx.limit_storage_bindings((field_bytes / 4).next_power_of_two().max(octant));

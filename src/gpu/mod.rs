@@ -6,6 +6,7 @@
 //! limit per side, slab by slab) in [`upload`]; [`floor`] is the bench's
 //! floor, a dispatch that writes every pixel and traces nothing.
 
+pub mod field_pages;
 pub mod floor;
 pub mod renderer;
 pub mod scene_textures;

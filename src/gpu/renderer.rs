@@ -4,11 +4,11 @@
 //! label-id storage texture. `render` reads them back; the viewer shows
 //! the colour texture directly.
 
+use super::field_pages::FieldPages;
 use super::scene_textures::{
-    field_bytes, field_split, jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes,
-    SceneTextures, SurfaceTextures, Upload, FIELD_PARTS,
+    jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, SceneTextures, SurfaceTextures, Upload,
 };
-use super::upload::{write_3d, write_buffer, Bricks};
+use super::upload::{write_3d, Bricks};
 use super::GpuContext;
 use crate::frame::Frame;
 use crate::occupancy::BLOCK_SHIFT;
@@ -47,9 +47,11 @@ pub struct Uniforms {
     planes: [[f32; 4]; crate::cuts::MAX_CLIPS],
     plane_normals: [[f32; 4]; crate::cuts::MAX_CLIPS],
     n_planes: [u32; 4],
-    /// Words of the field per binding (`u32::MAX` when one holds it all), a
-    /// power of two, and its log2.
+    /// Words of the field's pool per binding (`u32::MAX` when one holds it
+    /// all), a power of two, and its log2.
     field_parts: [u32; 4],
+    /// The field's pages (see [`FieldPages::uniforms`]).
+    pages: [[u32; 4]; 2],
     /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
     bricks: [[i32; 4]; 2],
 }
@@ -107,6 +109,7 @@ impl Uniforms {
             plane_normals,
             n_planes: [cuts.n_planes as u32, 0, 0, 0],
             field_parts: [u32::MAX, 0, 0, 0],
+            pages: [[0; 4]; 2],
             bricks: [[0, 0, 0, 1], [0; 4]],
         }
     }
@@ -157,7 +160,7 @@ impl PipelineKey {
         Self {
             smooth: scene.field.is_some(),
             layers,
-            split_field: textures.field.len() > 1,
+            split_field: textures.surface.field.len() > 1,
             bricked: textures.bricks.is_folded(),
             cut,
             face_lit: scene.face_lit(),
@@ -219,8 +222,6 @@ pub struct GpuRenderer {
     targets: Vec<Targets>,
     /// The serial of the next targets made.
     next_serial: u64,
-    /// Whether the normal texture holds the smooth field's normals.
-    normals_from_field: bool,
 }
 
 fn texture_entry(
@@ -321,7 +322,7 @@ impl GpuRenderer {
     /// larger than the adapter's 3D texture limit.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Keep(scene)))
+        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Keep(scene)))?
     }
 
     /// [`GpuRenderer::new`], dropping each of the scene's voxel arrays once
@@ -329,7 +330,7 @@ impl GpuRenderer {
     /// whole-body volume is not held twice at the peak.
     pub fn new_releasing(ctx: &GpuContext, scene: &mut Scene) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Release(scene)))
+        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Release(scene)))?
     }
 
     /// Takes another scene (another volume), keeping the shader and its
@@ -339,13 +340,11 @@ impl GpuRenderer {
         Self::check_fits(ctx, scene)?;
         // The bind group names the old textures: new targets with the new.
         self.targets.clear();
-        let smooth = scene.field.is_some();
-        ctx.checked("uploading the volume", || {
-            self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene));
+        ctx.checked("uploading the volume", || -> Result<()> {
+            self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene))?;
             self.ensure_pipeline(ctx, PipelineKey::of(scene, &self.scene, false));
-        })?;
-        self.normals_from_field = smooth;
-        Ok(())
+            Ok(())
+        })?
     }
 
     /// Fails when the volume cannot fit the adapter's 3D texture limit even
@@ -375,19 +374,25 @@ impl GpuRenderer {
         Self::check_field_fits(ctx, scene)
     }
 
-    /// Fails when the smooth field needs more than [`FIELD_PARTS`]
-    /// storage buffer bindings on this adapter.
+    /// Fails when the page table of the scene's smooth field cannot fit a
+    /// storage buffer binding on this adapter (its pool and normals are
+    /// checked once made: see `field_pages`).
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
-        Self::check_field_bytes(ctx, scene.dims(), field_bytes(scene).len() as u64)
+        match &scene.field {
+            Some(f) => Self::check_page_table(ctx, scene.dims(), f.layers),
+            None => Ok(()),
+        }
     }
 
-    /// Fails when `bytes` of smooth field for a `dims` volume need more
-    /// than [`FIELD_PARTS`] storage buffer bindings on this adapter.
-    pub fn check_field_bytes(ctx: &GpuContext, dims: [usize; 3], bytes: u64) -> Result<()> {
+    /// Fails when the page table of a smooth field of `layers` layers for
+    /// a `dims` volume needs more than one storage buffer binding on this
+    /// adapter.
+    pub fn check_page_table(ctx: &GpuContext, dims: [usize; 3], layers: usize) -> Result<()> {
         let limit = ctx.storage_binding_limit();
-        if field_split(bytes, limit).1 > FIELD_PARTS {
+        let bytes = FieldPages::table_bytes(dims, layers);
+        if bytes > limit {
             bail!(
-                "the smooth surface of a {} x {} x {} volume needs {} MiB, over this GPU's {FIELD_PARTS} storage buffers of {} MiB ({}); use --surface voxel or --cpu",
+                "the smooth surface of a {} x {} x {} volume needs a page table of {} MiB, over this GPU's storage buffer limit of {} MiB ({}); use --surface voxel or --cpu",
                 dims[0],
                 dims[1],
                 dims[2],
@@ -399,7 +404,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    fn create(ctx: &GpuContext, mut source: Upload) -> Self {
+    fn create(ctx: &GpuContext, mut source: Upload) -> Result<Self> {
         let device = &ctx.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("render.wgsl"),
@@ -421,6 +426,7 @@ impl GpuRenderer {
                 storage_buffer_entry(8),
                 storage_buffer_entry(9),
                 storage_buffer_entry(10),
+                storage_buffer_entry(11),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -435,9 +441,8 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let textures = SceneTextures::upload(ctx, &mut source);
+        let textures = SceneTextures::upload(ctx, &mut source)?;
         let scene = source.scene();
-        let smooth = scene.field.is_some();
         let mut renderer = Self {
             module,
             pipeline_layout,
@@ -447,10 +452,9 @@ impl GpuRenderer {
             scene: textures,
             targets: Vec::new(),
             next_serial: 0,
-            normals_from_field: smooth,
         };
         renderer.ensure_pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false));
-        renderer
+        Ok(renderer)
     }
 
     /// The pipeline of `key` (see [`PipelineKey`]), made when first asked
@@ -490,9 +494,10 @@ impl GpuRenderer {
         });
     }
 
-    /// How many storage buffers hold the smooth field (see [`FIELD_PARTS`]).
+    /// How many storage buffers hold the smooth field's pool (see
+    /// [`super::scene_textures::FIELD_PARTS`]).
     pub fn field_bindings(&self) -> usize {
-        self.scene.field.len()
+        self.scene.surface.field.len()
     }
 
     /// The size of the label and normal textures: the volume's, or its
@@ -503,7 +508,7 @@ impl GpuRenderer {
 
     /// Bytes of GPU textures holding the scene.
     pub fn texture_bytes(&self) -> u64 {
-        self.scene.bytes
+        self.scene.bytes()
     }
 
     /// Re-uploads colours, visibility, occupancy and the smooth field after
@@ -512,57 +517,48 @@ impl GpuRenderer {
     pub fn update_objects(&mut self, ctx: &GpuContext, scene: &Scene) -> Result<()> {
         Self::check_field_fits(ctx, scene)?;
         self.write_objects(ctx, scene)?;
-        if scene.field.is_some() || self.normals_from_field || self.normals_placeholder() && !scene.face_lit() {
-            // The normals follow the field, return to the voxel ones, or
-            // come at last after a preview.
-            self.update_normals(ctx, scene);
-        }
-        self.normals_from_field = scene.field.is_some();
-        let s = &mut self.scene;
-        let bytes = field_bytes(scene);
-        let sizes: Vec<u64> = s.field.iter().map(|b| b.size()).collect();
-        let wanted: Vec<u64> =
-            bytes.chunks(s.field_part_words as usize * 4).map(|p| p.len().next_multiple_of(4) as u64).collect();
-        if sizes == wanted {
-            for (buffer, part) in s.field.iter().zip(bytes.chunks(s.field_part_words as usize * 4)) {
-                write_buffer(ctx, buffer, 0, &mut slabs_of(part, 1), part.len());
+        let s = &self.scene;
+        let surface = match &scene.field {
+            // A new field (the visible objects or the layers changed).
+            Some(f) if s.field_version != scene.field_version() || !s.surface.smooth => {
+                Some(SurfaceTextures::refined(ctx, scene.dims(), Some(f), &[])?)
             }
-        } else {
-            // The field appeared or went: new buffers, so new bind groups.
-            let (field, part_words) = SceneTextures::upload_field(ctx, &mut Upload::Keep(scene));
-            s.set_field(field, part_words);
-            self.targets.clear();
+            Some(_) => None,
+            // Back to the voxel normals, or the normals at last after a
+            // preview.
+            None if s.surface.smooth || s.surface.is_placeholder(&s.bricks) && !scene.face_lit() => {
+                Some(SurfaceTextures::refined(ctx, scene.dims(), None, &scene.normals.encoded)?)
+            }
+            None => None,
+        };
+        if let Some(surface) = surface {
+            self.set_surface(scene, surface);
         }
         Ok(())
     }
 
-    /// Whether the normal texture is a preview's placeholder.
-    fn normals_placeholder(&self) -> bool {
-        self.scene.normal_texture.size() != self.scene.bricks.extent()
+    /// Takes `surface` for `scene`: new bind groups.
+    fn set_surface(&mut self, scene: &Scene, surface: SurfaceTextures) {
+        self.scene.surface = surface;
+        self.scene.field_version = scene.field_version();
+        // The bind groups name the old field and normals.
+        self.targets.clear();
     }
 
     /// Uploads a refinement's smooth field and normals apart from any
     /// renderer (on the refinement's thread, while the renderer draws the
-    /// preview). A smooth field's normals are given back to the system slab
-    /// by slab as they go (see `Refined::normals_on_gpu`): on lavapipe the
-    /// GPU's copy lives in host memory too.
+    /// preview). A smooth field's normals are given up once in pages (see
+    /// `Refined::normals_on_gpu`): on lavapipe the GPU's copy lives in host
+    /// memory too.
     pub fn upload_refined(
         ctx: &GpuContext,
         dims: [usize; 3],
         done: &mut crate::scene::Refined,
     ) -> Result<SurfaceTextures> {
-        let (values, normals, release) = done.surface_arrays_mut();
-        let bytes: &[u8] = match values {
-            Some(v) => bytemuck::cast_slice(v),
-            None => &[0; 4],
-        };
-        Self::check_field_bytes(ctx, dims, bytes.len() as u64)?;
-        let normals: &mut [u8] = bytemuck::cast_slice_mut(normals);
+        let (field, normals) = done.surface_arrays();
         let textures =
-            ctx.checked("uploading the surfaces", || SurfaceTextures::upload(ctx, dims, bytes, normals, release))?;
-        if release {
-            done.normals_on_gpu();
-        }
+            ctx.checked("uploading the surfaces", || SurfaceTextures::refined(ctx, dims, field, normals))??;
+        done.normals_on_gpu();
         Ok(textures)
     }
 
@@ -571,12 +567,7 @@ impl GpuRenderer {
     /// cubes.
     pub fn take_surface(&mut self, ctx: &GpuContext, scene: &Scene, surface: SurfaceTextures) -> Result<()> {
         self.write_objects(ctx, scene)?;
-        let s = &mut self.scene;
-        s.set_field(surface.field, surface.field_part_words);
-        s.set_normals(surface.normal_texture);
-        self.normals_from_field = scene.field.is_some();
-        // The bind groups name the old field and normals.
-        self.targets.clear();
+        self.set_surface(scene, surface);
         Ok(())
     }
 
@@ -594,24 +585,21 @@ impl GpuRenderer {
         Ok(())
     }
 
-    /// Re-uploads the normals after they were recomputed (same volume),
-    /// or made at last (a preview has a placeholder texture).
+    /// Re-uploads the voxel normals after they were recomputed (same
+    /// volume), or made at last (a preview has a placeholder texture). The
+    /// smooth field's normals do not depend on the method.
     pub fn update_normals(&mut self, ctx: &GpuContext, scene: &Scene) {
-        let bytes: &[u8] = bytemuck::cast_slice(scene.normals_in_use());
-        if bytes.is_empty() && !self.normals_placeholder() {
-            // Given up once on the GPU (a refined whole-body field's), which
-            // still holds them.
+        let s = &mut self.scene;
+        if scene.field.is_some() || s.surface.smooth {
             return;
         }
+        let bytes: &[u8] = bytemuck::cast_slice(&scene.normals.encoded);
         let slice = 2 * scene.dims()[0] * scene.dims()[1];
-        let placeholder = self.normals_placeholder();
-        let s = &mut self.scene;
-        if !placeholder {
-            write_3d(ctx, &s.normal_texture, &s.bricks, 2, &mut slabs_of(bytes, slice));
-        } else {
-            s.set_normals(normal_texture(ctx, &s.bricks, &mut slabs_of(bytes, slice)));
-            // The bind groups name the placeholder.
-            self.targets.clear();
+        if !s.surface.is_placeholder(&s.bricks) {
+            write_3d(ctx, &s.surface.normal_texture, &s.bricks, 2, &mut slabs_of(bytes, slice));
+        } else if !bytes.is_empty() {
+            let texture = normal_texture(ctx, &s.bricks, &mut slabs_of(bytes, slice));
+            self.set_surface(scene, SurfaceTextures::voxel(ctx, Some(texture)));
         }
     }
 
@@ -635,7 +623,7 @@ impl GpuRenderer {
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&s.label) },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&s.normal) },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&s.surface.normal) },
                 wgpu::BindGroupEntry {
                     binding: 3,
                     resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
@@ -648,10 +636,11 @@ impl GpuRenderer {
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::TextureView(&color_view) },
                 wgpu::BindGroupEntry { binding: 6, resource: wgpu::BindingResource::TextureView(&ids_view) },
                 // Bindings past the field's parts repeat its first.
-                field_entry(7, &s.field, 0),
-                field_entry(8, &s.field, 1),
-                field_entry(9, &s.field, 2),
-                field_entry(10, &s.field, 3),
+                field_entry(7, &s.surface.field, 0),
+                field_entry(8, &s.surface.field, 1),
+                field_entry(9, &s.surface.field, 2),
+                field_entry(10, &s.surface.field, 3),
+                wgpu::BindGroupEntry { binding: 11, resource: s.surface.page_table.as_entire_binding() },
             ],
         });
         let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
@@ -720,10 +709,12 @@ impl GpuRenderer {
         let slot = scene.occupancy.plane_slot(crate::occupancy::octant(g.step));
         let skip = skip && slot.is_some();
         let mut u = Uniforms::new(g, params, scene, skip);
-        if self.scene.field.len() > 1 {
-            let words = self.scene.field_part_words as u32;
+        let surface = &self.scene.surface;
+        if surface.field.len() > 1 {
+            let words = surface.field_part_words as u32;
             u.field_parts = [words, words.ilog2(), 0, 0];
         }
+        u.pages = surface.pages;
         u.bricks = self.scene.bricks.uniforms();
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.first().expect("targets were just made");

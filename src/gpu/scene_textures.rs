@@ -1,34 +1,34 @@
-//! The scene on the GPU: the label and normal textures (in bricks past the
-//! 3D texture limit), the jump cubes of the 8 ray octants (a frame binds
-//! one octant's plane), the object buffer and the smooth field (split
-//! across up to [`FIELD_PARTS`] storage bindings), and their upload from a
-//! scene that keeps its arrays or gives each up once it is on the GPU.
-//! [`super::renderer`] binds them and draws.
+//! The scene on the GPU: the label texture (in bricks past the 3D texture
+//! limit), the jump cubes of the 8 ray octants (a frame binds one octant's
+//! plane), the object buffer, and the surface: the smooth field in pages
+//! with its normals' atlas (see [`super::field_pages`]; the pool split
+//! across up to [`FIELD_PARTS`] storage bindings), or the voxel normals;
+//! and their upload from a scene that keeps its arrays or gives each up
+//! once it is on the GPU. [`super::renderer`] binds them and draws.
 
+use super::field_pages::FieldPages;
 use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Slabs};
 use super::GpuContext;
 use crate::scene::Scene;
+use crate::surface::SurfaceField;
+use anyhow::{bail, Result};
 use std::borrow::Cow;
 use std::ops::Range;
 
 /// Textures a scene lives in on the GPU.
 pub(super) struct SceneTextures {
-    /// Where voxels lie in the label and normal textures.
+    /// Where voxels lie in the label and voxel normal textures.
     pub(super) bricks: Bricks,
     pub(super) label: wgpu::TextureView,
-    pub(super) normal_texture: wgpu::Texture,
-    pub(super) normal: wgpu::TextureView,
     /// The jump cubes of the 8 ray octants, `octant_stride` bytes apart.
     pub(super) jump_cubes: wgpu::Buffer,
     pub(super) octant_stride: u64,
     pub(super) objects: wgpu::Buffer,
-    /// The smooth surface's field, two 16-bit floats a word (one word in
-    /// voxel mode), in up to [`FIELD_PARTS`] buffers of `field_part_words`
-    /// words each (the last shorter), each under the storage-buffer binding
-    /// limit: a whole-body volume's field is several times that limit.
-    pub(super) field: Vec<wgpu::Buffer>,
-    pub(super) field_part_words: u64,
-    pub(super) bytes: u64,
+    pub(super) surface: SurfaceTextures,
+    /// `Scene::field_version` of the field in `surface`.
+    pub(super) field_version: u64,
+    /// Of the labels, jump cubes and objects (the surface counts its own).
+    bytes: u64,
 }
 
 /// Bytes between the jump cubes of two ray octants in their buffer: room
@@ -45,16 +45,7 @@ pub(super) fn octant_stride(ctx: &GpuContext, occ: &crate::occupancy::Occupancy)
 /// `field_words` to `field_words_3`).
 pub const FIELD_PARTS: usize = 4;
 
-/// The bytes of the scene's field as the GPU holds them (a word of zeros
-/// in voxel mode).
-pub(super) fn field_bytes(scene: &Scene) -> &[u8] {
-    match &scene.field {
-        Some(f) => bytemuck::cast_slice(&f.values),
-        None => &[0; 4],
-    }
-}
-
-/// How `bytes` of field split under a binding `limit`: the bytes of each
+/// How `bytes` of the field's pool split under a binding `limit`: the bytes of each
 /// part (a power of two of words, which the shader's `field_word` divides
 /// by with a shift) and how many parts.
 pub(super) fn field_split(bytes: u64, limit: u64) -> (u64, usize) {
@@ -133,13 +124,7 @@ impl Upload<'_> {
     fn slabs(&mut self, array: VoxelArray, unit: usize) -> Box<dyn Slabs + '_> {
         match self {
             Upload::Keep(s) => Box::new(slabs_of(array.bytes(s), unit)),
-            Upload::Release(s) => {
-                if array.held(s) {
-                    Box::new(Discarding { bytes: array.bytes_mut(s), unit })
-                } else {
-                    Box::new(slabs_of(array.bytes(s), unit))
-                }
-            }
+            Upload::Release(s) => Box::new(Discarding { bytes: array.bytes_mut(s), unit }),
         }
     }
 }
@@ -147,33 +132,22 @@ impl Upload<'_> {
 /// The scene's arrays that go to the GPU as they are.
 #[derive(Clone, Copy)]
 enum VoxelArray {
-    Field,
     Normals,
     JumpCubes,
 }
 
 impl VoxelArray {
-    /// Whether the scene holds the array itself (not a stand-in).
-    fn held(self, scene: &Scene) -> bool {
-        !matches!(self, VoxelArray::Field) || scene.field.is_some()
-    }
-
     fn bytes(self, scene: &Scene) -> &[u8] {
         match self {
-            VoxelArray::Field => field_bytes(scene),
-            VoxelArray::Normals => bytemuck::cast_slice(scene.normals_in_use()),
+            VoxelArray::Normals => bytemuck::cast_slice(&scene.normals.encoded),
             VoxelArray::JumpCubes => &scene.occupancy.forward,
         }
     }
 
-    /// The array's bytes, which [`VoxelArray::held`] says are the scene's.
     fn bytes_mut(self, scene: &mut Scene) -> &mut [u8] {
-        match (self, &mut scene.field) {
-            (VoxelArray::Field, Some(f)) => bytemuck::cast_slice_mut(&mut f.values),
-            (VoxelArray::Field, None) => &mut [],
-            (VoxelArray::Normals, Some(f)) => bytemuck::cast_slice_mut(&mut f.normals),
-            (VoxelArray::Normals, None) => bytemuck::cast_slice_mut(&mut scene.normals.encoded),
-            (VoxelArray::JumpCubes, _) => &mut scene.occupancy.forward,
+        match self {
+            VoxelArray::Normals => bytemuck::cast_slice_mut(&mut scene.normals.encoded),
+            VoxelArray::JumpCubes => &mut scene.occupancy.forward,
         }
     }
 }
@@ -219,22 +193,14 @@ const R16: wgpu::TextureFormat = wgpu::TextureFormat::R16Uint;
 impl SceneTextures {
     /// Uploads the scene, in the order that holds least at once when the
     /// source is released as it goes: labels first (the CPU's two bytes a
-    /// voxel become one), then the field, the normals and the jump cubes.
-    pub(super) fn upload(ctx: &GpuContext, source: &mut Upload) -> Self {
+    /// voxel become one), then the surface and the jump cubes. Fails when
+    /// the smooth field's pages do not fit the adapter.
+    pub(super) fn upload(ctx: &GpuContext, source: &mut Upload) -> Result<Self> {
         let dims = source.scene().dims();
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("check_fits came first");
         let (label_tex, label_bytes) = upload_labels(ctx, source, &bricks);
         source.release(Scene::release_labels);
-        let (field, field_part_words) = Self::upload_field(ctx, source);
-        source.release(Scene::release_field);
-        let normal_bytes = VoxelArray::Normals.bytes(source.scene()).len() as u64;
-        let normal_tex = if normal_bytes == 0 {
-            // A preview (no normals yet): the smallest texture, never read.
-            normal_placeholder(ctx)
-        } else {
-            normal_texture(ctx, &bricks, &mut *source.slabs(VoxelArray::Normals, 2 * dims[0] * dims[1]))
-        };
-        source.release(Scene::release_normals);
+        let surface = SurfaceTextures::of_scene(ctx, source, &bricks)?;
         let octant_stride = octant_stride(ctx, &source.scene().occupancy);
         // The kept octants' planes (all 8 unless the scene renders known
         // views only).
@@ -256,86 +222,190 @@ impl SceneTextures {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&objects, 0, bytemuck::cast_slice(packed));
+        let field_version = scene.field_version();
         source.release(Scene::release_jump_cubes);
-        let field_size: u64 = field.iter().map(|b| b.size()).sum();
-        let bytes = label_bytes + normal_bytes + jump_cubes.size() + field_size;
-        let view = |t: &wgpu::Texture| t.create_view(&Default::default());
-        Self {
+        Ok(Self {
             bricks,
-            label: view(&label_tex),
-            normal: view(&normal_tex),
-            normal_texture: normal_tex,
+            label: label_tex.create_view(&Default::default()),
+            bytes: label_bytes + jump_cubes.size() + objects.size(),
             jump_cubes,
             octant_stride,
             objects,
-            field,
-            field_part_words,
-            bytes,
-        }
+            surface,
+            field_version,
+        })
     }
 
-    /// Takes a new normal texture (bind groups made before name the old).
-    pub(super) fn set_normals(&mut self, texture: wgpu::Texture) {
-        let old = self.normal_texture.size();
-        let bytes = |e: wgpu::Extent3d| 2 * e.width as u64 * e.height as u64 * e.depth_or_array_layers as u64;
-        self.bytes = self.bytes - bytes(old) + bytes(texture.size());
-        self.normal = texture.create_view(&Default::default());
-        self.normal_texture = texture;
-    }
-
-    /// Takes new field buffers of `part_words` words each (bind groups made
-    /// before name the old).
-    pub(super) fn set_field(&mut self, field: Vec<wgpu::Buffer>, part_words: u64) {
-        let size = |f: &[wgpu::Buffer]| f.iter().map(|b| b.size()).sum::<u64>();
-        self.bytes = self.bytes - size(&self.field) + size(&field);
-        (self.field, self.field_part_words) = (field, part_words);
-    }
-
-    /// The field buffers of the scene's smooth surface (one word when there
-    /// is none), and the words each holds (see [`field_split`]).
-    pub(super) fn upload_field(ctx: &GpuContext, source: &mut Upload) -> (Vec<wgpu::Buffer>, u64) {
-        let len = field_bytes(source.scene()).len();
-        field_buffers(ctx, &mut *source.slabs(VoxelArray::Field, 1), len)
+    /// The bytes the scene takes on the GPU.
+    pub(super) fn bytes(&self) -> u64 {
+        self.bytes + self.surface.bytes()
     }
 }
 
-/// A refined scene's smooth field and normals, uploaded apart from the
-/// renderer's scene (on the viewer's refinement thread) for
+/// The surface a scene's frames read: the smooth field's pages, page table
+/// and normal atlas, or (voxel mode, one word of field and table) the
+/// voxel normals. Uploaded with the scene, or apart from the renderer (on
+/// the viewer's refinement thread) for
 /// [`super::renderer::GpuRenderer::take_surface`].
 pub struct SurfaceTextures {
+    /// The pool of the field's pages in up to [`FIELD_PARTS`] buffers of
+    /// `field_part_words` words each (the last shorter), each under the
+    /// storage-buffer binding limit.
     pub(super) field: Vec<wgpu::Buffer>,
     pub(super) field_part_words: u64,
+    pub(super) page_table: wgpu::Buffer,
+    /// The shader's `u.pages` and `u.table_at`.
+    pub(super) pages: [[u32; 4]; 2],
+    /// The smooth normals' atlas, the voxel normals (laid out by the
+    /// scene's bricks), or a preview's one-texel placeholder.
     pub(super) normal_texture: wgpu::Texture,
+    pub(super) normal: wgpu::TextureView,
+    /// Whether this is a smooth field's.
+    pub(super) smooth: bool,
 }
 
 impl SurfaceTextures {
-    /// Uploads `field` (the bytes of a smooth field, or a word of zeros in
-    /// voxel mode) and `normals` for a volume of `dims`, giving the
-    /// normals' memory back slab by slab when `release`.
-    pub(super) fn upload(ctx: &GpuContext, dims: [usize; 3], field: &[u8], normals: &mut [u8], release: bool) -> Self {
-        let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("the volume is on the GPU already");
-        let (field, field_part_words) = field_buffers(ctx, &mut slabs_of(field, 1), field.len());
-        let unit = 2 * dims[0] * dims[1];
-        let normal_texture = if release {
-            normal_texture(ctx, &bricks, &mut Discarding { bytes: normals, unit })
+    /// The scene's surface, dropping the arrays it came from when the
+    /// source is released.
+    fn of_scene(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> Result<Self> {
+        let dims = source.scene().dims();
+        let surface = if let Some(field) = &source.scene().field {
+            let (pages, layers) = (field_pages(ctx, field, dims)?, field.layers);
+            // The pages hold all the GPU needs of it.
+            source.release(Scene::release_field);
+            source.release(Scene::release_normals);
+            Self::smooth(ctx, &pages, layers)
+        } else if source.scene().normals.encoded.is_empty() {
+            // A preview (no normals yet).
+            Self::voxel(ctx, None)
         } else {
-            normal_texture(ctx, &bricks, &mut slabs_of(normals, unit))
+            let slabs = &mut *source.slabs(VoxelArray::Normals, 2 * dims[0] * dims[1]);
+            Self::voxel(ctx, Some(normal_texture(ctx, bricks, slabs)))
         };
-        Self { field, field_part_words, normal_texture }
+        source.release(Scene::release_normals);
+        Ok(surface)
     }
+
+    /// A smooth field's pages.
+    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, layers: usize) -> Self {
+        let pool: &[u8] = bytemuck::cast_slice(&pages.pool);
+        let (field, field_part_words) = field_buffers(ctx, &mut slabs_of(pool, 1), pool.len());
+        let atlas = Bricks::plan(pages.atlas_texels(), usize::MAX).expect("one brick");
+        let texels: &[u8] = bytemuck::cast_slice(&pages.atlas);
+        let slice = 2 * atlas.dims[0] * atlas.dims[1];
+        let normal_texture = normal_texture(ctx, &atlas, &mut slabs_of(texels, slice));
+        let page_table = words_buffer(ctx, "page_table", bytemuck::cast_slice(&pages.table));
+        let normal = normal_texture.create_view(&Default::default());
+        Self {
+            field,
+            field_part_words,
+            page_table,
+            pages: pages.uniforms(layers),
+            normal_texture,
+            normal,
+            smooth: true,
+        }
+    }
+
+    /// Voxel surfaces lit by `normals` (`None`: a preview, lit by faces).
+    pub(super) fn voxel(ctx: &GpuContext, normals: Option<wgpu::Texture>) -> Self {
+        let normal_texture = normals.unwrap_or_else(|| normal_placeholder(ctx));
+        let word = |label| words_buffer(ctx, label, &[0; 4]);
+        Self {
+            field: vec![word("field")],
+            field_part_words: 1,
+            page_table: word("page_table"),
+            pages: [[0; 4]; 2],
+            normal: normal_texture.create_view(&Default::default()),
+            normal_texture,
+            smooth: false,
+        }
+    }
+
+    /// A scene's field (smooth mode) or voxel normals (none: a preview's
+    /// placeholder), for a volume of `dims`; the voxel normals laid out in
+    /// bricks under the texture limit.
+    pub(super) fn refined(
+        ctx: &GpuContext,
+        dims: [usize; 3],
+        field: Option<&SurfaceField>,
+        normals: &[[i8; 2]],
+    ) -> Result<Self> {
+        if let Some(field) = field {
+            let pages = field_pages(ctx, field, dims)?;
+            return Ok(Self::smooth(ctx, &pages, field.layers));
+        }
+        if normals.is_empty() {
+            return Ok(Self::voxel(ctx, None));
+        }
+        let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("the volume is on the GPU already");
+        let slice = 2 * dims[0] * dims[1];
+        Ok(Self::voxel(ctx, Some(normal_texture(ctx, &bricks, &mut slabs_of(bytemuck::cast_slice(normals), slice)))))
+    }
+
+    /// Whether the normal texture is a preview's placeholder (for a
+    /// volume laid out by `bricks`).
+    pub(super) fn is_placeholder(&self, bricks: &Bricks) -> bool {
+        !self.smooth && self.normal_texture.size() != bricks.extent()
+    }
+
+    /// The bytes it takes on the GPU.
+    pub(super) fn bytes(&self) -> u64 {
+        let e = self.normal_texture.size();
+        let normals = 2 * e.width as u64 * e.height as u64 * e.depth_or_array_layers as u64;
+        self.field.iter().map(|b| b.size()).sum::<u64>() + self.page_table.size() + normals
+    }
+}
+
+/// `field` in pages, failing with a line naming the limit when its pool,
+/// page table or normal atlas does not fit the adapter.
+pub(super) fn field_pages(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<FieldPages> {
+    let texture_limit = ctx.texture_3d_limit() as usize;
+    let binding = ctx.storage_binding_limit();
+    let [x, y, z] = dims;
+    let Some(pages) = FieldPages::build(field, dims, texture_limit) else {
+        bail!(
+            "the smooth normals of a {x} x {y} x {z} volume do not fit this GPU's 3D texture limit of {texture_limit} ({}); use --surface voxel or --cpu",
+            ctx.adapter
+        );
+    };
+    let pool = pages.pool.len() as u64 * 2;
+    let table = pages.table.len() as u64 * 4;
+    if field_split(pool, binding).1 > FIELD_PARTS || table > binding {
+        bail!(
+            "the smooth surface of a {x} x {y} x {z} volume needs {} MiB of pages and {} MiB of page table, over this GPU's {FIELD_PARTS} storage buffers of {} MiB ({}); use --surface voxel or --cpu",
+            pool >> 20,
+            table >> 20,
+            binding >> 20,
+            ctx.adapter
+        );
+    }
+    Ok(pages)
+}
+
+/// A storage buffer holding `bytes` (a multiple of 4).
+fn words_buffer(ctx: &GpuContext, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: bytes.len().max(4) as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    write_buffer(ctx, &buffer, 0, &mut slabs_of(bytes, 1), bytes.len());
+    buffer
 }
 
 /// `len` bytes of field from `field` in buffers under the binding limit
 /// (see [`field_split`]), and the words each holds.
 fn field_buffers(ctx: &GpuContext, field: &mut dyn Slabs, len: usize) -> (Vec<wgpu::Buffer>, u64) {
     let (part_bytes, _) = field_split(len as u64, ctx.storage_binding_limit());
-    let buffers = (0..len)
+    let buffers = (0..len.max(1))
         .step_by(part_bytes as usize)
         .map(|start| {
-            let part = (len - start).min(part_bytes as usize);
+            let part = (len - start.min(len)).min(part_bytes as usize);
             let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("field"),
-                size: part.next_multiple_of(4) as u64,
+                size: part.next_multiple_of(4).max(4) as u64,
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });

@@ -195,6 +195,9 @@ pub struct Scene {
     /// Voxel surfaces lit by the face each ray enters, with no normals or
     /// field made yet (see [`Scene::preview`]).
     face_lit: bool,
+    /// A new number whenever `field` is made anew (see
+    /// [`Scene::field_version`]).
+    field_version: u64,
 }
 
 /// The smooth field of `surface` over the labels' layers `layer_of`: the
@@ -254,6 +257,7 @@ impl Scene {
             field_layers: Vec::new(),
             voxels_released: false,
             face_lit: false,
+            field_version: 0,
         }
     }
 
@@ -318,6 +322,13 @@ impl Scene {
             )),
         };
         self.field_layers = layer_of;
+        self.field_version += 1;
+    }
+
+    /// Which field the scene holds: a renderer uploads the field again only
+    /// when this changed (a colour edit keeps the field).
+    pub fn field_version(&self) -> u64 {
+        self.field_version
     }
 
     /// Call after changing `objects` (colours, opacity or visibility):

@@ -8,7 +8,6 @@ use crate::labels::{LabelData, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::progress::{stage, Progress};
 use crate::surface::{SurfaceField, SurfaceMode, SurfaceOptions};
-use half::f16;
 
 /// What refining a preview to a surface mode computes (the smooth field,
 /// or voxel normals), with the voxel arrays it reads taken out of the
@@ -38,19 +37,18 @@ pub struct Refined {
 }
 
 impl Refined {
-    /// The smooth field's values (smooth mode), the normals the renderers
-    /// read, and whether those may be given up once on the GPU (a smooth
-    /// field's: voxel normals stay, for switching back to them).
-    pub fn surface_arrays_mut(&mut self) -> (Option<&[f16]>, &mut [[i8; 2]], bool) {
-        match (&mut self.field, &mut self.normals) {
-            (Some(f), _) => (Some(&f.values), &mut f.normals, true),
-            (None, Some(n)) => (None, &mut n.encoded, false),
-            (None, None) => (None, &mut [], false),
+    /// The smooth field (smooth mode), else the voxel normals the
+    /// renderers read.
+    pub fn surface_arrays(&self) -> (Option<&SurfaceField>, &[[i8; 2]]) {
+        match (&self.field, &self.normals) {
+            (Some(f), _) => (Some(f), &[]),
+            (None, Some(n)) => (None, &n.encoded),
+            (None, None) => (None, &[]),
         }
     }
 
     /// The smooth field's normals are on the GPU alone: the CPU copy goes
-    /// (its pages went back to the system as it was uploaded). The scene
+    /// (the GPU holds them in pages: see `gpu::field_pages`). The scene
     /// then draws on the GPU only; picking, which needs no normals, still
     /// traces on the CPU.
     pub fn normals_on_gpu(&mut self) {
@@ -72,12 +70,9 @@ impl Refinement {
         Self { surface, ..self }
     }
 
-    /// Bytes of the smooth field it makes (none in voxel mode).
-    pub fn field_bytes(&self) -> u64 {
-        match self.surface.mode {
-            SurfaceMode::Smooth => 2 * self.labels.labels.len() as u64 * self.layers as u64,
-            SurfaceMode::Voxel => 0,
-        }
+    /// The layers of the smooth field it makes (in smooth mode).
+    pub fn layers(&self) -> usize {
+        self.layers
     }
 
     /// Computes the field or the normals, reporting to `progress`.
@@ -169,6 +164,7 @@ impl Scene {
         self.surface = r.surface;
         self.field = r.field;
         self.field_layers = r.field_layers;
+        self.field_version += 1;
         if let Some(n) = r.normals {
             self.normals = n;
         }

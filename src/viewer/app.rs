@@ -372,7 +372,7 @@ impl ViewerApp {
         }
         let mut refinement = r.scene.refinement(self.state.input.surface);
         if refinement.surface().mode == SurfaceMode::Smooth {
-            if let Err(e) = GpuRenderer::check_field_bytes(&r.gpu, r.scene.dims(), refinement.field_bytes()) {
+            if let Err(e) = GpuRenderer::check_page_table(&r.gpu, r.scene.dims(), refinement.layers()) {
                 self.state.input.surface.mode = SurfaceMode::Voxel;
                 self.state.status = format!("showing voxel surfaces: {e:#}");
                 refinement = refinement.to(self.state.input.surface);

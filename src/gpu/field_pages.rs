@@ -1,0 +1,421 @@
+//! The smooth field as the GPU holds it: in pages of 8 x 8 x 8 cells.
+//! Away from its surfaces a label map's field is exactly plus or minus one
+//! half (see `surface::blur`), so most pages hold one value: those share
+//! one page of it at the start of the pool, and only the others take a
+//! page of their own. A whole-body field is a fifth of its dense size and
+//! fits one storage binding, and the cell marks that the march reads at
+//! every step are a bit each. A lookup is the same loads wherever it falls.
+//! Lossless: every lookup gives the dense field's bits, so the CPU
+//! reference (`trace.rs`, which reads [`SurfaceField`] as it is) and the
+//! shader draw the same.
+//!
+//! Page `p` holds the voxels `8 p - 1` to `8 p + 7` along each axis (9, an
+//! apron of one), so that all 8 corners of any cell of the page (cells
+//! `8 p` to `8 p + 7`, corners `c - 1` and `c`) lie in it: the shader finds
+//! a cell's page once and its corners at fixed offsets. Voxels beyond the
+//! volume repeat the nearest face's (no cell inside reads them).
+//!
+//! The smooth normals take the same pages, in an atlas of 9 x 9 x 9 texel
+//! pages (a 3D texture, as the normals were), where any is not zero; the
+//! others share the atlas's first page, of zeros.
+
+use crate::surface::SurfaceField;
+use rayon::prelude::*;
+
+/// Cells a page a side, and its log2.
+pub const PAGE: usize = 8;
+pub const PAGE_SHIFT: u32 = 3;
+/// Voxels a page a side (the cells' corners).
+pub const SIDE: usize = PAGE + 1;
+/// Values a page takes in the pool: `SIDE`^3, even, so that pages start on
+/// a word.
+pub const PAGE_VALUES: usize = (SIDE * SIDE * SIDE).next_multiple_of(2);
+/// The values whose pages are shared: the field's plus and minus one half
+/// (see `surface::mask_values`), whose pages start the pool.
+const SHARED: [u16; 2] = [0x3800, 0xb800];
+/// Bits per atlas coordinate in a normal entry.
+const ATLAS_BITS: u32 = 10;
+
+/// A smooth field in pages, as uploaded (see the module doc).
+#[derive(Debug, Default)]
+pub struct FieldPages {
+    /// Pages per axis: `dims / 8 + 1`.
+    pub pages: [usize; 3],
+    /// In order: the cell marks of every layer (`mark_words` words a
+    /// layer, one bit a voxel, x fastest: the mark of the cell whose
+    /// lowest corner is that voxel), the page entries of every layer
+    /// (where the page starts in the pool, in values), and one normal entry
+    /// a page (its atlas page, `x | y << 10 | z << 20`).
+    pub table: Vec<u32>,
+    pub mark_words: usize,
+    /// The shared pages, then those of the other pages, [`PAGE_VALUES`]
+    /// each (16-bit floats as bits, x fastest).
+    pub pool: Vec<u16>,
+    /// Pages per axis in the normal atlas, and its texels (x fastest).
+    pub atlas_pages: [usize; 3],
+    pub atlas: Vec<[i8; 2]>,
+}
+
+/// The voxels along one axis of page `p` (`8 p - 1` to `8 p + 7`), clamped
+/// to the volume's `n`.
+fn page_voxels(p: usize, n: usize) -> [usize; SIDE] {
+    std::array::from_fn(|l| (PAGE * p + l).saturating_sub(1).min(n - 1))
+}
+
+/// Calls `f(offset, voxel index)` for each value of page `p`.
+#[inline]
+fn for_page(dims: [usize; 3], p: [usize; 3], mut f: impl FnMut(usize, usize)) {
+    let [xs, ys, zs] = [0, 1, 2].map(|a| page_voxels(p[a], dims[a]));
+    for (lz, &z) in zs.iter().enumerate() {
+        for (ly, &y) in ys.iter().enumerate() {
+            let row = dims[0] * (y + dims[1] * z);
+            for (lx, &x) in xs.iter().enumerate() {
+                f(lx + SIDE * (ly + SIDE * lz), row + x);
+            }
+        }
+    }
+}
+
+/// The index of the first voxel of page `p` (its voxels clamped).
+fn page_start(dims: [usize; 3], p: [usize; 3]) -> usize {
+    let [x, y, z] = [0, 1, 2].map(|a| page_span(p[a], dims[a]).start);
+    x + dims[0] * (y + dims[1] * z)
+}
+
+/// The voxels of page `p` along an axis of `n`, clamped: a page's clamped
+/// voxels repeat those of the volume's face, so its distinct voxels are
+/// these along each axis.
+fn page_span(p: usize, n: usize) -> std::ops::Range<usize> {
+    (PAGE * p).saturating_sub(1)..(PAGE * p + PAGE).min(n)
+}
+
+/// Whether page `px`'s segment of `row` (see [`page_span`]) holds `value`
+/// alone: interior pages' 8 voxels from `8 px` on read as two words of 4.
+#[inline]
+fn segment_is(row: &[u16], px: usize, value: u16) -> bool {
+    let x = PAGE * px;
+    if px == 0 || x + PAGE > row.len() {
+        return row[page_span(px, row.len())].iter().fold(true, |all, &v| all & (v == value));
+    }
+    let four = |at: usize| {
+        let s = &row[at..at + 4];
+        s[0] as u64 | (s[1] as u64) << 16 | (s[2] as u64) << 32 | (s[3] as u64) << 48
+    };
+    let all = value as u64 * 0x0001_0001_0001_0001;
+    (row[x - 1] == value) & (four(x) == all) & (four(x + 4) == all)
+}
+
+/// Calls `f` with the index of the first voxel of each voxel row of the
+/// pages of page row `row` (y, then z).
+fn page_rows(dims: [usize; 3], pages: [usize; 3], row: usize, mut f: impl FnMut(usize)) {
+    let (py, pz) = (row % pages[1], row / pages[1]);
+    for z in page_span(pz, dims[2]) {
+        for y in page_span(py, dims[1]) {
+            f(dims[0] * (y + dims[1] * z));
+        }
+    }
+}
+
+impl FieldPages {
+    /// The pages of `field` for a volume of `dims`, its normal atlas no
+    /// longer than `texture_limit` a side; `None` when it would be.
+    pub fn build(field: &SurfaceField, dims: [usize; 3], texture_limit: usize) -> Option<Self> {
+        let n: usize = dims.iter().product();
+        let pages = dims.map(|d| d / PAGE + 1);
+        let per_layer: usize = pages.iter().product();
+        let page_of = |i: usize| [i % pages[0], (i / pages[0]) % pages[1], i / (pages[0] * pages[1])];
+        let layers = field.layers;
+        let mark_words = n.div_ceil(32);
+        let values: &[u16] = bytemuck::cast_slice(&field.values);
+        let mut table = vec![0u32; Self::table_bytes(dims, layers) as usize / 4];
+        let (marks, entries) = table.split_at_mut(layers * mark_words);
+        let (entries, normal_entries) = entries.split_at_mut(layers * per_layer);
+        for (k, marks) in marks.chunks_mut(mark_words.max(1)).enumerate() {
+            let layer = &values[k * n..(k + 1) * n];
+            const WORDS: usize = 4096;
+            marks.par_chunks_mut(WORDS).enumerate().for_each(|(chunk, words)| {
+                let at = 32 * WORDS * chunk;
+                for (word, v) in words.iter_mut().zip(layer[at..].chunks(32)) {
+                    *word = v.iter().enumerate().fold(0, |w, (bit, &v)| w | ((v & 1) as u32) << bit);
+                }
+            });
+        }
+        // Each page: the shared page of its one value in each layer, or that
+        // it takes a place of its own in the pool.
+        const VARIES: u32 = u32::MAX;
+        let nx = dims[0];
+        for (k, entries) in entries.chunks_mut(per_layer).enumerate() {
+            let layer = &values[k * n..(k + 1) * n];
+            entries.par_chunks_mut(pages[0]).enumerate().for_each(|(row, entries)| {
+                // The value each page may hold alone.
+                for (px, entry) in entries.iter_mut().enumerate() {
+                    *entry = layer[page_start(dims, [px, row % pages[1], row / pages[1]])] as u32;
+                }
+                page_rows(dims, pages, row, |at| {
+                    let row = &layer[at..at + nx];
+                    for (px, entry) in entries.iter_mut().enumerate() {
+                        if *entry != VARIES && !segment_is(row, px, *entry as u16) {
+                            *entry = VARIES;
+                        }
+                    }
+                });
+                for entry in entries.iter_mut() {
+                    *entry = match SHARED.iter().position(|&v| v as u32 == *entry) {
+                        Some(k) => (k * PAGE_VALUES) as u32,
+                        None => VARIES,
+                    };
+                }
+            });
+        }
+        // And whether it holds any normal.
+        let normal_codes: &[u16] = bytemuck::cast_slice(&field.normals);
+        let mut has_normals = vec![false; per_layer];
+        if !normal_codes.is_empty() {
+            has_normals.par_chunks_mut(pages[0]).enumerate().for_each(|(row, any)| {
+                page_rows(dims, pages, row, |at| {
+                    let row = &normal_codes[at..at + nx];
+                    for (px, any) in any.iter_mut().enumerate() {
+                        *any |= !segment_is(row, px, 0);
+                    }
+                });
+            });
+        }
+        let varying: Vec<usize> = (0..entries.len()).filter(|&e| entries[e] == VARIES).collect();
+        let shared = SHARED.len() * PAGE_VALUES;
+        for (slot, &e) in varying.iter().enumerate() {
+            entries[e] = (shared + slot * PAGE_VALUES) as u32;
+        }
+        let mut pool = vec![0u16; shared + varying.len() * PAGE_VALUES];
+        let (shared_pages, own) = pool.split_at_mut(shared);
+        for (page, value) in shared_pages.chunks_mut(PAGE_VALUES).zip(SHARED) {
+            page.fill(value);
+        }
+        own.par_chunks_mut(PAGE_VALUES).zip(&varying).for_each(|(out, &e)| {
+            let layer = &values[(e / per_layer) * n..];
+            for_page(dims, page_of(e % per_layer), |o, i| out[o] = layer[i]);
+        });
+        // Atlas page 0 is the zeros the others share.
+        let with: Vec<usize> = (0..per_layer).filter(|&e| has_normals[e]).collect();
+        let atlas_pages = atlas_shape(with.len() + 1, texture_limit)?;
+        let [ax, ay, _] = atlas_pages;
+        for (slot, &e) in with.iter().enumerate() {
+            let slot = slot + 1;
+            let at = [slot % ax, (slot / ax) % ay, slot / (ax * ay)];
+            normal_entries[e] = (at[0] | at[1] << ATLAS_BITS | at[2] << (2 * ATLAS_BITS)) as u32;
+        }
+        let [w, h, d] = atlas_pages.map(|a| a * SIDE);
+        let mut atlas = vec![[0i8; 2]; w * h * d];
+        // A slab of atlas pages at a time (one z), each page's texels.
+        atlas.par_chunks_mut((w * h * SIDE).max(1)).enumerate().for_each(|(z, slab)| {
+            let slots = z * ax * ay..(z + 1) * ax * ay;
+            for (slot, &e) in
+                (1..).zip(&with).skip(slots.start.saturating_sub(1)).take_while(|(s, _)| slots.contains(s))
+            {
+                let (x, y) = (slot % ax, (slot / ax) % ay);
+                let p = page_of(e);
+                let [xs, ys, zs] = [0, 1, 2].map(|a| page_voxels(p[a], dims[a]));
+                for (lz, &vz) in zs.iter().enumerate() {
+                    for (ly, &vy) in ys.iter().enumerate() {
+                        let from = &field.normals[dims[0] * (vy + dims[1] * vz)..];
+                        let to = SIDE * x + w * (SIDE * y + ly + h * lz);
+                        for (t, &vx) in slab[to..to + SIDE].iter_mut().zip(&xs) {
+                            *t = from[vx];
+                        }
+                    }
+                }
+            }
+        });
+        Some(Self { pages, table, mark_words, pool, atlas_pages, atlas })
+    }
+
+    /// The bytes of the page table of a field of `layers` layers for a
+    /// `dims` volume.
+    pub fn table_bytes(dims: [usize; 3], layers: usize) -> u64 {
+        let n: usize = dims.iter().product();
+        let per_layer: usize = dims.map(|d| d / PAGE + 1).iter().product();
+        4 * (layers * (n.div_ceil(32) + per_layer) + per_layer) as u64
+    }
+
+    /// Where the page entries start in [`FieldPages::table`], and the
+    /// normal entries.
+    pub fn entries_at(&self, layers: usize) -> (usize, usize) {
+        let per_layer: usize = self.pages.iter().product();
+        let at = layers * self.mark_words;
+        (at, at + layers * per_layer)
+    }
+
+    /// The shader's `u.pages` and `u.page_table`.
+    pub fn uniforms(&self, layers: usize) -> [[u32; 4]; 2] {
+        let (entries, normals) = self.entries_at(layers);
+        let per_layer = self.pages.iter().product::<usize>() as u32;
+        [
+            [self.pages[0] as u32, self.pages[1] as u32, per_layer, self.mark_words as u32],
+            [entries as u32, normals as u32, 0, 0],
+        ]
+    }
+
+    /// The page of cell `c` (0 to dims per axis), as the shader's
+    /// `page_of`, and the offset of the cell's lowest corner in it.
+    pub fn page_of(&self, c: [usize; 3]) -> (usize, usize) {
+        let p = c.map(|v| v >> PAGE_SHIFT);
+        let l = c.map(|v| v & (PAGE - 1));
+        (p[0] + self.pages[0] * (p[1] + self.pages[1] * p[2]), l[0] + SIDE * (l[1] + SIDE * l[2]))
+    }
+
+    /// The bits of the field of `layer` at corner `offset` from the
+    /// lowest of cell `c`'s page (as the shader's `page_bits`).
+    pub fn bits(&self, layers: usize, layer: usize, c: [usize; 3], offset: usize) -> u16 {
+        let (page, lowest) = self.page_of(c);
+        let per_layer: usize = self.pages.iter().product();
+        let entry = self.table[self.entries_at(layers).0 + layer * per_layer + page];
+        self.pool[entry as usize + lowest + offset]
+    }
+
+    /// The mark of the cell whose lowest corner is voxel index `i`.
+    pub fn marked(&self, layer: usize, i: usize) -> bool {
+        self.table[layer * self.mark_words + i / 32] >> (i % 32) & 1 == 1
+    }
+
+    /// The normal at corner `offset` from the lowest of cell `c`'s page.
+    pub fn normal(&self, layers: usize, c: [usize; 3], offset: usize) -> [i8; 2] {
+        let (page, lowest) = self.page_of(c);
+        let entry = self.table[self.entries_at(layers).1 + page];
+        let mask = (1 << ATLAS_BITS) - 1;
+        let at = [entry & mask, entry >> ATLAS_BITS & mask, entry >> (2 * ATLAS_BITS)].map(|a| a as usize * SIDE);
+        let l = lowest + offset;
+        let t = [at[0] + l % SIDE, at[1] + (l / SIDE) % SIDE, at[2] + l / (SIDE * SIDE)];
+        let [w, h, _] = self.atlas_pages.map(|a| a * SIDE);
+        self.atlas[t[0] + w * (t[1] + h * t[2])]
+    }
+
+    /// The atlas texture's size in texels (at least one page).
+    pub fn atlas_texels(&self) -> [usize; 3] {
+        self.atlas_pages.map(|a| a * SIDE)
+    }
+}
+
+/// Atlas pages per axis for `count` pages, about a cube, none longer than
+/// `texture_limit` texels (nor than an entry's coordinates hold); `None`
+/// when they cannot fit.
+fn atlas_shape(count: usize, texture_limit: usize) -> Option<[usize; 3]> {
+    let cap = (texture_limit / SIDE).min(1 << ATLAS_BITS);
+    if cap == 0 {
+        return None;
+    }
+    let count = count.max(1);
+    let x = ((count as f64).cbrt().ceil() as usize).clamp(1, cap);
+    let y = ((count.div_ceil(x) as f64).sqrt().ceil() as usize).clamp(1, cap);
+    let z = count.div_ceil(x * y);
+    (z <= cap).then_some([x, y, z])
+}
+
+/// The 8 corners' offsets from a cell's lowest corner in its page, corner
+/// `i` at `(i & 1, i >> 1 & 1, i >> 2 & 1)`.
+pub const CORNER_OFFSETS: [usize; 8] =
+    [0, 1, SIDE, SIDE + 1, SIDE * SIDE, SIDE * SIDE + 1, SIDE * SIDE + SIDE, SIDE * SIDE + SIDE + 1];
+
+/// A word of zeros: the page table of a scene without a smooth field.
+pub fn no_pages() -> FieldPages {
+    FieldPages { table: vec![0], atlas_pages: [1; 3], atlas: vec![[0; 2]; SIDE * SIDE * SIDE], ..Default::default() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::labels::LabelVolume;
+    use crate::surface::{label_field, layered_field};
+    use crate::volume::Dims;
+
+    /// A 41 x 18 x 11 map (sides not whole pages) with a ball cut by the
+    /// volume's face, a plate one voxel thin and a second label touching
+    /// the ball, and room beyond them for pages of one value.
+    fn labels() -> LabelVolume {
+        let dims = [41usize, 18, 11];
+        let mut labels = vec![0u8; dims.iter().product()];
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                for x in 0..dims[0] {
+                    let i = x + dims[0] * (y + dims[1] * z);
+                    let d2 = (x as f32 - 5.0).powi(2) + (y as f32 - 8.0).powi(2) + (z as f32 - 1.0).powi(2);
+                    if d2 < 20.0 {
+                        labels[i] = 1;
+                    } else if (x == 14 && y > 2 && y < 15) || (x > 9 && x < 13 && y < 6) {
+                        labels[i] = 2;
+                    }
+                }
+            }
+        }
+        LabelVolume::from_bytes(Dims::new(dims[0], dims[1], dims[2]), [0.8, 0.8, 2.0], labels)
+    }
+
+    /// Every cell's corners, marks and normals read through the pages
+    /// equal the dense field's, in one layer and in two.
+    #[test]
+    fn the_pages_give_every_cell_the_dense_fields_corners_marks_and_normals() {
+        let lv = labels();
+        let dims = lv.dims.as_array();
+        let spacing = [0.8, 0.8, 2.0];
+        let one = label_field(&lv, &[false, true, true], spacing, 1.0);
+        let two = layered_field(&lv, &[0, 0, 1], 2, |members| label_field(&lv, members, spacing, 1.0));
+        for field in [one, two] {
+            let layers = field.layers;
+            let pages = FieldPages::build(&field, dims, 64).unwrap();
+            let n: usize = dims.iter().product();
+            let mut shared = 0;
+            for k in 0..layers {
+                for i in 0..n {
+                    let marked = field.values[k * n + i].to_bits() & 1 == 1;
+                    assert_eq!(pages.marked(k, i), marked, "layer {k}: the mark of voxel {i}");
+                }
+                for cz in 1..dims[2] {
+                    for cy in 1..dims[1] {
+                        for cx in 1..dims[0] {
+                            for (corner, &offset) in CORNER_OFFSETS.iter().enumerate() {
+                                let v = [cx - 1 + (corner & 1), cy - 1 + (corner >> 1 & 1), cz - 1 + (corner >> 2)];
+                                let i = v[0] + dims[0] * (v[1] + dims[1] * v[2]);
+                                let c = [cx, cy, cz];
+                                assert_eq!(
+                                    pages.bits(layers, k, c, offset),
+                                    field.values[k * n + i].to_bits(),
+                                    "layer {k}, cell {c:?}, corner {corner}"
+                                );
+                                assert_eq!(
+                                    pages.normal(layers, c, offset),
+                                    field.normals[i],
+                                    "cell {c:?}, corner {corner}"
+                                );
+                            }
+                        }
+                    }
+                }
+                let (at, _) = pages.entries_at(layers);
+                let per_layer: usize = pages.pages.iter().product();
+                shared += pages.table[at + k * per_layer..at + (k + 1) * per_layer]
+                    .iter()
+                    .filter(|&&e| (e as usize) < SHARED.len() * PAGE_VALUES)
+                    .count();
+            }
+            // Voxels at the low faces are the corners of cell 0's page
+            // too (cell 0 reads them as field_at does: clamped).
+            for k in 0..layers {
+                for v in [[0usize, 0, 0], [40, 17, 10], [0, 17, 3], [40, 0, 10]] {
+                    let c = v.map(|x| x + 1);
+                    let i = v[0] + dims[0] * (v[1] + dims[1] * v[2]);
+                    assert_eq!(pages.bits(layers, k, c, 0), field.values[k * n + i].to_bits(), "voxel {v:?}");
+                }
+            }
+            assert!(shared > 0, "{layers} layers: some pages must be shared");
+        }
+    }
+
+    #[test]
+    fn the_atlas_holds_its_pages_under_the_texture_limit() {
+        for (count, limit) in [(0usize, 64usize), (1, 9), (7, 27), (42_000, 4096), (1000, 90)] {
+            let [x, y, z] = atlas_shape(count, limit).unwrap();
+            assert!(x * y * z >= count, "{count}");
+            assert!([x, y, z].iter().all(|&a| a * SIDE <= limit), "{count} under {limit}: {x} {y} {z}");
+        }
+        assert_eq!(atlas_shape(1001, 90), None);
+        assert_eq!(atlas_shape(1, 8), None);
+    }
+}
