@@ -322,3 +322,51 @@ fn objects_touching_the_volume_faces_are_closed() {
     }
     assert!(inside > 1000);
 }
+
+#[test]
+fn a_gpu_renderer_follows_object_edits_as_a_fresh_one_draws_them() {
+    let Some(ctx) = gpu() else { return };
+    // A ball (1) in front of a slab (2), and a rod (3) touching the ball.
+    let lv = phantom([44, 40, 36], [1.0, 1.0, 1.5], |x, y, z| {
+        let ball = (Vec3::new(x, y, z * 1.5) - Vec3::new(20.0, 20.0, 20.0)).length() < 9.0;
+        if ball {
+            1
+        } else if (24.0..28.0).contains(&z) {
+            2
+        } else if (y - 20.0).abs() < 2.0 && (z * 1.5 - 20.0).abs() < 2.0 {
+            3
+        } else {
+            0
+        }
+    });
+    let mut scene = scene_in(lv, SurfaceMode::Smooth);
+    let views = [RenderParams { size: Some(96), ..Default::default() }, {
+        RenderParams { size: Some(96), tilt_deg: 40.0, spin_deg: 70.0, ..Default::default() }
+    }];
+    let mut kept = GpuRenderer::new(&ctx, &scene).unwrap();
+    type Edit = fn(&mut Scene);
+    let edits: [(&str, Edit, bool); 5] = [
+        ("a colour", |s| s.objects.objects[1].color = [30, 200, 90], false),
+        ("hiding the ball", |s| s.objects.objects[1].visible = false, true),
+        ("showing it again", |s| s.objects.objects[1].visible = true, true),
+        ("the slab translucent", |s| s.objects.objects[2].opacity = 0.5, true),
+        ("another colour", |s| s.objects.objects[3].color = [250, 20, 20], false),
+    ];
+    for (what, edit, field_anew) in edits {
+        let version = scene.field_version();
+        edit(&mut scene);
+        scene.objects_changed();
+        assert_eq!(scene.field_version() != version, field_anew, "{what}: whether the field is made anew");
+        kept.update_objects(&ctx, &scene).unwrap();
+        let mut fresh = GpuRenderer::new(&ctx, &scene).unwrap();
+        for p in &views {
+            let got = kept.render_frame(&ctx, &scene, p, true).unwrap();
+            let want = fresh.render_frame(&ctx, &scene, p, true).unwrap();
+            assert!(want.rgba.iter().any(|&c| c > 0), "{what}: nothing drawn");
+            assert!(got == want, "{what}, tilt {}: the edited renderer draws otherwise", p.tilt_deg);
+            let cpu = cpu_render::render(&scene, p, true);
+            let d = surfcast::frame::compare(&cpu, &got);
+            assert!(d.frac_over_3 <= 0.01, "{what}: GPU and CPU differ on {:.2} % of pixels", d.frac_over_3 * 100.0);
+        }
+    }
+}
