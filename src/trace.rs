@@ -630,14 +630,15 @@ fn cell_hit(ray: &Ray, c: [i32; 3], t: f32, x: &Crossing, layer: usize, data: &T
 /// from cell to cell; the field's gradient where no corner has one.
 fn cell_normal(g: &ViewGeometry, c: [i32; 3], corners: &[f32; 8], cell: &Cell, p: [f32; 3], data: &TraceData) -> Vec3 {
     let mut sum = Vec3::ZERO;
-    // No normals held: a scene that gave them to the GPU (the viewer's
-    // refined whole-body field), traced only to pick, which needs none.
-    let held = !data.normals.is_empty();
+    // None held (a scene that gave them to the GPU, the viewer's refined
+    // whole-body field) reads as zeros: traced only to pick, which needs
+    // none.
+    let normals = &data.field.expect("smooth mode").normals;
     for (i, &value) in corners.iter().enumerate() {
-        if value <= 0.0 || !held {
+        if value <= 0.0 {
             continue;
         }
-        let code = data.normals[data.index([0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32))];
+        let code = normals.get(data.index([0, 1, 2].map(|a| c[a] - 1 + ((i >> a) & 1) as i32)));
         if code == [0, 0] {
             continue; // not a border voxel
         }

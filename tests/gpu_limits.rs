@@ -200,7 +200,8 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         assert!(!scene.voxels_released());
         let mut released = GpuRenderer::new_releasing(&ctx, &mut scene).unwrap();
         assert!(scene.voxels_released(), "{case}");
-        assert!(scene.labels.labels.is_empty() && scene.normals_in_use().is_empty(), "{case}: voxels kept");
+        let no_normals = scene.normals.encoded.is_empty() && scene.field.as_ref().is_none_or(|f| f.normals.is_empty());
+        assert!(scene.labels.labels.is_empty() && no_normals, "{case}: voxels kept");
         assert!(
             scene.occupancy.forward.is_empty() && scene.field.as_ref().is_none_or(|f| f.values.is_empty()),
             "{case}"

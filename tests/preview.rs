@@ -157,7 +157,11 @@ fn a_refinement_uploaded_apart_replaces_the_preview_on_the_gpu() {
         let mut fresh = GpuRenderer::new(&ctx, &made).unwrap();
         // A smooth field's normals are on the GPU alone; voxel ones stay.
         let smooth = mode == SurfaceMode::Smooth;
-        assert_eq!(refined.normals_in_use().is_empty(), smooth, "{mode}");
+        let normals_held = match &refined.field {
+            Some(f) => !f.normals.is_empty(),
+            None => !refined.normals.encoded.is_empty(),
+        };
+        assert_eq!(normals_held, !smooth, "{mode}");
         assert_eq!(refined.voxels_released(), smooth, "{mode}");
         for p in views() {
             let a = renderer.render_frame(&ctx, &refined, &p, true).unwrap();

@@ -76,6 +76,52 @@ fn for_page(dims: [usize; 3], p: [usize; 3], mut f: impl FnMut(usize, usize)) {
     }
 }
 
+/// Calls `f(page, offset)` for each place voxel `v` takes in the pages
+/// (as their voxels are clamped: a voxel on a page's edge is in the next
+/// page's apron too, and those on the volume's faces fill the places
+/// beyond it).
+fn for_places(dims: [usize; 3], pages: [usize; 3], v: [usize; 3], mut f: impl FnMut(usize, [usize; 3])) {
+    let mut visit = |xs: &[(usize, usize)], ys: &[(usize, usize)], zs: &[(usize, usize)]| {
+        for &(qz, lz) in zs {
+            for &(qy, ly) in ys {
+                for &(qx, lx) in xs {
+                    f(qx + pages[0] * (qy + pages[1] * qz), [lx, ly, lz]);
+                }
+            }
+        }
+    };
+    if (0..3).all(|a| v[a] > 0 && v[a] + 1 < dims[a]) {
+        // Inside the volume: its place, and the apron of the page below.
+        let axis = |a: usize| {
+            let (page, offset) = ((v[a] + 1) >> PAGE_SHIFT, (v[a] + 1) & (PAGE - 1));
+            if offset > 0 {
+                ([(page, offset), (0, 0)], 1)
+            } else {
+                ([(page, 0), (page - 1, PAGE)], 2)
+            }
+        };
+        let [(xs, nx), (ys, ny), (zs, nz)] = [0, 1, 2].map(axis);
+        return visit(&xs[..nx], &ys[..ny], &zs[..nz]);
+    }
+    // On a face: the places of every page that clamps a voxel to it.
+    let axis = |a: usize| {
+        let (n, v) = (dims[a], v[a]);
+        let first = ((v + 1) >> PAGE_SHIFT).saturating_sub(1);
+        let last = if v + 1 == n { pages[a] - 1 } else { ((v + 1) >> PAGE_SHIFT).min(pages[a] - 1) };
+        let mut places = Vec::new();
+        for q in first..=last {
+            for l in 0..SIDE {
+                if (PAGE * q + l).saturating_sub(1).min(n - 1) == v {
+                    places.push((q, l));
+                }
+            }
+        }
+        places
+    };
+    let [xs, ys, zs] = [0, 1, 2].map(axis);
+    visit(&xs, &ys, &zs);
+}
+
 /// The index of the first voxel of page `p` (its voxels clamped).
 fn page_start(dims: [usize; 3], p: [usize; 3]) -> usize {
     let [x, y, z] = [0, 1, 2].map(|a| page_span(p[a], dims[a]).start);
@@ -167,18 +213,11 @@ impl FieldPages {
                 }
             });
         }
-        // And whether it holds any normal.
-        let normal_codes: &[u16] = bytemuck::cast_slice(&field.normals);
+        // The pages that hold a normal, and where in each.
+        let voxel_at = |i: usize| [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
         let mut has_normals = vec![false; per_layer];
-        if !normal_codes.is_empty() {
-            has_normals.par_chunks_mut(pages[0]).enumerate().for_each(|(row, any)| {
-                page_rows(dims, pages, row, |at| {
-                    let row = &normal_codes[at..at + nx];
-                    for (px, any) in any.iter_mut().enumerate() {
-                        *any |= !segment_is(row, px, 0);
-                    }
-                });
-            });
+        for (i, _) in field.normals.iter() {
+            for_places(dims, pages, voxel_at(i), |page, _| has_normals[page] = true);
         }
         let varying: Vec<usize> = (0..entries.len()).filter(|&e| entries[e] == VARIES).collect();
         let shared = SHARED.len() * PAGE_VALUES;
@@ -205,26 +244,16 @@ impl FieldPages {
         }
         let [w, h, d] = atlas_pages.map(|a| a * SIDE);
         let mut atlas = vec![[0i8; 2]; w * h * d];
-        // A slab of atlas pages at a time (one z), each page's texels.
-        atlas.par_chunks_mut((w * h * SIDE).max(1)).enumerate().for_each(|(z, slab)| {
-            let slots = z * ax * ay..(z + 1) * ax * ay;
-            for (slot, &e) in
-                (1..).zip(&with).skip(slots.start.saturating_sub(1)).take_while(|(s, _)| slots.contains(s))
-            {
-                let (x, y) = (slot % ax, (slot / ax) % ay);
-                let p = page_of(e);
-                let [xs, ys, zs] = [0, 1, 2].map(|a| page_voxels(p[a], dims[a]));
-                for (lz, &vz) in zs.iter().enumerate() {
-                    for (ly, &vy) in ys.iter().enumerate() {
-                        let from = &field.normals[dims[0] * (vy + dims[1] * vz)..];
-                        let to = SIDE * x + w * (SIDE * y + ly + h * lz);
-                        for (t, &vx) in slab[to..to + SIDE].iter_mut().zip(&xs) {
-                            *t = from[vx];
-                        }
-                    }
-                }
-            }
-        });
+        let normal_entries = &*normal_entries;
+        for (i, code) in field.normals.iter() {
+            for_places(dims, pages, voxel_at(i), |page, l| {
+                let e = normal_entries[page] as usize;
+                let mask = (1 << ATLAS_BITS) - 1;
+                let at = [e & mask, e >> ATLAS_BITS & mask, e >> (2 * ATLAS_BITS)];
+                let t = [0, 1, 2].map(|a| SIDE * at[a] + l[a]);
+                atlas[t[0] + w * (t[1] + h * t[2])] = code;
+            });
+        }
         Some(Self { pages, table, mark_words, pool, atlas_pages, atlas })
     }
 
@@ -381,7 +410,7 @@ mod tests {
                                 );
                                 assert_eq!(
                                     pages.normal(layers, c, offset),
-                                    field.normals[i],
+                                    field.normals.get(i),
                                     "cell {c:?}, corner {corner}"
                                 );
                             }

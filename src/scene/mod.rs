@@ -349,14 +349,6 @@ impl Scene {
         }
     }
 
-    /// The per-voxel normals the renderers read: the field's in smooth mode.
-    pub fn normals_in_use(&self) -> &[[i8; 2]] {
-        match &self.field {
-            Some(f) => &f.normals,
-            None => &self.normals.encoded,
-        }
-    }
-
     /// Drops the labels, the intensities and the blocks' label lists (the
     /// GPU holds the labels): `render` of a whole-body volume, whose
     /// textures live in host memory on lavapipe beside these. The scene
@@ -395,7 +387,7 @@ impl Scene {
     pub fn release_normals(&mut self) {
         self.normals.encoded = Vec::new();
         if let Some(f) = &mut self.field {
-            f.normals = Vec::new();
+            f.normals = Default::default();
         }
         self.voxels_released = true;
     }
@@ -430,7 +422,7 @@ impl Scene {
     pub fn trace_data(&self) -> TraceData<'_> {
         TraceData {
             labels: &self.labels.labels,
-            normals: self.normals_in_use(),
+            normals: &self.normals.encoded,
             occupancy: &self.occupancy,
             objects: &self.packed_objects,
             field: self.field.as_ref(),

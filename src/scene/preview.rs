@@ -53,7 +53,7 @@ impl Refined {
     /// traces on the CPU.
     pub fn normals_on_gpu(&mut self) {
         if let Some(f) = &mut self.field {
-            f.normals = Vec::new();
+            f.normals = Default::default();
             self.normals_on_gpu = true;
         }
     }

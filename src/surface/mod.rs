@@ -170,14 +170,15 @@ pub fn layered_field(
     }
     let fields: Vec<SurfaceField> = (0..layers).map(|k| build(&members(k))).collect();
     let n = lv.labels.len();
-    let normals = with_labels!(&lv.labels, lab => lab
-        .par_iter()
+    // Each voxel's own layer's normal.
+    let layer_at = |i: usize| layer_of.get(lv.labels.get(i) as usize).copied();
+    let mut kept: Vec<(usize, [i8; 2])> = fields
+        .iter()
         .enumerate()
-        .map(|(i, &l)| match layer_of.get(l.widen() as usize) {
-            Some(&k) if (k as usize) < layers => fields[k as usize].normals[i],
-            _ => [0, 0],
-        })
-        .collect());
+        .flat_map(|(k, f)| f.normals.iter().filter(move |&(i, _)| layer_at(i) == Some(k as u8)))
+        .collect();
+    kept.par_sort_unstable_by_key(|&(i, _)| i);
+    let normals = BandNormals::from_sorted(kept);
     let outside = fields.iter().map(|f| f.outside).fold(f32::MIN, f32::max);
     let mut values = Vec::with_capacity(n * layers);
     for f in &fields {
@@ -203,7 +204,56 @@ pub struct SurfaceField {
     /// visible voxel that is a corner of a cell the surface may cross (one
     /// with a voxel outside in its 3 x 3 x 3 neighbourhood); zero elsewhere.
     /// In smooth mode these replace the per-voxel normals.
-    pub normals: Vec<[i8; 2]>,
+    pub normals: BandNormals,
+}
+
+/// The normals of a field's band voxels (see [`SurfaceField::normals`]),
+/// those not zero, in voxel order: a whole-body band is a hundredth of its
+/// voxels, though it meets half of the memory pages of a voxel array.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BandNormals {
+    /// Voxel indices, ascending.
+    pub voxels: Vec<usize>,
+    pub codes: Vec<[i8; 2]>,
+}
+
+impl BandNormals {
+    fn from_sorted(pairs: Vec<(usize, [i8; 2])>) -> Self {
+        let (voxels, codes) = pairs.into_iter().unzip();
+        Self { voxels, codes }
+    }
+
+    /// Those of the slices' lists, slice after slice.
+    fn from_planes(planes: Vec<Vec<(usize, [i8; 2])>>) -> Self {
+        Self::from_sorted(planes.into_iter().flatten().collect())
+    }
+
+    fn append(&mut self, mut other: BandNormals) {
+        self.voxels.append(&mut other.voxels);
+        self.codes.append(&mut other.codes);
+    }
+
+    /// The normal of voxel index `i`, zero where none is held.
+    #[inline]
+    pub fn get(&self, i: usize) -> [i8; 2] {
+        match self.voxels.binary_search(&i) {
+            Ok(k) => self.codes[k],
+            Err(_) => [0, 0],
+        }
+    }
+
+    /// Each voxel index and its normal.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, [i8; 2])> + '_ {
+        self.voxels.iter().copied().zip(self.codes.iter().copied())
+    }
+
+    pub fn len(&self) -> usize {
+        self.voxels.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.voxels.is_empty()
+    }
 }
 
 impl SurfaceField {
@@ -266,7 +316,7 @@ fn label_field_computing(
     let plane = nx * ny;
     // Zeroed by the system as first touched (mask_values writes them all).
     let mut values: Vec<f16> = bytemuck::zeroed_vec(inside.len());
-    let mut normals = vec![[0i8; 2]; inside.len()];
+    let mut normals = BandNormals::default();
     let mut scratch = BlurScratch::default();
     let (mut blurred, mut wide) = (Slab::default(), Slab::default());
     // A slab of slices at a time: the filtered masks of a whole-body volume
@@ -279,7 +329,7 @@ fn label_field_computing(
         blur_planes(&inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
         mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, &mixed, dims);
         blur_planes(&inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
-        band_normals(&inside, dims, Some(&band), (z0, &mut normals[z0 * plane..z1 * plane]), |v| {
+        let slab_normals = band_normals(&inside, dims, Some(&band), z0..z1, |v| {
             // One voxel thin along an axis: both neighbours along it are out.
             let is_in = |a: usize, step: i32| {
                 let mut q = v;
@@ -291,6 +341,7 @@ fn label_field_computing(
             let field = if thin { &blurred } else { &wide };
             ridge_gradient(&|q| field.sample(dims, q, 0.0) - 0.5, v, spacing).0
         });
+        normals.append(slab_normals);
     }
     let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
     field.mark_cells(&[&inside], Some(&mixed), dims);
@@ -352,32 +403,43 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
     );
 }
 
-/// The normals of the band voxels on the slices from `out.0` on (`out.1`):
-/// minus `gradient` at each, encoded. The band: the visible voxels with a
-/// voxel outside (or the volume's edge) in their 3 x 3 x 3 neighbourhood,
-/// the corners of the cells the surface may cross; the others stay zero.
+/// The normals of the band voxels of slices `planes`: minus `gradient` at
+/// each, encoded, those not zero. The band: the visible voxels with a voxel
+/// outside (or the volume's edge) in their 3 x 3 x 3 neighbourhood, the
+/// corners of the cells the surface may cross.
 fn band_normals(
     inside: &[bool],
     dims: [usize; 3],
     computed: Option<&Runs>,
-    out: (usize, &mut [[i8; 2]]),
+    planes: std::ops::Range<usize>,
     gradient: impl Fn([i32; 3]) -> glam::Vec3 + Sync,
-) {
+) -> BandNormals {
     let (nx, ny) = (dims[0], dims[1]);
-    box_any(
-        inside,
-        dims,
-        -1..=1,
-        |&b| !b,
-        true,
-        computed,
-        out,
-        |i, out_near, normal| {
-            if inside[i] && out_near {
-                *normal = encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, (i / (nx * ny)) as i32]));
-            }
-        },
-    );
+    let found = planes
+        .into_par_iter()
+        .map(|z| {
+            let mut found = Vec::new();
+            box_plane(
+                inside,
+                dims,
+                -1..=1,
+                |&b| !b,
+                true,
+                computed,
+                z,
+                |i, out_near| {
+                    if inside[i] && out_near {
+                        let code = encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, z as i32]));
+                        if code != [0, 0] {
+                            found.push((i, code));
+                        }
+                    }
+                },
+            );
+            found
+        })
+        .collect();
+    BandNormals::from_planes(found)
 }
 
 /// The octahedral code of minus `grad` (the field grows inwards), or zero.
@@ -421,9 +483,8 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
 /// For each voxel `i` of the slices from `out.0` on, whether `pick` holds
 /// for any voxel of `src` in the box of `offsets` along every axis (beyond
 /// the volume: `edge`), given to `set` with the voxel's element of `out.1`
-/// (only on the `computed` runs, if given). Slice by slice in parallel, each
-/// row the OR of the rows of the box's (y, z) offsets, then a window along
-/// x, so that it vectorises and needs no volume-sized temporaries.
+/// (only on the `computed` runs, if given). Slice by slice in parallel (see
+/// [`box_plane`]).
 #[allow(clippy::too_many_arguments)]
 fn box_any<T: Send>(
     src: &[bool],
@@ -435,54 +496,76 @@ fn box_any<T: Send>(
     out: (usize, &mut [T]),
     set: impl Fn(usize, bool, &mut T) + Sync,
 ) {
+    let plane = (dims[0] * dims[1]).max(1);
+    let (z0, out) = out;
+    out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
+        let z = z0 + dz;
+        box_plane(src, dims, offsets.clone(), &pick, edge, computed, z, |i, any| {
+            set(i, any, &mut out_plane[i - plane * z]);
+        });
+    });
+}
+
+/// [`box_any`] on slice `z`, each voxel index and its answer given to
+/// `visit`: each row the OR of the rows of the box's (y, z) offsets, then a
+/// window along x, so that it vectorises and needs no volume-sized
+/// temporaries.
+#[allow(clippy::too_many_arguments)]
+fn box_plane(
+    src: &[bool],
+    dims: [usize; 3],
+    offsets: std::ops::RangeInclusive<i64>,
+    pick: impl Fn(&bool) -> bool,
+    edge: bool,
+    computed: Option<&Runs>,
+    z: usize,
+    mut visit: impl FnMut(usize, bool),
+) {
     let [nx, ny, nz] = dims.map(|n| n as i64);
     let (lo, hi) = (*offsets.start(), *offsets.end());
     let plane = (nx * ny).max(1) as usize;
-    let (z0, out) = out;
-    out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
-        let z = (z0 + dz) as i64;
-        let mut rows_any = vec![false; nx as usize];
-        let mut near_row = vec![false; nx as usize];
-        for y in 0..ny {
-            if computed.is_some_and(|runs| !runs.any_in_row(y as usize, z as usize)) {
-                continue;
-            }
-            rows_any.fill(false);
-            for dz in lo..=hi {
-                for dy in lo..=hi {
-                    let (yy, zz) = (y + dy, z + dz);
-                    if yy < 0 || zz < 0 || yy >= ny || zz >= nz {
-                        if edge {
-                            rows_any.fill(true);
-                        }
-                        continue;
+    let z = z as i64;
+    let mut rows_any = vec![false; nx as usize];
+    let mut near_row = vec![false; nx as usize];
+    for y in 0..ny {
+        if computed.is_some_and(|runs| !runs.any_in_row(y as usize, z as usize)) {
+            continue;
+        }
+        rows_any.fill(false);
+        for dz in lo..=hi {
+            for dy in lo..=hi {
+                let (yy, zz) = (y + dy, z + dz);
+                if yy < 0 || zz < 0 || yy >= ny || zz >= nz {
+                    if edge {
+                        rows_any.fill(true);
                     }
-                    let at = (nx * (yy + ny * zz)) as usize;
-                    rows_any.iter_mut().zip(&src[at..at + nx as usize]).for_each(|(a, b)| *a |= pick(b));
+                    continue;
                 }
-            }
-            // The window along x, tap by tap across the row.
-            near_row.fill(false);
-            for dx in lo..=hi {
-                // The x whose neighbour x + dx is in the volume.
-                let (from, to) = ((-dx).max(0) as usize, (nx - dx).clamp(0, nx) as usize);
-                if edge {
-                    near_row[..from.min(nx as usize)].fill(true);
-                    near_row[to.max(from)..].fill(true);
-                }
-                if from < to {
-                    let taps = &rows_any[(from as i64 + dx) as usize..(to as i64 + dx) as usize];
-                    near_row[from..to].iter_mut().zip(taps).for_each(|(a, &b)| *a |= b);
-                }
-            }
-            let row = (nx * y) as usize;
-            let mut visit = |x: usize| set(row + x + plane * z as usize, near_row[x], &mut out_plane[row + x]);
-            match computed {
-                None => (0..nx as usize).for_each(&mut visit),
-                Some(runs) => runs.ranges(y as usize, z as usize, nx as usize).flatten().for_each(visit),
+                let at = (nx * (yy + ny * zz)) as usize;
+                rows_any.iter_mut().zip(&src[at..at + nx as usize]).for_each(|(a, b)| *a |= pick(b));
             }
         }
-    });
+        // The window along x, tap by tap across the row.
+        near_row.fill(false);
+        for dx in lo..=hi {
+            // The x whose neighbour x + dx is in the volume.
+            let (from, to) = ((-dx).max(0) as usize, (nx - dx).clamp(0, nx) as usize);
+            if edge {
+                near_row[..from.min(nx as usize)].fill(true);
+                near_row[to.max(from)..].fill(true);
+            }
+            if from < to {
+                let taps = &rows_any[(from as i64 + dx) as usize..(to as i64 + dx) as usize];
+                near_row[from..to].iter_mut().zip(taps).for_each(|(a, &b)| *a |= b);
+            }
+        }
+        let row = (nx * y) as usize + plane * z as usize;
+        let mut at = |x: usize| visit(row + x, near_row[x]);
+        match computed {
+            None => (0..nx as usize).for_each(&mut at),
+            Some(runs) => runs.ranges(y as usize, z as usize, nx as usize).flatten().for_each(at),
+        }
+    }
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -530,8 +613,7 @@ pub fn intensity_field(
     let mut filtered = Slab::default();
     blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], None, &mut BlurScratch::default(), &mut filtered);
     let exact = Slab { values: exact, base: 0 };
-    let mut normals = vec![[0i8; 2]; inside.len()];
-    band_normals(&inside, dims, None, (0, &mut normals), |v| {
+    let normals = band_normals(&inside, dims, None, 0..dims[2], |v| {
         let (grad, thin) = ridge_gradient(&|q| filtered.sample(dims, q, outside), v, spacing);
         // Across structures the filter thins out, the field's own.
         if thin {
@@ -719,7 +801,7 @@ mod tests {
             let bits = |f: &SurfaceField| f.values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert!(bits(&sparse) == bits(&full), "values differ for {visible:?}");
             assert!(sparse.normals == full.normals, "normals differ for {visible:?}");
-            assert!(sparse.normals.iter().filter(|n| **n != [0, 0]).count() > 100);
+            assert!(sparse.normals.len() > 100);
             let mixed = Runs::mixed(
                 &lv.labels.par_map(|l| visible[l as usize]),
                 dims,
