@@ -62,7 +62,7 @@ struct Uniforms {
     field_parts: vec4<u32>,
     // The field's pages (src/gpu/field_pages.rs): pages along x and y,
     // pages a layer, mark words a layer; where the page entries and the
-    // normal entries start in page_table.
+    // normal entries start in page_table, and mark words a row.
     pages: vec4<u32>,
     table_at: vec4<u32>,
     // Bricks (src/gpu/upload.rs): the long axis as a mask, the
@@ -464,8 +464,9 @@ fn cell_may_hold_surface(c: vec3<i32>, layer: u32) -> bool {
     if any(lowest < vec3<i32>(0)) {
         return true;
     }
-    let i = voxel_index(lowest);
-    return ((page_table[layer * u.pages.w + (i >> 5u)] >> (i & 31u)) & 1u) != 0u;
+    let w = vec3<u32>(lowest);
+    let word = (w.y + u32(u.dims.y) * w.z) * u.table_at.z + (w.x >> 5u);
+    return ((page_table[layer * u.pages.w + word] >> (w.x & 31u)) & 1u) != 0u;
 }
 
 // The 8 field values at the corners of cell c (voxels c - 1 to c), corner

@@ -12,7 +12,7 @@ use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
 use crate::occupancy::ALL_OCTANTS;
 use crate::progress_bars::Bars;
-use crate::scene::{load_scene_keeping, Scene, Stopwatch};
+use crate::scene::{load_input_with_progress, prepare_scene, Scene, Stopwatch};
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
 use anyhow::Result;
@@ -93,11 +93,21 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             ALL_OCTANTS
         }
     };
-    let mut scene = load_scene_keeping(&opts, report, &Bars::new(!args.quiet), octants)?;
+    let bars = Bars::new(!args.quiet);
+    let mut sw = Stopwatch::start();
+    let input = load_input_with_progress(&opts, &bars)?;
+    report("read", sw.lap());
+    // The GPU opens while the surface is made (a tenth of a second or two
+    // that would otherwise wait for it), once the input is known good.
+    let (scene, session) = std::thread::scope(|s| {
+        let session = s.spawn(|| Session::new(args.device.cpu, args.device.gpu, !args.quiet));
+        let scene = prepare_scene(input, &opts, report, &bars, octants, sw);
+        (scene, session.join().expect("opening the GPU does not panic"))
+    });
+    let (mut scene, mut session) = (scene?, session?);
     picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();
-    let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
     if whole_body(&scene) {
         session.load_releasing(&mut scene)?;
     } else {

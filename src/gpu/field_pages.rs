@@ -42,12 +42,13 @@ pub struct FieldPages {
     /// Pages per axis: `dims / 8 + 1`.
     pub pages: [usize; 3],
     /// In order: the cell marks of every layer (`mark_words` words a
-    /// layer, one bit a voxel, x fastest: the mark of the cell whose
-    /// lowest corner is that voxel), the page entries of every layer
+    /// layer, one bit a voxel, rows of `row_words` words, x fastest: the
+    /// mark of the cell whose lowest corner is that voxel), the page entries of every layer
     /// (where the page starts in the pool, in values), and one normal entry
     /// a page (its atlas page, `x | y << 10 | z << 20`).
     pub table: Vec<u32>,
     pub mark_words: usize,
+    pub row_words: usize,
     /// The shared pages, then those of the other pages, [`PAGE_VALUES`]
     /// each (16-bit floats as bits, x fastest).
     pub pool: Vec<u16>,
@@ -171,21 +172,12 @@ impl FieldPages {
         let per_layer: usize = pages.iter().product();
         let page_of = |i: usize| [i % pages[0], (i / pages[0]) % pages[1], i / (pages[0] * pages[1])];
         let layers = field.layers;
-        let mark_words = n.div_ceil(32);
+        let row_words = dims[0].div_ceil(32);
+        let mark_words = row_words * dims[1] * dims[2];
         let values: &[u16] = bytemuck::cast_slice(&field.values);
         let mut table = vec![0u32; Self::table_bytes(dims, layers) as usize / 4];
         let (marks, entries) = table.split_at_mut(layers * mark_words);
         let (entries, normal_entries) = entries.split_at_mut(layers * per_layer);
-        for (k, marks) in marks.chunks_mut(mark_words.max(1)).enumerate() {
-            let layer = &values[k * n..(k + 1) * n];
-            const WORDS: usize = 4096;
-            marks.par_chunks_mut(WORDS).enumerate().for_each(|(chunk, words)| {
-                let at = 32 * WORDS * chunk;
-                for (word, v) in words.iter_mut().zip(layer[at..].chunks(32)) {
-                    *word = v.iter().enumerate().fold(0, |w, (bit, &v)| w | ((v & 1) as u32) << bit);
-                }
-            });
-        }
         // Each page: the shared page of its one value in each layer, or that
         // it takes a place of its own in the pool.
         const VARIES: u32 = u32::MAX;
@@ -218,6 +210,24 @@ impl FieldPages {
         let mut has_normals = vec![false; per_layer];
         for (i, _) in field.normals.iter() {
             for_places(dims, pages, voxel_at(i), |page, _| has_normals[page] = true);
+        }
+        // The marks: none in a shared page (its values' low bits are clear),
+        // so only the voxels of the others are read (each voxel in the page
+        // whose cells it is the lowest corner of).
+        let is_shared = |entry: u32| (entry as usize) < SHARED.len() * PAGE_VALUES;
+        for (k, marks) in marks.chunks_mut(mark_words.max(1)).enumerate() {
+            let layer = &values[k * n..(k + 1) * n];
+            let entries = &entries[k * per_layer..(k + 1) * per_layer];
+            marks.par_chunks_mut(row_words).enumerate().for_each(|(row, words)| {
+                let (y, z) = (row % dims[1], row / dims[1]);
+                let page_row = pages[0] * ((y + 1) / PAGE + pages[1] * ((z + 1) / PAGE));
+                let voxels = &layer[nx * row..nx * (row + 1)];
+                for px in (0..pages[0]).filter(|&px| !is_shared(entries[page_row + px])) {
+                    for x in (PAGE * px).saturating_sub(1)..(PAGE * px + PAGE - 1).min(nx) {
+                        words[x / 32] |= ((voxels[x] & 1) as u32) << (x % 32);
+                    }
+                }
+            });
         }
         let varying: Vec<usize> = (0..entries.len()).filter(|&e| entries[e] == VARIES).collect();
         let shared = SHARED.len() * PAGE_VALUES;
@@ -254,15 +264,15 @@ impl FieldPages {
                 atlas[t[0] + w * (t[1] + h * t[2])] = code;
             });
         }
-        Some(Self { pages, table, mark_words, pool, atlas_pages, atlas })
+        Some(Self { pages, table, mark_words, row_words, pool, atlas_pages, atlas })
     }
 
     /// The bytes of the page table of a field of `layers` layers for a
     /// `dims` volume.
     pub fn table_bytes(dims: [usize; 3], layers: usize) -> u64 {
-        let n: usize = dims.iter().product();
+        let mark_words = dims[0].div_ceil(32) * dims[1] * dims[2];
         let per_layer: usize = dims.map(|d| d / PAGE + 1).iter().product();
-        4 * (layers * (n.div_ceil(32) + per_layer) + per_layer) as u64
+        4 * (layers * (mark_words + per_layer) + per_layer) as u64
     }
 
     /// Where the page entries start in [`FieldPages::table`], and the
@@ -279,7 +289,7 @@ impl FieldPages {
         let per_layer = self.pages.iter().product::<usize>() as u32;
         [
             [self.pages[0] as u32, self.pages[1] as u32, per_layer, self.mark_words as u32],
-            [entries as u32, normals as u32, 0, 0],
+            [entries as u32, normals as u32, self.row_words as u32, 0],
         ]
     }
 
@@ -300,9 +310,11 @@ impl FieldPages {
         self.pool[entry as usize + lowest + offset]
     }
 
-    /// The mark of the cell whose lowest corner is voxel index `i`.
-    pub fn marked(&self, layer: usize, i: usize) -> bool {
-        self.table[layer * self.mark_words + i / 32] >> (i % 32) & 1 == 1
+    /// The mark of the cell whose lowest corner is voxel `v` (as the
+    /// shader's `cell_may_hold_surface`), in a volume `ny` rows high.
+    pub fn marked(&self, layer: usize, v: [usize; 3], ny: usize) -> bool {
+        let word = (v[1] + ny * v[2]) * self.row_words + v[0] / 32;
+        self.table[layer * self.mark_words + word] >> (v[0] % 32) & 1 == 1
     }
 
     /// The normal at corner `offset` from the lowest of cell `c`'s page.
@@ -394,7 +406,8 @@ mod tests {
             for k in 0..layers {
                 for i in 0..n {
                     let marked = field.values[k * n + i].to_bits() & 1 == 1;
-                    assert_eq!(pages.marked(k, i), marked, "layer {k}: the mark of voxel {i}");
+                    let v = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+                    assert_eq!(pages.marked(k, v, dims[1]), marked, "layer {k}: the mark of voxel {v:?}");
                 }
                 for cz in 1..dims[2] {
                     for cy in 1..dims[1] {

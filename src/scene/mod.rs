@@ -493,9 +493,10 @@ pub fn load_scene_keeping(
     prepare_scene(input, opts, report, progress, octants, sw)
 }
 
-/// The scene of a loaded input: normals in voxel mode, the smooth field in
-/// smooth mode, and the jump cubes (of the ray octants `octants` gives).
-fn prepare_scene(
+/// The scene of a loaded input (read `sw` ago): normals in voxel mode, the
+/// smooth field in smooth mode, and the jump cubes (of the ray octants
+/// `octants` gives).
+pub fn prepare_scene(
     input: LoadedInput,
     opts: &InputOptions,
     mut report: impl FnMut(&str, Duration),
