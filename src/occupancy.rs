@@ -297,15 +297,16 @@ impl Occupancy {
         })
     }
 
-    /// The empty-cube side ahead of grid block `b` (in range) for `octant`.
+    /// The jump cube of grid block `b` (in range) for rays of `octant`; 0
+    /// (no jump, still exact) for an octant not kept, or where the jump
+    /// cubes are on the GPU alone (see `Scene::jump_cubes_on_gpu`).
     #[inline]
-    /// The jump cube of block `b` for rays of `octant`; 0 (no jump, still
-    /// exact) for an octant not kept.
     pub fn forward_at(&self, octant: u32, b: [i32; 3]) -> u8 {
         let [bx, by, _] = self.grid_block_dims;
         match self.plane_slot(octant) {
             Some(slot) => {
-                self.forward[slot * self.plane_len() + b[0] as usize + bx * (b[1] as usize + by * b[2] as usize)]
+                let i = slot * self.plane_len() + b[0] as usize + bx * (b[1] as usize + by * b[2] as usize);
+                self.forward.get(i).copied().unwrap_or(0)
             }
             None => 0,
         }

@@ -167,6 +167,7 @@ fn hiding_an_object_removes_its_label_from_the_image() {
 fn clicking_a_pixel_selects_its_object_and_shows_the_voxel() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
+    assert!(h.state().holds_jump_cubes(), "a small volume's picking jumps");
     let f = h.state().read_frame().unwrap();
     for label in [2u16, 1] {
         let (u, v) = pixel_with_label(&f, label);
@@ -669,4 +670,13 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     let after = h.state().read_frame().unwrap();
     assert!(after.rgba != preview.rgba, "still the preview");
     assert!(after == want, "the refined image differs from the one shown without a preview");
+    // Its jump cubes are on the GPU alone; picking, traced without them,
+    // still finds the object each pixel shows.
+    assert!(!h.state().holds_jump_cubes(), "a whole-body volume's jump cubes stay on the GPU");
+    for label in [2u16, 1] {
+        let (u, v) = pixel_with_label(&after, label);
+        let pos = screen_pos(&h, u, v);
+        click(&mut h, pos);
+        assert_eq!(h.state().state.selected, Some(label), "clicked pixel ({u}, {v})");
+    }
 }

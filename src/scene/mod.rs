@@ -375,6 +375,14 @@ impl Scene {
         self.occupancy.keep_octants(self.octants_of(views));
     }
 
+    /// Drops the CPU's copy of the jump cubes, which the GPU holds (the
+    /// viewer of a whole-body volume, a byte a voxel): the CPU reference
+    /// still draws and picks exactly, without jumps, and the next change
+    /// of the visible objects makes them anew.
+    pub fn jump_cubes_on_gpu(&mut self) {
+        self.occupancy.forward = Vec::new();
+    }
+
     /// Drops the jump cubes once on the GPU (as [`Scene::release_labels`]);
     /// the visible box stays.
     pub fn release_jump_cubes(&mut self) {

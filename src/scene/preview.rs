@@ -137,6 +137,10 @@ impl Scene {
         // makes the new mode's (a byte a voxel for the 8 ray octants of a
         // whole-body volume, not held while the field is made).
         self.occupancy.forward = Vec::new();
+        if surface.mode == SurfaceMode::Smooth {
+            // Voxel mode's label lists, made again if it is asked for.
+            self.occupancy.release_label_lists();
+        }
         let lv = &mut self.labels;
         let labels = LabelVolume {
             dims: lv.dims,

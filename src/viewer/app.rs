@@ -80,6 +80,17 @@ struct Ready {
     voxel_normals: Option<Pending<Normals>>,
 }
 
+impl Ready {
+    /// After the renderer took the scene's jump cubes: a whole-body
+    /// volume's (`big` voxels or more; a byte a voxel) stay on the GPU
+    /// alone, as picking traces exactly without them.
+    fn uploaded(&mut self, big: usize) {
+        if self.scene.dims().iter().product::<usize>() >= big {
+            self.scene.jump_cubes_on_gpu();
+        }
+    }
+}
+
 enum Phase {
     Loading(Pending<Loaded>),
     Ready(Box<Ready>),
@@ -135,6 +146,12 @@ impl ViewerApp {
     /// Loaded, at full quality, with nothing computing.
     pub fn is_ready(&self) -> bool {
         matches!(self.phase, Phase::Ready(ref r) if r.recomputing.is_none() && r.refining.is_none() && !r.scene.face_lit())
+    }
+
+    /// Whether the CPU holds the scene's jump cubes too (not for a
+    /// whole-body volume: see `Scene::jump_cubes_on_gpu`).
+    pub fn holds_jump_cubes(&self) -> bool {
+        matches!(self.phase, Phase::Ready(ref r) if !r.scene.occupancy.forward.is_empty())
     }
 
     /// Whether the image is a preview that is being refined.
@@ -246,7 +263,7 @@ impl ViewerApp {
                     Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
                 })
             });
-            Ok(Ready {
+            let mut ready = Ready {
                 scene,
                 loaded_objects,
                 gpu,
@@ -256,7 +273,9 @@ impl ViewerApp {
                 recomputing: None,
                 refining: None,
                 voxel_normals,
-            })
+            };
+            ready.uploaded(self.state.preview_voxels);
+            Ok(ready)
         }) {
             Ok(r) => {
                 self.state.dirty = true;
@@ -413,6 +432,7 @@ impl ViewerApp {
                 if let Err(e) = result {
                     self.state.status = format!("{e:#}");
                 }
+                r.uploaded(self.state.preview_voxels);
                 self.state.dirty = true;
                 if self.state.spin_frames > 0 {
                     eprintln!("viewer: refined image {:.2} s after opening", self.opened.elapsed().as_secs_f64());
@@ -457,6 +477,7 @@ impl ViewerApp {
             if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
                 self.state.status = format!("{e:#}");
             }
+            r.uploaded(self.state.preview_voxels);
             self.state.dirty = true;
         }
     }
@@ -669,10 +690,14 @@ impl ViewerApp {
         }
         self.state.input.surface.mode = mode;
         if let Phase::Ready(r) = &mut self.phase {
+            if r.scene.surface == self.state.input.surface {
+                return;
+            }
             r.scene.set_surface(self.state.input.surface);
             if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
                 self.state.status = format!("{e:#}");
             }
+            r.uploaded(self.state.preview_voxels);
         }
         self.state.dirty = true;
     }
