@@ -19,7 +19,7 @@
 //! pages (a 3D texture, as the normals were), where any is not zero; the
 //! others share the atlas's first page, of zeros.
 
-use crate::surface::SurfaceField;
+use crate::surface::{BandNormals, SurfaceField};
 use rayon::prelude::*;
 
 /// Cells a page a side, and its log2.
@@ -170,7 +170,6 @@ impl FieldPages {
         let n: usize = dims.iter().product();
         let pages = dims.map(|d| d / PAGE + 1);
         let per_layer: usize = pages.iter().product();
-        let page_of = |i: usize| [i % pages[0], (i / pages[0]) % pages[1], i / (pages[0] * pages[1])];
         let layers = field.layers;
         let row_words = dims[0].div_ceil(32);
         let mark_words = row_words * dims[1] * dims[2];
@@ -178,92 +177,13 @@ impl FieldPages {
         let mut table = vec![0u32; Self::table_bytes(dims, layers) as usize / 4];
         let (marks, entries) = table.split_at_mut(layers * mark_words);
         let (entries, normal_entries) = entries.split_at_mut(layers * per_layer);
-        // Each page: the shared page of its one value in each layer, or that
-        // it takes a place of its own in the pool.
-        const VARIES: u32 = u32::MAX;
-        let nx = dims[0];
+        let layer = |k: usize| &values[k * n..(k + 1) * n];
         for (k, entries) in entries.chunks_mut(per_layer).enumerate() {
-            let layer = &values[k * n..(k + 1) * n];
-            entries.par_chunks_mut(pages[0]).enumerate().for_each(|(row, entries)| {
-                // The value each page may hold alone.
-                for (px, entry) in entries.iter_mut().enumerate() {
-                    *entry = layer[page_start(dims, [px, row % pages[1], row / pages[1]])] as u32;
-                }
-                page_rows(dims, pages, row, |at| {
-                    let row = &layer[at..at + nx];
-                    for (px, entry) in entries.iter_mut().enumerate() {
-                        if *entry != VARIES && !segment_is(row, px, *entry as u16) {
-                            *entry = VARIES;
-                        }
-                    }
-                });
-                for entry in entries.iter_mut() {
-                    *entry = match SHARED.iter().position(|&v| v as u32 == *entry) {
-                        Some(k) => (k * PAGE_VALUES) as u32,
-                        None => VARIES,
-                    };
-                }
-            });
+            shared_pages(layer(k), dims, pages, entries);
+            marks_of(layer(k), dims, pages, entries, &mut marks[k * mark_words..(k + 1) * mark_words]);
         }
-        // The pages that hold a normal, and where in each.
-        let voxel_at = |i: usize| [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
-        let mut has_normals = vec![false; per_layer];
-        for (i, _) in field.normals.iter() {
-            for_places(dims, pages, voxel_at(i), |page, _| has_normals[page] = true);
-        }
-        // The marks: none in a shared page (its values' low bits are clear),
-        // so only the voxels of the others are read (each voxel in the page
-        // whose cells it is the lowest corner of).
-        let is_shared = |entry: u32| (entry as usize) < SHARED.len() * PAGE_VALUES;
-        for (k, marks) in marks.chunks_mut(mark_words.max(1)).enumerate() {
-            let layer = &values[k * n..(k + 1) * n];
-            let entries = &entries[k * per_layer..(k + 1) * per_layer];
-            marks.par_chunks_mut(row_words).enumerate().for_each(|(row, words)| {
-                let (y, z) = (row % dims[1], row / dims[1]);
-                let page_row = pages[0] * ((y + 1) / PAGE + pages[1] * ((z + 1) / PAGE));
-                let voxels = &layer[nx * row..nx * (row + 1)];
-                for px in (0..pages[0]).filter(|&px| !is_shared(entries[page_row + px])) {
-                    for x in (PAGE * px).saturating_sub(1)..(PAGE * px + PAGE - 1).min(nx) {
-                        words[x / 32] |= ((voxels[x] & 1) as u32) << (x % 32);
-                    }
-                }
-            });
-        }
-        let varying: Vec<usize> = (0..entries.len()).filter(|&e| entries[e] == VARIES).collect();
-        let shared = SHARED.len() * PAGE_VALUES;
-        for (slot, &e) in varying.iter().enumerate() {
-            entries[e] = (shared + slot * PAGE_VALUES) as u32;
-        }
-        let mut pool = vec![0u16; shared + varying.len() * PAGE_VALUES];
-        let (shared_pages, own) = pool.split_at_mut(shared);
-        for (page, value) in shared_pages.chunks_mut(PAGE_VALUES).zip(SHARED) {
-            page.fill(value);
-        }
-        own.par_chunks_mut(PAGE_VALUES).zip(&varying).for_each(|(out, &e)| {
-            let layer = &values[(e / per_layer) * n..];
-            for_page(dims, page_of(e % per_layer), |o, i| out[o] = layer[i]);
-        });
-        // Atlas page 0 is the zeros the others share.
-        let with: Vec<usize> = (0..per_layer).filter(|&e| has_normals[e]).collect();
-        let atlas_pages = atlas_shape(with.len() + 1, texture_limit)?;
-        let [ax, ay, _] = atlas_pages;
-        for (slot, &e) in with.iter().enumerate() {
-            let slot = slot + 1;
-            let at = [slot % ax, (slot / ax) % ay, slot / (ax * ay)];
-            normal_entries[e] = (at[0] | at[1] << ATLAS_BITS | at[2] << (2 * ATLAS_BITS)) as u32;
-        }
-        let [w, h, d] = atlas_pages.map(|a| a * SIDE);
-        let mut atlas = vec![[0i8; 2]; w * h * d];
-        let normal_entries = &*normal_entries;
-        for (i, code) in field.normals.iter() {
-            for_places(dims, pages, voxel_at(i), |page, l| {
-                let e = normal_entries[page] as usize;
-                let mask = (1 << ATLAS_BITS) - 1;
-                let at = [e & mask, e >> ATLAS_BITS & mask, e >> (2 * ATLAS_BITS)];
-                let t = [0, 1, 2].map(|a| SIDE * at[a] + l[a]);
-                atlas[t[0] + w * (t[1] + h * t[2])] = code;
-            });
-        }
+        let pool = pool_of(values, dims, pages, entries);
+        let (atlas_pages, atlas) = normal_atlas(&field.normals, dims, pages, normal_entries, texture_limit)?;
         Some(Self { pages, table, mark_words, row_words, pool, atlas_pages, atlas })
     }
 
@@ -333,6 +253,114 @@ impl FieldPages {
     pub fn atlas_texels(&self) -> [usize; 3] {
         self.atlas_pages.map(|a| a * SIDE)
     }
+}
+
+/// A page table entry still to be given its own place in the pool.
+const VARIES: u32 = u32::MAX;
+
+/// The entries of one layer's pages (`layer`, its values): the shared
+/// page of a page's one value, or [`VARIES`].
+fn shared_pages(layer: &[u16], dims: [usize; 3], pages: [usize; 3], entries: &mut [u32]) {
+    let nx = dims[0];
+    entries.par_chunks_mut(pages[0]).enumerate().for_each(|(row, entries)| {
+        // The value each page may hold alone.
+        for (px, entry) in entries.iter_mut().enumerate() {
+            *entry = layer[page_start(dims, [px, row % pages[1], row / pages[1]])] as u32;
+        }
+        page_rows(dims, pages, row, |at| {
+            let row = &layer[at..at + nx];
+            for (px, entry) in entries.iter_mut().enumerate() {
+                if *entry != VARIES && !segment_is(row, px, *entry as u16) {
+                    *entry = VARIES;
+                }
+            }
+        });
+        for entry in entries.iter_mut() {
+            *entry = match SHARED.iter().position(|&v| v as u32 == *entry) {
+                Some(k) => (k * PAGE_VALUES) as u32,
+                None => VARIES,
+            };
+        }
+    });
+}
+
+/// One layer's cell marks (`marks`, rows of words), given its page
+/// `entries` from [`shared_pages`]: none in a shared page (its values' low
+/// bits are clear), so only the voxels of the others are read, each in the
+/// page whose cells it is the lowest corner of.
+fn marks_of(layer: &[u16], dims: [usize; 3], pages: [usize; 3], entries: &[u32], marks: &mut [u32]) {
+    let nx = dims[0];
+    let is_shared = |entry: u32| (entry as usize) < SHARED.len() * PAGE_VALUES;
+    marks.par_chunks_mut(nx.div_ceil(32).max(1)).enumerate().for_each(|(row, words)| {
+        let (y, z) = (row % dims[1], row / dims[1]);
+        let page_row = pages[0] * ((y + 1) / PAGE + pages[1] * ((z + 1) / PAGE));
+        let voxels = &layer[nx * row..nx * (row + 1)];
+        for px in (0..pages[0]).filter(|&px| !is_shared(entries[page_row + px])) {
+            for x in (PAGE * px).saturating_sub(1)..(PAGE * px + PAGE - 1).min(nx) {
+                words[x / 32] |= ((voxels[x] & 1) as u32) << (x % 32);
+            }
+        }
+    });
+}
+
+/// The pool: the shared pages, then a place for each page of `entries`
+/// (every layer's, from [`shared_pages`]) that [`VARIES`], which its entry
+/// is given.
+fn pool_of(values: &[u16], dims: [usize; 3], pages: [usize; 3], entries: &mut [u32]) -> Vec<u16> {
+    let n: usize = dims.iter().product();
+    let per_layer: usize = pages.iter().product();
+    let varying: Vec<usize> = (0..entries.len()).filter(|&e| entries[e] == VARIES).collect();
+    let shared = SHARED.len() * PAGE_VALUES;
+    for (slot, &e) in varying.iter().enumerate() {
+        entries[e] = (shared + slot * PAGE_VALUES) as u32;
+    }
+    let mut pool = vec![0u16; shared + varying.len() * PAGE_VALUES];
+    let (shared_pages, own) = pool.split_at_mut(shared);
+    for (page, value) in shared_pages.chunks_mut(PAGE_VALUES).zip(SHARED) {
+        page.fill(value);
+    }
+    let page_of = |i: usize| [i % pages[0], (i / pages[0]) % pages[1], i / (pages[0] * pages[1])];
+    own.par_chunks_mut(PAGE_VALUES).zip(&varying).for_each(|(out, &e)| {
+        let layer = &values[(e / per_layer) * n..];
+        for_page(dims, page_of(e % per_layer), |o, i| out[o] = layer[i]);
+    });
+    pool
+}
+
+/// The normals' atlas (its pages per axis and texels) and each page's
+/// `entries`: atlas page 0 is the zeros that pages without normals share;
+/// `None` when it would be longer than `texture_limit` a side.
+fn normal_atlas(
+    normals: &BandNormals,
+    dims: [usize; 3],
+    pages: [usize; 3],
+    entries: &mut [u32],
+    texture_limit: usize,
+) -> Option<([usize; 3], Vec<[i8; 2]>)> {
+    let voxel_at = |i: usize| [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+    let mut has_normals = vec![false; entries.len()];
+    for (i, _) in normals.iter() {
+        for_places(dims, pages, voxel_at(i), |page, _| has_normals[page] = true);
+    }
+    let with: Vec<usize> = (0..entries.len()).filter(|&e| has_normals[e]).collect();
+    let atlas_pages = atlas_shape(with.len() + 1, texture_limit)?;
+    let [ax, ay, _] = atlas_pages;
+    for (slot, &e) in (1..).zip(&with) {
+        let at = [slot % ax, (slot / ax) % ay, slot / (ax * ay)];
+        entries[e] = (at[0] | at[1] << ATLAS_BITS | at[2] << (2 * ATLAS_BITS)) as u32;
+    }
+    let [w, h, d] = atlas_pages.map(|a| a * SIDE);
+    let mut atlas = vec![[0i8; 2]; w * h * d];
+    for (i, code) in normals.iter() {
+        for_places(dims, pages, voxel_at(i), |page, l| {
+            let e = entries[page] as usize;
+            let mask = (1 << ATLAS_BITS) - 1;
+            let at = [e & mask, e >> ATLAS_BITS & mask, e >> (2 * ATLAS_BITS)];
+            let t = [0, 1, 2].map(|a| SIDE * at[a] + l[a]);
+            atlas[t[0] + w * (t[1] + h * t[2])] = code;
+        });
+    }
+    Some((atlas_pages, atlas))
 }
 
 /// Atlas pages per axis for `count` pages, about a cube, none longer than
