@@ -9,6 +9,7 @@ use egui_kittest::Harness;
 use std::time::{Duration, Instant};
 use surfcast::io::scn;
 use surfcast::scene::InputOptions;
+use surfcast::surface::{SurfaceMode, SurfaceOptions};
 use surfcast::view::RenderParams;
 use surfcast::viewer::{ViewerApp, ViewerState};
 use surfcast::volume::{Dims, Samples, Volume};
@@ -679,4 +680,47 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
         click(&mut h, pos);
         assert_eq!(h.state().state.selected, Some(label), "clicked pixel ({u}, {v})");
     }
+}
+
+#[test]
+fn a_refined_field_past_the_gpus_bindings_shows_voxel_surfaces_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    if common::gpu().is_none() {
+        return;
+    }
+    // A preview whose smooth field's pages need more than 4 bindings of
+    // 4 KiB, though its page table and jump cubes fit one.
+    let input = InputOptions { input: phantom_file(dir.path()), ..Default::default() };
+    let mut state = ViewerState::new(input.clone(), RenderParams::default());
+    state.preview_voxels = 0;
+    state.storage_binding_limit = Some(4096);
+    let mut h = Harness::builder()
+        .with_size([1100.0, 700.0])
+        .wgpu_setup(surfcast::viewer::wgpu_setup())
+        .build_eframe(|_cc| ViewerApp::new(state));
+    let start = Instant::now();
+    while !(h.state().is_ready() && h.state().image_rect.is_some()) {
+        assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
+        assert!(start.elapsed() < Duration::from_secs(60), "not refined");
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.step();
+    h.step();
+    let status = h.state().state.status.clone();
+    assert!(status.starts_with("showing voxel surfaces:") && status.contains("storage buffers of"), "{status}");
+    assert_eq!(h.state().state.input.surface.mode, SurfaceMode::Voxel);
+    // What voxel mode draws.
+    let got = h.state().read_frame().unwrap();
+    let voxel = InputOptions { surface: SurfaceOptions { mode: SurfaceMode::Voxel, ..Default::default() }, ..input };
+    let scene = surfcast::scene::load_scene(&voxel, |_, _| {}).unwrap();
+    let params = RenderParams { size: Some(got.width), ..h.state().state.params };
+    let cpu = surfcast::cpu_render::render(&scene, &params, true);
+    let d = surfcast::frame::compare(&cpu, &got);
+    assert!(got.ids.contains(&1) && got.ids.contains(&2), "both objects drawn");
+    assert!(
+        d.frac_over_3 <= 0.01,
+        "the voxel surfaces differ from the CPU's on {:.2} % of pixels",
+        d.frac_over_3 * 100.0
+    );
 }

@@ -373,14 +373,23 @@ pub(super) fn field_pages(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 
     let table = pages.table.len() as u64 * 4;
     if field_split(pool, binding).1 > FIELD_PARTS || table > binding {
         bail!(
-            "the smooth surface of a {x} x {y} x {z} volume needs {} MiB of pages and {} MiB of page table, over this GPU's {FIELD_PARTS} storage buffers of {} MiB ({}); use --surface voxel or --cpu",
-            pool >> 20,
-            table >> 20,
-            binding >> 20,
+            "the smooth surface of a {x} x {y} x {z} volume needs {} of pages and {} of page table, over this GPU's {FIELD_PARTS} storage buffers of {} ({}); use --surface voxel or --cpu",
+            size(pool),
+            size(table),
+            size(binding),
             ctx.adapter
         );
     }
     Ok(pages)
+}
+
+/// `bytes` in MiB, or KiB below one.
+fn size(bytes: u64) -> String {
+    if bytes >= 1 << 20 {
+        format!("{} MiB", bytes >> 20)
+    } else {
+        format!("{} KiB", bytes.div_ceil(1 << 10))
+    }
 }
 
 /// A storage buffer holding `bytes` (a multiple of 4).

@@ -74,7 +74,9 @@ struct Ready {
     recomputing: Option<Pending<Normals>>,
     /// The surface mode's field or normals, made in the background while a
     /// preview is shown (the scene lent its voxels to it).
-    refining: Option<Pending<(Refined, SurfaceTextures)>>,
+    /// Its upload fails only where the smooth field's pages do not fit
+    /// the GPU (the voxels come back either way).
+    refining: Option<Pending<(Refined, anyhow::Result<SurfaceTextures>)>>,
     /// Voxel normals, made in the background after a smooth first image,
     /// so that switching to voxel surfaces is quick.
     voxel_normals: Option<Pending<Normals>>,
@@ -233,11 +235,14 @@ impl ViewerApp {
         };
         self.phase = match result.and_then(|mut scene| {
             let rs = frame.wgpu_render_state().ok_or_else(|| anyhow::anyhow!("eframe is not running on wgpu"))?;
-            let gpu = GpuContext::from_device(
+            let mut gpu = GpuContext::from_device(
                 rs.device.clone(),
                 rs.queue.clone(),
                 format!("{:?}", rs.adapter.get_info().name),
             );
+            if let Some(bytes) = self.state.storage_binding_limit {
+                gpu.limit_storage_bindings(bytes);
+            }
             let renderer = match GpuRenderer::new(&gpu, &scene) {
                 // Smooth surfaces past the GPU's limits (a whole-body
                 // volume's field): voxel surfaces, which fit, and a line
@@ -400,7 +405,7 @@ impl ViewerApp {
         let (gpu, dims) = (r.gpu.clone(), r.scene.dims());
         r.refining = Some(spawn(move |p| {
             let mut done = refinement.run(p);
-            let textures = GpuRenderer::upload_refined(&gpu, dims, &mut done)?;
+            let textures = GpuRenderer::upload_refined(&gpu, dims, &mut done);
             Ok((done, textures))
         }));
     }
@@ -417,7 +422,21 @@ impl ViewerApp {
         };
         r.refining = None;
         match result {
-            Ok((done, textures)) => {
+            Ok((done, Err(e))) => {
+                // Pages past the GPU's limits: voxel surfaces, which fit,
+                // and a line saying why (as on loading).
+                r.scene.refined(done);
+                self.state.input.surface.mode = SurfaceMode::Voxel;
+                self.state.status = format!("showing voxel surfaces: {e:#}");
+                r.scene.set_surface(self.state.input.surface);
+                r.scene.objects_changed();
+                if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
+                    self.state.status = format!("{e:#}");
+                }
+                r.uploaded(self.state.preview_voxels);
+                self.state.dirty = true;
+            }
+            Ok((done, Ok(textures))) => {
                 r.scene.refined(done);
                 let edited = r.scene.objects.packed() != r.scene.packed_objects();
                 let result = r.renderer.take_surface(&r.gpu, &r.scene, textures).and_then(|_| {

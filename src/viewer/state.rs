@@ -97,13 +97,16 @@ pub struct ViewerState {
     pub spin_lod: bool,
     /// The crop box and cut plane, once the volume's size is known.
     pub cuts: Option<super::cut_controls::CutControls>,
-    /// Fit the view to the visible objects once the scene is loaded
-    /// (`--frame objects`).
     /// From this many voxels the first image is a preview, refined in
     /// the background (tests lower it).
     pub preview_voxels: usize,
     /// Keeps a preview from being refined (tests look at it first).
     pub hold_refinement: bool,
+    /// Keeps the GPU's storage bindings under this many bytes (tests reach
+    /// the limits of whole-body volumes with small ones).
+    pub storage_binding_limit: Option<u64>,
+    /// Fit the view to the visible objects once the scene is loaded
+    /// (`--frame objects`).
     pub fit_on_load: bool,
 }
 
@@ -140,6 +143,7 @@ impl ViewerState {
             fit_on_load: false,
             preview_voxels: super::app::PREVIEW_VOXELS,
             hold_refinement: false,
+            storage_binding_limit: None,
             cuts: None,
         }
     }
