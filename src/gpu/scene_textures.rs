@@ -192,9 +192,9 @@ const R16: wgpu::TextureFormat = wgpu::TextureFormat::R16Uint;
 
 impl SceneTextures {
     /// Uploads the scene, in the order that holds least at once when the
-    /// source is released as it goes: labels first (the CPU's two bytes a
-    /// voxel become one), then the surface and the jump cubes. Fails when
-    /// the smooth field's pages do not fit the adapter.
+    /// source is released as it goes: labels first (given back before the
+    /// field's pages are made), then the surface and the jump cubes. Fails
+    /// when the smooth field's pages do not fit the adapter.
     pub(super) fn upload(ctx: &GpuContext, source: &mut Upload) -> Result<Self> {
         let dims = source.scene().dims();
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("check_fits came first");
