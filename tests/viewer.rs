@@ -72,17 +72,34 @@ fn ready_harness(dir: &std::path::Path) -> Option<Harness<'static, ViewerApp>> {
 
 fn ready_harness_with(input: InputOptions) -> Option<Harness<'static, ViewerApp>> {
     common::gpu()?;
-    let state = ViewerState::new(input, RenderParams::default());
-    let mut h = Harness::builder()
+    Some(ready_harness_of(ViewerState::new(input, RenderParams::default())))
+}
+
+/// A harness of `state`, loaded and its first frame rendered.
+fn ready_harness_of(state: ViewerState) -> Harness<'static, ViewerApp> {
+    let mut h = harness(state);
+    step_until(&mut h, "viewer did not load", |app| app.is_ready() && app.image_rect.is_some());
+    h.step();
+    h
+}
+
+/// The viewer of `state` in a harness, not stepped yet.
+fn harness(state: ViewerState) -> Harness<'static, ViewerApp> {
+    Harness::builder()
         .with_size([1100.0, 700.0])
         .wgpu_setup(surfcast::viewer::wgpu_setup())
-        .build_eframe(|_cc| ViewerApp::new(state));
+        .build_eframe(|_cc| ViewerApp::new(state))
+}
+
+/// Steps `h` until `done`, failing on a viewer error, or after 60 s with
+/// `what` as the message.
+fn step_until(h: &mut Harness<'static, ViewerApp>, what: &str, done: impl Fn(&ViewerApp) -> bool) {
     let start = Instant::now();
-    while !(h.state().is_ready() && h.state().image_rect.is_some()) {
+    while !done(h.state()) {
         assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
         assert!(
             start.elapsed() < Duration::from_secs(60),
-            "viewer did not load: ready {}, image {:?}, status {:?}",
+            "{what}: ready {}, image {:?}, status {:?}",
             h.state().is_ready(),
             h.state().image_rect,
             h.state().state.status
@@ -90,8 +107,6 @@ fn ready_harness_with(input: InputOptions) -> Option<Harness<'static, ViewerApp>
         std::thread::sleep(Duration::from_millis(20));
         h.step();
     }
-    h.step();
-    Some(h)
 }
 
 fn click(h: &mut Harness<ViewerApp>, pos: Pos2) {
@@ -634,17 +649,8 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     let mut state = ViewerState::new(input.clone(), RenderParams::default());
     state.preview_voxels = 0;
     state.hold_refinement = true;
-    let mut h = Harness::builder()
-        .with_size([1100.0, 700.0])
-        .wgpu_setup(surfcast::viewer::wgpu_setup())
-        .build_eframe(|_cc| ViewerApp::new(state));
-    let start = Instant::now();
-    while h.state().image_rect.is_none() {
-        assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
-        assert!(start.elapsed() < Duration::from_secs(60), "no preview came");
-        std::thread::sleep(Duration::from_millis(20));
-        h.step();
-    }
+    let mut h = harness(state);
+    step_until(&mut h, "no preview came", |app| app.image_rect.is_some());
     h.step();
     assert!(h.state().is_preview() && !h.state().is_ready());
     // The preview is the CPU reference's face-lit voxel image.
@@ -660,12 +666,7 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     assert!(ids <= 3 && colours <= 12, "{ids} ids and {colours} colour bytes differ from the CPU's preview");
     // Refined in the background, it becomes the image shown without one.
     h.state_mut().state.hold_refinement = false;
-    while !h.state().is_ready() {
-        assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
-        assert!(start.elapsed() < Duration::from_secs(60), "the preview was not refined");
-        std::thread::sleep(Duration::from_millis(20));
-        h.step();
-    }
+    step_until(&mut h, "the preview was not refined", |app| app.is_ready());
     h.step();
     h.step();
     let after = h.state().read_frame().unwrap();
@@ -694,18 +695,7 @@ fn a_refined_field_past_the_gpus_bindings_shows_voxel_surfaces_and_says_why() {
     let mut state = ViewerState::new(input.clone(), RenderParams::default());
     state.preview_voxels = 0;
     state.storage_binding_limit = Some(4096);
-    let mut h = Harness::builder()
-        .with_size([1100.0, 700.0])
-        .wgpu_setup(surfcast::viewer::wgpu_setup())
-        .build_eframe(|_cc| ViewerApp::new(state));
-    let start = Instant::now();
-    while !(h.state().is_ready() && h.state().image_rect.is_some()) {
-        assert!(h.state().error().is_none(), "viewer failed: {:?}", h.state().error());
-        assert!(start.elapsed() < Duration::from_secs(60), "not refined");
-        std::thread::sleep(Duration::from_millis(20));
-        h.step();
-    }
-    h.step();
+    let mut h = ready_harness_of(state);
     h.step();
     let status = h.state().state.status.clone();
     assert!(status.starts_with("showing voxel surfaces:") && status.contains("storage buffers of"), "{status}");

@@ -521,13 +521,13 @@ impl GpuRenderer {
         let surface = match &scene.field {
             // A new field (the visible objects or the layers changed).
             Some(f) if s.field_version != scene.field_version() || !s.surface.smooth => {
-                Some(SurfaceTextures::refined(ctx, scene.dims(), Some(f), &[])?)
+                Some(SurfaceTextures::upload(ctx, scene.dims(), Some(f), &[])?)
             }
             Some(_) => None,
             // Back to the voxel normals, or the normals at last after a
             // preview.
             None if s.surface.smooth || s.surface.is_placeholder(&s.bricks) && !scene.face_lit() => {
-                Some(SurfaceTextures::refined(ctx, scene.dims(), None, &scene.normals.encoded)?)
+                Some(SurfaceTextures::upload(ctx, scene.dims(), None, &scene.normals.encoded)?)
             }
             None => None,
         };
@@ -557,7 +557,7 @@ impl GpuRenderer {
     ) -> Result<SurfaceTextures> {
         let (field, normals) = done.surface_arrays();
         let textures =
-            ctx.checked("uploading the surfaces", || SurfaceTextures::refined(ctx, dims, field, normals))??;
+            ctx.checked("uploading the surfaces", || SurfaceTextures::upload(ctx, dims, field, normals))??;
         done.normals_on_gpu();
         Ok(textures)
     }

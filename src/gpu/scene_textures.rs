@@ -325,7 +325,7 @@ impl SurfaceTextures {
     /// A scene's field (smooth mode) or voxel normals (none: a preview's
     /// placeholder), for a volume of `dims`; the voxel normals laid out in
     /// bricks under the texture limit.
-    pub(super) fn refined(
+    pub(super) fn upload(
         ctx: &GpuContext,
         dims: [usize; 3],
         field: Option<&SurfaceField>,
