@@ -9,7 +9,6 @@
 mod common;
 use common::*;
 use surfcast::frame::compare;
-use surfcast::gpu::field_pages::FieldPages;
 use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::labels::LabelVolume;
 use surfcast::normals::NormalMethod;
@@ -33,10 +32,10 @@ fn head(skin_opacity: f32) -> Scene {
 }
 
 /// The bytes of the pool of the scene's smooth field as the GPU holds it
-/// (see `gpu::field_pages`), or of its one word in voxel mode.
+/// (see `surface::pages`), or of its one word in voxel mode.
 fn pool_bytes(scene: &Scene) -> u64 {
     let Some(field) = &scene.field else { return 4 };
-    FieldPages::build(field, scene.dims(), 4096).unwrap().pool.len() as u64 * 2
+    field.pages.pool.len() as u64 * 2
 }
 
 /// A view of `size` pixels at (tilt, spin).
@@ -203,7 +202,7 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         let no_normals = scene.normals.encoded.is_empty() && scene.field.as_ref().is_none_or(|f| f.normals.is_empty());
         assert!(scene.labels.labels.is_empty() && no_normals, "{case}: voxels kept");
         assert!(
-            scene.occupancy.forward.is_empty() && scene.field.as_ref().is_none_or(|f| f.values.is_empty()),
+            scene.occupancy.forward.is_empty() && scene.field.as_ref().is_none_or(|f| f.pages.is_empty()),
             "{case}"
         );
         assert_eq!(scene.field.is_some(), mode == SurfaceMode::Smooth, "{case}: the field's shape stays");

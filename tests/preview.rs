@@ -122,7 +122,7 @@ fn refining_a_preview_gives_the_scene_and_images_made_without_one() {
         assert_eq!(refined.surface, made.surface);
         match (&refined.field, &made.field) {
             (Some(a), Some(b)) => {
-                assert!(a.values.iter().zip(&b.values).all(|(x, y)| x.to_bits() == y.to_bits()));
+                assert!(a.pages == b.pages);
                 assert_eq!(a.normals, b.normals);
             }
             (None, None) => assert_eq!(refined.normals.encoded, made.normals.encoded),

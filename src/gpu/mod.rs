@@ -2,7 +2,8 @@
 //! the adapter's own limits, and error capture (validation errors, lost
 //! device) turned into `Result`s. The renderer itself is in [`renderer`],
 //! the scene's textures and buffers in [`scene_textures`], the smooth
-//! field's layout in pages in [`field_pages`]; how a volume's arrays get
+//! field's pages (`surface::pages`) and its normals' atlas in
+//! [`field_pages`]; how a volume's arrays get
 //! to the GPU (3D textures in bricks past the limit per side, slab by
 //! slab) in [`upload`]; [`floor`] is the bench's
 //! floor, a dispatch that writes every pixel and traces nothing.

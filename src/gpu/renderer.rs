@@ -4,7 +4,7 @@
 //! label-id storage texture. `render` reads them back; the viewer shows
 //! the colour texture directly.
 
-use super::field_pages::FieldPages;
+use super::field_pages;
 use super::scene_textures::{
     jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, SceneTextures, SurfaceTextures, Upload,
 };
@@ -50,7 +50,7 @@ pub struct Uniforms {
     /// Words of the field's pool per binding (`u32::MAX` when one holds it
     /// all), a power of two, and its log2.
     field_parts: [u32; 4],
-    /// The field's pages (see [`FieldPages::uniforms`]).
+    /// The field's pages (see [`field_pages::uniforms`]).
     pages: [[u32; 4]; 2],
     /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
     bricks: [[i32; 4]; 2],
@@ -375,8 +375,9 @@ impl GpuRenderer {
     }
 
     /// Fails when the page table of the scene's smooth field cannot fit a
-    /// storage buffer binding on this adapter (its pool and normals are
-    /// checked once made: see `field_pages`).
+    /// storage buffer binding on this adapter (its pool and its normals'
+    /// atlas are checked as the atlas is made: see
+    /// `scene_textures::normal_atlas`).
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
         match &scene.field {
             Some(f) => Self::check_page_table(ctx, scene.dims(), f.layers),
@@ -389,7 +390,7 @@ impl GpuRenderer {
     /// adapter.
     pub fn check_page_table(ctx: &GpuContext, dims: [usize; 3], layers: usize) -> Result<()> {
         let limit = ctx.storage_binding_limit();
-        let bytes = FieldPages::table_bytes(dims, layers);
+        let bytes = field_pages::table_bytes(dims, layers);
         if bytes > limit {
             bail!(
                 "the smooth surface of a {} x {} x {} volume needs a page table of {} MiB, over this GPU's storage buffer limit of {} MiB ({}); use --surface voxel or --cpu",

@@ -6,10 +6,11 @@
 //! and their upload from a scene that keeps its arrays or gives each up
 //! once it is on the GPU. [`super::renderer`] binds them and draws.
 
-use super::field_pages::FieldPages;
+use super::field_pages::{table_bytes, uniforms, NormalAtlas};
 use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Slabs};
 use super::GpuContext;
 use crate::scene::Scene;
+use crate::surface::pages::FieldPages;
 use crate::surface::SurfaceField;
 use anyhow::{bail, Result};
 use std::borrow::Cow;
@@ -270,11 +271,11 @@ impl SurfaceTextures {
     fn of_scene(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> Result<Self> {
         let dims = source.scene().dims();
         let surface = if let Some(field) = &source.scene().field {
-            let (pages, layers) = (field_pages(ctx, field, dims)?, field.layers);
-            // The pages hold all the GPU needs of it.
+            let atlas = normal_atlas(ctx, field, dims)?;
+            let surface = Self::smooth(ctx, &field.pages, &atlas);
             source.release(Scene::release_field);
             source.release(Scene::release_normals);
-            Self::smooth(ctx, &pages, layers)
+            surface
         } else if source.scene().normals.encoded.is_empty() {
             // A preview (no normals yet).
             Self::voxel(ctx, None)
@@ -286,31 +287,24 @@ impl SurfaceTextures {
         Ok(surface)
     }
 
-    /// A smooth field's pages.
-    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, layers: usize) -> Self {
+    /// A smooth field's pages and its normals' atlas.
+    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, atlas: &NormalAtlas) -> Self {
         let pool: &[u8] = bytemuck::cast_slice(&pages.pool);
         let (field, field_part_words) = field_buffers(ctx, &mut slabs_of(pool, 1), pool.len());
-        let atlas = Bricks::plan(pages.atlas_texels(), usize::MAX).expect("one brick");
-        let texels: &[u8] = bytemuck::cast_slice(&pages.atlas);
-        let slice = 2 * atlas.dims[0] * atlas.dims[1];
-        let normal_texture = normal_texture(ctx, &atlas, &mut slabs_of(texels, slice));
-        let page_table = words_buffer(ctx, "page_table", bytemuck::cast_slice(&pages.table));
+        let bricks = Bricks::plan(atlas.texels_per_axis(), usize::MAX).expect("one brick");
+        let texels: &[u8] = bytemuck::cast_slice(&atlas.texels);
+        let slice = 2 * bricks.dims[0] * bricks.dims[1];
+        let normal_texture = normal_texture(ctx, &bricks, &mut slabs_of(texels, slice));
+        let parts = [bytemuck::cast_slice(&pages.table), bytemuck::cast_slice(&atlas.entries)];
+        let page_table = words_buffer(ctx, "page_table", &parts);
         let normal = normal_texture.create_view(&Default::default());
-        Self {
-            field,
-            field_part_words,
-            page_table,
-            pages: pages.uniforms(layers),
-            normal_texture,
-            normal,
-            smooth: true,
-        }
+        Self { field, field_part_words, page_table, pages: uniforms(pages), normal_texture, normal, smooth: true }
     }
 
     /// Voxel surfaces lit by `normals` (`None`: a preview, lit by faces).
     pub(super) fn voxel(ctx: &GpuContext, normals: Option<wgpu::Texture>) -> Self {
         let normal_texture = normals.unwrap_or_else(|| normal_placeholder(ctx));
-        let word = |label| words_buffer(ctx, label, &[0; 4]);
+        let word = |label| words_buffer(ctx, label, &[&[0; 4]]);
         Self {
             field: vec![word("field")],
             field_part_words: 1,
@@ -332,8 +326,8 @@ impl SurfaceTextures {
         normals: &[[i8; 2]],
     ) -> Result<Self> {
         if let Some(field) = field {
-            let pages = field_pages(ctx, field, dims)?;
-            return Ok(Self::smooth(ctx, &pages, field.layers));
+            let atlas = normal_atlas(ctx, field, dims)?;
+            return Ok(Self::smooth(ctx, &field.pages, &atlas));
         }
         if normals.is_empty() {
             return Ok(Self::voxel(ctx, None));
@@ -357,20 +351,20 @@ impl SurfaceTextures {
     }
 }
 
-/// `field` in pages, failing with a line naming the limit when its pool,
-/// page table or normal atlas does not fit the adapter.
-pub(super) fn field_pages(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<FieldPages> {
+/// The atlas of `field`'s normals, failing with a line naming the limit
+/// when it, the field's pool or its page table does not fit the adapter.
+pub(super) fn normal_atlas(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<NormalAtlas> {
     let texture_limit = ctx.texture_3d_limit() as usize;
     let binding = ctx.storage_binding_limit();
     let [x, y, z] = dims;
-    let Some(pages) = FieldPages::build(field, dims, texture_limit) else {
+    let Some(atlas) = NormalAtlas::build(field, dims, texture_limit) else {
         bail!(
             "the smooth normals of a {x} x {y} x {z} volume do not fit this GPU's 3D texture limit of {texture_limit} ({}); use --surface voxel or --cpu",
             ctx.adapter
         );
     };
-    let pool = pages.pool.len() as u64 * 2;
-    let table = pages.table.len() as u64 * 4;
+    let pool = field.pages.pool.len() as u64 * 2;
+    let table = table_bytes(dims, field.layers);
     if field_split(pool, binding).1 > FIELD_PARTS || table > binding {
         bail!(
             "the smooth surface of a {x} x {y} x {z} volume needs {} of pages and {} of page table, over this GPU's {FIELD_PARTS} storage buffers of {} ({}); use --surface voxel or --cpu",
@@ -380,7 +374,7 @@ pub(super) fn field_pages(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 
             ctx.adapter
         );
     }
-    Ok(pages)
+    Ok(atlas)
 }
 
 /// `bytes` in MiB, or KiB below one.
@@ -392,15 +386,21 @@ fn size(bytes: u64) -> String {
     }
 }
 
-/// A storage buffer holding `bytes` (a multiple of 4).
-fn words_buffer(ctx: &GpuContext, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+/// A storage buffer holding `parts` one after the other (each a multiple
+/// of 4 bytes).
+fn words_buffer(ctx: &GpuContext, label: &str, parts: &[&[u8]]) -> wgpu::Buffer {
+    let len: usize = parts.iter().map(|p| p.len()).sum();
     let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        size: bytes.len().max(4) as u64,
+        size: len.max(4) as u64,
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
-    write_buffer(ctx, &buffer, 0, &mut slabs_of(bytes, 1), bytes.len());
+    let mut at = 0;
+    for bytes in parts {
+        write_buffer(ctx, &buffer, at as u64, &mut slabs_of(bytes, 1), bytes.len());
+        at += bytes.len();
+    }
     buffer
 }
 

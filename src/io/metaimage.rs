@@ -13,7 +13,7 @@
 //! short `Key = Value` text header.
 
 use super::orient::{self, ras_to_lps, reorient, Element};
-use super::read_payload;
+use super::{read_payload, Payload};
 use crate::volume::{check_spacing, Dims, ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -278,7 +278,7 @@ fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -
         bail!("file is truncated: the data ends within HeaderSize {skip}");
     }
     if h.compressed {
-        return read_payload(flate2::read::ZlibDecoder::new(r), bytes, false);
+        return read_payload(flate2::read::ZlibDecoder::new(r), bytes, false, Payload::Unchecked);
     }
     if let Some(a) = avail {
         if a < skip + bytes {
@@ -288,5 +288,5 @@ fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -
             );
         }
     }
-    read_payload(r, bytes, false)
+    read_payload(r, bytes, false, Payload::of(avail))
 }

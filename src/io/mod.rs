@@ -126,19 +126,66 @@ fn gz<R: Read>(r: R) -> std::io::BufReader<flate2::read::MultiGzDecoder<R>> {
     std::io::BufReader::with_capacity(1 << 20, flate2::read::MultiGzDecoder::new(r))
 }
 
-/// Reads exactly `expected` bytes, growing the buffer as data arrives, so a
-/// header that lies about the size of a compressed stream cannot make us
-/// allocate more than the stream really holds. Fails on a short stream and,
-/// when `exact`, on trailing data.
-pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, exact: bool) -> Result<Vec<u8>> {
-    let mut data = Vec::new();
-    let got = (&mut r)
-        .take(expected)
-        .read_to_end(&mut data)
-        .context("cannot read voxel data (corrupt or truncated compressed stream?)")? as u64;
-    if got < expected {
-        bail!("file is truncated: the header promises {expected} bytes of voxel data, only {got} are there");
+/// What a reader knows of the stream its voxel data comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Payload {
+    /// A file whose length was checked against the header: the data is
+    /// there, so its buffer is allocated at once and filled in one pass
+    /// (growing it instead copies and zeroes a whole-body volume twice
+    /// over, half of reading it).
+    Checked,
+    /// A compressed stream, or one of unknown length: the buffer grows as
+    /// data arrives, so a header that lies about the size cannot make us
+    /// allocate more than the stream really holds.
+    Unchecked,
+}
+
+impl Payload {
+    /// `Checked` where the file's length is known (and was checked).
+    pub(crate) fn of(len: Option<u64>) -> Self {
+        if len.is_some() {
+            Payload::Checked
+        } else {
+            Payload::Unchecked
+        }
     }
+}
+
+/// Reads exactly `expected` bytes (see [`Payload`] for how the buffer is
+/// made). Fails on a short stream and, when `exact`, on trailing data.
+pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, exact: bool, payload: Payload) -> Result<Vec<u8>> {
+    let truncated = |got: u64| {
+        anyhow::anyhow!("file is truncated: the header promises {expected} bytes of voxel data, only {got} are there")
+    };
+    let data = match payload {
+        Payload::Checked => {
+            let len = usize::try_from(expected).map_err(|_| truncated(0))?;
+            // Zeroed by the system as first written.
+            let mut data = vec![0u8; len];
+            let mut got = 0;
+            while got < len {
+                match r.read(&mut data[got..]) {
+                    Ok(0) => return Err(truncated(got as u64)),
+                    Ok(n) => got += n,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(anyhow::Error::new(e).context("cannot read voxel data")),
+                }
+            }
+            data
+        }
+        Payload::Unchecked => {
+            let mut data = Vec::new();
+            let got = (&mut r)
+                .take(expected)
+                .read_to_end(&mut data)
+                .context("cannot read voxel data (corrupt or truncated compressed stream?)")?
+                as u64;
+            if got < expected {
+                return Err(truncated(got));
+            }
+            data
+        }
+    };
     if exact {
         let mut probe = [0u8; 1];
         if r.read(&mut probe).unwrap_or(0) > 0 {

@@ -11,7 +11,7 @@
 
 use super::orient::{self, reorient, Element};
 pub use super::orient::{orientation, Orientation};
-use super::{label_xml, read_payload};
+use super::{label_xml, read_payload, Payload};
 use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
@@ -296,7 +296,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     if between.first().is_some_and(|&flag| flag != 0) {
         extensions(&between[4.min(between.len())..], h.big_endian, &mut meta);
     }
-    let raw = read_payload(&mut r, bytes, false)?;
+    let raw = read_payload(&mut r, bytes, false, Payload::of(file_len))?;
     let samples = decode(raw, &h)?;
     let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
     let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;

@@ -14,7 +14,7 @@
 
 use super::colors::LabelEntry;
 use super::orient::{self, reorient, Element};
-use super::read_payload;
+use super::{read_payload, Payload};
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -423,12 +423,12 @@ fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -
                 }
             }
             skip_bytes(&mut r, skip)?;
-            read_payload(&mut r, bytes, false)
+            read_payload(&mut r, bytes, false, Payload::of(avail))
         }
         Encoding::Gzip => {
             let mut z = flate2::read::MultiGzDecoder::new(r);
             skip_bytes(&mut z, h.byte_skip as u64)?;
-            read_payload(z, bytes, false)
+            read_payload(z, bytes, false, Payload::Unchecked)
         }
     }
 }

@@ -2,7 +2,7 @@
 //! `bits`), each ending in exactly one `\n`, then raw little-endian voxels
 //! (8 = uint8, 16 = uint16, 32 = int32) in LPS+ order, x fastest.
 
-use super::read_payload;
+use super::{read_payload, Payload};
 use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume};
 use anyhow::{bail, Context, Result};
 use std::io::{BufRead, Write};
@@ -84,7 +84,7 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) ->
             bail!("file holds more voxel data ({have} bytes) than the header says ({bytes}; wrong dimensions in the header?)");
         }
     }
-    let raw = read_payload(&mut r, bytes, true)?;
+    let raw = read_payload(&mut r, bytes, true, Payload::of(file_len))?;
     let samples = match h.bits {
         8 => Samples::U8(raw),
         16 => Samples::U16(raw.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect()),

@@ -404,7 +404,7 @@ impl Scene {
     /// [`Scene::release_labels`]); its layers and outside value stay.
     pub fn release_field(&mut self) {
         if let Some(f) = &mut self.field {
-            f.values = Vec::new();
+            f.pages = Default::default();
         }
         self.voxels_released = true;
     }

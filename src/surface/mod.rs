@@ -35,21 +35,24 @@
 //! surface is the one it has when opaque. With every object opaque there
 //! is one layer and the field is the one described above.
 //!
-//! The field is stored as 16-bit floats, the GPU's `r16float` texture: the
-//! CPU reference reads the same values. The lowest mantissa bit of each
-//! marks whether the cell above the voxel may hold the surface
-//! ([`SurfaceField::mark_cells`]), which lets the shader pass most cells
-//! with one load.
+//! The field is 16-bit floats, held in pages ([`pages`]) that the CPU
+//! reference and the GPU read alike. Each voxel's lowest mantissa bit
+//! marks, as the field is made, whether the cell above the voxel may hold
+//! the surface (`mark_cells`); the pages keep the marks as bits apart,
+//! which lets the shader pass most cells with one load.
 //!
 //! A label map's filtered mask is constant (0, or the kernel's sum) away
 //! from its objects' borders, so [`label_field`] filters, constrains,
 //! marks and takes normals only on the runs of voxels within the filter's
 //! reach of a border (`blur::Runs`), and writes plus or minus one half
 //! elsewhere: the same field to the bit, in a fraction of the time on
-//! whole-body volumes. The cell maths the traversal uses are in `cell`.
+//! whole-body volumes. It does so a slab of slices at a time, handing each
+//! slab's values to the pages, so that the field is never held whole. The
+//! cell maths the traversal uses are in `cell`.
 
 mod blur;
 mod cell;
+pub mod pages;
 
 pub use cell::{crossing_bracket, cubic_at, first_crossing, reentry_bracket, refine, Cell};
 
@@ -59,6 +62,7 @@ use crate::with_labels;
 use blur::{blur_planes, kernel_radius, BlurScratch, Runs};
 use half::f16;
 use half::slice::HalfFloatSliceExt;
+use pages::{FieldPages, PageWriter, PAGE};
 use rayon::prelude::*;
 
 /// How objects are drawn.
@@ -169,7 +173,6 @@ pub fn layered_field(
         return build(&members(0));
     }
     let fields: Vec<SurfaceField> = (0..layers).map(|k| build(&members(k))).collect();
-    let n = lv.labels.len();
     // Each voxel's own layer's normal.
     let layer_at = |i: usize| layer_of.get(lv.labels.get(i) as usize).copied();
     let mut kept: Vec<(usize, [i8; 2])> = fields
@@ -180,23 +183,17 @@ pub fn layered_field(
     kept.par_sort_unstable_by_key(|&(i, _)| i);
     let normals = BandNormals::from_sorted(kept);
     let outside = fields.iter().map(|f| f.outside).fold(f32::MIN, f32::max);
-    let mut values = Vec::with_capacity(n * layers);
-    for f in &fields {
-        values.extend_from_slice(&f.values);
-    }
-    let inside: Vec<Vec<bool>> =
-        (0..layers).map(|k| lv.labels.par_map(|l| layer_of.get(l as usize).is_some_and(|&m| holds(k, m)))).collect();
-    let mut field = SurfaceField { values, layers, outside, normals };
-    field.mark_cells(&inside.iter().map(|m| m.as_slice()).collect::<Vec<_>>(), None, lv.dims.as_array());
-    field
+    // Each layer's marks are its own field's.
+    let pages = FieldPages::layered(fields.into_iter().map(|f| f.pages).collect());
+    SurfaceField { pages, layers, outside, normals }
 }
 
-/// The field of the smooth surface, per voxel (x fastest), layer after
-/// layer.
+/// The field of the smooth surface: per voxel (in pages, see [`pages`])
+/// and layer, a 16-bit float, and the cell marks.
 #[derive(Clone, Debug)]
 pub struct SurfaceField {
-    pub values: Vec<f16>,
-    /// How many layers `values` holds.
+    pub pages: FieldPages,
+    /// How many layers the pages hold.
     pub layers: usize,
     /// The value read outside the volume (negative: nothing is there).
     pub outside: f32,
@@ -263,9 +260,7 @@ impl SurfaceField {
         if (0..3).any(|a| v[a] < 0 || v[a] >= dims[a]) {
             return self.outside;
         }
-        let n = dims[0] as usize * dims[1] as usize * dims[2] as usize;
-        let i = v[0] as usize + dims[0] as usize * (v[1] as usize + dims[1] as usize * v[2] as usize);
-        self.values[layer * n + i].to_f32()
+        f16::from_bits(self.pages.value(layer, v.map(|x| x as usize))).to_f32()
     }
 }
 
@@ -278,17 +273,20 @@ pub fn sigma_voxels(smooth_mm: f32, spacing: [f32; 3]) -> [f32; 3] {
 /// The field of the visible objects of a label map: the Gaussian-filtered
 /// visible mask minus one half, constrained to the mask's sign.
 pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth_mm: f32) -> SurfaceField {
-    label_field_computing(lv, visible, spacing, smooth_mm, |sides, dims, radius| sides.mixed_within(dims[0], radius))
+    let mixed = |sides: &Runs, dims: [usize; 3], radius| sides.mixed_within(dims[0], radius);
+    label_field_computing(lv, visible, spacing, smooth_mm, SLAB_VOXELS, mixed)
 }
 
 /// [`label_field`], computing on the runs that `computed` gives (from the
-/// [`Runs::sides`] of the visible mask, the dims and a filter's radii):
-/// the field is the same wherever they include [`Runs::mixed_within`].
+/// [`Runs::sides`] of the visible mask, the dims and a filter's radii), in
+/// slabs of about `slab_voxels`: the field is the same wherever they
+/// include [`Runs::mixed_within`], whatever the slabs.
 fn label_field_computing(
     lv: &LabelVolume,
     visible: &[bool],
     spacing: [f32; 3],
     smooth_mm: f32,
+    slab_voxels: usize,
     computed: impl Fn(&Runs, [usize; 3], [usize; 3]) -> Runs,
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
@@ -314,20 +312,30 @@ fn label_field_computing(
     drop(sides);
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
-    // Zeroed by the system as first touched (mask_values writes them all).
-    let mut values: Vec<f16> = bytemuck::zeroed_vec(inside.len());
     let mut normals = BandNormals::default();
     let mut scratch = BlurScratch::default();
     let (mut blurred, mut wide) = (Slab::default(), Slab::default());
     // A slab of slices at a time: the filtered masks of a whole-body volume
-    // would be 8 bytes a voxel. Each slab's filters cover one slice more on
-    // either side, which the values and gradients read.
-    let slab = (SLAB_VOXELS / plane.max(1)).max(16).min(nz.max(1));
+    // would be 8 bytes a voxel, its field 2. Each slab's filters cover one
+    // slice more on either side, which the values and gradients read. The
+    // slabs start on page rows; the values of each, and the slice before
+    // it (the apron of its first page row), go to the pages.
+    let slab = (slab_voxels / plane.max(1)).max(2 * PAGE) / PAGE * PAGE;
+    let slab = slab.min(nz.max(1));
+    let mut window: Vec<f16> = bytemuck::zeroed_vec((slab + 1) * plane);
+    let mut pages = PageWriter::new(dims);
     for z0 in (0..nz).step_by(slab) {
         let z1 = (z0 + slab).min(nz);
         let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
         blur_planes(&inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
-        mask_values(&mut values[z0 * plane..z1 * plane], z0, &inside, &blurred, &mixed, dims);
+        let held = (z1 - z0 + 1) * plane;
+        let values = &mut window[plane..held];
+        mask_values(values, z0, &inside, &blurred, &mixed, dims);
+        mark_cells(values, z0, &inside, Some(&mixed), dims);
+        let (from, z) = if z0 == 0 { (plane, 0) } else { (0, z0 - 1) };
+        pages.write(bytemuck::cast_slice(&window[from..held]), z);
+        // The last slice: the apron of the next slab's first page row.
+        window.copy_within(held - plane..held, 0);
         blur_planes(&inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
         let slab_normals = band_normals(&inside, dims, Some(&band), z0..z1, |v| {
             // One voxel thin along an axis: both neighbours along it are out.
@@ -343,9 +351,7 @@ fn label_field_computing(
         });
         normals.append(slab_normals);
     }
-    let mut field = SurfaceField { values, layers: 1, outside: -0.5, normals };
-    field.mark_cells(&[&inside], Some(&mixed), dims);
-    field
+    SurfaceField { pages: pages.finish(), layers: 1, outside: -0.5, normals }
 }
 
 /// Voxels the slabs of [`label_field`] hold, at most.
@@ -622,9 +628,10 @@ pub fn intensity_field(
             grad
         }
     });
-    let mut field = SurfaceField { values, layers: 1, outside, normals };
-    field.mark_cells(&[&inside], None, dims);
-    field
+    let mut values = values;
+    mark_cells(&mut values, 0, &inside, None, dims);
+    let pages = FieldPages::from_dense(bytemuck::cast_slice(&values), dims, 1);
+    SurfaceField { pages, layers: 1, outside, normals }
 }
 
 impl SurfaceField {
@@ -641,20 +648,18 @@ impl SurfaceField {
     /// [`marked`]: SurfaceField::marked
     #[inline]
     pub fn marked_in(&self, dims: [usize; 3], c: [usize; 3], layer: usize) -> bool {
-        let n = dims[0] * dims[1] * dims[2];
         if c.contains(&0) {
             // Its corners below are outside (negative): the surface may
             // cross it where a corner inside the volume is inside the layer.
             let lo = c.map(|v| v.saturating_sub(1));
             let hi = [0, 1, 2].map(|a| c[a].min(dims[a] - 1));
             return (lo[2]..=hi[2]).any(|z| {
-                (lo[1]..=hi[1]).any(|y| {
-                    (lo[0]..=hi[0]).any(|x| self.values[layer * n + x + dims[0] * (y + dims[1] * z)].to_f32() > 0.0)
-                })
+                (lo[1]..=hi[1])
+                    .any(|y| (lo[0]..=hi[0]).any(|x| f16::from_bits(self.pages.value(layer, [x, y, z])).to_f32() > 0.0))
             });
         }
         let v = [0, 1, 2].map(|a| (c[a] - 1).min(dims[a] - 1));
-        self.values[layer * n + v[0] + dims[0] * (v[1] + dims[1] * v[2])].to_bits() & 1 == 1
+        self.pages.marked(layer, v, dims[1])
     }
 
     /// Per block of cells (`1 << shift` cells a side, `blocks` per axis, x
@@ -664,30 +669,29 @@ impl SurfaceField {
     ///
     /// [`marked`]: SurfaceField::marked
     pub fn marked_blocks(&self, dims: [usize; 3], shift: u32, blocks: [usize; 3]) -> Vec<bool> {
-        let n = dims[0] * dims[1] * dims[2];
         let b = 1usize << shift;
         let [bx, by, _] = blocks;
         // The cells of block `block` along axis `a` (0..=dims[a]).
         let cells = |a: usize, block: usize| block * b..((block + 1) * b).min(dims[a] + 1);
         let mut out = vec![false; blocks.iter().product()];
         out.par_chunks_mut(bx).enumerate().for_each_init(
-            || vec![false; dims[0]],
+            || vec![0u32; self.pages.row_words],
             |marks, (row, holds)| {
                 let (block_y, block_z) = (row % by, row / by);
-                // Per voxel x: whether a cell of the row with that lowest
-                // corner (y and z from 1 on) is marked in any layer.
-                marks.fill(false);
+                // Per voxel x, a bit: whether a cell of the row with that
+                // lowest corner (y and z from 1 on) is marked in any layer.
+                marks.fill(0);
                 for z in cells(2, block_z).filter(|&z| z > 0) {
                     for y in cells(1, block_y).filter(|&y| y > 0) {
                         for k in 0..self.layers {
-                            let at = k * n + dims[0] * (y - 1 + dims[1] * (z - 1));
-                            let values = &self.values[at..at + dims[0]];
-                            marks.iter_mut().zip(values).for_each(|(m, v)| *m |= v.to_bits() & 1 == 1);
+                            let words = self.pages.mark_row(k, y - 1, z - 1, dims[1]);
+                            marks.iter_mut().zip(words).for_each(|(m, w)| *m |= w);
                         }
                     }
                 }
+                let marked = |x: usize| marks[x / 32] >> (x % 32) & 1 == 1;
                 for (block_x, hold) in holds.iter_mut().enumerate() {
-                    *hold = cells(0, block_x).any(|x| x > 0 && marks[x - 1]);
+                    *hold = cells(0, block_x).any(|x| x > 0 && marked(x - 1));
                 }
                 // Cells on the volume's low faces: their lowest corner is
                 // outside.
@@ -705,49 +709,45 @@ impl SurfaceField {
         );
         out
     }
+}
 
-    /// Sets the lowest mantissa bit of each value of layer k to whether
-    /// the cell whose lowest corner is this voxel (the voxel and its seven
-    /// neighbours above) has corners on both sides of the layer's surface
-    /// (`layers[k]`: the voxels inside layer k; beyond the volume is
-    /// outside): only there can its trilinear field cross zero. The march
-    /// reads one value a layer to pass any other cell, empty or deep
-    /// inside an object, and the jump cubes skip blocks of them. The values
-    /// are at least 1e-3 from zero, normal 16-bit floats whose sign the bit
-    /// cannot change. With `computed`, only its runs are marked: the values
-    /// of the others are plus or minus one half, whose bit is clear.
-    fn mark_cells(&mut self, layers: &[&[bool]], computed: Option<&Runs>, dims: [usize; 3]) {
-        let n = dims[0] * dims[1] * dims[2];
-        for (k, inside) in layers.iter().enumerate() {
-            let values = &mut self.values[k * n..(k + 1) * n];
-            // Two passes over the cell's corners: one finds an inside
-            // corner, the other an outside one.
-            box_any(
-                inside,
-                dims,
-                0..=1,
-                |&b| b,
-                false,
-                computed,
-                (0, &mut *values),
-                |_, any_in, v| {
-                    *v = f16::from_bits((v.to_bits() & !1) | any_in as u16);
-                },
-            );
-            box_any(
-                inside,
-                dims,
-                0..=1,
-                |&b| !b,
-                true,
-                computed,
-                (0, values),
-                |_, any_out, v| {
-                    *v = f16::from_bits(v.to_bits() & !(!any_out as u16));
-                },
-            );
-        }
-    }
+/// Sets the lowest mantissa bit of each value of the slices from `z0` on
+/// (`values`) to whether the cell whose lowest corner is this voxel (the
+/// voxel and its seven neighbours above) has corners on both sides of the
+/// surface (`inside`: the voxels inside; beyond the volume is outside):
+/// only there can its trilinear field cross zero. The march reads one mark
+/// a layer to pass any other cell, empty or deep inside an object, and the
+/// jump cubes skip blocks of them. The values are at least 1e-3 from zero,
+/// normal 16-bit floats whose sign the bit cannot change. With `computed`,
+/// only its runs are marked: the values of the others are plus or minus
+/// one half, whose bit is clear.
+fn mark_cells(values: &mut [f16], z0: usize, inside: &[bool], computed: Option<&Runs>, dims: [usize; 3]) {
+    // Two passes over the cell's corners: one finds an inside corner, the
+    // other an outside one.
+    box_any(
+        inside,
+        dims,
+        0..=1,
+        |&b| b,
+        false,
+        computed,
+        (z0, &mut *values),
+        |_, any_in, v| {
+            *v = f16::from_bits((v.to_bits() & !1) | any_in as u16);
+        },
+    );
+    box_any(
+        inside,
+        dims,
+        0..=1,
+        |&b| !b,
+        true,
+        computed,
+        (z0, values),
+        |_, any_out, v| {
+            *v = f16::from_bits(v.to_bits() & !(!any_out as u16));
+        },
+    );
 }
 
 /// `value` pushed to the side of zero that `inside` says, by `margin` at
@@ -797,10 +797,15 @@ mod tests {
         let dims = lv.dims.as_array();
         for visible in [[false, true, true], [false, true, false], [false, false, true]] {
             let sparse = label_field(&lv, &visible, lv.spacing, 1.3);
-            let full = label_field_computing(&lv, &visible, lv.spacing, 1.3, |_, dims, _| Runs::every(dims));
-            let bits = |f: &SurfaceField| f.values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert!(bits(&sparse) == bits(&full), "values differ for {visible:?}");
+            let every = |_: &Runs, dims, _| Runs::every(dims);
+            let full = label_field_computing(&lv, &visible, lv.spacing, 1.3, SLAB_VOXELS, every);
+            assert!(sparse.pages == full.pages, "values or marks differ for {visible:?}");
             assert!(sparse.normals == full.normals, "normals differ for {visible:?}");
+            // In slabs of 16 slices (3 here), each handing its pages on.
+            let mixed = |sides: &Runs, dims: [usize; 3], radius| sides.mixed_within(dims[0], radius);
+            let slabs = label_field_computing(&lv, &visible, lv.spacing, 1.3, 1, mixed);
+            assert!(slabs.pages == sparse.pages, "values or marks differ in slabs for {visible:?}");
+            assert!(slabs.normals == sparse.normals, "normals differ in slabs for {visible:?}");
             assert!(sparse.normals.len() > 100);
             let mixed = Runs::mixed(
                 &lv.labels.par_map(|l| visible[l as usize]),
@@ -846,9 +851,9 @@ mod tests {
         let f = label_field(&lv, &[false, true], [1.0; 3], 1.0);
         for i in 0..27 {
             let (x, y, z) = (i % 3, (i / 3) % 3, i / 9);
-            let marked = f.values[i].to_bits() & 1 == 1;
+            let marked = f.pages.marked(0, [x, y, z], 3);
             assert_eq!(marked, x <= 1 && y <= 1 && z <= 1, "voxel {x} {y} {z}");
-            assert_eq!(f.values[i].to_f32() > 0.0, i == 13);
+            assert_eq!(f.at([3; 3], [x, y, z].map(|c| c as i32), 0) > 0.0, i == 13);
         }
     }
 }
