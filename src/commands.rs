@@ -13,6 +13,7 @@ use crate::labels::LabelVolume;
 use crate::occupancy::ALL_OCTANTS;
 use crate::progress_bars::Bars;
 use crate::scene::{load_input_with_progress, prepare_scene, Scene, Stopwatch};
+use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
 use anyhow::Result;
@@ -95,16 +96,31 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     };
     let bars = Bars::new(!args.quiet);
     let mut sw = Stopwatch::start();
-    let input = load_input_with_progress(&opts, &bars)?;
-    report("read", sw.lap());
-    // The GPU opens while the surface is made (a tenth of a second or two
-    // that would otherwise wait for it), once the input is known good.
+    // The GPU opens while the input is read, and compiles the pipeline of
+    // the frame while the surface is made: a tenth of a second each that
+    // would otherwise wait. A fall-back to the CPU is told once the input
+    // is known to be good.
+    let cut = !picture_opts.params.cuts.is_empty();
     let (scene, session) = std::thread::scope(|s| {
-        let session = s.spawn(|| Session::new(args.device.cpu, args.device.gpu, !args.quiet));
+        let opening = s.spawn(|| Session::open_quietly(args.device.cpu, args.device.gpu));
+        let input = match load_input_with_progress(&opts, &bars) {
+            Ok(input) => input,
+            Err(e) => return (Err(e), None),
+        };
+        report("read", sw.lap());
+        let smooth = opts.surface.mode == SurfaceMode::Smooth;
+        let (layers, dims) = (input.composite_layers(opts.surface.mode), input.labels.dims.as_array());
+        let preparing = s.spawn(move || {
+            let mut session = opening.join().expect("opening the GPU does not panic")?;
+            session.warn_from_now(!args.quiet);
+            session.prepare(smooth, layers, dims, cut);
+            Ok::<_, anyhow::Error>(session)
+        });
         let scene = prepare_scene(input, &opts, report, &bars, octants, sw);
-        (scene, session.join().expect("opening the GPU does not panic"))
+        (scene, Some(preparing.join().expect("preparing the GPU does not panic")))
     });
-    let (mut scene, mut session) = (scene?, session?);
+    let mut scene = scene?;
+    let mut session = session.expect("the input was read")?;
     picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();

@@ -27,7 +27,7 @@ fn every_wgsl_file_validates() {
 fn the_renderer_uses_the_shader_on_disk() {
     let on_disk =
         std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render.wgsl")).unwrap();
-    assert_eq!(surfcast::gpu::renderer::SHADER_SOURCE, on_disk);
+    assert_eq!(surfcast::gpu::shader::SHADER_SOURCE, on_disk);
 }
 
 #[test]

@@ -5,7 +5,7 @@
 
 use crate::cpu_render;
 use crate::frame::Frame;
-use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::gpu::{renderer::GpuRenderer, shader::Shader, upload::Bricks, GpuContext};
 use crate::scene::{Scene, Stopwatch};
 use crate::view::RenderParams;
 use anyhow::Result;
@@ -18,6 +18,10 @@ pub struct Session {
     renderer: Option<GpuRenderer>,
     /// A renderer kept for its pipelines while a volume renders on the CPU.
     spare: Option<GpuRenderer>,
+    /// A shader made ahead for the first volume (see [`Session::prepare`]).
+    prepared: Option<Shader>,
+    /// Why the CPU renders, not said yet (see [`Session::open_quietly`]).
+    unsaid: Option<String>,
     require_gpu: bool,
     warn: bool,
     warned: bool,
@@ -28,21 +32,56 @@ impl Session {
     /// Opens the GPU unless `cpu`; without one, falls back to the CPU
     /// (with a warning when `warn`) unless `require_gpu`.
     pub fn new(cpu: bool, require_gpu: bool, warn: bool) -> Result<Self> {
-        let ctx = if cpu {
-            None
+        let mut session = Self::open_quietly(cpu, require_gpu)?;
+        session.warn_from_now(warn);
+        Ok(session)
+    }
+
+    /// [`Session::new`], keeping the warning of a fall-back to the CPU
+    /// until [`Session::warn_from_now`]: for opening the GPU while the
+    /// input is read, before it is known to be good.
+    pub fn open_quietly(cpu: bool, require_gpu: bool) -> Result<Self> {
+        let (ctx, unsaid) = if cpu {
+            (None, None)
         } else {
             match GpuContext::new() {
-                Ok(ctx) => Some(ctx),
-                Err(e) if !require_gpu => {
-                    if warn {
-                        eprintln!("surfcast: warning: {e:#}; falling back to the CPU renderer");
-                    }
-                    None
-                }
+                Ok(ctx) => (Some(ctx), None),
+                Err(e) if !require_gpu => (None, Some(format!("{e:#}"))),
                 Err(e) => return Err(e),
             }
         };
-        Ok(Self { ctx, renderer: None, spare: None, require_gpu, warn, warned: false, frame: Frame::new(0, 0) })
+        Ok(Self {
+            ctx,
+            renderer: None,
+            spare: None,
+            prepared: None,
+            unsaid,
+            require_gpu,
+            warn: false,
+            warned: false,
+            frame: Frame::new(0, 0),
+        })
+    }
+
+    /// Warns of fall-backs to the CPU from now on when `warn`, starting
+    /// with one on opening the GPU.
+    pub fn warn_from_now(&mut self, warn: bool) {
+        self.warn = warn;
+        if let (true, Some(why)) = (warn, self.unsaid.take()) {
+            eprintln!("surfcast: warning: {why}; falling back to the CPU renderer");
+        }
+    }
+
+    /// Compiles ahead the pipeline that frames of the first volume loaded
+    /// will need (see [`Shader::prepare`]): of `smooth` or voxel
+    /// surfaces, compositing over `layers` layers (0: opaque), of `dims`
+    /// voxels, with cuts or without.
+    pub fn prepare(&mut self, smooth: bool, layers: usize, dims: [usize; 3], cut: bool) {
+        let Some(ctx) = &self.ctx else { return };
+        let bricked = Bricks::plan(dims, ctx.texture_3d_limit() as usize).is_some_and(|b| b.is_folded());
+        let mut shader = Shader::new(ctx);
+        shader.prepare(ctx, smooth, layers, bricked, cut);
+        self.prepared = Some(shader);
     }
 
     /// What renders: the GPU adapter, or the CPU.
@@ -87,7 +126,7 @@ impl Session {
                     Err(e)
                 }
             },
-            None => GpuRenderer::new(ctx, scene),
+            None => GpuRenderer::with_shader(ctx, self.prepared.take().unwrap_or_else(|| Shader::new(ctx)), scene),
         };
         match result {
             Ok(r) => self.renderer = Some(r),
@@ -102,8 +141,13 @@ impl Session {
     /// held twice. Its frames can then no longer fall back to the CPU.
     pub fn load_releasing(&mut self, scene: &mut Scene) -> Result<()> {
         let Some(ctx) = &self.ctx else { return Ok(()) };
-        self.spare = self.renderer.take().or(self.spare.take());
-        match GpuRenderer::new_releasing(ctx, scene) {
+        // The shader made ahead, or the last volume's (its pipelines kept).
+        let last = self.renderer.take().or(self.spare.take());
+        let shader = match self.prepared.take() {
+            Some(shader) => shader,
+            None => last.map_or_else(|| Shader::new(ctx), GpuRenderer::into_shader),
+        };
+        match GpuRenderer::releasing_with_shader(ctx, shader, scene) {
             Ok(r) => self.renderer = Some(r),
             Err(e) => self.fall_back(e, scene)?,
         }

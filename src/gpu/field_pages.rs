@@ -8,6 +8,8 @@
 
 use crate::surface::pages::{for_places, FieldPages, PAGE, SIDE};
 use crate::surface::{BandNormals, SurfaceField};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Bits per atlas coordinate in a normal entry.
 const ATLAS_BITS: u32 = 10;
@@ -72,7 +74,9 @@ pub fn uniforms(pages: &FieldPages) -> [[u32; 4]; 2] {
 
 /// The normals' atlas (its pages per axis and texels) and each page's
 /// `entries`: atlas page 0 is the zeros that pages without normals share;
-/// `None` when it would be longer than `texture_limit` a side.
+/// `None` when it would be longer than `texture_limit` a side. In parallel
+/// by layers of atlas pages (along z): a layer's pages are a run of the
+/// field's pages, whose voxels are a run of the band's.
 fn normal_atlas(
     normals: &BandNormals,
     dims: [usize; 3],
@@ -81,28 +85,45 @@ fn normal_atlas(
     texture_limit: usize,
 ) -> Option<([usize; 3], Vec<[i8; 2]>)> {
     let voxel_at = |i: usize| [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
-    let mut has_normals = vec![false; entries.len()];
-    for (i, _) in normals.iter() {
-        for_places(dims, pages, voxel_at(i), |page, _| has_normals[page] = true);
-    }
-    let with: Vec<usize> = (0..entries.len()).filter(|&e| has_normals[e]).collect();
+    let has_normals: Vec<AtomicBool> = (0..entries.len()).map(|_| AtomicBool::new(false)).collect();
+    normals.voxels.par_iter().for_each(|&i| {
+        for_places(dims, pages, voxel_at(i), |page, _| has_normals[page].store(true, Ordering::Relaxed));
+    });
+    let with: Vec<usize> = (0..entries.len()).filter(|&e| has_normals[e].load(Ordering::Relaxed)).collect();
     let atlas_pages = atlas_shape(with.len() + 1, texture_limit)?;
     let [ax, ay, _] = atlas_pages;
     for (slot, &e) in (1..).zip(&with) {
         let at = [slot % ax, (slot / ax) % ay, slot / (ax * ay)];
         entries[e] = (at[0] | at[1] << ATLAS_BITS | at[2] << (2 * ATLAS_BITS)) as u32;
     }
+    let entries = &*entries;
     let [w, h, d] = atlas_pages.map(|a| a * SIDE);
     let mut atlas = vec![[0i8; 2]; w * h * d];
-    for (i, code) in normals.iter() {
-        for_places(dims, pages, voxel_at(i), |page, l| {
-            let e = entries[page] as usize;
-            let mask = (1 << ATLAS_BITS) - 1;
-            let at = [e & mask, e >> ATLAS_BITS & mask, e >> (2 * ATLAS_BITS)];
-            let t = [0, 1, 2].map(|a| SIDE * at[a] + l[a]);
-            atlas[t[0] + w * (t[1] + h * t[2])] = code;
-        });
-    }
+    let plane = dims[0] * dims[1];
+    atlas.par_chunks_mut(w * h * SIDE).enumerate().for_each(|(layer, texels)| {
+        // The field's pages with slots in this layer (slot 0 is the zeros).
+        let slots = (layer * ax * ay).max(1)..((layer + 1) * ax * ay).min(with.len() + 1);
+        if slots.is_empty() {
+            return;
+        }
+        let (first, last) = (with[slots.start - 1], with[slots.end - 2]);
+        // Their voxels' slices (each page's and its apron's).
+        let z0 = (PAGE * (first / (pages[0] * pages[1]))).saturating_sub(1);
+        let z1 = PAGE * (last / (pages[0] * pages[1]) + 1);
+        let from = normals.voxels.partition_point(|&i| i < z0 * plane);
+        let to = normals.voxels.partition_point(|&i| i < z1 * plane);
+        for (&i, &code) in normals.voxels[from..to].iter().zip(&normals.codes[from..to]) {
+            for_places(dims, pages, voxel_at(i), |page, l| {
+                let e = entries[page] as usize;
+                let mask = (1 << ATLAS_BITS) - 1;
+                let at = [e & mask, e >> ATLAS_BITS & mask, e >> (2 * ATLAS_BITS)];
+                if at[2] == layer {
+                    let t = [SIDE * at[0] + l[0], SIDE * at[1] + l[1], l[2]];
+                    texels[t[0] + w * (t[1] + h * t[2])] = code;
+                }
+            });
+        }
+    });
     Some((atlas_pages, atlas))
 }
 

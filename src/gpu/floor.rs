@@ -4,7 +4,8 @@
 //! texture (the renderer's formats) and traces nothing. What a frame costs
 //! above it is the traversal's; `surfcast bench` reports it as `floor_ms`.
 
-use super::renderer::{storage_entry, target_texture, uniform_entry};
+use super::renderer::target_texture;
+use super::shader::{storage_entry, uniform_entry};
 use super::GpuContext;
 use crate::frame::Frame;
 use anyhow::{anyhow, Result};

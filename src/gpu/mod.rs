@@ -1,17 +1,18 @@
 //! GPU set-up apart from the algorithm: instance, adapter and device with
 //! the adapter's own limits, and error capture (validation errors, lost
 //! device) turned into `Result`s. The renderer itself is in [`renderer`],
-//! the scene's textures and buffers in [`scene_textures`], the smooth
-//! field's pages (`surface::pages`) and its normals' atlas in
-//! [`field_pages`]; how a volume's arrays get
-//! to the GPU (3D textures in bricks past the limit per side, slab by
-//! slab) in [`upload`]; [`floor`] is the bench's
-//! floor, a dispatch that writes every pixel and traces nothing.
+//! its shader, bind group layout and pipelines in [`shader`], the scene's
+//! textures and buffers in [`scene_textures`], the smooth field's pages
+//! (`surface::pages`) and its normals' atlas in [`field_pages`]; how a
+//! volume's arrays get to the GPU (3D textures in bricks past the limit
+//! per side, slab by slab) in [`upload`]; [`floor`] is the bench's floor,
+//! a dispatch that writes every pixel and traces nothing.
 
 pub mod field_pages;
 pub mod floor;
 pub mod renderer;
 pub mod scene_textures;
+pub mod shader;
 pub mod upload;
 
 use anyhow::{anyhow, bail, Result};

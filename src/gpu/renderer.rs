@@ -8,6 +8,7 @@ use super::field_pages;
 use super::scene_textures::{
     jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, SceneTextures, SurfaceTextures, Upload,
 };
+use super::shader::{PipelineKey, Shader};
 use super::upload::{write_3d, Bricks};
 use super::GpuContext;
 use crate::frame::Frame;
@@ -17,7 +18,6 @@ use crate::view::{RenderParams, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
 use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
-pub const SHADER_SOURCE: &str = include_str!("../../shaders/render.wgsl");
 const WORKGROUP: u32 = 8;
 
 /// The shader's `Uniforms`, field for field.
@@ -133,58 +133,6 @@ fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
 /// How many image sizes keep their targets.
 const MAX_TARGETS: usize = 2;
 
-/// What a pipeline is specialised for: the surface mode, whether it
-/// composites, over how many layers of the smooth field (0: opaque),
-/// whether the field is split across bindings, whether the textures hold
-/// the volume in bricks, and whether the frame has cuts (a software
-/// implementation runs the cuts' code on every pixel otherwise too).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct PipelineKey {
-    smooth: bool,
-    layers: usize,
-    split_field: bool,
-    bricked: bool,
-    cut: bool,
-    face_lit: bool,
-}
-
-impl PipelineKey {
-    /// The key for `scene` as `textures` hold it, and frames with or
-    /// without cuts.
-    fn of(scene: &Scene, textures: &SceneTextures, cut: bool) -> Self {
-        let layers = match &scene.field {
-            _ if !scene.objects.any_translucent() => 0,
-            Some(f) => f.layers,
-            None => 1,
-        };
-        Self {
-            smooth: scene.field.is_some(),
-            layers,
-            split_field: textures.surface.field.len() > 1,
-            bricked: textures.bricks.is_folded(),
-            cut,
-            face_lit: scene.face_lit(),
-        }
-    }
-
-    /// Where its pipeline is kept.
-    fn index(self) -> usize {
-        let per_mode = 2 * (crate::surface::MAX_LAYERS + 1);
-        self.smooth as usize
-            + 2 * self.layers
-            + per_mode
-                * (self.split_field as usize
-                    + 2 * self.bricked as usize
-                    + 4 * self.cut as usize
-                    + 8 * self.face_lit as usize)
-    }
-}
-
-/// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
-/// mode, with the field whole or split, the volume whole or in bricks,
-/// with cuts or without, lit by normals or (a preview) by faces.
-const PIPELINES: usize = 32 * (crate::surface::MAX_LAYERS + 1);
-
 /// Output textures and read-back buffers for one image size.
 struct Targets {
     /// Which targets these are: a new number whenever targets are made, so
@@ -205,15 +153,7 @@ struct Targets {
 }
 
 pub struct GpuRenderer {
-    module: wgpu::ShaderModule,
-    pipeline_layout: wgpu::PipelineLayout,
-    /// One pipeline per [`PipelineKey`], made when first used: the shader's
-    /// `SMOOTH_SURFACE` constant leaves each only its probe, `COMPOSITE`
-    /// keeps the work of going on past translucent surfaces out of the
-    /// opaque pipelines, and `LAYERS` unrolls the loop over the field's
-    /// layers.
-    pipelines: [Option<wgpu::ComputePipeline>; PIPELINES],
-    layout: wgpu::BindGroupLayout,
+    shader: Shader,
     uniforms: wgpu::Buffer,
     scene: SceneTextures,
     /// The targets of the last [`MAX_TARGETS`] image sizes, the last
@@ -224,73 +164,9 @@ pub struct GpuRenderer {
     next_serial: u64,
 }
 
-fn texture_entry(
-    binding: u32,
-    sample_type: wgpu::TextureSampleType,
-    dim: wgpu::TextureViewDimension,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Texture { sample_type, view_dimension: dim, multisampled: false },
-        count: None,
-    }
-}
-
-fn storage_buffer_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only: true },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-/// A read-only storage buffer bound one window at a time, at an offset
-/// given per dispatch (the jump cubes: one ray octant's plane a frame).
-fn windowed_storage_buffer_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    let mut e = storage_buffer_entry(binding);
-    if let wgpu::BindingType::Buffer { has_dynamic_offset, .. } = &mut e.ty {
-        *has_dynamic_offset = true;
-    }
-    e
-}
-
 /// The bind group entry of field part `k` (the first part past the last).
 fn field_entry(binding: u32, parts: &[wgpu::Buffer], k: usize) -> wgpu::BindGroupEntry<'_> {
     wgpu::BindGroupEntry { binding, resource: parts.get(k).unwrap_or(&parts[0]).as_entire_binding() }
-}
-
-/// A uniform buffer binding of the compute stage.
-pub(super) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-/// A write-only 2D storage texture binding of the compute stage.
-pub(super) fn storage_entry(binding: u32, format: wgpu::TextureFormat) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::StorageTexture {
-            access: wgpu::StorageTextureAccess::WriteOnly,
-            format,
-            view_dimension: wgpu::TextureViewDimension::D2,
-        },
-        count: None,
-    }
 }
 
 /// A 2D target a compute pass writes and the frame is read back or shown
@@ -321,16 +197,31 @@ impl GpuRenderer {
     /// Uploads the scene. Fails with a clear message when the volume is
     /// larger than the adapter's 3D texture limit.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        Self::with_shader(ctx, Shader::new(ctx), scene)
+    }
+
+    /// [`GpuRenderer::new`] with a shader made before (its pipelines kept).
+    pub fn with_shader(ctx: &GpuContext, shader: Shader, scene: &Scene) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Keep(scene)))?
+        ctx.checked("creating the renderer", || Self::create(ctx, shader, Upload::Keep(scene)))?
     }
 
     /// [`GpuRenderer::new`], dropping each of the scene's voxel arrays once
     /// it is on the GPU (see [`Scene::release_labels`]), so that a
     /// whole-body volume is not held twice at the peak.
     pub fn new_releasing(ctx: &GpuContext, scene: &mut Scene) -> Result<Self> {
+        Self::releasing_with_shader(ctx, Shader::new(ctx), scene)
+    }
+
+    /// [`GpuRenderer::new_releasing`] with a shader made before.
+    pub fn releasing_with_shader(ctx: &GpuContext, shader: Shader, scene: &mut Scene) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, Upload::Release(scene)))?
+        ctx.checked("creating the renderer", || Self::create(ctx, shader, Upload::Release(scene)))?
+    }
+
+    /// Gives up the scene, keeping the shader and its pipelines.
+    pub fn into_shader(self) -> Shader {
+        self.shader
     }
 
     /// Takes another scene (another volume), keeping the shader and its
@@ -342,7 +233,7 @@ impl GpuRenderer {
         self.targets.clear();
         ctx.checked("uploading the volume", || -> Result<()> {
             self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene))?;
-            self.ensure_pipeline(ctx, PipelineKey::of(scene, &self.scene, false));
+            self.shader.pipeline(ctx, PipelineKey::of(scene, &self.scene, false));
             Ok(())
         })?
     }
@@ -405,37 +296,8 @@ impl GpuRenderer {
         Ok(())
     }
 
-    fn create(ctx: &GpuContext, mut source: Upload) -> Result<Self> {
+    fn create(ctx: &GpuContext, shader: Shader, mut source: Upload) -> Result<Self> {
         let device = &ctx.device;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("render.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
-        });
-        use wgpu::TextureSampleType as S;
-        use wgpu::TextureViewDimension as D;
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("surfcast bind group layout"),
-            entries: &[
-                uniform_entry(0),
-                texture_entry(1, S::Uint, D::D3),
-                texture_entry(2, S::Float { filterable: false }, D::D3),
-                windowed_storage_buffer_entry(3),
-                storage_buffer_entry(4),
-                storage_entry(5, wgpu::TextureFormat::Rgba8Unorm),
-                storage_entry(6, wgpu::TextureFormat::R32Uint),
-                storage_buffer_entry(7),
-                storage_buffer_entry(8),
-                storage_buffer_entry(9),
-                storage_buffer_entry(10),
-                storage_buffer_entry(11),
-            ],
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("surfcast pipeline layout"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniforms"),
             size: std::mem::size_of::<Uniforms>() as u64,
@@ -444,55 +306,9 @@ impl GpuRenderer {
         });
         let textures = SceneTextures::upload(ctx, &mut source)?;
         let scene = source.scene();
-        let mut renderer = Self {
-            module,
-            pipeline_layout,
-            pipelines: std::array::from_fn(|_| None),
-            layout,
-            uniforms,
-            scene: textures,
-            targets: Vec::new(),
-            next_serial: 0,
-        };
-        renderer.ensure_pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false));
+        let mut renderer = Self { shader, uniforms, scene: textures, targets: Vec::new(), next_serial: 0 };
+        renderer.shader.pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false));
         Ok(renderer)
-    }
-
-    /// The pipeline of `key` (see [`PipelineKey`]), made when first asked
-    /// for: the shader's constants leave it only its mode's probe and, when
-    /// compositing, its number of layers, so that their loop unrolls; only
-    /// a split field pays for finding its binding.
-    fn ensure_pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) {
-        let name = format!(
-            "surfcast render ({}{}{}{}{}{})",
-            if key.smooth { "smooth" } else { "voxel" },
-            if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
-            if key.split_field { ", field split" } else { "" },
-            if key.bricked { ", bricks" } else { "" },
-            if key.cut { ", cut" } else { "" },
-            if key.face_lit { ", face lit" } else { "" }
-        );
-        self.pipelines[key.index()].get_or_insert_with(|| {
-            ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(&name),
-                layout: Some(&self.pipeline_layout),
-                module: &self.module,
-                entry_point: Some("main"),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &[
-                        ("SMOOTH_SURFACE", key.smooth as u32 as f64),
-                        ("COMPOSITE", (key.layers > 0) as u32 as f64),
-                        ("LAYERS", key.layers.max(1) as f64),
-                        ("FIELD_SPLIT", key.split_field as u32 as f64),
-                        ("BRICKS", key.bricked as u32 as f64),
-                        ("CUTS", key.cut as u32 as f64),
-                        ("FACE_LIT", key.face_lit as u32 as f64),
-                    ],
-                    ..Default::default()
-                },
-                cache: None,
-            })
-        });
     }
 
     /// How many storage buffers hold the smooth field's pool (see
@@ -620,7 +436,7 @@ impl GpuRenderer {
         let s = &self.scene;
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("surfcast bind group"),
-            layout: &self.layout,
+            layout: &self.shader.layout,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: self.uniforms.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&s.label) },
@@ -704,7 +520,6 @@ impl GpuRenderer {
     ) {
         self.ensure_targets(ctx, g.width, g.height);
         let key = PipelineKey::of(scene, &self.scene, !params.cuts.is_empty());
-        self.ensure_pipeline(ctx, key);
         // A view whose ray octant's jump cubes were not kept (a scene made
         // for other views) is traced without skipping, as exactly.
         let slot = scene.occupancy.plane_slot(crate::occupancy::octant(g.step));
@@ -736,8 +551,7 @@ impl GpuRenderer {
             label: Some("surfcast render"),
             timestamp_writes: None,
         });
-        let pipeline = self.pipelines[key.index()].as_ref();
-        pass.set_pipeline(pipeline.expect("the pipeline was just made"));
+        pass.set_pipeline(self.shader.pipeline(ctx, key));
         let offset = slot.unwrap_or(0) as u64 * self.scene.octant_stride;
         pass.set_bind_group(0, &t.bind_group, &[offset as u32]);
         let (w, h) = (r[2] - r[0], r[3] - r[1]);

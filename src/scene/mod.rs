@@ -60,6 +60,22 @@ pub struct LoadedInput {
 }
 
 impl LoadedInput {
+    /// The layers its frames composite over in `mode` (0: every object
+    /// opaque), as a scene of it makes them: what the GPU's pipeline is
+    /// specialised for, known before the scene is made.
+    pub fn composite_layers(&self, mode: SurfaceMode) -> usize {
+        if !self.objects.any_translucent() {
+            return 0;
+        }
+        match mode {
+            SurfaceMode::Voxel => 1,
+            SurfaceMode::Smooth => {
+                let opacity: Vec<f32> = self.objects.objects.iter().map(|o| o.opacity).collect();
+                surface::layer_plan(&self.objects.visibility(), &opacity).1
+            }
+        }
+    }
+
     /// Wraps volumes made in memory (phantoms, tests), with default objects.
     pub fn from_labels(labels: LabelVolume, intensity: Option<Vec<f32>>) -> Self {
         let stats = labels.stats();

@@ -291,7 +291,7 @@ fn label_field_computing(
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
-    let inside: Vec<bool> = lv.labels.par_map(is_visible);
+    let inside: Vec<bool> = lv.labels.mask(is_visible);
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
     // Normals come from a wider filter, free of the constraint (which pins
@@ -513,8 +513,9 @@ fn box_any<T: Send>(
 }
 
 /// [`box_any`] on slice `z`, each voxel index and its answer given to
-/// `visit`: each row the OR of the rows of the box's (y, z) offsets, then a
-/// window along x, so that it vectorises and needs no volume-sized
+/// `visit`: each run of a row the OR of the rows of the box's (y, z)
+/// offsets over the run and the window's reach, then a window along x, so
+/// that it vectorises, reads only near the runs and needs no volume-sized
 /// temporaries.
 #[allow(clippy::too_many_arguments)]
 fn box_plane(
@@ -533,43 +534,49 @@ fn box_plane(
     let z = z as i64;
     let mut rows_any = vec![false; nx as usize];
     let mut near_row = vec![false; nx as usize];
+    let mut spans = Vec::new();
     for y in 0..ny {
-        if computed.is_some_and(|runs| !runs.any_in_row(y as usize, z as usize)) {
-            continue;
-        }
-        rows_any.fill(false);
-        for dz in lo..=hi {
-            for dy in lo..=hi {
-                let (yy, zz) = (y + dy, z + dz);
-                if yy < 0 || zz < 0 || yy >= ny || zz >= nz {
-                    if edge {
-                        rows_any.fill(true);
-                    }
-                    continue;
-                }
-                let at = (nx * (yy + ny * zz)) as usize;
-                rows_any.iter_mut().zip(&src[at..at + nx as usize]).for_each(|(a, b)| *a |= pick(b));
-            }
-        }
-        // The window along x, tap by tap across the row.
-        near_row.fill(false);
-        for dx in lo..=hi {
-            // The x whose neighbour x + dx is in the volume.
-            let (from, to) = ((-dx).max(0) as usize, (nx - dx).clamp(0, nx) as usize);
-            if edge {
-                near_row[..from.min(nx as usize)].fill(true);
-                near_row[to.max(from)..].fill(true);
-            }
-            if from < to {
-                let taps = &rows_any[(from as i64 + dx) as usize..(to as i64 + dx) as usize];
-                near_row[from..to].iter_mut().zip(taps).for_each(|(a, &b)| *a |= b);
-            }
+        spans.clear();
+        match computed {
+            Some(runs) => spans.extend(runs.ranges(y as usize, z as usize, nx as usize)),
+            None => spans.push(0..nx as usize),
         }
         let row = (nx * y) as usize + plane * z as usize;
-        let mut at = |x: usize| visit(row + x, near_row[x]);
-        match computed {
-            None => (0..nx as usize).for_each(&mut at),
-            Some(runs) => runs.ranges(y as usize, z as usize, nx as usize).flatten().for_each(at),
+        for span in spans.drain(..) {
+            // The voxels whose rows the span's window reads.
+            let (a, b) = ((span.start as i64 + lo).max(0) as usize, (span.end as i64 + hi).min(nx) as usize);
+            rows_any[a..b].fill(false);
+            for dz in lo..=hi {
+                for dy in lo..=hi {
+                    let (yy, zz) = (y + dy, z + dz);
+                    if yy < 0 || zz < 0 || yy >= ny || zz >= nz {
+                        if edge {
+                            rows_any[a..b].fill(true);
+                        }
+                        continue;
+                    }
+                    let at = (nx * (yy + ny * zz)) as usize;
+                    rows_any[a..b].iter_mut().zip(&src[at + a..at + b]).for_each(|(r, s)| *r |= pick(s));
+                }
+            }
+            // The window along x, tap by tap across the span.
+            near_row[span.clone()].fill(false);
+            for dx in lo..=hi {
+                // The x of the span whose neighbour x + dx is in the volume.
+                let from = (span.start as i64).max(-dx) as usize;
+                let to = (span.end as i64).min(nx - dx).max(from as i64) as usize;
+                if edge {
+                    near_row[span.start..from.min(span.end)].fill(true);
+                    near_row[to.max(span.start).min(span.end)..span.end].fill(true);
+                }
+                if from < to {
+                    let taps = &rows_any[(from as i64 + dx) as usize..(to as i64 + dx) as usize];
+                    near_row[from..to].iter_mut().zip(taps).for_each(|(n, &t)| *n |= t);
+                }
+            }
+            for x in span {
+                visit(row + x, near_row[x]);
+            }
         }
     }
 }
