@@ -62,6 +62,14 @@ pub struct Occupancy {
     pub octants: u8,
     /// Bounding box of the visible objects: min inclusive, max exclusive.
     pub visible_box: Option<([i32; 3], [i32; 3])>,
+    /// Whether updates keep, instead of `forward`, the blocks that may
+    /// hold a surface (`holds`), from which [`Occupancy::plane_into`]
+    /// makes each plane as it is uploaded: a whole-body viewer's, whose
+    /// jump cubes live on the GPU alone (see `Scene::jump_cubes_on_gpu`),
+    /// so that an update does not hold all 8 planes (a byte a voxel) at
+    /// once.
+    pub planes_on_demand: bool,
+    holds: Vec<bool>,
 }
 
 fn blocks(n: usize, shift: u32) -> usize {
@@ -194,6 +202,8 @@ impl Occupancy {
             forward: Vec::new(),
             octants: ALL_OCTANTS,
             visible_box: None,
+            planes_on_demand: false,
+            holds: Vec::new(),
         }
     }
 
@@ -258,16 +268,21 @@ impl Occupancy {
 
     fn set_jump_cubes(&mut self, holds: &[bool], dims: [usize; 3], surface: SurfaceMode, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
-        // Into the planes of the last update, as they are: each sweep
-        // writes every block before it reads it.
-        let kept: Vec<u32> = (0..8).filter(|&o| self.octants & (1 << o) != 0).collect();
-        self.forward.resize(kept.len() * holds.len(), 0);
-        self.forward
-            .par_chunks_mut(holds.len().max(1))
-            .zip(&kept)
-            .for_each(|(plane, &o)| forward_cubes_into(holds, dims, o, plane));
         self.surface = surface;
         self.grid_block_dims = dims;
+        if self.planes_on_demand {
+            self.forward = Vec::new();
+            self.holds = holds.to_vec();
+        } else {
+            // Into the planes of the last update, as they are: each sweep
+            // writes every block before it reads it.
+            let kept = self.kept_octants();
+            self.forward.resize(kept.len() * holds.len(), 0);
+            self.forward
+                .par_chunks_mut(holds.len().max(1))
+                .zip(&kept)
+                .for_each(|(plane, &o)| forward_cubes_into(holds, dims, o, plane));
+        }
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
         for (l, b) in self.label_boxes.iter().enumerate() {
             if let (Some((lo, hi)), true) = (b, l > 0 && is_vis(l as u16)) {
@@ -279,6 +294,44 @@ impl Occupancy {
             }
         }
         self.visible_box = bbox;
+    }
+
+    /// The octants whose planes are kept, in order.
+    pub fn kept_octants(&self) -> Vec<u32> {
+        (0..8).filter(|&o| self.octants & (1 << o) != 0).collect()
+    }
+
+    /// The bytes of the kept octants' planes: those `forward` holds, or
+    /// (planes on demand) those [`Occupancy::plane_into`] makes.
+    pub fn planes_len(&self) -> usize {
+        if self.holds.is_empty() {
+            self.forward.len()
+        } else {
+            self.kept_octants().len() * self.plane_len()
+        }
+    }
+
+    /// The plane of kept slot `slot` (see [`Occupancy::plane_slot`]) into
+    /// `out` (a plane long): from `forward`, or made from the blocks kept
+    /// (planes on demand).
+    pub fn plane_into(&self, slot: usize, out: &mut [u8]) {
+        let len = self.plane_len();
+        if self.holds.is_empty() {
+            out.copy_from_slice(&self.forward[slot * len..(slot + 1) * len]);
+        } else {
+            forward_cubes_into(&self.holds, self.grid_block_dims, self.kept_octants()[slot], out);
+        }
+    }
+
+    /// Whether the jump cubes are made only as uploaded (see
+    /// [`Occupancy::planes_on_demand`]) and not yet.
+    pub fn planes_pending(&self) -> bool {
+        !self.holds.is_empty()
+    }
+
+    /// Drops the blocks kept for planes on demand, once uploaded.
+    pub fn planes_uploaded(&mut self) {
+        self.holds = Vec::new();
     }
 
     /// Drops the blocks' label lists, which only new visibility needs (a

@@ -681,6 +681,20 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
         click(&mut h, pos);
         assert_eq!(h.state().state.selected, Some(label), "clicked pixel ({u}, {v})");
     }
+    // An edit makes its jump cubes a plane at a time as they go to the
+    // GPU: the image is the one a fresh viewer shows with the edit.
+    h.get_by_role_and_label(Role::CheckBox, "label 2").click();
+    h.step();
+    h.step();
+    let hidden = h.state().read_frame().unwrap();
+    assert!(!h.state().holds_jump_cubes(), "the edit's jump cubes stay on the GPU");
+    let Some(mut fresh) = ready_harness(dir.path()) else { return };
+    fresh.get_by_role_and_label(Role::CheckBox, "label 2").click();
+    fresh.step();
+    fresh.step();
+    let want = fresh.state().read_frame().unwrap();
+    assert!(!hidden.ids.contains(&2) && hidden.ids.contains(&1));
+    assert!(hidden == want, "the edited image differs from a fresh viewer's");
 }
 
 #[test]

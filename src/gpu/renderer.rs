@@ -6,7 +6,8 @@
 
 use super::field_pages;
 use super::scene_textures::{
-    jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, SceneTextures, SurfaceTextures, Upload,
+    jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, write_planes_on_demand, SceneTextures,
+    SurfaceTextures, Upload,
 };
 use super::shader::{PipelineKey, Shader};
 use super::upload::{write_3d, Bricks};
@@ -397,8 +398,13 @@ impl GpuRenderer {
                 <= self.scene.jump_cubes.size(),
             "the skip structure holds more ray octants than were uploaded"
         );
-        let cubes = &scene.occupancy.forward;
-        write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), planes, self.scene.octant_stride);
+        let occ = &scene.occupancy;
+        if occ.planes_pending() {
+            write_planes_on_demand(ctx, &self.scene.jump_cubes, occ, self.scene.octant_stride);
+        } else {
+            let cubes = &occ.forward;
+            write_jump_cubes(ctx, &self.scene.jump_cubes, &mut slabs_of(cubes, 1), planes, self.scene.octant_stride);
+        }
         Ok(())
     }
 

@@ -73,9 +73,24 @@ pub(super) fn write_jump_cubes(
     }
 }
 
+/// Writes the jump cubes of `occ`, whose planes are made on demand (see
+/// `Occupancy::planes_on_demand`): one at a time, each at its stride.
+pub(super) fn write_planes_on_demand(
+    ctx: &GpuContext,
+    buffer: &wgpu::Buffer,
+    occ: &crate::occupancy::Occupancy,
+    stride: u64,
+) {
+    let mut plane = vec![0u8; occ.plane_len()];
+    for slot in 0..occ.kept_octants().len() {
+        occ.plane_into(slot, &mut plane);
+        write_buffer(ctx, buffer, slot as u64 * stride, &mut slabs_of(&plane, 1), plane.len());
+    }
+}
+
 /// The bytes of the jump cubes and of one octant's plane.
 pub(super) fn jump_cube_planes(occ: &crate::occupancy::Occupancy) -> (usize, usize) {
-    (occ.forward.len(), occ.plane_len())
+    (occ.planes_len(), occ.plane_len())
 }
 
 /// The slabs of `inner` from `by` units on.
@@ -212,8 +227,13 @@ impl SceneTextures {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let cubes = jump_cube_planes(&source.scene().occupancy);
-        write_jump_cubes(ctx, &jump_cubes, &mut *source.slabs(VoxelArray::JumpCubes, 1), cubes, octant_stride);
+        let occ = &source.scene().occupancy;
+        if occ.planes_pending() {
+            write_planes_on_demand(ctx, &jump_cubes, occ, octant_stride);
+        } else {
+            let cubes = jump_cube_planes(occ);
+            write_jump_cubes(ctx, &jump_cubes, &mut *source.slabs(VoxelArray::JumpCubes, 1), cubes, octant_stride);
+        }
         let scene = source.scene();
         let packed = scene.packed_objects();
         let objects = ctx.device.create_buffer(&wgpu::BufferDescriptor {

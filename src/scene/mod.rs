@@ -393,10 +393,13 @@ impl Scene {
 
     /// Drops the CPU's copy of the jump cubes, which the GPU holds (the
     /// viewer of a whole-body volume, a byte a voxel): the CPU reference
-    /// still draws and picks exactly, without jumps, and the next change
-    /// of the visible objects makes them anew.
+    /// still draws and picks exactly, without jumps. From now on the
+    /// changes of the visible objects make them one plane at a time as
+    /// they are uploaded (see `Occupancy::planes_on_demand`).
     pub fn jump_cubes_on_gpu(&mut self) {
         self.occupancy.forward = Vec::new();
+        self.occupancy.planes_uploaded();
+        self.occupancy.planes_on_demand = true;
     }
 
     /// Drops the jump cubes once on the GPU (as [`Scene::release_labels`]);

@@ -153,7 +153,8 @@ impl ViewerApp {
     /// Whether the CPU holds the scene's jump cubes too (not for a
     /// whole-body volume: see `Scene::jump_cubes_on_gpu`).
     pub fn holds_jump_cubes(&self) -> bool {
-        matches!(self.phase, Phase::Ready(ref r) if !r.scene.occupancy.forward.is_empty())
+        matches!(self.phase, Phase::Ready(ref r)
+            if !r.scene.occupancy.forward.is_empty() || r.scene.occupancy.planes_pending())
     }
 
     /// Whether the image is a preview that is being refined.
