@@ -101,22 +101,42 @@ impl LabelData {
         with_labels!(self, lab => lab.par_iter().map(|&l| f(l.widen())).collect())
     }
 
-    /// Per voxel, whether its label is one `member` says: a table of every
-    /// label value looked up in chunks (on a whole-body volume 115 ms
-    /// against `par_map(member)`'s 130 to 200).
+    /// Per voxel, whether its label is one `member` says (see
+    /// [`LabelData::mask_into`]).
     pub fn mask(&self, member: impl Fn(u16) -> bool) -> Vec<bool> {
-        fn masked<L: Label>(labels: &[L], table: &[bool]) -> Vec<bool> {
-            const CHUNK: usize = 1 << 16;
-            let mut out = vec![false; labels.len()];
-            out.par_chunks_mut(CHUNK).zip(labels.par_chunks(CHUNK)).for_each(|(out, labels)| {
-                out.iter_mut().zip(labels).for_each(|(o, &l)| *o = table[l.widen() as usize]);
-            });
-            out
+        let mut out = vec![false; self.len()];
+        self.mask_into(&self.member_table(member), 0, &mut out);
+        out
+    }
+
+    /// Per label value the type holds, whether `member` says it is one.
+    pub fn member_table(&self, member: impl Fn(u16) -> bool) -> Vec<bool> {
+        let top = match self {
+            LabelData::U8(_) => u8::MAX as u16,
+            LabelData::U16(_) => u16::MAX,
+        };
+        (0..=top).map(member).collect()
+    }
+
+    /// Whether each voxel from index `from` on is a member, by `table`
+    /// (from [`LabelData::member_table`]), into `out`, in parallel: a table
+    /// lookup a voxel, in chunks (on a whole-body volume 115 ms against
+    /// `par_map(member)`'s 130 to 200).
+    pub fn mask_into(&self, table: &[bool], from: usize, out: &mut [bool]) {
+        const CHUNK: usize = 1 << 16;
+        out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| self.mask_run(table, from + k * CHUNK, out));
+    }
+
+    /// [`LabelData::mask_into`] on one thread, for short runs.
+    #[inline]
+    pub fn mask_run(&self, table: &[bool], from: usize, out: &mut [bool]) {
+        fn masked<L: Label>(labels: &[L], table: &[bool], out: &mut [bool]) {
+            out.iter_mut().zip(labels).for_each(|(o, &l)| *o = table[l.widen() as usize]);
         }
-        let table = |top: u16| (0..=top).map(&member).collect::<Vec<bool>>();
+        let to = from + out.len();
         match self {
-            LabelData::U8(v) => masked(v, &table(u8::MAX as u16)),
-            LabelData::U16(v) => masked(v, &table(u16::MAX)),
+            LabelData::U8(v) => masked(&v[from..to], table, out),
+            LabelData::U16(v) => masked(&v[from..to], table, out),
         }
     }
 

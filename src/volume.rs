@@ -262,6 +262,33 @@ impl Volume {
     }
 }
 
+/// Some whole slices of a volume's voxels (x fastest), borrowed, voxel
+/// index `i` at `i - base`: the part of a volume a slab's passes read.
+#[derive(Clone, Copy, Debug)]
+pub struct Slices<'a, T> {
+    pub values: &'a [T],
+    pub base: usize,
+}
+
+impl<'a, T: Copy> Slices<'a, T> {
+    /// All of a volume's voxels.
+    pub fn whole(values: &'a [T]) -> Self {
+        Self { values, base: 0 }
+    }
+
+    /// The voxel at index `i`.
+    #[inline(always)]
+    pub fn at(&self, i: usize) -> T {
+        self.values[i - self.base]
+    }
+
+    /// The `len` voxels from index `i` on.
+    #[inline(always)]
+    pub fn run(&self, i: usize, len: usize) -> &'a [T] {
+        &self.values[i - self.base..i - self.base + len]
+    }
+}
+
 /// Some whole slices of a volume's values (x fastest), from voxel index
 /// `base` on: what slab-by-slab passes over whole-body volumes keep.
 #[derive(Default)]

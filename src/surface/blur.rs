@@ -9,7 +9,7 @@
 //! else. What it computes it sums in the same order as the full filter, so
 //! those values are the same to the bit.
 
-use crate::volume::Slab;
+use crate::volume::{Slab, Slices};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -33,7 +33,7 @@ pub(super) struct BlurScratch {
 /// they read.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn blur_planes<T: Copy + Sync>(
-    src: &[T],
+    src: Slices<T>,
     value: impl Fn(T) -> f32 + Sync,
     dims: [usize; 3],
     sigma: [f32; 3],
@@ -55,7 +55,7 @@ pub(super) fn blur_planes<T: Copy + Sync>(
     // z pass's window reaches, the x pass the rows the y pass's does.
     let need_y = need.map(|z| z.widened_z(radii[2], 0, read.clone(), nz));
     let need_x = need_y.as_ref().map(|y| y.widened_y(radii[1], 0));
-    let src = &src[read.start * plane..read.end * plane];
+    let src = src.run(read.start * plane, read.len() * plane);
     let rows_x = RowRuns { need: need_x.as_ref(), z0: read.start, dims };
     gaussian_pass_x(src, &value, rows_x, &kernels[0], &mut scratch.x);
     let rows_y = RowRuns { need: need_y.as_ref(), z0: read.start, dims };
@@ -230,16 +230,27 @@ impl Runs {
     /// Per run of `inside` (a mask of `dims` voxels): whether it holds
     /// voxels of the mask, others, or both; what [`Runs::mixed_within`]
     /// reads.
+    #[cfg(test)]
     pub(super) fn sides(inside: &[bool], dims: [usize; 3]) -> Runs {
+        Runs::sides_with(dims, |at, row| row.copy_from_slice(&inside[at..at + row.len()]))
+    }
+
+    /// [`Runs::sides`] of the mask whose row from voxel index `at` on
+    /// `fill_row(at, row)` writes.
+    pub(super) fn sides_with(dims: [usize; 3], fill_row: impl Fn(usize, &mut [bool]) + Sync) -> Runs {
         let [nx, ny, nz] = dims;
         let per_row = nx.div_ceil(RUN).max(1);
         let mut flags = vec![0u8; per_row * ny * nz];
-        flags.par_chunks_mut(per_row).zip(inside.par_chunks(nx.max(1))).for_each(|(out, row)| {
-            for (f, run) in out.iter_mut().zip(row.chunks(RUN)) {
-                let ins = run.iter().filter(|&&b| b).count();
-                *f = if ins > 0 { HOLDS_IN } else { 0 } | if ins < run.len() { HOLDS_OUT } else { 0 };
-            }
-        });
+        flags.par_chunks_mut(per_row).enumerate().for_each_init(
+            || vec![false; nx],
+            |row, (r, out)| {
+                fill_row(r * nx, row);
+                for (f, run) in out.iter_mut().zip(row.chunks(RUN)) {
+                    let ins = run.iter().filter(|&&b| b).count();
+                    *f = if ins > 0 { HOLDS_IN } else { 0 } | if ins < run.len() { HOLDS_OUT } else { 0 };
+                }
+            },
+        );
         Runs { per_row, ny, z0: 0, flags }
     }
 
@@ -443,12 +454,30 @@ mod tests {
         let plane = dims[0] * dims[1];
         for planes in [0..dims[2], 3..17, 20..29] {
             let (mut dense, mut sparse) = (Slab::default(), Slab::default());
-            blur_planes(&inside, mask, dims, sigma, planes.clone(), None, &mut BlurScratch::default(), &mut dense);
+            blur_planes(
+                Slices::whole(&inside),
+                mask,
+                dims,
+                sigma,
+                planes.clone(),
+                None,
+                &mut BlurScratch::default(),
+                &mut dense,
+            );
             let mut scratch = BlurScratch::default();
             // Scratch holding garbage, as it does from a slab before.
             scratch.x = vec![7.0; 3 * dims[0] * dims[1] * dims[2]];
             scratch.y = scratch.x.clone();
-            blur_planes(&inside, mask, dims, sigma, planes.clone(), Some(&need), &mut scratch, &mut sparse);
+            blur_planes(
+                Slices::whole(&inside),
+                mask,
+                dims,
+                sigma,
+                planes.clone(),
+                Some(&need),
+                &mut scratch,
+                &mut sparse,
+            );
             let (mut computed, mut constant) = (0, 0);
             for i in planes.start * plane..planes.end * plane {
                 let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / plane);

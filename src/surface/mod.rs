@@ -57,7 +57,7 @@ pub mod pages;
 pub use cell::{crossing_bracket, cubic_at, first_crossing, reentry_bracket, refine, Cell};
 
 use crate::labels::{Label, LabelVolume};
-use crate::volume::Slab;
+use crate::volume::{Slab, Slices};
 use crate::with_labels;
 use blur::{blur_planes, kernel_radius, BlurScratch, Runs};
 use half::f16;
@@ -291,7 +291,7 @@ fn label_field_computing(
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
-    let inside: Vec<bool> = lv.labels.mask(is_visible);
+    let table = lv.labels.member_table(is_visible);
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
     // Normals come from a wider filter, free of the constraint (which pins
@@ -302,7 +302,7 @@ fn label_field_computing(
     // one half, no cell holds the surface and no voxel needs a normal: the
     // filter, values and marks are computed on these runs alone, a fifth of
     // a whole-body volume.
-    let sides = Runs::sides(&inside, dims);
+    let sides = Runs::sides_with(dims, |at, row| lv.labels.mask_run(&table, at, row));
     let mixed = computed(&sides, dims, sigma.map(kernel_radius));
     // The band voxels and the voxels their gradients read are within two
     // voxels of both sides: the normals and their wider filter are
@@ -316,7 +316,8 @@ fn label_field_computing(
     let mut scratch = BlurScratch::default();
     let (mut blurred, mut wide) = (Slab::default(), Slab::default());
     // A slab of slices at a time: the filtered masks of a whole-body volume
-    // would be 8 bytes a voxel, its field 2. Each slab's filters cover one
+    // would be 8 bytes a voxel, its field 2 and the mask 1 (and each fresh
+    // page costs a fault). Each slab's filters cover one
     // slice more on either side, which the values and gradients read. The
     // slabs start on page rows; the values of each, and the slice before
     // it (the apron of its first page row), go to the pages.
@@ -324,26 +325,35 @@ fn label_field_computing(
     let slab = slab.min(nz.max(1));
     let mut window: Vec<f16> = bytemuck::zeroed_vec((slab + 1) * plane);
     let mut pages = PageWriter::new(dims);
+    // The visible mask, made slab by slab too, on the slices the slab's
+    // passes read: its filters reach beyond the slab's slices and the
+    // one on either side.
+    let reach = 1 + kernel_radius(sigma[2]).max(kernel_radius(wide_sigma[2]));
+    let mut mask_window = Vec::new();
     for z0 in (0..nz).step_by(slab) {
         let z1 = (z0 + slab).min(nz);
         let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
-        blur_planes(&inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
+        let (m0, m1) = (z0.saturating_sub(reach), (z1 + reach).min(nz));
+        mask_window.resize((m1 - m0) * plane, false);
+        lv.labels.mask_into(&table, m0 * plane, &mut mask_window);
+        let inside = Slices { values: &mask_window[..], base: m0 * plane };
+        blur_planes(inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
         let held = (z1 - z0 + 1) * plane;
         let values = &mut window[plane..held];
-        mask_values(values, z0, &inside, &blurred, &mixed, dims);
-        mark_cells(values, z0, &inside, Some(&mixed), dims);
+        mask_values(values, z0, inside, &blurred, &mixed, dims);
+        mark_cells(values, z0, inside, Some(&mixed), dims);
         let (from, z) = if z0 == 0 { (plane, 0) } else { (0, z0 - 1) };
         pages.write(bytemuck::cast_slice(&window[from..held]), z);
         // The last slice: the apron of the next slab's first page row.
         window.copy_within(held - plane..held, 0);
-        blur_planes(&inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
-        let slab_normals = band_normals(&inside, dims, Some(&band), z0..z1, |v| {
+        blur_planes(inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
+        let slab_normals = band_normals(inside, dims, Some(&band), z0..z1, |v| {
             // One voxel thin along an axis: both neighbours along it are out.
             let is_in = |a: usize, step: i32| {
                 let mut q = v;
                 q[a] += step;
                 (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
-                    && inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)]
+                    && inside.at(q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize))
             };
             let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
             let field = if thin { &blurred } else { &wide };
@@ -362,7 +372,7 @@ const SLAB_VOXELS: usize = 8 << 20;
 /// runs; plus or minus one half on the others, which is what 16 bits make
 /// of the constant filtered mask there (0, or the kernel's sum, 1 to
 /// within 1e-6).
-fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
+fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
     let [nx, ny, _] = dims;
     let constant =
         [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)));
@@ -372,7 +382,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
             let z = z0 + dz;
             for (y, row) in out_plane.chunks_mut(nx.max(1)).enumerate() {
                 let at = nx * (y + ny * z);
-                row.iter_mut().zip(&inside[at..at + nx]).for_each(|(out, &b)| *out = constant[b as usize]);
+                row.iter_mut().zip(inside.run(at, nx)).for_each(|(out, &b)| *out = constant[b as usize]);
                 for span in mixed.ranges(y, z, nx) {
                     for x in span.clone() {
                         let i = at + x;
@@ -381,7 +391,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
                         // out from the centre towards each 6-neighbour
                         // outside, so that thin plates and vessels keep some
                         // thickness.
-                        if inside[i] {
+                        if inside.at(i) {
                             for a in 0..3 {
                                 for step in [-1i64, 1] {
                                     let mut q = [x as i64, y as i64, z as i64];
@@ -390,7 +400,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
                                         -0.5
                                     } else {
                                         let j = q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize);
-                                        if inside[j] {
+                                        if inside.at(j) {
                                             continue;
                                         }
                                         blurred.at(j) - 0.5
@@ -399,7 +409,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
                                 }
                             }
                         }
-                        row_values[x] = constrain(value, inside[i], MASK_MARGIN);
+                        row_values[x] = constrain(value, inside.at(i), MASK_MARGIN);
                     }
                     // In bulk: one at a time is a call each.
                     row[span.clone()].convert_from_f32_slice(&row_values[span]);
@@ -414,7 +424,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: &[bool], blurred: &Slab, mixe
 /// outside (or the volume's edge) in their 3 x 3 x 3 neighbourhood, the
 /// corners of the cells the surface may cross.
 fn band_normals(
-    inside: &[bool],
+    inside: Slices<bool>,
     dims: [usize; 3],
     computed: Option<&Runs>,
     planes: std::ops::Range<usize>,
@@ -434,7 +444,7 @@ fn band_normals(
                 computed,
                 z,
                 |i, out_near| {
-                    if inside[i] && out_near {
+                    if inside.at(i) && out_near {
                         let code = encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, z as i32]));
                         if code != [0, 0] {
                             found.push((i, code));
@@ -493,7 +503,7 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
 /// [`box_plane`]).
 #[allow(clippy::too_many_arguments)]
 fn box_any<T: Send>(
-    src: &[bool],
+    src: Slices<bool>,
     dims: [usize; 3],
     offsets: std::ops::RangeInclusive<i64>,
     pick: impl Fn(&bool) -> bool + Sync,
@@ -519,7 +529,7 @@ fn box_any<T: Send>(
 /// temporaries.
 #[allow(clippy::too_many_arguments)]
 fn box_plane(
-    src: &[bool],
+    src: Slices<bool>,
     dims: [usize; 3],
     offsets: std::ops::RangeInclusive<i64>,
     pick: impl Fn(&bool) -> bool,
@@ -556,7 +566,7 @@ fn box_plane(
                         continue;
                     }
                     let at = (nx * (yy + ny * zz)) as usize;
-                    rows_any[a..b].iter_mut().zip(&src[at + a..at + b]).for_each(|(r, s)| *r |= pick(s));
+                    rows_any[a..b].iter_mut().zip(src.run(at + a, b - a)).for_each(|(r, s)| *r |= pick(s));
                 }
             }
             // The window along x, tap by tap across the span.
@@ -624,9 +634,18 @@ pub fn intensity_field(
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let sigma = sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR);
     let mut filtered = Slab::default();
-    blur_planes(&exact, |v| v, dims, sigma, 0..dims[2], None, &mut BlurScratch::default(), &mut filtered);
+    blur_planes(
+        Slices::whole(&exact),
+        |v| v,
+        dims,
+        sigma,
+        0..dims[2],
+        None,
+        &mut BlurScratch::default(),
+        &mut filtered,
+    );
     let exact = Slab { values: exact, base: 0 };
-    let normals = band_normals(&inside, dims, None, 0..dims[2], |v| {
+    let normals = band_normals(Slices::whole(&inside), dims, None, 0..dims[2], |v| {
         let (grad, thin) = ridge_gradient(&|q| filtered.sample(dims, q, outside), v, spacing);
         // Across structures the filter thins out, the field's own.
         if thin {
@@ -636,7 +655,7 @@ pub fn intensity_field(
         }
     });
     let mut values = values;
-    mark_cells(&mut values, 0, &inside, None, dims);
+    mark_cells(&mut values, 0, Slices::whole(&inside), None, dims);
     let pages = FieldPages::from_dense(bytemuck::cast_slice(&values), dims, 1);
     SurfaceField { pages, layers: 1, outside, normals }
 }
@@ -728,7 +747,7 @@ impl SurfaceField {
 /// normal 16-bit floats whose sign the bit cannot change. With `computed`,
 /// only its runs are marked: the values of the others are plus or minus
 /// one half, whose bit is clear.
-fn mark_cells(values: &mut [f16], z0: usize, inside: &[bool], computed: Option<&Runs>, dims: [usize; 3]) {
+fn mark_cells(values: &mut [f16], z0: usize, inside: Slices<bool>, computed: Option<&Runs>, dims: [usize; 3]) {
     // Two passes over the cell's corners: one finds an inside corner, the
     // other an outside one.
     box_any(

@@ -19,6 +19,7 @@
 //! same writer. Either way every lookup gives the dense field's bits.
 //! The GPU's copy adds the normals' atlas (`gpu::field_pages`).
 
+use crate::volume::Slices;
 use rayon::prelude::*;
 
 /// Cells a page a side, and its log2.
@@ -214,26 +215,6 @@ impl PageWriter {
     }
 }
 
-/// Some slices of one layer's values (bits): voxel index `i` at `i - base`.
-#[derive(Clone, Copy)]
-struct Slices<'a> {
-    values: &'a [u16],
-    base: usize,
-}
-
-impl Slices<'_> {
-    #[inline]
-    fn at(&self, i: usize) -> u16 {
-        self.values[i - self.base]
-    }
-
-    /// The `len` values from voxel index `i` on.
-    #[inline]
-    fn run(&self, i: usize, len: usize) -> &[u16] {
-        &self.values[i - self.base..i - self.base + len]
-    }
-}
-
 /// The voxels along one axis of page `p` (`8 p - 1` to `8 p + 7`), clamped
 /// to the volume's `n`.
 fn page_voxels(p: usize, n: usize) -> [usize; SIDE] {
@@ -351,7 +332,7 @@ fn is_shared(entry: u32) -> bool {
 
 /// The entries of the pages from page row `first` on (along z): the
 /// shared page of a page's one value, or [`VARIES`].
-fn shared_pages(slices: Slices, dims: [usize; 3], pages: [usize; 3], first: usize, entries: &mut [u32]) {
+fn shared_pages(slices: Slices<u16>, dims: [usize; 3], pages: [usize; 3], first: usize, entries: &mut [u32]) {
     let nx = dims[0];
     let row0 = first * pages[1];
     entries.par_chunks_mut(pages[0]).enumerate().for_each(|(row, entries)| {
@@ -383,7 +364,7 @@ fn shared_pages(slices: Slices, dims: [usize; 3], pages: [usize; 3], first: usiz
 /// values' low bits are clear), so only the voxels of the others are read,
 /// each in the page whose cells it is the lowest corner of.
 fn marks_of(
-    slices: Slices,
+    slices: Slices<u16>,
     dims: [usize; 3],
     pages: [usize; 3],
     first: usize,
@@ -408,7 +389,7 @@ fn marks_of(
 /// A place in `pool` for each page of `entries` (from page row `first`
 /// on) that [`VARIES`], which its entry is given, filled with its values.
 fn append_pool(
-    slices: Slices,
+    slices: Slices<u16>,
     dims: [usize; 3],
     pages: [usize; 3],
     first: usize,
