@@ -12,7 +12,7 @@ use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
 use crate::occupancy::ALL_OCTANTS;
 use crate::progress_bars::Bars;
-use crate::scene::{load_input_with_progress, prepare_scene, Scene, Stopwatch};
+use crate::scene::{load_input_with_progress, prepare_scene_alongside, Scene, Stopwatch};
 use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
@@ -110,17 +110,25 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         report("read", sw.lap());
         let smooth = opts.surface.mode == SurfaceMode::Smooth;
         let (layers, dims) = (input.composite_layers(opts.surface.mode), input.labels.dims.as_array());
-        let preparing = s.spawn(move || {
+        let big = dims.iter().product::<usize>() >= RELEASE_VOXELS;
+        // Then, while the surface is made, a whole-body volume's labels
+        // go to the GPU (two tenths of a second on one core).
+        let prepared = prepare_scene_alongside(input, &opts, report, &bars, octants, sw, |labels| {
             let mut session = opening.join().expect("opening the GPU does not panic")?;
             session.warn_from_now(!args.quiet);
             session.prepare(smooth, layers, dims, cut);
+            if big {
+                session.upload_labels(labels);
+            }
             Ok::<_, anyhow::Error>(session)
         });
-        let scene = prepare_scene(input, &opts, report, &bars, octants, sw);
-        (scene, Some(preparing.join().expect("preparing the GPU does not panic")))
+        match prepared {
+            Ok((scene, session)) => (Ok(scene), Some(session)),
+            Err(e) => (Err(e), None),
+        }
     });
     let mut scene = scene?;
-    let mut session = session.expect("the input was read")?;
+    let mut session = session.expect("the scene was made")?;
     picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();

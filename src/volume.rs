@@ -177,10 +177,13 @@ impl Samples {
     pub fn flip(&mut self, dims: Dims, flip: [bool; 3]) {
         fn f<T: Send>(v: &mut [T], dims: Dims, flip: [bool; 3]) {
             let (nx, plane) = (dims.nx.max(1), (dims.nx * dims.ny).max(1));
-            if flip[0] {
+            if flip[0] && flip[1] {
+                // Both in one pass (most NIfTI files: RAS+ to LPS+).
+                v.par_chunks_mut(plane).for_each(|p| p.reverse());
+            } else if flip[0] {
                 v.par_chunks_mut(nx).for_each(|row| row.reverse());
             }
-            if flip[1] {
+            if flip[1] && !flip[0] {
                 v.par_chunks_mut(plane).for_each(|p| {
                     let (low, high) = p.split_at_mut(nx * (dims.ny / 2));
                     let high = &mut high[nx * (dims.ny % 2)..];
@@ -311,6 +314,26 @@ impl Slab {
             outside
         } else {
             self.at(v[0] as usize + dims[0] * (v[1] as usize + dims[1] * v[2] as usize))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flips_in_place_are_the_gathers_they_stand_for() {
+        let dims = Dims::new(5, 4, 3);
+        let values: Vec<u16> = (0..dims.len() as u16).collect();
+        for bits in 0..8 {
+            let flip = [bits & 1 != 0, bits & 2 != 0, bits & 4 != 0];
+            let mut flipped = Samples::U16(values.clone());
+            flipped.flip(dims, flip);
+            let at = |v: usize, n: usize, f: bool| if f { n - 1 - v } else { v };
+            let want = Samples::U16(values.clone())
+                .gather(dims, |x, y, z| dims.index(at(x, 5, flip[0]), at(y, 4, flip[1]), at(z, 3, flip[2])));
+            assert!(flipped == want, "flips {flip:?}");
         }
     }
 }

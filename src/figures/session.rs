@@ -5,7 +5,9 @@
 
 use crate::cpu_render;
 use crate::frame::Frame;
+use crate::gpu::scene_textures::LabelTexture;
 use crate::gpu::{renderer::GpuRenderer, shader::Shader, upload::Bricks, GpuContext};
+use crate::labels::LabelVolume;
 use crate::scene::{Scene, Stopwatch};
 use crate::view::RenderParams;
 use anyhow::Result;
@@ -20,6 +22,9 @@ pub struct Session {
     spare: Option<GpuRenderer>,
     /// A shader made ahead for the first volume (see [`Session::prepare`]).
     prepared: Option<Shader>,
+    /// The labels of the next scene loaded releasing, uploaded ahead (see
+    /// [`Session::upload_labels`]).
+    labels: Option<LabelTexture>,
     /// Why the CPU renders, not said yet (see [`Session::open_quietly`]).
     unsaid: Option<String>,
     require_gpu: bool,
@@ -55,6 +60,7 @@ impl Session {
             renderer: None,
             spare: None,
             prepared: None,
+            labels: None,
             unsaid,
             require_gpu,
             warn: false,
@@ -89,6 +95,16 @@ impl Session {
         match &self.ctx {
             Some(ctx) => ctx.adapter.clone(),
             None => "CPU reference renderer".into(),
+        }
+    }
+
+    /// Uploads `labels` ahead, for the next scene loaded by
+    /// [`Session::load_releasing`] (while `render` makes its surface).
+    pub fn upload_labels(&mut self, labels: &LabelVolume) {
+        if let Some(ctx) = &self.ctx {
+            // A failure here is met again, and said, when the renderer is
+            // made.
+            self.labels = ctx.checked("uploading the labels", || LabelTexture::upload(ctx, labels)).ok().flatten();
         }
     }
 
@@ -147,7 +163,7 @@ impl Session {
             Some(shader) => shader,
             None => last.map_or_else(|| Shader::new(ctx), GpuRenderer::into_shader),
         };
-        match GpuRenderer::releasing_with_shader(ctx, shader, scene) {
+        match GpuRenderer::releasing_with(ctx, shader, self.labels.take(), scene) {
             Ok(r) => self.renderer = Some(r),
             Err(e) => self.fall_back(e, scene)?,
         }

@@ -9,6 +9,7 @@
 use super::field_pages::{table_bytes, uniforms, NormalAtlas};
 use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Slabs};
 use super::GpuContext;
+use crate::labels::LabelVolume;
 use crate::scene::Scene;
 use crate::surface::pages::FieldPages;
 use crate::surface::SurfaceField;
@@ -168,6 +169,28 @@ impl VoxelArray {
     }
 }
 
+/// A scene's label texture, uploaded ahead of the rest (while `render`
+/// makes the smooth field).
+pub struct LabelTexture {
+    texture: wgpu::Texture,
+    bytes: u64,
+    dims: [usize; 3],
+}
+
+impl LabelTexture {
+    /// Uploads `labels`; `None` where the volume does not fit the 3D
+    /// texture limit even in bricks (the renderer says so when made).
+    pub fn upload(ctx: &GpuContext, labels: &LabelVolume) -> Option<Self> {
+        let dims = labels.dims.as_array();
+        let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize)?;
+        let (bytes, unit) = labels.labels.bytes();
+        let format = if unit == 1 { R8 } else { R16 };
+        let slice = unit as usize * bricks.dims[0] * bricks.dims[1];
+        let texture = upload_3d(ctx, "label_texture", &bricks, format, unit, &mut slabs_of(bytes, slice));
+        Some(Self { texture, bytes: bytes.len() as u64, dims })
+    }
+}
+
 /// The label texture (one byte a label up to 255, else two, as the scene
 /// holds them) and its bytes.
 fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgpu::Texture, u64) {
@@ -207,14 +230,17 @@ const R8: wgpu::TextureFormat = wgpu::TextureFormat::R8Uint;
 const R16: wgpu::TextureFormat = wgpu::TextureFormat::R16Uint;
 
 impl SceneTextures {
-    /// Uploads the scene, in the order that holds least at once when the
-    /// source is released as it goes: labels first (given back before the
-    /// field's pages are made), then the surface and the jump cubes. Fails
-    /// when the smooth field's pages do not fit the adapter.
-    pub(super) fn upload(ctx: &GpuContext, source: &mut Upload) -> Result<Self> {
+    /// Uploads the scene (its labels unless `labels` holds them already),
+    /// in the order that holds least at once when the source is released
+    /// as it goes: labels first, then the surface and the jump cubes.
+    /// Fails when the smooth field's pages do not fit the adapter.
+    pub(super) fn upload(ctx: &GpuContext, source: &mut Upload, labels: Option<LabelTexture>) -> Result<Self> {
         let dims = source.scene().dims();
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("check_fits came first");
-        let (label_tex, label_bytes) = upload_labels(ctx, source, &bricks);
+        let (label_tex, label_bytes) = match labels {
+            Some(t) if t.dims == dims => (t.texture, t.bytes),
+            _ => upload_labels(ctx, source, &bricks),
+        };
         source.release(Scene::release_labels);
         let surface = SurfaceTextures::of_scene(ctx, source, &bricks)?;
         let octant_stride = octant_stride(ctx, &source.scene().occupancy);

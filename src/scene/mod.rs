@@ -324,8 +324,16 @@ impl Scene {
 
     /// The smooth field for the current objects (none in voxel mode).
     fn rebuild_field(&mut self) {
+        let (field, layer_of) = self.field_for(self.surface);
+        self.take_field(field, layer_of);
+    }
+
+    /// The smooth field of `surface` for the current objects (none in
+    /// voxel mode), and each label's layer: made from the scene, which it
+    /// only reads.
+    fn field_for(&self, surface: SurfaceOptions) -> (Option<SurfaceField>, Vec<u8>) {
         let (layer_of, layers) = self.layer_plan();
-        self.field = match self.surface.mode {
+        let field = match surface.mode {
             SurfaceMode::Voxel => None,
             SurfaceMode::Smooth => Some(smooth_field(
                 &self.labels,
@@ -334,11 +342,41 @@ impl Scene {
                 &layer_of,
                 layers,
                 self.spacing,
-                self.surface,
+                surface,
             )),
         };
+        (field, layer_of)
+    }
+
+    fn take_field(&mut self, field: Option<SurfaceField>, layer_of: Vec<u8>) {
+        self.field = field;
         self.field_layers = layer_of;
         self.field_version += 1;
+    }
+
+    /// [`Scene::set_surface`] on a scene just made, running `alongside`
+    /// on its labels on another thread while a smooth field is made (the
+    /// field only reads them): its result.
+    fn first_surface<R: Send>(
+        &mut self,
+        surface: SurfaceOptions,
+        alongside: impl FnOnce(&LabelVolume) -> R + Send,
+    ) -> R {
+        if surface.mode == SurfaceMode::Voxel {
+            self.set_surface(surface);
+            return alongside(&self.labels);
+        }
+        self.surface = surface;
+        self.face_lit = false;
+        let this = &*self;
+        let (done, (field, layer_of)) = std::thread::scope(|s| {
+            let done = s.spawn(move || alongside(&this.labels));
+            let made = this.field_for(surface);
+            (done.join().unwrap_or_else(|e| std::panic::resume_unwind(e)), made)
+        });
+        self.take_field(field, layer_of);
+        self.rebuild_jump_cubes();
+        done
     }
 
     /// Which field the scene holds: a renderer uploads the field again only
@@ -526,11 +564,26 @@ pub fn load_scene_keeping(
 pub fn prepare_scene(
     input: LoadedInput,
     opts: &InputOptions,
+    report: impl FnMut(&str, Duration),
+    progress: &dyn Progress,
+    octants: impl FnOnce(&Scene) -> u8,
+    sw: Stopwatch,
+) -> Result<Scene> {
+    prepare_scene_alongside(input, opts, report, progress, octants, sw, |_| ()).map(|(scene, ())| scene)
+}
+
+/// [`prepare_scene`], running `alongside` on the scene's labels on another
+/// thread while the smooth field is made (`render` uploads them to the
+/// GPU meanwhile): the scene and its result.
+pub fn prepare_scene_alongside<R: Send>(
+    input: LoadedInput,
+    opts: &InputOptions,
     mut report: impl FnMut(&str, Duration),
     progress: &dyn Progress,
     octants: impl FnOnce(&Scene) -> u8,
     mut sw: Stopwatch,
-) -> Result<Scene> {
+    alongside: impl FnOnce(&LabelVolume) -> R + Send,
+) -> Result<(Scene, R)> {
     // Smooth surfaces bring their own normals: the voxel ones wait until
     // voxel mode is asked for.
     let (normals, spacing) = match opts.surface.mode {
@@ -556,7 +609,7 @@ pub fn prepare_scene(
         SurfaceMode::Smooth => ("smooth field", "smooth field"),
         SurfaceMode::Voxel => ("skip structure", "skip struct"),
     };
-    stage(progress, what, || scene.set_surface(opts.surface));
+    let done = stage(progress, what, || scene.first_surface(opts.surface, alongside));
     report(short, sw.lap());
-    Ok(scene)
+    Ok((scene, done))
 }
