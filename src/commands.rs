@@ -12,8 +12,8 @@ use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
 use crate::occupancy::ALL_OCTANTS;
 use crate::progress_bars::Bars;
-use crate::scene::{load_input_with_progress, prepare_scene_alongside, Scene, Stopwatch};
-use crate::surface::SurfaceMode;
+use crate::scene::{load_input_with_progress, prepare_scene_alongside, Alongside, Scene, Stopwatch};
+use crate::surface::{SurfaceField, SurfaceMode};
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
 use anyhow::Result;
@@ -113,15 +113,24 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         let big = dims.iter().product::<usize>() >= RELEASE_VOXELS;
         // Then, while the surface is made, a whole-body volume's labels
         // go to the GPU (two tenths of a second on one core).
-        let prepared = prepare_scene_alongside(input, &opts, report, &bars, octants, sw, |labels| {
-            let mut session = opening.join().expect("opening the GPU does not panic")?;
-            session.warn_from_now(!args.quiet);
-            session.prepare(smooth, layers, dims, cut);
-            if big {
-                session.upload_labels(labels);
-            }
-            Ok::<_, anyhow::Error>(session)
-        });
+        // and then its smooth field's pages while the jump cubes are made.
+        let alongside = Alongside {
+            during_field: Box::new(|labels: &LabelVolume| {
+                let mut session = opening.join().expect("opening the GPU does not panic")?;
+                session.warn_from_now(!args.quiet);
+                session.prepare(smooth, layers, dims, cut);
+                if big {
+                    session.upload_labels(labels);
+                }
+                Ok::<_, anyhow::Error>(session)
+            }),
+            after_field: Box::new(|session: &mut Result<Session>, field: &SurfaceField| {
+                if let (true, Ok(session)) = (big, session) {
+                    session.upload_surface(field, dims);
+                }
+            }),
+        };
+        let prepared = prepare_scene_alongside(input, &opts, report, &bars, octants, sw, alongside);
         match prepared {
             Ok((scene, session)) => (Ok(scene), Some(session)),
             Err(e) => (Err(e), None),

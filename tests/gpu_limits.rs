@@ -4,7 +4,8 @@
 //! the same, a volume
 //! longer than the 3D texture limit renders the same in bricks, and what
 //! cannot fit fails with a line naming the limit. A scene that gives its
-//! arrays up once on the GPU (whole-body `render`) renders the same.
+//! arrays up once on the GPU (whole-body `render`), or went to the GPU
+//! while it was made, renders the same.
 
 mod common;
 use common::*;
@@ -221,5 +222,54 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         }
         ctx.limit_textures_3d(u32::MAX);
         ctx.limit_storage_bindings(u64::MAX);
+    }
+}
+
+/// `render`'s whole-body path: the labels go to the GPU while the smooth
+/// field is made, and the field's pages while the jump cubes are made; the
+/// scene then renders as one uploaded whole, opaque and translucent.
+#[test]
+fn a_scene_uploaded_while_it_was_made_renders_as_one_uploaded_after() {
+    use surfcast::figures::session::Session;
+    use surfcast::progress::Silent;
+    use surfcast::scene::{load_input_with_progress, prepare_scene_alongside, Alongside, Stopwatch};
+    use surfcast::surface::SurfaceField;
+    let Some(ctx) = gpu() else { return };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for skin_opacity in [1.0, 0.4] {
+        let opts = InputOptions {
+            input: root.join("assets/headsq_ct.scn"),
+            threshold: Some(vec![500.0, 1150.0]),
+            opacity: vec![(LabelRef::Number(1), skin_opacity)],
+            ..Default::default()
+        };
+        let scene = head(skin_opacity);
+        let views = [(90.0, 0.0), (60.0, -35.0)];
+        let params = |v| view(v, 96);
+        let mut kept = GpuRenderer::new(&ctx, &scene).unwrap();
+        let want: Vec<_> = views.iter().map(|&v| kept.render_frame(&ctx, &scene, &params(v), true).unwrap()).collect();
+        let input = load_input_with_progress(&opts, &Silent).unwrap();
+        let dims = input.labels.dims.as_array();
+        let alongside = Alongside {
+            during_field: Box::new(|labels: &LabelVolume| {
+                let mut session = Session::open_quietly(false, true).unwrap();
+                session.upload_labels(labels);
+                session
+            }),
+            after_field: Box::new(move |session: &mut Session, field: &SurfaceField| {
+                session.upload_surface(field, dims)
+            }),
+        };
+        let (mut made, mut session) =
+            prepare_scene_alongside(input, &opts, |_, _| {}, &Silent, |_| 0xff, Stopwatch::start(), alongside).unwrap();
+        assert_eq!(session.uploaded_ahead(), (true, true));
+        session.load_releasing(&mut made).unwrap();
+        assert_eq!(session.uploaded_ahead(), (false, false), "taken by the renderer");
+        assert!(made.voxels_released() && made.labels.labels.is_empty());
+        for (&v, want) in views.iter().zip(&want) {
+            let got = session.render(&made, &params(v), |_, _| {}).unwrap();
+            assert!(want.rgba.iter().any(|&c| c > 0), "opacity {skin_opacity}, view {v:?}: nothing drawn");
+            assert!(&got == want, "opacity {skin_opacity}, view {v:?}: renders differently");
+        }
     }
 }

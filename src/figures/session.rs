@@ -5,10 +5,11 @@
 
 use crate::cpu_render;
 use crate::frame::Frame;
-use crate::gpu::scene_textures::LabelTexture;
+use crate::gpu::scene_textures::{LabelTexture, SurfaceTextures};
 use crate::gpu::{renderer::GpuRenderer, shader::Shader, upload::Bricks, GpuContext};
 use crate::labels::LabelVolume;
 use crate::scene::{Scene, Stopwatch};
+use crate::surface::SurfaceField;
 use crate::view::RenderParams;
 use anyhow::Result;
 use std::time::Duration;
@@ -25,6 +26,8 @@ pub struct Session {
     /// The labels of the next scene loaded releasing, uploaded ahead (see
     /// [`Session::upload_labels`]).
     labels: Option<LabelTexture>,
+    /// Its smooth surface, uploaded ahead (see [`Session::upload_surface`]).
+    surface: Option<(SurfaceTextures, [usize; 3])>,
     /// Why the CPU renders, not said yet (see [`Session::open_quietly`]).
     unsaid: Option<String>,
     require_gpu: bool,
@@ -61,6 +64,7 @@ impl Session {
             spare: None,
             prepared: None,
             labels: None,
+            surface: None,
             unsaid,
             require_gpu,
             warn: false,
@@ -106,6 +110,24 @@ impl Session {
             // made.
             self.labels = ctx.checked("uploading the labels", || LabelTexture::upload(ctx, labels)).ok().flatten();
         }
+    }
+
+    /// Uploads the smooth surface of `field` (of a `dims` volume) ahead,
+    /// for the next scene loaded by [`Session::load_releasing`], which
+    /// must be the field's (while `render` makes its jump cubes).
+    pub fn upload_surface(&mut self, field: &SurfaceField, dims: [usize; 3]) {
+        if let Some(ctx) = &self.ctx {
+            // As for the labels: a failure is met again when the renderer
+            // is made.
+            let made = ctx.checked("uploading the surface", || SurfaceTextures::of_field(ctx, field, dims));
+            self.surface = made.ok().and_then(|s| s.ok()).map(|s| (s, dims));
+        }
+    }
+
+    /// Whether the next scene's labels, and its surface, are on the GPU
+    /// already (see [`Session::upload_labels`]).
+    pub fn uploaded_ahead(&self) -> (bool, bool) {
+        (self.labels.is_some(), self.surface.is_some())
     }
 
     /// Whether the scene loaded last renders on the GPU.
@@ -163,7 +185,8 @@ impl Session {
             Some(shader) => shader,
             None => last.map_or_else(|| Shader::new(ctx), GpuRenderer::into_shader),
         };
-        match GpuRenderer::releasing_with(ctx, shader, self.labels.take(), scene) {
+        let surface = self.surface.take().filter(|(_, dims)| *dims == scene.dims()).map(|(s, _)| s);
+        match GpuRenderer::releasing_with(ctx, shader, self.labels.take(), surface, scene) {
             Ok(r) => self.renderer = Some(r),
             Err(e) => self.fall_back(e, scene)?,
         }

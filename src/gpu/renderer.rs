@@ -6,8 +6,8 @@
 
 use super::field_pages;
 use super::scene_textures::{
-    jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, write_planes_on_demand, LabelTexture,
-    SceneTextures, SurfaceTextures, Upload,
+    jump_cube_planes, normal_texture, octant_stride, slabs_of, write_jump_cubes, write_planes_on_demand, Ahead,
+    LabelTexture, SceneTextures, SurfaceTextures, Upload,
 };
 use super::shader::{PipelineKey, Shader};
 use super::upload::{write_3d, Bricks};
@@ -204,26 +204,28 @@ impl GpuRenderer {
     /// [`GpuRenderer::new`] with a shader made before (its pipelines kept).
     pub fn with_shader(ctx: &GpuContext, shader: Shader, scene: &Scene) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, shader, None, Upload::Keep(scene)))?
+        ctx.checked("creating the renderer", || Self::create(ctx, shader, Ahead::default(), Upload::Keep(scene)))?
     }
 
     /// [`GpuRenderer::new`], dropping each of the scene's voxel arrays once
     /// it is on the GPU (see [`Scene::release_labels`]), so that a
     /// whole-body volume is not held twice at the peak.
     pub fn new_releasing(ctx: &GpuContext, scene: &mut Scene) -> Result<Self> {
-        Self::releasing_with(ctx, Shader::new(ctx), None, scene)
+        Self::releasing_with(ctx, Shader::new(ctx), None, None, scene)
     }
 
     /// [`GpuRenderer::new_releasing`] with a shader made before, and the
-    /// scene's labels if uploaded before.
+    /// scene's labels and surface where uploaded before.
     pub fn releasing_with(
         ctx: &GpuContext,
         shader: Shader,
         labels: Option<LabelTexture>,
+        surface: Option<SurfaceTextures>,
         scene: &mut Scene,
     ) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, shader, labels, Upload::Release(scene)))?
+        let ahead = Ahead { labels, surface };
+        ctx.checked("creating the renderer", || Self::create(ctx, shader, ahead, Upload::Release(scene)))?
     }
 
     /// Gives up the scene, keeping the shader and its pipelines.
@@ -239,7 +241,7 @@ impl GpuRenderer {
         // The bind group names the old textures: new targets with the new.
         self.targets.clear();
         ctx.checked("uploading the volume", || -> Result<()> {
-            self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene), None)?;
+            self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene), Ahead::default())?;
             self.shader.pipeline(ctx, PipelineKey::of(scene, &self.scene, false));
             Ok(())
         })?
@@ -303,7 +305,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    fn create(ctx: &GpuContext, shader: Shader, labels: Option<LabelTexture>, mut source: Upload) -> Result<Self> {
+    fn create(ctx: &GpuContext, shader: Shader, ahead: Ahead, mut source: Upload) -> Result<Self> {
         let device = &ctx.device;
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniforms"),
@@ -311,7 +313,7 @@ impl GpuRenderer {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let textures = SceneTextures::upload(ctx, &mut source, labels)?;
+        let textures = SceneTextures::upload(ctx, &mut source, ahead)?;
         let scene = source.scene();
         let mut renderer = Self { shader, uniforms, scene: textures, targets: Vec::new(), next_serial: 0 };
         renderer.shader.pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false));

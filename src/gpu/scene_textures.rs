@@ -191,6 +191,14 @@ impl LabelTexture {
     }
 }
 
+/// What of a scene was uploaded ahead of the rest, if anything: its labels
+/// and its smooth surface.
+#[derive(Default)]
+pub struct Ahead {
+    pub labels: Option<LabelTexture>,
+    pub surface: Option<SurfaceTextures>,
+}
+
 /// The label texture (one byte a label up to 255, else two, as the scene
 /// holds them) and its bytes.
 fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgpu::Texture, u64) {
@@ -230,19 +238,26 @@ const R8: wgpu::TextureFormat = wgpu::TextureFormat::R8Uint;
 const R16: wgpu::TextureFormat = wgpu::TextureFormat::R16Uint;
 
 impl SceneTextures {
-    /// Uploads the scene (its labels unless `labels` holds them already),
-    /// in the order that holds least at once when the source is released
-    /// as it goes: labels first, then the surface and the jump cubes.
-    /// Fails when the smooth field's pages do not fit the adapter.
-    pub(super) fn upload(ctx: &GpuContext, source: &mut Upload, labels: Option<LabelTexture>) -> Result<Self> {
+    /// Uploads the scene (but what was uploaded `ahead`), in the order
+    /// that holds least at once when the source is released as it goes:
+    /// labels first, then the surface and the jump cubes. Fails when the
+    /// smooth field's pages do not fit the adapter.
+    pub(super) fn upload(ctx: &GpuContext, source: &mut Upload, ahead: Ahead) -> Result<Self> {
         let dims = source.scene().dims();
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize).expect("check_fits came first");
-        let (label_tex, label_bytes) = match labels {
+        let (label_tex, label_bytes) = match ahead.labels {
             Some(t) if t.dims == dims => (t.texture, t.bytes),
             _ => upload_labels(ctx, source, &bricks),
         };
         source.release(Scene::release_labels);
-        let surface = SurfaceTextures::of_scene(ctx, source, &bricks)?;
+        let surface = match ahead.surface {
+            Some(surface) if surface.smooth && source.scene().field.is_some() => {
+                source.release(Scene::release_field);
+                source.release(Scene::release_normals);
+                surface
+            }
+            _ => SurfaceTextures::of_scene(ctx, source, &bricks)?,
+        };
         let octant_stride = octant_stride(ctx, &source.scene().occupancy);
         // The kept octants' planes (all 8 unless the scene renders known
         // views only).
@@ -317,8 +332,7 @@ impl SurfaceTextures {
     fn of_scene(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> Result<Self> {
         let dims = source.scene().dims();
         let surface = if let Some(field) = &source.scene().field {
-            let atlas = normal_atlas(ctx, field, dims)?;
-            let surface = Self::smooth(ctx, &field.pages, &atlas);
+            let surface = Self::of_field(ctx, field, dims)?;
             source.release(Scene::release_field);
             source.release(Scene::release_normals);
             surface
@@ -331,6 +345,13 @@ impl SurfaceTextures {
         };
         source.release(Scene::release_normals);
         Ok(surface)
+    }
+
+    /// The surface of `field` (of a `dims` volume): its pages and its
+    /// normals' atlas; fails where they do not fit the adapter.
+    pub fn of_field(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<Self> {
+        let atlas = normal_atlas(ctx, field, dims)?;
+        Ok(Self::smooth(ctx, &field.pages, &atlas))
     }
 
     /// A smooth field's pages and its normals' atlas.
@@ -372,8 +393,7 @@ impl SurfaceTextures {
         normals: &[[i8; 2]],
     ) -> Result<Self> {
         if let Some(field) = field {
-            let atlas = normal_atlas(ctx, field, dims)?;
-            return Ok(Self::smooth(ctx, &field.pages, &atlas));
+            return Self::of_field(ctx, field, dims);
         }
         if normals.is_empty() {
             return Ok(Self::voxel(ctx, None));

@@ -305,11 +305,7 @@ impl Scene {
     fn rebuild_jump_cubes(&mut self) {
         let visible = self.objects.visibility();
         match &self.field {
-            Some(field) => {
-                let dims = self.dims();
-                let holds = field.marked_blocks(dims, BLOCK_SHIFT, self.occupancy.cell_block_dims());
-                self.occupancy.update_cells(&visible, &holds);
-            }
+            Some(field) => cell_jump_cubes(&mut self.occupancy, field, self.labels.dims.as_array(), &visible),
             None if self.objects.any_translucent() => self.occupancy.update_through_objects(&self.labels, &visible),
             None => self.occupancy.update(&self.labels, &visible),
         }
@@ -354,28 +350,31 @@ impl Scene {
         self.field_version += 1;
     }
 
-    /// [`Scene::set_surface`] on a scene just made, running `alongside`
-    /// on its labels on another thread while a smooth field is made (the
-    /// field only reads them): its result.
-    fn first_surface<R: Send>(
-        &mut self,
-        surface: SurfaceOptions,
-        alongside: impl FnOnce(&LabelVolume) -> R + Send,
-    ) -> R {
+    /// [`Scene::set_surface`] on a scene just made, with work of the
+    /// caller's on other threads meanwhile (see [`Alongside`]): its result.
+    fn first_surface<R: Send>(&mut self, surface: SurfaceOptions, alongside: Alongside<'_, R>) -> R {
+        let Alongside { during_field, after_field } = alongside;
         if surface.mode == SurfaceMode::Voxel {
             self.set_surface(surface);
-            return alongside(&self.labels);
+            return during_field(&self.labels);
         }
         self.surface = surface;
         self.face_lit = false;
         let this = &*self;
-        let (done, (field, layer_of)) = std::thread::scope(|s| {
-            let done = s.spawn(move || alongside(&this.labels));
+        let (mut done, (field, layer_of)) = std::thread::scope(|s| {
+            let done = s.spawn(move || during_field(&this.labels));
             let made = this.field_for(surface);
             (done.join().unwrap_or_else(|e| std::panic::resume_unwind(e)), made)
         });
         self.take_field(field, layer_of);
-        self.rebuild_jump_cubes();
+        let visible = self.objects.visibility();
+        let Scene { field, occupancy, labels, .. } = self;
+        let field = field.as_ref().expect("a smooth field was just made");
+        std::thread::scope(|s| {
+            let after = s.spawn(|| after_field(&mut done, field));
+            cell_jump_cubes(occupancy, field, labels.dims.as_array(), &visible);
+            after.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+        });
         done
     }
 
@@ -569,12 +568,39 @@ pub fn prepare_scene(
     octants: impl FnOnce(&Scene) -> u8,
     sw: Stopwatch,
 ) -> Result<Scene> {
-    prepare_scene_alongside(input, opts, report, progress, octants, sw, |_| ()).map(|(scene, ())| scene)
+    prepare_scene_alongside(input, opts, report, progress, octants, sw, Alongside::nothing()).map(|(scene, ())| scene)
 }
 
-/// [`prepare_scene`], running `alongside` on the scene's labels on another
-/// thread while the smooth field is made (`render` uploads them to the
-/// GPU meanwhile): the scene and its result.
+/// Work to do on other threads while a scene's first surface is made
+/// (`render` uploads to the GPU meanwhile): `during_field` on the labels
+/// while the smooth field is made (in voxel mode, after the surface), and
+/// then `after_field` on its result and the field, while the jump cubes
+/// are made (not in voxel mode).
+pub struct Alongside<'a, R> {
+    pub during_field: Box<dyn FnOnce(&LabelVolume) -> R + Send + 'a>,
+    pub after_field: AfterField<'a, R>,
+}
+
+/// [`Alongside::after_field`].
+pub type AfterField<'a, R> = Box<dyn FnOnce(&mut R, &SurfaceField) + Send + 'a>;
+
+impl Alongside<'_, ()> {
+    /// Nothing alongside.
+    pub fn nothing() -> Self {
+        Alongside { during_field: Box::new(|_| ()), after_field: Box::new(|_, _| ()) }
+    }
+}
+
+/// The jump cubes over blocks of cells of `field` (see
+/// `Occupancy::update_cells`), for a volume of `dims` and the `visible`
+/// objects.
+fn cell_jump_cubes(occupancy: &mut Occupancy, field: &SurfaceField, dims: [usize; 3], visible: &[bool]) {
+    let holds = field.marked_blocks(dims, BLOCK_SHIFT, occupancy.cell_block_dims());
+    occupancy.update_cells(visible, &holds);
+}
+
+/// [`prepare_scene`], with work of the caller's on other threads while the
+/// surface is made (see [`Alongside`]): the scene and the work's result.
 pub fn prepare_scene_alongside<R: Send>(
     input: LoadedInput,
     opts: &InputOptions,
@@ -582,7 +608,7 @@ pub fn prepare_scene_alongside<R: Send>(
     progress: &dyn Progress,
     octants: impl FnOnce(&Scene) -> u8,
     mut sw: Stopwatch,
-    alongside: impl FnOnce(&LabelVolume) -> R + Send,
+    alongside: Alongside<'_, R>,
 ) -> Result<(Scene, R)> {
     // Smooth surfaces bring their own normals: the voxel ones wait until
     // voxel mode is asked for.
