@@ -17,6 +17,7 @@ pub mod scn;
 use crate::progress::{CountingReader, Progress};
 use crate::volume::{ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
 use std::io::Read;
 use std::path::Path;
 
@@ -160,8 +161,11 @@ pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, exact: bool, payloa
     let data = match payload {
         Payload::Checked => {
             let len = usize::try_from(expected).map_err(|_| truncated(0))?;
-            // Zeroed by the system as first written.
+            // Zeroed by the system as first written: its pages are
+            // touched first on every core (a fresh page costs a fault,
+            // which the read would take on one core).
             let mut data = vec![0u8; len];
+            data.par_chunks_mut(1 << 20).for_each(|chunk| chunk.iter_mut().step_by(4096).for_each(|b| *b = 0));
             let mut got = 0;
             while got < len {
                 match r.read(&mut data[got..]) {

@@ -715,14 +715,18 @@ impl SurfaceField {
                         }
                     }
                 }
-                let marked = |x: usize| marks[x / 32] >> (x % 32) & 1 == 1;
-                for (block_x, hold) in holds.iter_mut().enumerate() {
-                    *hold = cells(0, block_x).any(|x| x > 0 && marked(x - 1));
+                // Most rows of blocks hold no mark at all.
+                if marks.iter().any(|&w| w != 0) {
+                    let marked = |x: usize| marks[x / 32] >> (x % 32) & 1 == 1;
+                    for (block_x, hold) in holds.iter_mut().enumerate() {
+                        *hold = cells(0, block_x).any(|x| x > 0 && marked(x - 1));
+                    }
                 }
                 // Cells on the volume's low faces: their lowest corner is
                 // outside.
-                for (block_x, hold) in holds.iter_mut().enumerate() {
-                    if *hold || (block_x > 0 && block_y > 0 && block_z > 0) {
+                let on_faces = if block_y == 0 || block_z == 0 { holds.len() } else { 1 };
+                for (block_x, hold) in holds.iter_mut().enumerate().take(on_faces) {
+                    if *hold {
                         continue;
                     }
                     *hold = cells(2, block_z).any(|z| {
