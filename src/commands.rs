@@ -12,7 +12,9 @@ use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
 use crate::occupancy::ALL_OCTANTS;
 use crate::progress_bars::Bars;
-use crate::scene::{load_input_with_progress, prepare_scene_alongside, Alongside, Scene, Stopwatch};
+use crate::scene::{
+    load_input_with_progress, prepare_scene_alongside, Alongside, InputOptions, LoadedInput, Scene, Stopwatch,
+};
 use crate::surface::{SurfaceField, SurfaceMode};
 use crate::view::RenderParams;
 use crate::volume::ReadLimits;
@@ -96,10 +98,8 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     };
     let bars = Bars::new(!args.quiet);
     let mut sw = Stopwatch::start();
-    // The GPU opens while the input is read, and compiles the pipeline of
-    // the frame while the surface is made: a tenth of a second each that
-    // would otherwise wait. A fall-back to the CPU is told once the input
-    // is known to be good.
+    // The GPU opens while the input is read, and works while the scene is
+    // made (see `gpu_alongside`).
     let cut = !picture_opts.params.cuts.is_empty();
     let (scene, session) = std::thread::scope(|s| {
         let opening = s.spawn(|| Session::open_quietly(args.device.cpu, args.device.gpu));
@@ -108,28 +108,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             Err(e) => return (Err(e), None),
         };
         report("read", sw.lap());
-        let smooth = opts.surface.mode == SurfaceMode::Smooth;
-        let (layers, dims) = (input.composite_layers(opts.surface.mode), input.labels.dims.as_array());
-        let big = dims.iter().product::<usize>() >= RELEASE_VOXELS;
-        // Then, while the surface is made, a whole-body volume's labels
-        // go to the GPU (two tenths of a second on one core).
-        // and then its smooth field's pages while the jump cubes are made.
-        let alongside = Alongside {
-            during_field: Box::new(|labels: &LabelVolume| {
-                let mut session = opening.join().expect("opening the GPU does not panic")?;
-                session.warn_from_now(!args.quiet);
-                session.prepare(smooth, layers, dims, cut);
-                if big {
-                    session.upload_labels(labels);
-                }
-                Ok::<_, anyhow::Error>(session)
-            }),
-            after_field: Box::new(|session: &mut Result<Session>, field: &SurfaceField| {
-                if let (true, Ok(session)) = (big, session) {
-                    session.upload_surface(field, dims);
-                }
-            }),
-        };
+        let alongside = gpu_alongside(opening, &input, &opts, cut, !args.quiet);
         let prepared = prepare_scene_alongside(input, &opts, report, &bars, octants, sw, alongside);
         match prepared {
             Ok((scene, session)) => (Ok(scene), Some(session)),
@@ -169,6 +148,41 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// What `render` does on the GPU while the scene is made: the GPU, opened
+/// while the input was read (`opening`), compiles the frame's pipeline
+/// (with cuts or without, `cut`) and takes a whole-body volume's labels
+/// while its smooth field is made, then the field's pages while the jump
+/// cubes are made: each a tenth of a second or two that would otherwise
+/// wait. A fall-back to the CPU is told (`warn`) only now that the input is
+/// known to be good.
+fn gpu_alongside<'a>(
+    opening: std::thread::ScopedJoinHandle<'a, Result<Session>>,
+    input: &LoadedInput,
+    opts: &InputOptions,
+    cut: bool,
+    warn: bool,
+) -> Alongside<'a, Result<Session>> {
+    let smooth = opts.surface.mode == SurfaceMode::Smooth;
+    let (layers, dims) = (input.composite_layers(opts.surface.mode), input.labels.dims.as_array());
+    let big = dims.iter().product::<usize>() >= RELEASE_VOXELS;
+    Alongside {
+        during_field: Box::new(move |labels: &LabelVolume| {
+            let mut session = opening.join().expect("opening the GPU does not panic")?;
+            session.warn_from_now(warn);
+            session.prepare(smooth, layers, dims, cut);
+            if big {
+                session.upload_labels(labels);
+            }
+            Ok(session)
+        }),
+        after_field: Box::new(move |session: &mut Result<Session>, field: &SurfaceField| {
+            if let (true, Ok(session)) = (big, session) {
+                session.upload_surface(field, dims);
+            }
+        }),
+    }
 }
 
 pub fn info(args: &InfoArgs) -> Result<()> {

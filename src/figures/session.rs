@@ -1,7 +1,9 @@
 //! One rendering session for many frames and many volumes: one GPU device
 //! (and one renderer per volume, its output targets reused while the size
 //! stays), or the CPU reference renderer when asked or when the GPU fails
-//! and is not required.
+//! and is not required. The first volume's pipeline, labels and smooth
+//! surface can go to the GPU ahead, while the scene is made (`render`'s
+//! whole-body path: see `commands::gpu_alongside`).
 
 use crate::cpu_render;
 use crate::frame::Frame;

@@ -350,14 +350,16 @@ impl Scene {
         self.field_version += 1;
     }
 
-    /// [`Scene::set_surface`] on a scene just made, with work of the
-    /// caller's on other threads meanwhile (see [`Alongside`]): its result.
-    fn first_surface<R: Send>(&mut self, surface: SurfaceOptions, alongside: Alongside<'_, R>) -> R {
-        let Alongside { during_field, after_field } = alongside;
-        if surface.mode == SurfaceMode::Voxel {
-            self.set_surface(surface);
-            return during_field(&self.labels);
-        }
+    /// [`Scene::set_surface`] to a smooth `surface` on a scene just made,
+    /// with work of the caller's on other threads meanwhile (see
+    /// [`Alongside`]): its result.
+    fn first_surface<R: Send>(
+        &mut self,
+        surface: SurfaceOptions,
+        during_field: DuringField<'_, R>,
+        after_field: AfterField<'_, R>,
+    ) -> R {
+        debug_assert_eq!(surface.mode, SurfaceMode::Smooth);
         self.surface = surface;
         self.face_lit = false;
         let this = &*self;
@@ -573,14 +575,16 @@ pub fn prepare_scene(
 
 /// Work to do on other threads while a scene's first surface is made
 /// (`render` uploads to the GPU meanwhile): `during_field` on the labels
-/// while the smooth field is made (in voxel mode, after the surface), and
+/// while the smooth field is made (in voxel mode, the voxel normals), and
 /// then `after_field` on its result and the field, while the jump cubes
 /// are made (not in voxel mode).
 pub struct Alongside<'a, R> {
-    pub during_field: Box<dyn FnOnce(&LabelVolume) -> R + Send + 'a>,
+    pub during_field: DuringField<'a, R>,
     pub after_field: AfterField<'a, R>,
 }
 
+/// [`Alongside::during_field`].
+pub type DuringField<'a, R> = Box<dyn FnOnce(&LabelVolume) -> R + Send + 'a>;
 /// [`Alongside::after_field`].
 pub type AfterField<'a, R> = Box<dyn FnOnce(&mut R, &SurfaceField) + Send + 'a>;
 
@@ -610,32 +614,33 @@ pub fn prepare_scene_alongside<R: Send>(
     mut sw: Stopwatch,
     alongside: Alongside<'_, R>,
 ) -> Result<(Scene, R)> {
-    // Smooth surfaces bring their own normals: the voxel ones wait until
-    // voxel mode is asked for.
-    let (normals, spacing) = match opts.surface.mode {
+    let Alongside { during_field, after_field } = alongside;
+    let spacing = scene_spacing(&input, opts.ignore_spacing);
+    match opts.surface.mode {
         SurfaceMode::Voxel => {
-            let spacing = scene_spacing(&input, opts.ignore_spacing);
-            let n = normals::compute_with_progress(
-                &input.labels,
-                opts.normals,
-                input.intensity.as_deref(),
-                spacing,
-                progress,
-            );
-            (n, spacing)
+            // The caller's work runs while the voxel normals are made.
+            let (normals, done) = std::thread::scope(|s| {
+                let labels = &input.labels;
+                let done = s.spawn(move || during_field(labels));
+                let intensity = input.intensity.as_deref();
+                let normals = normals::compute_with_progress(labels, opts.normals, intensity, spacing, progress);
+                (normals, done.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            });
+            report("normals", sw.lap());
+            let mut scene = Scene::unsurfaced(input, normals, spacing);
+            scene.occupancy.octants = octants(&scene);
+            stage(progress, "skip structure", || scene.set_surface(opts.surface));
+            report("skip struct", sw.lap());
+            Ok((scene, done))
         }
-        SurfaceMode::Smooth => (Normals::pending(opts.normals), scene_spacing(&input, opts.ignore_spacing)),
-    };
-    if !normals.is_pending() {
-        report("normals", sw.lap());
+        SurfaceMode::Smooth => {
+            // Smooth surfaces bring their own normals: the voxel ones wait
+            // until voxel mode is asked for.
+            let mut scene = Scene::unsurfaced(input, Normals::pending(opts.normals), spacing);
+            scene.occupancy.octants = octants(&scene);
+            let done = stage(progress, "smooth field", || scene.first_surface(opts.surface, during_field, after_field));
+            report("smooth field", sw.lap());
+            Ok((scene, done))
+        }
     }
-    let mut scene = Scene::unsurfaced(input, normals, spacing);
-    scene.occupancy.octants = octants(&scene);
-    let (what, short) = match opts.surface.mode {
-        SurfaceMode::Smooth => ("smooth field", "smooth field"),
-        SurfaceMode::Voxel => ("skip structure", "skip struct"),
-    };
-    let done = stage(progress, what, || scene.first_surface(opts.surface, alongside));
-    report(short, sw.lap());
-    Ok((scene, done))
 }
