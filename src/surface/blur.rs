@@ -452,32 +452,15 @@ mod tests {
         let radius = sigma.map(kernel_radius);
         let need = Runs::mixed(&inside, dims, radius);
         let plane = dims[0] * dims[1];
+        let src = Slices::whole(&inside);
         for planes in [0..dims[2], 3..17, 20..29] {
             let (mut dense, mut sparse) = (Slab::default(), Slab::default());
-            blur_planes(
-                Slices::whole(&inside),
-                mask,
-                dims,
-                sigma,
-                planes.clone(),
-                None,
-                &mut BlurScratch::default(),
-                &mut dense,
-            );
+            blur_planes(src, mask, dims, sigma, planes.clone(), None, &mut BlurScratch::default(), &mut dense);
             let mut scratch = BlurScratch::default();
             // Scratch holding garbage, as it does from a slab before.
             scratch.x = vec![7.0; 3 * dims[0] * dims[1] * dims[2]];
             scratch.y = scratch.x.clone();
-            blur_planes(
-                Slices::whole(&inside),
-                mask,
-                dims,
-                sigma,
-                planes.clone(),
-                Some(&need),
-                &mut scratch,
-                &mut sparse,
-            );
+            blur_planes(src, mask, dims, sigma, planes.clone(), Some(&need), &mut scratch, &mut sparse);
             let (mut computed, mut constant) = (0, 0);
             for i in planes.start * plane..planes.end * plane {
                 let (x, y, z) = (i % dims[0], (i / dims[0]) % dims[1], i / plane);
