@@ -496,34 +496,10 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
     (glam::Vec3::from(g), thin)
 }
 
-/// For each voxel `i` of the slices from `out.0` on, whether `pick` holds
-/// for any voxel of `src` in the box of `offsets` along every axis (beyond
-/// the volume: `edge`), given to `set` with the voxel's element of `out.1`
-/// (only on the `computed` runs, if given). Slice by slice in parallel (see
-/// [`box_plane`]).
-#[allow(clippy::too_many_arguments)]
-fn box_any<T: Send>(
-    src: Slices<bool>,
-    dims: [usize; 3],
-    offsets: std::ops::RangeInclusive<i64>,
-    pick: impl Fn(&bool) -> bool + Sync,
-    edge: bool,
-    computed: Option<&Runs>,
-    out: (usize, &mut [T]),
-    set: impl Fn(usize, bool, &mut T) + Sync,
-) {
-    let plane = (dims[0] * dims[1]).max(1);
-    let (z0, out) = out;
-    out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
-        let z = z0 + dz;
-        box_plane(src, dims, offsets.clone(), &pick, edge, computed, z, |i, any| {
-            set(i, any, &mut out_plane[i - plane * z]);
-        });
-    });
-}
-
-/// [`box_any`] on slice `z`, each voxel index and its answer given to
-/// `visit`: each run of a row the OR of the rows of the box's (y, z)
+/// For each voxel of slice `z` (on the `computed` runs, if given), whether
+/// `pick` holds for any voxel of `src` in the box of `offsets` along every
+/// axis (beyond the volume: `edge`), given to `visit` with the voxel's
+/// index: each run of a row the OR of the rows of the box's (y, z)
 /// offsets over the run and the window's reach, then a window along x, so
 /// that it vectorises, reads only near the runs and needs no volume-sized
 /// temporaries.
@@ -752,30 +728,44 @@ impl SurfaceField {
 /// only its runs are marked: the values of the others are plus or minus
 /// one half, whose bit is clear.
 fn mark_cells(values: &mut [f16], z0: usize, inside: Slices<bool>, computed: Option<&Runs>, dims: [usize; 3]) {
-    // Two passes over the cell's corners: one finds an inside corner, the
-    // other an outside one.
-    box_any(
-        inside,
-        dims,
-        0..=1,
-        |&b| b,
-        false,
-        computed,
-        (z0, &mut *values),
-        |_, any_in, v| {
-            *v = f16::from_bits((v.to_bits() & !1) | any_in as u16);
-        },
-    );
-    box_any(
-        inside,
-        dims,
-        0..=1,
-        |&b| !b,
-        true,
-        computed,
-        (z0, values),
-        |_, any_out, v| {
-            *v = f16::from_bits(v.to_bits() & !(!any_out as u16));
+    let [nx, ny, nz] = dims;
+    let plane = (nx * ny).max(1);
+    // One pass over each run's 4 rows of corners (y and z, and one above
+    // each): whether any is inside, whether all are (beyond the volume is
+    // outside); then along x, the voxel and the next.
+    values.par_chunks_mut(plane).enumerate().for_each_init(
+        || (vec![false; nx + 1], vec![false; nx + 1], Vec::new()),
+        |(any, all, spans), (dz, out)| {
+            let z = z0 + dz;
+            for y in 0..ny {
+                spans.clear();
+                match computed {
+                    Some(runs) => spans.extend(runs.ranges(y, z, nx)),
+                    None => spans.push(0..nx),
+                }
+                for span in spans.drain(..) {
+                    let (a, b) = (span.start, (span.end + 1).min(nx));
+                    any[a..b].fill(false);
+                    all[a..b].fill(true);
+                    for (yy, zz) in [(y, z), (y + 1, z), (y, z + 1), (y + 1, z + 1)] {
+                        if yy >= ny || zz >= nz {
+                            all[a..b].fill(false);
+                            continue;
+                        }
+                        let row = inside.run(nx * (yy + ny * zz) + a, b - a);
+                        any[a..b].iter_mut().zip(row).for_each(|(o, &r)| *o |= r);
+                        all[a..b].iter_mut().zip(row).for_each(|(o, &r)| *o &= r);
+                    }
+                    if b == nx {
+                        (any[nx], all[nx]) = (false, false);
+                    }
+                    let row = &mut out[nx * y..nx * (y + 1)];
+                    for x in span {
+                        let mark = (any[x] | any[x + 1]) & !(all[x] & all[x + 1]);
+                        row[x] = f16::from_bits((row[x].to_bits() & !1) | mark as u16);
+                    }
+                }
+            }
         },
     );
 }
