@@ -97,12 +97,14 @@ impl LabelData {
     }
 
     /// `f` of every label, in parallel.
+    #[cfg(test)]
     pub fn par_map<T: Send>(&self, f: impl Fn(u16) -> T + Sync + Send) -> Vec<T> {
         with_labels!(self, lab => lab.par_iter().map(|&l| f(l.widen())).collect())
     }
 
     /// Per voxel, whether its label is one `member` says (see
     /// [`LabelData::mask_into`]).
+    #[cfg(test)]
     pub fn mask(&self, member: impl Fn(u16) -> bool) -> Vec<bool> {
         let mut out = vec![false; self.len()];
         self.mask_into(&self.member_table(member), 0, &mut out);

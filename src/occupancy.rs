@@ -227,7 +227,7 @@ impl Occupancy {
         let lists = self.lists(lv);
         let holds_visible: Vec<bool> =
             (0..n_blocks).into_par_iter().map(|b| lists.of(b).iter().any(|&l| is_vis(l))).collect();
-        self.set_jump_cubes(&holds_visible, self.block_dims, SurfaceMode::Voxel, visible);
+        self.set_jump_cubes(holds_visible, self.block_dims, SurfaceMode::Voxel, visible);
         self.through_objects = false;
     }
 
@@ -251,7 +251,7 @@ impl Occupancy {
                 lists.labels[range.clone()].iter().zip(&borders[range]).any(|(&l, &border)| border && is_vis(l))
             })
             .collect();
-        self.set_jump_cubes(&holds, self.block_dims, SurfaceMode::Voxel, visible);
+        self.set_jump_cubes(holds, self.block_dims, SurfaceMode::Voxel, visible);
         self.through_objects = true;
     }
 
@@ -261,18 +261,18 @@ impl Occupancy {
     /// `surface::SurfaceField::marked_blocks`). Tighter than
     /// [`Occupancy::update`]'s blocks of voxels, so rays walk fewer cells
     /// near surfaces.
-    pub fn update_cells(&mut self, visible: &[bool], holds: &[bool]) {
+    pub fn update_cells(&mut self, visible: &[bool], holds: Vec<bool>) {
         self.set_jump_cubes(holds, self.cell_block_dims(), SurfaceMode::Smooth, visible);
         self.through_objects = false;
     }
 
-    fn set_jump_cubes(&mut self, holds: &[bool], dims: [usize; 3], surface: SurfaceMode, visible: &[bool]) {
+    fn set_jump_cubes(&mut self, holds: Vec<bool>, dims: [usize; 3], surface: SurfaceMode, visible: &[bool]) {
         let is_vis = |l: u16| visible.get(l as usize).copied().unwrap_or(false);
         self.surface = surface;
         self.grid_block_dims = dims;
         if self.planes_on_demand {
             self.forward = Vec::new();
-            self.holds = holds.to_vec();
+            self.holds = holds;
         } else {
             // Into the planes of the last update, as they are: each sweep
             // writes every block before it reads it.
@@ -281,7 +281,7 @@ impl Occupancy {
             self.forward
                 .par_chunks_mut(holds.len().max(1))
                 .zip(&kept)
-                .for_each(|(plane, &o)| forward_cubes_into(holds, dims, o, plane));
+                .for_each(|(plane, &o)| forward_cubes_into(&holds, dims, o, plane));
         }
         let mut bbox: Option<([i32; 3], [i32; 3])> = None;
         for (l, b) in self.label_boxes.iter().enumerate() {

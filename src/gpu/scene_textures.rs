@@ -183,11 +183,8 @@ impl LabelTexture {
     pub fn upload(ctx: &GpuContext, labels: &LabelVolume) -> Option<Self> {
         let dims = labels.dims.as_array();
         let bricks = Bricks::plan(dims, ctx.texture_3d_limit() as usize)?;
-        let (bytes, unit) = labels.labels.bytes();
-        let format = if unit == 1 { R8 } else { R16 };
-        let slice = unit as usize * bricks.dims[0] * bricks.dims[1];
-        let texture = upload_3d(ctx, "label_texture", &bricks, format, unit, &mut slabs_of(bytes, slice));
-        Some(Self { texture, bytes: bytes.len() as u64, dims })
+        let texture = label_texture(ctx, &bricks, labels);
+        Some(Self { texture, bytes: labels.labels.bytes().0.len() as u64, dims })
     }
 }
 
@@ -202,24 +199,32 @@ pub struct Ahead {
 /// The label texture (one byte a label up to 255, else two, as the scene
 /// holds them) and its bytes.
 fn upload_labels(ctx: &GpuContext, source: &mut Upload, bricks: &Bricks) -> (wgpu::Texture, u64) {
-    let slice = bricks.dims[0] * bricks.dims[1];
-    let (len, unit) = {
-        let (bytes, unit) = source.scene().labels.labels.bytes();
-        (bytes.len() as u64, unit)
-    };
-    let format = if unit == 1 { R8 } else { R16 };
+    let len = source.scene().labels.labels.bytes().0.len() as u64;
     let texture = match source {
-        Upload::Keep(s) => {
-            let (bytes, unit) = s.labels.labels.bytes();
-            upload_3d(ctx, "label_texture", bricks, format, unit, &mut slabs_of(bytes, unit as usize * slice))
-        }
+        Upload::Keep(s) => label_texture(ctx, bricks, &s.labels),
         Upload::Release(s) => {
             let (bytes, unit) = s.labels.labels.bytes_mut();
-            let mut slabs = Discarding { bytes, unit: unit as usize * slice };
-            upload_3d(ctx, "label_texture", bricks, format, unit, &mut slabs)
+            let mut slabs = Discarding { bytes, unit: unit as usize * bricks.dims[0] * bricks.dims[1] };
+            upload_3d(ctx, "label_texture", bricks, label_format(unit), unit, &mut slabs)
         }
     };
     (texture, len)
+}
+
+/// The label texture of `labels`, laid out by `bricks`.
+fn label_texture(ctx: &GpuContext, bricks: &Bricks, labels: &LabelVolume) -> wgpu::Texture {
+    let (bytes, unit) = labels.labels.bytes();
+    let slice = unit as usize * bricks.dims[0] * bricks.dims[1];
+    upload_3d(ctx, "label_texture", bricks, label_format(unit), unit, &mut slabs_of(bytes, slice))
+}
+
+/// The texel format of labels of `unit` bytes.
+fn label_format(unit: u32) -> wgpu::TextureFormat {
+    if unit == 1 {
+        R8
+    } else {
+        R16
+    }
 }
 
 /// The normal texture, laid out by `bricks`, filled from `normals`.

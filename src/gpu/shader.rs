@@ -123,16 +123,17 @@ impl Shader {
     /// compositing, its number of layers, so that their loop unrolls; only
     /// a split field pays for finding its binding.
     pub(super) fn pipeline(&mut self, ctx: &GpuContext, key: PipelineKey) -> &wgpu::ComputePipeline {
-        let name = format!(
-            "surfcast render ({}{}{}{}{}{})",
-            if key.smooth { "smooth" } else { "voxel" },
-            if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
-            if key.split_field { ", field split" } else { "" },
-            if key.bricked { ", bricks" } else { "" },
-            if key.cut { ", cut" } else { "" },
-            if key.face_lit { ", face lit" } else { "" }
-        );
+        // Made once a key: the frame's own path only looks it up.
         self.pipelines[key.index()].get_or_insert_with(|| {
+            let name = format!(
+                "surfcast render ({}{}{}{}{}{})",
+                if key.smooth { "smooth" } else { "voxel" },
+                if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
+                if key.split_field { ", field split" } else { "" },
+                if key.bricked { ", bricks" } else { "" },
+                if key.cut { ", cut" } else { "" },
+                if key.face_lit { ", face lit" } else { "" }
+            );
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&name),
                 layout: Some(&self.pipeline_layout),

@@ -69,10 +69,7 @@ impl LoadedInput {
         }
         match mode {
             SurfaceMode::Voxel => 1,
-            SurfaceMode::Smooth => {
-                let opacity: Vec<f32> = self.objects.objects.iter().map(|o| o.opacity).collect();
-                surface::layer_plan(&self.objects.visibility(), &opacity).1
-            }
+            SurfaceMode::Smooth => layer_plan(&self.objects).1,
         }
     }
 
@@ -314,8 +311,7 @@ impl Scene {
     /// The layers of the smooth field for the current objects: per label
     /// its layer, and how many there are (see `surface::layer_plan`).
     fn layer_plan(&self) -> (Vec<u8>, usize) {
-        let opacity: Vec<f32> = self.objects.objects.iter().map(|o| o.opacity).collect();
-        surface::layer_plan(&self.objects.visibility(), &opacity)
+        layer_plan(&self.objects)
     }
 
     /// The smooth field for the current objects (none in voxel mode).
@@ -595,12 +591,19 @@ impl Alongside<'_, ()> {
     }
 }
 
+/// The layers of the smooth field for `objects` (see
+/// `surface::layer_plan`).
+fn layer_plan(objects: &ObjectTable) -> (Vec<u8>, usize) {
+    let opacity: Vec<f32> = objects.objects.iter().map(|o| o.opacity).collect();
+    surface::layer_plan(&objects.visibility(), &opacity)
+}
+
 /// The jump cubes over blocks of cells of `field` (see
 /// `Occupancy::update_cells`), for a volume of `dims` and the `visible`
 /// objects.
 fn cell_jump_cubes(occupancy: &mut Occupancy, field: &SurfaceField, dims: [usize; 3], visible: &[bool]) {
     let holds = field.marked_blocks(dims, BLOCK_SHIFT, occupancy.cell_block_dims());
-    occupancy.update_cells(visible, &holds);
+    occupancy.update_cells(visible, holds);
 }
 
 /// [`prepare_scene`], with work of the caller's on other threads while the
