@@ -57,9 +57,9 @@ pub(super) fn blur_planes<T: Copy + Sync>(
     let need_x = need_y.as_ref().map(|y| y.widened_y(radii[1], 0));
     let src = src.run(read.start * plane, read.len() * plane);
     let rows_x = RowRuns { need: need_x.as_ref(), z0: read.start, dims };
-    gaussian_pass_x(src, &value, rows_x, &kernels[0], &mut scratch.x);
     let rows_y = RowRuns { need: need_y.as_ref(), z0: read.start, dims };
-    gaussian_pass_y(&scratch.x, rows_y, &kernels[1], &mut scratch.y);
+    let xy = [&kernels[0][..], &kernels[1][..]];
+    gaussian_passes_xy(src, &value, [rows_x, rows_y], xy, &mut scratch.x, &mut scratch.y);
     out.values.resize(planes.len() * plane, 0.0);
     out.base = planes.start * plane;
     gaussian_pass_z(&scratch.y, read.start, RowRuns { need, z0: planes.start, dims }, &kernels[2], &mut out.values);
@@ -107,74 +107,85 @@ impl RowRuns<'_> {
     }
 }
 
-/// The filter along x, row by row, into `out`; outside the volume counts as
-/// zero. Tap by tap across the row, so that it vectorises; each output sums
-/// its taps in the same order as a window would.
-fn gaussian_pass_x<T: Copy + Sync>(
+/// The filters along x and y, slice by slice, from `src` (read as `value`)
+/// into `x` and then `out`; outside the volume counts as zero. Each slice's
+/// rows are filtered along x, then the slice along y while they are still
+/// in cache.
+fn gaussian_passes_xy<T: Copy + Sync>(
     src: &[T],
     value: &(impl Fn(T) -> f32 + Sync),
-    rows: RowRuns,
-    kernel: &[f32],
+    [rows_x, rows_y]: [RowRuns; 2],
+    [kernel_x, kernel_y]: [&[f32]; 2],
+    x: &mut [f32],
     out: &mut [f32],
 ) {
-    let nx = rows.dims[0];
-    let r = (kernel.len() / 2) as i64;
-    out.par_chunks_mut(nx).zip(src.par_chunks(nx)).enumerate().for_each_init(
-        || vec![0f32; nx],
-        |values, (i, (o, row))| {
-            if rows.need.is_none() && row.iter().all(|&v| value(v) == 0.0) {
-                o.fill(0.0);
-                return; // most rows of a label map's mask are empty
+    let [nx, ny, _] = rows_x.dims;
+    let r = kernel_x.len() / 2;
+    let plane = nx * ny;
+    x.par_chunks_mut(plane).zip(out.par_chunks_mut(plane)).zip(src.par_chunks(plane)).enumerate().for_each_init(
+        // A row's values between r zeros on either side (outside the
+        // volume), so that tap k of output x reads padded[x + k].
+        || vec![0f32; nx + 2 * r],
+        |padded, (z, ((x_slice, o), s))| {
+            for (y, (x_row, row)) in x_slice.chunks_mut(nx).zip(s.chunks(nx)).enumerate() {
+                filter_row_x(row, value, rows_x, y + ny * z, kernel_x, padded, x_row);
             }
-            if !rows.any(i) {
-                return;
-            }
-            // Read once, not once a tap.
-            values.iter_mut().zip(row).for_each(|(a, &b)| *a = value(b));
-            rows.each(i, |span| {
-                o[span.clone()].fill(0.0);
-                for (k, &w) in kernel.iter().enumerate() {
-                    let d = k as i64 - r;
-                    let lo = (span.start as i64).max(-d);
-                    let hi = (span.end as i64).min(nx as i64 - d);
-                    if lo >= hi {
-                        continue;
-                    }
-                    let from = &values[(lo + d) as usize..(hi + d) as usize];
-                    o[lo as usize..hi as usize].iter_mut().zip(from).for_each(|(a, &b)| *a += w * b);
-                }
-            });
+            filter_slice_y(x_slice, rows_y, z, kernel_y, o);
         },
     );
 }
 
-/// The filter along y, slice by slice, from `src` into `out`; outside the
-/// volume counts as zero.
-fn gaussian_pass_y(src: &[f32], rows: RowRuns, kernel: &[f32], out: &mut [f32]) {
+/// The filter along x of row `i` (`row`, read as `value`) into `out`, tap
+/// by tap across the row, so that it vectorises; each output sums its taps
+/// in the same order as a window would.
+fn filter_row_x<T: Copy>(
+    row: &[T],
+    value: &impl Fn(T) -> f32,
+    rows: RowRuns,
+    i: usize,
+    kernel: &[f32],
+    padded: &mut [f32],
+    out: &mut [f32],
+) {
+    let r = kernel.len() / 2;
+    if rows.need.is_none() && row.iter().all(|&v| value(v) == 0.0) {
+        out.fill(0.0);
+        return; // most rows of a label map's mask are empty
+    }
+    if !rows.any(i) {
+        return;
+    }
+    // Read once, not once a tap.
+    padded[r..r + row.len()].iter_mut().zip(row).for_each(|(a, &b)| *a = value(b));
+    rows.each(i, |span| {
+        let (from, to) = (span.start, span.end);
+        let taps = kernel.iter().enumerate().map(|(k, &w)| (w, &padded[from + k..to + k]));
+        weighted_sum(&mut out[span], taps);
+    });
+}
+
+/// The filter along y of slice `z` (`src`) into `out`.
+fn filter_slice_y(src: &[f32], rows: RowRuns, z: usize, kernel: &[f32], out: &mut [f32]) {
     let [nx, ny, _] = rows.dims;
     let r = (kernel.len() / 2) as i64;
-    let plane = nx * ny;
-    out.par_chunks_mut(plane).zip(src.par_chunks(plane)).enumerate().for_each(|(z, (o, p))| {
-        // Rows (along x) holding anything: the others add nothing. Only
-        // rows that a sparse pass computed are read.
-        let busy: Vec<bool> = match rows.need {
-            None => p.chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
-            Some(_) => vec![true; ny],
-        };
-        for y in 0..ny {
-            rows.each(y + ny * z, |span| {
-                let orow = &mut o[y * nx + span.start..y * nx + span.end];
-                orow.fill(0.0);
-                for (k, &w) in kernel.iter().enumerate() {
-                    let yy = y as i64 + k as i64 - r;
-                    if yy >= 0 && yy < ny as i64 && busy[yy as usize] {
-                        let at = yy as usize * nx;
-                        orow.iter_mut().zip(&p[at + span.start..at + span.end]).for_each(|(a, &b)| *a += w * b);
-                    }
-                }
+    // Rows (along x) holding anything: the others add nothing. Only rows
+    // that a sparse pass computed are read.
+    let busy: Vec<bool> = match rows.need {
+        None => src.chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
+        Some(_) => vec![true; ny],
+    };
+    for y in 0..ny {
+        rows.each(y + ny * z, |span| {
+            let (from, to) = (span.start, span.end);
+            let busy = &busy;
+            let taps = kernel.iter().enumerate().filter_map(move |(k, &w)| {
+                let yy = y as i64 + k as i64 - r;
+                let at = (yy as usize).wrapping_mul(nx);
+                (yy >= 0 && yy < ny as i64 && busy[yy as usize]).then(|| (w, &src[at + from..at + to]))
             });
-        }
-    });
+            weighted_sum(&mut out[y * nx + span.start..y * nx + span.end], taps);
+        });
+    }
 }
 
 /// The filter along z into the slices from `rows.z0` on (`out`), from the
@@ -189,23 +200,60 @@ fn gaussian_pass_z(src: &[f32], src_z0: usize, rows: RowRuns, kernel: &[f32], ou
         None => src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
         Some(_) => vec![true; src.len() / nx.max(1)],
     };
-    out.par_chunks_mut(nx).enumerate().for_each(|(row, o)| {
-        let (y, z) = (row % ny, rows.z0 + row / ny);
-        rows.each(row, |span| {
-            let o = &mut o[span.clone()];
-            o.fill(0.0);
-            for (k, &w) in kernel.iter().enumerate() {
-                let zz = z as i64 + k as i64 - r;
-                if zz >= 0 && zz < nz as i64 {
-                    let src_row = y + ny * (zz as usize - src_z0);
-                    if busy[src_row] {
+    // A few slices at a time, row by row across them: the rows each output
+    // row reads are read again by the same row of the next slices while
+    // they are still in cache, not a whole slice later.
+    let plane = nx * ny;
+    out.par_chunks_mut((Z_TILE * plane).max(1)).enumerate().for_each(|(tile, o)| {
+        let mut slices: Vec<&mut [f32]> = o.chunks_mut(plane.max(1)).collect();
+        for y in 0..ny {
+            for (dz, slice) in slices.iter_mut().enumerate() {
+                let row = y + ny * (tile * Z_TILE + dz);
+                let z = rows.z0 + tile * Z_TILE + dz;
+                let o = &mut slice[y * nx..(y + 1) * nx];
+                rows.each(row, |span| {
+                    let (from, to) = (span.start, span.end);
+                    let busy = &busy;
+                    let taps = kernel.iter().enumerate().filter_map(move |(k, &w)| {
+                        let zz = z as i64 + k as i64 - r;
+                        let src_row = y + ny * (zz as usize).wrapping_sub(src_z0);
                         let at = nx * src_row;
-                        o.iter_mut().zip(&src[at + span.start..at + span.end]).for_each(|(a, &b)| *a += w * b);
-                    }
-                }
+                        (zz >= 0 && zz < nz as i64 && busy[src_row]).then(|| (w, &src[at + from..at + to]))
+                    });
+                    weighted_sum(&mut o[span], taps);
+                });
             }
-        });
+        }
     });
+}
+
+/// Output slices [`gaussian_pass_z`] makes together.
+const Z_TILE: usize = 4;
+
+/// `out` = the sum of `w * values` over `taps` (a weight and values as
+/// long as `out`), in the taps' order, as a loop tap by tap adding into
+/// `out` would make it, to the bit; a block of [`RUN`] at a time summed in
+/// registers, rather than through memory once a tap.
+#[inline]
+fn weighted_sum<'a>(out: &mut [f32], taps: impl Iterator<Item = (f32, &'a [f32])> + Clone) {
+    let blocks = out.len() / RUN;
+    for (j, block) in out.chunks_exact_mut(RUN).enumerate() {
+        let mut acc = [0f32; RUN];
+        for (w, values) in taps.clone() {
+            let values: &[f32; RUN] = values[j * RUN..(j + 1) * RUN].try_into().expect("a whole block");
+            for (a, &v) in acc.iter_mut().zip(values) {
+                *a += w * v;
+            }
+        }
+        block.copy_from_slice(&acc);
+    }
+    let rest = &mut out[blocks * RUN..];
+    rest.fill(0.0);
+    for (w, values) in taps {
+        for (a, &v) in rest.iter_mut().zip(&values[blocks * RUN..]) {
+            *a += w * v;
+        }
+    }
 }
 
 /// Voxels along x in one run of [`Runs`].
@@ -441,6 +489,44 @@ mod tests {
             }
         }
         assert!(runs.flags.contains(&0) && runs.flags.contains(&1));
+    }
+
+    #[test]
+    fn the_filter_equals_a_plain_convolution_to_the_bit() {
+        // 100 voxels along x: blocks of RUN and a rest.
+        let dims = [100, 41, 29];
+        let [nx, ny, nz] = dims;
+        let inside = test_mask(dims);
+        let sigma = [1.7, 0.9, 1.2];
+        let mut dense = Slab::default();
+        let src = Slices::whole(&inside);
+        blur_planes(src, |b: bool| b as u32 as f32, dims, sigma, 0..nz, None, &mut BlurScratch::default(), &mut dense);
+        // One axis at a time, each output summing its taps in order from
+        // zero, outside the volume left out.
+        let mut values: Vec<f32> = inside.iter().map(|&b| b as u32 as f32).collect();
+        for (axis, &s) in sigma.iter().enumerate() {
+            let kernel = gaussian_kernel(s);
+            let r = (kernel.len() / 2) as i64;
+            let stride = [1, nx, nx * ny][axis];
+            let filtered = (0..values.len())
+                .map(|i| {
+                    let at = [i % nx, (i / nx) % ny, i / (nx * ny)][axis] as i64;
+                    let mut sum = 0f32;
+                    for (k, &w) in kernel.iter().enumerate() {
+                        let q = at + k as i64 - r;
+                        if q >= 0 && q < dims[axis] as i64 {
+                            sum += w * values[(i as i64 + (q - at) * stride as i64) as usize];
+                        }
+                    }
+                    sum
+                })
+                .collect();
+            values = filtered;
+        }
+        for (i, v) in values.iter().enumerate() {
+            assert_eq!(dense.at(i).to_bits(), v.to_bits(), "voxel {i}");
+        }
+        assert!(values.iter().any(|&v| v > 0.0 && v < 1.0));
     }
 
     #[test]
