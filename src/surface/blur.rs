@@ -12,12 +12,15 @@
 use crate::volume::{Slab, Slices};
 use rayon::prelude::*;
 use std::ops::Range;
+use std::sync::Mutex;
 
 /// The buffers [`blur_planes`] works in, kept from slab to slab: each
 /// fresh buffer costs a page fault every 4 KiB.
 #[derive(Default)]
 pub(super) struct BlurScratch {
-    x: Vec<f32>,
+    /// A slice filtered along x, one per thread (each slice is filtered
+    /// along y next, by the same thread).
+    x: Vec<Mutex<Vec<f32>>>,
     y: Vec<f32>,
 }
 
@@ -48,9 +51,8 @@ pub(super) fn blur_planes<T: Copy + Sync>(
     let radii = kernels.each_ref().map(|k| k.len() / 2);
     let read = planes.start.saturating_sub(radii[2])..(planes.end + radii[2]).min(nz);
     let len = read.len() * plane;
-    for buffer in [&mut scratch.x, &mut scratch.y] {
-        buffer.resize(len, 0.0);
-    }
+    scratch.y.resize(len, 0.0);
+    scratch.x.resize_with(rayon::current_num_threads(), Default::default);
     // What each pass must compute for the next: the y pass the slices the
     // z pass's window reaches, the x pass the rows the y pass's does.
     let need_y = need.map(|z| z.widened_z(radii[2], 0, read.clone(), nz));
@@ -59,7 +61,7 @@ pub(super) fn blur_planes<T: Copy + Sync>(
     let rows_x = RowRuns { need: need_x.as_ref(), z0: read.start, dims };
     let rows_y = RowRuns { need: need_y.as_ref(), z0: read.start, dims };
     let xy = [&kernels[0][..], &kernels[1][..]];
-    gaussian_passes_xy(src, &value, [rows_x, rows_y], xy, &mut scratch.x, &mut scratch.y);
+    gaussian_passes_xy(src, &value, [rows_x, rows_y], xy, &scratch.x, &mut scratch.y);
     out.values.resize(planes.len() * plane, 0.0);
     out.base = planes.start * plane;
     gaussian_pass_z(&scratch.y, read.start, RowRuns { need, z0: planes.start, dims }, &kernels[2], &mut out.values);
@@ -108,29 +110,32 @@ impl RowRuns<'_> {
 }
 
 /// The filters along x and y, slice by slice, from `src` (read as `value`)
-/// into `x` and then `out`; outside the volume counts as zero. Each slice's
-/// rows are filtered along x, then the slice along y while they are still
-/// in cache.
+/// into `out`; outside the volume counts as zero. Each slice's rows are
+/// filtered along x into the thread's slice of `x`, then the slice along y
+/// while they are still in cache.
 fn gaussian_passes_xy<T: Copy + Sync>(
     src: &[T],
     value: &(impl Fn(T) -> f32 + Sync),
     [rows_x, rows_y]: [RowRuns; 2],
     [kernel_x, kernel_y]: [&[f32]; 2],
-    x: &mut [f32],
+    x: &[Mutex<Vec<f32>>],
     out: &mut [f32],
 ) {
     let [nx, ny, _] = rows_x.dims;
     let r = kernel_x.len() / 2;
     let plane = nx * ny;
-    x.par_chunks_mut(plane).zip(out.par_chunks_mut(plane)).zip(src.par_chunks(plane)).enumerate().for_each_init(
+    out.par_chunks_mut(plane).zip(src.par_chunks(plane)).enumerate().for_each_init(
         // A row's values between r zeros on either side (outside the
         // volume), so that tap k of output x reads padded[x + k].
         || vec![0f32; nx + 2 * r],
-        |padded, (z, ((x_slice, o), s))| {
+        |padded, (z, (o, s))| {
+            let mut x_slice = x[rayon::current_thread_index().unwrap_or(0) % x.len()].lock().expect("not poisoned");
+            // Each pass writes all that the next reads.
+            x_slice.resize(plane, 0.0);
             for (y, (x_row, row)) in x_slice.chunks_mut(nx).zip(s.chunks(nx)).enumerate() {
                 filter_row_x(row, value, rows_x, y + ny * z, kernel_x, padded, x_row);
             }
-            filter_slice_y(x_slice, rows_y, z, kernel_y, o);
+            filter_slice_y(&x_slice, rows_y, z, kernel_y, o);
         },
     );
 }
@@ -544,8 +549,8 @@ mod tests {
             blur_planes(src, mask, dims, sigma, planes.clone(), None, &mut BlurScratch::default(), &mut dense);
             let mut scratch = BlurScratch::default();
             // Scratch holding garbage, as it does from a slab before.
-            scratch.x = vec![7.0; 3 * dims[0] * dims[1] * dims[2]];
-            scratch.y = scratch.x.clone();
+            scratch.x = (0..2).map(|_| Mutex::new(vec![7.0; plane])).collect();
+            scratch.y = vec![7.0; 3 * dims[0] * dims[1] * dims[2]];
             blur_planes(src, mask, dims, sigma, planes.clone(), Some(&need), &mut scratch, &mut sparse);
             let (mut computed, mut constant) = (0, 0);
             for i in planes.start * plane..planes.end * plane {
