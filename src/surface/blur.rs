@@ -547,10 +547,11 @@ mod tests {
         for planes in [0..dims[2], 3..17, 20..29] {
             let (mut dense, mut sparse) = (Slab::default(), Slab::default());
             blur_planes(src, mask, dims, sigma, planes.clone(), None, &mut BlurScratch::default(), &mut dense);
-            let mut scratch = BlurScratch::default();
             // Scratch holding garbage, as it does from a slab before.
-            scratch.x = (0..2).map(|_| Mutex::new(vec![7.0; plane])).collect();
-            scratch.y = vec![7.0; 3 * dims[0] * dims[1] * dims[2]];
+            let mut scratch = BlurScratch {
+                x: (0..2).map(|_| Mutex::new(vec![7.0; plane])).collect(),
+                y: vec![7.0; 3 * dims[0] * dims[1] * dims[2]],
+            };
             blur_planes(src, mask, dims, sigma, planes.clone(), Some(&need), &mut scratch, &mut sparse);
             let (mut computed, mut constant) = (0, 0);
             for i in planes.start * plane..planes.end * plane {
