@@ -373,33 +373,38 @@ const SLAB_VOXELS: usize = 8 << 20;
 /// of the constant filtered mask there (0, or the kernel's sum, 1 to
 /// within 1e-6).
 fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
-    let [nx, ny, _] = dims;
+    let [nx, ny, nz] = dims;
     let constant =
         [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)));
     out.par_chunks_mut((nx * ny).max(1)).enumerate().for_each_init(
         || vec![0f32; nx],
         |row_values, (dz, out_plane)| {
             let z = z0 + dz;
+            // The 6-neighbours' index steps, and whether a step leaves the
+            // volume (along y and z, the same for the whole row).
+            let strides = [1, nx as isize, (nx * ny) as isize];
+            let z_edges = [z == 0, z + 1 == nz];
             for (y, row) in out_plane.chunks_mut(nx.max(1)).enumerate() {
                 let at = nx * (y + ny * z);
                 row.iter_mut().zip(inside.run(at, nx)).for_each(|(out, &b)| *out = constant[b as usize]);
+                let y_edges = [y == 0, y + 1 == ny];
                 for span in mixed.ranges(y, z, nx) {
                     for x in span.clone() {
                         let i = at + x;
+                        let is_in = inside.at(i);
                         let mut value = blurred.at(i) - 0.5;
                         // Keep the surface at least THIN_REACH of a voxel
                         // out from the centre towards each 6-neighbour
                         // outside, so that thin plates and vessels keep some
                         // thickness.
-                        if inside.at(i) {
-                            for a in 0..3 {
-                                for step in [-1i64, 1] {
-                                    let mut q = [x as i64, y as i64, z as i64];
-                                    q[a] += step;
-                                    let outside_value = if q[a] < 0 || q[a] >= dims[a] as i64 {
+                        if is_in {
+                            let edges = [[x == 0, x + 1 == nx], y_edges, z_edges];
+                            for (a, &stride) in strides.iter().enumerate() {
+                                for (side, step) in [-stride, stride].into_iter().enumerate() {
+                                    let outside_value = if edges[a][side] {
                                         -0.5
                                     } else {
-                                        let j = q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize);
+                                        let j = i.wrapping_add_signed(step);
                                         if inside.at(j) {
                                             continue;
                                         }
@@ -409,7 +414,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab,
                                 }
                             }
                         }
-                        row_values[x] = constrain(value, inside.at(i), MASK_MARGIN);
+                        row_values[x] = constrain(value, is_in, MASK_MARGIN);
                     }
                     // In bulk: one at a time is a call each.
                     row[span.clone()].convert_from_f32_slice(&row_values[span]);
