@@ -168,8 +168,19 @@ fn ball(spacing: [f32; 3]) -> (Vec<BallOffset>, Vec3) {
 /// exact for several labels because a voxel of another label contributes 0
 /// to a partial minimum, so each pass masks by "same label as the output
 /// voxel".
-pub fn distance_to_other_label(lv: &LabelVolume, spacing: [f32; 3], cap: f32, planes: Range<usize>) -> Vec<f32> {
-    with_labels!(&lv.labels, lab => distance_to_other_label_of(lv, lab, spacing, cap, planes))
+///
+/// The result goes in `out`, and `scratch` holds a pass's values: both are
+/// kept from slab to slab by the caller, as each fresh buffer costs a page
+/// fault every 4 KiB (2.3 GB of them on a whole-body volume).
+pub fn distance_to_other_label(
+    lv: &LabelVolume,
+    spacing: [f32; 3],
+    cap: f32,
+    planes: Range<usize>,
+    out: &mut Vec<f32>,
+    scratch: &mut Vec<f32>,
+) {
+    with_labels!(&lv.labels, lab => distance_to_other_label_of(lv, lab, spacing, cap, planes, out, scratch))
 }
 
 fn distance_to_other_label_of<L: Label>(
@@ -178,7 +189,9 @@ fn distance_to_other_label_of<L: Label>(
     spacing: [f32; 3],
     cap: f32,
     planes: Range<usize>,
-) -> Vec<f32> {
+    g: &mut Vec<f32>,
+    h: &mut Vec<f32>,
+) {
     let d = lv.dims;
     let (nx, ny, nz) = (d.nx, d.ny, d.nz);
     let plane = nx * ny;
@@ -187,8 +200,8 @@ fn distance_to_other_label_of<L: Label>(
     let kz = ((cap / spacing[2]).ceil() as usize).min(nz);
     let read = planes.start.saturating_sub(kz)..(planes.end + kz).min(nz);
     // Pass x, on the slices read: distance along the row to the nearest
-    // other label.
-    let mut g = vec![0f32; read.len() * plane];
+    // other label. Each pass writes every value of its output.
+    g.resize(read.len() * plane, 0.0);
     g.par_chunks_mut(nx).zip(lab[read.start * plane..read.end * plane].par_chunks(nx)).for_each(|(out, row)| {
         let dx = spacing[0];
         let mut last: i64 = -1; // position of the last voxel of another label (or the face)
@@ -250,11 +263,10 @@ fn distance_to_other_label_of<L: Label>(
             }
         });
     };
-    let mut h = vec![0f32; read.len() * plane];
-    pass(&g, read.start, false, spacing[1], &mut h, read.start);
+    h.resize(read.len() * plane, 0.0);
+    pass(g, read.start, false, spacing[1], h, read.start);
     g.truncate(planes.len() * plane);
-    pass(&h, read.start, true, spacing[2], &mut g, planes.start);
-    g
+    pass(h, read.start, true, spacing[2], g, planes.start);
 }
 
 /// Computes the normals of every border voxel.
@@ -321,12 +333,15 @@ fn compute_in_slabs_of<L: Label>(
     // A slab of slices at a time, so the distance transform's buffers stay
     // small (a whole-body volume's would be 8 bytes a voxel).
     let slab = (slab_voxels / plane.max(1)).max(16).min(d.nz.max(1));
+    // The distance transform's buffers, kept from slab to slab.
+    let (mut distances, mut scratch) = (Vec::new(), Vec::new());
     for z0 in (0..d.nz).step_by(slab) {
         let z1 = (z0 + slab).min(d.nz);
         let object_field = match method {
             NormalMethod::Object => {
                 let near = z0.saturating_sub(RADIUS as usize)..(z1 + RADIUS as usize).min(d.nz);
-                let mut d2 = distance_to_other_label(lv, spacing, cap, near.clone());
+                let mut d2 = std::mem::take(&mut distances);
+                distance_to_other_label(lv, spacing, cap, near.clone(), &mut d2, &mut scratch);
                 d2.par_iter_mut().for_each(|v| *v = v.sqrt());
                 progress.advance((z1 * edt_share / d.nz - z0 * edt_share / d.nz) as u64);
                 Some(Slab { values: d2, base: near.start * plane })
@@ -467,6 +482,9 @@ fn compute_in_slabs_of<L: Label>(
             .reduce(|| [0u64; 4], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]);
         for (f, c) in fallbacks.iter_mut().zip(counts) {
             *f += c;
+        }
+        if let Some(field) = object_field {
+            distances = field.values;
         }
     }
     progress.finish();
