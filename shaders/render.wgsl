@@ -73,6 +73,7 @@ struct Uniforms {
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
 @group(0) @binding(1) var label_texture: texture_3d<u32>;
+// Voxel mode's per-voxel normals (octahedral codes).
 @group(0) @binding(2) var normal_texture: texture_3d<f32>;
 // Per ray octant and block, the side (blocks) of the empty cube ahead of the
 // block; 0 where a visible object is. Four blocks a word, x fastest (a
@@ -82,8 +83,9 @@ struct Uniforms {
 @group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
 // The smooth surface's field in pages of 8 x 8 x 8 cells where it varies
-// (src/gpu/field_pages.rs), their values as 16-bit floats, two a word
-// (smooth mode; one word otherwise). Buffers, as buffer loads are cheaper
+// (src/gpu/field_pages.rs), their values as 16-bit floats, two a word,
+// then its normals' pages, an octahedral code in 16 bits (smooth mode; one
+// word otherwise). Buffers, as buffer loads are cheaper
 // than 3D texture loads on software Vulkan.
 @group(0) @binding(7) var<storage, read> field_words: array<u32>;
 // A pool over the storage-buffer binding limit goes on in these,
@@ -92,8 +94,7 @@ struct Uniforms {
 @group(0) @binding(9) var<storage, read> field_words_2: array<u32>;
 @group(0) @binding(10) var<storage, read> field_words_3: array<u32>;
 // The cell marks (a bit a cell), the page entries of each layer and the
-// normals' (see FieldPages::table). In smooth mode the normal texture is
-// the normals' atlas of 9 x 9 x 9 texel pages.
+// normals' (see FieldPages::table and NormalPages::entries).
 @group(0) @binding(11) var<storage, read> page_table: array<u32>;
 
 const FAR: f32 = 1e30;
@@ -578,15 +579,21 @@ struct Blend {
     sum: vec3<f32>,
 }
 
-// Smooth mode: where cell c's lowest corner lies in the normals' atlas (as
-// FieldPages::normal; pages without normals share one of zeros).
-fn normal_texel(c: vec3<i32>) -> vec3<i32> {
-    let e = page_table[u.table_at.y + page_of(c)];
-    let at = vec3<u32>(e, e >> 10u, e >> 20u) & vec3<u32>(1023u);
-    return vec3<i32>(at * PAGE_SIDE + (vec3<u32>(c) & vec3<u32>(7u)));
+// Smooth mode: the entry of cell c's page of normals (as
+// NormalPages::entries; pages without normals share one of zeros).
+fn normal_entry(c: vec3<i32>) -> u32 {
+    return page_table[u.table_at.y + page_of(c)];
 }
 
-fn blend_corner(b: Blend, n: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Blend {
+// The octahedral code at offset `at` of the normals' page of `entry`, as
+// the voxel normal texture's rg8snorm reads it (as normals::decode_octahedral).
+fn normal_at(entry: u32, at: u32) -> vec2<f32> {
+    let bits = i32(page_bits(entry, at));
+    let code = vec2<f32>(vec2<i32>(extractBits(bits, 0u, 8u), extractBits(bits, 8u, 8u)));
+    return max(code / 127.0, vec2<f32>(-1.0));
+}
+
+fn blend_corner(b: Blend, entry: u32, at: u32, i: u32, value: f32, p: vec3<f32>) -> Blend {
     if value <= 0.0 {
         return b;
     }
@@ -597,7 +604,7 @@ fn blend_corner(b: Blend, n: vec3<i32>, i: u32, value: f32, p: vec3<f32>) -> Ble
         r.best = i;
         r.best_w = w;
     }
-    let code = textureLoad(normal_texture, n + corner(i), 0).xy;
+    let code = normal_at(entry, at);
     if any(code != vec2<f32>(0.0)) {
         let n = decode_normal(code);
         r.sum = r.sum + n * (w * sgn(dot(n, u.to_viewer.xyz)));
@@ -622,15 +629,18 @@ fn cell_hit(c: vec3<i32>, t: f32, q: Corners, cubic: vec4<f32>, bracket: vec4<f3
     let d = u.dir.xyz;
     let p = clamp(cell_entry(c, t) + d * s, vec3<f32>(0.0), vec3<f32>(1.0));
     var b = Blend(0u, -1.0, vec3<f32>(0.0));
-    let n = normal_texel(c);
-    b = blend_corner(b, n, 0u, q.lo.x, p);
-    b = blend_corner(b, n, 1u, q.lo.y, p);
-    b = blend_corner(b, n, 2u, q.lo.z, p);
-    b = blend_corner(b, n, 3u, q.lo.w, p);
-    b = blend_corner(b, n, 4u, q.hi.x, p);
-    b = blend_corner(b, n, 5u, q.hi.y, p);
-    b = blend_corner(b, n, 6u, q.hi.z, p);
-    b = blend_corner(b, n, 7u, q.hi.w, p);
+    let e = normal_entry(c);
+    let i = page_offset(c);
+    let sy = PAGE_SIDE;
+    let sz = PAGE_SIDE * PAGE_SIDE;
+    b = blend_corner(b, e, i, 0u, q.lo.x, p);
+    b = blend_corner(b, e, i + 1u, 1u, q.lo.y, p);
+    b = blend_corner(b, e, i + sy, 2u, q.lo.z, p);
+    b = blend_corner(b, e, i + sy + 1u, 3u, q.lo.w, p);
+    b = blend_corner(b, e, i + sz, 4u, q.hi.x, p);
+    b = blend_corner(b, e, i + sz + 1u, 5u, q.hi.y, p);
+    b = blend_corner(b, e, i + sz + sy, 6u, q.hi.z, p);
+    b = blend_corner(b, e, i + sz + sy + 1u, 7u, q.hi.w, p);
     let voxel = c - vec3<i32>(1) + corner(b.best);
     let label = label_at(voxel);
     var normal = u.to_viewer.xyz;

@@ -1,7 +1,7 @@
 //! Whole-body volumes against the GPU's limits, reached with small volumes
-//! through test-only lower limits: a smooth field whose pages' pool is over
-//! the storage-buffer binding limit is split across bindings and renders
-//! the same, a volume
+//! through test-only lower limits: a smooth field whose pages' pool (its
+//! normals' pages last) is over the storage-buffer binding limit is split
+//! across bindings and renders the same, a volume
 //! longer than the 3D texture limit renders the same in bricks, and what
 //! cannot fit fails with a line naming the limit. A scene that gives its
 //! arrays up once on the GPU (whole-body `render`), or went to the GPU
@@ -10,6 +10,7 @@
 mod common;
 use common::*;
 use surfcast::frame::compare;
+use surfcast::gpu::field_pages::NormalPages;
 use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::labels::LabelVolume;
 use surfcast::normals::NormalMethod;
@@ -32,11 +33,13 @@ fn head(skin_opacity: f32) -> Scene {
     load_scene(&opts, |_, _| {}).unwrap()
 }
 
-/// The bytes of the pool of the scene's smooth field as the GPU holds it
-/// (see `surface::pages`), or of its one word in voxel mode.
+/// The bytes of the pool of the scene's smooth field and its normals as
+/// the GPU holds it (see `surface::pages`, `gpu::field_pages`), or of its
+/// one word in voxel mode.
 fn pool_bytes(scene: &Scene) -> u64 {
     let Some(field) = &scene.field else { return 4 };
-    field.pages.pool.len() as u64 * 2
+    let normals = NormalPages::build(field, scene.dims());
+    (field.pages.pool.len() + normals.pool.len()) as u64 * 2
 }
 
 /// A view of `size` pixels at (tilt, spin).

@@ -1,55 +1,46 @@
 //! The smooth field as the GPU holds it: its pages as the CPU holds them
 //! (`surface::pages`: the pool, the cell marks and the page entries),
 //! and one more entry a page for the smooth normals, which take the same
-//! pages in an atlas of 9 x 9 x 9 texel pages (a 3D texture, as the voxel
-//! normals are), where any is not zero; the others share the atlas's first
-//! page, of zeros. The CPU reference (`trace.rs`) reads the same pages and
-//! the band's normals, so the shader and it draw the same.
+//! pages in the same pool after the field's, 16 bits a normal (the
+//! octahedral code's bytes) where any is not zero; the others share one
+//! page of zeros. A corner's normal is then the same buffer loads as its
+//! value, which on a software implementation cost half of a 3D texture's.
+//! The CPU reference (`trace.rs`) reads the same pages and the band's
+//! normals, so the shader and it draw the same.
 
-use crate::surface::pages::{for_places, FieldPages, PAGE, SIDE};
+use crate::surface::pages::{for_places, FieldPages, PAGE, PAGE_VALUES, SIDE};
 use crate::surface::{BandNormals, SurfaceField};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Bits per atlas coordinate in a normal entry.
-const ATLAS_BITS: u32 = 10;
-
 /// The smooth normals in pages (see the module doc).
 #[derive(Debug, Default)]
-pub struct NormalAtlas {
-    /// Per page, its atlas page, `x | y << 10 | z << 20`.
+pub struct NormalPages {
+    /// Per page of the field, where its normals' page starts in the GPU's
+    /// pool (in values: the field's pool comes first).
     pub entries: Vec<u32>,
-    /// Pages per axis in the atlas, and its texels (x fastest).
-    pub pages: [usize; 3],
-    pub texels: Vec<[i8; 2]>,
+    /// The normals' pages: the zeros, then one a page with any normal,
+    /// [`PAGE_VALUES`] codes each (`x` in the low byte, `y` in the high).
+    pub pool: Vec<u16>,
 }
 
-impl NormalAtlas {
-    /// The atlas of `field`'s normals for a volume of `dims`, no longer
-    /// than `texture_limit` a side; `None` when it would be.
-    pub fn build(field: &SurfaceField, dims: [usize; 3], texture_limit: usize) -> Option<Self> {
+impl NormalPages {
+    /// The pages of `field`'s normals for a volume of `dims`, to follow
+    /// the field's pool.
+    pub fn build(field: &SurfaceField, dims: [usize; 3]) -> Self {
         let pages = field.pages.pages;
         let mut entries = vec![0u32; pages.iter().product()];
-        let (atlas_pages, texels) = normal_atlas(&field.normals, dims, pages, &mut entries, texture_limit)?;
-        Some(Self { entries, pages: atlas_pages, texels })
-    }
-
-    /// The atlas texture's size in texels (at least one page).
-    pub fn texels_per_axis(&self) -> [usize; 3] {
-        self.pages.map(|a| a * SIDE)
+        let pool = normal_pool(&field.normals, dims, pages, field.pages.pool.len(), &mut entries);
+        Self { entries, pool }
     }
 
     /// The normal at corner `offset` from the lowest of cell `c`'s page
-    /// (`pages`: the field's), as the shader's `normal_texel` reads it.
+    /// (`pages`: the field's), as the shader's `corner_normal` reads it.
     pub fn normal(&self, pages: &FieldPages, c: [usize; 3], offset: usize) -> [i8; 2] {
         let (page, lowest) = pages.page_of(c);
-        let entry = self.entries[page];
-        let mask = (1 << ATLAS_BITS) - 1;
-        let at = [entry & mask, entry >> ATLAS_BITS & mask, entry >> (2 * ATLAS_BITS)].map(|a| a as usize * SIDE);
-        let l = lowest + offset;
-        let t = [at[0] + l % SIDE, at[1] + (l / SIDE) % SIDE, at[2] + l / (SIDE * SIDE)];
-        let [w, h, _] = self.texels_per_axis();
-        self.texels[t[0] + w * (t[1] + h * t[2])]
+        let at = self.entries[page] as usize - pages.pool.len();
+        let code = self.pool[at + lowest + offset];
+        [code as u8 as i8, (code >> 8) as u8 as i8]
     }
 }
 
@@ -72,74 +63,63 @@ pub fn uniforms(pages: &FieldPages) -> [[u32; 4]; 2] {
     ]
 }
 
-/// The normals' atlas (its pages per axis and texels) and each page's
-/// `entries`: atlas page 0 is the zeros that pages without normals share;
-/// `None` when it would be longer than `texture_limit` a side. In parallel
-/// by layers of atlas pages (along z): a layer's pages are a run of the
-/// field's pages, whose voxels are a run of the band's.
-fn normal_atlas(
+/// The normals' pages (page 0: the zeros that pages without normals
+/// share) and each field page's `entries`, from `after` values on. In
+/// parallel by rows of pages (along z): a row's pages are a run of the
+/// normals' pages, whose voxels are a run of the band's.
+fn normal_pool(
     normals: &BandNormals,
     dims: [usize; 3],
     pages: [usize; 3],
+    after: usize,
     entries: &mut [u32],
-    texture_limit: usize,
-) -> Option<([usize; 3], Vec<[i8; 2]>)> {
+) -> Vec<u16> {
     let voxel_at = |i: usize| [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
     let has_normals: Vec<AtomicBool> = (0..entries.len()).map(|_| AtomicBool::new(false)).collect();
     normals.voxels.par_iter().for_each(|&i| {
         for_places(dims, pages, voxel_at(i), |page, _| has_normals[page].store(true, Ordering::Relaxed));
     });
     let with: Vec<usize> = (0..entries.len()).filter(|&e| has_normals[e].load(Ordering::Relaxed)).collect();
-    let atlas_pages = atlas_shape(with.len() + 1, texture_limit)?;
-    let [ax, ay, _] = atlas_pages;
+    for e in entries.iter_mut() {
+        *e = after as u32;
+    }
     for (slot, &e) in (1..).zip(&with) {
-        let at = [slot % ax, (slot / ax) % ay, slot / (ax * ay)];
-        entries[e] = (at[0] | at[1] << ATLAS_BITS | at[2] << (2 * ATLAS_BITS)) as u32;
+        entries[e] = (after + slot * PAGE_VALUES) as u32;
+    }
+    let mut pool = vec![0u16; (with.len() + 1) * PAGE_VALUES];
+    // The pool's pages per row of pages (the zeros' page first).
+    let per_row = pages[0] * pages[1];
+    let mut rows: Vec<(usize, &mut [u16])> = Vec::new();
+    let mut rest = &mut pool[PAGE_VALUES..];
+    let mut first = 0;
+    while first < with.len() {
+        let row = with[first] / per_row;
+        let end = first + with[first..].partition_point(|&e| e / per_row == row);
+        let (here, next) = rest.split_at_mut((end - first) * PAGE_VALUES);
+        rows.push((row, here));
+        rest = next;
+        first = end;
     }
     let entries = &*entries;
-    let [w, h, d] = atlas_pages.map(|a| a * SIDE);
-    let mut atlas = vec![[0i8; 2]; w * h * d];
     let plane = dims[0] * dims[1];
-    atlas.par_chunks_mut(w * h * SIDE).enumerate().for_each(|(layer, texels)| {
-        // The field's pages with slots in this layer (slot 0 is the zeros).
-        let slots = (layer * ax * ay).max(1)..((layer + 1) * ax * ay).min(with.len() + 1);
-        if slots.is_empty() {
-            return;
-        }
-        let (first, last) = (with[slots.start - 1], with[slots.end - 2]);
-        // Their voxels' slices (each page's and its apron's).
-        let z0 = (PAGE * (first / (pages[0] * pages[1]))).saturating_sub(1);
-        let z1 = PAGE * (last / (pages[0] * pages[1]) + 1);
+    rows.into_par_iter().for_each(|(row, codes)| {
+        let base = entries[with[with.partition_point(|&e| e < row * per_row)]] as usize;
+        // The row's voxels' slices (each page's and its apron's).
+        let z0 = (PAGE * row).saturating_sub(1);
+        let z1 = PAGE * (row + 1);
         let from = normals.voxels.partition_point(|&i| i < z0 * plane);
         let to = normals.voxels.partition_point(|&i| i < z1 * plane);
         for (&i, &code) in normals.voxels[from..to].iter().zip(&normals.codes[from..to]) {
             for_places(dims, pages, voxel_at(i), |page, l| {
                 let e = entries[page] as usize;
-                let mask = (1 << ATLAS_BITS) - 1;
-                let at = [e & mask, e >> ATLAS_BITS & mask, e >> (2 * ATLAS_BITS)];
-                if at[2] == layer {
-                    let t = [SIDE * at[0] + l[0], SIDE * at[1] + l[1], l[2]];
-                    texels[t[0] + w * (t[1] + h * t[2])] = code;
+                if page / per_row == row && e != after {
+                    let bits = code[0] as u8 as u16 | (code[1] as u8 as u16) << 8;
+                    codes[e - base + l[0] + SIDE * (l[1] + SIDE * l[2])] = bits;
                 }
             });
         }
     });
-    Some((atlas_pages, atlas))
-}
-
-/// Atlas pages per axis for `count` pages, about a cube, none longer than
-/// `texture_limit` texels (nor than an entry's coordinates hold); `None`
-/// when they cannot fit.
-fn atlas_shape(count: usize, texture_limit: usize) -> Option<[usize; 3]> {
-    let cap = (texture_limit / SIDE).min(1 << ATLAS_BITS);
-    if cap == 0 {
-        return None;
-    }
-    let count = count.max(1);
-    let x = ((count as f64).cbrt().ceil() as usize).clamp(1, cap);
-    let y = ((count.div_ceil(x) as f64).sqrt().ceil() as usize).clamp(1, cap);
-    let z = count.div_ceil(x * y);
-    (z <= cap).then_some([x, y, z])
+    pool
 }
 
 #[cfg(test)]
@@ -172,10 +152,10 @@ mod tests {
         LabelVolume::from_bytes(Dims::new(dims[0], dims[1], dims[2]), [0.8, 0.8, 2.0], labels)
     }
 
-    /// Every cell's corners' normals read through the atlas are the band's,
+    /// Every cell's corners' normals read through the pages are the band's,
     /// in one layer and in two, and pages without normals share the zeros.
     #[test]
-    fn the_atlas_gives_every_cell_the_bands_normals() {
+    fn the_pages_give_every_cell_the_bands_normals() {
         let lv = labels();
         let dims = lv.dims.as_array();
         let spacing = [0.8, 0.8, 2.0];
@@ -183,7 +163,7 @@ mod tests {
         let two = layered_field(&lv, &[0, 0, 1], 2, |members| label_field(&lv, members, spacing, 1.0));
         for field in [one, two] {
             assert!(!field.normals.is_empty());
-            let atlas = NormalAtlas::build(&field, dims, 64).unwrap();
+            let normals = NormalPages::build(&field, dims);
             for cz in 1..dims[2] {
                 for cy in 1..dims[1] {
                     for cx in 1..dims[0] {
@@ -192,7 +172,7 @@ mod tests {
                             let i = v[0] + dims[0] * (v[1] + dims[1] * v[2]);
                             let c = [cx, cy, cz];
                             assert_eq!(
-                                atlas.normal(&field.pages, c, offset),
+                                normals.normal(&field.pages, c, offset),
                                 field.normals.get(i),
                                 "cell {c:?}, corner {corner}"
                             );
@@ -200,19 +180,9 @@ mod tests {
                     }
                 }
             }
-            let zeros = atlas.entries.iter().filter(|&&e| e == 0).count();
-            assert!(zeros > 0 && zeros < atlas.entries.len(), "{zeros} pages without normals");
+            let zeros = normals.entries.iter().filter(|&&e| e as usize == field.pages.pool.len()).count();
+            assert!(zeros > 0 && zeros < normals.entries.len(), "{zeros} pages without normals");
+            assert_eq!(normals.pool.len(), (normals.entries.len() - zeros + 1) * PAGE_VALUES);
         }
-    }
-
-    #[test]
-    fn the_atlas_holds_its_pages_under_the_texture_limit() {
-        for (count, limit) in [(0usize, 64usize), (1, 9), (7, 27), (42_000, 4096), (1000, 90)] {
-            let [x, y, z] = atlas_shape(count, limit).unwrap();
-            assert!(x * y * z >= count, "{count}");
-            assert!([x, y, z].iter().all(|&a| a * SIDE <= limit), "{count} under {limit}: {x} {y} {z}");
-        }
-        assert_eq!(atlas_shape(1001, 90), None);
-        assert_eq!(atlas_shape(1, 8), None);
     }
 }

@@ -3,7 +3,7 @@
 //! device) turned into `Result`s. The renderer itself is in [`renderer`],
 //! its shader, bind group layout and pipelines in [`shader`], the scene's
 //! textures and buffers in [`scene_textures`], the smooth field's pages
-//! (`surface::pages`) and its normals' atlas in [`field_pages`]; how a
+//! (`surface::pages`) and its normals' pages in [`field_pages`]; how a
 //! volume's arrays get to the GPU (3D textures in bricks past the limit
 //! per side, slab by slab) in [`upload`]; [`floor`] is the bench's floor,
 //! a dispatch that writes every pixel and traces nothing.

@@ -276,8 +276,7 @@ impl GpuRenderer {
 
     /// Fails when the page table of the scene's smooth field cannot fit a
     /// storage buffer binding on this adapter (its pool and its normals'
-    /// atlas are checked as the atlas is made: see
-    /// `scene_textures::normal_atlas`).
+    /// are checked as they go up: see `SurfaceTextures::of_field`).
     fn check_field_fits(ctx: &GpuContext, scene: &Scene) -> Result<()> {
         match &scene.field {
             Some(f) => Self::check_page_table(ctx, scene.dims(), f.layers),

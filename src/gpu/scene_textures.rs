@@ -1,12 +1,12 @@
 //! The scene on the GPU: the label texture (in bricks past the 3D texture
 //! limit), the jump cubes of the 8 ray octants (a frame binds one octant's
 //! plane), the object buffer, and the surface: the smooth field in pages
-//! with its normals' atlas (see [`super::field_pages`]; the pool split
+//! and their normals (see [`super::field_pages`]; the pool split
 //! across up to [`FIELD_PARTS`] storage bindings), or the voxel normals;
 //! and their upload from a scene that keeps its arrays or gives each up
 //! once it is on the GPU. [`super::renderer`] binds them and draws.
 
-use super::field_pages::{table_bytes, uniforms, NormalAtlas};
+use super::field_pages::{table_bytes, uniforms, NormalPages};
 use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Slabs};
 use super::GpuContext;
 use crate::labels::LabelVolume;
@@ -309,22 +309,22 @@ impl SceneTextures {
     }
 }
 
-/// The surface a scene's frames read: the smooth field's pages, page table
-/// and normal atlas, or (voxel mode, one word of field and table) the
-/// voxel normals. Uploaded with the scene, or apart from the renderer (on
+/// The surface a scene's frames read: the smooth field's and its normals'
+/// pages and the page table, or (voxel mode, one word of field and table)
+/// the voxel normals. Uploaded with the scene, or apart from the renderer (on
 /// the viewer's refinement thread) for
 /// [`super::renderer::GpuRenderer::take_surface`].
 pub struct SurfaceTextures {
-    /// The pool of the field's pages in up to [`FIELD_PARTS`] buffers of
-    /// `field_part_words` words each (the last shorter), each under the
-    /// storage-buffer binding limit.
+    /// The pool of the field's pages, then its normals', in up to
+    /// [`FIELD_PARTS`] buffers of `field_part_words` words each (the last
+    /// shorter), each under the storage-buffer binding limit.
     pub(super) field: Vec<wgpu::Buffer>,
     pub(super) field_part_words: u64,
     pub(super) page_table: wgpu::Buffer,
     /// The shader's `u.pages` and `u.table_at`.
     pub(super) pages: [[u32; 4]; 2],
-    /// The smooth normals' atlas, the voxel normals (laid out by the
-    /// scene's bricks), or a preview's one-texel placeholder.
+    /// The voxel normals (laid out by the scene's bricks), or a one-texel
+    /// placeholder (smooth mode, a preview).
     pub(super) normal_texture: wgpu::Texture,
     pub(super) normal: wgpu::TextureView,
     /// Whether this is a smooth field's.
@@ -353,21 +353,21 @@ impl SurfaceTextures {
     }
 
     /// The surface of `field` (of a `dims` volume): its pages and its
-    /// normals' atlas; fails where they do not fit the adapter.
+    /// normals'; fails where they do not fit the adapter.
     pub fn of_field(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<Self> {
-        let atlas = normal_atlas(ctx, field, dims)?;
-        Ok(Self::smooth(ctx, &field.pages, &atlas))
+        let normals = NormalPages::build(field, dims);
+        check_field_fits(ctx, field, &normals, dims)?;
+        Ok(Self::smooth(ctx, &field.pages, &normals))
     }
 
-    /// A smooth field's pages and its normals' atlas.
-    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, atlas: &NormalAtlas) -> Self {
-        let pool: &[u8] = bytemuck::cast_slice(&pages.pool);
-        let (field, field_part_words) = field_buffers(ctx, &mut slabs_of(pool, 1), pool.len());
-        let bricks = Bricks::plan(atlas.texels_per_axis(), usize::MAX).expect("one brick");
-        let texels: &[u8] = bytemuck::cast_slice(&atlas.texels);
-        let slice = 2 * bricks.dims[0] * bricks.dims[1];
-        let normal_texture = normal_texture(ctx, &bricks, &mut slabs_of(texels, slice));
-        let parts = [bytemuck::cast_slice(&pages.table), bytemuck::cast_slice(&atlas.entries)];
+    /// A smooth field's pages and its normals'.
+    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, normals: &NormalPages) -> Self {
+        let parts = [bytemuck::cast_slice(&pages.pool), bytemuck::cast_slice(&normals.pool)];
+        let mut pool = Chained { parts };
+        let len = parts.iter().map(|p| p.len()).sum();
+        let (field, field_part_words) = field_buffers(ctx, &mut pool, len);
+        let normal_texture = normal_placeholder(ctx);
+        let parts = [bytemuck::cast_slice(&pages.table), bytemuck::cast_slice(&normals.entries)];
         let page_table = words_buffer(ctx, "page_table", &parts);
         let normal = normal_texture.create_view(&Default::default());
         Self { field, field_part_words, page_table, pages: uniforms(pages), normal_texture, normal, smooth: true }
@@ -422,19 +422,12 @@ impl SurfaceTextures {
     }
 }
 
-/// The atlas of `field`'s normals, failing with a line naming the limit
-/// when it, the field's pool or its page table does not fit the adapter.
-pub(super) fn normal_atlas(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<NormalAtlas> {
-    let texture_limit = ctx.texture_3d_limit() as usize;
+/// Fails with a line naming the limit when the pool of `field`'s pages and
+/// its `normals`' or its page table does not fit the adapter.
+fn check_field_fits(ctx: &GpuContext, field: &SurfaceField, normals: &NormalPages, dims: [usize; 3]) -> Result<()> {
     let binding = ctx.storage_binding_limit();
     let [x, y, z] = dims;
-    let Some(atlas) = NormalAtlas::build(field, dims, texture_limit) else {
-        bail!(
-            "the smooth normals of a {x} x {y} x {z} volume do not fit this GPU's 3D texture limit of {texture_limit} ({}); use --surface voxel or --cpu",
-            ctx.adapter
-        );
-    };
-    let pool = field.pages.pool.len() as u64 * 2;
+    let pool = (field.pages.pool.len() + normals.pool.len()) as u64 * 2;
     let table = table_bytes(dims, field.layers);
     if field_split(pool, binding).1 > FIELD_PARTS || table > binding {
         bail!(
@@ -445,7 +438,25 @@ pub(super) fn normal_atlas(ctx: &GpuContext, field: &SurfaceField, dims: [usize;
             ctx.adapter
         );
     }
-    Ok(atlas)
+    Ok(())
+}
+
+/// Byte arrays one after the other, as slabs of one byte.
+struct Chained<'a> {
+    parts: [&'a [u8]; 2],
+}
+
+impl Slabs for Chained<'_> {
+    fn slab(&self, r: Range<usize>) -> Cow<'_, [u8]> {
+        let [a, b] = self.parts;
+        if r.end <= a.len() {
+            Cow::Borrowed(&a[r])
+        } else if r.start >= a.len() {
+            Cow::Borrowed(&b[r.start - a.len()..r.end - a.len()])
+        } else {
+            Cow::Owned([&a[r.start..], &b[..r.end - a.len()]].concat())
+        }
+    }
 }
 
 /// `bytes` in MiB, or KiB below one.

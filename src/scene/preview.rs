@@ -48,7 +48,7 @@ impl Refined {
     }
 
     /// The smooth field's normals are on the GPU alone: the CPU copy goes
-    /// (the GPU holds them in an atlas: see `gpu::field_pages`). The scene
+    /// (the GPU holds them in pages: see `gpu::field_pages`). The scene
     /// then draws on the GPU only; picking, which needs no normals, still
     /// traces on the CPU.
     pub fn normals_on_gpu(&mut self) {

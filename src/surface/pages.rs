@@ -17,7 +17,7 @@
 //! pages, so the dense field (2 bytes a voxel) is never held. A field
 //! made whole (from a scan) goes in through [`FieldPages::from_dense`], the
 //! same writer. Either way every lookup gives the dense field's bits.
-//! The GPU's copy adds the normals' atlas (`gpu::field_pages`).
+//! The GPU's copy adds the normals' pages (`gpu::field_pages`).
 
 use crate::volume::Slices;
 use rayon::prelude::*;
