@@ -16,6 +16,27 @@ pub struct LabelVolume {
     pub max_label: u16,
 }
 
+/// A set of label values: per value the type holds, whether it is in; and
+/// the range of those in, where they are one run of values (every object
+/// shown, most often).
+#[derive(Clone, Debug)]
+pub struct Members {
+    pub table: Vec<bool>,
+    pub range: Option<(u16, u16)>,
+}
+
+impl Members {
+    pub fn new(table: Vec<bool>) -> Self {
+        let first = table.iter().position(|&m| m);
+        let last = table.iter().rposition(|&m| m);
+        let range = match (first, last) {
+            (Some(lo), Some(hi)) if table[lo..=hi].iter().all(|&m| m) => Some((lo as u16, hi as u16)),
+            _ => None,
+        };
+        Self { table, range }
+    }
+}
+
 /// The labels, x fastest: a byte each where the largest is at most 255
 /// (a whole-body map of up to 255 structures takes half the memory, and
 /// the GPU's texture takes the bytes as they are), else two.
@@ -112,33 +133,37 @@ impl LabelData {
     }
 
     /// Per label value the type holds, whether `member` says it is one.
-    pub fn member_table(&self, member: impl Fn(u16) -> bool) -> Vec<bool> {
+    pub fn member_table(&self, member: impl Fn(u16) -> bool) -> Members {
         let top = match self {
             LabelData::U8(_) => u8::MAX as u16,
             LabelData::U16(_) => u16::MAX,
         };
-        (0..=top).map(member).collect()
+        Members::new((0..=top).map(member).collect())
     }
 
-    /// Whether each voxel from index `from` on is a member, by `table`
-    /// (from [`LabelData::member_table`]), into `out`, in parallel: a table
-    /// lookup a voxel, in chunks (on a whole-body volume 115 ms against
-    /// `par_map(member)`'s 130 to 200).
-    pub fn mask_into(&self, table: &[bool], from: usize, out: &mut [bool]) {
+    /// Whether each voxel from index `from` on is a member, by `members`
+    /// (from [`LabelData::member_table`]), into `out`, in parallel, in
+    /// chunks (a table lookup a voxel: on a whole-body volume 115 ms
+    /// against `par_map(member)`'s 130 to 200).
+    pub fn mask_into(&self, members: &Members, from: usize, out: &mut [bool]) {
         const CHUNK: usize = 1 << 16;
-        out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| self.mask_run(table, from + k * CHUNK, out));
+        out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| self.mask_run(members, from + k * CHUNK, out));
     }
 
     /// [`LabelData::mask_into`] on one thread, for short runs.
     #[inline]
-    pub fn mask_run(&self, table: &[bool], from: usize, out: &mut [bool]) {
-        fn masked<L: Label>(labels: &[L], table: &[bool], out: &mut [bool]) {
-            out.iter_mut().zip(labels).for_each(|(o, &l)| *o = table[l.widen() as usize]);
+    pub fn mask_run(&self, members: &Members, from: usize, out: &mut [bool]) {
+        fn masked<L: Label>(labels: &[L], members: &Members, out: &mut [bool]) {
+            match members.range {
+                // Two compares, which vectorise, where a lookup does not.
+                Some((lo, hi)) => out.iter_mut().zip(labels).for_each(|(o, &l)| *o = (lo..=hi).contains(&l.widen())),
+                None => out.iter_mut().zip(labels).for_each(|(o, &l)| *o = members.table[l.widen() as usize]),
+            }
         }
         let to = from + out.len();
         match self {
-            LabelData::U8(v) => masked(&v[from..to], table, out),
-            LabelData::U16(v) => masked(&v[from..to], table, out),
+            LabelData::U8(v) => masked(&v[from..to], members, out),
+            LabelData::U16(v) => masked(&v[from..to], members, out),
         }
     }
 
@@ -307,6 +332,36 @@ pub fn parse_thresholds(text: &str) -> Result<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mask_by_a_range_of_members_is_the_mask_by_their_table() {
+        let bytes: Vec<u8> = (0..5000u32).map(|i| (i * 37 % 251) as u8).collect();
+        let wide: Vec<u16> = bytes.iter().map(|&b| b as u16 * 300).collect();
+        for data in [LabelData::U8(bytes), LabelData::U16(wide)] {
+            let sets: [&dyn Fn(u16) -> bool; 5] = [
+                &|l| l != 0,
+                &|l| (3..=200).contains(&l) || (600..=30000).contains(&l),
+                &|l| (1200..=9000).contains(&l) || (5..=90).contains(&l),
+                &|l| l == 7 || l == 2100,
+                &|_| false,
+            ];
+            for (k, member) in sets.iter().enumerate() {
+                let members = data.member_table(member);
+                let mut out = vec![true; data.len()];
+                data.mask_into(&members, 0, &mut out);
+                let want: Vec<bool> = (0..data.len()).map(|i| member(data.get(i))).collect();
+                assert_eq!(out, want, "set {k}");
+                let table_only = Members { range: None, ..members.clone() };
+                let mut by_table = vec![true; data.len()];
+                data.mask_into(&table_only, 0, &mut by_table);
+                assert_eq!(by_table, want, "set {k} by the table");
+            }
+            // One run of values is a range; two runs are not.
+            assert_eq!(data.member_table(|l| l != 0).range.map(|r| r.0), Some(1));
+            assert!(data.member_table(|l| l == 3 || l == 5).range.is_none());
+            assert!(data.member_table(|_| false).range.is_none());
+        }
+    }
 
     #[test]
     fn labels_are_bytes_up_to_255_and_read_the_same_either_way() {
