@@ -96,6 +96,10 @@ struct Uniforms {
 // The cell marks (a bit a cell), the page entries of each layer and the
 // normals' (see FieldPages::table and NormalPages::entries).
 @group(0) @binding(11) var<storage, read> page_table: array<u32>;
+// The smooth normals' pages, an octahedral code in 16 bits, two a word,
+// where they have a buffer of their own (NORMALS_APART; else they follow
+// the field's pages in its pool, and this is one word).
+@group(0) @binding(12) var<storage, read> normal_words: array<u32>;
 
 const FAR: f32 = 1e30;
 
@@ -585,10 +589,23 @@ fn normal_entry(c: vec3<i32>) -> u32 {
     return page_table[u.table_at.y + page_of(c)];
 }
 
+// Whether the smooth normals have a buffer of their own (else they follow
+// the field's pages in its pool): a pipeline constant.
+override NORMALS_APART: bool = true;
+
+// The 16 bits at offset `at` of the normals' page of `entry`.
+fn normal_bits(entry: u32, at: u32) -> u32 {
+    if !NORMALS_APART {
+        return page_bits(entry, at);
+    }
+    let i = entry + at;
+    return (normal_words[i >> 1u] >> ((i & 1u) * 16u)) & 0xffffu;
+}
+
 // The octahedral code at offset `at` of the normals' page of `entry`, as
 // the voxel normal texture's rg8snorm reads it (as normals::decode_octahedral).
 fn normal_at(entry: u32, at: u32) -> vec2<f32> {
-    let bits = i32(page_bits(entry, at));
+    let bits = i32(normal_bits(entry, at));
     let code = vec2<f32>(vec2<i32>(extractBits(bits, 0u, 8u), extractBits(bits, 8u, 8u)));
     return max(code / 127.0, vec2<f32>(-1.0));
 }

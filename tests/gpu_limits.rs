@@ -33,13 +33,13 @@ fn head(skin_opacity: f32) -> Scene {
     load_scene(&opts, |_, _| {}).unwrap()
 }
 
-/// The bytes of the pool of the scene's smooth field and its normals as
-/// the GPU holds it (see `surface::pages`, `gpu::field_pages`), or of its
-/// one word in voxel mode.
-fn pool_bytes(scene: &Scene) -> u64 {
-    let Some(field) = &scene.field else { return 4 };
+/// The bytes of the pools of the scene's smooth field and of its normals'
+/// pages as the GPU holds them (see `surface::pages`, `gpu::field_pages`),
+/// or of their one word each in voxel mode.
+fn pool_bytes(scene: &Scene) -> (u64, u64) {
+    let Some(field) = &scene.field else { return (4, 4) };
     let normals = NormalPages::build(field, scene.dims());
-    (field.pages.pool.len() + normals.pool.len()) as u64 * 2
+    (field.pages.pool.len() as u64 * 2, normals.pool.len() as u64 * 2)
 }
 
 /// A view of `size` pixels at (tilt, spin).
@@ -56,38 +56,52 @@ fn assert_like_cpu(scene: &Scene, params: &RenderParams, got: &surfcast::frame::
 #[test]
 fn a_smooth_field_over_the_binding_limit_is_split_and_renders_the_same() {
     let Some(mut ctx) = gpu() else { return };
+    let mut layouts = Vec::new();
     for skin_opacity in [1.0, 0.4] {
         let scene = head(skin_opacity);
-        let field_bytes = pool_bytes(&scene);
+        let (field_bytes, normal_bytes) = pool_bytes(&scene);
         let views = [(90.0, 0.0), (90.0, 90.0), (60.0, -35.0)];
         let params = |v| view(v, 128);
         let mut whole = GpuRenderer::new(&ctx, &scene).unwrap();
         assert_eq!(whole.field_bindings(), 1);
+        assert!(whole.normals_apart());
         let reference: Vec<_> =
             views.iter().map(|&v| whole.render_frame(&ctx, &scene, &params(v), true).unwrap()).collect();
         // Parts of a power of two of words (the shader finds a word's part
-        // with a shift): the smallest that makes four parts at most, so
-        // three or four, the last shorter.
-        let limit = (field_bytes / 4).next_power_of_two().max(4);
-        ctx.limit_storage_bindings(limit);
-        let mut split = GpuRenderer::new(&ctx, &scene).unwrap();
-        let parts = split.field_bindings();
-        assert_eq!(parts as u64, field_bytes.div_ceil(limit), "opacity {skin_opacity}: parts of the limit each");
-        assert!(parts >= 3, "opacity {skin_opacity}: the field must take three bindings or four, not {parts}");
-        for (&v, want) in views.iter().zip(&reference) {
-            let got = split.render_frame(&ctx, &scene, &params(v), true).unwrap();
-            assert_eq!(&got, want, "opacity {skin_opacity}, view {v:?}: the split field changed the image");
-            assert_like_cpu(&scene, &params(v), &got, &format!("view {v:?}"));
+        // with a shift): the field alone in two parts, its normals apart
+        // where they fit a binding; then the field and its normals after
+        // it in three parts or four.
+        for limit in [(field_bytes / 2).next_power_of_two(), ((field_bytes + normal_bytes) / 4).next_power_of_two()] {
+            let limit = limit.max(4);
+            ctx.limit_storage_bindings(limit);
+            let mut split = GpuRenderer::new(&ctx, &scene).unwrap();
+            let apart = normal_bytes <= limit;
+            assert_eq!(split.normals_apart(), apart, "normals of {normal_bytes} bytes under {limit}");
+            let pool = field_bytes + if apart { 0 } else { normal_bytes };
+            let parts = split.field_bindings();
+            assert_eq!(parts as u64, pool.div_ceil(limit), "opacity {skin_opacity}: parts of the limit each");
+            assert!(parts >= 2, "opacity {skin_opacity}: the field must be split, not in {parts}");
+            layouts.push(apart);
+            for (&v, want) in views.iter().zip(&reference) {
+                let got = split.render_frame(&ctx, &scene, &params(v), true).unwrap();
+                assert_eq!(
+                    &got, want,
+                    "opacity {skin_opacity}, view {v:?}, limit {limit}: the split field changed the image"
+                );
+                assert_like_cpu(&scene, &params(v), &got, &format!("view {v:?}"));
+            }
+            ctx.limit_storage_bindings(u64::MAX);
         }
-        ctx.limit_storage_bindings(u64::MAX);
     }
+    assert!(layouts.contains(&true) && layouts.contains(&false), "both layouts of the normals: {layouts:?}");
 }
 
 #[test]
 fn a_field_past_every_binding_fails_with_one_clear_line() {
     let Some(mut ctx) = gpu() else { return };
     let scene = head(1.0);
-    ctx.limit_storage_bindings(pool_bytes(&scene) / 5);
+    let (field_bytes, normal_bytes) = pool_bytes(&scene);
+    ctx.limit_storage_bindings(field_bytes.min(normal_bytes) / 5);
     let Err(e) = GpuRenderer::new(&ctx, &scene) else { panic!("a field over 4 bindings must be refused") };
     let msg = format!("{e:#}");
     assert!(msg.contains("storage buffers of") && msg.contains("--surface voxel"), "unclear: {msg}");
@@ -193,10 +207,10 @@ fn a_scene_released_to_the_gpu_renders_the_same_and_holds_no_voxels() {
         scene.objects_changed();
         if bricked {
             ctx.limit_textures_3d(64);
-            let field_bytes = pool_bytes(&scene);
+            let (field_bytes, _) = pool_bytes(&scene);
             // Over the jump cubes' octant plane (with its alignment).
             let octant = scene.occupancy.cell_block_dims().iter().product::<usize>() as u64 + 512;
-            ctx.limit_storage_bindings((field_bytes / 4).next_power_of_two().max(octant));
+            ctx.limit_storage_bindings((field_bytes / 2).next_power_of_two().max(octant));
         }
         let mut kept = GpuRenderer::new(&ctx, &scene).unwrap();
         let want: Vec<_> = views.iter().map(|&v| kept.render_frame(&ctx, &scene, &params(v), true).unwrap()).collect();

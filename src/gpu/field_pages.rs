@@ -1,12 +1,15 @@
 //! The smooth field as the GPU holds it: its pages as the CPU holds them
 //! (`surface::pages`: the pool, the cell marks and the page entries),
 //! and one more entry a page for the smooth normals, which take the same
-//! pages in the same pool after the field's, 16 bits a normal (the
-//! octahedral code's bytes) where any is not zero; the others share one
-//! page of zeros. A corner's normal is then the same buffer loads as its
-//! value, which on a software implementation cost half of a 3D texture's.
-//! The CPU reference (`trace.rs`) reads the same pages and the band's
-//! normals, so the shader and it draw the same.
+//! pages, 16 bits a normal (the octahedral code's bytes), where any is not
+//! zero; the others share one page of zeros. The normals' pool is a
+//! storage buffer of its own, or, where it is over the binding limit, goes
+//! on after the field's pool (whose parts then split it): a field split
+//! across bindings costs its frames a third more, which a whole-body
+//! field would pay for its normals alone. A corner's normal is then the
+//! same buffer loads as its value, which on a software implementation
+//! cost half of a 3D texture's. The CPU reference (`trace.rs`) reads the
+//! same pages and the band's normals, so the shader and it draw the same.
 
 use crate::surface::pages::{for_places, FieldPages, PAGE, PAGE_VALUES, SIDE};
 use crate::surface::{BandNormals, SurfaceField};
@@ -16,29 +19,40 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// The smooth normals in pages (see the module doc).
 #[derive(Debug, Default)]
 pub struct NormalPages {
-    /// Per page of the field, where its normals' page starts in the GPU's
-    /// pool (in values: the field's pool comes first).
+    /// Per page of the field, where its normals' page starts in the buffer
+    /// that holds them, in values (from `base` on).
     pub entries: Vec<u32>,
     /// The normals' pages: the zeros, then one a page with any normal,
     /// [`PAGE_VALUES`] codes each (`x` in the low byte, `y` in the high).
     pub pool: Vec<u16>,
+    /// Where the pool starts in its buffer (in values): 0 in a buffer of
+    /// its own, the field pool's length after it.
+    pub base: usize,
 }
 
 impl NormalPages {
-    /// The pages of `field`'s normals for a volume of `dims`, to follow
-    /// the field's pool.
+    /// The pages of `field`'s normals for a volume of `dims`, in a buffer
+    /// of their own.
     pub fn build(field: &SurfaceField, dims: [usize; 3]) -> Self {
         let pages = field.pages.pages;
         let mut entries = vec![0u32; pages.iter().product()];
-        let pool = normal_pool(&field.normals, dims, pages, field.pages.pool.len(), &mut entries);
-        Self { entries, pool }
+        let pool = normal_pool(&field.normals, dims, pages, 0, &mut entries);
+        Self { entries, pool, base: 0 }
+    }
+
+    /// The same pages, to go on after `values` values (the field's pool).
+    pub fn after(mut self, values: usize) -> Self {
+        let by = values - self.base;
+        self.entries.iter_mut().for_each(|e| *e += by as u32);
+        self.base = values;
+        self
     }
 
     /// The normal at corner `offset` from the lowest of cell `c`'s page
     /// (`pages`: the field's), as the shader's `corner_normal` reads it.
     pub fn normal(&self, pages: &FieldPages, c: [usize; 3], offset: usize) -> [i8; 2] {
         let (page, lowest) = pages.page_of(c);
-        let at = self.entries[page] as usize - pages.pool.len();
+        let at = self.entries[page] as usize - self.base;
         let code = self.pool[at + lowest + offset];
         [code as u8 as i8, (code >> 8) as u8 as i8]
     }
@@ -163,7 +177,15 @@ mod tests {
         let two = layered_field(&lv, &[0, 0, 1], 2, |members| label_field(&lv, members, spacing, 1.0));
         for field in [one, two] {
             assert!(!field.normals.is_empty());
-            let normals = NormalPages::build(&field, dims);
+            let apart = NormalPages::build(&field, dims);
+            let after = NormalPages::build(&field, dims).after(field.pages.pool.len());
+            assert_eq!(after.pool, apart.pool);
+            assert!(after
+                .entries
+                .iter()
+                .zip(&apart.entries)
+                .all(|(&a, &b)| a as usize == b as usize + field.pages.pool.len()));
+            let normals = after;
             for cz in 1..dims[2] {
                 for cy in 1..dims[1] {
                     for cx in 1..dims[0] {

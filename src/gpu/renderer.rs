@@ -325,6 +325,12 @@ impl GpuRenderer {
         self.scene.surface.field.len()
     }
 
+    /// Whether the smooth normals have a storage buffer of their own (see
+    /// `field_pages`), rather than following the field's pool.
+    pub fn normals_apart(&self) -> bool {
+        self.scene.surface.normals_apart
+    }
+
     /// The size of the label and normal textures: the volume's, or its
     /// bricks' side by side (see [`Bricks`]).
     pub fn texture_dims(&self) -> [usize; 3] {
@@ -471,6 +477,7 @@ impl GpuRenderer {
                 field_entry(9, &s.surface.field, 2),
                 field_entry(10, &s.surface.field, 3),
                 wgpu::BindGroupEntry { binding: 11, resource: s.surface.page_table.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 12, resource: s.surface.normals.as_entire_binding() },
             ],
         });
         let padded_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;

@@ -315,11 +315,15 @@ impl SceneTextures {
 /// the viewer's refinement thread) for
 /// [`super::renderer::GpuRenderer::take_surface`].
 pub struct SurfaceTextures {
-    /// The pool of the field's pages, then its normals', in up to
-    /// [`FIELD_PARTS`] buffers of `field_part_words` words each (the last
-    /// shorter), each under the storage-buffer binding limit.
+    /// The pool of the field's pages (then its normals', where they are
+    /// not apart) in up to [`FIELD_PARTS`] buffers of `field_part_words`
+    /// words each (the last shorter), each under the storage-buffer
+    /// binding limit.
     pub(super) field: Vec<wgpu::Buffer>,
     pub(super) field_part_words: u64,
+    /// The pool of the normals' pages, where it is apart (else one word).
+    pub(super) normals: wgpu::Buffer,
+    pub(super) normals_apart: bool,
     pub(super) page_table: wgpu::Buffer,
     /// The shader's `u.pages` and `u.table_at`.
     pub(super) pages: [[u32; 4]; 2],
@@ -355,22 +359,38 @@ impl SurfaceTextures {
     /// The surface of `field` (of a `dims` volume): its pages and its
     /// normals'; fails where they do not fit the adapter.
     pub fn of_field(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<Self> {
-        let normals = NormalPages::build(field, dims);
+        let mut normals = NormalPages::build(field, dims);
+        if normals.pool.len() as u64 * 2 > ctx.storage_binding_limit() {
+            normals = normals.after(field.pages.pool.len());
+        }
         check_field_fits(ctx, field, &normals, dims)?;
         Ok(Self::smooth(ctx, &field.pages, &normals))
     }
 
     /// A smooth field's pages and its normals'.
     pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, normals: &NormalPages) -> Self {
-        let parts = [bytemuck::cast_slice(&pages.pool), bytemuck::cast_slice(&normals.pool)];
-        let mut pool = Chained { parts };
-        let len = parts.iter().map(|p| p.len()).sum();
-        let (field, field_part_words) = field_buffers(ctx, &mut pool, len);
+        let apart = normals.base == 0;
+        let field_pool: &[u8] = bytemuck::cast_slice(&pages.pool);
+        let normal_pool: &[u8] = bytemuck::cast_slice(&normals.pool);
+        let (pool, normal_buffer): ([&[u8]; 2], &[&[u8]]) =
+            if apart { ([field_pool, &[]], &[normal_pool]) } else { ([field_pool, normal_pool], &[&[0; 4]]) };
+        let len = pool.iter().map(|p| p.len()).sum();
+        let (field, field_part_words) = field_buffers(ctx, &mut Chained { parts: pool }, len);
         let normal_texture = normal_placeholder(ctx);
         let parts = [bytemuck::cast_slice(&pages.table), bytemuck::cast_slice(&normals.entries)];
         let page_table = words_buffer(ctx, "page_table", &parts);
         let normal = normal_texture.create_view(&Default::default());
-        Self { field, field_part_words, page_table, pages: uniforms(pages), normal_texture, normal, smooth: true }
+        Self {
+            field,
+            field_part_words,
+            normals: words_buffer(ctx, "normal_pages", normal_buffer),
+            normals_apart: apart,
+            page_table,
+            pages: uniforms(pages),
+            normal_texture,
+            normal,
+            smooth: true,
+        }
     }
 
     /// Voxel surfaces lit by `normals` (`None`: a preview, lit by faces).
@@ -380,6 +400,8 @@ impl SurfaceTextures {
         Self {
             field: vec![word("field")],
             field_part_words: 1,
+            normals: word("normal_pages"),
+            normals_apart: true,
             page_table: word("page_table"),
             pages: [[0; 4]; 2],
             normal: normal_texture.create_view(&Default::default()),
@@ -418,16 +440,18 @@ impl SurfaceTextures {
     pub(super) fn bytes(&self) -> u64 {
         let e = self.normal_texture.size();
         let normals = 2 * e.width as u64 * e.height as u64 * e.depth_or_array_layers as u64;
-        self.field.iter().map(|b| b.size()).sum::<u64>() + self.page_table.size() + normals
+        self.field.iter().map(|b| b.size()).sum::<u64>() + self.normals.size() + self.page_table.size() + normals
     }
 }
 
-/// Fails with a line naming the limit when the pool of `field`'s pages and
-/// its `normals`' or its page table does not fit the adapter.
+/// Fails with a line naming the limit when the pool of `field`'s pages (and
+/// its `normals`', where they follow) or its page table does not fit the
+/// adapter.
 fn check_field_fits(ctx: &GpuContext, field: &SurfaceField, normals: &NormalPages, dims: [usize; 3]) -> Result<()> {
     let binding = ctx.storage_binding_limit();
     let [x, y, z] = dims;
-    let pool = (field.pages.pool.len() + normals.pool.len()) as u64 * 2;
+    let after = if normals.base == 0 { 0 } else { normals.pool.len() };
+    let pool = (field.pages.pool.len() + after) as u64 * 2;
     let table = table_bytes(dims, field.layers);
     if field_split(pool, binding).1 > FIELD_PARTS || table > binding {
         bail!(

@@ -12,14 +12,16 @@ use crate::scene::Scene;
 pub const SHADER_SOURCE: &str = include_str!("../../shaders/render.wgsl");
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
 /// mode, with the field whole or split, the volume whole or in bricks,
-/// with cuts or without, lit by normals or (a preview) by faces.
-const PIPELINES: usize = 32 * (crate::surface::MAX_LAYERS + 1);
+/// with cuts or without, lit by normals or (a preview) by faces, the
+/// smooth normals apart or after the field.
+const PIPELINES: usize = 64 * (crate::surface::MAX_LAYERS + 1);
 
 /// What a pipeline is specialised for: the surface mode, whether it
 /// composites, over how many layers of the smooth field (0: opaque),
 /// whether the field is split across bindings, whether the textures hold
-/// the volume in bricks, and whether the frame has cuts (a software
-/// implementation runs the cuts' code on every pixel otherwise too).
+/// the volume in bricks, whether the frame has cuts (a software
+/// implementation runs the cuts' code on every pixel otherwise too), and
+/// whether the smooth normals have a buffer of their own.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct PipelineKey {
     smooth: bool,
@@ -28,6 +30,7 @@ pub(super) struct PipelineKey {
     bricked: bool,
     cut: bool,
     face_lit: bool,
+    normals_apart: bool,
 }
 
 impl PipelineKey {
@@ -46,6 +49,7 @@ impl PipelineKey {
             bricked: textures.bricks.is_folded(),
             cut,
             face_lit: scene.face_lit(),
+            normals_apart: textures.surface.normals_apart,
         }
     }
 
@@ -58,7 +62,8 @@ impl PipelineKey {
                 * (self.split_field as usize
                     + 2 * self.bricked as usize
                     + 4 * self.cut as usize
-                    + 8 * self.face_lit as usize)
+                    + 8 * self.face_lit as usize
+                    + 16 * !self.normals_apart as usize)
     }
 }
 
@@ -99,6 +104,7 @@ impl Shader {
                 storage_buffer_entry(9),
                 storage_buffer_entry(10),
                 storage_buffer_entry(11),
+                storage_buffer_entry(12),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -114,7 +120,8 @@ impl Shader {
     /// volume in bricks or whole, with cuts or without (the field whole:
     /// a split one is rare and compiles when first drawn).
     pub fn prepare(&mut self, ctx: &GpuContext, smooth: bool, layers: usize, bricked: bool, cut: bool) {
-        let key = PipelineKey { smooth, layers, split_field: false, bricked, cut, face_lit: false };
+        let key =
+            PipelineKey { smooth, layers, split_field: false, bricked, cut, face_lit: false, normals_apart: true };
         self.pipeline(ctx, key);
     }
 
@@ -126,13 +133,14 @@ impl Shader {
         // Made once a key: the frame's own path only looks it up.
         self.pipelines[key.index()].get_or_insert_with(|| {
             let name = format!(
-                "surfcast render ({}{}{}{}{}{})",
+                "surfcast render ({}{}{}{}{}{}{})",
                 if key.smooth { "smooth" } else { "voxel" },
                 if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
                 if key.split_field { ", field split" } else { "" },
                 if key.bricked { ", bricks" } else { "" },
                 if key.cut { ", cut" } else { "" },
-                if key.face_lit { ", face lit" } else { "" }
+                if key.face_lit { ", face lit" } else { "" },
+                if key.normals_apart { "" } else { ", normals after the field" }
             );
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&name),
@@ -148,6 +156,7 @@ impl Shader {
                         ("BRICKS", key.bricked as u32 as f64),
                         ("CUTS", key.cut as u32 as f64),
                         ("FACE_LIT", key.face_lit as u32 as f64),
+                        ("NORMALS_APART", key.normals_apart as u32 as f64),
                     ],
                     ..Default::default()
                 },
