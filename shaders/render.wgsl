@@ -83,9 +83,9 @@ struct Uniforms {
 @group(0) @binding(5) var out_color: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var out_ids: texture_storage_2d<r32uint, write>;
 // The smooth surface's field in pages of 8 x 8 x 8 cells where it varies
-// (src/gpu/field_pages.rs), their values as 16-bit floats, two a word,
-// then its normals' pages, an octahedral code in 16 bits (smooth mode; one
-// word otherwise). Buffers, as buffer loads are cheaper
+// (src/gpu/field_pages.rs), their values as 16-bit floats, two a word
+// (then the normals' pages, where over the binding limit: see
+// normal_words) (smooth mode; one word otherwise). Buffers, as buffer loads are cheaper
 // than 3D texture loads on software Vulkan.
 @group(0) @binding(7) var<storage, read> field_words: array<u32>;
 // A pool over the storage-buffer binding limit goes on in these,

@@ -5,8 +5,8 @@
 //! zero; the others share one page of zeros. The normals' pool is a
 //! storage buffer of its own, or, where it is over the binding limit, goes
 //! on after the field's pool (whose parts then split it): a field split
-//! across bindings costs its frames a third more, which a whole-body
-//! field would pay for its normals alone. A corner's normal is then the
+//! across bindings costs its frames 30 % more, which a whole-body field
+//! would pay for its normals alone. A corner's normal is then the
 //! same buffer loads as its value, which on a software implementation
 //! cost half of a 3D texture's. The CPU reference (`trace.rs`) reads the
 //! same pages and the band's normals, so the shader and it draw the same.
@@ -36,11 +36,17 @@ impl NormalPages {
     pub fn build(field: &SurfaceField, dims: [usize; 3]) -> Self {
         let pages = field.pages.pages;
         let mut entries = vec![0u32; pages.iter().product()];
-        let pool = normal_pool(&field.normals, dims, pages, 0, &mut entries);
+        let pool = normal_pool(&field.normals, dims, pages, &mut entries);
         Self { entries, pool, base: 0 }
     }
 
-    /// The same pages, to go on after `values` values (the field's pool).
+    /// Whether the pages are in a buffer of their own.
+    pub fn apart(&self) -> bool {
+        self.base == 0
+    }
+
+    /// The same pages, to go on after `values` values (the field's pool,
+    /// which is never empty).
     pub fn after(mut self, values: usize) -> Self {
         let by = values - self.base;
         self.entries.iter_mut().for_each(|e| *e += by as u32);
@@ -49,7 +55,7 @@ impl NormalPages {
     }
 
     /// The normal at corner `offset` from the lowest of cell `c`'s page
-    /// (`pages`: the field's), as the shader's `corner_normal` reads it.
+    /// (`pages`: the field's), as the shader's `normal_bits` reads it.
     pub fn normal(&self, pages: &FieldPages, c: [usize; 3], offset: usize) -> [i8; 2] {
         let (page, lowest) = pages.page_of(c);
         let at = self.entries[page] as usize - self.base;
@@ -78,27 +84,19 @@ pub fn uniforms(pages: &FieldPages) -> [[u32; 4]; 2] {
 }
 
 /// The normals' pages (page 0: the zeros that pages without normals
-/// share) and each field page's `entries`, from `after` values on. In
-/// parallel by rows of pages (along z): a row's pages are a run of the
-/// normals' pages, whose voxels are a run of the band's.
-fn normal_pool(
-    normals: &BandNormals,
-    dims: [usize; 3],
-    pages: [usize; 3],
-    after: usize,
-    entries: &mut [u32],
-) -> Vec<u16> {
+/// share) and each field page's `entries` in them. In parallel by rows of
+/// pages (along z): a row's pages are a run of the normals' pages, whose
+/// voxels are a run of the band's.
+fn normal_pool(normals: &BandNormals, dims: [usize; 3], pages: [usize; 3], entries: &mut [u32]) -> Vec<u16> {
     let voxel_at = |i: usize| [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
     let has_normals: Vec<AtomicBool> = (0..entries.len()).map(|_| AtomicBool::new(false)).collect();
     normals.voxels.par_iter().for_each(|&i| {
         for_places(dims, pages, voxel_at(i), |page, _| has_normals[page].store(true, Ordering::Relaxed));
     });
     let with: Vec<usize> = (0..entries.len()).filter(|&e| has_normals[e].load(Ordering::Relaxed)).collect();
-    for e in entries.iter_mut() {
-        *e = after as u32;
-    }
+    entries.fill(0);
     for (slot, &e) in (1..).zip(&with) {
-        entries[e] = (after + slot * PAGE_VALUES) as u32;
+        entries[e] = (slot * PAGE_VALUES) as u32;
     }
     let mut pool = vec![0u16; (with.len() + 1) * PAGE_VALUES];
     // The pool's pages per row of pages (the zeros' page first).
@@ -126,7 +124,7 @@ fn normal_pool(
         for (&i, &code) in normals.voxels[from..to].iter().zip(&normals.codes[from..to]) {
             for_places(dims, pages, voxel_at(i), |page, l| {
                 let e = entries[page] as usize;
-                if page / per_row == row && e != after {
+                if page / per_row == row && e != 0 {
                     let bits = code[0] as u8 as u16 | (code[1] as u8 as u16) << 8;
                     codes[e - base + l[0] + SIDE * (l[1] + SIDE * l[2])] = bits;
                 }

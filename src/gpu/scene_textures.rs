@@ -369,7 +369,7 @@ impl SurfaceTextures {
 
     /// A smooth field's pages and its normals'.
     pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, normals: &NormalPages) -> Self {
-        let apart = normals.base == 0;
+        let apart = normals.apart();
         let field_pool: &[u8] = bytemuck::cast_slice(&pages.pool);
         let normal_pool: &[u8] = bytemuck::cast_slice(&normals.pool);
         let (pool, normal_buffer): ([&[u8]; 2], &[&[u8]]) =
@@ -450,7 +450,7 @@ impl SurfaceTextures {
 fn check_field_fits(ctx: &GpuContext, field: &SurfaceField, normals: &NormalPages, dims: [usize; 3]) -> Result<()> {
     let binding = ctx.storage_binding_limit();
     let [x, y, z] = dims;
-    let after = if normals.base == 0 { 0 } else { normals.pool.len() };
+    let after = if normals.apart() { 0 } else { normals.pool.len() };
     let pool = (field.pages.pool.len() + after) as u64 * 2;
     let table = table_bytes(dims, field.layers);
     if field_split(pool, binding).1 > FIELD_PARTS || table > binding {
