@@ -1,7 +1,7 @@
 //! Whole-body volumes against the GPU's limits, reached with small volumes
-//! through test-only lower limits: a smooth field whose pages' pool (its
-//! normals' pages last) is over the storage-buffer binding limit is split
-//! across bindings and renders the same, a volume
+//! through test-only lower limits: a smooth field whose pages' pool (with
+//! its normals' pages apart, or after it) is over the storage-buffer
+//! binding limit is split across bindings and renders the same, a volume
 //! longer than the 3D texture limit renders the same in bricks, and what
 //! cannot fit fails with a line naming the limit. A scene that gives its
 //! arrays up once on the GPU (whole-body `render`), or went to the GPU
