@@ -329,7 +329,12 @@ fn page_entry(c: vec3<i32>, layer: u32) -> u32 {
 // pages of one value share one, so this is the same load everywhere).
 fn page_bits(entry: u32, at: u32) -> u32 {
     let i = entry + at;
-    return (field_word(i >> 1u) >> ((i & 1u) * 16u)) & 0xffffu;
+    return half_of(field_word(i >> 1u), i);
+}
+
+// Value i's 16 bits in its word (two a word, the even one low).
+fn half_of(word: u32, i: u32) -> u32 {
+    return (word >> ((i & 1u) * 16u)) & 0xffffu;
 }
 
 fn page_value(entry: u32, at: u32) -> f32 {
@@ -599,7 +604,7 @@ fn normal_bits(entry: u32, at: u32) -> u32 {
         return page_bits(entry, at);
     }
     let i = entry + at;
-    return (normal_words[i >> 1u] >> ((i & 1u) * 16u)) & 0xffffu;
+    return half_of(normal_words[i >> 1u], i);
 }
 
 // The octahedral code at offset `at` of the normals' page of `entry`, as

@@ -128,12 +128,12 @@ impl LabelData {
     #[cfg(test)]
     pub fn mask(&self, member: impl Fn(u16) -> bool) -> Vec<bool> {
         let mut out = vec![false; self.len()];
-        self.mask_into(&self.member_table(member), 0, &mut out);
+        self.mask_into(&self.members(member), 0, &mut out);
         out
     }
 
-    /// Per label value the type holds, whether `member` says it is one.
-    pub fn member_table(&self, member: impl Fn(u16) -> bool) -> Members {
+    /// The label values (of those the type holds) that `member` says are in.
+    pub fn members(&self, member: impl Fn(u16) -> bool) -> Members {
         let top = match self {
             LabelData::U8(_) => u8::MAX as u16,
             LabelData::U16(_) => u16::MAX,
@@ -346,7 +346,7 @@ mod tests {
                 &|_| false,
             ];
             for (k, member) in sets.iter().enumerate() {
-                let members = data.member_table(member);
+                let members = data.members(member);
                 let mut out = vec![true; data.len()];
                 data.mask_into(&members, 0, &mut out);
                 let want: Vec<bool> = (0..data.len()).map(|i| member(data.get(i))).collect();
@@ -357,9 +357,9 @@ mod tests {
                 assert_eq!(by_table, want, "set {k} by the table");
             }
             // One run of values is a range; two runs are not.
-            assert_eq!(data.member_table(|l| l != 0).range.map(|r| r.0), Some(1));
-            assert!(data.member_table(|l| l == 3 || l == 5).range.is_none());
-            assert!(data.member_table(|_| false).range.is_none());
+            assert_eq!(data.members(|l| l != 0).range.map(|r| r.0), Some(1));
+            assert!(data.members(|l| l == 3 || l == 5).range.is_none());
+            assert!(data.members(|_| false).range.is_none());
         }
     }
 

@@ -172,22 +172,10 @@ fn filter_row_x<T: Copy>(
 /// The filter along y of slice `z` (`src`) into `out`.
 fn filter_slice_y(src: &[f32], rows: RowRuns, z: usize, kernel: &[f32], out: &mut [f32]) {
     let [nx, ny, _] = rows.dims;
-    let r = (kernel.len() / 2) as i64;
-    // Rows (along x) holding anything: the others add nothing. Only rows
-    // that a sparse pass computed are read.
-    let busy: Vec<bool> = match rows.need {
-        None => src.chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
-        Some(_) => vec![true; ny],
-    };
+    let busy = busy_rows(src, nx, rows.need.is_some());
     for y in 0..ny {
         rows.each(y + ny * z, |span| {
-            let (from, to) = (span.start, span.end);
-            let busy = &busy;
-            let taps = kernel.iter().enumerate().filter_map(move |(k, &w)| {
-                let yy = y as i64 + k as i64 - r;
-                let at = (yy as usize).wrapping_mul(nx);
-                (yy >= 0 && yy < ny as i64 && busy[yy as usize]).then(|| (w, &src[at + from..at + to]))
-            });
+            let taps = axis_taps(kernel, y, ny, src, nx, &busy, |q| q, span.clone());
             weighted_sum(&mut out[y * nx + span.start..y * nx + span.end], taps);
         });
     }
@@ -198,13 +186,7 @@ fn filter_slice_y(src: &[f32], rows: RowRuns, z: usize, kernel: &[f32], out: &mu
 /// the volume counts as zero.
 fn gaussian_pass_z(src: &[f32], src_z0: usize, rows: RowRuns, kernel: &[f32], out: &mut [f32]) {
     let [nx, ny, nz] = rows.dims;
-    let r = (kernel.len() / 2) as i64;
-    // Rows (along x) holding anything: the others add nothing. Only rows
-    // that a sparse pass computed are read.
-    let busy: Vec<bool> = match rows.need {
-        None => src.par_chunks(nx).map(|row| row.iter().any(|&v| v != 0.0)).collect(),
-        Some(_) => vec![true; src.len() / nx.max(1)],
-    };
+    let busy = busy_rows(src, nx, rows.need.is_some());
     // A few slices at a time, row by row across them: the rows each output
     // row reads are read again by the same row of the next slices while
     // they are still in cache, not a whole slice later.
@@ -217,19 +199,45 @@ fn gaussian_pass_z(src: &[f32], src_z0: usize, rows: RowRuns, kernel: &[f32], ou
                 let z = rows.z0 + tile * Z_TILE + dz;
                 let o = &mut slice[y * nx..(y + 1) * nx];
                 rows.each(row, |span| {
-                    let (from, to) = (span.start, span.end);
-                    let busy = &busy;
-                    let taps = kernel.iter().enumerate().filter_map(move |(k, &w)| {
-                        let zz = z as i64 + k as i64 - r;
-                        let src_row = y + ny * (zz as usize).wrapping_sub(src_z0);
-                        let at = nx * src_row;
-                        (zz >= 0 && zz < nz as i64 && busy[src_row]).then(|| (w, &src[at + from..at + to]))
-                    });
+                    let taps = axis_taps(kernel, z, nz, src, nx, &busy, |q| y + ny * (q - src_z0), span.clone());
                     weighted_sum(&mut o[span], taps);
                 });
             }
         }
     });
+}
+
+/// Per row (along x) of `src`, whether it holds anything: the others add
+/// nothing, and the taps leave them out. After a sparse pass, every row
+/// (only the rows it computed are read).
+fn busy_rows(src: &[f32], nx: usize, sparse: bool) -> Vec<bool> {
+    if sparse {
+        return vec![true; src.len() / nx.max(1)];
+    }
+    src.par_chunks(nx.max(1)).map(|row| row.iter().any(|&v| v != 0.0)).collect()
+}
+
+/// The taps of `kernel` about position `at` of an axis `n` long, in order:
+/// each weight with the columns `span` of the row of `src` (rows `nx`
+/// long) that `row_of` gives for position q. Positions beyond the volume
+/// (zeros) and rows that are not `busy` are left out.
+#[allow(clippy::too_many_arguments)]
+fn axis_taps<'a>(
+    kernel: &'a [f32],
+    at: usize,
+    n: usize,
+    src: &'a [f32],
+    nx: usize,
+    busy: &'a [bool],
+    row_of: impl Fn(usize) -> usize + Clone + 'a,
+    span: Range<usize>,
+) -> impl Iterator<Item = (f32, &'a [f32])> + Clone + 'a {
+    let r = kernel.len() / 2;
+    kernel.iter().enumerate().filter_map(move |(k, &w)| {
+        let q = (at + k).checked_sub(r).filter(|&q| q < n)?;
+        let row = row_of(q);
+        busy[row].then(|| (w, &src[nx * row + span.start..nx * row + span.end]))
+    })
 }
 
 /// Output slices [`gaussian_pass_z`] makes together.

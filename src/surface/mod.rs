@@ -291,7 +291,7 @@ fn label_field_computing(
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
-    let table = lv.labels.member_table(is_visible);
+    let visible_labels = lv.labels.members(is_visible);
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
     // Normals come from a wider filter, free of the constraint (which pins
@@ -302,7 +302,7 @@ fn label_field_computing(
     // one half, no cell holds the surface and no voxel needs a normal: the
     // filter, values and marks are computed on these runs alone, a fifth of
     // a whole-body volume.
-    let sides = Runs::sides_with(dims, |at, row| lv.labels.mask_run(&table, at, row));
+    let sides = Runs::sides_with(dims, |at, row| lv.labels.mask_run(&visible_labels, at, row));
     let mixed = computed(&sides, dims, sigma.map(kernel_radius));
     // The band voxels and the voxels their gradients read are within two
     // voxels of both sides: the normals and their wider filter are
@@ -335,7 +335,7 @@ fn label_field_computing(
         let near = z0.saturating_sub(1)..(z1 + 1).min(nz);
         let (m0, m1) = (z0.saturating_sub(reach), (z1 + reach).min(nz));
         mask_window.resize((m1 - m0) * plane, false);
-        lv.labels.mask_into(&table, m0 * plane, &mut mask_window);
+        lv.labels.mask_into(&visible_labels, m0 * plane, &mut mask_window);
         let inside = Slices { values: &mask_window[..], base: m0 * plane };
         blur_planes(inside, mask, dims, sigma, near.clone(), Some(&mixed), &mut scratch, &mut blurred);
         let held = (z1 - z0 + 1) * plane;
