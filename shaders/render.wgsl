@@ -864,6 +864,12 @@ fn probe_layers(m: ptr<function, March>) -> u32 {
     return marked;
 }
 
+// Whether the ray has left the grid or gone past the march's end (as
+// trace::March::ended).
+fn march_ended(m: ptr<function, March>) -> bool {
+    return any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end;
+}
+
 // Marches on, jumping empty blocks, to the next voxel or cell worth a
 // probe (as trace::March::next_candidate): in voxel mode, where the ray
 // enters a visible object from anything else (the probe itself, one load;
@@ -877,7 +883,7 @@ fn next_candidate(m: ptr<function, March>, found: ptr<function, u32>) -> bool {
     let shift = u.blocks.x;
     while m.steps_left > 0u {
         m.steps_left -= 1u;
-        if any(m.v < vec3<i32>(0)) || any(m.v >= m.n) || m.t > m.t_end {
+        if march_ended(m) {
             return false;
         }
         if skip && (!COMPOSITE || m.entered < 0) {
@@ -902,7 +908,11 @@ fn next_candidate(m: ptr<function, March>, found: ptr<function, u32>) -> bool {
                     m.t = e.t;
                     m.axis = e.axis;
                     m.tmax = next_cross(m.v);
-                    continue;
+                    // The voxel or cell it lands in is looked at in the
+                    // same round: one round fewer a jump.
+                    if march_ended(m) {
+                        return false;
+                    }
                 }
             }
         }

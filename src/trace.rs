@@ -380,10 +380,10 @@ impl<'a, 'g> March<'a, 'g> {
     fn next_candidate(&mut self) -> Option<Candidate<'a>> {
         while self.steps_left > 0 {
             self.steps_left -= 1;
-            let v = self.v;
-            if (0..3).any(|a| v[a] < 0 || v[a] >= self.n[a]) || self.t > self.t_end {
+            if self.ended() {
                 return None;
             }
+            let v = self.v;
             if self.skip && self.entered.is_none() {
                 let block = v.map(|c| c >> BLOCK_SHIFT);
                 if block != self.occupied {
@@ -402,10 +402,16 @@ impl<'a, 'g> March<'a, 'g> {
                         (self.t, self.axis) = (te, a);
                         self.prev_label = if self.data.visible(jumped_from) { jumped_from } else { 0 };
                         self.tmax = std::array::from_fn(|b| self.ray.next_cross(b, self.v[b]));
-                        continue;
+                        // The voxel or cell it lands in is looked at in
+                        // the same step: the shader's lanes then spend one
+                        // round fewer on each jump.
+                        if self.ended() {
+                            return None;
+                        }
                     }
                 }
             }
+            let v = self.v;
             match self.data.field {
                 None => {
                     if let Some(hit) = probe_voxel(v, self.t, self.axis, self.prev_label, self.data) {
@@ -423,6 +429,12 @@ impl<'a, 'g> March<'a, 'g> {
             self.step(self.next_axis());
         }
         None
+    }
+
+    /// Whether the ray has left the grid or gone past the march's end.
+    #[inline]
+    fn ended(&self) -> bool {
+        (0..3).any(|a| self.v[a] < 0 || self.v[a] >= self.n[a]) || self.t > self.t_end
     }
 
     /// Smooth mode: the layers whose surface to look for in the current
