@@ -1160,6 +1160,17 @@ fn shade(hit: Hit) -> vec3<f32> {
 // Compositing stops once this much is covered (as trace::OPAQUE_ENOUGH).
 const OPAQUE_ENOUGH: f32 = 0.99;
 
+// Whether frames write the id image: a pipeline constant, as a software
+// implementation pays for every store (a voxel frame 4-8 % more), and most
+// frames are only looked at.
+override IDS: bool = true;
+
+fn store_id(px: vec2<i32>, label: u32) {
+    if IDS {
+        textureStore(out_ids, px, vec4<u32>(label, 0u, 0u, 0u));
+    }
+}
+
 @compute @workgroup_size(8, 8, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Only the region whose rays can meet the visible objects is
@@ -1182,12 +1193,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let hit = next_surface(&m);
             if hit.found {
                 textureStore(out_color, px, vec4<f32>(shade(hit), 1.0));
-                textureStore(out_ids, px, vec4<u32>(hit.label, 0u, 0u, 0u));
+                store_id(px, hit.label);
                 return;
             }
         }
         textureStore(out_color, px, vec4<f32>(0.0));
-        textureStore(out_ids, px, vec4<u32>(0u));
+        store_id(px, 0u);
         return;
     }
     var color = vec3<f32>(0.0);
@@ -1212,5 +1223,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     textureStore(out_color, px, vec4<f32>(color, alpha));
-    textureStore(out_ids, px, vec4<u32>(first, 0u, 0u, 0u));
+    store_id(px, first);
 }

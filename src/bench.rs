@@ -3,7 +3,8 @@
 //! over), for the GPU with and without read-back and for the CPU reference,
 //! in both surface modes; beside the GPU frames, in turn, the floor (a
 //! dispatch over the same pixels that writes them and traces nothing) and,
-//! with `--also-size`, frames of a second image size.
+//! with `--also-size`, frames of a second image size. The frames are what
+//! `render` draws by default: colour, no id image.
 
 use crate::cli::BenchArgs;
 use crate::cpu_render;
@@ -135,8 +136,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let mut scene = Scene::with_normals(input, normals, spacing);
     let skip_ms = sw.lap().as_secs_f64() * 1e3;
     let ctx = GpuContext::new()?;
-    let mut renderer = GpuRenderer::new(&ctx, &scene)?;
-    let mut floor = FloorPass::new(&ctx)?;
+    let mut renderer = GpuRenderer::without_ids(&ctx, &scene)?;
+    let mut floor = FloorPass::new(&ctx, renderer.ids())?;
     if let Some(side) = args.also_size {
         GpuRenderer::check_image_size(&ctx, side, side)?;
     }
@@ -166,7 +167,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let input = load_input(&topts)?;
         let (normals, spacing) = compute_normals(&input, topts.normals, topts.ignore_spacing);
         let scene = Scene::with_normals(input, normals, spacing);
-        let renderer = GpuRenderer::new(&ctx, &scene)?;
+        let renderer = GpuRenderer::without_ids(&ctx, &scene)?;
         Some(TranslucentScene { scene, renderer })
     };
     let mut times = Vec::new();

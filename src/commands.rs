@@ -108,7 +108,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             Err(e) => return (Err(e), None),
         };
         report("read", sw.lap());
-        let alongside = gpu_alongside(opening, &input, &opts, cut, !args.quiet);
+        let alongside = gpu_alongside(opening, &input, &opts, cut, args.ids.is_some(), !args.quiet);
         let prepared = prepare_scene_alongside(input, &opts, report, &bars, octants, sw, alongside);
         match prepared {
             Ok((scene, session)) => (Ok(scene), Some(session)),
@@ -152,7 +152,8 @@ pub fn render(args: &RenderArgs) -> Result<()> {
 
 /// What `render` does on the GPU while the scene is made: the GPU, opened
 /// while the input was read (`opening`), compiles the frame's pipeline
-/// (with cuts or without, `cut`) and takes a whole-body volume's labels
+/// (with cuts or without, `cut`, writing the id image or not, `ids`) and
+/// takes a whole-body volume's labels
 /// while its smooth field is made, then the field's pages while the jump
 /// cubes are made: each a tenth of a second or two that would otherwise
 /// wait. A fall-back to the CPU is told (`warn`) only now that the input is
@@ -162,6 +163,7 @@ fn gpu_alongside<'a>(
     input: &LoadedInput,
     opts: &InputOptions,
     cut: bool,
+    ids: bool,
     warn: bool,
 ) -> Alongside<'a, Result<Session>> {
     let smooth = opts.surface.mode == SurfaceMode::Smooth;
@@ -171,6 +173,7 @@ fn gpu_alongside<'a>(
         during_field: Box::new(move |labels: &LabelVolume| {
             let mut session = opening.join().expect("opening the GPU does not panic")?;
             session.warn_from_now(warn);
+            session.set_ids(ids);
             session.prepare(smooth, layers, dims, cut);
             if big {
                 session.upload_labels(labels);

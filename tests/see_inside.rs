@@ -462,3 +462,34 @@ fn jumps_through_translucent_insides_stay_exact() {
     set_opacity(&mut scene, 3, 1.0);
     assert!(!scene.occupancy.through_objects);
 }
+
+/// Frames that leave the id image out (`render` without `--ids`, `bench`)
+/// draw the same colours as those that write it, opaque or compositing,
+/// cut or not, and read back ids of 0; those that write it give the CPU's.
+#[test]
+fn frames_without_ids_draw_the_same_colours() {
+    let Some(ctx) = gpu() else { return };
+    use surfcast::gpu::renderer::GpuRenderer;
+    let mut cut = Cuts::default();
+    cut.crop[0] = [Some(14), None];
+    for m in MODES {
+        let mut scene = scene_in(two_balls(), m);
+        for opacity in [1.0, 0.5] {
+            set_opacity(&mut scene, 1, opacity);
+            let mut with = GpuRenderer::new(&ctx, &scene).unwrap();
+            let mut without = GpuRenderer::without_ids(&ctx, &scene).unwrap();
+            assert!(with.ids() && !without.ids());
+            for cuts in [Cuts::default(), cut] {
+                let p = RenderParams { size: Some(80), tilt_deg: 30.0, cuts, ..Default::default() };
+                let a = with.render_frame(&ctx, &scene, &p, true).unwrap();
+                let b = without.render_frame(&ctx, &scene, &p, true).unwrap();
+                let what = format!("{m}, opacity {opacity}, cut {}", !cuts.is_empty());
+                assert_eq!(a.rgba, b.rgba, "{what}: the colours differ without ids");
+                assert!(b.ids.iter().all(|&l| l == 0), "{what}: ids read back without being written");
+                assert!(a.ids.contains(&1) && a.ids.contains(&2), "{what}: the ids must show both balls");
+                let d = compare(&a, &cpu_render::render(&scene, &p, true));
+                assert!(d.ids_differ <= 8, "{what}: {} GPU ids differ from the CPU's", d.ids_differ);
+            }
+        }
+    }
+}

@@ -40,18 +40,22 @@ fn the_floor_uses_the_shader_on_disk() {
 #[test]
 fn the_floor_writes_every_pixel_of_both_textures() {
     let Some(ctx) = common::gpu() else { return };
-    let mut floor = surfcast::gpu::floor::FloorPass::new(&ctx).unwrap();
-    // Sides that are not multiples of the 8 x 8 workgroups, and a second
-    // size after the first.
-    for (w, h) in [(37u32, 29u32), (64, 8)] {
-        floor.render(&ctx, w, h).unwrap();
-        let f = floor.read_back(&ctx).unwrap();
-        assert_eq!((f.width, f.height), (w, h));
-        for y in 0..h {
-            for x in 0..w {
-                let i = (y * w + x) as usize;
-                assert_eq!(&f.rgba[4 * i..4 * i + 4], &[x as u8, y as u8, 0, 255], "colour of pixel ({x}, {y})");
-                assert_eq!(f.ids[i], (x + y * w) as u16, "id of pixel ({x}, {y})");
+    // As frames with ids and without (the id texture then stays zero).
+    for ids in [true, false] {
+        let mut floor = surfcast::gpu::floor::FloorPass::new(&ctx, ids).unwrap();
+        // Sides that are not multiples of the 8 x 8 workgroups, and a second
+        // size after the first.
+        for (w, h) in [(37u32, 29u32), (64, 8)] {
+            floor.render(&ctx, w, h).unwrap();
+            let f = floor.read_back(&ctx).unwrap();
+            assert_eq!((f.width, f.height), (w, h));
+            for y in 0..h {
+                for x in 0..w {
+                    let i = (y * w + x) as usize;
+                    assert_eq!(&f.rgba[4 * i..4 * i + 4], &[x as u8, y as u8, 0, 255], "colour of pixel ({x}, {y})");
+                    let id = if ids { (x + y * w) as u16 } else { 0 };
+                    assert_eq!(f.ids[i], id, "id of pixel ({x}, {y}), ids {ids}");
+                }
             }
         }
     }

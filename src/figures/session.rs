@@ -35,6 +35,8 @@ pub struct Session {
     require_gpu: bool,
     warn: bool,
     warned: bool,
+    /// Whether GPU frames write the id image (see [`Session::set_ids`]).
+    ids: bool,
     frame: Frame,
 }
 
@@ -71,6 +73,7 @@ impl Session {
             require_gpu,
             warn: false,
             warned: false,
+            ids: true,
             frame: Frame::new(0, 0),
         })
     }
@@ -84,6 +87,13 @@ impl Session {
         }
     }
 
+    /// Whether the GPU's frames write the id image, as they do unless told
+    /// (see [`GpuRenderer::ids`]; the CPU's always do): set it before the
+    /// first [`Session::prepare`] or load. Without, frames have ids of 0.
+    pub fn set_ids(&mut self, ids: bool) {
+        self.ids = ids;
+    }
+
     /// Compiles ahead the pipeline that frames of the first volume loaded
     /// will need (see [`Shader::prepare`]): of `smooth` or voxel
     /// surfaces, compositing over `layers` layers (0: opaque), of `dims`
@@ -92,7 +102,7 @@ impl Session {
         let Some(ctx) = &self.ctx else { return };
         let bricked = Bricks::plan(dims, ctx.texture_3d_limit() as usize).is_some_and(|b| b.is_folded());
         let mut shader = Shader::new(ctx);
-        shader.prepare(ctx, smooth, layers, bricked, cut);
+        shader.prepare(ctx, smooth, layers, bricked, cut, self.ids);
         self.prepared = Some(shader);
     }
 
@@ -166,7 +176,10 @@ impl Session {
                     Err(e)
                 }
             },
-            None => GpuRenderer::with_shader(ctx, self.prepared.take().unwrap_or_else(|| Shader::new(ctx)), scene),
+            None => {
+                let shader = self.prepared.take().unwrap_or_else(|| Shader::new(ctx));
+                GpuRenderer::with_shader(ctx, shader, scene, self.ids)
+            }
         };
         match result {
             Ok(r) => self.renderer = Some(r),
@@ -188,7 +201,7 @@ impl Session {
             None => last.map_or_else(|| Shader::new(ctx), GpuRenderer::into_shader),
         };
         let surface = self.surface.take().filter(|(_, dims)| *dims == scene.dims()).map(|(s, _)| s);
-        match GpuRenderer::releasing_with(ctx, shader, self.labels.take(), surface, scene) {
+        match GpuRenderer::releasing_with(ctx, shader, self.labels.take(), surface, scene, self.ids) {
             Ok(r) => self.renderer = Some(r),
             Err(e) => self.fall_back(e, scene)?,
         }

@@ -54,6 +54,8 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     let mut base = args.view.params()?;
     apply_frame(&scene, &mut base, args.view.frame);
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
+    // Pictures only: no id image.
+    session.set_ids(false);
     session.load(&scene)?;
     let background = args.picture.background;
     let mut sink = match kind {

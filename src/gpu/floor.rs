@@ -1,7 +1,8 @@
 //! The floor of a frame's cost, apart from the renderer's algorithm: one
 //! dispatch of `shaders/floor.wgsl` over the whole image in the renderer's
-//! 8 x 8 workgroups that writes every pixel of a colour and an id storage
-//! texture (the renderer's formats) and traces nothing. What a frame costs
+//! 8 x 8 workgroups that writes every pixel of a colour storage texture,
+//! and of an id one where the frames it stands beside write ids (the
+//! renderer's formats), and traces nothing. What a frame costs
 //! above it is the traversal's; `surfcast bench` reports it as `floor_ms`.
 
 use super::renderer::target_texture;
@@ -31,7 +32,8 @@ pub struct FloorPass {
 }
 
 impl FloorPass {
-    pub fn new(ctx: &GpuContext) -> Result<Self> {
+    /// The floor of frames writing ids or not (see `GpuRenderer::ids`).
+    pub fn new(ctx: &GpuContext, ids: bool) -> Result<Self> {
         ctx.checked("creating the floor pass", || {
             let device = &ctx.device;
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -56,7 +58,10 @@ impl FloorPass {
                 layout: Some(&pipeline_layout),
                 module: &module,
                 entry_point: Some("floor_pass"),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &[("IDS", ids as u32 as f64)],
+                    ..Default::default()
+                },
                 cache: None,
             });
             let uniforms = device.create_buffer(&wgpu::BufferDescriptor {

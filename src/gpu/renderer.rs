@@ -163,6 +163,8 @@ pub struct GpuRenderer {
     targets: Vec<Targets>,
     /// The serial of the next targets made.
     next_serial: u64,
+    /// Whether frames write the id image (see [`GpuRenderer::ids`]).
+    ids: bool,
 }
 
 /// The bind group entry of field part `k` (the first part past the last).
@@ -198,34 +200,53 @@ impl GpuRenderer {
     /// Uploads the scene. Fails with a clear message when the volume is
     /// larger than the adapter's 3D texture limit.
     pub fn new(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
-        Self::with_shader(ctx, Shader::new(ctx), scene)
+        Self::with_shader(ctx, Shader::new(ctx), scene, true)
     }
 
-    /// [`GpuRenderer::new`] with a shader made before (its pipelines kept).
-    pub fn with_shader(ctx: &GpuContext, shader: Shader, scene: &Scene) -> Result<Self> {
+    /// [`GpuRenderer::new`] for frames that leave the id image out (see
+    /// [`GpuRenderer::ids`]).
+    pub fn without_ids(ctx: &GpuContext, scene: &Scene) -> Result<Self> {
+        Self::with_shader(ctx, Shader::new(ctx), scene, false)
+    }
+
+    /// [`GpuRenderer::new`] with a shader made before (its pipelines kept),
+    /// for frames writing the id image or not.
+    pub fn with_shader(ctx: &GpuContext, shader: Shader, scene: &Scene, ids: bool) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || Self::create(ctx, shader, Ahead::default(), Upload::Keep(scene)))?
+        ctx.checked("creating the renderer", || {
+            Self::create(ctx, shader, Ahead::default(), Upload::Keep(scene), ids)
+        })?
+    }
+
+    /// Whether frames write the id image, each pixel's label (`render
+    /// --ids`, picking in tests): frames only looked at leave it out, as
+    /// its store costs a software implementation 4-8 % of a voxel frame.
+    /// Without it, [`GpuRenderer::read_back`] gives ids of 0.
+    pub fn ids(&self) -> bool {
+        self.ids
     }
 
     /// [`GpuRenderer::new`], dropping each of the scene's voxel arrays once
     /// it is on the GPU (see [`Scene::release_labels`]), so that a
     /// whole-body volume is not held twice at the peak.
     pub fn new_releasing(ctx: &GpuContext, scene: &mut Scene) -> Result<Self> {
-        Self::releasing_with(ctx, Shader::new(ctx), None, None, scene)
+        Self::releasing_with(ctx, Shader::new(ctx), None, None, scene, true)
     }
 
     /// [`GpuRenderer::new_releasing`] with a shader made before, and the
-    /// scene's labels and surface where uploaded before.
+    /// scene's labels and surface where uploaded before, for frames
+    /// writing the id image or not.
     pub fn releasing_with(
         ctx: &GpuContext,
         shader: Shader,
         labels: Option<LabelTexture>,
         surface: Option<SurfaceTextures>,
         scene: &mut Scene,
+        ids: bool,
     ) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
         let ahead = Ahead { labels, surface };
-        ctx.checked("creating the renderer", || Self::create(ctx, shader, ahead, Upload::Release(scene)))?
+        ctx.checked("creating the renderer", || Self::create(ctx, shader, ahead, Upload::Release(scene), ids))?
     }
 
     /// Gives up the scene, keeping the shader and its pipelines.
@@ -242,7 +263,7 @@ impl GpuRenderer {
         self.targets.clear();
         ctx.checked("uploading the volume", || -> Result<()> {
             self.scene = SceneTextures::upload(ctx, &mut Upload::Keep(scene), Ahead::default())?;
-            self.shader.pipeline(ctx, PipelineKey::of(scene, &self.scene, false));
+            self.shader.pipeline(ctx, PipelineKey::of(scene, &self.scene, false, self.ids));
             Ok(())
         })?
     }
@@ -304,7 +325,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    fn create(ctx: &GpuContext, shader: Shader, ahead: Ahead, mut source: Upload) -> Result<Self> {
+    fn create(ctx: &GpuContext, shader: Shader, ahead: Ahead, mut source: Upload, ids: bool) -> Result<Self> {
         let device = &ctx.device;
         let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("uniforms"),
@@ -314,8 +335,8 @@ impl GpuRenderer {
         });
         let textures = SceneTextures::upload(ctx, &mut source, ahead)?;
         let scene = source.scene();
-        let mut renderer = Self { shader, uniforms, scene: textures, targets: Vec::new(), next_serial: 0 };
-        renderer.shader.pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false));
+        let mut renderer = Self { shader, uniforms, scene: textures, targets: Vec::new(), next_serial: 0, ids };
+        renderer.shader.pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false, ids));
         Ok(renderer)
     }
 
@@ -539,7 +560,7 @@ impl GpuRenderer {
         skip: bool,
     ) {
         self.ensure_targets(ctx, g.width, g.height);
-        let key = PipelineKey::of(scene, &self.scene, !params.cuts.is_empty());
+        let key = PipelineKey::of(scene, &self.scene, !params.cuts.is_empty(), self.ids);
         // A view whose ray octant's jump cubes were not kept (a scene made
         // for other views) is traced without skipping, as exactly.
         let slot = scene.occupancy.plane_slot(crate::occupancy::octant(g.step));
@@ -559,7 +580,8 @@ impl GpuRenderer {
             let extent = wgpu::Extent3d { width: g.width, height: g.height, depth_or_array_layers: 1 };
             let layout =
                 wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(t.padded_row), rows_per_image: None };
-            for (buffer, texture) in [(&t.background, &t.color), (&t.zeros, &t.ids)] {
+            let ids = self.ids.then_some((&t.zeros, &t.ids));
+            for (buffer, texture) in [(&t.background, &t.color)].into_iter().chain(ids) {
                 encoder.copy_buffer_to_texture(
                     wgpu::TexelCopyBufferInfo { buffer, layout },
                     texture.as_image_copy(),
@@ -619,7 +641,9 @@ impl GpuRenderer {
         let Some(t) = self.targets.first() else { bail!("nothing has been rendered yet") };
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         let extent = wgpu::Extent3d { width: t.width, height: t.height, depth_or_array_layers: 1 };
-        for (tex, buf) in [(&t.color, &t.color_readback), (&t.ids, &t.ids_readback)] {
+        // Frames without ids leave their texture as made: zeros.
+        let ids = self.ids.then_some((&t.ids, &t.ids_readback));
+        for (tex, buf) in [(&t.color, &t.color_readback)].into_iter().chain(ids) {
             encoder.copy_texture_to_buffer(
                 tex.as_image_copy(),
                 wgpu::TexelCopyBufferInfo {
@@ -634,7 +658,7 @@ impl GpuRenderer {
             );
         }
         ctx.queue.submit([encoder.finish()]);
-        for buf in [&t.color_readback, &t.ids_readback] {
+        for (_, buf) in [(&t.color, &t.color_readback)].into_iter().chain(ids) {
             buf.slice(..).map_async(wgpu::MapMode::Read, |_| {});
         }
         ctx.wait()?;
@@ -647,18 +671,27 @@ impl GpuRenderer {
                 .color_readback
                 .get_mapped_range(..)
                 .map_err(|e| anyhow::anyhow!("cannot map the colour read-back: {e}"))?;
+            for y in 0..t.height as usize {
+                let src = y * t.padded_row as usize;
+                frame.rgba[y * row..(y + 1) * row].copy_from_slice(&color[src..src + row]);
+            }
+        }
+        t.color_readback.unmap();
+        if !self.ids {
+            frame.ids.fill(0);
+            return Ok(());
+        }
+        {
             let ids =
                 t.ids_readback.get_mapped_range(..).map_err(|e| anyhow::anyhow!("cannot map the id read-back: {e}"))?;
             for y in 0..t.height as usize {
                 let src = y * t.padded_row as usize;
-                frame.rgba[y * row..(y + 1) * row].copy_from_slice(&color[src..src + row]);
                 let id_row: &[u32] = bytemuck::cast_slice(&ids[src..src + row]);
                 for (d, &s) in frame.ids[y * t.width as usize..(y + 1) * t.width as usize].iter_mut().zip(id_row) {
                     *d = s as u16;
                 }
             }
         }
-        t.color_readback.unmap();
         t.ids_readback.unmap();
         Ok(())
     }

@@ -13,15 +13,16 @@ pub const SHADER_SOURCE: &str = include_str!("../../shaders/render.wgsl");
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
 /// mode, with the field whole or split, the volume whole or in bricks,
 /// with cuts or without, lit by normals or (a preview) by faces, the
-/// smooth normals apart or after the field.
-const PIPELINES: usize = 64 * (crate::surface::MAX_LAYERS + 1);
+/// smooth normals apart or after the field, writing ids or not.
+const PIPELINES: usize = 128 * (crate::surface::MAX_LAYERS + 1);
 
 /// What a pipeline is specialised for: the surface mode, whether it
 /// composites, over how many layers of the smooth field (0: opaque),
 /// whether the field is split across bindings, whether the textures hold
 /// the volume in bricks, whether the frame has cuts (a software
-/// implementation runs the cuts' code on every pixel otherwise too), and
-/// whether the smooth normals have a buffer of their own.
+/// implementation runs the cuts' code on every pixel otherwise too),
+/// whether the smooth normals have a buffer of their own, and whether the
+/// frame writes the id image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) struct PipelineKey {
     smooth: bool,
@@ -31,12 +32,13 @@ pub(super) struct PipelineKey {
     cut: bool,
     face_lit: bool,
     normals_apart: bool,
+    ids: bool,
 }
 
 impl PipelineKey {
     /// The key for `scene` as `textures` hold it, and frames with or
-    /// without cuts.
-    pub(super) fn of(scene: &Scene, textures: &SceneTextures, cut: bool) -> Self {
+    /// without cuts, writing ids or not.
+    pub(super) fn of(scene: &Scene, textures: &SceneTextures, cut: bool, ids: bool) -> Self {
         let layers = match &scene.field {
             _ if !scene.objects.any_translucent() => 0,
             Some(f) => f.layers,
@@ -50,6 +52,7 @@ impl PipelineKey {
             cut,
             face_lit: scene.face_lit(),
             normals_apart: textures.surface.normals_apart,
+            ids,
         }
     }
 
@@ -63,7 +66,8 @@ impl PipelineKey {
                     + 2 * self.bricked as usize
                     + 4 * self.cut as usize
                     + 8 * self.face_lit as usize
-                    + 16 * !self.normals_apart as usize)
+                    + 16 * !self.normals_apart as usize
+                    + 32 * !self.ids as usize)
     }
 }
 
@@ -117,11 +121,20 @@ impl Shader {
 
     /// Compiles ahead the pipeline of frames of `smooth` or voxel
     /// surfaces, over `layers` layers when compositing (0: opaque), of a
-    /// volume in bricks or whole, with cuts or without (the field whole:
-    /// a split one is rare and compiles when first drawn).
-    pub fn prepare(&mut self, ctx: &GpuContext, smooth: bool, layers: usize, bricked: bool, cut: bool) {
-        let key =
-            PipelineKey { smooth, layers, split_field: false, bricked, cut, face_lit: false, normals_apart: true };
+    /// volume in bricks or whole, with cuts or without, writing ids or not
+    /// (the field whole: a split one is rare and compiles when first
+    /// drawn).
+    pub fn prepare(&mut self, ctx: &GpuContext, smooth: bool, layers: usize, bricked: bool, cut: bool, ids: bool) {
+        let key = PipelineKey {
+            smooth,
+            layers,
+            split_field: false,
+            bricked,
+            cut,
+            face_lit: false,
+            normals_apart: true,
+            ids,
+        };
         self.pipeline(ctx, key);
     }
 
@@ -133,14 +146,15 @@ impl Shader {
         // Made once a key: the frame's own path only looks it up.
         self.pipelines[key.index()].get_or_insert_with(|| {
             let name = format!(
-                "surfcast render ({}{}{}{}{}{}{})",
+                "surfcast render ({}{}{}{}{}{}{}{})",
                 if key.smooth { "smooth" } else { "voxel" },
                 if key.layers > 0 { format!(", compositing {} layers", key.layers) } else { String::new() },
                 if key.split_field { ", field split" } else { "" },
                 if key.bricked { ", bricks" } else { "" },
                 if key.cut { ", cut" } else { "" },
                 if key.face_lit { ", face lit" } else { "" },
-                if key.normals_apart { "" } else { ", normals after the field" }
+                if key.normals_apart { "" } else { ", normals after the field" },
+                if key.ids { "" } else { ", no ids" }
             );
             ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(&name),
@@ -157,6 +171,7 @@ impl Shader {
                         ("CUTS", key.cut as u32 as f64),
                         ("FACE_LIT", key.face_lit as u32 as f64),
                         ("NORMALS_APART", key.normals_apart as u32 as f64),
+                        ("IDS", key.ids as u32 as f64),
                     ],
                     ..Default::default()
                 },
