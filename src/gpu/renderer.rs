@@ -213,9 +213,7 @@ impl GpuRenderer {
     /// for frames writing the id image or not.
     pub fn with_shader(ctx: &GpuContext, shader: Shader, scene: &Scene, ids: bool) -> Result<Self> {
         Self::check_fits(ctx, scene)?;
-        ctx.checked("creating the renderer", || {
-            Self::create(ctx, shader, Ahead::default(), Upload::Keep(scene), ids)
-        })?
+        ctx.checked("creating the renderer", || Self::create(ctx, shader, Ahead::default(), Upload::Keep(scene), ids))?
     }
 
     /// Whether frames write the id image, each pixel's label (`render

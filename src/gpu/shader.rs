@@ -125,16 +125,8 @@ impl Shader {
     /// (the field whole: a split one is rare and compiles when first
     /// drawn).
     pub fn prepare(&mut self, ctx: &GpuContext, smooth: bool, layers: usize, bricked: bool, cut: bool, ids: bool) {
-        let key = PipelineKey {
-            smooth,
-            layers,
-            split_field: false,
-            bricked,
-            cut,
-            face_lit: false,
-            normals_apart: true,
-            ids,
-        };
+        let key =
+            PipelineKey { smooth, layers, split_field: false, bricked, cut, face_lit: false, normals_apart: true, ids };
         self.pipeline(ctx, key);
     }
 
