@@ -3,8 +3,10 @@
 //! over), for the GPU with and without read-back and for the CPU reference,
 //! in both surface modes; beside the GPU frames, in turn, the floor (a
 //! dispatch over the same pixels that writes them and traces nothing) and,
-//! with `--also-size`, frames of a second image size. The frames are what
-//! `render` draws by default: colour, no id image.
+//! with `--also-size`, frames of a second image size. Then, for volumes
+//! small enough to hold twice, the two modes' frames in alternating blocks
+//! (`smooth_over_voxel_in_turn`). The frames are what `render` draws by
+//! default: colour, no id image.
 
 use crate::cli::BenchArgs;
 use crate::cpu_render;
@@ -107,11 +109,16 @@ struct SeeInside {
     cropped: Option<Summary>,
 }
 
-/// The translucent scene of `--translucent`, with its own renderer.
-struct TranslucentScene {
+/// A second scene with its own renderer: the translucent one of
+/// `--translucent`, or the other surface mode's.
+struct OwnScene {
     scene: Scene,
     renderer: GpuRenderer,
 }
+
+/// Volumes of up to this many voxels are held twice, so that the two
+/// surface modes are timed in turn, each in a scene of its own.
+const IN_TURN_VOXELS: usize = 32 << 20;
 
 /// Peak resident memory of this process in MiB (Linux: `VmHWM`), if known.
 pub fn peak_rss_mb() -> Option<f64> {
@@ -168,7 +175,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let (normals, spacing) = compute_normals(&input, topts.normals, topts.ignore_spacing);
         let scene = Scene::with_normals(input, normals, spacing);
         let renderer = GpuRenderer::without_ids(&ctx, &scene)?;
-        Some(TranslucentScene { scene, renderer })
+        Some(OwnScene { scene, renderer })
     };
     let mut times = Vec::new();
     let mut skipped = Vec::new();
@@ -196,6 +203,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         m.see_inside = time_see_inside(args, &ctx, &mut renderer, &scene, translucent.as_mut())?;
         times.push(m);
     }
+    drop(translucent);
+    // The modes in turn: the other mode in a scene of its own.
+    let in_turn = if skipped.is_empty() && dims.len() <= IN_TURN_VOXELS {
+        let input = load_input(&opts)?;
+        let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
+        let mut other_scene = Scene::unsurfaced(input, normals, spacing);
+        other_scene.set_surface(SurfaceOptions { mode: other, ..opts.surface });
+        let other_renderer = GpuRenderer::without_ids(&ctx, &other_scene)?;
+        let mut other = OwnScene { scene: other_scene, renderer: other_renderer };
+        Some(time_modes_in_turn(args, &ctx, &mut renderer, &scene, &mut other)?)
+    } else {
+        None
+    };
     let texture_bytes = renderer.texture_bytes();
     let line = |name: &str, s: &Summary| {
         eprintln!("{name:>28}: median {:8.2} ms  (min {:.2}, max {:.2})", s.median, s.min, s.max)
@@ -238,6 +258,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     };
     if let Some(ratio) = ratio {
         eprintln!("{:>28}: {ratio:8.2}", "smooth / voxel GPU frame");
+    }
+    if let Some(ratio) = in_turn {
+        eprintln!("{:>28}: {ratio:8.2}", "smooth / voxel, in turn");
     }
     let first_image_ms = first_image_ms.unwrap_or(f64::NAN);
     let peak_rss_mb = peak_rss_mb().unwrap_or(f64::NAN);
@@ -314,6 +337,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
         if let Some(ratio) = ratio {
             json += &format!(",\"smooth_over_voxel\":{ratio:.3}");
+        }
+        if let Some(ratio) = in_turn {
+            json += &format!(",\"smooth_over_voxel_in_turn\":{ratio:.3}");
         }
         for m in &skipped {
             json += &format!(",\"{m}_skipped\":true");
@@ -409,6 +435,49 @@ fn time_bigger(
     Ok(Bigger { side, base: summarize(base), big: summarize(big) })
 }
 
+/// Runs `f` on views 0, 1, ... for 3 s: lavapipe runs a pipeline slowly for
+/// a few seconds after making it.
+fn warm_up(f: &mut dyn FnMut(u32) -> Result<()>) -> Result<()> {
+    let warm = Instant::now();
+    let mut i = 0;
+    while warm.elapsed().as_secs_f64() < 3.0 {
+        f(i)?;
+        i += 1;
+    }
+    Ok(())
+}
+
+/// The frames of a turn, timed one by one into `out`.
+fn time_block(args: &BenchArgs, out: &mut Vec<f64>, f: &mut dyn FnMut(&RenderParams) -> Result<()>) -> Result<()> {
+    for i in 0..args.frames {
+        let p = frame_params(args.size, i, args.frames);
+        out.push(timed(|| f(&p))?);
+    }
+    Ok(())
+}
+
+/// The two surface modes in turn: the frames of `scene` (in its mode) and
+/// of `other` (in the other mode, with its own renderer) in alternating
+/// blocks of a turn, 2 of each, as each needs a pipeline of its own and
+/// lavapipe slows down when two alternate frame by frame. Gives the
+/// smooth frames' median over the voxel frames'.
+fn time_modes_in_turn(
+    args: &BenchArgs,
+    ctx: &GpuContext,
+    renderer: &mut GpuRenderer,
+    scene: &Scene,
+    other: &mut OwnScene,
+) -> Result<f64> {
+    warm_up(&mut |i| other.renderer.render(ctx, &other.scene, &frame_params(args.size, i, 36), true))?;
+    let (mut this, mut that) = (Vec::new(), Vec::new());
+    for _ in 0..2 {
+        time_block(args, &mut this, &mut |p| renderer.render(ctx, scene, p, true))?;
+        time_block(args, &mut that, &mut |p| other.renderer.render(ctx, &other.scene, p, true))?;
+    }
+    let (this, that) = (summarize(this).median, summarize(that).median);
+    Ok(if scene.surface.mode == SurfaceMode::Smooth { this / that } else { that / this })
+}
+
 /// With `--translucent` or `--with-crop`: the opaque frame, the translucent
 /// scene's and the cropped one's, in turn for every view of the turn.
 fn time_see_inside(
@@ -416,7 +485,7 @@ fn time_see_inside(
     ctx: &GpuContext,
     renderer: &mut GpuRenderer,
     scene: &Scene,
-    mut translucent: Option<&mut TranslucentScene>,
+    mut translucent: Option<&mut OwnScene>,
 ) -> Result<Option<SeeInside>> {
     if translucent.is_none() && args.with_crop.is_none() {
         return Ok(None);
@@ -425,15 +494,6 @@ fn time_see_inside(
     // Warm the other pipelines up as time_mode did the opaque one's: the
     // translucent scene's, and the cut frames' (cuts are a pipeline
     // constant).
-    let warm_up = |f: &mut dyn FnMut(u32) -> Result<()>| -> Result<()> {
-        let warm = Instant::now();
-        let mut i = 0;
-        while warm.elapsed().as_secs_f64() < 3.0 {
-            f(i)?;
-            i += 1;
-        }
-        Ok(())
-    };
     if let Some(t) = translucent.as_deref_mut() {
         warm_up(&mut |i| t.renderer.render(ctx, &t.scene, &frame_params(args.size, i, 36), true))?;
     }
@@ -441,30 +501,18 @@ fn time_see_inside(
         warm_up(&mut |i| renderer.render(ctx, scene, &RenderParams { cuts, ..frame_params(args.size, i, 36) }, true))?;
     }
     let (mut opaque, mut seen, mut cropped) = (Vec::new(), Vec::new(), Vec::new());
-    let timed = |f: &mut dyn FnMut() -> Result<()>| -> Result<f64> {
-        let start = Instant::now();
-        f()?;
-        Ok(start.elapsed().as_secs_f64() * 1e3)
-    };
     // Each kind of frame has its own pipeline, and lavapipe slows down badly
     // when two pipelines alternate frame by frame: the cropped frames and
     // the translucent ones come as blocks, each between two blocks of
     // opaque ones.
-    let block = |out: &mut Vec<f64>, f: &mut dyn FnMut(&RenderParams) -> Result<()>| -> Result<()> {
-        for i in 0..args.frames {
-            let p = frame_params(args.size, i, args.frames);
-            out.push(timed(&mut || f(&p))?);
-        }
-        Ok(())
-    };
-    block(&mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
+    time_block(args, &mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
     if let Some(cuts) = crop {
-        block(&mut cropped, &mut |p| renderer.render(ctx, scene, &RenderParams { cuts, ..*p }, true))?;
-        block(&mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
+        time_block(args, &mut cropped, &mut |p| renderer.render(ctx, scene, &RenderParams { cuts, ..*p }, true))?;
+        time_block(args, &mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
     }
     if let Some(t) = translucent {
-        block(&mut seen, &mut |p| t.renderer.render(ctx, &t.scene, p, true))?;
-        block(&mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
+        time_block(args, &mut seen, &mut |p| t.renderer.render(ctx, &t.scene, p, true))?;
+        time_block(args, &mut opaque, &mut |p| renderer.render(ctx, scene, p, true))?;
     }
     Ok(Some(SeeInside {
         opaque: summarize(opaque),
