@@ -142,9 +142,9 @@ impl LabelData {
     }
 
     /// Whether each voxel from index `from` on is a member, by `members`
-    /// (from [`LabelData::member_table`]), into `out`, in parallel, in
-    /// chunks (a table lookup a voxel: on a whole-body volume 115 ms
-    /// against `par_map(member)`'s 130 to 200).
+    /// (from [`LabelData::members`]), into `out`, in parallel, in chunks: a
+    /// range compare where the members are one run of values, which
+    /// vectorises, else a table lookup a voxel.
     pub fn mask_into(&self, members: &Members, from: usize, out: &mut [bool]) {
         const CHUNK: usize = 1 << 16;
         out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, out)| self.mask_run(members, from + k * CHUNK, out));

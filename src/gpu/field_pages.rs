@@ -84,7 +84,8 @@ pub fn uniforms(pages: &FieldPages) -> [[u32; 4]; 2] {
 }
 
 /// The normals' pages (page 0: the zeros that pages without normals
-/// share) and each field page's `entries` in them. In parallel by rows of
+/// share) and each field page's `entries` in them (zeros on the way in,
+/// which the pages without normals keep). In parallel by rows of
 /// pages (along z): a row's pages are a run of the normals' pages, whose
 /// voxels are a run of the band's.
 fn normal_pool(normals: &BandNormals, dims: [usize; 3], pages: [usize; 3], entries: &mut [u32]) -> Vec<u16> {
@@ -94,7 +95,6 @@ fn normal_pool(normals: &BandNormals, dims: [usize; 3], pages: [usize; 3], entri
         for_places(dims, pages, voxel_at(i), |page, _| has_normals[page].store(true, Ordering::Relaxed));
     });
     let with: Vec<usize> = (0..entries.len()).filter(|&e| has_normals[e].load(Ordering::Relaxed)).collect();
-    entries.fill(0);
     for (slot, &e) in (1..).zip(&with) {
         entries[e] = (slot * PAGE_VALUES) as u32;
     }
