@@ -143,7 +143,7 @@ fn pixel_with_label(f: &surfcast::frame::Frame, label: u16) -> (u32, u32) {
 fn moving_the_tilt_slider_changes_the_rendered_image() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
-    let before = h.state().read_frame().unwrap();
+    let before = h.state_mut().read_frame().unwrap();
     assert!(before.ids.contains(&1) && before.ids.contains(&2));
     // The image is on screen: the central panel is not all background.
     let shot = h.render().unwrap();
@@ -157,7 +157,7 @@ fn moving_the_tilt_slider_changes_the_rendered_image() {
     click(&mut h, egui::pos2(rail.min.x + 0.8 * rail.width(), rail.center().y));
     let tilt = h.state().state.params.tilt_deg;
     assert!(tilt > 60.0, "tilt slider moved to {tilt}");
-    let after = h.state().read_frame().unwrap();
+    let after = h.state_mut().read_frame().unwrap();
     assert_ne!(before.ids, after.ids, "the image changed with the tilt");
 }
 
@@ -168,7 +168,7 @@ fn hiding_an_object_removes_its_label_from_the_image() {
     h.get_by_role_and_label(Role::CheckBox, "label 2").click();
     h.step();
     h.step();
-    let f = h.state().read_frame().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
     assert!(!f.ids.contains(&2), "label 2 is hidden");
     assert!(f.ids.contains(&1), "label 1 is still shown");
     assert!(!h.state().objects().unwrap().is_visible(2));
@@ -176,7 +176,7 @@ fn hiding_an_object_removes_its_label_from_the_image() {
     h.get_by_label("show all").click();
     h.step();
     h.step();
-    assert!(h.state().read_frame().unwrap().ids.contains(&2));
+    assert!(h.state_mut().read_frame().unwrap().ids.contains(&2));
 }
 
 #[test]
@@ -184,7 +184,7 @@ fn clicking_a_pixel_selects_its_object_and_shows_the_voxel() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
     assert!(h.state().holds_jump_cubes(), "a small volume's picking jumps");
-    let f = h.state().read_frame().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
     for label in [2u16, 1] {
         let (u, v) = pixel_with_label(&f, label);
         let pos = screen_pos(&h, u, v);
@@ -205,7 +205,7 @@ fn the_cursor_line_names_the_object_under_it() {
     std::fs::write(&table, "2 50 200 50 1 1 1 \"Spleen\"\n").unwrap();
     let input = InputOptions { input: phantom_file(dir.path()), colors: Some(table), ..Default::default() };
     let Some(mut h) = ready_harness_with(input) else { return };
-    let f = h.state().read_frame().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
     for (label, shown) in [(2u16, "2 Spleen"), (1, "label 1")] {
         let (u, v) = pixel_with_label(&f, label);
         let pos = screen_pos(&h, u, v);
@@ -221,14 +221,14 @@ fn keys_turn_zoom_reset_hide_and_show() {
     use surfcast::viewer::state::{KEY_BIG_STEP_DEG, KEY_STEP_DEG, KEY_ZOOM};
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
-    let before = h.state().read_frame().unwrap();
+    let before = h.state_mut().read_frame().unwrap();
     let p0 = h.state().state.params;
     h.key_press(egui::Key::ArrowRight);
     h.step();
     h.step();
     let p = h.state().state.params;
     assert!((p.spin_deg - (p0.spin_deg + KEY_STEP_DEG)).abs() < 1e-4, "{p:?}");
-    assert!(h.state().read_frame().unwrap().rgba != before.rgba, "the image did not turn");
+    assert!(h.state_mut().read_frame().unwrap().rgba != before.rgba, "the image did not turn");
     h.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowUp);
     h.key_press(egui::Key::Plus);
     h.step();
@@ -246,11 +246,11 @@ fn keys_turn_zoom_reset_hide_and_show() {
     h.key_press(egui::Key::H);
     h.step();
     h.step();
-    assert!(!h.state().read_frame().unwrap().ids.contains(&2), "label 2 still drawn after H");
+    assert!(!h.state_mut().read_frame().unwrap().ids.contains(&2), "label 2 still drawn after H");
     h.key_press(egui::Key::S);
     h.step();
     h.step();
-    assert!(h.state().read_frame().unwrap().ids.contains(&2), "label 2 not back after S");
+    assert!(h.state_mut().read_frame().unwrap().ids.contains(&2), "label 2 not back after S");
 }
 
 #[test]
@@ -282,7 +282,7 @@ fn the_filter_narrows_the_object_table() {
 fn a_drag_rotates() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
-    let before = h.state().read_frame().unwrap();
+    let before = h.state_mut().read_frame().unwrap();
     let start = h.state().image_rect.unwrap().center();
     press(&mut h, start);
     for i in 1..=10 {
@@ -295,7 +295,7 @@ fn a_drag_rotates() {
     let p = h.state().state.params;
     assert!(p.spin_deg > 10.0, "dragging right spins (spin {})", p.spin_deg);
     assert!(p.tilt_deg > 5.0, "dragging up tilts (tilt {})", p.tilt_deg);
-    assert_ne!(before.ids, h.state().read_frame().unwrap().ids, "the image turned");
+    assert_ne!(before.ids, h.state_mut().read_frame().unwrap().ids, "the image turned");
 }
 
 /// Runs the `surfcast render ...` line the viewer shows, writing into
@@ -341,12 +341,12 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
 fn the_surface_toggle_switches_modes_and_save_png_follows() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
-    let smooth = h.state().read_frame().unwrap();
+    let smooth = h.state_mut().read_frame().unwrap();
     h.get_by_role_and_label(Role::RadioButton, "voxel").click();
     h.step();
     h.step();
     assert_eq!(h.state().state.input.surface.mode, surfcast::surface::SurfaceMode::Voxel);
-    let voxel = h.state().read_frame().unwrap();
+    let voxel = h.state_mut().read_frame().unwrap();
     assert!(voxel.rgba != smooth.rgba, "voxel surfaces look the same as smooth ones");
     let saved = dir.path().join("voxel.png");
     h.state_mut().state.save_path = saved.display().to_string();
@@ -360,7 +360,7 @@ fn the_surface_toggle_switches_modes_and_save_png_follows() {
     h.get_by_role_and_label(Role::RadioButton, "smooth").click();
     h.step();
     h.step();
-    assert!(h.state().read_frame().unwrap().rgba == smooth.rgba, "smooth again is not the first image");
+    assert!(h.state_mut().read_frame().unwrap().rgba == smooth.rgba, "smooth again is not the first image");
 }
 
 #[test]
@@ -447,7 +447,7 @@ fn one_opacity_change_applies_to_the_whole_selection() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness_with(five_objects(dir.path())) else { return };
     assert_eq!(h.state().table_rows().unwrap(), vec![1, 2, 3, 4, 5]);
-    let before = h.state().read_frame().unwrap();
+    let before = h.state_mut().read_frame().unwrap();
     for l in 1..=5u16 {
         assert!(before.ids.contains(&l), "label {l} drawn at first");
     }
@@ -464,7 +464,7 @@ fn one_opacity_change_applies_to_the_whole_selection() {
     h.step();
     assert_eq!(opacities(&h), vec![1.0, 0.0, 1.0, 0.0, 1.0]);
     // Opacity 0 draws like hidden: the scene and the GPU took the change.
-    let f = h.state().read_frame().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
     assert!(!f.ids.contains(&2) && !f.ids.contains(&4), "labels 2 and 4 still drawn at opacity 0");
     assert!(f.ids.contains(&1) && f.ids.contains(&3) && f.ids.contains(&5));
     h.get_by_role_and_label(Role::Slider, "opacity of charlie").set_value_accesskit(0.5);
@@ -498,7 +498,7 @@ fn show_only_selected_leaves_exactly_the_selection_visible() {
     h.step();
     let visible: Vec<u16> = h.state().objects().unwrap().present().filter(|o| o.visible).map(|o| o.label).collect();
     assert_eq!(visible, vec![1, 3, 5]);
-    let mut drawn = h.state().read_frame().unwrap().ids;
+    let mut drawn = h.state_mut().read_frame().unwrap().ids;
     drawn.sort();
     drawn.dedup();
     assert_eq!(drawn, vec![0, 1, 3, 5]);
@@ -553,7 +553,7 @@ fn picking_an_object_scrolls_the_table_to_its_row() {
     let Some(mut h) = ready_harness_with(InputOptions { input: path, ..Default::default() }) else { return };
     let height = 700.0;
     assert!(row_cell(&h, 80).min.y > height, "row 80 starts out of sight: {:?}", row_cell(&h, 80));
-    let f = h.state().read_frame().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
     let (u, v) = pixel_with_label(&f, 80);
     let pos = screen_pos(&h, u, v);
     click(&mut h, pos);
@@ -571,13 +571,13 @@ fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
     let side = h.state().state.params.size.unwrap();
-    assert_eq!(h.state().read_frame().unwrap().width, side, "full resolution at rest");
+    assert_eq!(h.state_mut().read_frame().unwrap().width, side, "full resolution at rest");
     // The last full frame took 100 ms, over the 33 ms budget: a quarter of
     // the pixels (half the side) fits.
     h.state_mut().state.full_frame_ms = Some(100.0);
     let start = h.state().image_rect.unwrap().center();
     press_and_drag(&mut h, start);
-    let f = h.state().read_frame().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
     assert_eq!((f.width, f.height), (side / 2, side / 2), "dragging after a slow frame: half the side");
     assert!(f.ids.contains(&1) && f.ids.contains(&2), "the reduced image shows the objects");
     assert_eq!(h.state().state.shown_divisor, 2);
@@ -595,28 +595,28 @@ fn after_a_slow_frame_turning_renders_smaller_and_stopping_renders_full_once() {
     // Held still: nothing new to render.
     h.step();
     assert_eq!(h.state().state.renders, renders + 1);
-    assert_eq!(h.state().read_frame().unwrap().width, side / 2, "still held: still reduced");
+    assert_eq!(h.state_mut().read_frame().unwrap().width, side / 2, "still held: still reduced");
     let end = start + egui::vec2(30.0, 0.0);
     release(&mut h, end);
     h.step();
     h.step();
-    assert_eq!(h.state().read_frame().unwrap().width, side, "released: full resolution");
+    assert_eq!(h.state_mut().read_frame().unwrap().width, side, "released: full resolution");
     assert_eq!(h.state().state.renders, renders + 2, "full resolution once");
     assert_eq!(h.state().state.shown_divisor, 1);
     // A view key held down turns the view at the reduced size too.
     h.state_mut().state.full_frame_ms = Some(1000.0);
     h.key_down(egui::Key::ArrowRight);
     h.step();
-    assert_eq!(h.state().read_frame().unwrap().width, side / 4, "key held after a 1 s frame: a quarter side");
+    assert_eq!(h.state_mut().read_frame().unwrap().width, side / 4, "key held after a 1 s frame: a quarter side");
     h.key_up(egui::Key::ArrowRight);
     h.step();
     h.step();
-    assert_eq!(h.state().read_frame().unwrap().width, side, "key released: full resolution");
+    assert_eq!(h.state_mut().read_frame().unwrap().width, side, "key released: full resolution");
     // With the level of detail off, a drag renders at full resolution.
     h.state_mut().state.lod = false;
     h.state_mut().state.full_frame_ms = Some(1000.0);
     press_and_drag(&mut h, start);
-    assert_eq!(h.state().read_frame().unwrap().width, side, "--lod off");
+    assert_eq!(h.state_mut().read_frame().unwrap().width, side, "--lod off");
 }
 
 #[test]
@@ -641,8 +641,8 @@ fn the_window_shows_the_new_image_after_the_surface_switch() {
 #[test]
 fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     let dir = tempfile::tempdir().unwrap();
-    let Some(reference) = ready_harness(dir.path()) else { return };
-    let want = reference.state().read_frame().unwrap();
+    let Some(mut reference) = ready_harness(dir.path()) else { return };
+    let want = reference.state_mut().read_frame().unwrap();
     drop(reference);
     // The same volume, as if it were whole-body sized.
     let input = InputOptions { input: dir.path().join("two.scn"), ..Default::default() };
@@ -654,7 +654,7 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     h.step();
     assert!(h.state().is_preview() && !h.state().is_ready());
     // The preview is the CPU reference's face-lit voxel image.
-    let preview = h.state().read_frame().unwrap();
+    let preview = h.state_mut().read_frame().unwrap();
     let scene = surfcast::scene::load_scene_or_preview(&input, &surfcast::progress::Silent, 0).unwrap();
     assert!(scene.face_lit());
     let params = RenderParams { size: Some(preview.width), ..h.state().state.params };
@@ -669,7 +669,7 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     step_until(&mut h, "the preview was not refined", |app| app.is_ready());
     h.step();
     h.step();
-    let after = h.state().read_frame().unwrap();
+    let after = h.state_mut().read_frame().unwrap();
     assert!(after.rgba != preview.rgba, "still the preview");
     assert!(after == want, "the refined image differs from the one shown without a preview");
     // Its jump cubes are on the GPU alone; picking, traced without them,
@@ -686,13 +686,13 @@ fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     h.get_by_role_and_label(Role::CheckBox, "label 2").click();
     h.step();
     h.step();
-    let hidden = h.state().read_frame().unwrap();
+    let hidden = h.state_mut().read_frame().unwrap();
     assert!(!h.state().holds_jump_cubes(), "the edit's jump cubes stay on the GPU");
     let Some(mut fresh) = ready_harness(dir.path()) else { return };
     fresh.get_by_role_and_label(Role::CheckBox, "label 2").click();
     fresh.step();
     fresh.step();
-    let want = fresh.state().read_frame().unwrap();
+    let want = fresh.state_mut().read_frame().unwrap();
     assert!(!hidden.ids.contains(&2) && hidden.ids.contains(&1));
     assert!(hidden == want, "the edited image differs from a fresh viewer's");
 }
@@ -715,7 +715,7 @@ fn a_refined_field_past_the_gpus_bindings_shows_voxel_surfaces_and_says_why() {
     assert!(status.starts_with("showing voxel surfaces:") && status.contains("storage buffers of"), "{status}");
     assert_eq!(h.state().state.input.surface.mode, SurfaceMode::Voxel);
     // What voxel mode draws.
-    let got = h.state().read_frame().unwrap();
+    let got = h.state_mut().read_frame().unwrap();
     let voxel = InputOptions { surface: SurfaceOptions { mode: SurfaceMode::Voxel, ..Default::default() }, ..input };
     let scene = surfcast::scene::load_scene(&voxel, |_, _| {}).unwrap();
     let params = RenderParams { size: Some(got.width), ..h.state().state.params };

@@ -224,6 +224,12 @@ impl GpuRenderer {
         self.ids
     }
 
+    /// Whether later frames write the id image: the viewer draws without it
+    /// and draws a frame again with it when one is read back.
+    pub fn set_ids(&mut self, ids: bool) {
+        self.ids = ids;
+    }
+
     /// [`GpuRenderer::new`], dropping each of the scene's voxel arrays once
     /// it is on the GPU (see [`Scene::release_labels`]), so that a
     /// whole-body volume is not held twice at the peak.

@@ -80,6 +80,8 @@ struct Ready {
     /// Voxel normals, made in the background after a smooth first image,
     /// so that switching to voxel surfaces is quick.
     voxel_normals: Option<Pending<Normals>>,
+    /// The parameters of the frame on screen (its level of detail's size).
+    shown: Option<RenderParams>,
 }
 
 impl Ready {
@@ -219,12 +221,19 @@ impl ViewerApp {
         }
     }
 
-    /// Reads back what is on screen now (for tests and "Save PNG").
-    pub fn read_frame(&self) -> anyhow::Result<Frame> {
-        let Phase::Ready(r) = &self.phase else { anyhow::bail!("the scene is not loaded yet") };
+    /// Reads back what is on screen now, with its ids (for tests and "Save
+    /// PNG"). The frames shown leave the id image out (it costs a voxel
+    /// frame 4 to 8 %), so this one is drawn again with it: the same
+    /// colours, as `render` with and without `--ids` draws.
+    pub fn read_frame(&mut self) -> anyhow::Result<Frame> {
+        let Phase::Ready(r) = &mut self.phase else { anyhow::bail!("the scene is not loaded yet") };
+        let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
+        r.renderer.set_ids(true);
         let mut frame = Frame::new(0, 0);
-        r.renderer.read_back(&r.gpu, &mut frame)?;
-        Ok(frame)
+        let read =
+            r.renderer.render(&r.gpu, &r.scene, &params, true).and_then(|_| r.renderer.read_back(&r.gpu, &mut frame));
+        r.renderer.set_ids(false);
+        read.map(|_| frame)
     }
 
     fn poll_loading(&mut self, frame: &eframe::Frame) {
@@ -244,7 +253,7 @@ impl ViewerApp {
             if let Some(bytes) = self.state.storage_binding_limit {
                 gpu.limit_storage_bindings(bytes);
             }
-            let renderer = match GpuRenderer::new(&gpu, &scene) {
+            let renderer = match GpuRenderer::without_ids(&gpu, &scene) {
                 // Smooth surfaces past the GPU's limits (a whole-body
                 // volume's field): voxel surfaces, which fit, and a line
                 // saying why.
@@ -252,7 +261,7 @@ impl ViewerApp {
                     scene.set_surface(crate::surface::SurfaceOptions { mode: SurfaceMode::Voxel, ..scene.surface });
                     self.state.input.surface.mode = SurfaceMode::Voxel;
                     self.state.status = format!("showing voxel surfaces: {e:#}");
-                    GpuRenderer::new(&gpu, &scene)?
+                    GpuRenderer::without_ids(&gpu, &scene)?
                 }
                 other => other?,
             };
@@ -279,6 +288,7 @@ impl ViewerApp {
                 recomputing: None,
                 refining: None,
                 voxel_normals,
+                shown: None,
             };
             ready.uploaded(self.state.preview_voxels);
             Ok(ready)
@@ -343,6 +353,7 @@ impl ViewerApp {
             self.state.status = format!("{e:#}");
             return;
         }
+        r.shown = Some(params);
         let ms = start.elapsed().as_secs_f64() * 1e3;
         self.state.rendered(divisor, ms);
         if self.state.spin_frames > 0 {
