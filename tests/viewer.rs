@@ -639,6 +639,35 @@ fn the_window_shows_the_new_image_after_the_surface_switch() {
 }
 
 #[test]
+fn the_window_shows_the_frame_read_back() {
+    // The frames shown leave the id image out; `read_frame` draws the frame
+    // again with it: the window must show those colours, pixel for pixel.
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness(dir.path()) else { return };
+    let r = h.state().image_rect.unwrap();
+    let shot = h.render().unwrap();
+    let f = h.state_mut().read_frame().unwrap();
+    // Pixel (u, v) at `screen_pos`, one point a pixel.
+    assert_eq!(h.ctx.pixels_per_point(), 1.0);
+    assert!(r.width() as u32 >= f.width && r.height() as u32 >= f.height);
+    let (x0, y0) = (r.min.x as u32, r.min.y as u32);
+    let mut worst = 0;
+    let mut lit = 0;
+    // Inside the orientation letters along the edges.
+    let (mu, mv) = (f.width / 8, f.height / 8);
+    for v in mv..f.height - mv {
+        for u in mu..f.width - mu {
+            let want = &f.rgba[4 * (v * f.width + u) as usize..][..3];
+            let got = &shot.get_pixel(x0 + u, y0 + v).0[..3];
+            worst = worst.max(want.iter().zip(got).map(|(&a, &b)| a.abs_diff(b)).max().unwrap());
+            lit += (want[0] > 60) as usize;
+        }
+    }
+    assert!(lit > 500, "the frame shows the volume ({lit} lit pixels)");
+    assert!(worst <= 1, "the window differs from the frame read back by up to {worst} levels");
+}
+
+#[test]
 fn a_big_volume_shows_a_preview_first_then_the_image_it_would_show_at_once() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut reference) = ready_harness(dir.path()) else { return };

@@ -831,13 +831,21 @@ impl ViewerApp {
         let ppp = ui.ctx().pixels_per_point();
         let avail = ui.available_size();
         let side = ((avail.x.min(avail.y) * ppp).floor() as u32).max(16);
-        self.state.set_size(side);
+        if self.state.set_size(side) {
+            // The side panels, drawn first, show the size (the equivalent
+            // command) on the next pass.
+            ui.ctx().request_repaint();
+        }
         if !matches!(self.phase, Phase::Ready(_)) {
             return;
         }
         let size = egui::vec2(side as f32 / ppp, side as f32 / ppp);
-        let response =
-            ui.centered_and_justified(|ui| ui.allocate_exact_size(size, egui::Sense::click_and_drag()).1).inner;
+        // The image's own rect, centred in the panel (which the response
+        // covers: drags anywhere in it turn the view).
+        let (rect, response) =
+            ui.centered_and_justified(|ui| ui.allocate_exact_size(size, egui::Sense::click_and_drag())).inner;
+        // On whole pixels, so that each shows one pixel of the frame.
+        let rect = egui::Rect::from_min_size((rect.min.to_vec2() * ppp).round().to_pos2() / ppp, rect.size());
         // This frame's input first, so that this frame's render shows it;
         // egui sums a frame's pointer moves into one delta, so however many
         // events came, they make one render.
@@ -855,15 +863,15 @@ impl ViewerApp {
         let Some((id, _)) = r.texture else { return };
         // The frame's background has coverage 0: black under it. A reduced
         // image (the level of detail) is scaled up to the same rect.
-        ui.painter().rect_filled(response.rect, 0.0, egui::Color32::BLACK);
+        ui.painter().rect_filled(rect, 0.0, egui::Color32::BLACK);
         let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
-        ui.painter().image(id, response.rect, uv, egui::Color32::WHITE);
-        paint_orientation_letters(ui.painter(), response.rect, &self.state.params);
-        self.image_rect = Some(response.rect);
+        ui.painter().image(id, rect, uv, egui::Color32::WHITE);
+        paint_orientation_letters(ui.painter(), rect, &self.state.params);
+        self.image_rect = Some(rect);
         let g = r.scene.geometry(&self.state.params);
-        self.crop_outline(ui, response.rect, &g);
+        self.crop_outline(ui, rect, &g);
         let pixel_of = |pos: egui::Pos2| {
-            let p = (pos - response.rect.min) * ppp;
+            let p = (pos - rect.min) * ppp;
             (p.x >= 0.0 && p.y >= 0.0 && p.x < g.width as f32 && p.y < g.height as f32)
                 .then_some((p.x as u32, p.y as u32))
         };
