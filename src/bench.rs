@@ -12,7 +12,7 @@ use crate::cli::BenchArgs;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{floor::FloorPass, renderer::GpuRenderer, GpuContext};
-use crate::scene::{compute_normals, load_input, Scene, Stopwatch};
+use crate::scene::{compute_normals, load_input, InputOptions, Scene, Stopwatch};
 use crate::surface::{SurfaceMode, SurfaceOptions};
 use crate::view::RenderParams;
 use anyhow::Result;
@@ -116,6 +116,18 @@ struct OwnScene {
     renderer: GpuRenderer,
 }
 
+impl OwnScene {
+    /// The input of `opts`, read again, in `mode`.
+    fn load(ctx: &GpuContext, opts: &InputOptions, mode: SurfaceMode) -> Result<Self> {
+        let input = load_input(opts)?;
+        let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
+        let mut scene = Scene::unsurfaced(input, normals, spacing);
+        scene.set_surface(SurfaceOptions { mode, ..opts.surface });
+        let renderer = GpuRenderer::without_ids(ctx, &scene)?;
+        Ok(Self { scene, renderer })
+    }
+}
+
 /// Volumes of up to this many voxels are held twice, so that the two
 /// surface modes are timed in turn, each in a scene of its own.
 const IN_TURN_VOXELS: usize = 32 << 20;
@@ -171,11 +183,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     } else {
         let mut topts = opts.clone();
         topts.opacity.extend(args.translucent.iter().cloned());
-        let input = load_input(&topts)?;
-        let (normals, spacing) = compute_normals(&input, topts.normals, topts.ignore_spacing);
-        let scene = Scene::with_normals(input, normals, spacing);
-        let renderer = GpuRenderer::without_ids(&ctx, &scene)?;
-        Some(OwnScene { scene, renderer })
+        Some(OwnScene::load(&ctx, &topts, other)?)
     };
     let mut times = Vec::new();
     let mut skipped = Vec::new();
@@ -206,12 +214,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     drop(translucent);
     // The modes in turn: the other mode in a scene of its own.
     let in_turn = if skipped.is_empty() && dims.len() <= IN_TURN_VOXELS {
-        let input = load_input(&opts)?;
-        let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
-        let mut other_scene = Scene::unsurfaced(input, normals, spacing);
-        other_scene.set_surface(SurfaceOptions { mode: other, ..opts.surface });
-        let other_renderer = GpuRenderer::without_ids(&ctx, &other_scene)?;
-        let mut other = OwnScene { scene: other_scene, renderer: other_renderer };
+        let mut other = OwnScene::load(&ctx, &opts, other)?;
         Some(time_modes_in_turn(args, &ctx, &mut renderer, &scene, &mut other)?)
     } else {
         None

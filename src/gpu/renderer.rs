@@ -646,8 +646,8 @@ impl GpuRenderer {
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
         let extent = wgpu::Extent3d { width: t.width, height: t.height, depth_or_array_layers: 1 };
         // Frames without ids leave their texture as made: zeros.
-        let ids = self.ids.then_some((&t.ids, &t.ids_readback));
-        for (tex, buf) in [(&t.color, &t.color_readback)].into_iter().chain(ids) {
+        let copies = [(&t.color, &t.color_readback)].into_iter().chain(self.ids.then_some((&t.ids, &t.ids_readback)));
+        for (tex, buf) in copies.clone() {
             encoder.copy_texture_to_buffer(
                 tex.as_image_copy(),
                 wgpu::TexelCopyBufferInfo {
@@ -662,7 +662,7 @@ impl GpuRenderer {
             );
         }
         ctx.queue.submit([encoder.finish()]);
-        for (_, buf) in [(&t.color, &t.color_readback)].into_iter().chain(ids) {
+        for (_, buf) in copies {
             buf.slice(..).map_async(wgpu::MapMode::Read, |_| {});
         }
         ctx.wait()?;
