@@ -851,15 +851,22 @@ fn step_on(m: ptr<function, March>, mask: vec3<bool>) {
 // one bit each (smooth mode): those whose surface may cross it (their
 // marks), or every layer where the ray came in through a cut face, as it
 // may start inside any (as trace::March::probe_layers). A ray that passed a
-// surface in this cell is marked there still.
+// surface in this cell is marked there still. The opaque objects' layer 0
+// lies inside every translucent layer, which holds them too: a ray not
+// inside them all cannot cross into it, and its marks are not read (a
+// quarter of a translucent frame's loads and probes).
 fn probe_layers(m: ptr<function, March>) -> u32 {
     let layers = select(1u, LAYERS, COMPOSITE);
     if m.t == m.cap_t {
         return (1u << layers) - 1u;
     }
     var marked = 0u;
-    for (var k = 0u; k < layers; k++) {
+    for (var k = 1u; k < layers; k++) {
         marked |= select(0u, 1u << k, cell_may_hold_surface(m.v, k));
+    }
+    let translucent = ((1u << layers) - 1u) & ~1u;
+    if (m.inside & translucent) == translucent {
+        marked |= select(0u, 1u, cell_may_hold_surface(m.v, 0u));
     }
     return marked;
 }
@@ -998,8 +1005,10 @@ fn probe_layer(m: ptr<function, March>, k: u32, len: f32, t_next: f32, x: ptr<fu
 // Smooth mode: the first crossing into one of `layers` (bits) in the cell
 // the ray is in (as trace::March::probe_cell); updates which layers the ray
 // is inside where it leaves the cell. Compositing looks at the layers one by
-// one, a loop as long as the lane with most (mostly one) rather than over
-// every layer.
+// one, in order: each lane's first marked layer together, then a second
+// where a lane has one (rare), in straight code, as a loop over them made
+// the translucent frame about 15 % slower (its state in memory, not in
+// registers); only with more than two layers a loop for the rest.
 fn probe_cell(m: ptr<function, March>, layers: u32, mask: vec3<bool>) -> Crossing {
     let t_next = select(select(m.tmax.z, m.tmax.y, mask.y), m.tmax.x, mask.x);
     let len = max(min(t_next, m.t_cut_end) - m.t, 0.0);
@@ -1007,11 +1016,18 @@ fn probe_cell(m: ptr<function, March>, layers: u32, mask: vec3<bool>) -> Crossin
     // A layer whose surface cannot cross the cell leaves the ray as it was.
     var inside_after = m.inside & ~layers;
     if COMPOSITE {
-        var todo = layers;
-        while todo != 0u {
-            let k = firstTrailingBit(todo);
+        probe_layer(m, firstTrailingBit(layers), len, t_next, &x, &inside_after);
+        var todo = layers & (layers - 1u);
+        if todo != 0u {
+            probe_layer(m, firstTrailingBit(todo), len, t_next, &x, &inside_after);
             todo &= todo - 1u;
-            probe_layer(m, k, len, t_next, &x, &inside_after);
+        }
+        if LAYERS > 2u {
+            while todo != 0u {
+                let k = firstTrailingBit(todo);
+                todo &= todo - 1u;
+                probe_layer(m, k, len, t_next, &x, &inside_after);
+            }
         }
         m.inside = inside_after;
     } else {

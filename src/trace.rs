@@ -441,14 +441,20 @@ impl<'a, 'g> March<'a, 'g> {
     /// cell, one bit each: those whose surface may cross it (their marks),
     /// or every layer where the ray came in through a cut face, as it may
     /// start inside any. A ray that passed a surface in this cell is marked
-    /// there still.
+    /// there still. The opaque objects' layer 0 lies inside every
+    /// translucent layer, which holds them too: a ray not inside them all
+    /// cannot cross into it, and its marks are not read.
     fn probe_layers(&self, field: &SurfaceField) -> u32 {
         if self.t == self.cap_t {
             return (1 << field.layers) - 1;
         }
         let dims = self.ray.g.dims.map(|d| d as usize);
         let cell = self.v.map(|x| x as usize);
-        (0..field.layers).filter(|&k| field.marked_in(dims, cell, k)).fold(0, |bits, k| bits | 1 << k)
+        let translucent = ((1 << field.layers) - 1) & !1;
+        let opaque_too = self.inside & translucent == translucent;
+        (0..field.layers)
+            .filter(|&k| (k > 0 || opaque_too) && field.marked_in(dims, cell, k))
+            .fold(0, |bits, k| bits | 1 << k)
     }
 
     /// The axis of the next plane the ray crosses (ties to the lower axis).

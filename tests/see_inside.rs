@@ -90,6 +90,46 @@ fn a_translucent_ball_adds_half_its_shade_over_the_ball_behind() {
     }
 }
 
+#[test]
+fn an_opaque_ball_beside_a_translucent_one_is_drawn_as_when_all_are_opaque() {
+    // Smooth mode reads the opaque objects' layer only where a ray is
+    // inside a translucent layer, which holds them too: a ray that meets
+    // the opaque ball from outside meets it there, as the opaque render does.
+    let balls = phantom([72, 40, 40], [1.0; 3], |x, y, z| {
+        let r = |xc: f32| ((x - xc).powi(2) + (y - 20.0).powi(2) + (z - 20.0).powi(2)).sqrt();
+        if r(18.0) < 10.0 {
+            1
+        } else if r(52.0) < 10.0 {
+            2
+        } else {
+            0
+        }
+    });
+    let p = RenderParams { tilt_deg: 10.0, spin_deg: 20.0, size: Some(96), ..Default::default() };
+    for m in MODES {
+        let mut scene = scene_in(balls.clone(), m);
+        let opaque = both(&scene, &p);
+        set_opacity(&mut scene, 1, 0.5);
+        let translucent = both(&scene, &p);
+        for ((who, a), (_, b)) in opaque.iter().zip(&translucent) {
+            let beside: Vec<usize> = (0..a.ids.len()).filter(|&i| a.ids[i] == 2).collect();
+            assert!(beside.len() > 300, "{m} {who}: the opaque ball covers {} pixels", beside.len());
+            for &i in &beside {
+                assert_eq!(b.ids[i], 2, "{m} {who}: pixel {i} of the opaque ball");
+                assert_eq!(
+                    a.rgba[4 * i..4 * i + 4],
+                    b.rgba[4 * i..4 * i + 4],
+                    "{m} {who}: pixel {i} of the opaque ball"
+                );
+            }
+            assert!(
+                (0..a.ids.len()).any(|i| b.ids[i] == 1 && b.rgba[4 * i + 3] == 128),
+                "{m} {who}: the translucent ball"
+            );
+        }
+    }
+}
+
 /// A shell of skin (label 1) 1.5 voxels thick on a ball of bone (label 2).
 fn skin_on_bone() -> LabelVolume {
     phantom([40, 40, 40], [1.0; 3], |x, y, z| {
