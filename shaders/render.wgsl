@@ -853,8 +853,11 @@ fn step_on(m: ptr<function, March>, mask: vec3<bool>) {
 // may start inside any (as trace::March::probe_layers). A ray that passed a
 // surface in this cell is marked there still. The opaque objects' layer 0
 // lies inside every translucent layer, which holds them too: a ray not
-// inside them all cannot cross into it, and its marks are not read (a
-// quarter of a translucent frame's loads and probes).
+// inside them all cannot cross into it, and its marks are not read (with
+// probe_cell's straight code, a translucent frame about 15 % faster).
+// Where the thin-plate floor lifts layer 0's field over another layer's
+// (never across zero), its surface may lie a fraction of a voxel outside
+// that one's, and the ray meets that one first there.
 fn probe_layers(m: ptr<function, March>) -> u32 {
     let layers = select(1u, LAYERS, COMPOSITE);
     if m.t == m.cap_t {

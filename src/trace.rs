@@ -443,7 +443,10 @@ impl<'a, 'g> March<'a, 'g> {
     /// start inside any. A ray that passed a surface in this cell is marked
     /// there still. The opaque objects' layer 0 lies inside every
     /// translucent layer, which holds them too: a ray not inside them all
-    /// cannot cross into it, and its marks are not read.
+    /// cannot cross into it, and its marks are not read. Where the
+    /// thin-plate floor lifts layer 0's field over another layer's (never
+    /// across zero), its surface may lie a fraction of a voxel outside that
+    /// one's, and the ray meets that one first there.
     fn probe_layers(&self, field: &SurfaceField) -> u32 {
         if self.t == self.cap_t {
             return (1 << field.layers) - 1;
