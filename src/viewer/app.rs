@@ -228,11 +228,12 @@ impl ViewerApp {
     pub fn read_frame(&mut self) -> anyhow::Result<Frame> {
         let Phase::Ready(r) = &mut self.phase else { anyhow::bail!("the scene is not loaded yet") };
         let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
+        let shown_with_ids = r.renderer.ids();
         r.renderer.set_ids(true);
         let mut frame = Frame::new(0, 0);
         let read =
             r.renderer.render(&r.gpu, &r.scene, &params, true).and_then(|_| r.renderer.read_back(&r.gpu, &mut frame));
-        r.renderer.set_ids(false);
+        r.renderer.set_ids(shown_with_ids);
         read.map(|_| frame)
     }
 
