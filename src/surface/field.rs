@@ -143,47 +143,65 @@ const SLAB_VOXELS: usize = 8 << 20;
 /// within 1e-6).
 fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
     let [nx, ny, nz] = dims;
+    let plane = nx * ny;
     let constant =
         [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)));
-    out.par_chunks_mut((nx * ny).max(1)).enumerate().for_each_init(
-        || vec![0f32; nx],
-        |row_values, (dz, out_plane)| {
+    out.par_chunks_mut(plane.max(1)).enumerate().for_each_init(
+        // The values of a row, and a row beyond the volume's faces: a
+        // filtered mask of 0, outside.
+        || (vec![0f32; nx], vec![0f32; nx], vec![false; nx]),
+        |(row_values, beyond, outside), (dz, out_plane)| {
             let z = z0 + dz;
-            // The 6-neighbours' index steps, and whether a step leaves the
-            // volume (along y and z, the same for the whole row).
-            let strides = [1, nx as isize, (nx * ny) as isize];
-            let z_edges = [z == 0, z + 1 == nz];
             for (y, row) in out_plane.chunks_mut(nx.max(1)).enumerate() {
                 let at = nx * (y + ny * z);
                 row.iter_mut().zip(inside.run(at, nx)).for_each(|(out, &b)| *out = constant[b as usize]);
-                let y_edges = [y == 0, y + 1 == ny];
+                // The rows of the 6-neighbours along y and z.
+                let rows = [
+                    (y > 0, at.wrapping_sub(nx)),
+                    (y + 1 < ny, at + nx),
+                    (z > 0, at.wrapping_sub(plane)),
+                    (z + 1 < nz, at + plane),
+                ]
+                .map(|(within, at)| {
+                    if within {
+                        (&blurred.values[at - blurred.base..][..nx], inside.run(at, nx))
+                    } else {
+                        (&beyond[..], &outside[..])
+                    }
+                });
+                let own = (&blurred.values[at - blurred.base..][..nx], inside.run(at, nx));
                 for span in mixed.ranges(y, z, nx) {
-                    for x in span.clone() {
-                        let i = at + x;
-                        let is_in = inside.at(i);
-                        let mut value = blurred.at(i) - 0.5;
-                        // Keep the surface at least THIN_REACH of a voxel
-                        // out from the centre towards each 6-neighbour
-                        // outside, so that thin plates and vessels keep some
-                        // thickness.
-                        if is_in {
-                            let edges = [[x == 0, x + 1 == nx], y_edges, z_edges];
-                            for (a, &stride) in strides.iter().enumerate() {
-                                for (side, step) in [-stride, stride].into_iter().enumerate() {
-                                    let outside_value = if edges[a][side] {
-                                        -0.5
-                                    } else {
-                                        let j = i.wrapping_add_signed(step);
-                                        if inside.at(j) {
-                                            continue;
-                                        }
-                                        blurred.at(j) - 0.5
-                                    };
-                                    value = value.max(-outside_value * THIN_REACH / (1.0 - THIN_REACH));
-                                }
-                            }
+                    // Along x, the voxels with both neighbours in the row
+                    // at once, and those at the row's ends one by one.
+                    let lo = span.start.max(1);
+                    let hi = span.end.min(nx.saturating_sub(1)).max(lo);
+                    for x in (span.start..lo).chain(hi..span.end) {
+                        let side =
+                            |x: Option<usize>| x.filter(|&x| x < nx).map_or((0.0, false), |x| (own.0[x], own.1[x]));
+                        let [(b, is_in), left, right] = [Some(x), x.checked_sub(1), Some(x + 1)].map(side);
+                        let [ym, yp, zm, zp] = rows.map(|(b, i)| (b[x], i[x]));
+                        row_values[x] = thin_reach_value(b, is_in, [left, right, ym, yp, zm, zp]);
+                    }
+                    let n = hi - lo;
+                    // (A row one voxel long has none.)
+                    if n > 0 {
+                        let values = &mut row_values[lo..hi];
+                        let (own_b, own_in) = (&own.0[lo..hi], &own.1[lo..hi]);
+                        let x_rows = [lo - 1, lo + 1].map(|from| (&own.0[from..from + n], &own.1[from..from + n]));
+                        let [(l_b, l_in), (r_b, r_in)] = x_rows;
+                        let [(ym_b, ym_in), (yp_b, yp_in), (zm_b, zm_in), (zp_b, zp_in)] =
+                            rows.map(|(b, i)| (&b[lo..hi], &i[lo..hi]));
+                        for k in 0..n {
+                            let nearest = [
+                                (l_b[k], l_in[k]),
+                                (r_b[k], r_in[k]),
+                                (ym_b[k], ym_in[k]),
+                                (yp_b[k], yp_in[k]),
+                                (zm_b[k], zm_in[k]),
+                                (zp_b[k], zp_in[k]),
+                            ];
+                            values[k] = thin_reach_value(own_b[k], own_in[k], nearest);
                         }
-                        row_values[x] = constrain(value, is_in, MASK_MARGIN);
                     }
                     // In bulk: one at a time is a call each.
                     row[span.clone()].convert_from_f32_slice(&row_values[span]);
@@ -193,10 +211,28 @@ fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab,
     );
 }
 
+/// The field's value at a voxel of filtered mask `blurred` (`is_in`: of
+/// the mask), given its 6-neighbours' filtered masks and whether they are
+/// in the mask (beyond the volume: 0 and out): the filtered mask minus one
+/// half, kept at least THIN_REACH of a voxel out from the centre towards
+/// each neighbour outside, so that thin plates and vessels keep some
+/// thickness; then constrained to the mask's sign. Branch-free, so that a
+/// row of them vectorises; the floor is taken from the least neighbour
+/// outside, the same bits as the greatest floor (each step is monotone).
+#[inline(always)]
+fn thin_reach_value(blurred: f32, is_in: bool, neighbours: [(f32, bool); 6]) -> f32 {
+    let least_outside =
+        neighbours.iter().fold(f32::INFINITY, |m, &(b, inside)| m.min(if inside { f32::INFINITY } else { b }));
+    let floor = -(least_outside - 0.5) * THIN_REACH / (1.0 - THIN_REACH);
+    let value = blurred - 0.5;
+    constrain(if is_in { value.max(floor) } else { value }, is_in, MASK_MARGIN)
+}
+
 /// The normals of the band voxels of slices `planes`: minus `gradient` at
 /// each, encoded, those not zero. The band: the visible voxels with a voxel
 /// outside (or the volume's edge) in their 3 x 3 x 3 neighbourhood, the
-/// corners of the cells the surface may cross.
+/// corners of the cells the surface may cross. With `computed`, rows with
+/// none of its runs are passed over: its runs hold every band voxel.
 fn band_normals(
     inside: Slices<bool>,
     dims: [usize; 3],
@@ -204,32 +240,114 @@ fn band_normals(
     planes: std::ops::Range<usize>,
     gradient: impl Fn([i32; 3]) -> glam::Vec3 + Sync,
 ) -> BandNormals {
-    let (nx, ny) = (dims[0], dims[1]);
+    let [nx, ny, nz] = dims;
+    // The mask a bit a voxel, on the slices the band's boxes read: a row's
+    // box is then a few words ORed, not a byte a voxel.
+    let packed = planes.start.saturating_sub(1)..(planes.end + 1).min(nz);
+    let bits = RowBits::pack(inside, dims, packed);
     let found = planes
         .into_par_iter()
-        .map(|z| {
-            let mut found = Vec::new();
-            box_plane(
-                inside,
-                dims,
-                -1..=1,
-                |&b| !b,
-                true,
-                computed,
-                z,
-                |i, out_near| {
-                    if inside.at(i) && out_near {
-                        let code = encode_outward(gradient([(i % nx) as i32, ((i / nx) % ny) as i32, z as i32]));
-                        if code != [0, 0] {
-                            found.push((i, code));
+        .map_init(
+            || vec![0u64; bits.words + 1],
+            |near, z| {
+                let mut found = Vec::new();
+                for y in 0..ny {
+                    if computed.is_some_and(|runs| !runs.any_in_row(y, z)) {
+                        continue;
+                    }
+                    let row = bits.row(y, z);
+                    if row.iter().all(|&w| w == 0) {
+                        continue;
+                    }
+                    bits.outside_near(y, z, near);
+                    for (w, (&own, &out)) in row.iter().zip(near.iter()).enumerate() {
+                        let mut band = own & out;
+                        while band != 0 {
+                            let x = 64 * w + band.trailing_zeros() as usize;
+                            band &= band - 1;
+                            let code = encode_outward(gradient([x as i32, y as i32, z as i32]));
+                            if code != [0, 0] {
+                                found.push((x + nx * (y + ny * z), code));
+                            }
                         }
                     }
-                },
-            );
-            found
-        })
+                }
+                found
+            },
+        )
         .collect();
     BandNormals::from_planes(found)
+}
+
+/// A mask of some slices of a volume, a bit a voxel (x fastest, rows of
+/// `words` words, bits beyond the row's end clear).
+struct RowBits {
+    bits: Vec<u64>,
+    words: usize,
+    dims: [usize; 3],
+    planes: std::ops::Range<usize>,
+}
+
+impl RowBits {
+    /// The bits of `inside` on the slices `planes`.
+    fn pack(inside: Slices<bool>, dims: [usize; 3], planes: std::ops::Range<usize>) -> Self {
+        let [nx, ny, _] = dims;
+        let words = nx.div_ceil(64);
+        let mut bits = vec![0u64; words * ny * planes.len()];
+        bits.par_chunks_mut(words.max(1)).enumerate().for_each(|(r, out)| {
+            let row = inside.run(nx * (planes.start * ny + r), nx);
+            for (word, voxels) in out.iter_mut().zip(row.chunks(64)) {
+                let mut w = 0u64;
+                for (k, eight) in voxels.chunks(8).enumerate() {
+                    // Eight bools (bytes of 0 or 1) to eight bits: byte i
+                    // to bit i.
+                    let mut bytes = [0u8; 8];
+                    bytes.iter_mut().zip(eight).for_each(|(o, &b)| *o = b as u8);
+                    let packed = u64::from_le_bytes(bytes).wrapping_mul(0x0102_0408_1020_4080) >> 56;
+                    w |= packed << (8 * k);
+                }
+                *word = w;
+            }
+        });
+        Self { bits, words, dims, planes }
+    }
+
+    /// The words of row (y, z).
+    fn row(&self, y: usize, z: usize) -> &[u64] {
+        let at = self.words * (y + self.dims[1] * (z - self.planes.start));
+        &self.bits[at..at + self.words]
+    }
+
+    /// Into `near` (`words` + 1 long), per voxel of row (y, z): whether a
+    /// voxel of its 3 x 3 x 3 box is outside the mask or beyond the
+    /// volume. Needs the slices on either side of `z` (within the volume).
+    fn outside_near(&self, y: usize, z: usize, near: &mut [u64]) {
+        let [_, ny, nz] = self.dims;
+        let words = self.words;
+        near.fill(0);
+        'rows: for zz in z as i64 - 1..=z as i64 + 1 {
+            for yy in y as i64 - 1..=y as i64 + 1 {
+                if yy < 0 || zz < 0 || yy >= ny as i64 || zz >= nz as i64 {
+                    near.fill(!0);
+                    break 'rows;
+                }
+                let row = self.row(yy as usize, zz as usize);
+                near.iter_mut().zip(row).for_each(|(n, &w)| *n |= !w);
+            }
+        }
+        // Beyond the row's end is outside: the ORs above set the bits past
+        // nx (clear in the mask), and this the word past the last.
+        near[words] = !0;
+        // Along x: the voxel and its neighbours on either side; before x
+        // = 0 is outside too.
+        let mut carry = 1u64;
+        for w in 0..words {
+            let o = near[w];
+            let next = near[w + 1];
+            near[w] = o | (o << 1) | carry | (o >> 1) | (next << 63);
+            carry = o >> 63;
+        }
+    }
 }
 
 /// The octahedral code of minus `grad` (the field grows inwards), or zero.
@@ -268,77 +386,6 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
         g[a] = d / spacing[a];
     }
     (glam::Vec3::from(g), thin)
-}
-
-/// For each voxel of slice `z` (on the `computed` runs, if given), whether
-/// `pick` holds for any voxel of `src` in the box of `offsets` along every
-/// axis (beyond the volume: `edge`), given to `visit` with the voxel's
-/// index: each run of a row the OR of the rows of the box's (y, z)
-/// offsets over the run and the window's reach, then a window along x, so
-/// that it vectorises, reads only near the runs and needs no volume-sized
-/// temporaries.
-#[allow(clippy::too_many_arguments)]
-fn box_plane(
-    src: Slices<bool>,
-    dims: [usize; 3],
-    offsets: std::ops::RangeInclusive<i64>,
-    pick: impl Fn(&bool) -> bool,
-    edge: bool,
-    computed: Option<&Runs>,
-    z: usize,
-    mut visit: impl FnMut(usize, bool),
-) {
-    let [nx, ny, nz] = dims.map(|n| n as i64);
-    let (lo, hi) = (*offsets.start(), *offsets.end());
-    let plane = (nx * ny).max(1) as usize;
-    let z = z as i64;
-    let mut rows_any = vec![false; nx as usize];
-    let mut near_row = vec![false; nx as usize];
-    let mut spans = Vec::new();
-    for y in 0..ny {
-        spans.clear();
-        match computed {
-            Some(runs) => spans.extend(runs.ranges(y as usize, z as usize, nx as usize)),
-            None => spans.push(0..nx as usize),
-        }
-        let row = (nx * y) as usize + plane * z as usize;
-        for span in spans.drain(..) {
-            // The voxels whose rows the span's window reads.
-            let (a, b) = ((span.start as i64 + lo).max(0) as usize, (span.end as i64 + hi).min(nx) as usize);
-            rows_any[a..b].fill(false);
-            for dz in lo..=hi {
-                for dy in lo..=hi {
-                    let (yy, zz) = (y + dy, z + dz);
-                    if yy < 0 || zz < 0 || yy >= ny || zz >= nz {
-                        if edge {
-                            rows_any[a..b].fill(true);
-                        }
-                        continue;
-                    }
-                    let at = (nx * (yy + ny * zz)) as usize;
-                    rows_any[a..b].iter_mut().zip(src.run(at + a, b - a)).for_each(|(r, s)| *r |= pick(s));
-                }
-            }
-            // The window along x, tap by tap across the span.
-            near_row[span.clone()].fill(false);
-            for dx in lo..=hi {
-                // The x of the span whose neighbour x + dx is in the volume.
-                let from = (span.start as i64).max(-dx) as usize;
-                let to = (span.end as i64).min(nx - dx).max(from as i64) as usize;
-                if edge {
-                    near_row[span.start..from.min(span.end)].fill(true);
-                    near_row[to.max(span.start).min(span.end)..span.end].fill(true);
-                }
-                if from < to {
-                    let taps = &rows_any[(from as i64 + dx) as usize..(to as i64 + dx) as usize];
-                    near_row[from..to].iter_mut().zip(taps).for_each(|(n, &t)| *n |= t);
-                }
-            }
-            for x in span {
-                visit(row + x, near_row[x]);
-            }
-        }
-    }
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -479,6 +526,92 @@ fn constrain(value: f32, inside: bool, margin: f32) -> f32 {
 mod tests {
     use super::*;
     use crate::surface::tests::test_labels;
+
+    /// A mask of `dims` voxels, each in with probability `p` (a fixed
+    /// sequence): plates, rods and lone voxels of every kind.
+    fn speckled(dims: [usize; 3], p: f32) -> Vec<bool> {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        (0..dims.iter().product::<usize>())
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((state >> 40) as f32 / (1u64 << 24) as f32) < p
+            })
+            .collect()
+    }
+
+    #[test]
+    fn band_voxels_are_the_mask_voxels_with_an_outside_voxel_in_their_box() {
+        // Rows shorter than a word, of whole words, and between.
+        let mut passed_over = 0;
+        for dims in [[130, 6, 5], [64, 4, 3], [1, 3, 4], [70, 1, 2]] {
+            let [nx, ny, nz] = dims;
+            let mask = speckled(dims, 0.93);
+            let at = |x: i64, y: i64, z: i64| {
+                let within = x >= 0 && y >= 0 && z >= 0 && x < nx as i64 && y < ny as i64 && z < nz as i64;
+                within && mask[x as usize + nx * (y as usize + ny * z as usize)]
+            };
+            for planes in [0..nz, 1..nz] {
+                let band = band_normals(Slices::whole(&mask), dims, None, planes.clone(), |_| glam::Vec3::X);
+                let want: Vec<usize> = (nx * ny * planes.start..nx * ny * planes.end)
+                    .filter(|&i| {
+                        let v = [i % nx, (i / nx) % ny, i / (nx * ny)].map(|c| c as i64);
+                        let boxed =
+                            (-1..=1).flat_map(|dz| (-1..=1).flat_map(move |dy| (-1..=1).map(move |dx| [dx, dy, dz])));
+                        mask[i] && boxed.into_iter().any(|d| !at(v[0] + d[0], v[1] + d[1], v[2] + d[2]))
+                    })
+                    .collect();
+                assert!(!want.is_empty(), "{dims:?}: no band");
+                let visible = mask[nx * ny * planes.start..nx * ny * planes.end].iter().filter(|&&b| b).count();
+                passed_over += visible - want.len();
+                assert_eq!(band.voxels, want, "band voxels of {dims:?} on slices {planes:?}");
+            }
+        }
+        assert!(passed_over > 0, "every visible voxel is in the band: the test shows little");
+    }
+
+    #[test]
+    fn the_field_values_keep_thin_reach_towards_every_neighbour_outside() {
+        // The values voxel by voxel, as the rule reads: the filtered mask
+        // minus a half, at least THIN_REACH of a voxel from each visible
+        // voxel's centre towards each 6-neighbour outside (beyond the
+        // volume too), constrained to the mask's sign. Rows of one and two
+        // voxels have no voxel with both x-neighbours in the row.
+        let mut floored = 0;
+        for dims in [[67, 9, 7], [1, 5, 4], [2, 4, 3]] {
+            let [nx, ny, nz] = dims;
+            let mask = speckled(dims, 0.6);
+            let mut blurred = Slab::default();
+            let sigma = [1.1, 0.9, 0.8];
+            let whole = Slices::whole(&mask);
+            let value = |b: bool| b as u32 as f32;
+            blur_planes(whole, value, dims, sigma, 0..nz, None, &mut BlurScratch::default(), &mut blurred);
+            let mut values = vec![f16::ZERO; mask.len()];
+            mask_values(&mut values, 0, whole, &blurred, &Runs::every(dims), dims);
+            for (i, &got) in values.iter().enumerate() {
+                let v = [i % nx, (i / nx) % ny, i / (nx * ny)];
+                let mut want = blurred.at(i) - 0.5;
+                if mask[i] {
+                    for a in 0..3 {
+                        for step in [-1i64, 1] {
+                            let mut q = v.map(|c| c as i64);
+                            q[a] += step;
+                            let beyond = q[a] < 0 || q[a] >= dims[a] as i64;
+                            let j = if beyond { 0 } else { (q[0] + nx as i64 * (q[1] + ny as i64 * q[2])) as usize };
+                            if beyond || !mask[j] {
+                                let outside = if beyond { -0.5 } else { blurred.at(j) - 0.5 };
+                                let floor = -outside * THIN_REACH / (1.0 - THIN_REACH);
+                                floored += (floor > want) as usize;
+                                want = want.max(floor);
+                            }
+                        }
+                    }
+                }
+                let want = f16::from_f32(constrain(want, mask[i], MASK_MARGIN));
+                assert_eq!(got.to_bits(), want.to_bits(), "voxel {v:?} of {dims:?}");
+            }
+        }
+        assert!(floored > 50, "the floor rarely applies ({floored}): the test shows little");
+    }
 
     #[test]
     fn the_field_computed_on_the_mixed_runs_alone_equals_the_full_one() {
