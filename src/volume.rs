@@ -307,6 +307,12 @@ impl Slab {
         self.values[i - self.base]
     }
 
+    /// The `len` values from voxel index `i` on.
+    #[inline(always)]
+    pub fn run(&self, i: usize, len: usize) -> &[f32] {
+        &self.values[i - self.base..i - self.base + len]
+    }
+
     /// The value at voxel `v`, or `outside` beyond the volume.
     #[inline]
     pub fn sample(&self, dims: [usize; 3], v: [i32; 3], outside: f32) -> f32 {

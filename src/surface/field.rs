@@ -164,12 +164,12 @@ fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab,
                 ]
                 .map(|(within, at)| {
                     if within {
-                        (&blurred.values[at - blurred.base..][..nx], inside.run(at, nx))
+                        (blurred.run(at, nx), inside.run(at, nx))
                     } else {
                         (&beyond[..], &outside[..])
                     }
                 });
-                let own = (&blurred.values[at - blurred.base..][..nx], inside.run(at, nx));
+                let own = (blurred.run(at, nx), inside.run(at, nx));
                 for span in mixed.ranges(y, z, nx) {
                     // Along x, the voxels with both neighbours in the row
                     // at once, and those at the row's ends one by one.
@@ -183,12 +183,12 @@ fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab,
                         row_values[x] = thin_reach_value(b, is_in, [left, right, ym, yp, zm, zp]);
                     }
                     let n = hi - lo;
-                    // (A row one voxel long has none.)
+                    // (Rows of one or two voxels have none.)
                     if n > 0 {
                         let values = &mut row_values[lo..hi];
                         let (own_b, own_in) = (&own.0[lo..hi], &own.1[lo..hi]);
-                        let x_rows = [lo - 1, lo + 1].map(|from| (&own.0[from..from + n], &own.1[from..from + n]));
-                        let [(l_b, l_in), (r_b, r_in)] = x_rows;
+                        let [(l_b, l_in), (r_b, r_in)] =
+                            [lo - 1, lo + 1].map(|from| (&own.0[from..from + n], &own.1[from..from + n]));
                         let [(ym_b, ym_in), (yp_b, yp_in), (zm_b, zm_in), (zp_b, zp_in)] =
                             rows.map(|(b, i)| (&b[lo..hi], &i[lo..hi]));
                         for k in 0..n {
