@@ -245,32 +245,67 @@ const Z_TILE: usize = 4;
 
 /// `out` = the sum of `w * values` over `taps` (a weight and values as
 /// long as `out`), in the taps' order, as a loop tap by tap adding into
-/// `out` would make it, to the bit; a block of [`RUN`] at a time summed in
-/// registers, rather than through memory once a tap.
+/// `out` would make it, to the bit; blocks of [`BLOCK`], then of 8, at a
+/// time summed in registers, rather than through memory once a tap. The
+/// taps are gathered once, not once a block (runs are often a block or
+/// two long).
 #[inline]
 fn weighted_sum<'a>(out: &mut [f32], taps: impl Iterator<Item = (f32, &'a [f32])> + Clone) {
-    let blocks = out.len() / RUN;
-    for (j, block) in out.chunks_exact_mut(RUN).enumerate() {
-        let mut acc = [0f32; RUN];
+    let mut gathered = [(0f32, &[][..]); MAX_TAPS];
+    let mut n = 0;
+    for tap in taps.clone() {
+        if n == MAX_TAPS {
+            return weighted_sum_gathered(out, taps);
+        }
+        gathered[n] = tap;
+        n += 1;
+    }
+    weighted_sum_gathered(out, gathered[..n].iter().copied())
+}
+
+/// Taps [`weighted_sum`] gathers on the stack, at most; wider kernels are
+/// walked as they come.
+const MAX_TAPS: usize = 32;
+
+/// [`weighted_sum`] of taps that are cheap to walk again.
+#[inline(always)]
+fn weighted_sum_gathered<'a>(out: &mut [f32], taps: impl Iterator<Item = (f32, &'a [f32])> + Clone) {
+    let wide = out.len() / BLOCK * BLOCK;
+    let narrow = out.len() / 8 * 8;
+    let (blocks, rest) = out.split_at_mut(narrow);
+    let (wide_blocks, narrow_blocks) = blocks.split_at_mut(wide);
+    sum_blocks::<BLOCK>(wide_blocks, 0, taps.clone());
+    sum_blocks::<8>(narrow_blocks, wide, taps.clone());
+    rest.fill(0.0);
+    for (w, values) in taps {
+        for (a, &v) in rest.iter_mut().zip(&values[narrow..]) {
+            *a += w * v;
+        }
+    }
+}
+
+/// [`weighted_sum`] into `out`, a whole number of blocks of `N` from
+/// position `from` of the taps' values on.
+#[inline(always)]
+fn sum_blocks<'a, const N: usize>(out: &mut [f32], from: usize, taps: impl Iterator<Item = (f32, &'a [f32])> + Clone) {
+    for (j, block) in out.chunks_exact_mut(N).enumerate() {
+        let at = from + j * N;
+        let mut acc = [0f32; N];
         for (w, values) in taps.clone() {
-            let values: &[f32; RUN] = values[j * RUN..(j + 1) * RUN].try_into().expect("a whole block");
+            let values: &[f32; N] = values[at..at + N].try_into().expect("a whole block");
             for (a, &v) in acc.iter_mut().zip(values) {
                 *a += w * v;
             }
         }
         block.copy_from_slice(&acc);
     }
-    let rest = &mut out[blocks * RUN..];
-    rest.fill(0.0);
-    for (w, values) in taps {
-        for (a, &v) in rest.iter_mut().zip(&values[blocks * RUN..]) {
-            *a += w * v;
-        }
-    }
 }
 
 /// Voxels along x in one run of [`Runs`].
 pub(super) const RUN: usize = 32;
+
+/// Outputs [`weighted_sum`] sums in registers at once.
+const BLOCK: usize = 32;
 
 /// Per row (y, z) of some slices, a flag per run of [`RUN`] voxels along x
 /// (the last run of a row may be shorter): which runs a pass must compute.
@@ -443,6 +478,31 @@ mod tests {
         let k = gaussian_kernel(1.3);
         assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
         assert_eq!(k.len(), 9);
+    }
+
+    #[test]
+    fn weighted_sums_are_the_tap_by_tap_sums_to_the_bit() {
+        // Lengths across whole blocks, blocks of 8 and what is left; tap
+        // counts up to and past what is gathered on the stack.
+        let mut seed = 12345u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32
+        };
+        for taps in [1, 7, 17, MAX_TAPS, MAX_TAPS + 3] {
+            for len in [0, 1, 7, 8, 9, 31, 32, 33, 40, 47, 64, 77, 96] {
+                let values: Vec<Vec<f32>> = (0..taps).map(|_| (0..len).map(|_| next() - 0.3).collect()).collect();
+                let weights: Vec<f32> = (0..taps).map(|_| next()).collect();
+                let mut want = vec![0f32; len];
+                for (w, v) in weights.iter().zip(&values) {
+                    want.iter_mut().zip(v).for_each(|(a, &v)| *a += w * v);
+                }
+                let mut got = vec![f32::NAN; len];
+                weighted_sum(&mut got, weights.iter().copied().zip(values.iter().map(|v| &v[..])));
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{taps} taps, {len} values");
+            }
+        }
     }
 
     /// A mask of a ball and a slab touching the volume's low x face, with
