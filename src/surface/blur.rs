@@ -245,10 +245,9 @@ const Z_TILE: usize = 4;
 
 /// `out` = the sum of `w * values` over `taps` (a weight and values as
 /// long as `out`), in the taps' order, as a loop tap by tap adding into
-/// `out` would make it, to the bit; blocks of [`BLOCK`], then of 8, at a
-/// time summed in registers, rather than through memory once a tap. The
-/// taps are gathered once, not once a block (runs are often a block or
-/// two long).
+/// `out` would make it, to the bit; blocks of outputs at a time summed in
+/// registers, rather than through memory once a tap. The taps are gathered
+/// once, not once a block (runs are often a block or two long).
 #[inline]
 fn weighted_sum<'a>(out: &mut [f32], taps: impl Iterator<Item = (f32, &'a [f32])> + Clone) {
     let mut gathered = [(0f32, &[][..]); MAX_TAPS];
@@ -267,21 +266,15 @@ fn weighted_sum<'a>(out: &mut [f32], taps: impl Iterator<Item = (f32, &'a [f32])
 /// walked as they come.
 const MAX_TAPS: usize = 32;
 
-/// [`weighted_sum`] of taps that are cheap to walk again.
+/// [`weighted_sum`] of taps that are cheap to walk again: whole blocks,
+/// then blocks of [`NARROW_BLOCK`], then one output at a time.
 #[inline(always)]
 fn weighted_sum_gathered<'a>(out: &mut [f32], taps: impl Iterator<Item = (f32, &'a [f32])> + Clone) {
     let wide = out.len() / BLOCK * BLOCK;
-    let narrow = out.len() / 8 * 8;
-    let (blocks, rest) = out.split_at_mut(narrow);
-    let (wide_blocks, narrow_blocks) = blocks.split_at_mut(wide);
-    sum_blocks::<BLOCK>(wide_blocks, 0, taps.clone());
-    sum_blocks::<8>(narrow_blocks, wide, taps.clone());
-    rest.fill(0.0);
-    for (w, values) in taps {
-        for (a, &v) in rest.iter_mut().zip(&values[narrow..]) {
-            *a += w * v;
-        }
-    }
+    let narrow = out.len() / NARROW_BLOCK * NARROW_BLOCK;
+    sum_blocks::<BLOCK>(&mut out[..wide], 0, taps.clone());
+    sum_blocks::<NARROW_BLOCK>(&mut out[wide..narrow], wide, taps.clone());
+    sum_blocks::<1>(&mut out[narrow..], narrow, taps);
 }
 
 /// [`weighted_sum`] into `out`, a whole number of blocks of `N` from
@@ -304,8 +297,10 @@ fn sum_blocks<'a, const N: usize>(out: &mut [f32], from: usize, taps: impl Itera
 /// Voxels along x in one run of [`Runs`].
 pub(super) const RUN: usize = 32;
 
-/// Outputs [`weighted_sum`] sums in registers at once.
+/// Outputs [`weighted_sum`] sums in registers at once; and, for what is
+/// left of a span, a quarter of that.
 const BLOCK: usize = 32;
+const NARROW_BLOCK: usize = 8;
 
 /// Per row (y, z) of some slices, a flag per run of [`RUN`] voxels along x
 /// (the last run of a row may be shorter): which runs a pass must compute.
