@@ -300,8 +300,7 @@ impl LabelVolume {
                     for (y, row) in slice.chunks(d.nx.max(1)).enumerate() {
                         let mut x0 = 0;
                         while x0 < row.len() {
-                            let l = row[x0];
-                            let x1 = x0 + row[x0..].iter().position(|&m| m != l).unwrap_or(row.len() - x0);
+                            let (l, x1) = (row[x0], run_end(row, x0));
                             let s = &mut stats[l.widen() as usize];
                             s.count += (x1 - x0) as u64;
                             let (lo, hi) = ([x0 as u32, y as u32, z as u32], [x1 as u32 - 1, y as u32, z as u32]);
@@ -317,6 +316,21 @@ impl LabelVolume {
             )
             .reduce(|| vec![empty; n], merge))
     }
+}
+
+/// The end of the run of `row[from]`'s label from `from` on: blocks of 16
+/// compared whole (which the compiler packs; background runs are long),
+/// then label by label.
+fn run_end<L: Label>(row: &[L], from: usize) -> usize {
+    let l = row[from];
+    let mut x = from + 1;
+    while let Some(block) = row.get(x..x + 16).and_then(|b| <&[L; 16]>::try_from(b).ok()) {
+        if !block.iter().fold(true, |all, &m| all & (m == l)) {
+            break;
+        }
+        x += 16;
+    }
+    x + row[x..].iter().position(|&m| m != l).unwrap_or(row.len() - x)
 }
 
 /// Parses `T1[,T2,...]`.
@@ -391,5 +405,37 @@ mod tests {
         let kept = LabelVolume::from_volume_owned(vol).unwrap();
         assert_eq!((kept.labels, kept.max_label), (narrow.labels.clone(), 255));
         assert_eq!(narrow.stats()[7].count, 4);
+    }
+
+    #[test]
+    fn the_stats_by_runs_are_the_stats_voxel_by_voxel() {
+        // Runs of 1 to 40 labels, so that blocks of 16 end inside runs, at
+        // their ends and at the rows' ends (rows of 53, not a multiple).
+        let dims = Dims { nx: 53, ny: 7, nz: 5 };
+        let (mut labels, mut state) = (Vec::with_capacity(dims.len()), 12345u32);
+        while labels.len() < dims.len() {
+            state = state.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            let (label, run) = ((state >> 16) % 4, 1 + (state >> 8) % 40);
+            labels.extend(std::iter::repeat_n(label as u16 * 100, run as usize));
+        }
+        labels.truncate(dims.len());
+        for lv in [
+            LabelVolume::new(dims, [1.0; 3], labels.iter().map(|&l| l / 100).collect()),
+            LabelVolume::new(dims, [1.0; 3], labels.clone()),
+        ] {
+            let stats = lv.stats();
+            for (l, s) in stats.iter().enumerate() {
+                let mut want = LabelStats { count: 0, min: [u32::MAX; 3], max: [0; 3] };
+                for i in (0..dims.len()).filter(|&i| lv.labels.get(i) as usize == l) {
+                    let v = [i % dims.nx, i / dims.nx % dims.ny, i / (dims.nx * dims.ny)].map(|c| c as u32);
+                    want.count += 1;
+                    for k in 0..3 {
+                        (want.min[k], want.max[k]) = (want.min[k].min(v[k]), want.max[k].max(v[k]));
+                    }
+                }
+                assert_eq!((s.count, s.min, s.max), (want.count, want.min, want.max), "label {l}");
+            }
+            assert_eq!(stats.iter().filter(|s| s.count > 0).count(), 4);
+        }
     }
 }

@@ -144,8 +144,12 @@ const SLAB_VOXELS: usize = 8 << 20;
 fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab, mixed: &Runs, dims: [usize; 3]) {
     let [nx, ny, nz] = dims;
     let plane = nx * ny;
+    let [outside_bits, inside_bits] =
+        [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)).to_bits());
+    // Selected by masking bits rather than indexing, which the compiler
+    // packs: every voxel of every slice is given one of the two.
     let constant =
-        [false, true].map(|inside| f16::from_f32(constrain(inside as u32 as f32 - 0.5, inside, MASK_MARGIN)));
+        |inside: bool| f16::from_bits(outside_bits ^ ((outside_bits ^ inside_bits) & (inside as u16).wrapping_neg()));
     out.par_chunks_mut(plane.max(1)).enumerate().for_each_init(
         // The values of a row, and a row beyond the volume's faces: a
         // filtered mask of 0, outside.
@@ -154,7 +158,7 @@ fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab,
             let z = z0 + dz;
             for (y, row) in out_plane.chunks_mut(nx.max(1)).enumerate() {
                 let at = nx * (y + ny * z);
-                row.iter_mut().zip(inside.run(at, nx)).for_each(|(out, &b)| *out = constant[b as usize]);
+                row.iter_mut().zip(inside.run(at, nx)).for_each(|(out, &b)| *out = constant(b));
                 // The rows of the 6-neighbours along y and z.
                 let rows = [
                     (y > 0, at.wrapping_sub(nx)),
