@@ -497,16 +497,24 @@ fn mark_cells(values: &mut [f16], z0: usize, inside: Slices<bool>, computed: Opt
                             continue;
                         }
                         let row = inside.run(nx * (yy + ny * zz) + a, b - a);
-                        any[a..b].iter_mut().zip(row).for_each(|(o, &r)| *o |= r);
-                        all[a..b].iter_mut().zip(row).for_each(|(o, &r)| *o &= r);
+                        any[a..b].iter_mut().zip(&mut all[a..b]).zip(row).for_each(|((o_any, o_all), &r)| {
+                            *o_any |= r;
+                            *o_all &= r;
+                        });
                     }
                     if b == nx {
                         (any[nx], all[nx]) = (false, false);
                     }
-                    let row = &mut out[nx * y..nx * (y + 1)];
-                    for x in span {
-                        let mark = (any[x] | any[x + 1]) & !(all[x] & all[x + 1]);
-                        row[x] = f16::from_bits((row[x].to_bits() & !1) | mark as u16);
+                    // Zipped slices of one length, the voxel's and the
+                    // next's, which the compiler packs (indexing by x and
+                    // x + 1 it did not).
+                    let (x0, x1) = (span.start, span.end);
+                    let any_pairs = any[x0..x1].iter().zip(&any[x0 + 1..x1 + 1]);
+                    let all_pairs = all[x0..x1].iter().zip(&all[x0 + 1..x1 + 1]);
+                    let row = &mut out[nx * y + x0..nx * y + x1];
+                    for ((value, (&any0, &any1)), (&all0, &all1)) in row.iter_mut().zip(any_pairs).zip(all_pairs) {
+                        let mark = (any0 | any1) & !(all0 & all1);
+                        *value = f16::from_bits((value.to_bits() & !1) | mark as u16);
                     }
                 }
             }
@@ -571,6 +579,49 @@ mod tests {
             }
         }
         assert!(passed_over > 0, "every visible voxel is in the band: the test shows little");
+    }
+
+    #[test]
+    fn the_marked_cells_are_those_with_corners_on_both_sides() {
+        // Each cell's 8 corners looked up one by one (beyond the volume is
+        // outside), on every run and on the mixed runs alone, from the
+        // first slice and from the second (a slab's offset). Values start
+        // with arbitrary lowest bits: those passed over keep them.
+        let mut marked = 0;
+        for dims in [[200, 5, 4], [33, 3, 3], [1, 4, 3]] {
+            let [nx, ny, nz] = dims;
+            let plane = nx * ny;
+            let mut mask = speckled(dims, 0.7);
+            // Empty beyond x = 64, so that some runs are not mixed.
+            mask.iter_mut().enumerate().filter(|(i, _)| i % nx >= 64).for_each(|(_, b)| *b = false);
+            let at = |x: usize, y: usize, z: usize| x < nx && y < ny && z < nz && mask[x + nx * (y + ny * z)];
+            let whole = Slices::whole(&mask);
+            let mixed = Runs::mixed(&mask, dims, [1, 1, 1]);
+            let start: Vec<f16> =
+                (0..mask.len()).map(|i| f16::from_bits(0x3800 | i.is_multiple_of(3) as u16)).collect();
+            for (runs, z0) in [(None, 0), (Some(&mixed), 0), (None, 1), (Some(&mixed), 1)] {
+                let mut values = start.clone();
+                mark_cells(&mut values[z0 * plane..], z0, whole, runs, dims);
+                for (i, (&got, &was)) in values.iter().zip(&start).enumerate().skip(z0 * plane) {
+                    let [x, y, z] = [i % nx, (i / nx) % ny, i / plane];
+                    let computed = runs.is_none_or(|r| r.ranges(y, z, nx).any(|s| s.contains(&x)));
+                    let corners: Vec<bool> = (0..8).map(|c| at(x + (c & 1), y + (c >> 1 & 1), z + (c >> 2))).collect();
+                    let want = if computed {
+                        let mark = corners.contains(&true) && corners.contains(&false);
+                        marked += mark as usize;
+                        f16::from_bits((was.to_bits() & !1) | mark as u16)
+                    } else {
+                        was
+                    };
+                    assert_eq!(got.to_bits(), want.to_bits(), "voxel {x} {y} {z} of {dims:?}, runs {}", runs.is_some());
+                }
+                assert!(values[..z0 * plane] == start[..z0 * plane], "slices before z0 changed");
+            }
+            let computed_voxels =
+                (0..ny * nz).flat_map(|r| mixed.ranges(r % ny, r / ny, nx)).map(|s| s.len()).sum::<usize>();
+            assert!(nx < 64 || computed_voxels < mask.len(), "every run of {dims:?} is mixed: the test shows little");
+        }
+        assert!(marked > 500, "few cells marked ({marked}): the test shows little");
     }
 
     #[test]
