@@ -203,7 +203,10 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     if vol.meta.label_map {
         println!("kind:        label map (the file says so)");
     }
-    match LabelVolume::from_volume(&vol) {
+    // The labels take the samples (no copy of a whole-body map); the
+    // names stay with the metadata.
+    let meta = vol.meta.clone();
+    match LabelVolume::from_volume_owned(vol) {
         Ok(lv) => {
             let stats = lv.stats();
             let present: Vec<_> = stats.iter().enumerate().filter(|(_, s)| s.count > 0).collect();
@@ -211,9 +214,8 @@ pub fn info(args: &InfoArgs) -> Result<()> {
                 println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
             } else {
                 println!("labels:      {} (label, name from the file, voxels)", present.len());
-                let name = |l: usize| {
-                    vol.meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.as_deref())
-                };
+                let name =
+                    |l: usize| meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.as_deref());
                 let width = present.iter().filter_map(|(l, _)| name(*l)).map(|n| n.chars().count()).max();
                 for (l, s) in present {
                     match width {

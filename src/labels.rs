@@ -214,10 +214,12 @@ impl LabelVolume {
     }
 
     /// [`LabelVolume::from_volume`], taking the volume: 8-bit samples are
-    /// kept as they are read, with no copy.
+    /// kept as they are read and 16-bit ones narrowed or kept, with no copy
+    /// (a whole-body 16-bit map's copy was a fresh 470 MB).
     pub fn from_volume_owned(vol: Volume) -> Result<Self> {
         match vol.samples {
             Samples::U8(v) => Ok(Self::from_bytes(vol.dims, vol.spacing, v)),
+            Samples::U16(v) => Ok(Self::new(vol.dims, vol.spacing, v)),
             _ => Self::from_volume(&vol),
         }
     }
@@ -404,6 +406,15 @@ mod tests {
         let vol = Volume::new(dims, [1.0; 3], Samples::U8(labels.iter().map(|&l| l as u8).collect()));
         let kept = LabelVolume::from_volume_owned(vol).unwrap();
         assert_eq!((kept.labels, kept.max_label), (narrow.labels.clone(), 255));
+        // 16-bit samples taken as they are, narrowed where they fit a byte:
+        // the labels that borrowing them gives.
+        for values in [&labels, &wide_labels] {
+            let vol = Volume::new(dims, [1.0; 3], Samples::U16(values.clone()));
+            let borrowed = LabelVolume::from_volume(&vol).unwrap();
+            let taken = LabelVolume::from_volume_owned(vol).unwrap();
+            assert_eq!((&taken.labels, taken.max_label), (&borrowed.labels, borrowed.max_label));
+            assert_eq!(taken.labels.to_vec(), *values);
+        }
         assert_eq!(narrow.stats()[7].count, 4);
     }
 
