@@ -13,7 +13,7 @@
 //! short `Key = Value` text header.
 
 use super::orient::{self, ras_to_lps, reorient, Element};
-use super::{read_payload, Payload};
+use super::{read_payload, Payload, Raw};
 use crate::volume::{check_spacing, Dims, ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -264,7 +264,7 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
     Ok(Volume::new(dims, spacing, samples))
 }
 
-fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -> Result<Vec<u8>> {
+fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -> Result<Raw> {
     let skip = if h.header_size == -1 {
         let a = avail.context("HeaderSize -1 needs the file's size")?;
         a.checked_sub(bytes).with_context(|| {
@@ -278,7 +278,7 @@ fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -
         bail!("file is truncated: the data ends within HeaderSize {skip}");
     }
     if h.compressed {
-        return read_payload(flate2::read::ZlibDecoder::new(r), bytes, false, Payload::Unchecked);
+        return read_payload(flate2::read::ZlibDecoder::new(r), bytes, h.ty.bytes(), false, Payload::Unchecked);
     }
     if let Some(a) = avail {
         if a < skip + bytes {
@@ -288,5 +288,5 @@ fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -
             );
         }
     }
-    read_payload(r, bytes, false, Payload::of(avail))
+    read_payload(r, bytes, h.ty.bytes(), false, Payload::of(avail))
 }

@@ -107,7 +107,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
             );
         }
     }
-    let raw = read_payload(&mut r, bytes, false, Payload::of(file_len))?;
+    let raw = read_payload(&mut r, bytes, h.ty.bytes(), false, Payload::of(file_len))?;
     let samples = orient::decode(raw, h.ty, true)?;
     let sides = h.sides.map(|s| s as usize);
     let (dims, spacing, samples) = reorient(samples, sides, &h.vox2ras()).context("bad MGH header")?;

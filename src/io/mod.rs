@@ -152,40 +152,123 @@ impl Payload {
     }
 }
 
-/// Reads exactly `expected` bytes (see [`Payload`] for how the buffer is
-/// made). Fails on a short stream and, when `exact`, on trailing data.
-pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, exact: bool, payload: Payload) -> Result<Vec<u8>> {
+/// Voxel data as read, in storage aligned for its element (1, 2, 4 or 8
+/// bytes): samples in the machine's byte order are then taken as they are
+/// and others swapped in place (see [`orient::decode`]), rather than
+/// decoded into a second buffer, which for a whole-body 16-bit map was a
+/// fresh 470 MB and 0.3 s.
+pub enum Raw {
+    B1(Vec<u8>),
+    B2(Vec<u16>),
+    B4(Vec<u32>),
+    B8(Vec<u64>),
+}
+
+impl Raw {
+    /// `elements` zeroed elements of `unit` bytes.
+    fn zeroed(unit: u64, elements: usize) -> Result<Raw> {
+        Ok(match unit {
+            1 => Raw::B1(bytemuck::zeroed_vec(elements)),
+            2 => Raw::B2(bytemuck::zeroed_vec(elements)),
+            4 => Raw::B4(bytemuck::zeroed_vec(elements)),
+            8 => Raw::B8(bytemuck::zeroed_vec(elements)),
+            _ => bail!("voxel elements of {unit} bytes are not supported"),
+        })
+    }
+
+    pub fn bytes_mut(&mut self) -> &mut [u8] {
+        match self {
+            Raw::B1(v) => v,
+            Raw::B2(v) => bytemuck::cast_slice_mut(v),
+            Raw::B4(v) => bytemuck::cast_slice_mut(v),
+            Raw::B8(v) => bytemuck::cast_slice_mut(v),
+        }
+    }
+
+    /// Bytes held.
+    pub fn len(&self) -> usize {
+        match self {
+            Raw::B1(v) => v.len(),
+            Raw::B2(v) => 2 * v.len(),
+            Raw::B4(v) => 4 * v.len(),
+            Raw::B8(v) => 8 * v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Grows or shrinks to `bytes` (a whole number of elements), zeroed.
+    fn resize(&mut self, bytes: usize) {
+        match self {
+            Raw::B1(v) => v.resize(bytes, 0),
+            Raw::B2(v) => v.resize(bytes / 2, 0),
+            Raw::B4(v) => v.resize(bytes / 4, 0),
+            Raw::B8(v) => v.resize(bytes / 8, 0),
+        }
+    }
+}
+
+/// Reads exactly `expected` bytes of elements of `unit` bytes (see
+/// [`Payload`] for how the buffer is made). Fails on a short stream and,
+/// when `exact`, on trailing data.
+pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, unit: u64, exact: bool, payload: Payload) -> Result<Raw> {
     let truncated = |got: u64| {
         anyhow::anyhow!("file is truncated: the header promises {expected} bytes of voxel data, only {got} are there")
     };
+    if unit == 0 || !expected.is_multiple_of(unit) {
+        bail!("{expected} bytes of voxel data are not a whole number of {unit}-byte elements");
+    }
+    let len = usize::try_from(expected).map_err(|_| truncated(0))?;
+    // Fills `data` from `got` on, to its end or the stream's.
+    let mut fill = |data: &mut Raw, mut got: usize| -> Result<usize> {
+        let bytes = data.bytes_mut();
+        while got < bytes.len() {
+            match r.read(&mut bytes[got..]) {
+                Ok(0) => break,
+                Ok(n) => got += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) if payload == Payload::Checked => {
+                    return Err(anyhow::Error::new(e).context("cannot read voxel data"))
+                }
+                Err(e) => {
+                    return Err(anyhow::Error::new(e)
+                        .context("cannot read voxel data (corrupt or truncated compressed stream?)"))
+                }
+            }
+        }
+        Ok(got)
+    };
     let data = match payload {
         Payload::Checked => {
-            let len = usize::try_from(expected).map_err(|_| truncated(0))?;
             // Zeroed by the system as first written: its pages are
             // touched first on every core (a fresh page costs a fault,
             // which the read would take on one core).
-            let mut data = vec![0u8; len];
-            data.par_chunks_mut(1 << 20).for_each(|chunk| chunk.iter_mut().step_by(4096).for_each(|b| *b = 0));
-            let mut got = 0;
-            while got < len {
-                match r.read(&mut data[got..]) {
-                    Ok(0) => return Err(truncated(got as u64)),
-                    Ok(n) => got += n,
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    Err(e) => return Err(anyhow::Error::new(e).context("cannot read voxel data")),
-                }
+            let mut data = Raw::zeroed(unit, len / unit as usize)?;
+            data.bytes_mut()
+                .par_chunks_mut(1 << 20)
+                .for_each(|chunk| chunk.iter_mut().step_by(4096).for_each(|b| *b = 0));
+            let got = fill(&mut data, 0)?;
+            if got < len {
+                return Err(truncated(got as u64));
             }
             data
         }
         Payload::Unchecked => {
-            let mut data = Vec::new();
-            let got = (&mut r)
-                .take(expected)
-                .read_to_end(&mut data)
-                .context("cannot read voxel data (corrupt or truncated compressed stream?)")?
-                as u64;
-            if got < expected {
-                return Err(truncated(got));
+            // Grown by doubling as data arrives, never past `expected`.
+            let mut data = Raw::zeroed(unit, 0)?;
+            let mut got = 0;
+            loop {
+                let room = len.min((2 * data.len()).max(1 << 16)) / unit as usize * unit as usize;
+                data.resize(room);
+                got = fill(&mut data, got)?;
+                if got < data.len() || got == len {
+                    break;
+                }
+            }
+            if got < len {
+                return Err(truncated(got as u64));
             }
             data
         }
@@ -197,4 +280,74 @@ pub(crate) fn read_payload<R: Read>(mut r: R, expected: u64, exact: bool, payloa
         }
     }
     Ok(data)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::orient::{decode, Element};
+    use super::*;
+    use crate::volume::Samples;
+
+    /// A stream that hands out at most `step` bytes a read.
+    struct Trickle<'a> {
+        data: &'a [u8],
+        step: usize,
+    }
+
+    impl Read for Trickle<'_> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let n = buf.len().min(self.step).min(self.data.len());
+            buf[..n].copy_from_slice(&self.data[..n]);
+            self.data = &self.data[n..];
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn payloads_read_whole_in_pieces_and_decode_in_either_byte_order() {
+        let values: Vec<i64> = (0..70_000i64).map(|i| (i * 7919) % 65_536 - 32_768).collect();
+        for be in [false, true] {
+            let enc = |n: usize| -> Vec<u8> {
+                values
+                    .iter()
+                    .flat_map(|&v| {
+                        let b = v.to_be_bytes();
+                        let mut w = b[8 - n..].to_vec();
+                        if !be {
+                            w.reverse();
+                        }
+                        w
+                    })
+                    .collect()
+            };
+            for (ty, n) in [(Element::I16, 2), (Element::U16, 2), (Element::I32, 4), (Element::I64, 8)] {
+                let bytes = enc(n);
+                for payload in [Payload::Checked, Payload::Unchecked] {
+                    for step in [3, 1 << 20] {
+                        let raw =
+                            read_payload(Trickle { data: &bytes, step }, bytes.len() as u64, n as u64, true, payload)
+                                .unwrap();
+                        assert_eq!(raw.len(), bytes.len());
+                        let samples = decode(raw, ty, be).unwrap();
+                        let got: Vec<i64> = match samples {
+                            Samples::I16(v) => v.iter().map(|&x| x as i64).collect(),
+                            Samples::U16(v) => v.iter().map(|&x| x as i16 as i64).collect(),
+                            Samples::I32(v) => v.iter().map(|&x| x as i64).collect(),
+                            other => panic!("{ty:?} decoded as {other:?}"),
+                        };
+                        assert!(got == values, "{ty:?}, big-endian {be}, {payload:?}, reads of {step}");
+                    }
+                    // One element short, and one more than promised.
+                    let short = read_payload(&bytes[..bytes.len() - n], bytes.len() as u64, n as u64, false, payload);
+                    assert!(short.err().unwrap().to_string().contains("truncated"), "{ty:?} short");
+                    let mut long = bytes.clone();
+                    long.extend(&bytes[..n]);
+                    let long = read_payload(&long[..], bytes.len() as u64, n as u64, true, payload);
+                    assert!(long.err().unwrap().to_string().contains("more voxel data"), "{ty:?} long");
+                }
+            }
+        }
+        // A length that is not a whole number of elements is refused.
+        assert!(read_payload(&[0u8; 6][..], 5, 2, false, Payload::Checked).is_err());
+    }
 }

@@ -11,7 +11,7 @@
 
 use super::orient::{self, reorient, Element};
 pub use super::orient::{orientation, Orientation};
-use super::{label_xml, read_payload, Payload};
+use super::{label_xml, read_payload, Payload, Raw};
 use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
@@ -296,8 +296,9 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     if between.first().is_some_and(|&flag| flag != 0) {
         extensions(&between[4.min(between.len())..], h.big_endian, &mut meta);
     }
-    let raw = read_payload(&mut r, bytes, false, Payload::of(file_len))?;
-    let samples = decode(raw, &h)?;
+    let ty = element(&h)?;
+    let raw = read_payload(&mut r, bytes, ty.bytes(), false, Payload::of(file_len))?;
+    let samples = decode(raw, ty, &h)?;
     let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
     let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
@@ -336,8 +337,9 @@ fn memfind(hay: &[u8], needle: &[u8]) -> Option<usize> {
     hay.windows(needle.len()).position(|w| w == needle)
 }
 
-fn decode(raw: Vec<u8>, h: &Header) -> Result<Samples> {
-    let ty = match h.datatype {
+/// The element type of `h`'s voxels.
+fn element(h: &Header) -> Result<Element> {
+    Ok(match h.datatype {
         2 => Element::U8,
         256 => Element::I8,
         4 => Element::I16,
@@ -347,7 +349,10 @@ fn decode(raw: Vec<u8>, h: &Header) -> Result<Samples> {
         16 => Element::F32,
         64 => Element::F64,
         other => bail!("unsupported NIfTI datatype {other}"),
-    };
+    })
+}
+
+fn decode(raw: Raw, ty: Element, h: &Header) -> Result<Samples> {
     let samples = orient::decode(raw, ty, h.big_endian)?;
     let (slope, inter) = (h.scl_slope, h.scl_inter);
     let scaled = slope.is_finite() && slope != 0.0 && inter.is_finite() && (slope != 1.0 || inter != 0.0);

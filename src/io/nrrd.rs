@@ -14,7 +14,7 @@
 
 use super::colors::LabelEntry;
 use super::orient::{self, reorient, Element};
-use super::{read_payload, Payload};
+use super::{read_payload, Payload, Raw};
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
@@ -395,7 +395,7 @@ fn detached_path(name: &str, dir: Option<&Path>) -> Result<PathBuf> {
 
 /// Reads `bytes` of decoded voxel data from `r`, which holds `avail` bytes
 /// when known, after the line and byte skips.
-fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -> Result<Vec<u8>> {
+fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -> Result<Raw> {
     let mut skipped = 0u64;
     for _ in 0..h.line_skip {
         let mut sink = Vec::new();
@@ -423,12 +423,12 @@ fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -
                 }
             }
             skip_bytes(&mut r, skip)?;
-            read_payload(&mut r, bytes, false, Payload::of(avail))
+            read_payload(&mut r, bytes, h.ty.bytes(), false, Payload::of(avail))
         }
         Encoding::Gzip => {
             let mut z = flate2::read::MultiGzDecoder::new(r);
             skip_bytes(&mut z, h.byte_skip as u64)?;
-            read_payload(z, bytes, false, Payload::Unchecked)
+            read_payload(z, bytes, h.ty.bytes(), false, Payload::Unchecked)
         }
     }
 }

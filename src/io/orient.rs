@@ -4,8 +4,10 @@
 //! `io_orientation`, greedy by magnitude), and the reordering of the samples
 //! into LPS+ voxel order, x fastest.
 
+use super::Raw;
 use crate::volume::{check_spacing, Dims, Samples};
 use anyhow::{bail, Result};
+use rayon::prelude::*;
 
 /// How voxel axis `i` of the file maps to the LPS+ output: output axis
 /// `axis[i]`, reversed when `flip[i]`, and its length in mm.
@@ -135,21 +137,18 @@ impl Element {
     }
 }
 
-/// Decodes raw voxel bytes (a whole number of elements) into samples.
-/// int8 widens to int16, uint32 and the 64-bit integers narrow to int32
-/// (values outside its range are refused), float64 narrows to float32.
-pub fn decode(raw: Vec<u8>, ty: Element, big_endian: bool) -> Result<Samples> {
-    macro_rules! conv {
-        ($t:ty, $n:expr) => {
-            raw.chunks_exact($n).map(|c| {
-                let a: [u8; $n] = c.try_into().unwrap();
-                if big_endian {
-                    <$t>::from_be_bytes(a)
-                } else {
-                    <$t>::from_le_bytes(a)
-                }
-            })
-        };
+/// Decodes raw voxel data into samples: in place where the samples are
+/// kept as they are (swapped to the machine's byte order first), else
+/// converted. int8 widens to int16, uint32 and the 64-bit integers narrow
+/// to int32 (values outside its range are refused), float64 narrows to
+/// float32.
+pub fn decode(raw: Raw, ty: Element, big_endian: bool) -> Result<Samples> {
+    let swap = big_endian != cfg!(target_endian = "big");
+    fn swapped<T: Copy + Send + Sync>(mut v: Vec<T>, swap: bool, f: impl Fn(T) -> T + Sync + Send) -> Vec<T> {
+        if swap {
+            v.par_iter_mut().for_each(|x| *x = f(*x));
+        }
+        v
     }
     fn narrow<T: Copy + TryInto<i32> + std::fmt::Display>(v: impl Iterator<Item = T>, name: &str) -> Result<Samples> {
         let mut out = Vec::with_capacity(v.size_hint().0);
@@ -161,18 +160,31 @@ pub fn decode(raw: Vec<u8>, ty: Element, big_endian: bool) -> Result<Samples> {
         }
         Ok(Samples::I32(out))
     }
-    Ok(match ty {
-        Element::U8 => Samples::U8(raw), // as read: no copy
-        Element::I8 => Samples::I16(raw.iter().map(|&b| b as i8 as i16).collect()),
-        Element::I16 => Samples::I16(conv!(i16, 2).collect()),
-        Element::U16 => Samples::U16(conv!(u16, 2).collect()),
-        Element::I32 => Samples::I32(conv!(i32, 4).collect()),
-        Element::U32 => narrow(conv!(u32, 4), "uint32")?,
-        Element::I64 => narrow(conv!(i64, 8), "int64")?,
-        Element::U64 => narrow(conv!(u64, 8), "uint64")?,
-        Element::F32 => Samples::F32(conv!(f32, 4).collect()),
-        Element::F64 => Samples::F32(conv!(f64, 8).map(|x| x as f32).collect()),
+    Ok(match (ty, raw) {
+        (Element::U8, Raw::B1(v)) => Samples::U8(v), // as read: no copy
+        (Element::I8, Raw::B1(v)) => Samples::I16(v.par_iter().map(|&b| b as i8 as i16).collect()),
+        (Element::U16, Raw::B2(v)) => Samples::U16(swapped(v, swap, u16::swap_bytes)),
+        (Element::I16, Raw::B2(v)) => Samples::I16(bytemuck::cast_vec(swapped(v, swap, u16::swap_bytes))),
+        (Element::I32, Raw::B4(v)) => Samples::I32(bytemuck::cast_vec(swapped(v, swap, u32::swap_bytes))),
+        (Element::F32, Raw::B4(v)) => Samples::F32(bytemuck::cast_vec(swapped(v, swap, u32::swap_bytes))),
+        (Element::U32, Raw::B4(v)) => narrow(swapped(v, swap, u32::swap_bytes).into_iter(), "uint32")?,
+        (Element::I64, Raw::B8(v)) => narrow(swapped(v, swap, u64::swap_bytes).into_iter().map(|x| x as i64), "int64")?,
+        (Element::U64, Raw::B8(v)) => narrow(swapped(v, swap, u64::swap_bytes).into_iter(), "uint64")?,
+        (Element::F64, Raw::B8(v)) => {
+            Samples::F32(swapped(v, swap, u64::swap_bytes).par_iter().map(|&x| f64::from_bits(x) as f32).collect())
+        }
+        (ty, raw) => bail!("{ty:?} voxel data read as {} bytes an element", raw_unit(&raw)),
     })
+}
+
+/// The bytes an element of `raw` takes.
+fn raw_unit(raw: &Raw) -> u64 {
+    match raw {
+        Raw::B1(_) => 1,
+        Raw::B2(_) => 2,
+        Raw::B4(_) => 4,
+        Raw::B8(_) => 8,
+    }
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! `bits`), each ending in exactly one `\n`, then raw little-endian voxels
 //! (8 = uint8, 16 = uint16, 32 = int32) in LPS+ order, x fastest.
 
+use super::orient::{self, Element};
 use super::{read_payload, Payload};
 use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume};
 use anyhow::{bail, Context, Result};
@@ -84,12 +85,13 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) ->
             bail!("file holds more voxel data ({have} bytes) than the header says ({bytes}; wrong dimensions in the header?)");
         }
     }
-    let raw = read_payload(&mut r, bytes, true, Payload::of(file_len))?;
-    let samples = match h.bits {
-        8 => Samples::U8(raw),
-        16 => Samples::U16(raw.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect()),
-        _ => Samples::I32(raw.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()),
+    let ty = match h.bits {
+        8 => Element::U8,
+        16 => Element::U16,
+        _ => Element::I32,
     };
+    let raw = read_payload(&mut r, bytes, ty.bytes(), true, Payload::of(file_len))?;
+    let samples = orient::decode(raw, ty, false)?;
     Ok(Volume::new(h.dims, h.spacing, samples))
 }
 
