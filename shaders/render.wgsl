@@ -216,7 +216,8 @@ struct Hit {
 }
 
 fn visible(label: u32) -> bool {
-    // The object buffer has an entry for every label up to the largest.
+    // The object buffer has an entry for every stored value (a label, or
+    // its code in a coded map: see `labels::Codebook`).
     return label != 0u && (objects[2u * label] & 0x1000000u) != 0u;
 }
 

@@ -3,7 +3,7 @@
 //! It is plain state shared by the renderers, the command line and the viewer.
 
 use crate::io::colors::LabelEntry;
-use crate::labels::LabelStats;
+use crate::labels::{Codebook, LabelStats};
 
 /// One object (label) of the scene.
 #[derive(Clone, Debug, PartialEq)]
@@ -160,18 +160,23 @@ impl ObjectTable {
         self.objects.iter().skip(1).any(|o| o.visible && o.opacity > 0.0 && o.opacity < 1.0)
     }
 
-    /// Per label two words (the GPU object buffer; the CPU renderer reads
-    /// the same): RGB in the low 24 bits and bit 24 set when drawn, then
-    /// the opacity's f32 bits. Opacity 0 is drawn like hidden.
-    pub fn packed(&self) -> Vec<u32> {
-        self.objects
-            .iter()
-            .flat_map(|o| {
+    /// Per stored value of a map coded by `codebook` (its labels, or their
+    /// codes) two words (the GPU object buffer; the CPU renderer reads the
+    /// same): RGB in the low 24 bits and bit 24 set when drawn, then the
+    /// opacity's f32 bits. Opacity 0 is drawn like hidden.
+    pub fn packed(&self, codebook: &Codebook) -> Vec<u32> {
+        let pack = |o: Option<&Object>| match o {
+            Some(o) => {
                 let drawn = o.visible && o.opacity > 0.0;
                 let rgb = o.color[0] as u32 | (o.color[1] as u32) << 8 | (o.color[2] as u32) << 16;
                 [rgb | (drawn as u32) << 24, o.opacity.clamp(0.0, 1.0).to_bits()]
-            })
-            .collect()
+            }
+            None => [0, 0],
+        };
+        match codebook.coded() {
+            Some(list) => list.iter().flat_map(|&l| pack(self.get(l))).collect(),
+            None => self.objects.iter().flat_map(|o| pack(Some(o))).collect(),
+        }
     }
 }
 

@@ -117,6 +117,8 @@ impl BlockLists {
                             });
                         }
                     }
+                    // Stored values compared, labels kept.
+                    labels[start..].iter_mut().for_each(|l| *l = lv.codebook.label(*l));
                     counts.push((labels.len() - start) as u32);
                 }
                 (counts, labels)
@@ -166,7 +168,7 @@ impl BlockLists {
                     for z in z0..z1 {
                         for y in y0..y1 {
                             for x in x0..x1 {
-                                let l = lv.labels.get(d.index(x, y, z));
+                                let l = lv.label(d.index(x, y, z));
                                 if l == 0 || !crate::normals::is_border(lv, [x, y, z]) {
                                     continue;
                                 }

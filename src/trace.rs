@@ -25,6 +25,7 @@ use glam::Vec3;
 /// What a ray hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
+    /// The stored value hit (the label, or its code: see `labels::Codebook`).
     pub label: u16,
     pub voxel: [i32; 3],
     /// Distance (mm) from the viewing plane to the hit: where the ray
@@ -46,7 +47,7 @@ pub struct TraceData<'a> {
     pub labels: &'a LabelData,
     pub normals: &'a [[i8; 2]],
     pub occupancy: &'a Occupancy,
-    /// Packed object words, two per label (see `ObjectTable::packed`), as
+    /// Packed object words, two per stored value (see `ObjectTable::packed`), as
     /// in the GPU buffer.
     pub objects: &'a [u32],
     /// The smooth surface's field: present in smooth mode.
@@ -75,13 +76,14 @@ impl TraceData<'_> {
         v[0] as usize + n[0] as usize * (v[1] as usize + n[1] as usize * v[2] as usize)
     }
 
-    /// The label of voxel `v`, 0 outside the volume.
+    /// The stored label of voxel `v` (its code in a coded map, as the GPU
+    /// texture holds it and `objects` is indexed), 0 outside the volume.
     #[inline]
     fn label_at(&self, v: [i32; 3]) -> u16 {
         if (0..3).any(|a| v[a] < 0 || v[a] >= self.dims[a]) {
             return 0;
         }
-        self.labels.get(self.index(v))
+        self.labels.stored(self.index(v))
     }
 }
 
@@ -203,7 +205,7 @@ pub struct Pixel {
     pub rgb: [u8; 3],
     /// Coverage: 0 where nothing is hit, 255 behind an opaque surface.
     pub alpha: u8,
-    /// The label of the first surface, whatever its opacity.
+    /// The stored value of the first surface, whatever its opacity.
     pub label: u16,
 }
 

@@ -43,7 +43,7 @@ fn two_boxes() -> surfcast::labels::LabelVolume {
 fn write_scn(dir: &Path, name: &str, lv: &surfcast::labels::LabelVolume) -> PathBuf {
     let d = lv.dims;
     let path = dir.join(name);
-    let bytes: Vec<u8> = lv.labels.to_vec().iter().map(|&l| l as u8).collect();
+    let bytes: Vec<u8> = lv.to_vec().iter().map(|&l| l as u8).collect();
     scn::write(
         std::fs::File::create(&path).unwrap(),
         &Volume::new(Dims::new(d.nx, d.ny, d.nz), lv.spacing, Samples::U8(bytes)),

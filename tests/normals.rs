@@ -61,7 +61,7 @@ fn flat_volumes_get_normals_and_render() {
     for n in [[1usize, 9, 7], [9, 1, 7], [9, 7, 1], [1, 1, 5]] {
         let lv = phantom(n, [1.0; 3], |x, y, z| 1 + ((x + y + z) as u16) % 2);
         for method in [NormalMethod::Object, NormalMethod::Scene] {
-            let intensity = Some(lv.labels.to_vec().iter().map(|&l| l as f32 * 100.0).collect());
+            let intensity = Some(lv.to_vec().iter().map(|&l| l as f32 * 100.0).collect());
             let mut scene = scene_of(lv.clone(), method, intensity);
             let (border, bad) = count_inward_normals(&scene);
             assert!(border > 0);

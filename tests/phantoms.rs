@@ -20,8 +20,7 @@ fn check_ball(spacing: [f32; 3], params: RenderParams, method: NormalMethod) {
     let c_mm = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * s * 0.5;
     let r_mm = 64.0 * spacing[0];
     let lv = phantom(n, spacing, |x, y, z| ((Vec3::new(x, y, z) * s - c_mm).length() < r_mm) as u16);
-    let intensity =
-        (method == NormalMethod::Scene).then(|| lv.labels.to_vec().iter().map(|&l| l as f32 * 1000.0).collect());
+    let intensity = (method == NormalMethod::Scene).then(|| lv.to_vec().iter().map(|&l| l as f32 * 1000.0).collect());
     let scene = scene_of(lv, method, intensity);
     let g = scene.geometry(&params);
     for (who, frame) in both(&scene, &params) {
@@ -250,10 +249,12 @@ fn default_size_is_the_diagonal_and_size_keeps_everything_in_view() {
 }
 
 #[test]
-fn labels_past_255_are_kept_in_two_bytes_and_drawn_alike() {
+fn labels_past_255_are_coded_or_kept_in_two_bytes_and_drawn_alike() {
     // The same three objects numbered within a byte and past it: the
-    // first map is kept a byte a label, the second two bytes, and both
-    // draw the same image (ids aside) on either renderer, in either mode.
+    // first map is kept a byte a label, the second coded in a byte (few
+    // labels), the third the same labels in two bytes; all draw the same
+    // image on either renderer, in either mode, with one object hidden or
+    // none, and give the same ids once renumbered.
     let objects = |x: f32, y: f32, z: f32, big: bool| -> u16 {
         let k = if (x - 12.0).powi(2) + (y - 14.0).powi(2) + (z - 12.0).powi(2) < 49.0 {
             1
@@ -273,7 +274,9 @@ fn labels_past_255_are_kept_in_two_bytes_and_drawn_alike() {
     let small = phantom([36, 32, 26], [1.0, 1.0, 1.5], |x, y, z| objects(x, y, z, false));
     let big = phantom([36, 32, 26], [1.0, 1.0, 1.5], |x, y, z| objects(x, y, z, true));
     assert!(matches!(small.labels, surfcast::labels::LabelData::U8(_)));
-    assert!(matches!(big.labels, surfcast::labels::LabelData::U16(_)));
+    // Four labels past 255: coded in a byte a voxel.
+    assert!(matches!(big.labels, surfcast::labels::LabelData::U8(_)));
+    assert_eq!(big.codebook.coded(), Some(&[0, 300, 4000, 65535][..]));
     assert_eq!(big.max_label, 65535);
     let as_small = |l: u16| match l {
         300 => 1,
@@ -281,30 +284,51 @@ fn labels_past_255_are_kept_in_two_bytes_and_drawn_alike() {
         65535 => 3,
         l => l,
     };
-    assert_eq!(big.labels.to_vec().into_iter().map(as_small).collect::<Vec<_>>(), small.labels.to_vec());
+    assert_eq!(big.to_vec().into_iter().map(as_small).collect::<Vec<_>>(), small.to_vec());
     let stats = big.stats();
     assert_eq!(stats.len(), 65536);
     assert_eq!((stats[300].count, stats[4000].count, stats[65535].count), {
         let s = small.stats();
         (s[1].count, s[2].count, s[3].count)
     });
+    let wide = surfcast::labels::LabelVolume {
+        labels: surfcast::labels::LabelData::U16(big.to_vec()),
+        codebook: Default::default(),
+        ..big.clone()
+    };
     for surface in [surfcast::surface::SurfaceMode::Voxel, surfcast::surface::SurfaceMode::Smooth] {
         let opts = surfcast::surface::SurfaceOptions { mode: surface, ..Default::default() };
-        let mut a = scene_of(small.clone(), NormalMethod::Object, None);
-        let mut b = scene_of(big.clone(), NormalMethod::Object, None);
-        // The same colours, so that the images compare.
-        for (s, l) in [(1, 300), (2, 4000), (3, 65535)] {
-            b.objects.objects[l].color = a.objects.objects[s].color;
-        }
-        b.objects_changed();
-        a.set_surface(opts);
-        b.set_surface(opts);
-        let p = RenderParams { size: Some(120), tilt_deg: 40.0, spin_deg: 30.0, ..Default::default() };
-        let (fa, fb) = (both(&a, &p), both(&b, &p));
-        for ((who, x), (_, y)) in fa.iter().zip(&fb) {
-            assert!(y.ids.iter().filter(|&&l| l == 65535).count() > 100, "{who} {surface}: label 65535 drawn");
-            assert_eq!(x.ids, y.ids.iter().map(|&l| as_small(l)).collect::<Vec<_>>(), "{who} {surface}: ids");
-            assert!(x.rgba == y.rgba, "{who} {surface}: the images differ");
+        for (form, big) in [("coded", &big), ("two bytes", &wide)] {
+            for hidden in [None, Some((2, 4000))] {
+                let mut a = scene_of(small.clone(), NormalMethod::Object, None);
+                let mut b = scene_of(big.clone(), NormalMethod::Object, None);
+                // The same colours, so that the images compare.
+                for (s, l) in [(1, 300), (2, 4000), (3, 65535)] {
+                    b.objects.objects[l].color = a.objects.objects[s].color;
+                }
+                if let Some((s, l)) = hidden {
+                    a.objects.hide(&[s]);
+                    b.objects.hide(&[l]);
+                    a.objects_changed();
+                }
+                b.objects_changed();
+                a.set_surface(opts);
+                b.set_surface(opts);
+                let p = RenderParams { size: Some(120), tilt_deg: 40.0, spin_deg: 30.0, ..Default::default() };
+                let (fa, fb) = (both(&a, &p), both(&b, &p));
+                let what = format!("{form}, {surface}, hidden {hidden:?}");
+                for ((who, x), (_, y)) in fa.iter().zip(&fb) {
+                    assert!(y.ids.iter().filter(|&&l| l == 65535).count() > 100, "{who} {what}: label 65535 drawn");
+                    assert_eq!(y.ids.contains(&4000), hidden.is_none(), "{who} {what}: label 4000 drawn or hidden");
+                    assert_eq!(x.ids, y.ids.iter().map(|&l| as_small(l)).collect::<Vec<_>>(), "{who} {what}: ids");
+                    assert!(x.rgba == y.rgba, "{who} {what}: the images differ");
+                }
+                // Picking names the label, not its code.
+                let g = b.geometry(&p);
+                let centre = |f: &surfcast::frame::Frame| f.ids[(g.height / 2 * g.width + g.width / 2) as usize];
+                let picked = surfcast::cpu_render::pick(&b, &g, g.width / 2, g.height / 2).map(|h| h.label);
+                assert_eq!(picked.unwrap_or(0), centre(&fb[0].1), "{what}: picked");
+            }
         }
     }
 }

@@ -175,7 +175,7 @@ fn nifti_data_types_and_scaling() {
             .unwrap();
     assert_eq!(v.samples, Samples::F32(vals.clone()));
     // Integer-valued floats are labels; fractional ones are not.
-    assert_eq!(LabelVolume::from_volume(&v).unwrap().labels.to_vec(), (0..8).collect::<Vec<u16>>());
+    assert_eq!(LabelVolume::from_volume(&v).unwrap().to_vec(), (0..8).collect::<Vec<u16>>());
     let frac: Vec<u8> = vals.iter().flat_map(|v| (v + 0.5).to_le_bytes()).collect();
     let v = read_volume_bytes(&nifti::write_bytes([2, 2, 2], id, 16, &frac), Format::Nifti { gzip: false }, &limits())
         .unwrap();
@@ -286,7 +286,7 @@ fn real_files_read_as_documented() {
     // The label map is the CT thresholded at the documented HU values.
     let lv = LabelVolume::from_thresholds(&ct, &[1024.0 - 142.0, 1024.0 + 227.0]).unwrap();
     let labels = LabelVolume::from_volume(&c).unwrap();
-    let agree = lv.labels.to_vec().iter().zip(&labels.labels.to_vec()).filter(|(a, b)| a == b).count();
+    let agree = lv.to_vec().iter().zip(&labels.to_vec()).filter(|(a, b)| a == b).count();
     assert!(agree as f64 > 0.99 * lv.labels.len() as f64, "thresholds reproduce the label map ({agree})");
 }
 

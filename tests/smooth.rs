@@ -286,7 +286,7 @@ fn smooth_skipping_is_exact() {
         let a = cpu_render::render(&scene, &p, true);
         let b = cpu_render::render(&scene, &p, false);
         let hits = a.ids.iter().filter(|&&l| l != 0).count();
-        let voxels = scene.labels.labels.to_vec().iter().filter(|&&l| l != 0).count();
+        let voxels = scene.labels.to_vec().iter().filter(|&&l| l != 0).count();
         assert!(hits > 500, "{hits} pixels hit, {voxels} voxels");
         assert_eq!(a.ids, b.ids, "skipping changed what is hit");
         assert_eq!(a.rgba, b.rgba, "skipping changed the image");

@@ -224,7 +224,7 @@ pub fn visible_sphere(scene: &Scene) -> Option<Sphere> {
             let mut first = None;
             let mut last = 0;
             for x in lo[0]..hi[0] {
-                if is_drawn(lv.labels.get(row + x)) {
+                if is_drawn(lv.label(row + x)) {
                     first.get_or_insert(x);
                     last = x;
                     let ye = &mut y_ext[(z - lo[2]) * n[0] + x - lo[0]];

@@ -13,6 +13,7 @@ use super::shader::{PipelineKey, Shader};
 use super::upload::{write_3d, Bricks};
 use super::GpuContext;
 use crate::frame::Frame;
+use crate::labels::Codebook;
 use crate::occupancy::BLOCK_SHIFT;
 use crate::scene::Scene;
 use crate::view::{RenderParams, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
@@ -165,6 +166,9 @@ pub struct GpuRenderer {
     next_serial: u64,
     /// Whether frames write the id image (see [`GpuRenderer::ids`]).
     ids: bool,
+    /// The labels of the stored values the id image holds, fixed per
+    /// volume (a scene may have released its values).
+    codebook: Codebook,
 }
 
 /// The bind group entry of field part `k` (the first part past the last).
@@ -339,7 +343,9 @@ impl GpuRenderer {
         });
         let textures = SceneTextures::upload(ctx, &mut source, ahead)?;
         let scene = source.scene();
-        let mut renderer = Self { shader, uniforms, scene: textures, targets: Vec::new(), next_serial: 0, ids };
+        let codebook = scene.labels.codebook.clone();
+        let mut renderer =
+            Self { shader, uniforms, scene: textures, targets: Vec::new(), next_serial: 0, ids, codebook };
         renderer.shader.pipeline(ctx, PipelineKey::of(scene, &renderer.scene, false, ids));
         Ok(renderer)
     }
@@ -692,7 +698,7 @@ impl GpuRenderer {
                 let src = y * t.padded_row as usize;
                 let id_row: &[u32] = bytemuck::cast_slice(&ids[src..src + row]);
                 for (d, &s) in frame.ids[y * t.width as usize..(y + 1) * t.width as usize].iter_mut().zip(id_row) {
-                    *d = s as u16;
+                    *d = self.codebook.label(s as u16);
                 }
             }
         }

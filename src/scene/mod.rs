@@ -198,7 +198,7 @@ pub struct Scene {
     pub field: Option<SurfaceField>,
     /// The thresholds that made the labels from `intensity`, if they did.
     pub thresholds: Option<Vec<f64>>,
-    /// `objects.packed()`, kept in step by [`Scene::objects_changed`].
+    /// `objects.packed(&labels.codebook)`, kept in step by [`Scene::objects_changed`].
     packed_objects: Vec<u32>,
     /// The layer of each label in `field` (see `surface::layer_plan`).
     field_layers: Vec<u8>,
@@ -254,7 +254,7 @@ impl Scene {
     /// [`Scene::set_surface`] makes them once, for the mode it is given.
     pub fn unsurfaced(input: LoadedInput, normals: Normals, spacing: [f32; 3]) -> Scene {
         let occupancy = Occupancy::build(&input.labels, &input.stats);
-        let packed_objects = input.objects.packed();
+        let packed_objects = input.objects.packed(&input.labels.codebook);
         Scene {
             labels: input.labels,
             spacing,
@@ -386,7 +386,7 @@ impl Scene {
     /// the jump cubes and field follow what is drawn, and the field's
     /// layers which objects are translucent.
     pub fn objects_changed(&mut self) {
-        let packed = self.objects.packed();
+        let packed = self.objects.packed(&self.labels.codebook);
         let visibility_changed =
             packed.iter().zip(&self.packed_objects).step_by(2).any(|(a, b)| (a ^ b) & (1 << 24) != 0);
         self.packed_objects = packed;

@@ -147,6 +147,7 @@ impl Scene {
             spacing: lv.spacing,
             labels: std::mem::take(&mut lv.labels),
             max_label: lv.max_label,
+            codebook: lv.codebook.clone(),
         };
         Refinement {
             labels,

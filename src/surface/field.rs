@@ -60,7 +60,7 @@ fn label_field_computing(
 ) -> SurfaceField {
     let is_visible = |l: u16| l != 0 && visible.get(l as usize).copied().unwrap_or(false);
     let dims = lv.dims.as_array();
-    let visible_labels = lv.labels.members(is_visible);
+    let visible_labels = lv.members(is_visible);
     let mask = |inside: bool| inside as u32 as f32;
     let sigma = sigma_voxels(smooth_mm, spacing);
     // Normals come from a wider filter, free of the constraint (which pins
@@ -426,7 +426,7 @@ pub fn intensity_field(
     let exact: Vec<f32> = with_labels!(&lv.labels, lab => intensity
         .par_iter()
         .zip(lab.par_iter())
-        .map(|(&v, &l)| signed(v, is_visible(l.widen() as usize)))
+        .map(|(&v, &l)| signed(v, is_visible(lv.codebook.label(l.widen()) as usize)))
         .collect());
     let values: Vec<f16> = exact.par_iter().map(|&v| f16::from_f32(v)).collect();
     // Outside the volume reads as the darkest intensity would.
@@ -685,7 +685,7 @@ mod tests {
             assert!(slabs.normals == sparse.normals, "normals differ in slabs for {visible:?}");
             assert!(sparse.normals.len() > 100);
             let mixed = Runs::mixed(
-                &lv.labels.par_map(|l| visible[l as usize]),
+                &lv.to_vec().iter().map(|&l| visible[l as usize]).collect::<Vec<_>>(),
                 dims,
                 sigma_voxels(1.3, lv.spacing).map(kernel_radius),
             );

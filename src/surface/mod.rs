@@ -155,7 +155,7 @@ pub fn layered_field(
     }
     let fields: Vec<SurfaceField> = (0..layers).map(|k| build(&members(k))).collect();
     // Each voxel's own layer's normal.
-    let layer_at = |i: usize| layer_of.get(lv.labels.get(i) as usize).copied();
+    let layer_at = |i: usize| layer_of.get(lv.label(i) as usize).copied();
     let mut kept: Vec<(usize, [i8; 2])> = fields
         .iter()
         .enumerate()

@@ -451,7 +451,7 @@ impl ViewerApp {
             }
             Ok((done, Ok(textures))) => {
                 r.scene.refined(done);
-                let edited = r.scene.objects.packed() != r.scene.packed_objects();
+                let edited = r.scene.objects.packed(&r.scene.labels.codebook) != r.scene.packed_objects();
                 let result = r.renderer.take_surface(&r.gpu, &r.scene, textures).and_then(|_| {
                     if !edited {
                         return Ok(());
