@@ -417,11 +417,11 @@ impl GpuRenderer {
         dims: [usize; 3],
         done: &mut crate::scene::Refined,
     ) -> Result<SurfaceTextures> {
-        let (field, normals) = done.surface_arrays();
-        let textures =
-            ctx.checked("uploading the surfaces", || SurfaceTextures::upload(ctx, dims, field, normals))??;
-        done.normals_on_gpu();
-        Ok(textures)
+        if let Some(smooth) = SurfaceTextures::of_refined_field(ctx, done, dims)? {
+            return Ok(smooth);
+        }
+        let (_, normals) = done.surface_arrays();
+        ctx.checked("uploading the surfaces", || SurfaceTextures::upload(ctx, dims, None, normals))?
     }
 
     /// Takes the field and normals [`GpuRenderer::upload_refined`] made for

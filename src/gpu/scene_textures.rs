@@ -10,7 +10,7 @@ use super::field_pages::{table_bytes, uniforms, NormalPages};
 use super::upload::{upload_3d, write_buffer, Borrowed, Bricks, Discarding, Slabs};
 use super::GpuContext;
 use crate::labels::LabelVolume;
-use crate::scene::Scene;
+use crate::scene::{Refined, Scene};
 use crate::surface::pages::FieldPages;
 use crate::surface::SurfaceField;
 use anyhow::{bail, Result};
@@ -359,21 +359,48 @@ impl SurfaceTextures {
     /// The surface of `field` (of a `dims` volume): its pages and its
     /// normals'; fails where they do not fit the adapter.
     pub fn of_field(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> Result<Self> {
-        let mut normals = NormalPages::build(field, dims);
-        if normals.pool.len() as u64 * 2 > ctx.storage_binding_limit() {
-            normals = normals.after(field.pages.pool.len());
-        }
+        let normals = Self::normal_pages(ctx, field, dims);
         check_field_fits(ctx, field, &normals, dims)?;
-        Ok(Self::smooth(ctx, &field.pages, &normals))
+        Ok(Self::smooth(ctx, &field.pages, normals))
     }
 
-    /// A smooth field's pages and its normals'.
-    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, normals: &NormalPages) -> Self {
+    /// The pages of `field`'s normals as the GPU takes them: in a buffer
+    /// of their own, or after the field's pool where they do not fit one.
+    fn normal_pages(ctx: &GpuContext, field: &SurfaceField, dims: [usize; 3]) -> NormalPages {
+        let normals = NormalPages::build(field, dims);
+        if normals.pool.len() as u64 * 2 > ctx.storage_binding_limit() {
+            return normals.after(field.pages.pool.len());
+        }
+        normals
+    }
+
+    /// [`SurfaceTextures::of_field`] for a refinement's field, whose
+    /// normals go from the CPU once in pages, before the GPU's copies are
+    /// made (see [`Refined::normals_on_gpu`]): a whole-body viewer's peak
+    /// then holds them once.
+    pub fn of_refined_field(ctx: &GpuContext, done: &mut Refined, dims: [usize; 3]) -> Result<Option<Self>> {
+        let (Some(field), _) = done.surface_arrays() else { return Ok(None) };
+        let normals = Self::normal_pages(ctx, field, dims);
+        check_field_fits(ctx, field, &normals, dims)?;
+        done.normals_on_gpu();
+        let (Some(field), _) = done.surface_arrays() else { unreachable!("the field is still there") };
+        Ok(Some(ctx.checked("uploading the surfaces", || Self::smooth(ctx, &field.pages, normals))?))
+    }
+
+    /// A smooth field's pages and its normals'. Normals in a buffer of
+    /// their own go first, and their CPU copy then (on lavapipe the GPU's
+    /// lives in host memory beside it).
+    pub(super) fn smooth(ctx: &GpuContext, pages: &FieldPages, mut normals: NormalPages) -> Self {
         let apart = normals.apart();
+        let normal_buffer = match apart {
+            true => words_buffer(ctx, "normal_pages", &[bytemuck::cast_slice(&normals.pool)]),
+            false => words_buffer(ctx, "normal_pages", &[&[0; 4]]),
+        };
+        if apart {
+            normals.pool = Vec::new();
+        }
         let field_pool: &[u8] = bytemuck::cast_slice(&pages.pool);
-        let normal_pool: &[u8] = bytemuck::cast_slice(&normals.pool);
-        let (pool, normal_buffer): ([&[u8]; 2], &[&[u8]]) =
-            if apart { ([field_pool, &[]], &[normal_pool]) } else { ([field_pool, normal_pool], &[&[0; 4]]) };
+        let pool = [field_pool, bytemuck::cast_slice(&normals.pool)];
         let len = pool.iter().map(|p| p.len()).sum();
         let (field, field_part_words) = field_buffers(ctx, &mut Chained { parts: pool }, len);
         let normal_texture = normal_placeholder(ctx);
@@ -383,7 +410,7 @@ impl SurfaceTextures {
         Self {
             field,
             field_part_words,
-            normals: words_buffer(ctx, "normal_pages", normal_buffer),
+            normals: normal_buffer,
             normals_apart: apart,
             page_table,
             pages: uniforms(pages),
