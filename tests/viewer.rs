@@ -757,3 +757,54 @@ fn a_refined_field_past_the_gpus_bindings_shows_voxel_surfaces_and_says_why() {
         d.frac_over_3 * 100.0
     );
 }
+
+#[test]
+fn a_map_numbered_past_255_is_drawn_picked_and_hidden_by_its_labels() {
+    // The two boxes of `phantom_file` numbered 300 and 40000 in a 16-bit
+    // file: held a byte a voxel by their codes, shown and edited by their
+    // labels, before and after a whole-body viewer's refinement.
+    if common::gpu().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let small_input = InputOptions { input: phantom_file(dir.path()), ..Default::default() };
+    let small_scene = surfcast::scene::load_scene(&small_input, |_, _| {}).unwrap();
+    let small = surfcast::io::read_volume(&small_input.input, &Default::default()).unwrap();
+    let Samples::U8(bytes) = &small.samples else { panic!("an 8-bit phantom") };
+    let as_big = |l: u16| [0, 300, 40000][l as usize];
+    let wide: Vec<u16> = bytes.iter().map(|&b| as_big(b as u16)).collect();
+    let path = dir.path().join("wide.scn");
+    let volume = Volume::new(small.dims, small.spacing, Samples::U16(wide));
+    scn::write(std::fs::File::create(&path).unwrap(), &volume).unwrap();
+    for preview_voxels in [usize::MAX, 0] {
+        let input = InputOptions { input: path.clone(), ..Default::default() };
+        let mut state = ViewerState::new(input, RenderParams::default());
+        state.preview_voxels = preview_voxels;
+        let mut h = ready_harness_of(state);
+        step_until(&mut h, "the preview was not refined", |app| app.is_ready() && !app.is_preview());
+        h.step();
+        h.step();
+        let f = h.state_mut().read_frame().unwrap();
+        let what = format!("preview from {preview_voxels} voxels");
+        // The ids the CPU reference gives the 8-bit map, renumbered.
+        let params = RenderParams { size: Some(f.width), ..h.state().state.params };
+        let want = surfcast::cpu_render::render(&small_scene, &params, true);
+        assert_eq!((want.width, want.height), (f.width, f.height));
+        let differ = want.ids.iter().zip(&f.ids).filter(|(&a, &b)| as_big(a) != b).count();
+        assert!(f.ids.contains(&300) && f.ids.contains(&40000), "{what}: both drawn");
+        assert!(differ <= 3, "{what}: {differ} ids differ from the 8-bit map's");
+        for label in [40000u16, 300] {
+            let (u, v) = pixel_with_label(&f, label);
+            let pos = screen_pos(&h, u, v);
+            click(&mut h, pos);
+            assert_eq!(h.state().state.selected, Some(label), "{what}: clicked pixel ({u}, {v})");
+            assert_eq!(h.state().state.hover.map(|(l, _)| l), Some(label), "{what}: hover");
+        }
+        h.get_by_role_and_label(Role::CheckBox, "label 40000").click();
+        h.step();
+        h.step();
+        let hidden = h.state_mut().read_frame().unwrap();
+        assert!(!hidden.ids.contains(&40000) && hidden.ids.contains(&300), "{what}: label 40000 hidden");
+        assert!(h.state().command_line().unwrap().contains("--hide 40000"), "{what}");
+    }
+}
