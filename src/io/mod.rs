@@ -185,14 +185,25 @@ impl Raw {
         }
     }
 
+    /// The bytes an element takes.
+    pub fn unit(&self) -> usize {
+        match self {
+            Raw::B1(_) => 1,
+            Raw::B2(_) => 2,
+            Raw::B4(_) => 4,
+            Raw::B8(_) => 8,
+        }
+    }
+
     /// Bytes held.
     pub fn len(&self) -> usize {
-        match self {
+        let elements = match self {
             Raw::B1(v) => v.len(),
-            Raw::B2(v) => 2 * v.len(),
-            Raw::B4(v) => 4 * v.len(),
-            Raw::B8(v) => 8 * v.len(),
-        }
+            Raw::B2(v) => v.len(),
+            Raw::B4(v) => v.len(),
+            Raw::B8(v) => v.len(),
+        };
+        self.unit() * elements
     }
 
     pub fn is_empty(&self) -> bool {

@@ -173,18 +173,8 @@ pub fn decode(raw: Raw, ty: Element, big_endian: bool) -> Result<Samples> {
         (Element::F64, Raw::B8(v)) => {
             Samples::F32(swapped(v, swap, u64::swap_bytes).par_iter().map(|&x| f64::from_bits(x) as f32).collect())
         }
-        (ty, raw) => bail!("{ty:?} voxel data read as {} bytes an element", raw_unit(&raw)),
+        (ty, raw) => bail!("{ty:?} voxel data read as {} bytes an element", raw.unit()),
     })
-}
-
-/// The bytes an element of `raw` takes.
-fn raw_unit(raw: &Raw) -> u64 {
-    match raw {
-        Raw::B1(_) => 1,
-        Raw::B2(_) => 2,
-        Raw::B4(_) => 4,
-        Raw::B8(_) => 8,
-    }
 }
 
 #[cfg(test)]
