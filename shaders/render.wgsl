@@ -69,6 +69,9 @@ struct Uniforms {
     // bricks' depth in w; what each brick adds to a texel's coordinates.
     brick_long: vec4<i32>,
     brick_step: vec4<i32>,
+    // Smooth mode: how far the surface stays from the grid's faces, in
+    // cells (low faces, then high; see SurfaceField::with_face_insets).
+    face_insets: array<vec4<f32>, 2>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -126,13 +129,18 @@ struct Slab {
 }
 
 fn slab(lo: vec3<i32>, hi: vec3<i32>) -> Slab {
+    return slab_between(vec3<f32>(lo), vec3<f32>(hi));
+}
+
+// slab() of a box whose faces need not be planes of the grid.
+fn slab_between(lo: vec3<f32>, hi: vec3<f32>) -> Slab {
     let moving = u.step.xyz != vec3<i32>(0);
-    let ta = cross3(lo);
-    let tb = cross3(hi);
+    let ta = (lo - o) * u.inv_dir.xyz;
+    let tb = (hi - o) * u.inv_dir.xyz;
     let near = select(vec3<f32>(-FAR), min(ta, tb), moving);
     let far = select(vec3<f32>(FAR), max(ta, tb), moving);
     // A ray parallel to an axis must lie within that axis' extent.
-    let within = moving | ((o >= vec3<f32>(lo)) & (o < vec3<f32>(hi)));
+    let within = moving | ((o >= lo) & (o < hi));
     let t0 = max(max(near.x, near.y), max(near.z, 0.0));
     let t1 = min(min(far.x, far.y), far.z);
     // The entry axis: the first whose near crossing is the (positive) entry.
@@ -175,6 +183,14 @@ fn advance(v: vec3<i32>, te: f32, a: u32, k: i32) -> vec3<i32> {
     // which would be a per-lane scatter on SIMD implementations.
     let on_plane = select(vec3<i32>(k - 1), vec3<i32>(k), up);
     return select(select(v, g, other), on_plane, axis == vec3<u32>(a));
+}
+
+// When the plain traversal enters voxel or cell v from another: its last
+// crossing of one of v's entry planes (as Ray::entry_time).
+fn entry_time(v: vec3<i32>) -> f32 {
+    let s = u.step.xyz;
+    let t = select(vec3<f32>(-FAR), cross3(v + select(vec3<i32>(0), vec3<i32>(1), s < vec3<i32>(0))), s != vec3<i32>(0));
+    return max(t.x, max(t.y, t.z));
 }
 
 struct Exit {
@@ -804,15 +820,26 @@ fn start_march(m: ptr<function, March>) -> bool {
     }
     var t_end = t_cut_end;
     if u.image.z != 0u {
-        let lo = u.box_lo.xyz;
-        let hi = u.box_hi.xyz;
-        let vb = slab(lo, hi);
+        var lo = vec3<f32>(u.box_lo.xyz);
+        var hi = vec3<f32>(u.box_hi.xyz);
+        if smooth_mode() {
+            // No surface lies in the shell that the field's face insets
+            // leave along the grid's faces.
+            lo = max(lo, u.face_insets[0].xyz);
+            hi = min(hi, vec3<f32>(n) - u.face_insets[1].xyz);
+        }
+        let vb = slab_between(lo, hi);
         if !vb.hit {
             return false;
         }
         t_end = min(t_end, vb.t1);
-        if vb.t0 > t {
-            let k = select(hi[vb.axis], lo[vb.axis], s[vb.axis] > 0);
+        let k = select(u.box_hi[vb.axis], u.box_lo[vb.axis], s[vb.axis] > 0);
+        if vb.t0 > t && f32(k) != select(hi[vb.axis], lo[vb.axis], s[vb.axis] > 0) {
+            // Through a face of the shell, on no plane of the grid: into the
+            // cell the plain march is in there, at the time it entered it.
+            v = advance(v, vb.t0, 3u, 0);
+            t = max(t, entry_time(v));
+        } else if vb.t0 > t {
             v = advance(v, vb.t0, vb.axis, k);
             t = vb.t0;
             axis = vb.axis;

@@ -111,15 +111,21 @@ impl Ray<'_> {
 
     /// Entry and exit of the box `[lo, hi)` and the axis of the entry.
     fn slab(&self, lo: [i32; 3], hi: [i32; 3]) -> Option<(f32, f32, usize)> {
+        self.slab_between(lo.map(|k| k as f32), hi.map(|k| k as f32))
+    }
+
+    /// [`Ray::slab`] of a box whose faces need not be planes of the grid.
+    fn slab_between(&self, lo: [f32; 3], hi: [f32; 3]) -> Option<(f32, f32, usize)> {
         let (mut t0, mut t1, mut axis) = (0.0f32, crate::view::FAR, 0usize);
         for a in 0..3 {
             if self.g.step[a] == 0 {
-                if self.o[a] < lo[a] as f32 || self.o[a] >= hi[a] as f32 {
+                if self.o[a] < lo[a] || self.o[a] >= hi[a] {
                     return None;
                 }
                 continue;
             }
-            let (ta, tb) = (self.cross(a, lo[a]), self.cross(a, hi[a]));
+            let crossing = |k: f32| (k - self.o[a]) * self.g.inv_dir[a];
+            let (ta, tb) = (crossing(lo[a]), crossing(hi[a]));
             let (near, far) = if ta < tb { (ta, tb) } else { (tb, ta) };
             if near > t0 {
                 t0 = near;
@@ -160,6 +166,15 @@ impl Ray<'_> {
         if a < 3 {
             v[a] = if step[a] > 0 { k } else { k - 1 };
         }
+    }
+
+    /// When the plain traversal enters voxel or cell `v` from another: its
+    /// last crossing of one of `v`'s entry planes.
+    fn entry_time(&self, v: &[i32; 3]) -> f32 {
+        (0..3)
+            .filter(|&a| self.g.step[a] != 0)
+            .map(|a| self.cross(a, v[a] + (self.g.step[a] < 0) as i32))
+            .fold(-crate::view::FAR, f32::max)
     }
 
     /// The exit crossing (time, axis, plane) of the cube of blocks of
@@ -310,10 +325,29 @@ impl<'a, 'g> March<'a, 'g> {
         let mut t_end = t_cut_end;
         if skip {
             let (lo, hi) = data.occupancy.grid_box()?;
-            let (tb0, tb1, box_axis) = ray.slab(lo, hi)?;
+            let (mut lo_f, mut hi_f) = (lo.map(|k| k as f32), hi.map(|k| k as f32));
+            if let Some(field) = data.field {
+                // No surface lies in the shell that the field's face
+                // insets leave along the grid's faces.
+                let [inset_lo, inset_hi] = field.face_insets;
+                for a in 0..3 {
+                    lo_f[a] = lo_f[a].max(inset_lo[a]);
+                    hi_f[a] = hi_f[a].min(n[a] as f32 - inset_hi[a]);
+                }
+            }
+            let (tb0, tb1, box_axis) = ray.slab_between(lo_f, hi_f)?;
             t_end = t_end.min(tb1);
-            if tb0 > t {
-                let k = if g.step[box_axis] > 0 { lo[box_axis] } else { hi[box_axis] };
+            let (k, face) = match g.step[box_axis] > 0 {
+                true => (lo[box_axis], lo_f[box_axis]),
+                false => (hi[box_axis], hi_f[box_axis]),
+            };
+            if tb0 > t && k as f32 != face {
+                // Through a face of the shell, on no plane of the grid:
+                // into the cell the plain march is in there, at the time
+                // it entered it.
+                ray.advance(&mut v, tb0, 3, 0);
+                t = t.max(ray.entry_time(&v));
+            } else if tb0 > t {
                 ray.advance(&mut v, tb0, box_axis, k);
                 t = tb0;
                 axis = box_axis;

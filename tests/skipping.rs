@@ -129,6 +129,15 @@ fn skipping_is_exact_on_the_real_ct_and_atlas() {
         scene.objects.show_only(&[2]);
         scene.objects_changed();
         assert_identical(&scene, "cranium bone", 256);
+        // Smooth, with the skin cut by the low z face: rays along that face
+        // skip the shell that its closing surface leaves (see
+        // `SurfaceField::with_face_insets`).
+        scene.objects.show_only(&[1, 2]);
+        scene.objects_changed();
+        scene.set_surface(surfcast::surface::SurfaceOptions::default());
+        let insets = scene.field.as_ref().expect("a smooth field").face_insets;
+        assert!(insets[0][2] < 0.9, "the skin is cut by the low z face: insets {insets:?}");
+        assert_identical(&scene, "cranium smooth", 256);
     }
     if let Some(mut scene) = real_scene("aal.nii.gz", NormalMethod::Object) {
         scene.objects.hide(&(1..=40).collect::<Vec<u16>>());

@@ -56,6 +56,8 @@ pub struct Uniforms {
     pages: [[u32; 4]; 2],
     /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
     bricks: [[i32; 4]; 2],
+    /// Smooth mode: the field's face insets (low faces, then high).
+    face_insets: [[f32; 4]; 2],
 }
 
 impl Uniforms {
@@ -66,9 +68,9 @@ impl Uniforms {
         // With nothing visible, an empty box makes every ray miss at once.
         let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
         let bd = scene.occupancy.grid_block_dims;
-        let (smooth, outside) = match &scene.field {
-            Some(f) => (1.0, f.outside),
-            None => (0.0, 0.0),
+        let (smooth, outside, insets) = match &scene.field {
+            Some(f) => (1.0, f.outside, f.face_insets),
+            None => (0.0, 0.0, [[0.0; 3]; 2]),
         };
         // The cuts in the grid's coordinates: cells are voxels shifted by
         // one half in smooth mode.
@@ -113,6 +115,7 @@ impl Uniforms {
             field_parts: [u32::MAX, 0, 0, 0],
             pages: [[0; 4]; 2],
             bricks: [[0, 0, 0, 1], [0; 4]],
+            face_insets: insets.map(|[x, y, z]| [x, y, z, 0.0]),
         }
     }
 }

@@ -166,7 +166,7 @@ pub fn layered_field(
     let outside = fields.iter().map(|f| f.outside).fold(f32::MIN, f32::max);
     // Each layer's marks are its own field's.
     let pages = FieldPages::layered(fields.into_iter().map(|f| f.pages).collect());
-    SurfaceField { pages, layers, outside, normals }
+    SurfaceField { pages, layers, outside, normals, face_insets: [[0.0; 3]; 2] }.with_face_insets(lv.dims.as_array())
 }
 
 /// The field of the smooth surface: per voxel (in pages, see [`pages`])
@@ -183,6 +183,9 @@ pub struct SurfaceField {
     /// with a voxel outside in its 3 x 3 x 3 neighbourhood); zero elsewhere.
     /// In smooth mode these replace the per-voxel normals.
     pub normals: BandNormals,
+    /// How far (in cells) the surface stays from each face of the grid of
+    /// cells: low x, y, z, then high (see [`SurfaceField::with_face_insets`]).
+    pub face_insets: [[f32; 3]; 2],
 }
 
 /// The normals of a field's band voxels (see [`SurfaceField::normals`]),
@@ -235,6 +238,44 @@ impl BandNormals {
 }
 
 impl SurfaceField {
+    /// The field with its [`face_insets`](SurfaceField::face_insets), for a
+    /// volume of `dims`. The cells on a face of the grid have their far
+    /// corners outside the volume, where the field is `outside` (negative):
+    /// along the face's normal the field there goes linearly from that
+    /// value to a bilinear mix of the face voxels', at most `m`, their
+    /// greatest, so it is negative less than `-outside / (m - outside)` of
+    /// a cell from the face. Rays that skim a face within that shell (a
+    /// scan cut at the neck: a row of pixels along the cut, each marching
+    /// the whole head through cells that hold the closing surface above
+    /// it) are dropped or start beyond it; a thousandth of a cell is kept
+    /// for rounding.
+    pub fn with_face_insets(mut self, dims: [usize; 3]) -> Self {
+        if self.outside >= 0.0 || dims.contains(&0) || self.pages.is_empty() {
+            return self;
+        }
+        let greatest = |a: usize, at: usize| -> f32 {
+            let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+            (0..dims[c])
+                .into_par_iter()
+                .map(|j| {
+                    let mut m = f32::MIN;
+                    for i in 0..dims[b] {
+                        let mut v = [0; 3];
+                        (v[a], v[b], v[c]) = (at, i, j);
+                        for layer in 0..self.layers {
+                            m = m.max(f16::from_bits(self.pages.value(layer, v)).to_f32());
+                        }
+                    }
+                    m
+                })
+                .reduce(|| f32::MIN, f32::max)
+        };
+        let depth = |m: f32| (-self.outside / (m.max(0.0) - self.outside) - 1e-3).clamp(0.0, 1.0);
+        self.face_insets =
+            [0, 1].map(|side| std::array::from_fn(|a| depth(greatest(a, if side == 0 { 0 } else { dims[a] - 1 }))));
+        self
+    }
+
     /// The field of `layer` at voxel `v`, or `outside` beyond the volume.
     #[inline]
     pub fn at(&self, dims: [i32; 3], v: [i32; 3], layer: usize) -> f32 {
@@ -375,6 +416,86 @@ mod tests {
                 some += hold as usize;
             }
             assert!(some > 0 && some < holds.len());
+        }
+    }
+
+    /// The trilinear field at `p` in the cells' grid (voxel coordinates
+    /// shifted by one half, as the march's).
+    fn field_at_point(field: &SurfaceField, dims: [usize; 3], p: [f32; 3]) -> f32 {
+        let n = dims.map(|d| d as i32);
+        let c: [i32; 3] = std::array::from_fn(|a| (p[a].floor() as i32).clamp(0, n[a]));
+        (0..8usize)
+            .map(|i| {
+                let v: [i32; 3] = std::array::from_fn(|a| c[a] - 1 + (i >> a & 1) as i32);
+                let w: f32 = (0..3)
+                    .map(|a| if i >> a & 1 == 1 { p[a] - c[a] as f32 } else { 1.0 + c[a] as f32 - p[a] })
+                    .product();
+                w * field.at(n, v, 0)
+            })
+            .sum()
+    }
+
+    #[test]
+    fn the_surface_stays_out_of_the_shell_the_face_insets_leave() {
+        // Label 1 is cut by the low x face (a ball and a rod), the high x
+        // face (the rod) and the high y face (the plate); nothing touches
+        // the others.
+        let lv = test_labels();
+        let dims = lv.dims.as_array();
+        let field = label_field(&lv, &[false, true, true], lv.spacing, 1.0);
+        let touched = [[true, false, false], [true, true, false]];
+        for side in 0..2 {
+            for a in 0..3 {
+                let inset = field.face_insets[side][a];
+                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+                // Where the face's voxels are, in the grid; and the point at
+                // `depth` from the face above the grid point (i, j).
+                let face_voxel = if side == 0 { 0 } else { dims[a] - 1 };
+                let point = |i: f32, j: f32, depth: f32| {
+                    let mut p = [0.0; 3];
+                    p[a] = if side == 0 { depth } else { (dims[a] + 1) as f32 - depth };
+                    (p[b], p[c]) = (i, j);
+                    p
+                };
+                if !touched[side][a] {
+                    assert_eq!(inset, 0.999, "face {side} {a}: nothing is inside on it");
+                    continue;
+                }
+                assert!(inset > 0.3 && inset < 0.9, "face {side} {a}: inset {inset}");
+                // Nowhere in the shell is the field inside: at every half
+                // cell across the face, at depths up to the inset.
+                let mut greatest = (f32::MIN, 0.0, 0.0);
+                for i in 0..=2 * (dims[b] + 1) {
+                    for j in 0..=2 * (dims[c] + 1) {
+                        let (i, j) = (i as f32 * 0.5, j as f32 * 0.5);
+                        for k in 0..=8 {
+                            let depth = inset * k as f32 / 8.0;
+                            let f = field_at_point(&field, dims, point(i, j, depth));
+                            assert!(f < 0.0, "face {side} {a}: the field is {f} at depth {depth} above ({i}, {j})");
+                        }
+                        // Voxel centres are whole grid points one past their index.
+                        if i.fract() == 0.0
+                            && j.fract() == 0.0
+                            && i >= 1.0
+                            && j >= 1.0
+                            && i <= dims[b] as f32
+                            && j <= dims[c] as f32
+                        {
+                            let mut v = [0; 3];
+                            (v[a], v[b], v[c]) = (face_voxel, i as usize - 1, j as usize - 1);
+                            let value = f16::from_bits(field.pages.value(0, v)).to_f32();
+                            if value > greatest.0 {
+                                greatest = (value, i, j);
+                            }
+                        }
+                    }
+                }
+                // And the inset is tight: above the face's greatest voxel,
+                // the surface is a thousandth of a cell past it.
+                let (_, i, j) = greatest;
+                let f = field_at_point(&field, dims, point(i, j, inset + 2e-3));
+                assert!(f >= 0.0, "face {side} {a}: the field is {f} just past the inset above ({i}, {j})");
+            }
         }
     }
 
