@@ -69,9 +69,10 @@ struct Uniforms {
     // bricks' depth in w; what each brick adds to a texel's coordinates.
     brick_long: vec4<i32>,
     brick_step: vec4<i32>,
-    // Smooth mode: how far the surface stays from the grid's faces, in
-    // cells (low faces, then high; see SurfaceField::with_face_insets).
-    face_insets: array<vec4<f32>, 2>,
+    // The box the march runs in: box_lo to box_hi, in smooth mode cut to
+    // the inside of the shell along the grid's faces that no surface
+    // reaches (SurfaceField::box_within_shell); lo, then hi.
+    march_box: array<vec4<f32>, 2>,
 }
 
 @group(0) @binding(0) var<uniform> u: Uniforms;
@@ -820,14 +821,8 @@ fn start_march(m: ptr<function, March>) -> bool {
     }
     var t_end = t_cut_end;
     if u.image.z != 0u {
-        var lo = vec3<f32>(u.box_lo.xyz);
-        var hi = vec3<f32>(u.box_hi.xyz);
-        if smooth_mode() {
-            // No surface lies in the shell that the field's face insets
-            // leave along the grid's faces.
-            lo = max(lo, u.face_insets[0].xyz);
-            hi = min(hi, vec3<f32>(n) - u.face_insets[1].xyz);
-        }
+        let lo = u.march_box[0].xyz;
+        let hi = u.march_box[1].xyz;
         let vb = slab_between(lo, hi);
         if !vb.hit {
             return false;

@@ -325,16 +325,12 @@ impl<'a, 'g> March<'a, 'g> {
         let mut t_end = t_cut_end;
         if skip {
             let (lo, hi) = data.occupancy.grid_box()?;
-            let (mut lo_f, mut hi_f) = (lo.map(|k| k as f32), hi.map(|k| k as f32));
-            if let Some(field) = data.field {
-                // No surface lies in the shell that the field's face
-                // insets leave along the grid's faces.
-                let [inset_lo, inset_hi] = field.face_insets;
-                for a in 0..3 {
-                    lo_f[a] = lo_f[a].max(inset_lo[a]);
-                    hi_f[a] = hi_f[a].min(n[a] as f32 - inset_hi[a]);
-                }
-            }
+            // No smooth surface lies in the shell that the field's face
+            // insets leave along the grid's faces.
+            let [lo_f, hi_f] = match data.field {
+                Some(field) => field.box_within_shell(lo, hi, n),
+                None => [lo.map(|k| k as f32), hi.map(|k| k as f32)],
+            };
             let (tb0, tb1, box_axis) = ray.slab_between(lo_f, hi_f)?;
             t_end = t_end.min(tb1);
             let (k, face) = match g.step[box_axis] > 0 {

@@ -56,8 +56,10 @@ pub struct Uniforms {
     pages: [[u32; 4]; 2],
     /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
     bricks: [[i32; 4]; 2],
-    /// Smooth mode: the field's face insets (low faces, then high).
-    face_insets: [[f32; 4]; 2],
+    /// The box the march runs in: `box_lo` to `box_hi`, in smooth mode
+    /// cut to the inside of the field's face insets
+    /// (`SurfaceField::box_within_shell`).
+    march_box: [[f32; 4]; 2],
 }
 
 impl Uniforms {
@@ -68,9 +70,9 @@ impl Uniforms {
         // With nothing visible, an empty box makes every ray miss at once.
         let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
         let bd = scene.occupancy.grid_block_dims;
-        let (smooth, outside, insets) = match &scene.field {
-            Some(f) => (1.0, f.outside, f.face_insets),
-            None => (0.0, 0.0, [[0.0; 3]; 2]),
+        let (smooth, outside, march_box) = match &scene.field {
+            Some(f) => (1.0, f.outside, f.box_within_shell(lo, hi, g.dims.map(|n| n + 1))),
+            None => (0.0, 0.0, [lo.map(|k| k as f32), hi.map(|k| k as f32)]),
         };
         // The cuts in the grid's coordinates: cells are voxels shifted by
         // one half in smooth mode.
@@ -115,7 +117,7 @@ impl Uniforms {
             field_parts: [u32::MAX, 0, 0, 0],
             pages: [[0; 4]; 2],
             bricks: [[0, 0, 0, 1], [0; 4]],
-            face_insets: insets.map(|[x, y, z]| [x, y, z, 0.0]),
+            march_box: march_box.map(|[x, y, z]| [x, y, z, 0.0]),
         }
     }
 }

@@ -131,7 +131,6 @@ fn label_field_computing(
         normals.append(slab_normals);
     }
     SurfaceField { pages: pages.finish(), layers: 1, outside: -0.5, normals, face_insets: [[0.0; 3]; 2] }
-        .with_face_insets(dims)
 }
 
 /// Voxels the slabs of [`label_field`] hold, at most.
@@ -459,7 +458,7 @@ pub fn intensity_field(
     let mut values = values;
     mark_cells(&mut values, 0, Slices::whole(&inside), None, dims);
     let pages = FieldPages::from_dense(bytemuck::cast_slice(&values), dims, 1);
-    SurfaceField { pages, layers: 1, outside, normals, face_insets: [[0.0; 3]; 2] }.with_face_insets(dims)
+    SurfaceField { pages, layers: 1, outside, normals, face_insets: [[0.0; 3]; 2] }
 }
 
 /// Sets the lowest mantissa bit of each value of the slices from `z0` on

@@ -150,8 +150,9 @@ pub fn layered_field(
 ) -> SurfaceField {
     let holds = |k: usize, l: u8| l as usize == k || (k > 0 && l == 0);
     let members = |k: usize| -> Vec<bool> { layer_of.iter().map(|&l| holds(k, l)).collect() };
+    let dims = lv.dims.as_array();
     if layers == 1 {
-        return build(&members(0));
+        return build(&members(0)).with_face_insets(dims);
     }
     let fields: Vec<SurfaceField> = (0..layers).map(|k| build(&members(k))).collect();
     // Each voxel's own layer's normal.
@@ -166,7 +167,7 @@ pub fn layered_field(
     let outside = fields.iter().map(|f| f.outside).fold(f32::MIN, f32::max);
     // Each layer's marks are its own field's.
     let pages = FieldPages::layered(fields.into_iter().map(|f| f.pages).collect());
-    SurfaceField { pages, layers, outside, normals, face_insets: [[0.0; 3]; 2] }.with_face_insets(lv.dims.as_array())
+    SurfaceField { pages, layers, outside, normals, face_insets: [[0.0; 3]; 2] }.with_face_insets(dims)
 }
 
 /// The field of the smooth surface: per voxel (in pages, see [`pages`])
@@ -184,7 +185,8 @@ pub struct SurfaceField {
     /// In smooth mode these replace the per-voxel normals.
     pub normals: BandNormals,
     /// How far (in cells) the surface stays from each face of the grid of
-    /// cells: low x, y, z, then high (see [`SurfaceField::with_face_insets`]).
+    /// cells: low x, y, z, then high (see [`SurfaceField::with_face_insets`],
+    /// which [`layered_field`] calls; zero, no shell, before).
     pub face_insets: [[f32; 3]; 2],
 }
 
@@ -274,6 +276,18 @@ impl SurfaceField {
         self.face_insets =
             [0, 1].map(|side| std::array::from_fn(|a| depth(greatest(a, if side == 0 { 0 } else { dims[a] - 1 }))));
         self
+    }
+
+    /// The box of cells `lo` to `hi` (exclusive) of a grid of `grid` cells
+    /// a side, cut to the inside of the shell that the face insets leave:
+    /// the box a smooth ray marches in (its faces need not be planes of the
+    /// grid).
+    pub fn box_within_shell(&self, lo: [i32; 3], hi: [i32; 3], grid: [i32; 3]) -> [[f32; 3]; 2] {
+        let [inset_lo, inset_hi] = self.face_insets;
+        [
+            std::array::from_fn(|a| (lo[a] as f32).max(inset_lo[a])),
+            std::array::from_fn(|a| (hi[a] as f32).min(grid[a] as f32 - inset_hi[a])),
+        ]
     }
 
     /// The field of `layer` at voxel `v`, or `outside` beyond the volume.
@@ -442,7 +456,7 @@ mod tests {
         // the others.
         let lv = test_labels();
         let dims = lv.dims.as_array();
-        let field = label_field(&lv, &[false, true, true], lv.spacing, 1.0);
+        let field = label_field(&lv, &[false, true, true], lv.spacing, 1.0).with_face_insets(dims);
         let touched = [[true, false, false], [true, true, false]];
         for side in 0..2 {
             for a in 0..3 {
