@@ -484,9 +484,10 @@ fn refine(c: vec4<f32>, b: vec4<f32>) -> f32 {
 }
 
 // Whether cell c has corners on both sides of the surface of a layer, from
-// the mark in the lowest bit of its lowest corner's value in that layer
-// (see surface::SurfaceField::mark_cells); cells on the volume's low faces
-// are looked at in full.
+// its lowest corner's bit in that layer's cell marks (the bits at the start
+// of page_table, as FieldPages::marked; made from the lowest bits of the
+// field's values, see surface::field::mark_cells); cells on the volume's
+// low faces are looked at in full.
 fn cell_may_hold_surface(c: vec3<i32>, layer: u32) -> bool {
     let lowest = c - vec3<i32>(1);
     if any(lowest < vec3<i32>(0)) {
