@@ -4,61 +4,24 @@
 //! draws directly (no read-back per frame). It renders only when something
 //! changed, at most once a frame (a frame's input events coalesce into one
 //! render), and while the view turns at the level of detail's resolution
-//! (see [`super::state::lod_divisor`]), scaled up by egui.
+//! (see [`super::state::lod_divisor`]), scaled up by egui. The work done
+//! in the background (loading, refining a preview, normals) and taking its
+//! results in are in [`work`].
+
+mod work;
 
 use super::state::ViewerState;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, scene_textures::SurfaceTextures, GpuContext};
 use crate::normals::{NormalMethod, Normals};
-use crate::progress::Counter;
-use crate::scene::{InputOptions, Refined, Scene};
+use crate::scene::{Refined, Scene};
 use crate::surface::SurfaceMode;
 use crate::view::RenderParams;
 use eframe::egui;
-use std::sync::mpsc::{channel, Receiver};
-use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-/// Work on a background thread (loading, normals), with its progress.
-struct Pending<T> {
-    rx: Receiver<anyhow::Result<T>>,
-    progress: Arc<Counter>,
-}
-
-fn spawn<T: Send + 'static>(job: impl FnOnce(&Counter) -> anyhow::Result<T> + Send + 'static) -> Pending<T> {
-    let (tx, rx) = channel();
-    let progress = Arc::new(Counter::default());
-    let p = progress.clone();
-    std::thread::spawn(move || {
-        let _ = tx.send(job(&p));
-    });
-    Pending { rx, progress }
-}
-
-/// The scene as loaded, with what its surface mode needs (the smooth field,
-/// or voxel normals): all made in the background, so that the window stays
-/// live with a progress bar while a whole-body volume loads.
-type Loaded = Scene;
-
-fn load_job(
-    mut opts: InputOptions,
-    method: NormalMethod,
-    preview_voxels: usize,
-) -> impl FnOnce(&Counter) -> anyhow::Result<Loaded> {
-    opts.normals = method;
-    move |progress| crate::scene::load_scene_or_preview(&opts, progress, preview_voxels)
-}
-
-/// From this many voxels (whole-body volumes) the viewer shows a preview
-/// first (voxel surfaces lit by their faces, see `Scene::preview`), a
-/// second or two after reading, and makes the smooth field (or voxel
-/// normals) in the background: 2 to 4 s more on 2 cores.
-pub const PREVIEW_VOXELS: usize = 32 << 20;
-
-/// The largest volume whose voxel normals are made in the background after
-/// a smooth first image.
-const BACKGROUND_NORMALS_VOXELS: usize = 64 << 20;
+pub use work::PREVIEW_VOXELS;
+use work::{load_job, spawn, Loaded, Pending};
 
 /// The loaded scene and its GPU side.
 struct Ready {
@@ -237,84 +200,6 @@ impl ViewerApp {
         read.map(|_| frame)
     }
 
-    fn poll_loading(&mut self, frame: &eframe::Frame) {
-        let Phase::Loading(p) = &self.phase else { return };
-        let result = match p.rx.try_recv() {
-            Ok(r) => r,
-            Err(std::sync::mpsc::TryRecvError::Empty) => return,
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("loading stopped unexpectedly")),
-        };
-        self.phase = match result.and_then(|mut scene| {
-            let rs = frame.wgpu_render_state().ok_or_else(|| anyhow::anyhow!("eframe is not running on wgpu"))?;
-            let mut gpu = GpuContext::from_device(
-                rs.device.clone(),
-                rs.queue.clone(),
-                format!("{:?}", rs.adapter.get_info().name),
-            );
-            if let Some(bytes) = self.state.storage_binding_limit {
-                gpu.limit_storage_bindings(bytes);
-            }
-            let renderer = match GpuRenderer::without_ids(&gpu, &scene) {
-                // Smooth surfaces past the GPU's limits (a whole-body
-                // volume's field): voxel surfaces, which fit, and a line
-                // saying why.
-                Err(e) if scene.field.is_some() => {
-                    scene.set_surface(crate::surface::SurfaceOptions { mode: SurfaceMode::Voxel, ..scene.surface });
-                    self.state.input.surface.mode = SurfaceMode::Voxel;
-                    self.state.status = format!("showing voxel surfaces: {e:#}");
-                    GpuRenderer::without_ids(&gpu, &scene)?
-                }
-                other => other?,
-            };
-            let loaded_objects = scene.objects.clone();
-            // Smooth surfaces bring their own normals: the voxel ones
-            // follow in the background, from a copy of the labels (not for
-            // whole-body volumes, where that copy would cost too much: voxel
-            // mode computes them when asked for).
-            let small = scene.labels.labels.len() <= BACKGROUND_NORMALS_VOXELS;
-            let voxel_normals = (small && scene.normals.is_pending()).then(|| {
-                let (labels, intensity) = (scene.labels.clone(), scene.intensity.clone());
-                let (method, spacing) = (scene.normals.method, scene.spacing);
-                spawn(move |p| {
-                    Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
-                })
-            });
-            let mut ready = Ready {
-                scene,
-                loaded_objects,
-                gpu,
-                renderer,
-                texture: None,
-                other_normals: None,
-                recomputing: None,
-                refining: None,
-                voxel_normals,
-                shown: None,
-            };
-            ready.uploaded(self.state.preview_voxels);
-            Ok(ready)
-        }) {
-            Ok(r) => {
-                self.state.dirty = true;
-                self.state.cuts = Some(super::cut_controls::CutControls::new(
-                    r.scene.dims(),
-                    r.scene.spacing,
-                    &self.state.params.cuts,
-                ));
-                if self.state.fit_on_load {
-                    self.state.fit_to_visible(&r.scene);
-                    self.initial.centre = self.state.params.centre;
-                    self.initial.fit_mm = self.state.params.fit_mm;
-                }
-                Phase::Ready(Box::new(r))
-            }
-            Err(e) => {
-                eprintln!("surfcast: error: {e:#}");
-                Phase::Failed(format!("{e:#}"))
-            }
-        };
-    }
-
     /// Renders when something changed: once a frame at most, never in a
     /// pass egui will throw away, at the level of detail's divisor.
     fn render_if_dirty(&mut self, ctx: &egui::Context, frame: &eframe::Frame) {
@@ -376,126 +261,6 @@ impl ViewerApp {
                 let id = egui_renderer.register_native_texture(&rs.device, view, wgpu::FilterMode::Nearest);
                 r.texture = Some((id, serial));
             }
-        }
-    }
-
-    fn switch_normals(&mut self, method: NormalMethod) {
-        let Phase::Ready(r) = &mut self.phase else { return };
-        if method == r.scene.normals.method || r.recomputing.is_some() || r.refining.is_some() {
-            return;
-        }
-        self.state.normals = method;
-        if let Some(n) = r.other_normals.take() {
-            r.other_normals = Some(std::mem::replace(&mut r.scene.normals, n));
-            r.renderer.update_normals(&r.gpu, &r.scene);
-            self.state.dirty = true;
-            return;
-        }
-        let labels = r.scene.labels.clone();
-        let intensity = r.scene.intensity.clone();
-        let spacing = r.scene.spacing;
-        r.recomputing = Some(spawn(move |p| {
-            Ok(crate::normals::compute_with_progress(&labels, method, intensity.as_deref(), spacing, p))
-        }));
-    }
-
-    /// After the preview's first image: the surface mode's field (or
-    /// normals) in the background; smooth surfaces past the GPU's limits
-    /// become voxel ones, with a line saying why (as on loading).
-    fn start_refinement(&mut self) {
-        let Phase::Ready(r) = &mut self.phase else { return };
-        if !r.scene.face_lit() || r.refining.is_some() || self.state.renders == 0 || self.state.hold_refinement {
-            return;
-        }
-        let mut refinement = r.scene.refinement(self.state.input.surface);
-        if refinement.surface().mode == SurfaceMode::Smooth {
-            if let Err(e) = GpuRenderer::check_page_table(&r.gpu, r.scene.dims(), refinement.layers()) {
-                self.state.input.surface.mode = SurfaceMode::Voxel;
-                self.state.status = format!("showing voxel surfaces: {e:#}");
-                refinement = refinement.to(self.state.input.surface);
-            }
-        }
-        let (gpu, dims) = (r.gpu.clone(), r.scene.dims());
-        r.refining = Some(spawn(move |p| {
-            let mut done = refinement.run(p);
-            let textures = GpuRenderer::upload_refined(&gpu, dims, &mut done);
-            Ok((done, textures))
-        }));
-    }
-
-    /// A finished refinement replaces the preview, with any object edits
-    /// made meanwhile.
-    fn poll_refinement(&mut self) {
-        let Phase::Ready(r) = &mut self.phase else { return };
-        let Some(p) = &r.refining else { return };
-        let result = match p.rx.try_recv() {
-            Ok(r) => r,
-            Err(std::sync::mpsc::TryRecvError::Empty) => return,
-            Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("refining stopped unexpectedly")),
-        };
-        r.refining = None;
-        match result {
-            Ok((done, Err(e))) => {
-                // Pages past the GPU's limits: voxel surfaces, which fit,
-                // and a line saying why (as on loading).
-                r.scene.refined(done);
-                self.state.input.surface.mode = SurfaceMode::Voxel;
-                self.state.status = format!("showing voxel surfaces: {e:#}");
-                r.scene.set_surface(self.state.input.surface);
-                r.scene.objects_changed();
-                if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
-                    self.state.status = format!("{e:#}");
-                }
-                r.uploaded(self.state.preview_voxels);
-                self.state.dirty = true;
-            }
-            Ok((done, Ok(textures))) => {
-                r.scene.refined(done);
-                let edited = r.scene.objects.packed(&r.scene.labels.codebook) != r.scene.packed_objects();
-                let result = r.renderer.take_surface(&r.gpu, &r.scene, textures).and_then(|_| {
-                    if !edited {
-                        return Ok(());
-                    }
-                    // Edits made meanwhile (by keys or the API: the table
-                    // is disabled).
-                    r.scene.objects_changed();
-                    r.renderer.update_objects(&r.gpu, &r.scene)
-                });
-                if let Err(e) = result {
-                    self.state.status = format!("{e:#}");
-                }
-                r.uploaded(self.state.preview_voxels);
-                self.state.dirty = true;
-                if self.state.spin_frames > 0 {
-                    eprintln!("viewer: refined image {:.2} s after opening", self.opened.elapsed().as_secs_f64());
-                }
-            }
-            // The scene lent its voxels to the lost work.
-            Err(e) => self.phase = Phase::Failed(format!("{e:#}")),
-        }
-    }
-
-    fn poll_recompute(&mut self) {
-        let Phase::Ready(r) = &mut self.phase else { return };
-        if let Some(Ok(result)) = r.voxel_normals.as_ref().map(|p| p.rx.try_recv()) {
-            r.voxel_normals = None;
-            // Unless voxel mode or another method asked for them first.
-            match result {
-                Ok(n) if r.scene.normals.is_pending() && r.scene.normals.method == n.method => r.scene.normals = n,
-                Ok(_) => {}
-                Err(e) => self.state.status = format!("{e:#}"),
-            }
-        }
-        let Some(p) = &r.recomputing else { return };
-        let Ok(result) = p.rx.try_recv() else { return };
-        r.recomputing = None;
-        match result {
-            Ok(n) => {
-                r.other_normals = Some(std::mem::replace(&mut r.scene.normals, n));
-                r.renderer.update_normals(&r.gpu, &r.scene);
-                self.state.dirty = true;
-            }
-            Err(e) => self.state.status = format!("{e:#}"),
         }
     }
 
