@@ -327,10 +327,7 @@ impl<'a, 'g> March<'a, 'g> {
             let (lo, hi) = data.occupancy.grid_box()?;
             // No smooth surface lies in the shell that the field's face
             // insets leave along the grid's faces.
-            let [lo_f, hi_f] = match data.field {
-                Some(field) => field.box_within_shell(lo, hi, n),
-                None => [lo.map(|k| k as f32), hi.map(|k| k as f32)],
-            };
+            let [lo_f, hi_f] = crate::surface::march_box(data.field, lo, hi, n);
             let (tb0, tb1, box_axis) = ray.slab_between(lo_f, hi_f)?;
             t_end = t_end.min(tb1);
             let (k, face) = match g.step[box_axis] > 0 {

@@ -70,10 +70,11 @@ impl Uniforms {
         // With nothing visible, an empty box makes every ray miss at once.
         let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
         let bd = scene.occupancy.grid_block_dims;
-        let (smooth, outside, march_box) = match &scene.field {
-            Some(f) => (1.0, f.outside, f.box_within_shell(lo, hi, g.dims.map(|n| n + 1))),
-            None => (0.0, 0.0, [lo.map(|k| k as f32), hi.map(|k| k as f32)]),
+        let (smooth, outside) = match &scene.field {
+            Some(f) => (1.0, f.outside),
+            None => (0.0, 0.0),
         };
+        let march_box = crate::surface::march_box(scene.field.as_ref(), lo, hi, g.dims.map(|n| n + 1));
         // The cuts in the grid's coordinates: cells are voxels shifted by
         // one half in smooth mode.
         let cuts = g.cuts.shifted(0.5 * smooth);

@@ -239,6 +239,18 @@ impl BandNormals {
     }
 }
 
+/// The box a ray marches in, of the grid's cells (smooth mode, `field`
+/// given) or voxels `lo` to `hi` (exclusive) of a grid `grid` a side: cut
+/// to the inside of the field's shell ([`SurfaceField::box_within_shell`]),
+/// or the box itself. The renderer's uniforms and `trace` both take it
+/// from here.
+pub fn march_box(field: Option<&SurfaceField>, lo: [i32; 3], hi: [i32; 3], grid: [i32; 3]) -> [[f32; 3]; 2] {
+    match field {
+        Some(f) => f.box_within_shell(lo, hi, grid),
+        None => [lo.map(|k| k as f32), hi.map(|k| k as f32)],
+    }
+}
+
 impl SurfaceField {
     /// The field with its [`face_insets`](SurfaceField::face_insets), for a
     /// volume of `dims`. The cells on a face of the grid have their far
