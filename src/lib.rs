@@ -5,7 +5,7 @@
 //! [`occupancy`] records which blocks hold which labels; [`surface`] makes
 //! the field of the smooth surfaces; a [`scene::Scene`] holds all of it.
 //! [`view`] turns [`view::RenderParams`] (with the [`cuts`]) into ray
-//! geometry, which the GPU renderer ([`gpu`], `shaders/render.wgsl`) and
+//! geometry, which the GPU renderer ([`gpu`], `shaders/render/`) and
 //! the CPU reference ([`cpu_render`], [`trace`]) both draw into a
 //! [`frame::Frame`], compositing translucent objects.
 //! [`cli`], [`commands`], [`bench`], [`figures`] (framing, views,

@@ -1,33 +1,51 @@
-//! Every WGSL file parses and validates with naga; the floor pass writes
-//! every pixel.
+//! Every shader parses and validates with naga, the render shader as the
+//! parts of `shaders/render/` together; the floor pass writes every pixel.
 
 mod common;
 
+fn validate(name: &str, src: &str) {
+    let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+}
+
+fn shaders_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders")
+}
+
 #[test]
-fn every_wgsl_file_validates() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+fn every_shader_validates() {
+    // The render shader is its parts together; every other file is one.
+    validate("shaders/render/", surfcast::gpu::shader::SHADER_SOURCE);
     let mut n = 0;
-    for entry in std::fs::read_dir(&dir).unwrap() {
+    for entry in std::fs::read_dir(shaders_dir()).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().is_none_or(|e| e != "wgsl") {
             continue;
         }
-        let src = std::fs::read_to_string(&path).unwrap();
-        let module = naga::front::wgsl::parse_str(&src)
-            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
-        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
-            .validate(&module)
-            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
+        validate(&path.display().to_string(), &std::fs::read_to_string(&path).unwrap());
         n += 1;
     }
-    assert!(n >= 2, "render.wgsl and floor.wgsl not both found in {}", dir.display());
+    assert!(n >= 1, "floor.wgsl not found in {}", shaders_dir().display());
 }
 
 #[test]
-fn the_renderer_uses_the_shader_on_disk() {
-    let on_disk =
-        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render.wgsl")).unwrap();
+fn the_renderer_uses_every_part_of_the_shader_on_disk_in_order() {
+    let dir = shaders_dir().join("render");
+    let parts = surfcast::gpu::shader::SHADER_PARTS;
+    let on_disk: String =
+        parts.iter().map(|p| std::fs::read_to_string(dir.join(format!("{p}.wgsl"))).unwrap()).collect();
     assert_eq!(surfcast::gpu::shader::SHADER_SOURCE, on_disk);
+    // No file of the directory is left out.
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let mut listed: Vec<String> = parts.iter().map(|p| p.to_string()).collect();
+    listed.sort();
+    assert_eq!(files, listed, "the files of {} and SHADER_PARTS", dir.display());
 }
 
 #[test]

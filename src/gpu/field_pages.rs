@@ -8,7 +8,7 @@
 //! across bindings costs its frames 30 % more, which a whole-body field
 //! would pay for its normals alone. A corner's normal is then the
 //! same buffer loads as its value, which on a software implementation
-//! cost half of a 3D texture's. The CPU reference (`trace.rs`) reads the
+//! cost half of a 3D texture's. The CPU reference (`trace`) reads the
 //! same pages and the band's normals, so the shader and it draw the same.
 
 use crate::surface::pages::{for_places, FieldPages, PAGE, PAGE_VALUES, SIDE};

@@ -1,6 +1,6 @@
 //! The GPU renderer: the scene's textures and buffers (made by
 //! [`super::scene_textures`]) bound with the frame's uniforms, and one
-//! compute pass per frame (`shaders/render.wgsl`) writing a colour and a
+//! compute pass per frame (`shaders/render/`) writing a colour and a
 //! label-id storage texture. `render` reads them back; the viewer shows
 //! the colour texture directly.
 

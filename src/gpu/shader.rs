@@ -1,6 +1,6 @@
-//! The render shader on one device: its module, the bind group layout
-//! (declared once, for every frame's bindings), and its pipelines, one
-//! per [`PipelineKey`], compiled when first asked for. A session can
+//! The render shader on one device: its module (`shaders/render/`), the
+//! bind group layout (declared once, for every frame's bindings), and its
+//! pipelines, one per [`PipelineKey`], compiled when first asked for. A session can
 //! compile the pipeline its frames will need ahead, while the volume is
 //! read (`Shader::prepare`): on a software implementation a compile takes
 //! a tenth of a second.
@@ -9,7 +9,21 @@ use super::scene_textures::SceneTextures;
 use super::GpuContext;
 use crate::scene::Scene;
 
-pub const SHADER_SOURCE: &str = include_str!("../../shaders/render.wgsl");
+/// The render shader's files in `shaders/render/`, in the order they make
+/// the module: each holds one part of the algorithm, mirroring a part of
+/// `trace` (the first says how).
+pub const SHADER_PARTS: [&str; 8] = ["uniforms", "ray", "scene", "field", "cell_hit", "march", "shade", "main"];
+/// The render shader: the files of [`SHADER_PARTS`], in order.
+pub const SHADER_SOURCE: &str = concat!(
+    include_str!("../../shaders/render/uniforms.wgsl"),
+    include_str!("../../shaders/render/ray.wgsl"),
+    include_str!("../../shaders/render/scene.wgsl"),
+    include_str!("../../shaders/render/field.wgsl"),
+    include_str!("../../shaders/render/cell_hit.wgsl"),
+    include_str!("../../shaders/render/march.wgsl"),
+    include_str!("../../shaders/render/shade.wgsl"),
+    include_str!("../../shaders/render/main.wgsl"),
+);
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
 /// mode, with the field whole or split, the volume whole or in bricks,
 /// with cuts or without, lit by normals or (a preview) by faces, the
@@ -88,7 +102,7 @@ impl Shader {
     pub fn new(ctx: &GpuContext) -> Self {
         let device = &ctx.device;
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("render.wgsl"),
+            label: Some("shaders/render"),
             source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
         });
         use wgpu::TextureSampleType as S;

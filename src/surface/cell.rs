@@ -1,11 +1,11 @@
 //! The maths of one trilinear cell of the smooth field: its coefficients,
 //! the field along a ray as a cubic, and that cubic's first crossing of
-//! zero, bracketed then refined. `shaders/render.wgsl` has the same
-//! functions, and `trace.rs` calls these.
+//! zero, bracketed then refined. `shaders/render/field.wgsl` has the same
+//! functions, and `trace` calls these.
 
 /// The 8 field values at the corners of a trilinear cell, corner `i` at
 /// offset `(i & 1, (i >> 1) & 1, (i >> 2) & 1)`, and the cell maths the
-/// smooth traversal needs; `shaders/render.wgsl` has the same functions.
+/// smooth traversal needs; `shaders/render/field.wgsl` has the same functions.
 #[derive(Clone, Copy, Debug)]
 pub struct Cell {
     /// Coefficients of `phi(x, y, z) = k0 + k1 x + k2 y + k3 z + k4 xy +
