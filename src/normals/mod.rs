@@ -15,13 +15,21 @@
 //! is corrected by the ball's (diagonal) second-moment matrix, so anisotropic
 //! voxels do not tilt the normals. Where an estimate vanishes or points into
 //! the object, fallbacks guarantee a unit normal that points out.
+//!
+//! The distance transform is `distance`'s, the two-byte code
+//! `octahedral`'s; this module holds the estimators.
+
+mod distance;
+mod octahedral;
+
+pub use distance::distance_to_other_label;
+pub use octahedral::{decode_octahedral, encode_octahedral, sign};
 
 use crate::labels::{Label, LabelVolume};
 use crate::volume::Slab;
 use crate::with_labels;
 use glam::Vec3;
 use rayon::prelude::*;
-use std::ops::Range;
 
 /// Radius of the gradient ball, in voxels.
 pub const RADIUS: i32 = 3;
@@ -52,88 +60,6 @@ impl std::fmt::Display for NormalMethod {
             NormalMethod::Scene => "scene",
         })
     }
-}
-
-/// Encodes a unit vector octahedrally into two snorm bytes, choosing the
-/// rounding of each component that decodes closest to `n`.
-pub fn encode_octahedral(n: Vec3) -> [i8; 2] {
-    let n = n / (n.x.abs() + n.y.abs() + n.z.abs());
-    let (mut x, mut y) = (n.x, n.y);
-    if n.z < 0.0 {
-        let (ox, oy) = (x, y);
-        x = (1.0 - oy.abs()) * sign(ox);
-        y = (1.0 - ox.abs()) * sign(oy);
-    }
-    let target = decode_octahedral_f(x, y);
-    let (fx, fy) = (floor_within_127(x * 127.0), floor_within_127(y * 127.0));
-    let mut best = ([0i8; 2], -2.0f32);
-    for cx in [fx, fx + 1.0] {
-        for cy in [fy, fy + 1.0] {
-            let c = [cx.clamp(-127.0, 127.0) as i8, cy.clamp(-127.0, 127.0) as i8];
-            let d = decode_octahedral(c).dot(target);
-            if d > best.1 {
-                best = (c, d);
-            }
-        }
-    }
-    best.0
-}
-
-/// `v.floor()` for `v` within ±127 (and NaN to 0, which encodes the same:
-/// every candidate's closeness is then NaN), without a call to `floorf`,
-/// which the x86-64 baseline makes: truncation is exact there.
-#[inline]
-fn floor_within_127(v: f32) -> f32 {
-    let t = v as i32 as f32;
-    t - (t > v) as u32 as f32
-}
-
-/// 1 or -1, as the shader's `sgn` (zero counts as positive).
-#[inline]
-pub fn sign(v: f32) -> f32 {
-    if v >= 0.0 {
-        1.0
-    } else {
-        -1.0
-    }
-}
-
-fn decode_octahedral_f(x: f32, y: f32) -> Vec3 {
-    let z = 1.0 - x.abs() - y.abs();
-    let (mut x, mut y) = (x, y);
-    if z < 0.0 {
-        let (ox, oy) = (x, y);
-        x = (1.0 - oy.abs()) * sign(ox);
-        y = (1.0 - ox.abs()) * sign(oy);
-    }
-    Vec3::new(x, y, z).normalize()
-}
-
-/// Decodes two snorm bytes exactly as the shader does (`rg8snorm` gives
-/// `max(c / 127, -1)`).
-#[inline]
-pub fn decode_octahedral(c: [i8; 2]) -> Vec3 {
-    decode_octahedral_f(snorm(c[0]), snorm(c[1]))
-}
-
-/// `max(c / 127, -1)` for every byte `c`, at `c + 128`: looked up rather
-/// than divided, as encoding a smooth field's band decodes 4 codes a voxel
-/// and the CPU reference one a hit. (Const evaluation divides as IEEE 754
-/// does at run time: the same bits.)
-const SNORM: [f32; 256] = {
-    let mut table = [0.0; 256];
-    let mut i = 0;
-    while i < 256 {
-        let v = (i as i32 - 128) as f32 / 127.0;
-        table[i] = if v < -1.0 { -1.0 } else { v };
-        i += 1;
-    }
-    table
-};
-
-#[inline]
-fn snorm(c: i8) -> f32 {
-    SNORM[(c as u8 ^ 0x80) as usize]
 }
 
 /// The per-volume normal field.
@@ -187,115 +113,6 @@ fn ball(spacing: [f32; 3]) -> (Vec<BallOffset>, Vec3) {
         }
     }
     (out, moment)
-}
-
-/// Squared distance (mm^2) from each voxel of the slices `planes` to the
-/// nearest voxel of another label (outside the volume counts as another
-/// label), exact up to `cap` mm and clamped to `cap^2` beyond; slice after
-/// slice, x fastest. Only the slices within `cap` of `planes` are read, so
-/// a whole-body volume is done a slab at a time. The separable passes stay
-/// exact for several labels because a voxel of another label contributes 0
-/// to a partial minimum, so each pass masks by "same label as the output
-/// voxel".
-///
-/// The result goes in `out`, and `scratch` holds a pass's values: both are
-/// kept from slab to slab by the caller, as each fresh buffer costs a page
-/// fault every 4 KiB (2.3 GB of them on a whole-body volume).
-pub fn distance_to_other_label(
-    lv: &LabelVolume,
-    spacing: [f32; 3],
-    cap: f32,
-    planes: Range<usize>,
-    out: &mut Vec<f32>,
-    scratch: &mut Vec<f32>,
-) {
-    with_labels!(&lv.labels, lab => distance_to_other_label_of(lv, lab, spacing, cap, planes, out, scratch))
-}
-
-fn distance_to_other_label_of<L: Label>(
-    lv: &LabelVolume,
-    lab: &[L],
-    spacing: [f32; 3],
-    cap: f32,
-    planes: Range<usize>,
-    g: &mut Vec<f32>,
-    h: &mut Vec<f32>,
-) {
-    let d = lv.dims;
-    let (nx, ny, nz) = (d.nx, d.ny, d.nz);
-    let plane = nx * ny;
-    let cap2 = cap * cap;
-    // The slices the z pass reads: `planes` widened by its window.
-    let kz = ((cap / spacing[2]).ceil() as usize).min(nz);
-    let read = planes.start.saturating_sub(kz)..(planes.end + kz).min(nz);
-    // Pass x, on the slices read: distance along the row to the nearest
-    // other label. Each pass writes every value of its output.
-    g.resize(read.len() * plane, 0.0);
-    g.par_chunks_mut(nx).zip(lab[read.start * plane..read.end * plane].par_chunks(nx)).for_each(|(out, row)| {
-        let dx = spacing[0];
-        let mut last: i64 = -1; // position of the last voxel of another label (or the face)
-        for x in 0..nx {
-            if x > 0 && row[x] != row[x - 1] {
-                last = x as i64 - 1;
-            }
-            out[x] = (x as i64 - last) as f32 * dx;
-        }
-        let mut next = nx as i64;
-        for x in (0..nx).rev() {
-            if x + 1 < nx && row[x] != row[x + 1] {
-                next = x as i64 + 1;
-            }
-            let v = ((next - x as i64) as f32 * dx).min(out[x]);
-            out[x] = (v * v).min(cap2);
-        }
-    });
-    // Passes y and z: windowed minimum of masked partial distances. `src`
-    // holds the slices from `src_z0` on, `out` those from `out_z0` on;
-    // `along_z`: the pass runs along z (else y; the stride alone cannot tell
-    // them apart when ny is 1).
-    let pass = |src: &[f32], src_z0: usize, along_z: bool, step: f32, out: &mut [f32], out_z0: usize| {
-        let n = if along_z { nz } else { ny };
-        let k_max = ((cap / step).ceil() as i64).min(n as i64);
-        out.par_chunks_mut(plane).enumerate().for_each(|(dz, out_plane)| {
-            let z = out_z0 + dz;
-            for y in 0..ny {
-                let pos = if along_z { z } else { y } as i64;
-                let out_row = &mut out_plane[y * nx..(y + 1) * nx];
-                let at_src = |yy: usize, zz: usize| (zz - src_z0) * plane + yy * nx;
-                out_row.copy_from_slice(&src[at_src(y, z)..at_src(y, z) + nx]);
-                let here = &lab[z * plane + y * nx..z * plane + (y + 1) * nx];
-                for k in -k_max..=k_max {
-                    if k == 0 {
-                        continue;
-                    }
-                    let c = (k as f32 * step) * (k as f32 * step);
-                    if c >= cap2 {
-                        continue;
-                    }
-                    let p = pos + k;
-                    if p < 0 || p >= n as i64 {
-                        // Outside the volume: another label at distance |k|.
-                        for v in out_row.iter_mut() {
-                            *v = if c < *v { c } else { *v };
-                        }
-                        continue;
-                    }
-                    let (yy, zz) = if along_z { (y, p as usize) } else { (p as usize, z) };
-                    let other = &src[at_src(yy, zz)..at_src(yy, zz) + nx];
-                    let other_lab = &lab[zz * plane + yy * nx..zz * plane + (yy + 1) * nx];
-                    // Branch-free so that it vectorises.
-                    for ((o, (&ov, &ol)), &hl) in out_row.iter_mut().zip(other.iter().zip(other_lab)).zip(here) {
-                        let v = if ol == hl { ov } else { 0.0 } + c;
-                        *o = if v < *o { v } else { *o };
-                    }
-                }
-            }
-        });
-    };
-    h.resize(read.len() * plane, 0.0);
-    pass(g, read.start, false, spacing[1], h, read.start);
-    g.truncate(planes.len() * plane);
-    pass(h, read.start, true, spacing[2], g, planes.start);
 }
 
 /// Computes the normals of every border voxel.
@@ -637,59 +454,5 @@ mod tests {
         assert!(whole.encoded.iter().filter(|e| **e != [0, 0]).count() > 1000, "many border voxels");
         assert_eq!(whole.encoded, slabs.encoded);
         assert_eq!(whole.fallbacks, slabs.fallbacks);
-    }
-
-    #[test]
-    fn the_encoding_is_the_closest_rounding_computed_plainly() {
-        // Plainly: `floor`, and the snorm decoding divided out.
-        let decode = |c: [i8; 2]| decode_octahedral_f((c[0] as f32 / 127.0).max(-1.0), (c[1] as f32 / 127.0).max(-1.0));
-        let encode = |n: Vec3| {
-            let n = n / (n.x.abs() + n.y.abs() + n.z.abs());
-            let (mut x, mut y) = (n.x, n.y);
-            if n.z < 0.0 {
-                (x, y) = ((1.0 - n.y.abs()) * sign(n.x), (1.0 - n.x.abs()) * sign(n.y));
-            }
-            let target = decode_octahedral_f(x, y);
-            let mut best = ([0i8; 2], -2.0f32);
-            for cx in [(x * 127.0).floor(), (x * 127.0).floor() + 1.0] {
-                for cy in [(y * 127.0).floor(), (y * 127.0).floor() + 1.0] {
-                    let c = [cx.clamp(-127.0, 127.0) as i8, cy.clamp(-127.0, 127.0) as i8];
-                    let d = decode(c).dot(target);
-                    if d > best.1 {
-                        best = (c, d);
-                    }
-                }
-            }
-            best.0
-        };
-        for c in i8::MIN..=i8::MAX {
-            assert_eq!(
-                decode_octahedral([c, -c / 2]).to_array().map(f32::to_bits),
-                decode([c, -c / 2]).to_array().map(f32::to_bits),
-                "code {c}"
-            );
-        }
-        // Directions over the whole sphere, and on the octahedron's folds
-        // and poles, where components are 0, ±1 or whole multiples of 1/127.
-        let mut directions = vec![Vec3::ZERO];
-        for i in 0..20_000u32 {
-            let t = (i as f32 + 0.5) / 20_000.0;
-            let (z, phi) = (1.0 - 2.0 * t, i as f32 * 2.399_963);
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            directions.push(Vec3::new(r * phi.cos(), r * phi.sin(), z));
-        }
-        for a in [-1.0f32, -0.5, -1.0 / 127.0, -0.0, 0.0, 3.0 / 127.0, 1.0] {
-            for b in [-1.0f32, -1e-3, 0.0, 1e-3, 1.0] {
-                directions.extend([
-                    Vec3::new(a, b, 0.0),
-                    Vec3::new(a, 0.0, b),
-                    Vec3::new(0.0, a, b),
-                    Vec3::new(a, b, -0.5),
-                ]);
-            }
-        }
-        for n in directions {
-            assert_eq!(encode_octahedral(n), encode(n), "{n}");
-        }
     }
 }
