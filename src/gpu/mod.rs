@@ -1,7 +1,8 @@
 //! GPU set-up apart from the algorithm: instance, adapter and device with
 //! the adapter's own limits, and error capture (validation errors, lost
 //! device) turned into `Result`s. The renderer itself is in [`renderer`],
-//! its shader, bind group layout and pipelines in [`shader`], the scene's
+//! its shader, bind group layout and pipelines in [`shader`], a frame's
+//! uniforms in [`uniforms`], the scene's
 //! textures and buffers in [`scene_textures`], the smooth field's pages
 //! (`surface::pages`) and its normals' pages in [`field_pages`]; how a
 //! volume's arrays get to the GPU (3D textures in bricks past the limit
@@ -13,6 +14,7 @@ pub mod floor;
 pub mod renderer;
 pub mod scene_textures;
 pub mod shader;
+pub mod uniforms;
 pub mod upload;
 
 use anyhow::{anyhow, bail, Result};

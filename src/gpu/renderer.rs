@@ -1,7 +1,7 @@
 //! The GPU renderer: the scene's textures and buffers (made by
-//! [`super::scene_textures`]) bound with the frame's uniforms, and one
-//! compute pass per frame (`shaders/render/`) writing a colour and a
-//! label-id storage texture. `render` reads them back; the viewer shows
+//! [`super::scene_textures`]) bound with the frame's uniforms (made by
+//! [`super::uniforms`]), and one compute pass per frame
+//! (`shaders/render/`) writing a colour and a label-id storage texture. `render` reads them back; the viewer shows
 //! the colour texture directly.
 
 use super::field_pages;
@@ -10,133 +10,16 @@ use super::scene_textures::{
     LabelTexture, SceneTextures, SurfaceTextures, Upload,
 };
 use super::shader::{PipelineKey, Shader};
+use super::uniforms::Uniforms;
 use super::upload::{write_3d, Bricks};
 use super::GpuContext;
 use crate::frame::Frame;
 use crate::labels::Codebook;
-use crate::occupancy::BLOCK_SHIFT;
 use crate::scene::Scene;
-use crate::view::{RenderParams, ViewGeometry, AMBIENT_LIGHT, DEPTH_MIN};
+use crate::view::{RenderParams, ViewGeometry};
 use anyhow::{bail, Result};
-use bytemuck::{Pod, Zeroable};
 
 const WORKGROUP: u32 = 8;
-
-/// The shader's `Uniforms`, field for field.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable, Debug)]
-pub struct Uniforms {
-    origin: [f32; 4],
-    du: [f32; 4],
-    dv: [f32; 4],
-    dir: [f32; 4],
-    inv_dir: [f32; 4],
-    to_viewer: [f32; 4],
-    shading: [f32; 4],
-    depth: [f32; 4],
-    dims: [i32; 4],
-    step: [i32; 4],
-    box_lo: [i32; 4],
-    box_hi: [i32; 4],
-    image: [u32; 4],
-    blocks: [u32; 4],
-    region: [u32; 4],
-    surface: [f32; 4],
-    spacing_z: [f32; 4],
-    composite: [u32; 4],
-    cut_lo: [f32; 4],
-    cut_hi: [f32; 4],
-    planes: [[f32; 4]; crate::cuts::MAX_CLIPS],
-    plane_normals: [[f32; 4]; crate::cuts::MAX_CLIPS],
-    n_planes: [u32; 4],
-    /// Words of the field's pool per binding (`u32::MAX` when one holds it
-    /// all), a power of two, and its log2.
-    field_parts: [u32; 4],
-    /// The field's pages (see [`field_pages::uniforms`]).
-    pages: [[u32; 4]; 2],
-    /// Where voxels lie in the textures (see [`Bricks::uniforms`]).
-    bricks: [[i32; 4]; 2],
-    /// The box the march runs in: `box_lo` to `box_hi`, in smooth mode
-    /// cut to the inside of the field's face insets
-    /// (`SurfaceField::box_within_shell`).
-    march_box: [[f32; 4]; 2],
-}
-
-impl Uniforms {
-    pub fn new(g: &ViewGeometry, params: &RenderParams, scene: &Scene, skip: bool) -> Self {
-        let v4 = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
-        let i4 = |v: [i32; 3]| [v[0], v[1], v[2], 0];
-        let s = &params.shading;
-        // With nothing visible, an empty box makes every ray miss at once.
-        let (lo, hi) = scene.occupancy.grid_box().unwrap_or(([1; 3], [0; 3]));
-        let bd = scene.occupancy.grid_block_dims;
-        let (smooth, outside) = match &scene.field {
-            Some(f) => (1.0, f.outside),
-            None => (0.0, 0.0),
-        };
-        let march_box = crate::surface::march_box(scene.field.as_ref(), lo, hi, g.dims.map(|n| n + 1));
-        // The cuts in the grid's coordinates: cells are voxels shifted by
-        // one half in smooth mode.
-        let cuts = g.cuts.shifted(0.5 * smooth);
-        let mut planes = [[0.0; 4]; crate::cuts::MAX_CLIPS];
-        let mut plane_normals = [[0.0; 4]; crate::cuts::MAX_CLIPS];
-        for (i, &(w, d, unit)) in cuts.planes[..cuts.n_planes].iter().enumerate() {
-            planes[i] = [w.x, w.y, w.z, d];
-            plane_normals[i] = v4(unit);
-        }
-        let voxels = (g.dims[0] * g.dims[1] * g.dims[2]) as u32;
-        Self {
-            origin: v4(g.origin),
-            du: v4(g.du),
-            dv: v4(g.dv),
-            dir: v4(g.dir),
-            inv_dir: v4(g.inv_dir),
-            to_viewer: v4(g.to_viewer),
-            shading: [s.ka, s.kd, s.ks, s.ns],
-            depth: [g.depth_scale, DEPTH_MIN, s.depth as u32 as f32, AMBIENT_LIGHT],
-            dims: i4(g.dims),
-            step: [g.step[0], g.step[1], g.step[2], g.facing_axis as i32],
-            box_lo: i4(lo),
-            box_hi: i4(hi),
-            image: [g.width, g.height, skip as u32, (g.dims[0] + g.dims[1] + g.dims[2]) as u32 + 8],
-            blocks: [
-                BLOCK_SHIFT,
-                bd[0] as u32,
-                bd[1] as u32,
-                // This frame's octant is bound alone (see `octant_stride`).
-                0,
-            ],
-            region: region(g, scene, skip),
-            surface: [smooth, outside, g.spacing.x, g.spacing.y],
-            spacing_z: [g.spacing.z, 0.0, 0.0, 0.0],
-            composite: [0, 0, voxels, 0],
-            cut_lo: v4(cuts.lo),
-            cut_hi: v4(cuts.hi),
-            planes,
-            plane_normals,
-            n_planes: [cuts.n_planes as u32, 0, 0, 0],
-            field_parts: [u32::MAX, 0, 0, 0],
-            pages: [[0; 4]; 2],
-            bricks: [[0, 0, 0, 1], [0; 4]],
-            march_box: march_box.map(|[x, y, z]| [x, y, z, 0.0]),
-        }
-    }
-}
-
-/// The pixels to dispatch: with skipping, those whose rays can meet the
-/// visible objects' box (the rest is background); else the whole image.
-fn region(g: &ViewGeometry, scene: &Scene, skip: bool) -> [u32; 4] {
-    if !skip {
-        return [0, 0, g.width, g.height];
-    }
-    // Smooth surfaces reach up to half a voxel beyond the visible voxels.
-    let margin = scene.field.is_some() as i32;
-    scene
-        .occupancy
-        .visible_box
-        .and_then(|(lo, hi)| g.screen_rect(lo.map(|v| v - margin), hi.map(|v| v + margin)))
-        .unwrap_or([0; 4])
-}
 
 /// How many image sizes keep their targets.
 const MAX_TARGETS: usize = 2;
@@ -581,17 +464,10 @@ impl GpuRenderer {
         // for other views) is traced without skipping, as exactly.
         let slot = scene.occupancy.plane_slot(crate::occupancy::octant(g.step));
         let skip = skip && slot.is_some();
-        let mut u = Uniforms::new(g, params, scene, skip);
-        let surface = &self.scene.surface;
-        if surface.field.len() > 1 {
-            let words = surface.field_part_words as u32;
-            u.field_parts = [words, words.ilog2(), 0, 0];
-        }
-        u.pages = surface.pages;
-        u.bricks = self.scene.bricks.uniforms();
+        let u = Uniforms::new(g, params, scene, &self.scene, skip);
         ctx.queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(&u));
         let t = self.targets.first().expect("targets were just made");
-        let r = u.region;
+        let r = u.region();
         if r != [0, 0, g.width, g.height] {
             let extent = wgpu::Extent3d { width: g.width, height: g.height, depth_or_array_layers: 1 };
             let layout =
