@@ -8,7 +8,7 @@
 //! geometry, which the GPU renderer ([`gpu`], `shaders/render/`) and
 //! the CPU reference ([`cpu_render`], [`trace`]) both draw into a
 //! [`frame::Frame`], compositing translucent objects.
-//! [`cli`], [`commands`], [`bench`], [`figures`] (framing, views,
+//! [`cli`], [`commands`], [`bench`](mod@bench), [`figures`] (framing, views,
 //! montages, turntables, batch) and [`viewer`] are the front ends.
 //! Long work reports through [`progress::Progress`]; the command line's
 //! bars on stderr are [`progress_bars`].

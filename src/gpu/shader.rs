@@ -1,9 +1,9 @@
 //! The render shader on one device: its module (`shaders/render/`), the
 //! bind group layout (declared once, for every frame's bindings), and its
-//! pipelines, one per [`PipelineKey`], compiled when first asked for. A session can
-//! compile the pipeline its frames will need ahead, while the volume is
-//! read (`Shader::prepare`): on a software implementation a compile takes
-//! a tenth of a second.
+//! pipelines, one per `PipelineKey`, compiled when first asked for. A
+//! session can compile the pipeline its frames will need ahead, while the
+//! volume is read (`Shader::prepare`): on a software implementation a
+//! compile takes a tenth of a second.
 
 use super::scene_textures::SceneTextures;
 use super::GpuContext;

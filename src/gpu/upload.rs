@@ -214,7 +214,7 @@ pub fn upload_3d(
 const STAGING_BYTES: usize = 8 << 20;
 
 /// Writes a texture laid out by `bricks` brick by brick, a slab of slices
-/// at a time (about [`STAGING_BYTES`]), each slab's staging freed before
+/// at a time (about `STAGING_BYTES`), each slab's staging freed before
 /// the next.
 pub fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bricks: &Bricks, texel_bytes: u32, slices: &mut dyn Slabs) {
     let [nx, ny, _] = bricks.dims;
@@ -261,7 +261,7 @@ pub fn write_3d(ctx: &GpuContext, texture: &wgpu::Texture, bricks: &Bricks, texe
 }
 
 /// Writes `bytes` to a buffer from `offset`, padded with zeros to a multiple
-/// of four, [`STAGING_BYTES`] at a time.
+/// of four, `STAGING_BYTES` at a time.
 pub fn write_buffer(ctx: &GpuContext, buffer: &wgpu::Buffer, offset: u64, bytes: &mut dyn Slabs, len: usize) {
     let whole = len / 4 * 4;
     let mut at = 0;
