@@ -209,6 +209,10 @@ struct Corners {
     hi: vec4<f32>,
 }
 
+// Cells on the volume's faces take the corner-by-corner path below. The
+// page's apron holds those corners too, and one path with a select for the
+// corners beyond the volume gives the same values, but it made lavapipe's
+// smooth frame 18 % slower.
 fn cell_corners(c: vec3<i32>, layer: u32) -> Corners {
     let base = c - vec3<i32>(1);
     if all(base >= vec3<i32>(0)) && all(c < u.dims.xyz) {

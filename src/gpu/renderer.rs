@@ -1,8 +1,8 @@
 //! The GPU renderer: the scene's textures and buffers (made by
 //! [`super::scene_textures`]) bound with the frame's uniforms (made by
 //! [`super::uniforms`]), and one compute pass per frame
-//! (`shaders/render/`) writing a colour and a label-id storage texture. `render` reads them back; the viewer shows
-//! the colour texture directly.
+//! (`shaders/render/`) writing a colour and a label-id storage texture.
+//! `render` reads them back; the viewer shows the colour texture directly.
 
 use super::field_pages;
 use super::scene_textures::{

@@ -9,21 +9,21 @@ use super::scene_textures::SceneTextures;
 use super::GpuContext;
 use crate::scene::Scene;
 
-/// The render shader's files in `shaders/render/`, in the order they make
-/// the module: each holds one part of the algorithm, mirroring a part of
-/// `trace` (the first says how).
-pub const SHADER_PARTS: [&str; 8] = ["uniforms", "ray", "scene", "field", "cell_hit", "march", "shade", "main"];
-/// The render shader: the files of [`SHADER_PARTS`], in order.
-pub const SHADER_SOURCE: &str = concat!(
-    include_str!("../../shaders/render/uniforms.wgsl"),
-    include_str!("../../shaders/render/ray.wgsl"),
-    include_str!("../../shaders/render/scene.wgsl"),
-    include_str!("../../shaders/render/field.wgsl"),
-    include_str!("../../shaders/render/cell_hit.wgsl"),
-    include_str!("../../shaders/render/march.wgsl"),
-    include_str!("../../shaders/render/shade.wgsl"),
-    include_str!("../../shaders/render/main.wgsl"),
-);
+/// The render shader from its files in `shaders/render/`, named once, in
+/// the order they make the module.
+macro_rules! shader_parts {
+    ($($part:literal),+) => {
+        /// The render shader's files, in order: each holds one part of the
+        /// algorithm, mirroring a part of `trace` (the first says how).
+        pub const SHADER_PARTS: &[&str] = &[$($part),+];
+        /// The render shader: the files of [`SHADER_PARTS`], in order.
+        pub const SHADER_SOURCE: &str =
+            concat!($(include_str!(concat!("../../shaders/render/", $part, ".wgsl"))),+);
+    };
+}
+
+shader_parts!("uniforms", "ray", "scene", "field", "cell_hit", "march", "shade", "main");
+
 /// Pipelines: opaque and compositing over 1 to `MAX_LAYERS` layers, per
 /// mode, with the field whole or split, the volume whole or in bricks,
 /// with cuts or without, lit by normals or (a preview) by faces, the
