@@ -144,8 +144,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let started = Instant::now();
     let mut first_image_ms: Option<f64> = None;
     let mut opts = args.input.options();
-    opts.upsample = args.upsample.max(1);
-    opts.tile_z = args.tile_z.max(1);
+    opts.upsample = args.upsample as usize;
+    opts.tile_z = args.tile_z as usize;
     let mut sw = Stopwatch::start();
     let input = load_input(&opts)?;
     let read_ms = sw.lap().as_secs_f64() * 1e3;

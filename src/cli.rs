@@ -166,10 +166,10 @@ impl InputArgs {
 #[derive(Args, Debug, Clone)]
 pub struct ViewArgs {
     /// Rotation about x, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_angle)]
     pub tilt: f32,
     /// Rotation about y, degrees.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_angle)]
     pub spin: f32,
     /// Look from this side of the patient (anterior, posterior, left, right, superior, inferior); --tilt and --spin turn on from there.
     #[arg(long, value_name = "SIDE")]
@@ -187,19 +187,19 @@ pub struct ViewArgs {
     #[arg(long, default_value = "volume", value_name = "volume|objects")]
     pub frame: FrameMode,
     /// Magnification (1 = the frame fits).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = parse_zoom)]
     pub zoom: f32,
     /// Ambient coefficient.
-    #[arg(long, default_value_t = Shading::default().ka)]
+    #[arg(long, default_value_t = Shading::default().ka, value_parser = parse_shading_constant)]
     pub ka: f32,
     /// Diffuse coefficient.
-    #[arg(long, default_value_t = Shading::default().kd)]
+    #[arg(long, default_value_t = Shading::default().kd, value_parser = parse_shading_constant)]
     pub kd: f32,
     /// Specular coefficient.
-    #[arg(long, default_value_t = Shading::default().ks)]
+    #[arg(long, default_value_t = Shading::default().ks, value_parser = parse_shading_constant)]
     pub ks: f32,
     /// Specular exponent.
-    #[arg(long, default_value_t = Shading::default().ns)]
+    #[arg(long, default_value_t = Shading::default().ns, value_parser = parse_shading_constant)]
     pub ns: f32,
     /// Turn depth shading off.
     #[arg(long)]
@@ -213,6 +213,28 @@ pub struct ViewArgs {
     /// Keep the points p with n . p <= D (p in mm on the LPS axes from the volume's centre); up to 6. Cut faces are capped.
     #[arg(long, value_name = "NX,NY,NZ,D", value_parser = parse_clip, allow_hyphen_values = true)]
     pub clip: Vec<[f32; 4]>,
+}
+
+/// Numbers the view is made of are parsed here, so that a NaN, an
+/// infinity or a zero zoom is refused on the command line instead of
+/// drawing a blank or silently different picture.
+fn parse_finite(s: &str, what: &str, ok: impl Fn(f32) -> bool) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && ok(v) => Ok(v),
+        _ => Err(format!("{s:?} is not {what}")),
+    }
+}
+
+fn parse_angle(s: &str) -> Result<f32, String> {
+    parse_finite(s, "an angle in degrees (a finite number)", |_| true)
+}
+
+fn parse_zoom(s: &str) -> Result<f32, String> {
+    parse_finite(s, "a magnification from 0.001 to 1000 (1 = the frame fits)", |v| (1e-3..=1e3).contains(&v))
+}
+
+fn parse_shading_constant(s: &str) -> Result<f32, String> {
+    parse_finite(s, "a shading constant from 0 to 1000", |v| (0.0..=1e3).contains(&v))
 }
 
 fn parse_crop(s: &str) -> Result<[[Option<i32>; 2]; 3], String> {
@@ -364,20 +386,20 @@ pub struct BenchArgs {
     #[command(flatten)]
     pub input: InputArgs,
     /// Image side.
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
     pub size: u32,
     /// Frames to render (the spin turns 360/frames degrees a frame).
-    #[arg(long, default_value_t = 36)]
+    #[arg(long, default_value_t = 36, value_parser = clap::value_parser!(u32).range(1..=3600))]
     pub frames: u32,
     /// Frames for the CPU renderer (it is slower).
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u32).range(1..=3600))]
     pub cpu_frames: u32,
     /// Upsample the volume by this factor on every axis first.
-    #[arg(long, default_value_t = 1)]
-    pub upsample: usize,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub upsample: u32,
     /// Then stack this many copies along z (a whole-body-sized volume from the shipped head: --upsample 2 --tile-z 4 is 512 x 512 x 864 from the cranium).
-    #[arg(long, default_value_t = 1)]
-    pub tile_z: usize,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub tile_z: u32,
     /// Also time the plain traversal, without empty-space skipping.
     #[arg(long)]
     pub no_skip_too: bool,
@@ -388,7 +410,7 @@ pub struct BenchArgs {
     #[arg(long = "with-crop", value_name = "X0:X1,Y0:Y1,Z0:Z1", value_parser = parse_crop, allow_hyphen_values = true)]
     pub with_crop: Option<[[Option<i32>; 2]; 3]>,
     /// Also time frames of this side (e.g. 1024), frame by frame beside the --size ones, with the same views.
-    #[arg(long, value_name = "SIDE")]
+    #[arg(long, value_name = "SIDE", value_parser = clap::value_parser!(u32).range(1..=16384))]
     pub also_size: Option<u32>,
     /// Print one JSON object on one line.
     #[arg(long)]
@@ -498,8 +520,12 @@ pub struct ViewerArgs {
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub lod: OnOff,
     /// The time a frame may take while the view turns, for the level of detail.
-    #[arg(long, value_name = "MS", default_value_t = DEFAULT_FRAME_BUDGET_MS)]
+    #[arg(long, value_name = "MS", default_value_t = DEFAULT_FRAME_BUDGET_MS, value_parser = parse_budget)]
     pub frame_budget_ms: f64,
+}
+
+fn parse_budget(s: &str) -> Result<f64, String> {
+    parse_finite(s, "a time in milliseconds from 1 to 10000", |v| (1.0..=1e4).contains(&v)).map(f64::from)
 }
 
 /// The viewer's default `--frame-budget-ms`.

@@ -107,6 +107,14 @@ impl Samples {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+    /// Bytes a sample takes.
+    pub fn unit_bytes(&self) -> u64 {
+        match self {
+            Samples::U8(_) => 1,
+            Samples::U16(_) | Samples::I16(_) => 2,
+            Samples::I32(_) | Samples::F32(_) => 4,
+        }
+    }
     pub fn type_name(&self) -> &'static str {
         match self {
             Samples::U8(_) => "uint8",
@@ -238,6 +246,24 @@ impl Volume {
         self
     }
 
+    /// This volume upsampled by `factor` on every axis and then stacked
+    /// `copies` times along z (bench's `--upsample` and `--tile-z`; 0 counts
+    /// as 1), after checking the result's size against `limits` as a reader
+    /// checks a header: a factor typed by mistake gets an error, not an
+    /// allocation the machine cannot make.
+    pub fn enlarged(self, factor: usize, copies: usize, limits: &ReadLimits) -> Result<Volume> {
+        let (factor, copies) = (factor.max(1), copies.max(1));
+        if factor == 1 && copies == 1 {
+            return Ok(self);
+        }
+        let d = self.dims;
+        let side = |n: usize, k: usize| (n as u64).saturating_mul(k as u64).min(i64::MAX as u64) as i64;
+        let sides = [side(d.nx, factor), side(d.ny, factor), side(d.nz.saturating_mul(factor), copies)];
+        Dims::checked(sides, self.samples.unit_bytes(), limits)?;
+        let vol = if factor > 1 { self.upsample(factor) } else { self };
+        Ok(if copies > 1 { vol.tile_z(copies) } else { vol })
+    }
+
     /// Nearest-neighbour upsampling by an integer factor on every axis (for
     /// benchmarks on larger volumes); voxel size shrinks by the same factor.
     pub fn upsample(&self, factor: usize) -> Volume {
@@ -327,6 +353,27 @@ impl Slab {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_enlarged_volume_is_its_voxels_repeated_within_the_limit() {
+        let dims = Dims::new(3, 2, 2);
+        let vol = Volume::new(dims, [1.0, 2.0, 3.0], Samples::U16((0..12).collect()));
+        let big = vol.clone().enlarged(2, 3, &ReadLimits::default()).unwrap();
+        assert_eq!(big.dims, Dims::new(6, 4, 12));
+        assert_eq!(big.spacing, [0.5, 1.0, 1.5]);
+        let Samples::U16(v) = &big.samples else { panic!("the type is kept") };
+        for (z, y, x) in [(0, 0, 0), (11, 3, 5), (5, 2, 1), (7, 1, 4)] {
+            let src = dims.index(x / 2, y / 2, (z % 4) / 2) as u16;
+            assert_eq!(v[big.dims.index(x, y, z)], src, "voxel {x} {y} {z}");
+        }
+        let same = vol.clone().enlarged(0, 1, &ReadLimits::default()).unwrap();
+        assert_eq!((same.dims, &same.samples), (dims, &vol.samples), "0 counts as 1");
+        // 6 x 4 x 12 two-byte voxels are 576 bytes: one byte fewer is over.
+        let tight = ReadLimits { max_voxel_bytes: 575 };
+        let err = vol.clone().enlarged(2, 3, &tight).unwrap_err().to_string();
+        assert!(err.contains("6 x 4 x 12") && err.contains("memory limit"), "{err}");
+        assert!(vol.enlarged(2, 3, &ReadLimits { max_voxel_bytes: 576 }).is_ok());
+    }
 
     #[test]
     fn flips_in_place_are_the_gathers_they_stand_for() {

@@ -215,6 +215,46 @@ fn bad_input_gives_one_clear_error_line() {
     assert_clean_error(&["render", &labels, "--threshold", "5,2", "-o", o], &["increase"]);
 }
 
+/// Numbers that make no picture (a NaN angle, a zero zoom, a negative
+/// shading constant, an empty image) and sizes no machine can hold are
+/// refused with one line naming the option, before anything is read or
+/// allocated.
+#[test]
+fn numbers_that_make_no_picture_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let o = dir.path().join("x.png");
+    let o = o.to_str().unwrap();
+    for (option, value) in [
+        ("--tilt", "nan"),
+        ("--spin", "inf"),
+        ("--zoom", "0"),
+        ("--zoom", "-2"),
+        ("--zoom", "nan"),
+        ("--ka", "nan"),
+        ("--ks", "-1"),
+        ("--ns", "inf"),
+    ] {
+        let arg = format!("{option}={value}");
+        assert_clean_error(&["render", &labels, &arg, "-o", o], &[option]);
+        assert_clean_error(&["view", &labels, &arg], &[option]);
+    }
+    assert!(!Path::new(o).exists(), "nothing is written");
+    for (option, value) in
+        [("--size", "0"), ("--also-size", "0"), ("--frames", "0"), ("--cpu-frames", "0"), ("--upsample", "0")]
+    {
+        assert_clean_error(&["bench", &labels, option, value], &[option]);
+    }
+    assert_clean_error(&["view", &labels, "--frame-budget-ms", "0"], &["--frame-budget-ms"]);
+    // 24^3 upsampled 64 times is 1536^3 voxels, 3.4 GiB of bytes: over a
+    // limit of 1 GiB, and refused before it is allocated.
+    assert_clean_error(
+        &["bench", &labels, "--upsample", "64", "--max-memory", "1024"],
+        &["labels.scn", "--upsample 64", "over the memory limit"],
+    );
+    assert_clean_error(&["bench", &labels, "--tile-z", "4000"], &["labels.scn", "--tile-z 4000", "out of range"]);
+}
+
 #[test]
 fn per_label_colours_from_the_command_line() {
     let dir = tempfile::tempdir().unwrap();

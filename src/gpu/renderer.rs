@@ -494,8 +494,12 @@ impl GpuRenderer {
         }
     }
 
-    /// Fails when the image is larger than the device's 2D texture limit.
+    /// Fails when the image is empty or larger than the device's 2D texture
+    /// limit.
     pub fn check_image_size(ctx: &GpuContext, width: u32, height: u32) -> Result<()> {
+        if width == 0 || height == 0 {
+            bail!("an image of {width} x {height} pixels has no pixels to render");
+        }
         let limit = ctx.device.limits().max_texture_dimension_2d;
         if width.max(height) > limit {
             bail!(

@@ -12,9 +12,9 @@ use crate::progress::{stage, Progress, Silent};
 use crate::surface::{self, SurfaceField, SurfaceMode, SurfaceOptions};
 use crate::trace::TraceData;
 use crate::view::{RenderParams, ViewGeometry};
-use crate::volume::ReadLimits;
+use crate::volume::{ReadLimits, Volume};
 use anyhow::{bail, Result};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 mod preview;
@@ -86,6 +86,14 @@ impl LoadedInput {
     }
 }
 
+/// `vol`, read from `path`, upsampled and tiled as `opts` asks, within its
+/// memory limit.
+fn enlarged(vol: Volume, opts: &InputOptions, path: &Path) -> Result<Volume> {
+    let (factor, copies) = (opts.upsample, opts.tile_z);
+    vol.enlarged(factor, copies, &opts.limits)
+        .map_err(|e| e.context(format!("{}: with --upsample {factor} --tile-z {copies}", path.display())))
+}
+
 /// Reads the input, the optional scene and colour table, and applies
 /// thresholds and visibility options.
 pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
@@ -94,13 +102,8 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
 
 /// [`load_input`], reporting the reading of each file to `progress`.
 pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) -> Result<LoadedInput> {
-    let mut vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
-    if opts.upsample > 1 {
-        vol = vol.upsample(opts.upsample);
-    }
-    if opts.tile_z > 1 {
-        vol = vol.tile_z(opts.tile_z);
-    }
+    let vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
+    let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
     let (labels, mut intensity) = match &opts.threshold {
         Some(t) => {
@@ -114,13 +117,8 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let mut thresholds = opts.threshold.clone();
     if let Some(path) = &opts.scene {
         thresholds = None;
-        let mut s = read_volume_with_progress(path, &opts.limits, progress)?;
-        if opts.upsample > 1 {
-            s = s.upsample(opts.upsample);
-        }
-        if opts.tile_z > 1 {
-            s = s.tile_z(opts.tile_z);
-        }
+        let s = read_volume_with_progress(path, &opts.limits, progress)?;
+        let s = enlarged(s, opts, path)?;
         if s.dims != labels.dims {
             bail!(
                 "{}: the scene is {} x {} x {} voxels but the label volume {} is {} x {} x {}",
