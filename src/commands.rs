@@ -210,7 +210,7 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         Ok(lv) => {
             let stats = lv.stats();
             let present: Vec<_> = stats.iter().enumerate().filter(|(_, s)| s.count > 0).collect();
-            if present.len() > 1000 {
+            if present.len() > crate::objects::MANY_LABELS {
                 println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
             } else {
                 println!("labels:      {} (label, name from the file, voxels)", present.len());

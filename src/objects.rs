@@ -18,6 +18,11 @@ pub struct Object {
     pub voxels: u64,
 }
 
+/// More labels than this in a map read without `--threshold` suggest a
+/// scan, not a segmentation (`info` says so too): segmentations and atlases
+/// have tens to a few hundred.
+pub const MANY_LABELS: usize = 1000;
+
 /// Objects indexed by label; entry 0 is the background and is never drawn.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObjectTable {
@@ -98,6 +103,38 @@ impl ObjectTable {
     #[inline]
     pub fn is_visible(&self, label: u16) -> bool {
         self.objects.get(label as usize).is_some_and(|o| o.visible)
+    }
+
+    /// What a user should hear before a picture of these objects surprises
+    /// them (`load_input` prints it as warnings): [`Self::scan_like_note`]
+    /// and [`Self::nothing_drawn_note`].
+    pub fn notes(&self) -> Vec<String> {
+        [self.scan_like_note(), self.nothing_drawn_note()].into_iter().flatten().collect()
+    }
+
+    /// More than [`MANY_LABELS`] labels: most likely a scan read as a label
+    /// map, every intensity its own object (a picture of confetti).
+    pub fn scan_like_note(&self) -> Option<String> {
+        let present = self.present().count();
+        (present > MANY_LABELS).then(|| {
+            format!(
+                "{present} labels, one per distinct value: an intensity scan? --threshold T1,... draws the surfaces \
+                 at those intensities"
+            )
+        })
+    }
+
+    /// Nothing drawn: no label present, or every one hidden or transparent.
+    pub fn nothing_drawn_note(&self) -> Option<String> {
+        if self.present().any(|o| o.visible && o.opacity > 0.0) {
+            return None;
+        }
+        let why = if self.present().next().is_none() {
+            "the volume holds no label but 0"
+        } else {
+            "all are hidden or transparent"
+        };
+        Some(format!("no object is drawn ({why}): the picture is background only"))
     }
 
     /// Applies names, colours and visibility from a colour table.

@@ -320,6 +320,45 @@ fn render_says_one_line_by_default_nothing_with_q_and_the_stages_with_v() {
     assert_ne!(code, 0, "-q and -v together should be refused: {err}");
 }
 
+/// A scan rendered without --threshold (every intensity its own label)
+/// and a picture with nothing drawn are warned of, in one line each, and
+/// still rendered; a plain label map gets no warning.
+#[test]
+fn a_scan_read_as_labels_and_an_empty_picture_are_warned_of() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, ct) = write_phantoms(dir.path());
+    let d = Dims::new(24, 24, 24);
+    let scan = dir.path().join("scan.scn");
+    let values: Vec<u16> = (0..d.len()).map(|i| (i * 7 % 1500) as u16).collect();
+    scn::write(std::fs::File::create(&scan).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(values))).unwrap();
+    let o = dir.path().join("o.png");
+    let o = o.to_str().unwrap();
+    let warnings = |args: &[&str]| {
+        let mut all = vec!["render", "--size", "32", "--cpu", "-o", o];
+        all.extend_from_slice(args);
+        let (code, _, err) = surfcast(&all);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        assert!(Path::new(o).exists(), "{args:?} still renders");
+        std::fs::remove_file(o).unwrap();
+        err.lines().filter(|l| l.contains("warning")).map(String::from).collect::<Vec<_>>()
+    };
+    let scan = scan.to_str().unwrap();
+    let w = warnings(&[scan]);
+    assert!(
+        w.len() == 1 && w[0].contains("scan.scn") && w[0].contains("1499 labels") && w[0].contains("--threshold"),
+        "{w:?}"
+    );
+    assert_eq!(warnings(&[scan, "--threshold", "500,1000"]), Vec::<String>::new());
+    assert_eq!(warnings(&[&labels]), Vec::<String>::new());
+    assert_eq!(warnings(&[&ct, "--threshold", "150"]), Vec::<String>::new());
+    for hidden in [&["--hide", "1,2"][..], &["--opacity", "1=0", "--hide", "2"], &["--threshold", "5000"]] {
+        let mut args = vec![if hidden[0] == "--threshold" { ct.as_str() } else { labels.as_str() }];
+        args.extend_from_slice(hidden);
+        let w = warnings(&args);
+        assert!(w.len() == 1 && w[0].contains("no object is drawn"), "{hidden:?}: {w:?}");
+    }
+}
+
 #[test]
 fn info_into_a_reader_that_stops_early_ends_quietly() {
     // A label map with 6000 labels, so that info prints more than a pipe

@@ -163,6 +163,9 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         objects.show_only(&show);
     }
     objects.hide(&hide);
+    for note in objects.notes() {
+        eprintln!("surfcast: warning: {}: {note}", opts.input.display());
+    }
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds })
 }
 
