@@ -4,7 +4,7 @@
 //!
 //! A label map's filtered mask is constant wherever the filter reads only
 //! visible voxels or only others, which is most of a whole-body volume.
-//! [`Runs::mixed`] says where it is not, in runs of [`RUN`] voxels along
+//! [`Runs::mixed_within`] says where it is not, in runs of [`RUN`] voxels along
 //! x; each pass then computes the runs the next one reads, and nothing
 //! else. What it computes it sums in the same order as the full filter, so
 //! those values are the same to the bit.
@@ -313,7 +313,7 @@ pub(super) struct Runs {
     flags: Vec<u8>,
 }
 
-/// The flags of [`Runs::mixed`] before they are combined.
+/// The flags of [`Runs::mixed_within`] before they are combined.
 const HOLDS_IN: u8 = 1;
 const HOLDS_OUT: u8 = 2;
 
@@ -326,8 +326,8 @@ impl Runs {
         Runs::sides_with(dims, |at, row| row.copy_from_slice(&inside[at..at + row.len()]))
     }
 
-    /// [`Runs::sides`] of the mask whose row from voxel index `at` on
-    /// `fill_row(at, row)` writes.
+    /// The sides of the mask (as `Runs::sides` gives in tests) whose row
+    /// from voxel index `at` on `fill_row(at, row)` writes.
     pub(super) fn sides_with(dims: [usize; 3], fill_row: impl Fn(usize, &mut [bool]) + Sync) -> Runs {
         let [nx, ny, nz] = dims;
         let per_row = nx.div_ceil(RUN).max(1);
@@ -345,7 +345,7 @@ impl Runs {
         Runs { per_row, ny, z0: 0, flags }
     }
 
-    /// From the [`Runs::sides`] of a volume `nx` voxels wide: the runs
+    /// From the [`Runs::sides_with`] of a volume `nx` voxels wide: the runs
     /// whose box filter of `radius` voxels per axis reads both voxels of
     /// the mask and others (beyond the volume is outside), where a filtered
     /// mask is not constant. The others read as 0 or as the kernel's sum.

@@ -47,9 +47,9 @@ pub fn label_field(lv: &LabelVolume, visible: &[bool], spacing: [f32; 3], smooth
 }
 
 /// [`label_field`], computing on the runs that `computed` gives (from the
-/// [`Runs::sides`] of the visible mask, the dims and a filter's radii), in
-/// slabs of about `slab_voxels`: the field is the same wherever they
-/// include [`Runs::mixed_within`], whatever the slabs.
+/// [`Runs::sides_with`] of the visible mask, the dims and a filter's
+/// radii), in slabs of about `slab_voxels`: the field is the same wherever
+/// they include [`Runs::mixed_within`], whatever the slabs.
 fn label_field_computing(
     lv: &LabelVolume,
     visible: &[bool],
