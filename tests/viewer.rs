@@ -815,13 +815,13 @@ fn a_map_numbered_past_255_is_drawn_picked_and_hidden_by_its_labels() {
 fn a_scan_opened_as_labels_says_so_in_the_window() {
     let dir = tempfile::tempdir().unwrap();
     let Some(h) = ready_harness(dir.path()) else { return };
-    assert_eq!(h.state().state.status, "", "a label map gets no note");
+    assert_eq!(h.state().state.notice, "", "a label map gets no note");
     let d = Dims::new(16, 16, 16);
     let values: Vec<u16> = (0..d.len()).map(|i| (i % 1201) as u16).collect();
     let path = dir.path().join("scan.scn");
     scn::write(std::fs::File::create(&path).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(values))).unwrap();
     let Some(h) = ready_harness_with(InputOptions { input: path, ..Default::default() }) else { return };
-    let status = h.state().state.status.clone();
-    assert!(status.starts_with("1200 labels") && status.contains("--threshold"), "{status}");
+    let notice = h.state().state.notice.clone();
+    assert!(notice.starts_with("1200 labels") && notice.contains("--threshold"), "{notice}");
     assert!(h.query_by_label_contains("an intensity scan?").is_some(), "the note is on screen");
 }

@@ -567,6 +567,9 @@ impl eframe::App for ViewerApp {
                 ui.colored_label(egui::Color32::LIGHT_RED, e);
                 return;
             }
+            if !self.state.notice.is_empty() {
+                ui.colored_label(egui::Color32::from_rgb(240, 200, 80), &self.state.notice);
+            }
             self.image(ui, frame);
         });
         // Once the preview is on screen, its refinement may take the cores.

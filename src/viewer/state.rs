@@ -84,6 +84,9 @@ pub struct ViewerState {
     pub save_path: String,
     /// A line for the status bar (last save, last error).
     pub status: String,
+    /// What the file itself calls for (a scan opened as labels), shown
+    /// above the image; empty when nothing.
+    pub notice: String,
     /// The object table's filter: rows whose name or number holds it.
     pub filter: String,
     /// For `--frames N`: frames still to spin, and the render times and
@@ -137,6 +140,7 @@ impl ViewerState {
             frame_intervals: Vec::new(),
             save_path: "surfcast.png".into(),
             status: String::new(),
+            notice: String::new(),
             filter: String::new(),
             spin_frames: 0,
             frame_times: Vec::new(),

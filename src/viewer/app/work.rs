@@ -85,12 +85,9 @@ impl ViewerApp {
                 other => other?,
             };
             let loaded_objects = scene.objects.clone();
-            // A scan opened without --threshold: say so where the user
-            // looks, not only on the terminal.
-            if let Some(note) = loaded_objects.scan_like_note() {
-                let sep = if self.state.status.is_empty() { "" } else { "; " };
-                self.state.status = format!("{}{sep}{note}", self.state.status);
-            }
+            // A scan opened without --threshold: say so above the image,
+            // where the user looks, not only on the terminal.
+            self.state.notice = loaded_objects.scan_like_note().unwrap_or_default();
             // Smooth surfaces bring their own normals: the voxel ones
             // follow in the background, from a copy of the labels (not for
             // whole-body volumes, where that copy would cost too much: voxel
