@@ -444,7 +444,7 @@ pub struct TurntableArgs {
     /// Time a frame stays on screen in the GIF, in milliseconds (GIFs count in 10 ms steps).
     #[arg(long, default_value_t = 80, value_name = "MS")]
     pub delay: u32,
-    /// Output: OUT.gif (looping), or a directory of numbered PNGs (frame_0000.png, ...).
+    /// Output: OUT.gif (looping), or a directory of numbered PNGs (frame_0000.png, ...): a name without an extension, or a folder that exists.
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]

@@ -86,6 +86,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         }
     };
     let picture_opts = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
+    crate::io::png::check_targets(&args.output, args.ids.as_deref())?;
     let whole_body = |scene: &Scene| scene.dims().iter().product::<usize>() >= RELEASE_VOXELS;
     // A whole-body scene keeps the jump cubes of its views' ray octants
     // only.

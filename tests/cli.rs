@@ -320,6 +320,40 @@ fn render_says_one_line_by_default_nothing_with_q_and_the_stages_with_v() {
     assert_ne!(code, 0, "-q and -v together should be refused: {err}");
 }
 
+/// Where the pictures go is checked before any work: a PNG under another
+/// extension, a folder, a missing folder, or the id image on the picture
+/// are refused in one line, and nothing is written.
+#[test]
+fn outputs_are_checked_before_anything_is_rendered() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let at = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    fn render<'a>(labels: &'a str, args: &[&'a str]) -> Vec<&'a str> {
+        [&["render", labels, "--cpu", "--size", "32"][..], args].concat()
+    }
+    let jpg = at("x.jpg");
+    assert_clean_error(&render(&labels, &["-o", &jpg]), &["x.jpg", "name the file .png"]);
+    let folder = dir.path().to_str().unwrap();
+    assert_clean_error(&render(&labels, &["-o", folder]), &[folder, "is a folder"]);
+    assert_clean_error(&render(&labels, &["-o", &at("none/x.png")]), &["none/x.png", "does not exist"]);
+    let same = at("same.png");
+    assert_clean_error(&render(&labels, &["-o", &same, "--ids", &same]), &["same.png", "one file"]);
+    let tif = at("ids.tif");
+    assert_clean_error(&render(&labels, &["-o", &at("a.png"), "--ids", &tif]), &["ids.tif", ".png"]);
+    let mp4 = at("turn.mp4");
+    assert_clean_error(&["turntable", &labels, "--cpu", "--frames", "2", "-o", &mp4], &["turn.mp4", "OUT.gif"]);
+    let list = at("list.txt");
+    std::fs::write(&list, format!("{labels}\tout.jpg\n")).unwrap();
+    assert_clean_error(&["batch", &list, "--cpu", "--out-dir", &at("out")], &["line 1", "out.jpg", ".png"]);
+    for name in ["x.jpg", "same.png", "a.png", "ids.tif", "turn.mp4", "out"] {
+        assert!(!dir.path().join(name).exists(), "{name} was written");
+    }
+    // Any case of .png is a PNG.
+    let (code, _, err) = surfcast(&render(&labels, &["-o", &at("upper.PNG")]));
+    assert_eq!(code, 0, "{err}");
+    assert!(image::open(at("upper.PNG")).is_ok());
+}
+
 /// A scan rendered without --threshold (every intensity its own label)
 /// and a picture with nothing drawn are warned of, in one line each, and
 /// still rendered; a plain label map gets no warning.

@@ -321,6 +321,15 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     click(&mut h, egui::pos2(rail.min.x + 0.3 * rail.width(), rail.center().y));
     h.state_mut().set_color(2, [10, 200, 30]);
     h.step();
+    // A name that is not a PNG's is refused, and nothing written.
+    let jpg = dir.path().join("saved.jpg");
+    h.state_mut().state.save_path = jpg.display().to_string();
+    h.step();
+    h.get_by_label("Save PNG").click();
+    h.step();
+    let status = h.state().state.status.clone();
+    assert!(status.contains("saved.jpg") && status.contains(".png"), "{status}");
+    assert!(!jpg.exists());
     let saved = dir.path().join("saved.png");
     h.state_mut().state.save_path = saved.display().to_string();
     h.step();

@@ -29,6 +29,12 @@ pub fn output_kind(path: &Path) -> Result<TurntableOutput> {
             path.display()
         ),
         Some("png") => bail!("{}: a turntable is many frames: write OUT.gif or a directory (OUT/)", path.display()),
+        // A folder that exists takes the frames whatever its name; a new
+        // one named like a video or an image file would surprise.
+        Some(e) if !path.is_dir() => bail!(
+            "{}: .{e} is not written: a turntable is OUT.gif, or numbered PNGs in a directory (a name without an extension)",
+            path.display()
+        ),
         _ => Ok(TurntableOutput::PngDirectory),
     }
 }

@@ -1,8 +1,47 @@
 //! PNG output, written to a temporary file beside the target and renamed,
 //! so an interrupted or failed write never leaves a half-written image.
 
-use anyhow::{Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use std::path::Path;
+
+/// Checks, before any work is done, that `path` can take a PNG: named
+/// `.png` (any case) where it has an extension at all (a `.jpg` holding PNG
+/// data would mislead every program that opens it), not a folder, and in a
+/// folder that exists.
+pub fn check_target(path: &Path) -> Result<()> {
+    let bad = |why: String| Err(anyhow!("{}: {why}", path.display()));
+    if let Some(ext) = path.extension().filter(|e| !e.eq_ignore_ascii_case("png")) {
+        return bad(format!("surfcast writes PNG images: name the file .png, not .{}", ext.to_string_lossy()));
+    }
+    if path.is_dir() {
+        return bad("is a folder: give a file name in it, such as render.png".into());
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return bad(format!("the folder {} does not exist", dir.display()));
+    }
+    Ok(())
+}
+
+/// [`check_target`] for a picture and its id image, which must be two
+/// files: the second would overwrite the first.
+pub fn check_targets(picture: &Path, ids: Option<&Path>) -> Result<()> {
+    check_target(picture)?;
+    if let Some(ids) = ids {
+        check_target(ids)?;
+        let same = |a: &Path, b: &Path| match (std::path::absolute(a), std::path::absolute(b)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => a == b,
+        };
+        if same(picture, ids) {
+            bail!("{}: the picture and the id image (--ids) would be one file", ids.display());
+        }
+    }
+    Ok(())
+}
 
 /// Writes an 8-bit RGBA image.
 pub fn write_rgba(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {

@@ -282,7 +282,7 @@ impl ViewerApp {
 
     fn save_png(&mut self) {
         let path = std::path::PathBuf::from(&self.state.save_path);
-        let result = self.read_frame().and_then(|mut f| {
+        let result = crate::io::png::check_target(&path).and_then(|_| self.read_frame()).and_then(|mut f| {
             if self.state.params.normalize {
                 f.normalize();
             }
