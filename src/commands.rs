@@ -104,7 +104,14 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     let cut = !picture_opts.params.cuts.is_empty();
     let (scene, session) = std::thread::scope(|s| {
         let opening = s.spawn(|| Session::open_quietly(args.device.cpu, args.device.gpu));
-        let input = match load_input_with_progress(&opts, &bars) {
+        // A crop past the volume is refused once its size is known, before
+        // the surfaces are made.
+        let checked = load_input_with_progress(&opts, &bars).and_then(|input| {
+            let d = input.labels.dims;
+            let cut = picture_opts.params.cuts.check([d.nx, d.ny, d.nz]);
+            cut.map(|_| input).map_err(|e| e.context(opts.input.display().to_string()))
+        });
+        let input = match checked {
             Ok(input) => input,
             Err(e) => return (Err(e), None),
         };
@@ -118,7 +125,6 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     });
     let mut scene = scene?;
     let mut session = session.expect("the scene was made")?;
-    picture_opts.params.cuts.check(scene.dims()).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))?;
     let views = picture_views(&scene, &picture_opts);
     let mut sw = Stopwatch::start();
     if whole_body(&scene) {

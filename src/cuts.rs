@@ -53,13 +53,12 @@ impl Cuts {
             let n = dims[a] as i32;
             let lo = self.crop[a][0].unwrap_or(0);
             let hi = self.crop[a][1].unwrap_or(n);
-            if lo < 0 || hi > n || lo >= hi {
-                bail!(
-                    "--crop {name} {lo}:{hi} leaves nothing of 0:{n} (the volume is {} x {} x {})",
-                    dims[0],
-                    dims[1],
-                    dims[2]
-                );
+            let [nx, ny, nz] = dims;
+            if lo < 0 || hi > n {
+                bail!("--crop {name} {lo}:{hi} reaches past 0:{n}: bounds are voxel indices from 0 to {n} (the volume is {nx} x {ny} x {nz})");
+            }
+            if lo >= hi {
+                bail!("--crop {name} {lo}:{hi} leaves nothing of 0:{n} (the volume is {nx} x {ny} x {nz})");
             }
         }
         Ok(())
@@ -244,6 +243,19 @@ mod tests {
         assert!(parse_crop("5:1,:,:").is_err());
         assert!(parse_clip("0,0,0,1").is_err());
         assert_eq!(parse_clip("1,0,0,-2.5").unwrap(), [1.0, 0.0, 0.0, -2.5]);
+    }
+
+    #[test]
+    fn a_crop_past_the_volume_says_so_and_one_that_keeps_nothing_says_that() {
+        let crop = |text: &str| Cuts { crop: parse_crop(text).unwrap(), ..Default::default() };
+        let dims = [64, 64, 93];
+        let past = crop("-5:,:,:").check(dims).unwrap_err().to_string();
+        assert!(past.contains("X -5:64 reaches past 0:64"), "{past}");
+        let past = crop(":,:,10:94").check(dims).unwrap_err().to_string();
+        assert!(past.contains("Z 10:94 reaches past 0:93"), "{past}");
+        let nothing = crop(":,70:,:").check(dims).unwrap_err().to_string();
+        assert!(nothing.contains("Y 70:64 leaves nothing of 0:64"), "{nothing}");
+        assert!(crop("0:64,1:2,92:").check(dims).is_ok());
     }
 
     #[test]

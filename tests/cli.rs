@@ -342,10 +342,21 @@ fn outputs_are_checked_before_anything_is_rendered() {
     assert_clean_error(&render(&labels, &["-o", &at("a.png"), "--ids", &tif]), &["ids.tif", ".png"]);
     let mp4 = at("turn.mp4");
     assert_clean_error(&["turntable", &labels, "--cpu", "--frames", "2", "-o", &mp4], &["turn.mp4", "OUT.gif"]);
+    // A crop past the volume, in every command that renders.
+    let past = ["--crop", "30:,:,:"];
+    let gif = at("t.gif");
+    assert_clean_error(
+        &[&["turntable", &labels, "--cpu", "--frames", "2", "-o", &gif][..], &past].concat(),
+        &["X 30:24"],
+    );
+    assert_clean_error(&render(&labels, &[&["-o", &at("c.png")][..], &past].concat()), &["X 30:24"]);
     let list = at("list.txt");
     std::fs::write(&list, format!("{labels}\tout.jpg\n")).unwrap();
     assert_clean_error(&["batch", &list, "--cpu", "--out-dir", &at("out")], &["line 1", "out.jpg", ".png"]);
-    for name in ["x.jpg", "same.png", "a.png", "ids.tif", "turn.mp4", "out"] {
+    std::fs::write(&list, format!("{labels}\n")).unwrap();
+    let (code, _, err) = surfcast(&[&["batch", &list, "--cpu", "--out-dir", &at("cut")][..], &past].concat());
+    assert!(code != 0 && err.contains("FAILED") && err.contains("X 30:24 leaves nothing"), "{err}");
+    for name in ["x.jpg", "same.png", "a.png", "ids.tif", "turn.mp4", "out", "t.gif", "c.png", "cut/labels.png"] {
         assert!(!dir.path().join(name).exists(), "{name} was written");
     }
     // Any case of .png is a PNG.

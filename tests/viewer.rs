@@ -834,3 +834,35 @@ fn a_scan_opened_as_labels_says_so_in_the_window() {
     assert!(notice.starts_with("1200 labels") && notice.contains("--threshold"), "{notice}");
     assert!(h.query_by_label_contains("an intensity scan?").is_some(), "the note is on screen");
 }
+
+/// A crop past the volume fails the load with render's message; with
+/// `--frames N` (unattended) the message is kept for `view` to exit with.
+#[test]
+fn a_crop_past_the_volume_fails_the_load_and_an_unattended_run_keeps_why() {
+    let dir = tempfile::tempdir().unwrap();
+    if common::gpu().is_none() {
+        return;
+    }
+    for unattended in [false, true] {
+        let mut params = RenderParams::default();
+        params.cuts.crop[0] = [Some(30), None];
+        let input = InputOptions { input: phantom_file(dir.path()), ..Default::default() };
+        let mut state = ViewerState::new(input, params);
+        if unattended {
+            state.spin_frames = 3;
+            state.spin_total = 3;
+        }
+        let failure = state.spin_failure.clone();
+        let mut h = harness(state);
+        let start = Instant::now();
+        while h.state().error().is_none() {
+            assert!(start.elapsed() < Duration::from_secs(60), "the load did not fail");
+            h.step();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let error = h.state().error().unwrap().to_string();
+        assert!(error.contains("two.scn") && error.contains("X 30:24 leaves nothing of 0:24"), "{error}");
+        let kept = failure.lock().unwrap().clone();
+        assert_eq!(kept.as_deref(), unattended.then_some(error.as_str()), "unattended {unattended}");
+    }
+}

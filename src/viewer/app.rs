@@ -527,6 +527,9 @@ fn paint_orientation_letters(painter: &egui::Painter, rect: egui::Rect, params: 
 impl eframe::App for ViewerApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.poll_loading(frame);
+        if matches!(self.phase, Phase::Failed(_)) && self.state.spin_total > 0 {
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
         self.poll_refinement();
         self.poll_recompute();
         let busy = match &self.phase {

@@ -39,11 +39,17 @@ pub fn run(args: &ViewerArgs, frames: u32) -> Result<()> {
         wgpu_options: egui_wgpu::WgpuConfiguration { wgpu_setup: wgpu_setup(), ..Default::default() },
         ..Default::default()
     };
+    let failure = state.spin_failure.clone();
     eframe::run_native("surfcast", options, Box::new(move |_cc| Ok(Box::new(ViewerApp::new(state))))).map_err(|e| {
         anyhow!(
             "cannot open the viewer: {e}. It needs a display (use `xvfb-run -a surfcast view ...` without one) \
                  and a Vulkan driver: {}",
             crate::gpu::NO_ADAPTER_HELP
         )
-    })
+    })?;
+    let message = failure.lock().unwrap_or_else(|p| p.into_inner()).take();
+    match message {
+        Some(message) => Err(anyhow!(message)),
+        None => Ok(()),
+    }
 }

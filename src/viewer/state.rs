@@ -98,6 +98,9 @@ pub struct ViewerState {
     /// detail (the first is at full resolution).
     pub spin_total: u32,
     pub spin_lod: bool,
+    /// For `--frames N`, which runs unattended: where a failed load's
+    /// message goes, for `view` to exit with it once the window closes.
+    pub spin_failure: std::sync::Arc<std::sync::Mutex<Option<String>>>,
     /// The crop box and cut plane, once the volume's size is known.
     pub cuts: Option<super::cut_controls::CutControls>,
     /// From this many voxels the first image is a preview, refined in
@@ -137,6 +140,7 @@ impl ViewerState {
             renders: 0,
             spin_lod: false,
             spin_total: 0,
+            spin_failure: Default::default(),
             frame_intervals: Vec::new(),
             save_path: "surfcast.png".into(),
             status: String::new(),

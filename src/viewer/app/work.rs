@@ -63,6 +63,9 @@ impl ViewerApp {
             Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("loading stopped unexpectedly")),
         };
         self.phase = match result.and_then(|mut scene| {
+            // A crop past the volume is refused as `render` refuses it.
+            let input = self.state.input.input.display().to_string();
+            self.state.params.cuts.check(scene.dims()).map_err(|e| e.context(input))?;
             let rs = frame.wgpu_render_state().ok_or_else(|| anyhow::anyhow!("eframe is not running on wgpu"))?;
             let mut gpu = GpuContext::from_device(
                 rs.device.clone(),
@@ -130,8 +133,14 @@ impl ViewerApp {
                 Phase::Ready(Box::new(r))
             }
             Err(e) => {
-                eprintln!("surfcast: error: {e:#}");
-                Phase::Failed(format!("{e:#}"))
+                let message = format!("{e:#}");
+                if self.state.spin_total > 0 {
+                    // Unattended: close, and `view` exits with the message.
+                    *self.state.spin_failure.lock().unwrap_or_else(|p| p.into_inner()) = Some(message.clone());
+                } else {
+                    eprintln!("surfcast: error: {message}");
+                }
+                Phase::Failed(message)
             }
         };
     }
