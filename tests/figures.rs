@@ -389,22 +389,34 @@ fn montage_tiles_equal_single_renders() {
     let input = write_scn(dir.path(), "body.scn", &marked_body());
     let input = input.to_str().unwrap();
     let m = dir.path().join("m.png");
+    let m_ids = dir.path().join("m_ids.png");
     let views = ["anterior", "left", "superior"];
     let size = ["--width", "40", "--height", "32", "--frame", "objects", "--background", "336699"];
-    run_ok(&[&["render", input, "--views", "anterior,left,superior", "--grid", "2x2", "-o", m.to_str().unwrap(), "-q"][..], &size].concat());
+    let grid = ["--views", "anterior,left,superior", "--grid", "2x2", "--ids", m_ids.to_str().unwrap()];
+    run_ok(&[&["render", input, "-o", m.to_str().unwrap(), "-q"][..], &grid, &size].concat());
     let montage = rgba(&m);
     assert_eq!((montage.width(), montage.height()), (80, 64));
+    // The id image lies under the montage, tile for tile.
+    let ids = image::open(&m_ids).unwrap().to_luma16();
+    assert_eq!(ids.dimensions(), (80, 64));
     for (k, view) in views.iter().enumerate() {
         let single = dir.path().join(format!("{view}.png"));
-        run_ok(&[&["render", input, "--view", view, "-o", single.to_str().unwrap(), "-q"][..], &size].concat());
+        let single_ids = dir.path().join(format!("{view}_ids.png"));
+        let one = [single.to_str().unwrap(), "--ids", single_ids.to_str().unwrap()];
+        run_ok(&[&["render", input, "--view", view, "-q", "-o"][..], &one, &size].concat());
         let s = rgba(&single);
         let (x0, y0) = ((k as u32 % 2) * 40, (k as u32 / 2) * 32);
         let tile = image::imageops::crop_imm(&montage, x0, y0, 40, 32).to_image();
         assert_eq!(tile, s, "tile {k} ({view}) is the single render");
+        let tile_ids = image::imageops::crop_imm(&ids, x0, y0, 40, 32).to_image();
+        let s_ids = image::open(&single_ids).unwrap().to_luma16();
+        assert!(s_ids.pixels().any(|p| p.0[0] != 0), "{view} shows an object");
+        assert_eq!(tile_ids, s_ids, "tile {k} ({view})'s ids are the single render's");
     }
-    // The fourth cell is background.
+    // The fourth cell is background, in both images.
     let empty = image::imageops::crop_imm(&montage, 40, 32, 40, 32).to_image();
     assert!(empty.pixels().all(|p| p.0 == [0x33, 0x66, 0x99, 255]));
+    assert!(image::imageops::crop_imm(&ids, 40, 32, 40, 32).to_image().pixels().all(|p| p.0[0] == 0));
     // One row by default.
     let row = dir.path().join("row.png");
     run_ok(&["render", input, "--views", "left,right", "--size", "24", "-o", row.to_str().unwrap(), "-q"]);

@@ -323,11 +323,7 @@ impl Picture {
         let mut rgba: Vec<u8> = fill.iter().copied().cycle().take(w * h * 4).collect();
         for (i, t) in tiles.iter().enumerate() {
             assert_eq!((t.width as usize, t.height as usize), (tw, th), "montage tiles differ in size");
-            let (cx, cy) = (i % cols as usize, i / cols as usize);
-            for y in 0..th {
-                let dst = ((cy * th + y) * w + cx * tw) * 4;
-                rgba[dst..dst + tw * 4].copy_from_slice(&t.rgba[y * tw * 4..(y + 1) * tw * 4]);
-            }
+            place_tile(&mut rgba, w, &t.rgba, [tw, th, 4], i, cols as usize);
         }
         Ok(Picture { width: w as u32, height: h as u32, rgba })
     }
@@ -336,6 +332,30 @@ impl Picture {
     pub fn write_png(&self, path: &std::path::Path) -> Result<()> {
         crate::io::png::write_rgba(path, self.width, self.height, &self.rgba)
     }
+}
+
+/// Copies tile `i` of a grid, `cols` tiles a row, into the grid's image
+/// `w` pixels wide: the tile is `[width, height, values a pixel]`.
+fn place_tile<T: Copy>(grid: &mut [T], w: usize, tile: &[T], [tw, th, n]: [usize; 3], i: usize, cols: usize) {
+    let (cx, cy) = (i % cols, i / cols);
+    for y in 0..th {
+        let dst = ((cy * th + y) * w + cx * tw) * n;
+        grid[dst..dst + tw * n].copy_from_slice(&tile[y * tw * n..(y + 1) * tw * n]);
+    }
+}
+
+/// The frames of a montage's views (all of one size) in the picture's
+/// grid: what `--ids` writes for a montage, pixel for pixel under the
+/// picture, 0 (and no coverage) in empty cells.
+fn montage_frame(frames: &[Frame], cols: u32, rows: u32) -> Frame {
+    let (tw, th) = (frames[0].width as usize, frames[0].height as usize);
+    let mut grid = Frame::new(tw as u32 * cols, th as u32 * rows);
+    let w = grid.width as usize;
+    for (i, f) in frames.iter().enumerate() {
+        place_tile(&mut grid.rgba, w, &f.rgba, [tw, th, 4], i, cols as usize);
+        place_tile(&mut grid.ids, w, &f.ids, [tw, th, 1], i, cols as usize);
+    }
+    grid
 }
 
 /// How `render` and `batch` draw pictures of a loaded scene.
@@ -354,8 +374,8 @@ pub struct PictureOptions {
 
 #[cfg(feature = "gpu")]
 /// Renders the picture `opts` asks for: one view, or a montage of several
-/// at the same scale. Returns the picture and the first view's frame (for
-/// `--ids`).
+/// at the same scale. Returns the picture and its frame (a montage's
+/// frames in its grid), whose ids `--ids` writes.
 pub fn render_picture(
     session: &mut session::Session,
     scene: &Scene,
@@ -394,7 +414,7 @@ pub fn render_views(
     mut report: impl FnMut(&str, std::time::Duration),
 ) -> Result<(Picture, Frame)> {
     let mut tiles = Vec::with_capacity(views.len());
-    let mut first = None;
+    let mut frames = Vec::with_capacity(views.len());
     for p in views {
         let mut frame = session.render(scene, p, &mut report)?;
         if p.normalize {
@@ -402,13 +422,12 @@ pub fn render_views(
         }
         let letters = opts.orientation_labels.then(|| edge_letters(p));
         tiles.push(Picture::of_frame(&frame, opts.background, letters.as_ref()));
-        first.get_or_insert(frame);
+        frames.push(frame);
     }
-    let picture = if tiles.len() == 1 {
-        tiles.pop().unwrap()
-    } else {
-        let grid = opts.grid.unwrap_or(Grid { cols: tiles.len() as u32, rows: 1 });
-        Picture::montage(&tiles, grid.cols, grid.rows, opts.background)?
-    };
-    Ok((picture, first.expect("at least one view")))
+    if tiles.len() == 1 {
+        return Ok((tiles.pop().unwrap(), frames.pop().expect("one view")));
+    }
+    let grid = opts.grid.unwrap_or(Grid { cols: tiles.len() as u32, rows: 1 });
+    let picture = Picture::montage(&tiles, grid.cols, grid.rows, opts.background)?;
+    Ok((picture, montage_frame(&frames, grid.cols, grid.rows)))
 }
