@@ -256,8 +256,9 @@ impl ObjectTable {
     /// An unknown name's error suggests the nearest names.
     pub fn resolve(&self, r: &LabelRef) -> anyhow::Result<u16> {
         match r {
+            LabelRef::Number(0) => anyhow::bail!("label 0 is the background, which is never drawn"),
             LabelRef::Number(l) => match self.get(*l) {
-                Some(o) if o.voxels > 0 && *l > 0 => Ok(*l),
+                Some(o) if o.voxels > 0 => Ok(*l),
                 _ => anyhow::bail!("label {l} is not present"),
             },
             LabelRef::Name(name) => {

@@ -470,6 +470,9 @@ fn show_and_hide_take_names_and_suggest_the_nearest() {
     let (code, _, err) = render(&["--hide", "7"]);
     assert_ne!(code, 0);
     assert!(err.contains("label 7 is not present"), "{err}");
+    let (code, _, err) = render(&["--show", "0"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("label 0 is the background"), "{err}");
 }
 
 #[test]
