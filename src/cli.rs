@@ -376,6 +376,9 @@ pub struct RenderArgs {
 pub struct InfoArgs {
     /// Volume file.
     pub input: PathBuf,
+    /// Names from a colour table (as render's --colors), listed beside the labels.
+    #[arg(long, value_name = "FILE")]
+    pub colors: Option<PathBuf>,
     /// Largest volume a reader accepts, in MiB of voxel data.
     #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
     pub max_memory: u64,

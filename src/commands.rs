@@ -197,7 +197,12 @@ fn gpu_alongside<'a>(
 
 pub fn info(args: &InfoArgs) -> Result<()> {
     let limits = ReadLimits { max_voxel_bytes: args.max_memory.saturating_mul(1 << 20) };
-    let vol = read_volume_with_progress(&args.input, &limits, &Bars::new(true))?;
+    let mut vol = read_volume_with_progress(&args.input, &limits, &Bars::new(true))?;
+    // A table's names come before the file's, as render applies them.
+    if let Some(path) = &args.colors {
+        let named = crate::io::colors::read_color_table(path)?.into_iter().filter(|e| e.name.is_some());
+        vol.meta.label_table.splice(0..0, named);
+    }
     let d = vol.dims;
     let s = vol.spacing;
     let (lo, hi) = vol.samples.range();
@@ -220,7 +225,8 @@ pub fn info(args: &InfoArgs) -> Result<()> {
             if present.len() > crate::objects::MANY_LABELS {
                 println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
             } else {
-                println!("labels:      {} (label, name from the file, voxels)", present.len());
+                let from = if args.colors.is_some() { "the table or the file" } else { "the file" };
+                println!("labels:      {} (label, name from {from}, voxels)", present.len());
                 let name =
                     |l: usize| meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.as_deref());
                 let width = present.iter().filter_map(|(l, _)| name(*l)).map(|n| n.chars().count()).max();

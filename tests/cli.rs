@@ -173,6 +173,13 @@ fn threshold_scene_and_info() {
     assert!(stdout.contains("uint8"), "{stdout}");
     assert!(stdout.contains(&format!("{:>6}  {} voxels", 1, 8 * 16 * 16)), "{stdout}");
     assert!(stdout.contains(&format!("{:>6}  {} voxels", 2, 6 * 16 * 16)), "{stdout}");
+    // With a colour table, the names render's --show would take.
+    let table = dir.path().join("names.txt");
+    std::fs::write(&table, "2 50 200 50 1 1 1 \"Spleen\"\n").unwrap();
+    let (code, stdout, err) = surfcast(&["info", &labels, "--colors", table.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains(&format!("{:>6} {:<6}  {} voxels", 1, "-", 8 * 16 * 16)), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6} Spleen  {} voxels", 2, 6 * 16 * 16)), "{stdout}");
 }
 
 fn assert_clean_error(args: &[&str], needles: &[&str]) {
