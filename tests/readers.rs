@@ -109,6 +109,29 @@ fn memory_limit_is_settable() {
 }
 
 /// A 4 x 5 x 6 uint8 volume with one marked voxel, written with `affine`.
+/// A file's bytes, not its name, say whether it is gzipped: a gzipped
+/// NIfTI, SCN or MGH named without .gz, and a plain one named with it,
+/// read as the same volume, with a warning.
+#[test]
+fn compression_follows_the_bytes_not_the_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let nii = marked_nifti([[-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]], [1, 2, 3]);
+    let vol = Volume::new(Dims::new(4, 4, 4), [1.0; 3], Samples::U8((0..64).collect()));
+    let scn = scn_bytes(&vol);
+    for (plain, gz, bytes) in [("a.nii", "a.nii.gz", &nii), ("b.scn", "b.scn.gz", &scn)] {
+        std::fs::write(dir.path().join(plain), bytes).unwrap();
+        let want = read_volume(&dir.path().join(plain), &limits()).unwrap();
+        assert!(want.meta.warnings.is_empty(), "{:?}", want.meta.warnings);
+        for (name, data, what) in [(plain, gzip(bytes), "gzip-compressed"), (gz, bytes.to_vec(), "not compressed")] {
+            let path = dir.path().join(format!("renamed-{name}"));
+            std::fs::write(&path, data).unwrap();
+            let got = read_volume(&path, &limits()).unwrap();
+            assert_eq!((got.dims, &got.samples, got.spacing), (want.dims, &want.samples, want.spacing), "{name}");
+            assert!(got.meta.warnings.iter().any(|w| w.contains(what)), "{name}: {:?}", got.meta.warnings);
+        }
+    }
+}
+
 fn marked_nifti(affine: [[f32; 4]; 3], marker: [usize; 3]) -> Vec<u8> {
     let d = [4usize, 5, 6];
     let mut data = vec![0u8; 120];

@@ -70,6 +70,26 @@ impl Format {
     }
 }
 
+impl Format {
+    /// The format with its compression as the file's first bytes say
+    /// (`gzipped`: they are gzip's magic), where the format may be either;
+    /// and whether that differs from the name. Files are often renamed
+    /// (`.nii` left on a gzipped file, or `.gz` on a plain one), and the
+    /// bytes, not the name, decide what decodes them.
+    fn as_stored(self, gzipped: bool) -> (Format, bool) {
+        let (format, named_gzip) = match self {
+            Format::Scn { gzip } => (Format::Scn { gzip: gzipped }, gzip),
+            Format::Nifti { gzip } => (Format::Nifti { gzip: gzipped }, gzip),
+            Format::Mgh { gzip } => (Format::Mgh { gzip: gzipped }, gzip),
+            other => return (other, false),
+        };
+        (format, named_gzip != gzipped)
+    }
+}
+
+/// gzip's first two bytes.
+const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
+
 /// Reads a volume, choosing the reader by extension. Errors name the file;
 /// the reader's warnings go to stderr, once each, naming the file.
 pub fn read_volume(path: &Path, limits: &ReadLimits) -> Result<Volume> {
@@ -85,9 +105,12 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
         let file = std::fs::File::open(path).context("cannot open")?;
         let file_len = file.metadata().context("cannot stat")?.len();
         progress.start("reading", file_len);
-        let reader = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(file, progress));
+        let mut reader = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(file, progress));
         let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
-        match format {
+        use std::io::BufRead;
+        let gzipped = reader.fill_buf().context("cannot read")?.starts_with(&GZIP_MAGIC);
+        let (format, renamed) = format.as_stored(gzipped);
+        let read = match format {
             Format::Scn { gzip: false } => scn::read(reader, Some(file_len), limits),
             Format::Scn { gzip: true } => scn::read(gz(reader), None, limits),
             Format::Nifti { gzip: false } => nifti::read(reader, Some(file_len), limits),
@@ -96,7 +119,15 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
             Format::Mgh { gzip: false } => mgh::read(reader, Some(file_len), limits),
             Format::Mgh { gzip: true } => mgh::read(gz(reader), None, limits),
             Format::MetaImage => metaimage::read(reader, Some(file_len), limits, dir),
-        }
+        };
+        read.map(|mut vol| {
+            if renamed {
+                let what =
+                    if gzipped { "gzip-compressed, though not named .gz" } else { "not compressed, though named .gz" };
+                vol.meta.warnings.push(format!("the file is {what}: read as it is stored"));
+            }
+            vol
+        })
     };
     let vol = run();
     progress.finish();
