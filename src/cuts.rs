@@ -42,7 +42,7 @@ impl Cuts {
                 *slot = Some(plane);
                 Ok(())
             }
-            None => bail!("at most {MAX_CLIPS} clip planes"),
+            None => bail!("--clip: at most {MAX_CLIPS} planes"),
         }
     }
 
