@@ -107,8 +107,8 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         // A crop past the volume is refused once its size is known, before
         // the surfaces are made.
         let checked = load_input_with_progress(&opts, &bars).and_then(|input| {
-            let d = input.labels.dims;
-            let cut = picture_opts.params.cuts.check([d.nx, d.ny, d.nz]);
+            let (d, mm) = (input.labels.dims, crate::scene::scene_spacing(&input, opts.ignore_spacing));
+            let cut = picture_opts.params.cuts.check([d.nx, d.ny, d.nz], mm);
             cut.map(|_| input).map_err(|e| e.context(opts.input.display().to_string()))
         });
         let input = match checked {

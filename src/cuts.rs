@@ -46,9 +46,22 @@ impl Cuts {
         }
     }
 
-    /// Checks the crop against the volume's size: each bound within
-    /// `0..=n`, and something left on each axis.
-    pub fn check(&self, dims: [usize; 3]) -> Result<()> {
+    /// Checks the cuts against the volume, of `dims` voxels of `spacing`
+    /// mm: each crop bound within `0..=n` and something left on each axis,
+    /// and no clip plane past the volume's box (which would leave nothing).
+    pub fn check(&self, dims: [usize; 3], spacing: [f32; 3]) -> Result<()> {
+        let half = Vec3::from_array(std::array::from_fn(|a| dims[a] as f32 * spacing[a] * 0.5));
+        for &[nx, ny, nz, d] in self.clips.iter().flatten() {
+            let n = Vec3::new(nx, ny, nz);
+            // The box's nearest point along n is at -|n| . half from its centre.
+            let nearest = -n.abs().dot(half);
+            if d < nearest {
+                bail!(
+                    "--clip {nx},{ny},{nz},{d} keeps nothing: the volume's box reaches only {nearest:.1} along that \
+                     normal (offsets are in mm from the volume's centre)"
+                );
+            }
+        }
         for (a, name) in ["X", "Y", "Z"].iter().enumerate() {
             let n = dims[a] as i32;
             let lo = self.crop[a][0].unwrap_or(0);
@@ -248,14 +261,33 @@ mod tests {
     #[test]
     fn a_crop_past_the_volume_says_so_and_one_that_keeps_nothing_says_that() {
         let crop = |text: &str| Cuts { crop: parse_crop(text).unwrap(), ..Default::default() };
-        let dims = [64, 64, 93];
-        let past = crop("-5:,:,:").check(dims).unwrap_err().to_string();
+        let (dims, mm) = ([64, 64, 93], [1.0; 3]);
+        let past = crop("-5:,:,:").check(dims, mm).unwrap_err().to_string();
         assert!(past.contains("X -5:64 reaches past 0:64"), "{past}");
-        let past = crop(":,:,10:94").check(dims).unwrap_err().to_string();
+        let past = crop(":,:,10:94").check(dims, mm).unwrap_err().to_string();
         assert!(past.contains("Z 10:94 reaches past 0:93"), "{past}");
-        let nothing = crop(":,70:,:").check(dims).unwrap_err().to_string();
+        let nothing = crop(":,70:,:").check(dims, mm).unwrap_err().to_string();
         assert!(nothing.contains("Y 70:64 leaves nothing of 0:64"), "{nothing}");
-        assert!(crop("0:64,1:2,92:").check(dims).is_ok());
+        assert!(crop("0:64,1:2,92:").check(dims, mm).is_ok());
+    }
+
+    #[test]
+    fn a_clip_plane_past_the_volume_keeps_nothing_and_says_so() {
+        // A box of 40 x 20 x 10 mm: along (1, 1, 0) its nearest point is at
+        // -(20 + 10) = -30 from the centre.
+        let (dims, mm) = ([20, 10, 5], [2.0; 3]);
+        let clip = |plane: [f32; 4]| {
+            let mut c = Cuts::default();
+            c.add_clip(plane).unwrap();
+            c.check(dims, mm)
+        };
+        assert!(clip([1.0, 1.0, 0.0, -29.9]).is_ok());
+        let e = clip([1.0, 1.0, 0.0, -30.1]).unwrap_err().to_string();
+        assert!(e.contains("--clip 1,1,0,-30.1 keeps nothing") && e.contains("-30.0"), "{e}");
+        assert!(clip([0.0, 0.0, -1.0, -4.9]).is_ok());
+        assert!(clip([0.0, 0.0, -1.0, -5.1]).is_err());
+        // Keeping all of it is no mistake.
+        assert!(clip([1.0, 0.0, 0.0, 1000.0]).is_ok());
     }
 
     #[test]

@@ -289,7 +289,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
 
 fn render_one(session: &mut Session, scene: &Scene, picture: &PictureOptions, out: &Path) -> Result<()> {
     let run = || -> Result<()> {
-        picture.params.cuts.check(scene.dims())?;
+        picture.params.cuts.check(scene.dims(), scene.spacing)?;
         session.load(scene)?;
         let (pic, _) = render_picture(session, scene, picture, |_, _| {})?;
         if let Some(dir) = out.parent() {

@@ -58,7 +58,7 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     let opts = args.input.options();
     let scene = load_scene(&opts, |_, _| {})?;
     let mut base = args.view.params()?;
-    base.cuts.check(scene.dims()).with_context(|| opts.input.display().to_string())?;
+    base.cuts.check(scene.dims(), scene.spacing).with_context(|| opts.input.display().to_string())?;
     apply_frame(&scene, &mut base, args.view.frame);
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
     // Pictures only: no id image.

@@ -65,7 +65,7 @@ impl ViewerApp {
         self.phase = match result.and_then(|mut scene| {
             // A crop past the volume is refused as `render` refuses it.
             let input = self.state.input.input.display().to_string();
-            self.state.params.cuts.check(scene.dims()).map_err(|e| e.context(input))?;
+            self.state.params.cuts.check(scene.dims(), scene.spacing).map_err(|e| e.context(input))?;
             let rs = frame.wgpu_render_state().ok_or_else(|| anyhow::anyhow!("eframe is not running on wgpu"))?;
             let mut gpu = GpuContext::from_device(
                 rs.device.clone(),
