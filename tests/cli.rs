@@ -372,6 +372,21 @@ fn outputs_are_checked_before_anything_is_rendered() {
     assert!(image::open(at("upper.PNG")).is_ok());
 }
 
+/// The options' words take any case, as the named views do; a word that
+/// is none of them is refused with the words it may be.
+#[test]
+fn option_words_take_any_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, ct) = write_phantoms(dir.path());
+    let out = dir.path().join("o.png");
+    let o = out.to_str().unwrap();
+    let words = ["--surface", "Voxel", "--frame", "OBJECTS", "--view", "Anterior", "--normals", "Scene"];
+    let (code, _, err) =
+        surfcast(&[&["render", &ct, "--threshold", "50,150", "--cpu", "--size", "32", "-o", o][..], &words].concat());
+    assert_eq!(code, 0, "{err}");
+    assert_clean_error(&["render", &labels, "--surface", "smoth", "-o", o], &["smoth", "smooth or voxel"]);
+}
+
 /// A scan rendered without --threshold (every intensity its own label)
 /// and a picture with nothing drawn are warned of, in one line each, and
 /// still rendered; a plain label map gets no warning.

@@ -30,7 +30,8 @@ pub enum FrameMode {
 impl std::str::FromStr for FrameMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
+        // Any case, as the named views take it.
+        match s.trim().to_ascii_lowercase().as_str() {
             "volume" => Ok(Self::Volume),
             "objects" => Ok(Self::Objects),
             _ => Err(format!("{s:?} is not a frame: volume or objects")),

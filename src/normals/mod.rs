@@ -45,7 +45,8 @@ pub enum NormalMethod {
 impl std::str::FromStr for NormalMethod {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
+        // Any case, as the named views take it.
+        match s.trim().to_ascii_lowercase().as_str() {
             "object" => Ok(NormalMethod::Object),
             "scene" => Ok(NormalMethod::Scene),
             _ => Err(format!("unknown normal method {s:?} (object or scene)")),

@@ -70,7 +70,8 @@ pub enum SurfaceMode {
 impl std::str::FromStr for SurfaceMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
+        // Any case, as the named views take it.
+        match s.trim().to_ascii_lowercase().as_str() {
             "voxel" => Ok(SurfaceMode::Voxel),
             "smooth" => Ok(SurfaceMode::Smooth),
             _ => Err(format!("unknown surface mode {s:?} (smooth or voxel)")),
