@@ -819,9 +819,10 @@ fn a_map_numbered_past_255_is_drawn_picked_and_hidden_by_its_labels() {
 }
 
 /// A scan opened without --threshold (every intensity its own label) is
-/// named as such in the window, where the user looks; a label map is not.
+/// named as such in the window, where the user looks, and so is a reader's
+/// warning; a plain label map gets no note.
 #[test]
-fn a_scan_opened_as_labels_says_so_in_the_window() {
+fn a_scan_opened_as_labels_and_a_readers_warning_show_above_the_image() {
     let dir = tempfile::tempdir().unwrap();
     let Some(h) = ready_harness(dir.path()) else { return };
     assert_eq!(h.state().state.notice, "", "a label map gets no note");
@@ -831,8 +832,18 @@ fn a_scan_opened_as_labels_says_so_in_the_window() {
     scn::write(std::fs::File::create(&path).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(values))).unwrap();
     let Some(h) = ready_harness_with(InputOptions { input: path, ..Default::default() }) else { return };
     let notice = h.state().state.notice.clone();
-    assert!(notice.starts_with("1200 labels") && notice.contains("--threshold"), "{notice}");
+    assert!(notice.contains("scan.scn: 1200 labels") && notice.contains("--threshold"), "{notice}");
     assert!(h.query_by_label_contains("an intensity scan?").is_some(), "the note is on screen");
+    // A reader's warning is shown there too: a gzipped map not named .gz.
+    let bytes = std::fs::read(phantom_file(dir.path())).unwrap();
+    let zipped = dir.path().join("zipped.scn");
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut gz, &bytes).unwrap();
+    std::fs::write(&zipped, gz.finish().unwrap()).unwrap();
+    let Some(h) = ready_harness_with(InputOptions { input: zipped, ..Default::default() }) else { return };
+    let notice = h.state().state.notice.clone();
+    assert!(notice.contains("zipped.scn: the file is gzip-compressed"), "{notice}");
+    assert!(h.query_by_label_contains("gzip-compressed").is_some(), "the warning is on screen");
 }
 
 /// A crop past the volume fails the load with render's message; with

@@ -57,6 +57,10 @@ pub struct LoadedInput {
     pub stats: Vec<LabelStats>,
     /// The thresholds that made the labels from `intensity`, if they did.
     pub thresholds: Option<Vec<f64>>,
+    /// What the files call for, each line naming its file: the readers'
+    /// warnings and [`ObjectTable::scan_like_note`]. They went to stderr
+    /// already; the viewer shows them above the image too.
+    pub warnings: Vec<String>,
 }
 
 impl LoadedInput {
@@ -77,7 +81,7 @@ impl LoadedInput {
     pub fn from_labels(labels: LabelVolume, intensity: Option<Vec<f32>>) -> Self {
         let stats = labels.stats();
         let objects = ObjectTable::new(&stats);
-        Self { labels, intensity, objects, stats, thresholds: None }
+        Self { labels, intensity, objects, stats, thresholds: None, warnings: Vec::new() }
     }
 
     /// Labels made from `intensity` by `thresholds` (as `--threshold` does).
@@ -105,6 +109,8 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
     let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
+    let named = |path: &Path, w: &String| format!("{}: {w}", path.display());
+    let mut warnings: Vec<String> = vol.meta.warnings.iter().map(|w| named(&opts.input, w)).collect();
     let (labels, mut intensity) = match &opts.threshold {
         Some(t) => {
             let labels =
@@ -119,6 +125,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         thresholds = None;
         let s = read_volume_with_progress(path, &opts.limits, progress)?;
         let s = enlarged(s, opts, path)?;
+        warnings.extend(s.meta.warnings.iter().map(|w| named(path, w)));
         if s.dims != labels.dims {
             bail!(
                 "{}: the scene is {} x {} x {} voxels but the label volume {} is {} x {} x {}",
@@ -166,7 +173,8 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     for note in objects.notes() {
         eprintln!("surfcast: warning: {}: {note}", opts.input.display());
     }
-    Ok(LoadedInput { labels, intensity, objects, stats, thresholds })
+    warnings.extend(objects.scan_like_note().map(|n| named(&opts.input, &n)));
+    Ok(LoadedInput { labels, intensity, objects, stats, thresholds, warnings })
 }
 
 /// The normals of a loaded input, and the voxel size they were computed in.
@@ -199,6 +207,8 @@ pub struct Scene {
     pub field: Option<SurfaceField>,
     /// The thresholds that made the labels from `intensity`, if they did.
     pub thresholds: Option<Vec<f64>>,
+    /// [`LoadedInput::warnings`].
+    pub warnings: Vec<String>,
     /// `objects.packed(&labels.codebook)`, kept in step by [`Scene::objects_changed`].
     packed_objects: Vec<u32>,
     /// The layer of each label in `field` (see `surface::layer_plan`).
@@ -267,6 +277,7 @@ impl Scene {
             surface: SurfaceOptions::voxel(),
             field: None,
             thresholds: input.thresholds,
+            warnings: input.warnings,
             packed_objects,
             field_layers: Vec::new(),
             voxels_released: false,

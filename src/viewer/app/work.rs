@@ -88,9 +88,10 @@ impl ViewerApp {
                 other => other?,
             };
             let loaded_objects = scene.objects.clone();
-            // A scan opened without --threshold: say so above the image,
-            // where the user looks, not only on the terminal.
-            self.state.notice = loaded_objects.scan_like_note().unwrap_or_default();
+            // What the files call for (a scan opened without --threshold,
+            // a reader's warning): above the image, where the user looks,
+            // not only on the terminal.
+            self.state.notice = scene.warnings.join("\n");
             // Smooth surfaces bring their own normals: the voxel ones
             // follow in the background, from a copy of the labels (not for
             // whole-body volumes, where that copy would cost too much: voxel
