@@ -441,6 +441,13 @@ fn turntable_frames_are_the_renders_at_each_spin() {
         std::fs::read_dir(&frames_dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into()).collect();
     names.sort();
     assert_eq!(names, (0..6).map(|k| format!("frame_{k:04}.png")).collect::<Vec<_>>());
+    // A shorter turn into the same directory would leave frames 4 and 5 of
+    // this one among its own: refused, naming them, and nothing written.
+    let before = std::fs::read(frames_dir.join("frame_0000.png")).unwrap();
+    let shorter = ["--tilt", "0", "--size", "40", "--frames", "4"];
+    let (code, err) = surfcast(&[&["turntable", input, "-o", frames_dir.to_str().unwrap()][..], &shorter].concat());
+    assert!(code != 0 && err.contains("holds 2 frames") && err.contains("frame_0004.png to frame_0005.png"), "{err}");
+    assert_eq!(std::fs::read(frames_dir.join("frame_0000.png")).unwrap(), before, "nothing was overwritten");
     // The GIF loops forever: the NETSCAPE2.0 extension with loop count 0.
     let bytes = std::fs::read(&gif).unwrap();
     let at = bytes.windows(11).position(|w| w == b"NETSCAPE2.0").expect("a looping GIF");

@@ -53,8 +53,36 @@ pub fn frame_file_name(k: u32) -> String {
     format!("frame_{k:04}.png")
 }
 
+/// Frames of an earlier, longer turn in `dir` (numbered `frames` or more),
+/// which would be left mixed in with this one's: their names, in order.
+fn frames_past(dir: &Path, frames: u32) -> Vec<String> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    let mut past: Vec<(u64, String)> = entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let k: u64 = name.strip_prefix("frame_")?.strip_suffix(".png")?.parse().ok()?;
+            (k >= frames as u64).then_some((k, name))
+        })
+        .collect();
+    past.sort();
+    past.into_iter().map(|(_, n)| n).collect()
+}
+
 pub fn run(args: &TurntableArgs) -> Result<()> {
     let kind = output_kind(&args.output)?;
+    if kind == TurntableOutput::PngDirectory {
+        let past = frames_past(&args.output, args.frames);
+        if let (Some(first), Some(last)) = (past.first(), past.last()) {
+            bail!(
+                "{}: holds {} frames of a longer turn ({first} to {last}), which this one's {} would be mixed \
+                 with: remove them, or write to another directory",
+                args.output.display(),
+                past.len(),
+                args.frames
+            );
+        }
+    }
     let opts = args.input.options();
     let scene = load_scene(&opts, |_, _| {})?;
     let mut base = args.view.params()?;
