@@ -18,7 +18,7 @@ use crate::progress::{CountingReader, Progress};
 use crate::volume::{ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
-use std::io::Read;
+use std::io::{BufRead, Read};
 use std::path::Path;
 
 /// The volume formats surfcast reads, chosen by file name.
@@ -68,9 +68,7 @@ impl Format {
             bail!("unknown volume format (expected {EXTENSIONS})")
         })
     }
-}
 
-impl Format {
     /// The format with its compression as the file's first bytes say
     /// (`gzipped`: they are gzip's magic), where the format may be either;
     /// and whether that differs from the name. Files are often renamed
@@ -90,8 +88,9 @@ impl Format {
 /// gzip's first two bytes.
 const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 
-/// Reads a volume, choosing the reader by extension. Errors name the file;
-/// the reader's warnings go to stderr, once each, naming the file.
+/// Reads a volume, choosing the reader by extension and gzip by the first
+/// bytes (a renamed file is read as stored, with a warning). Errors name
+/// the file; the reader's warnings go to stderr, once each, naming the file.
 pub fn read_volume(path: &Path, limits: &ReadLimits) -> Result<Volume> {
     read_volume_with_progress(path, limits, &crate::progress::Silent)
 }
@@ -107,7 +106,6 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
         progress.start("reading", file_len);
         let mut reader = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(file, progress));
         let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
-        use std::io::BufRead;
         let gzipped = reader.fill_buf().context("cannot read")?.starts_with(&GZIP_MAGIC);
         let (format, renamed) = format.as_stored(gzipped);
         let read = match format {
