@@ -106,14 +106,9 @@ impl ObjectTable {
     }
 
     /// What a user should hear before a picture of these objects surprises
-    /// them (`load_input` prints it as warnings): [`Self::scan_like_note`]
-    /// and [`Self::nothing_drawn_note`].
-    pub fn notes(&self) -> Vec<String> {
-        [self.scan_like_note(), self.nothing_drawn_note()].into_iter().flatten().collect()
-    }
-
-    /// More than [`MANY_LABELS`] labels: most likely a scan read as a label
-    /// map, every intensity its own object (a picture of confetti).
+    /// them (`load_input` prints this and [`Self::nothing_drawn_note`] as
+    /// warnings): more than [`MANY_LABELS`] labels, most likely a scan read
+    /// as a label map, every intensity its own object (confetti).
     pub fn scan_like_note(&self) -> Option<String> {
         let present = self.present().count();
         (present > MANY_LABELS).then(|| {

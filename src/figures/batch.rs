@@ -66,12 +66,11 @@ pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
                 if p.is_absolute() || p.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
                     bail!("list line {}: the output name {o:?} must stay inside --out-dir", i + 1);
                 }
-                match p.extension() {
-                    None => _ = p.set_extension("png"),
-                    Some(e) if !e.eq_ignore_ascii_case("png") => {
-                        bail!("list line {}: the output name {o:?} is not a .png: surfcast writes PNG images", i + 1)
-                    }
-                    Some(_) => {}
+                if crate::io::png::foreign_extension(&p).is_some() {
+                    bail!("list line {}: the output name {o:?} is not a .png: surfcast writes PNG images", i + 1)
+                }
+                if p.extension().is_none() {
+                    p.set_extension("png");
                 }
                 p
             }

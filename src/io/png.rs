@@ -4,14 +4,20 @@
 use anyhow::{anyhow, bail, Context, Result};
 use std::path::Path;
 
+/// The extension of `path` where it has one that is not `.png` (any case):
+/// a name that would mislead, holding PNG data.
+pub fn foreign_extension(path: &Path) -> Option<String> {
+    path.extension().filter(|e| !e.eq_ignore_ascii_case("png")).map(|e| e.to_string_lossy().into_owned())
+}
+
 /// Checks, before any work is done, that `path` can take a PNG: named
 /// `.png` (any case) where it has an extension at all (a `.jpg` holding PNG
 /// data would mislead every program that opens it), not a folder, and in a
 /// folder that exists.
 pub fn check_target(path: &Path) -> Result<()> {
     let bad = |why: String| Err(anyhow!("{}: {why}", path.display()));
-    if let Some(ext) = path.extension().filter(|e| !e.eq_ignore_ascii_case("png")) {
-        return bad(format!("surfcast writes PNG images: name the file .png, not .{}", ext.to_string_lossy()));
+    if let Some(ext) = foreign_extension(path) {
+        return bad(format!("surfcast writes PNG images: name the file .png, not .{ext}"));
     }
     if path.is_dir() {
         return bad("is a folder: give a file name in it, such as render.png".into());

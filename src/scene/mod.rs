@@ -170,10 +170,13 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         objects.show_only(&show);
     }
     objects.hide(&hide);
-    for note in objects.notes() {
+    // Both go to stderr; only what the file calls for stays in `warnings`
+    // (the viewer's objects may be shown again).
+    let scan_like = objects.scan_like_note();
+    for note in scan_like.iter().chain(&objects.nothing_drawn_note()) {
         eprintln!("surfcast: warning: {}: {note}", opts.input.display());
     }
-    warnings.extend(objects.scan_like_note().map(|n| named(&opts.input, &n)));
+    warnings.extend(scan_like.map(|n| named(&opts.input, &n)));
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds, warnings })
 }
 
