@@ -175,6 +175,43 @@ fn nifti_is_reoriented_to_lps() {
     assert_eq!(marker_of(&v), [2, 3, 1]);
 }
 
+/// A file without an sform, its pixdim set: (sform_code, qform_code) 0 or
+/// the qform's identity rotation.
+fn nifti_by_pixdim(pixdim: [f32; 3], qform: bool, marker: [usize; 3]) -> Vec<u8> {
+    let mut b = marked_nifti([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]], marker);
+    b[252..254].copy_from_slice(&(qform as i16).to_le_bytes());
+    b[254..256].copy_from_slice(&0i16.to_le_bytes());
+    for (i, p) in pixdim.iter().enumerate() {
+        b[80 + 4 * i..84 + 4 * i].copy_from_slice(&p.to_le_bytes());
+    }
+    b
+}
+
+#[test]
+fn nifti_voxel_sizes_read_as_niftilib_reads_them() {
+    let marker = [1, 2, 3];
+    let fmt = Format::Nifti { gzip: false };
+    // No transform: pixdim alone, in RAS. A zero size is 1 mm, said once;
+    // a negative one flips its axis (x towards the left, as LPS has it).
+    let v = read_volume_bytes(&nifti_by_pixdim([-1.0, 0.0, 2.5], false, marker), fmt, &limits()).unwrap();
+    assert_eq!(v.spacing, [1.0, 1.0, 2.5]);
+    assert_eq!(marker_of(&v), [1, 5 - 1 - 2, 3]);
+    assert_eq!(v.meta.warnings, ["pixdim[2] is 0: read as 1 mm"]);
+    let v = read_volume_bytes(&nifti_by_pixdim([1.0, 1.0, f32::NAN], false, marker), fmt, &limits()).unwrap();
+    assert_eq!(v.spacing, [1.0; 3]);
+    assert_eq!(marker_of(&v), [4 - 1 - 1, 5 - 1 - 2, 3]);
+    assert_eq!(v.meta.warnings, ["pixdim[3] is NaN: read as 1 mm"]);
+    // With a qform, a negative size is its magnitude: no flip.
+    let v = read_volume_bytes(&nifti_by_pixdim([-2.0, 1.0, 1.5], true, marker), fmt, &limits()).unwrap();
+    assert_eq!(v.spacing, [2.0, 1.0, 1.5]);
+    assert_eq!(marker_of(&v), [4 - 1 - 1, 5 - 1 - 2, 3]);
+    assert_eq!(v.meta.warnings, ["pixdim[1] is -2: read as 2 mm"]);
+    // Well-formed sizes say nothing.
+    let v = read_volume_bytes(&nifti_by_pixdim([0.5, 1.0, 1.5], true, marker), fmt, &limits()).unwrap();
+    assert_eq!(v.spacing, [0.5, 1.0, 1.5]);
+    assert!(v.meta.warnings.is_empty());
+}
+
 trait Plain {
     fn into_plain(self) -> Format;
 }

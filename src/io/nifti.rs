@@ -4,15 +4,16 @@
 //! The voxel-to-world transform (sform, else qform, else pixdim) is honoured:
 //! axes are permuted and flipped (by [`super::orient`]) so the returned
 //! volume is in the same LPS+ voxel order as `.scn`, and the voxel size is
-//! the length of each axis in world space. Supported data types: uint8,
-//! int8, int16, uint16, int32, uint32 (values up to 2^31 - 1), float32,
-//! float64. Hand-written: the headers are fixed binary layouts and the
+//! the length of each axis in world space. Voxel sizes of 0 read as 1 mm,
+//! as niftilib (the reference implementation) reads them, with a warning.
+//! Supported data types: uint8, int8, int16, uint16, int32, uint32 (values
+//! up to 2^31 - 1), float32, float64. Hand-written: the headers are fixed binary layouts and the
 //! crates there are would add nothing but dependencies.
 
 use super::orient::{self, reorient, Element};
 pub use super::orient::{orientation, Orientation};
 use super::{label_xml, read_payload, Payload, Raw};
-use crate::volume::{check_spacing, Dims, ReadLimits, Samples, Volume, VolumeMeta};
+use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
 
@@ -53,6 +54,8 @@ pub struct Header {
     /// Voxel (i, j, k) to RAS+ world (mm), rows of a 3x4 matrix.
     pub affine: [[f64; 4]; 3],
     pub big_endian: bool,
+    /// What was read other than as written (a zero voxel size, say).
+    pub warnings: Vec<String>,
 }
 
 struct Fields<'a> {
@@ -199,7 +202,8 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     };
     let (_, _) = Dims::checked(sides, bpv, limits)?;
     let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
-    let pixdim = [h.pixdim[1] as f32, h.pixdim[2] as f32, h.pixdim[3] as f32];
+    let mut warnings = Vec::new();
+    let pixdim = grid_spacings(&h, &mut warnings);
     let vox_offset = h.vox_offset;
     if !(vox_offset.is_finite() && vox_offset >= 0.0) || vox_offset as u64 > MAX_EXTENSION_BYTES {
         bail!("bad NIfTI header: vox_offset = {vox_offset}");
@@ -208,11 +212,10 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     let affine = if h.sform_code > 0 {
         h.srow
     } else if h.qform_code > 0 {
-        check_spacing(pixdim)?;
-        quaternion_affine(h.quatern, h.qoffset, pixdim.map(|p| p as f64), qfac)
+        quaternion_affine(h.quatern, h.qoffset, pixdim.map(|p| p.abs() as f64), qfac)
     } else {
-        // "Method 1" of the NIfTI standard: scale only.
-        check_spacing(pixdim)?;
+        // "Method 1" of the NIfTI standard: scale only; a negative size
+        // flips its axis, as in niftilib (Analyze's radiological x).
         let p = pixdim.map(|p| p as f64);
         [[p[0], 0.0, 0.0, 0.0], [0.0, p[1], 0.0, 0.0], [0.0, 0.0, p[2], 0.0]]
     };
@@ -232,6 +235,29 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
         intent_code: h.intent_code,
         affine,
         big_endian: h.big_endian,
+        warnings,
+    })
+}
+
+/// The grid spacings pixdim[1..=3], read as niftilib reads them, so that a
+/// file other tools open opens here too: 0 or not finite is 1 mm, with a
+/// warning. A negative one, with a qform, is read as its magnitude, with a
+/// warning (niftilib would read 1 mm); without a transform it flips its
+/// axis (see `validate`). Unused, and not warned of, with an sform.
+fn grid_spacings(h: &RawHeader, warnings: &mut Vec<String>) -> [f32; 3] {
+    std::array::from_fn(|i| {
+        let p = h.pixdim[i + 1] as f32;
+        if h.sform_code > 0 {
+            p
+        } else if p == 0.0 || !p.is_finite() {
+            warnings.push(format!("pixdim[{}] is {p}: read as 1 mm", i + 1));
+            1.0
+        } else if p < 0.0 && h.qform_code > 0 {
+            warnings.push(format!("pixdim[{}] is {p}: read as {} mm", i + 1, -p));
+            p
+        } else {
+            p
+        }
     })
 }
 
@@ -292,7 +318,8 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     if (between.len() as u64) < skip {
         bail!("file is truncated before the voxel data (vox_offset {})", h.vox_offset);
     }
-    let mut meta = VolumeMeta { label_map: h.intent_code == INTENT_LABEL, ..Default::default() };
+    let mut meta =
+        VolumeMeta { label_map: h.intent_code == INTENT_LABEL, warnings: h.warnings.clone(), ..Default::default() };
     if between.first().is_some_and(|&flag| flag != 0) {
         extensions(&between[4.min(between.len())..], h.big_endian, &mut meta);
     }
