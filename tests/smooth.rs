@@ -144,6 +144,35 @@ fn one_voxel_plate_has_no_holes_and_every_pixel_is_lit() {
 }
 
 #[test]
+fn one_voxel_vessels_keep_their_thickness_at_every_sampling_phase() {
+    // A vessel one voxel across, along z, seen from the side at about 1.5
+    // pixels a voxel: a smooth surface half a voxel across fell between the
+    // pixel rows (at 64 pixels, none hit it). Image sides from 58 to 65 put
+    // the rows at every phase to it. Along the middle of its length every
+    // column hits it, and it covers nearly as many pixels as its voxels.
+    let vessel = phantom([21, 21, 30], [1.0; 3], |x, y, z| (x == 10.5 && y == 10.5 && (3.0..27.0).contains(&z)) as u16);
+    let [voxel, smooth] = [SurfaceMode::Voxel, SurfaceMode::Smooth].map(|m| scene_in(vessel.clone(), m));
+    for side in 58..=65 {
+        let p = RenderParams { size: Some(side), spin_deg: 90.0, ..Default::default() };
+        let hits = |frame: &Frame| -> Vec<(u32, u32)> {
+            (0..side * side).filter(|&i| frame.ids[i as usize] == 1).map(|i| (i % side, i / side)).collect()
+        };
+        let exact = hits(&cpu_render::render(&voxel, &p, true));
+        let (u0, u1) = (exact.iter().map(|h| h.0).min().unwrap(), exact.iter().map(|h| h.0).max().unwrap());
+        let (v0, v1) = (exact.iter().map(|h| h.1).min().unwrap(), exact.iter().map(|h| h.1).max().unwrap());
+        assert!(u1 - u0 > 4 * (v1 - v0), "side {side}: the vessel should lie along the image's rows");
+        let middle = (u0 + (u1 - u0) / 5)..=(u1 - (u1 - u0) / 5);
+        for (who, frame) in both(&smooth, &p) {
+            let got = hits(&frame);
+            let empty: Vec<u32> = middle.clone().filter(|u| !got.iter().any(|h| h.0 == *u)).collect();
+            eprintln!("vessel, side {side}, {who}: {} px against {} in voxel mode", got.len(), exact.len());
+            assert!(empty.is_empty(), "side {side}, {who}: columns {empty:?} miss the vessel");
+            assert!(got.len() * 10 >= exact.len() * 7, "side {side}, {who}: {} px against {}", got.len(), exact.len());
+        }
+    }
+}
+
+#[test]
 fn touching_objects_leave_no_gap_along_their_boundary() {
     // Two half balls, labels 1 and 2, meeting in the plane x = 20.
     let s = Vec3::ONE;

@@ -27,9 +27,15 @@ use rayon::prelude::*;
 const MASK_MARGIN: f32 = 1.0 / 64.0;
 
 /// The least distance, in voxels, from a visible voxel's centre to the
-/// surface towards a 6-neighbour outside (label maps): a one-voxel plate
-/// stays half a voxel thick.
+/// surface towards a 6-neighbour outside (label maps), where the filter
+/// alone would bring it closer. Small, so that the voxels' faces do not
+/// show through on thick objects.
 const THIN_REACH: f32 = 0.25;
+/// The same across a structure one voxel thin along the axis (both
+/// neighbours along it outside): the voxel's face, as marching cubes on the
+/// mask draws it, so that one-voxel vessels and plates keep their
+/// thickness and no view of them falls between pixels.
+const ONE_VOXEL_REACH: f32 = 0.5;
 /// The normals' filter is this much wider than the surface's.
 const NORMAL_SIGMA_FACTOR: f32 = 2.0;
 
@@ -217,19 +223,39 @@ fn mask_values(out: &mut [f16], z0: usize, inside: Slices<bool>, blurred: &Slab,
 
 /// The field's value at a voxel of filtered mask `blurred` (`is_in`: of
 /// the mask), given its 6-neighbours' filtered masks and whether they are
-/// in the mask (beyond the volume: 0 and out): the filtered mask minus one
-/// half, kept at least THIN_REACH of a voxel out from the centre towards
-/// each neighbour outside, so that thin plates and vessels keep some
-/// thickness; then constrained to the mask's sign. Branch-free, so that a
-/// row of them vectorises; the floor is taken from the least neighbour
-/// outside, the same bits as the greatest floor (each step is monotone).
+/// in the mask (beyond the volume: 0 and out), in pairs along x, y and z:
+/// the filtered mask minus one half, kept at least `reach_towards` of a
+/// voxel out from the centre towards each neighbour outside, so that thin
+/// plates and vessels keep their thickness; then constrained to the mask's
+/// sign. Branch-free, so that a row of them vectorises.
 #[inline(always)]
 fn thin_reach_value(blurred: f32, is_in: bool, neighbours: [(f32, bool); 6]) -> f32 {
-    let least_outside =
-        neighbours.iter().fold(f32::INFINITY, |m, &(b, inside)| m.min(if inside { f32::INFINITY } else { b }));
-    let floor = -(least_outside - 0.5) * THIN_REACH / (1.0 - THIN_REACH);
+    let mut floor = f32::NEG_INFINITY;
+    for pair in neighbours.chunks_exact(2) {
+        let one_voxel_thin = !pair[0].1 && !pair[1].1;
+        for &(b, inside) in pair {
+            let f = reach_floor(b - 0.5, reach_towards(one_voxel_thin));
+            floor = floor.max(if inside { f32::NEG_INFINITY } else { f });
+        }
+    }
     let value = blurred - 0.5;
     constrain(if is_in { value.max(floor) } else { value }, is_in, MASK_MARGIN)
+}
+
+/// The least reach towards a neighbour outside, along an axis across which
+/// the voxel is one voxel thin or not.
+fn reach_towards(one_voxel_thin: bool) -> f32 {
+    if one_voxel_thin {
+        ONE_VOXEL_REACH
+    } else {
+        THIN_REACH
+    }
+}
+
+/// The least value at a visible voxel that puts the surface `reach` of the
+/// way to a neighbour of value `outside` (< 0), as the field interpolates.
+fn reach_floor(outside: f32, reach: f32) -> f32 {
+    -outside * reach / (1.0 - reach)
 }
 
 /// The normals of the band voxels of slices `planes`: minus `gradient` at
@@ -629,9 +655,10 @@ mod tests {
         // The values voxel by voxel, as the rule reads: the filtered mask
         // minus a half, at least THIN_REACH of a voxel from each visible
         // voxel's centre towards each 6-neighbour outside (beyond the
-        // volume too), constrained to the mask's sign. Rows of one and two
-        // voxels have no voxel with both x-neighbours in the row.
-        let mut floored = 0;
+        // volume too), ONE_VOXEL_REACH where the neighbour on the other
+        // side is outside too, constrained to the mask's sign. Rows of one
+        // and two voxels have no voxel with both x-neighbours in the row.
+        let (mut floored, mut across_one_voxel) = (0, 0);
         for dims in [[67, 9, 7], [1, 5, 4], [2, 4, 3]] {
             let [nx, ny, nz] = dims;
             let mask = speckled(dims, 0.6);
@@ -654,8 +681,16 @@ mod tests {
                             let j = if beyond { 0 } else { (q[0] + nx as i64 * (q[1] + ny as i64 * q[2])) as usize };
                             if beyond || !mask[j] {
                                 let outside = if beyond { -0.5 } else { blurred.at(j) - 0.5 };
-                                let floor = -outside * THIN_REACH / (1.0 - THIN_REACH);
+                                // Across a one-voxel structure, the face.
+                                let mut other = q;
+                                other[a] -= 2 * step;
+                                let other_out = other[a] < 0
+                                    || other[a] >= dims[a] as i64
+                                    || !mask[(other[0] + nx as i64 * (other[1] + ny as i64 * other[2])) as usize];
+                                let reach = if other_out { ONE_VOXEL_REACH } else { THIN_REACH };
+                                let floor = -outside * reach / (1.0 - reach);
                                 floored += (floor > want) as usize;
+                                across_one_voxel += (floor > want && other_out) as usize;
                                 want = want.max(floor);
                             }
                         }
@@ -666,6 +701,7 @@ mod tests {
             }
         }
         assert!(floored > 50, "the floor rarely applies ({floored}): the test shows little");
+        assert!(across_one_voxel > 20, "few one-voxel floors ({across_one_voxel}): the test shows little");
     }
 
     #[test]
