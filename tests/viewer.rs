@@ -877,3 +877,91 @@ fn a_crop_past_the_volume_fails_the_load_and_an_unattended_run_keeps_why() {
         assert_eq!(kept.as_deref(), unattended.then_some(error.as_str()), "unattended {unattended}");
     }
 }
+
+/// A file dropped on the window, as winit hands it over.
+#[derive(Debug)]
+struct Dropped(std::path::PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+fn drop_file(h: &mut Harness<'static, ViewerApp>, path: &std::path::Path) {
+    h.input_mut().dropped_files.push(std::sync::Arc::new(Dropped(path.to_path_buf())));
+    h.step();
+}
+
+/// Dropping a volume file on the window opens it in place of the one shown,
+/// without what named the old file's contents (hidden labels, cuts, the
+/// filter); a bad file's error says which and why, and the next drop opens.
+#[test]
+fn a_dropped_file_opens_in_place_and_a_bad_one_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = InputOptions {
+        input: phantom_file(dir.path()),
+        hide: vec![surfcast::objects::LabelRef::Number(2)],
+        ..Default::default()
+    };
+    let mut params = RenderParams { tilt_deg: 20.0, ..Default::default() };
+    params.cuts.crop[2] = [Some(6), None];
+    let Some(_) = common::gpu() else { return };
+    let mut h = ready_harness_of(ViewerState::new(input, params));
+    h.state_mut().state.filter = "label 1".into();
+    // A ball of label 7, 16^3.
+    let d = Dims::new(16, 16, 16);
+    let ball: Vec<u8> = (0..d.len())
+        .map(|i| {
+            let [x, y, z] = [i % 16, i / 16 % 16, i / 256].map(|c| c as f32 - 7.5);
+            if x * x + y * y + z * z < 25.0 {
+                7
+            } else {
+                0
+            }
+        })
+        .collect();
+    let ball_path = dir.path().join("ball.scn");
+    scn::write(std::fs::File::create(&ball_path).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(ball))).unwrap();
+    // Carried over the window, the file is announced.
+    h.input_mut().hovered_files.push(egui::HoveredFile { path: Some(ball_path.clone()), ..Default::default() });
+    h.step();
+    assert!(h.query_by_label_contains("drop the file to open it in place of").is_some());
+    h.input_mut().hovered_files.clear();
+    drop_file(&mut h, &ball_path);
+    step_until(&mut h, "the dropped file did not load", |app| app.is_ready() && app.image_rect.is_some());
+    h.step();
+    let labels: Vec<u16> = h.state().objects().unwrap().present().map(|o| o.label).collect();
+    assert_eq!(labels, [7], "the table holds the dropped file's labels");
+    let f = h.state_mut().read_frame().unwrap();
+    assert!(f.ids.contains(&7), "the dropped file is drawn");
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains("ball.scn") && !line.contains("two.scn"), "{line}");
+    assert!(!line.contains("--hide") && !line.contains("--crop"), "the old file's options are gone: {line}");
+    assert!(line.contains("--tilt 20"), "the view's angles stay: {line}");
+    assert_eq!(h.state().state.filter, "");
+    // A truncated file: its name and what is wrong, in the window.
+    let bad = dir.path().join("cut.nii");
+    std::fs::write(&bad, &std::fs::read(&ball_path).unwrap()[..40]).unwrap();
+    drop_file(&mut h, &bad);
+    let start = Instant::now();
+    while h.state().error().is_none() {
+        assert!(start.elapsed() < Duration::from_secs(60), "the bad file did not fail");
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    let error = h.state().error().unwrap().to_string();
+    assert!(error.contains("cut.nii") && error.contains("348-byte"), "{error}");
+    assert!(h.query_by_label_contains("Drop another volume file").is_some(), "the window says what to do");
+    // And the next drop opens.
+    drop_file(&mut h, &phantom_file(dir.path()));
+    step_until(&mut h, "the file dropped after the error did not load", |app| {
+        app.is_ready() && app.image_rect.is_some()
+    });
+    h.step();
+    let f = h.state_mut().read_frame().unwrap();
+    assert!(f.ids.contains(&1) && f.ids.contains(&2), "both boxes, none hidden");
+}

@@ -526,6 +526,7 @@ fn paint_orientation_letters(painter: &egui::Painter, rect: egui::Rect, params: 
 
 impl eframe::App for ViewerApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.open_dropped(ui.ctx(), frame);
         self.poll_loading(frame);
         if matches!(self.phase, Phase::Failed(_)) && self.state.spin_total > 0 {
             ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
@@ -566,8 +567,12 @@ impl eframe::App for ViewerApp {
                 // a whole-body volume's first image came 3 to 4 s later).
                 ui.ctx().request_repaint_after(BUSY_REPAINT);
             }
+            if ui.ctx().input(|i| !i.raw.hovered_files.is_empty()) {
+                ui.strong(format!("drop the file to open it in place of {}", self.state.input.input.display()));
+            }
             if let Phase::Failed(e) = &self.phase {
                 ui.colored_label(egui::Color32::LIGHT_RED, e);
+                ui.label("Drop another volume file on the window to open it.");
                 return;
             }
             if !self.state.notice.is_empty() {

@@ -228,6 +228,37 @@ impl ViewerState {
         self.dirty = true;
     }
 
+    /// Opens `path` in place of the input (a file dropped on the window),
+    /// as `surfcast view PATH` with this session's options would, less
+    /// those about the old file's contents: its intensity scene, the labels
+    /// hidden, shown, coloured and made translucent, the colour table, the
+    /// cuts, and the table's selection and filter. Returns the view to
+    /// reset to: `initial`'s angles and zoom, uncut (the image size kept).
+    pub fn open(&mut self, path: std::path::PathBuf, initial: &RenderParams) -> RenderParams {
+        let input = &mut self.input;
+        input.input = path;
+        input.scene = None;
+        input.hide.clear();
+        input.show.clear();
+        input.colors = None;
+        input.color.clear();
+        input.opacity.clear();
+        self.has_scene = input.threshold.is_some();
+        if !self.has_scene {
+            input.normals = NormalMethod::Object;
+            self.normals = NormalMethod::Object;
+        }
+        let initial = RenderParams { cuts: crate::cuts::Cuts::default(), ..*initial };
+        self.reset_view(&initial);
+        self.status = format!("opening {}", self.input.input.display());
+        self.notice.clear();
+        self.filter.clear();
+        self.selection.clear();
+        (self.selected, self.scroll_to, self.hover, self.cuts) = (None, None, None, None);
+        (self.last_frame_ms, self.full_frame_ms, self.shown_divisor) = (None, None, 1);
+        initial
+    }
+
     /// Back to the view the viewer opened with (size kept).
     pub fn reset_view(&mut self, initial: &RenderParams) {
         let size = self.params.size;

@@ -146,6 +146,30 @@ impl ViewerApp {
         };
     }
 
+    /// A file dropped on the window: loaded in place of the volume shown
+    /// (see `ViewerState::open`), with a progress bar as at the start; while
+    /// a volume still loads, the drop is refused with a line saying so.
+    pub(super) fn open_dropped(&mut self, ctx: &egui::Context, frame: &eframe::Frame) {
+        let Some(path) = ctx
+            .input(|i| i.raw.dropped_files.iter().map(|f| f.path().to_path_buf()).find(|p| !p.as_os_str().is_empty()))
+        else {
+            return;
+        };
+        if matches!(self.phase, Phase::Loading(_)) {
+            self.state.status = format!("still loading: drop {} again once the volume is shown", path.display());
+            return;
+        }
+        if let (Phase::Ready(r), Some(rs)) = (&self.phase, frame.wgpu_render_state()) {
+            if let Some((id, _)) = r.texture {
+                rs.renderer.write().free_texture(&id);
+            }
+        }
+        self.initial = self.state.open(path, &self.initial);
+        self.image_rect = None;
+        let job = load_job(self.state.input.clone(), self.state.normals, self.state.preview_voxels);
+        self.phase = Phase::Loading(spawn(job));
+    }
+
     pub(super) fn switch_normals(&mut self, method: NormalMethod) {
         let Phase::Ready(r) = &mut self.phase else { return };
         if method == r.scene.normals.method || r.recomputing.is_some() || r.refining.is_some() {
