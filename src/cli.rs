@@ -74,13 +74,13 @@ pub struct ManArgs {
 /// Options that say what to load.
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// Label volume (.scn, .nii, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows), or an intensity volume with --threshold.
+    /// Label volume (.scn, .nii, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows), or an intensity volume with --threshold (those, or a DICOM series: its folder or one of its files).
     pub input: PathBuf,
     /// Intensity scene of the same size, for --normals scene.
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Make labels from the input's intensities: label k for values in [Tk, Tk+1).
-    #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_negative_numbers = true)]
+    #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_hyphen_values = true)]
     pub threshold: Option<List<f64>>,
     /// Normal estimation: object (distance transform) or scene (intensity gradient).
     #[arg(long, default_value = "object", value_name = "object|scene")]

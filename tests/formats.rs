@@ -977,11 +977,12 @@ fn formats_are_chosen_by_extension() {
         ("a.mha", Format::MetaImage),
         ("a.mhd", Format::MetaImage),
         ("a.nii", Format::Nifti { gzip: false }),
+        ("IM0001.DCM", Format::Dicom),
     ] {
         assert_eq!(Format::from_path(Path::new(name)).unwrap(), f, "{name}");
     }
-    let e = err_of(Format::from_path(Path::new("a.dcm")));
-    assert!(e.contains(".nrrd") && e.contains(".mgz") && e.contains(".mha"), "{e}");
+    let e = err_of(Format::from_path(Path::new("a.img")));
+    assert!(e.contains(".nrrd") && e.contains(".mgz") && e.contains(".mha") && e.contains("DICOM folder"), "{e}");
 }
 
 #[test]

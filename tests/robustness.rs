@@ -185,6 +185,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         ("metaimage", vec![Format::MetaImage]),
         ("mgz", vec![Format::Mgh { gzip: true }]),
         ("label_xml", vec![]),
+        ("dicom", vec![Format::Dicom]),
     ] {
         let Ok(entries) = std::fs::read_dir(root.join(dir)) else { continue };
         for e in entries {
@@ -226,7 +227,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         }
     }
     assert!(n >= 10, "the fuzz regression inputs are missing ({n})");
-    for dir in ["nrrd", "metaimage", "mgz", "label_xml"] {
+    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom"] {
         let files = std::fs::read_dir(root.join(dir)).map(|d| d.count()).unwrap_or(0);
         assert!(files >= 5, "tests/fuzz-cases/{dir} is missing or nearly empty ({files} files)");
     }

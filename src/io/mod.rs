@@ -1,10 +1,12 @@
 //! File formats: volume readers (`.scn`, NIfTI-1/2 `.nii`, NRRD `.nrrd` /
 //! `.nhdr` and Slicer `.seg.nrrd`, FreeSurfer `.mgh` / `.mgz`, MetaImage
-//! `.mha` / `.mhd`, gzip-compressed where the format allows), colour tables,
+//! `.mha` / `.mhd`, gzip-compressed where the format allows, DICOM series),
+//! colour tables,
 //! and PNG output. Readers validate every header field against
 //! [`ReadLimits`] and the file's real size before allocating voxel memory.
 
 pub mod colors;
+pub mod dicom;
 pub mod label_xml;
 pub mod metaimage;
 pub mod mgh;
@@ -39,10 +41,14 @@ pub enum Format {
     },
     /// `.mha` and `.mhd`; compression is the header's.
     MetaImage,
+    /// A DICOM file (`.dcm`, or any name with DICOM's magic code): from
+    /// disk, its series (or a folder's); from bytes, that one slice.
+    Dicom,
 }
 
 /// The extensions [`Format::from_path`] knows, for messages.
-pub const EXTENSIONS: &str = ".scn, .scn.gz, .nii, .nii.gz, .nrrd, .seg.nrrd, .nhdr, .mgh, .mgz, .mgh.gz, .mha, .mhd";
+pub const EXTENSIONS: &str =
+    ".scn, .scn.gz, .nii, .nii.gz, .nrrd, .seg.nrrd, .nhdr, .mgh, .mgz, .mgh.gz, .mha, .mhd, .dcm, or a DICOM folder";
 
 impl Format {
     pub fn from_path(path: &Path) -> Result<Format> {
@@ -64,6 +70,8 @@ impl Format {
             Format::Mgh { gzip: true }
         } else if ends(".mha") || ends(".mhd") {
             Format::MetaImage
+        } else if ends(".dcm") || path.is_dir() || dicom::is_dicom_file(path) {
+            Format::Dicom
         } else {
             bail!("unknown volume format (expected {EXTENSIONS})")
         })
@@ -101,6 +109,9 @@ pub fn read_volume(path: &Path, limits: &ReadLimits) -> Result<Volume> {
 pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dyn Progress) -> Result<Volume> {
     let run = || -> Result<Volume> {
         let format = Format::from_path(path)?;
+        if format == Format::Dicom {
+            return dicom::read_series(path, limits, progress);
+        }
         let file = std::fs::File::open(path).context("cannot open")?;
         let file_len = file.metadata().context("cannot stat")?.len();
         progress.start("reading", file_len);
@@ -117,6 +128,7 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
             Format::Mgh { gzip: false } => mgh::read(reader, Some(file_len), limits),
             Format::Mgh { gzip: true } => mgh::read(gz(reader), None, limits),
             Format::MetaImage => metaimage::read(reader, Some(file_len), limits, dir),
+            Format::Dicom => unreachable!("read as a series above"),
         };
         read.map(|mut vol| {
             if renamed {
@@ -149,6 +161,7 @@ pub fn read_volume_bytes(bytes: &[u8], format: Format, limits: &ReadLimits) -> R
         Format::Mgh { gzip: false } => mgh::read(bytes, len, limits),
         Format::Mgh { gzip: true } => mgh::read(gz(bytes), None, limits),
         Format::MetaImage => metaimage::read(bytes, len, limits, None),
+        Format::Dicom => dicom::stack(vec![("the slice".into(), dicom::read_slice(bytes)?)], limits),
     }
 }
 

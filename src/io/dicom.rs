@@ -1,0 +1,559 @@
+//! DICOM series: the single-frame slices of one series (a CT or MR scan)
+//! read into one volume. The input is the series' folder, or any one file
+//! of it, whose folder is then searched for the rest by Series Instance
+//! UID, as 3D Slicer and ITK-SNAP open a series.
+//!
+//! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
+//! explicit VR), one sample a pixel of 8 or 16 bits, signed or not, the
+//! bits beyond Bits Stored dropped, Rescale Slope and Intercept applied (a
+//! CT's Hounsfield units). The slices must share their size, pixel spacing
+//! and orientation, and lie evenly spaced along their normal, sorted by
+//! Image Position (Patient) along it: a missing slice or two at one place
+//! are errors naming the files; a gantry tilt is drawn unsheared, with a
+//! warning. DICOM's patient axes are LPS already.
+//!
+//! Hand-written: dicom-rs, the maintained Rust implementation, sizes each
+//! element's buffer by the length its header declares, before reading it
+//! (fuzzing made it allocate 3 GB for a 600-byte file within 43 runs). This
+//! reader walks the file's top-level elements in place, each length checked
+//! against the bytes there, reads the 15 attributes it needs and passes
+//! over the rest, sequences included. (The tests write their files with
+//! dicom-rs.)
+
+use super::orient::{ras_to_lps, reorient};
+use crate::progress::Progress;
+use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+
+/// Where the magic code "DICM" lies: after the 128-byte preamble.
+const MAGIC_AT: usize = 128;
+
+const IMPLICIT_LITTLE: &str = "1.2.840.10008.1.2";
+const EXPLICIT_LITTLE: &str = "1.2.840.10008.1.2.1";
+
+/// Segmentation Storage: a DICOM SEG, a label map in frames of its own.
+const SEG_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.66.4";
+
+/// A data element's tag: (group, element).
+type Tag = (u16, u16);
+
+const TRANSFER_SYNTAX: Tag = (0x0002, 0x0010);
+const MEDIA_SOP_CLASS: Tag = (0x0002, 0x0002);
+const SOP_CLASS: Tag = (0x0008, 0x0016);
+const SLICE_THICKNESS: Tag = (0x0018, 0x0050);
+const SERIES_UID: Tag = (0x0020, 0x000e);
+const IMAGE_POSITION: Tag = (0x0020, 0x0032);
+const IMAGE_ORIENTATION: Tag = (0x0020, 0x0037);
+const SAMPLES_PER_PIXEL: Tag = (0x0028, 0x0002);
+const NUMBER_OF_FRAMES: Tag = (0x0028, 0x0008);
+const ROWS: Tag = (0x0028, 0x0010);
+const COLUMNS: Tag = (0x0028, 0x0011);
+const PIXEL_SPACING: Tag = (0x0028, 0x0030);
+const BITS_ALLOCATED: Tag = (0x0028, 0x0100);
+const BITS_STORED: Tag = (0x0028, 0x0101);
+const PIXEL_REPRESENTATION: Tag = (0x0028, 0x0103);
+const RESCALE_INTERCEPT: Tag = (0x0028, 0x1052);
+const RESCALE_SLOPE: Tag = (0x0028, 0x1053);
+const PIXEL_DATA: Tag = (0x7fe0, 0x0010);
+
+const ITEM: Tag = (0xfffe, 0xe000);
+const ITEM_END: Tag = (0xfffe, 0xe00d);
+const SEQUENCE_END: Tag = (0xfffe, 0xe0dd);
+const UNDEFINED_LENGTH: u32 = 0xffff_ffff;
+/// Sequences within sequences passed over, at most.
+const MAX_DEPTH: usize = 32;
+
+/// Whether `bytes` (a file's first bytes, 132 at least) are a DICOM file's.
+pub fn has_magic(bytes: &[u8]) -> bool {
+    bytes.get(MAGIC_AT..MAGIC_AT + 4) == Some(b"DICM")
+}
+
+/// Whether the file at `path` starts as a DICOM file does.
+pub fn is_dicom_file(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; MAGIC_AT + 4];
+    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut head)).is_ok() && has_magic(&head)
+}
+
+/// One slice as read: its place and shape, and its pixels as stored.
+#[derive(Clone, Debug)]
+pub struct Slice {
+    pub series: String,
+    pub rows: usize,
+    pub columns: usize,
+    /// Between rows, then between columns (mm), as Pixel Spacing says.
+    pub pixel_spacing: [f64; 2],
+    /// The directions of a row and of a column (Image Orientation
+    /// (Patient)), LPS.
+    pub orientation: [f64; 6],
+    /// The first pixel's centre (Image Position (Patient)), LPS mm.
+    pub position: [f64; 3],
+    /// Slice Thickness, for a series of one slice.
+    pub thickness: Option<f64>,
+    pub pixels: Pixels,
+    pub rescale: (f64, f64),
+}
+
+/// Pixel values, bits beyond Bits Stored dropped (signed ones extended).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Pixels {
+    U8(Vec<u8>),
+    U16(Vec<u16>),
+    I16(Vec<i16>),
+}
+
+impl Pixels {
+    fn kind(&self) -> &'static str {
+        match self {
+            Pixels::U8(_) => "8-bit",
+            Pixels::U16(_) => "unsigned 16-bit",
+            Pixels::I16(_) => "signed 16-bit",
+        }
+    }
+}
+
+/// The file's bytes from some place on, read little endian.
+struct Cursor<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8]> {
+        if self.b.len() - self.at < n {
+            bail!(
+                "bad DICOM file: it ends inside an element ({n} bytes at offset {}, {} there)",
+                self.at,
+                self.b.len() - self.at
+            );
+        }
+        self.at += n;
+        Ok(&self.b[self.at - n..self.at])
+    }
+    fn u16(&mut self) -> Result<u16> {
+        let b = self.take(2)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+    fn u32(&mut self) -> Result<u32> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    fn tag(&mut self) -> Result<Tag> {
+        Ok((self.u16()?, self.u16()?))
+    }
+    fn done(&self) -> bool {
+        self.at >= self.b.len()
+    }
+    fn peek_group(&self) -> Option<u16> {
+        self.b.get(self.at..self.at + 2).map(|g| u16::from_le_bytes([g[0], g[1]]))
+    }
+
+    /// The next element's tag and value (`None`: a sequence, or a value of
+    /// undefined length, passed over), explicit VR or implicit.
+    fn element(&mut self, explicit: bool, depth: usize) -> Result<(Tag, Option<&'a [u8]>)> {
+        let tag = self.tag()?;
+        let len = if explicit && tag.0 != 0xfffe {
+            let vr = self.take(2)?;
+            if matches!(
+                vr,
+                b"OB" | b"OD" | b"OF" | b"OL" | b"OV" | b"OW" | b"SQ" | b"SV" | b"UC" | b"UN" | b"UR" | b"UT" | b"UV"
+            ) {
+                self.take(2)?;
+                self.u32()?
+            } else {
+                self.u16()? as u32
+            }
+        } else {
+            self.u32()?
+        };
+        if len == UNDEFINED_LENGTH {
+            self.pass_items(explicit, depth + 1)?;
+            return Ok((tag, None));
+        }
+        Ok((tag, Some(self.take(len as usize)?)))
+    }
+
+    /// Passes over the items of a sequence of undefined length, up to its
+    /// end (items of undefined length element by element).
+    fn pass_items(&mut self, explicit: bool, depth: usize) -> Result<()> {
+        if depth > MAX_DEPTH {
+            bail!("bad DICOM file: sequences nested over {MAX_DEPTH} deep");
+        }
+        loop {
+            let tag = self.tag()?;
+            let len = self.u32()?;
+            match tag {
+                SEQUENCE_END => return Ok(()),
+                ITEM if len == UNDEFINED_LENGTH => loop {
+                    if (Cursor { b: self.b, at: self.at }).tag().ok() == Some(ITEM_END) {
+                        self.take(8)?;
+                        break;
+                    }
+                    self.element(explicit, depth)?;
+                },
+                ITEM => {
+                    self.take(len as usize)?;
+                }
+                _ => bail!("bad DICOM file: ({:04x},{:04x}) inside a sequence, where an item was due", tag.0, tag.1),
+            }
+        }
+    }
+}
+
+/// The top-level elements of a file, as read: tag and value bytes.
+struct Elements<'a> {
+    found: Vec<(Tag, &'a [u8])>,
+}
+
+impl<'a> Elements<'a> {
+    fn get(&self, tag: Tag) -> Option<&'a [u8]> {
+        self.found.iter().find(|(t, _)| *t == tag).map(|(_, v)| *v)
+    }
+    /// A text value, without its padding.
+    fn text(&self, tag: Tag) -> Option<String> {
+        self.get(tag).map(|v| String::from_utf8_lossy(v).trim_matches(['\0', ' ']).to_string())
+    }
+    /// An unsigned short (US), its first value.
+    fn us(&self, tag: Tag, name: &str) -> Result<Option<u16>> {
+        match self.get(tag) {
+            None => Ok(None),
+            Some(v) if v.len() >= 2 => Ok(Some(u16::from_le_bytes([v[0], v[1]]))),
+            Some(_) => bail!("bad {name}"),
+        }
+    }
+    /// Decimal strings (DS, IS), backslash apart, each finite.
+    fn numbers(&self, tag: Tag, name: &str) -> Result<Option<Vec<f64>>> {
+        let Some(text) = self.text(tag) else { return Ok(None) };
+        let parse = |s: &str| s.trim_matches(['\0', ' ']).parse::<f64>().ok().filter(|x| x.is_finite());
+        match text.split('\\').map(parse).collect::<Option<Vec<f64>>>() {
+            Some(v) => Ok(Some(v)),
+            None => bail!("bad {name}: {text:?}"),
+        }
+    }
+    fn required(&self, tag: Tag, name: &str, n: usize) -> Result<Vec<f64>> {
+        match self.numbers(tag, name)? {
+            Some(v) if v.len() == n => Ok(v),
+            Some(v) => bail!("bad {name}: {n} numbers expected, {} there", v.len()),
+            None => bail!("no {name}"),
+        }
+    }
+}
+
+/// Reads the file meta group and the data set's top-level elements, up to
+/// the pixel data: the transfer syntax decides how the data set is coded.
+fn elements(bytes: &[u8]) -> Result<(String, Elements<'_>)> {
+    if !has_magic(bytes) {
+        bail!("not a DICOM file: no \"DICM\" after the 128-byte preamble");
+    }
+    let mut c = Cursor { b: bytes, at: MAGIC_AT + 4 };
+    let mut found = Vec::new();
+    // The meta group is explicit VR little endian, whatever follows.
+    while c.peek_group() == Some(0x0002) {
+        if let (tag, Some(v)) = c.element(true, 0)? {
+            found.push((tag, v));
+        }
+    }
+    let meta = Elements { found };
+    let syntax = meta.text(TRANSFER_SYNTAX).unwrap_or_default();
+    let explicit = match syntax.as_str() {
+        EXPLICIT_LITTLE => true,
+        IMPLICIT_LITTLE => false,
+        "" => bail!("bad DICOM file: no transfer syntax in its meta group"),
+        other => bail!(
+            "{} is not supported: decompress the series first (e.g. gdcmconv --raw, or dcmdjpeg)",
+            syntax_name(other)
+        ),
+    };
+    let mut found = meta.found;
+    while !c.done() {
+        match c.element(explicit, 0)? {
+            (PIXEL_DATA, None) => bail!("encapsulated pixel data under an uncompressed transfer syntax"),
+            (PIXEL_DATA, Some(v)) => {
+                found.push((PIXEL_DATA, v));
+                break;
+            }
+            (tag, Some(v)) => found.push((tag, v)),
+            (_, None) => {}
+        }
+    }
+    Ok((syntax, Elements { found }))
+}
+
+/// What the transfer syntaxes this reader refuses hold.
+fn syntax_name(uid: &str) -> String {
+    let name = match uid {
+        "1.2.840.10008.1.2.1.99" => "deflated DICOM",
+        "1.2.840.10008.1.2.2" => "big-endian DICOM",
+        "1.2.840.10008.1.2.4.50" => "compressed pixel data (JPEG baseline)",
+        "1.2.840.10008.1.2.4.51" => "compressed pixel data (JPEG extended)",
+        "1.2.840.10008.1.2.4.57" | "1.2.840.10008.1.2.4.70" => "compressed pixel data (JPEG lossless)",
+        "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81" => "compressed pixel data (JPEG-LS)",
+        "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => "compressed pixel data (JPEG 2000)",
+        "1.2.840.10008.1.2.5" => "compressed pixel data (RLE)",
+        _ => "compressed pixel data",
+    };
+    format!("{name}, transfer syntax {uid},")
+}
+
+/// Parses one DICOM file's bytes into a slice, checking what this reader
+/// needs of it.
+pub fn read_slice(bytes: &[u8]) -> Result<Slice> {
+    let (_, e) = elements(bytes)?;
+    let sop_class = e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default();
+    if sop_class == SEG_STORAGE {
+        bail!("a DICOM SEG is not supported: convert it to .nrrd or .nii.gz (e.g. with dcmqi's segimage2itkimage)");
+    }
+    if e.numbers(NUMBER_OF_FRAMES, "Number of Frames")?.is_some_and(|n| n.first().is_some_and(|&n| n > 1.0)) {
+        bail!("multi-frame (enhanced) DICOM is not supported: export the series as single-frame slices");
+    }
+    let samples = e.us(SAMPLES_PER_PIXEL, "Samples per Pixel")?.unwrap_or(1);
+    if samples != 1 {
+        bail!("{samples} samples a pixel (a colour image): surfcast reads greyscale slices");
+    }
+    let rows = e.us(ROWS, "Rows")?.context("no Rows")? as usize;
+    let columns = e.us(COLUMNS, "Columns")?.context("no Columns")? as usize;
+    if rows == 0 || columns == 0 {
+        bail!("bad image size: {columns} x {rows}");
+    }
+    let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")? as u32;
+    let stored = e.us(BITS_STORED, "Bits Stored")?.map_or(allocated, |b| b as u32);
+    let signed = e.us(PIXEL_REPRESENTATION, "Pixel Representation")? == Some(1);
+    if !(allocated == 8 || allocated == 16) || !(1..=allocated).contains(&stored) {
+        bail!("{allocated} bits allocated ({stored} stored) a pixel: 8 or 16 are supported");
+    }
+    let data = e.get(PIXEL_DATA).context("no Pixel Data")?;
+    let need = rows * columns * allocated as usize / 8;
+    if data.len() < need {
+        bail!("Pixel Data holds {} bytes, {columns} x {rows} pixels of {allocated} bits need {need}", data.len());
+    }
+    let spacing = e.required(PIXEL_SPACING, "Pixel Spacing", 2)?;
+    if spacing.iter().any(|&s| s <= 0.0) {
+        bail!("bad Pixel Spacing: {} \\ {} mm", spacing[0], spacing[1]);
+    }
+    let orientation = e.required(IMAGE_ORIENTATION, "Image Orientation (Patient)", 6)?;
+    let position = e.required(IMAGE_POSITION, "Image Position (Patient)", 3)?;
+    let first = |tag, name| -> Result<Option<f64>> { Ok(e.numbers(tag, name)?.and_then(|v| v.first().copied())) };
+    let slope = first(RESCALE_SLOPE, "Rescale Slope")?.filter(|&s| s != 0.0).unwrap_or(1.0);
+    let intercept = first(RESCALE_INTERCEPT, "Rescale Intercept")?.unwrap_or(0.0);
+    Ok(Slice {
+        series: e.text(SERIES_UID).unwrap_or_default(),
+        rows,
+        columns,
+        pixel_spacing: [spacing[0], spacing[1]],
+        orientation: std::array::from_fn(|i| orientation[i]),
+        position: std::array::from_fn(|i| position[i]),
+        thickness: first(SLICE_THICKNESS, "Slice Thickness")?.filter(|&t| t > 0.0),
+        pixels: pixels_of(&data[..need], allocated, stored, signed),
+        rescale: (slope, intercept),
+    })
+}
+
+/// The pixels of `bytes` (little endian), the bits past `stored` dropped:
+/// masked, or sign-extended when `signed`.
+fn pixels_of(bytes: &[u8], allocated: u32, stored: u32, signed: bool) -> Pixels {
+    let shift = allocated - stored;
+    match (allocated, signed) {
+        (8, false) => Pixels::U8(bytes.iter().map(|&b| b & (0xffu8 >> shift)).collect()),
+        (8, true) => Pixels::I16(bytes.iter().map(|&b| (((b << shift) as i8) >> shift) as i16).collect()),
+        (_, false) => Pixels::U16(
+            bytes.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]]) & (0xffffu16 >> shift)).collect(),
+        ),
+        (_, true) => Pixels::I16(
+            bytes.chunks_exact(2).map(|c| ((u16::from_le_bytes([c[0], c[1]]) << shift) as i16) >> shift).collect(),
+        ),
+    }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+fn unit(v: [f64; 3]) -> Option<[f64; 3]> {
+    let n = dot(v, v).sqrt();
+    (n.is_finite() && n > 1e-6).then(|| v.map(|x| x / n))
+}
+
+/// Stacks the slices of one series, each with the name messages give it,
+/// into a volume in LPS+ voxel order; its warnings say what was read other
+/// than as written (a gantry tilt).
+pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Volume> {
+    let Some((first_name, first)) = slices.first().cloned() else { bail!("no DICOM slice") };
+    let row = unit([first.orientation[0], first.orientation[1], first.orientation[2]]);
+    let col = unit([first.orientation[3], first.orientation[4], first.orientation[5]]);
+    let (Some(row), Some(col)) = (row, col) else { bail!("{first_name}: bad Image Orientation (Patient)") };
+    let Some(normal) = unit(cross(row, col)).filter(|_| dot(row, col).abs() < 1e-3) else {
+        bail!("{first_name}: Image Orientation (Patient) is not two perpendicular directions")
+    };
+    for (name, s) in &slices {
+        let same_orientation = s.orientation.iter().zip(&first.orientation).all(|(a, b)| (a - b).abs() < 1e-4);
+        let same_spacing = s.pixel_spacing.iter().zip(&first.pixel_spacing).all(|(a, b)| (a - b).abs() < 1e-4);
+        if (s.rows, s.columns) != (first.rows, first.columns)
+            || !same_orientation
+            || !same_spacing
+            || s.pixels.kind() != first.pixels.kind()
+        {
+            bail!(
+                "{name} is not shaped as {first_name} ({} x {} {} pixels of {:?} mm, orientation {:?}): the series mixes images",
+                first.columns,
+                first.rows,
+                first.pixels.kind(),
+                first.pixel_spacing,
+                first.orientation
+            );
+        }
+    }
+    let (columns, rows) = (first.columns, first.rows);
+    let bytes_per_voxel = if slices.iter().all(|(_, s)| s.rescale == (1.0, 0.0)) { 2 } else { 4 };
+    let (dims, _) = Dims::checked([columns as i64, rows as i64, slices.len() as i64], bytes_per_voxel, limits)?;
+    let along = |s: &Slice| dot(s.position, normal);
+    slices.sort_by(|a, b| along(&a.1).total_cmp(&along(&b.1)));
+    let mut warnings = Vec::new();
+    let slice_spacing = if slices.len() == 1 {
+        first.thickness.unwrap_or(1.0)
+    } else {
+        let gaps: Vec<f64> = slices.windows(2).map(|w| along(&w[1].1) - along(&w[0].1)).collect();
+        if let Some(i) = gaps.iter().position(|&g| g < 1e-3) {
+            bail!("{} and {} lie at one position: two series mixed, or a duplicate", slices[i].0, slices[i + 1].0);
+        }
+        let span = along(&slices[slices.len() - 1].1) - along(&slices[0].1);
+        let mean = span / gaps.len() as f64;
+        let (least, most) = gaps.iter().fold((f64::MAX, 0f64), |(lo, hi), &g| (lo.min(g), hi.max(g)));
+        if most - least > 0.01 * mean + 1e-3 {
+            let i = gaps.iter().position(|&g| g == most).unwrap_or(0);
+            bail!(
+                "the slices are unevenly spaced ({least:.3} to {most:.3} mm apart; the widest gap is between {} and {}): a missing slice?",
+                slices[i].0,
+                slices[i + 1].0
+            );
+        }
+        // A gantry tilt: the slices' first pixels drift across the normal.
+        let drift =
+            (0..3).map(|a| slices[slices.len() - 1].1.position[a] - slices[0].1.position[a]).collect::<Vec<_>>();
+        let drift = [drift[0], drift[1], drift[2]];
+        let sideways = cross(drift, normal);
+        let tilt = dot(sideways, sideways).sqrt().atan2(dot(drift, normal)).to_degrees();
+        if tilt > 0.05 {
+            warnings
+                .push(format!("the slices are sheared (a gantry tilt of {tilt:.1} degrees): drawn without the shear"));
+        }
+        mean
+    };
+    let samples = stacked(&slices, dims.len());
+    let origin = slices[0].1.position;
+    let [dr, dc] = first.pixel_spacing;
+    let lps = [0, 1, 2].map(|a| [row[a] * dc, col[a] * dr, normal[a] * slice_spacing, origin[a]]);
+    let (dims, spacing, samples) = reorient(samples, [columns, rows, slices.len()], &ras_to_lps(&lps))?;
+    let meta = VolumeMeta { warnings, ..Default::default() };
+    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
+}
+
+/// The slices' pixels in order, one volume, rescaled where a slice says so.
+fn stacked(slices: &[(String, Slice)], len: usize) -> Samples {
+    let plain = slices.iter().all(|(_, s)| s.rescale == (1.0, 0.0));
+    if !plain {
+        let mut out = Vec::with_capacity(len);
+        for (_, s) in slices {
+            let (slope, intercept) = s.rescale;
+            let at = |v: f64| (v * slope + intercept) as f32;
+            match &s.pixels {
+                Pixels::U8(v) => out.extend(v.iter().map(|&x| at(x as f64))),
+                Pixels::U16(v) => out.extend(v.iter().map(|&x| at(x as f64))),
+                Pixels::I16(v) => out.extend(v.iter().map(|&x| at(x as f64))),
+            }
+        }
+        return Samples::F32(out);
+    }
+    macro_rules! join {
+        ($variant:ident, $out:ident) => {{
+            let mut out = Vec::with_capacity(len);
+            for (_, s) in slices {
+                if let Pixels::$variant(v) = &s.pixels {
+                    out.extend_from_slice(v);
+                }
+            }
+            Samples::$out(out)
+        }};
+    }
+    match &slices[0].1.pixels {
+        Pixels::U8(_) => join!(U8, U8),
+        Pixels::U16(_) => join!(U16, U16),
+        Pixels::I16(_) => join!(I16, I16),
+    }
+}
+
+/// The files of a series: `path`'s folder (`path` itself, or the folder of
+/// the file given), and the series wanted (the file's; for a folder, its
+/// only one). Names starting with a dot and DICOMDIR are passed over.
+fn candidates(path: &Path) -> Result<(PathBuf, Vec<PathBuf>)> {
+    let dir = if path.is_dir() { path.to_path_buf() } else { path.parent().unwrap_or(Path::new(".")).to_path_buf() };
+    let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .with_context(|| format!("cannot list {}", dir.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .map(|e| e.path())
+        .filter(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            !name.starts_with('.') && !name.eq_ignore_ascii_case("DICOMDIR")
+        })
+        .collect();
+    files.sort();
+    Ok((dir, files))
+}
+
+/// Reads the DICOM series at `path` (a folder, or one file of the series),
+/// reporting the files read as the stage "reading". Files that are not
+/// DICOM are passed over; a folder of several series is an error that
+/// lists them.
+pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) -> Result<Volume> {
+    let (dir, files) = candidates(path)?;
+    let wanted = if path.is_dir() {
+        None
+    } else {
+        let bytes = std::fs::read(path).context("cannot read")?;
+        Some(read_slice(&bytes)?.series)
+    };
+    progress.start("reading", files.len() as u64);
+    // The pixels kept so far: under the memory limit, checked file by file
+    // (each file's bytes are its size, read whole, then let go).
+    let mut kept = 0u64;
+    let mut series: Vec<(String, Vec<(String, Slice)>)> = Vec::new();
+    for file in &files {
+        progress.advance(1);
+        if !is_dicom_file(file) {
+            continue;
+        }
+        let name = file.display().to_string();
+        let bytes = std::fs::read(file).with_context(|| format!("{name}: cannot read"))?;
+        let slice = read_slice(&bytes).with_context(|| name.clone())?;
+        if wanted.as_ref().is_some_and(|w| *w != slice.series) {
+            continue;
+        }
+        kept += 2 * (slice.rows * slice.columns) as u64;
+        if kept > limits.max_voxel_bytes {
+            bail!(
+                "{}: the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
+                dir.display(),
+                limits.max_voxel_bytes >> 20
+            );
+        }
+        match series.iter_mut().find(|(uid, _)| *uid == slice.series) {
+            Some((_, slices)) => slices.push((name, slice)),
+            None => series.push((slice.series.clone(), vec![(name, slice)])),
+        }
+    }
+    match series.len() {
+        0 => bail!("{}: no DICOM slice there", dir.display()),
+        1 => stack(series.remove(0).1, limits),
+        n => {
+            let list: Vec<String> =
+                series.iter().map(|(uid, s)| format!("{uid} ({} slices, e.g. {})", s.len(), s[0].0)).collect();
+            bail!("{} holds {n} DICOM series: give one file of the one to read: {}", dir.display(), list.join("; "))
+        }
+    }
+}

@@ -1,0 +1,309 @@
+//! DICOM series against the same voxels in NIfTI: geometry, order,
+//! rescaling, and the errors of series that are not one volume.
+
+use std::path::Path;
+use surfcast::io::{nifti, read_volume};
+use surfcast::volume::{ReadLimits, Samples, Volume};
+
+/// A slice to write: the fields surfcast's reader reads.
+#[derive(Clone, Debug)]
+struct SliceSpec {
+    series: String,
+    rows: u16,
+    columns: u16,
+    pixel_spacing: [f64; 2],
+    orientation: [f64; 6],
+    position: [f64; 3],
+    rescale: (f64, f64),
+    /// 16-bit pixels, row by row.
+    pixels: Vec<i16>,
+    signed: bool,
+    bits_stored: u16,
+}
+
+/// `s` as a DICOM file's bytes (CT Image Storage, explicit VR little
+/// endian), written by dicom-rs: another implementation than the reader's.
+fn write_slice(s: &SliceSpec) -> anyhow::Result<Vec<u8>> {
+    use dicom_core::{DataElement, PrimitiveValue, VR};
+    use dicom_dictionary_std::tags;
+    use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
+    let ds = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join("\\");
+    let sop_instance = format!("{}.{}", s.series, (s.position[2] * 1000.0).round() as i64 + 100000);
+    let elements = [
+        DataElement::new(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from("1.2.840.10008.5.1.4.1.1.2")),
+        DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(sop_instance.as_str())),
+        DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
+        DataElement::new(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(s.series.as_str())),
+        DataElement::new(tags::IMAGE_POSITION_PATIENT, VR::DS, PrimitiveValue::from(ds(&s.position))),
+        DataElement::new(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, PrimitiveValue::from(ds(&s.orientation))),
+        DataElement::new(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
+        DataElement::new(tags::PHOTOMETRIC_INTERPRETATION, VR::CS, PrimitiveValue::from("MONOCHROME2")),
+        DataElement::new(tags::ROWS, VR::US, PrimitiveValue::from(s.rows)),
+        DataElement::new(tags::COLUMNS, VR::US, PrimitiveValue::from(s.columns)),
+        DataElement::new(tags::PIXEL_SPACING, VR::DS, PrimitiveValue::from(ds(&s.pixel_spacing))),
+        DataElement::new(tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16)),
+        DataElement::new(tags::BITS_STORED, VR::US, PrimitiveValue::from(s.bits_stored)),
+        DataElement::new(tags::HIGH_BIT, VR::US, PrimitiveValue::from(s.bits_stored - 1)),
+        DataElement::new(tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(s.signed as u16)),
+        DataElement::new(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from(ds(&[s.rescale.1]))),
+        DataElement::new(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from(ds(&[s.rescale.0]))),
+        DataElement::new(
+            tags::PIXEL_DATA,
+            VR::OW,
+            PrimitiveValue::U16(s.pixels.iter().map(|&p| p as u16).collect::<Vec<u16>>().into()),
+        ),
+    ];
+    let file = InMemDicomObject::from_element_iter(elements).with_meta(
+        FileMetaTableBuilder::new()
+            .transfer_syntax("1.2.840.10008.1.2.1")
+            .media_storage_sop_class_uid("1.2.840.10008.5.1.4.1.1.2")
+            .media_storage_sop_instance_uid(sop_instance.as_str()),
+    )?;
+    let mut out = Vec::new();
+    file.write_all(&mut out)?;
+    Ok(out)
+}
+
+const COLUMNS: usize = 12;
+const ROWS: usize = 10;
+const SLICES: usize = 7;
+
+/// Voxel (i, j, k)'s raw value: distinct everywhere, negative in places.
+fn raw(i: usize, j: usize, k: usize) -> i16 {
+    (i as i16 * 3 + j as i16 * 50 + k as i16 * 700) - 900
+}
+
+/// The slices of a series with rows along `row`, columns along `col`
+/// (unit LPS vectors), slices along their cross product, 0.7 x 0.9 mm
+/// pixels (between columns, between rows) and 2.5 mm apart.
+fn series(uid: &str, row: [f64; 3], col: [f64; 3], rescale: (f64, f64)) -> Vec<(usize, Vec<u8>)> {
+    let n = [row[1] * col[2] - row[2] * col[1], row[2] * col[0] - row[0] * col[2], row[0] * col[1] - row[1] * col[0]];
+    (0..SLICES)
+        .map(|k| {
+            let origin = [-20.0, 15.0, 40.0];
+            let position = [0, 1, 2].map(|a| origin[a] + n[a] * 2.5 * k as f64);
+            let pixels = (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k)).collect();
+            let spec = SliceSpec {
+                series: uid.into(),
+                rows: ROWS as u16,
+                columns: COLUMNS as u16,
+                pixel_spacing: [0.9, 0.7],
+                orientation: [row[0], row[1], row[2], col[0], col[1], col[2]],
+                position,
+                rescale,
+                pixels,
+                signed: true,
+                bits_stored: 16,
+            };
+            (k, write_slice(&spec).unwrap())
+        })
+        .collect()
+}
+
+/// The same voxels as a NIfTI file: the LPS affine of `series`, in RAS.
+fn nifti_twin(dir: &Path, row: [f64; 3], col: [f64; 3], rescale: (f64, f64)) -> Volume {
+    let n = [row[1] * col[2] - row[2] * col[1], row[2] * col[0] - row[0] * col[2], row[0] * col[1] - row[1] * col[0]];
+    let origin = [-20.0, 15.0, 40.0];
+    let lps = [0, 1, 2].map(|a| [row[a] * 0.7, col[a] * 0.9, n[a] * 2.5, origin[a]]);
+    let ras = [0, 1, 2].map(|a| lps[a].map(|v| if a < 2 { -v } else { v } as f32));
+    let data: Vec<u8> = (0..COLUMNS * ROWS * SLICES)
+        .flat_map(|p| raw(p % COLUMNS, p / COLUMNS % ROWS, p / (COLUMNS * ROWS)).to_le_bytes())
+        .collect();
+    let mut bytes = nifti::write_bytes([COLUMNS, ROWS, SLICES], ras, 4, &data);
+    bytes[112..116].copy_from_slice(&(rescale.0 as f32).to_le_bytes());
+    bytes[116..120].copy_from_slice(&(rescale.1 as f32).to_le_bytes());
+    let path = dir.join("twin.nii");
+    std::fs::write(&path, bytes).unwrap();
+    read_volume(&path, &ReadLimits::default()).unwrap()
+}
+
+fn write_all(dir: &Path, files: &[(usize, Vec<u8>)], name: impl Fn(usize) -> String) {
+    std::fs::create_dir_all(dir).unwrap();
+    for (k, bytes) in files {
+        std::fs::write(dir.join(name(*k)), bytes).unwrap();
+    }
+}
+
+fn err_of(r: anyhow::Result<Volume>) -> String {
+    match r {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+#[test]
+fn a_series_reads_as_its_nifti_twin_in_any_orientation_and_file_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let axial = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    let sagittal = ([0.0, 1.0, 0.0], [0.0, 0.0, -1.0]);
+    let coronal = ([1.0, 0.0, 0.0], [0.0, 0.0, -1.0]);
+    for (case, (row, col)) in [axial, sagittal, coronal].into_iter().enumerate() {
+        for rescale in [(1.0, 0.0), (1.0, -1024.0), (2.0, 5.0)] {
+            let dir = tmp.path().join(format!("s{case}_{}_{}", rescale.0, rescale.1));
+            // Names in reverse order of position, and without an extension.
+            write_all(&dir, &series("1.2.3.4", row, col, rescale), |k| format!("IM{:04}", 100 - k));
+            let twin = nifti_twin(tmp.path(), row, col, rescale);
+            for input in [dir.clone(), dir.join("IM0097")] {
+                let v = read_volume(&input, &ReadLimits::default()).unwrap();
+                assert_eq!(v.dims, twin.dims, "case {case}, {rescale:?}");
+                for a in 0..3 {
+                    assert!((v.spacing[a] - twin.spacing[a]).abs() < 1e-5, "{:?} {:?}", v.spacing, twin.spacing);
+                }
+                assert_eq!(v.samples, twin.samples, "case {case}, {rescale:?}, from {}", input.display());
+                if rescale == (1.0, 0.0) {
+                    assert!(matches!(v.samples, Samples::I16(_)), "kept as stored");
+                }
+                assert!(v.meta.warnings.is_empty(), "{:?}", v.meta.warnings);
+            }
+        }
+    }
+}
+
+#[test]
+fn bits_past_bits_stored_are_dropped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = |signed: bool, pixels: Vec<i16>| SliceSpec {
+        series: "9.9".into(),
+        rows: 1,
+        columns: 4,
+        pixel_spacing: [1.0, 1.0],
+        orientation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        position: [0.0; 3],
+        rescale: (1.0, 0.0),
+        pixels,
+        signed,
+        bits_stored: 12,
+    };
+    // An overlay bit above the 12 stored ones, and a 12-bit -1.
+    let file = tmp.path().join("one.dcm");
+    std::fs::write(&file, write_slice(&spec(false, vec![0x1005, 7, 0x0fff, 0])).unwrap()).unwrap();
+    let v = read_volume(&file, &ReadLimits::default()).unwrap();
+    assert_eq!(v.samples, Samples::U16(vec![5, 7, 0xfff, 0]));
+    std::fs::write(&file, write_slice(&spec(true, vec![0x1005, 0x0fff, 0x0800, 3])).unwrap()).unwrap();
+    let v = read_volume(&file, &ReadLimits::default()).unwrap();
+    assert_eq!(v.samples, Samples::I16(vec![5, -1, -2048, 3]));
+}
+
+#[test]
+fn series_that_are_not_one_volume_say_why_naming_the_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (row, col) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    let files = series("1.2.3.4", row, col, (1.0, 0.0));
+    let limits = ReadLimits::default();
+    // A missing slice.
+    let gap = tmp.path().join("gap");
+    let without: Vec<_> = files.iter().filter(|(k, _)| *k != 3).cloned().collect();
+    write_all(&gap, &without, |k| format!("s{k}.dcm"));
+    let e = err_of(read_volume(&gap, &limits));
+    assert!(e.contains("unevenly spaced") && e.contains("s2.dcm") && e.contains("s4.dcm"), "{e}");
+    // The same slice twice, under two names.
+    let twice = tmp.path().join("twice");
+    write_all(&twice, &files, |k| format!("s{k}.dcm"));
+    std::fs::write(twice.join("copy.dcm"), &files[2].1).unwrap();
+    let e = err_of(read_volume(&twice, &limits));
+    assert!(e.contains("lie at one position") && e.contains("copy.dcm") && e.contains("s2.dcm"), "{e}");
+    // Two series in one folder: the folder is refused, listing them; one
+    // file of either reads its own.
+    let two = tmp.path().join("two");
+    write_all(&two, &files, |k| format!("a{k}.dcm"));
+    write_all(&two, &series("1.2.3.5", row, col, (1.0, 0.0))[..3], |k| format!("b{k}.dcm"));
+    let e = err_of(read_volume(&two, &limits));
+    assert!(e.contains("2 DICOM series") && e.contains("1.2.3.4 (7 slices") && e.contains("1.2.3.5 (3 slices"), "{e}");
+    assert_eq!(read_volume(&two.join("b1.dcm"), &limits).unwrap().dims.nz, 3);
+    assert_eq!(read_volume(&two.join("a1.dcm"), &limits).unwrap().dims.nz, 7);
+    // Files that are not DICOM are passed over; a damaged one is named.
+    let mixed = tmp.path().join("mixed");
+    write_all(&mixed, &files, |k| format!("s{k}.dcm"));
+    std::fs::write(mixed.join("notes.txt"), "not an image").unwrap();
+    assert_eq!(read_volume(&mixed, &limits).unwrap().dims.nz, 7);
+    std::fs::write(mixed.join("s3.dcm"), &files[3].1[..300]).unwrap();
+    let e = err_of(read_volume(&mixed, &limits));
+    assert!(e.contains("s3.dcm") && e.contains("bad DICOM file"), "{e}");
+    // Compressed pixel data: what it is, and what to do.
+    let mut jpeg = files[0].1.clone();
+    let ts = b"1.2.840.10008.1.2.1\0";
+    let at = jpeg.windows(ts.len()).position(|w| w == ts).expect("the transfer syntax in the meta group");
+    jpeg[at..at + ts.len()].copy_from_slice(b"1.2.840.10008.1.2.5\0");
+    let rle = tmp.path().join("rle.dcm");
+    std::fs::write(&rle, jpeg).unwrap();
+    let e = err_of(read_volume(&rle, &limits));
+    assert!(e.contains("rle.dcm") && e.contains("compressed pixel data (RLE") && e.contains("gdcmconv"), "{e}");
+    // Over the memory limit: refused before the pixels are stacked.
+    let e = err_of(read_volume(&gap.join("s0.dcm"), &ReadLimits { max_voxel_bytes: 1000 }));
+    assert!(e.contains("memory limit"), "{e}");
+}
+
+#[test]
+fn a_gantry_tilt_is_read_unsheared_with_a_warning() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (row, col) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    // Each slice 0.5 mm further along y: a tilt of atan(0.5 / 2.5).
+    let files: Vec<(usize, Vec<u8>)> = (0..SLICES)
+        .map(|k| {
+            let spec = SliceSpec {
+                series: "7.7".into(),
+                rows: ROWS as u16,
+                columns: COLUMNS as u16,
+                pixel_spacing: [0.9, 0.7],
+                orientation: [row[0], row[1], row[2], col[0], col[1], col[2]],
+                position: [-20.0, 15.0 + 0.5 * k as f64, 40.0 + 2.5 * k as f64],
+                rescale: (1.0, 0.0),
+                pixels: (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k)).collect(),
+                signed: true,
+                bits_stored: 16,
+            };
+            (k, write_slice(&spec).unwrap())
+        })
+        .collect();
+    let dir = tmp.path().join("tilt");
+    write_all(&dir, &files, |k| format!("s{k}.dcm"));
+    let v = read_volume(&dir, &ReadLimits::default()).unwrap();
+    assert_eq!(v.dims.nz, SLICES);
+    assert!((v.spacing[2] - 2.5).abs() < 1e-4, "the spacing along the normal: {:?}", v.spacing);
+    assert_eq!(v.meta.warnings.len(), 1);
+    assert!(v.meta.warnings[0].contains("gantry tilt of 11.3 degrees"), "{:?}", v.meta.warnings);
+}
+
+fn surfcast(args: &[&str]) -> (i32, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stderr).into())
+}
+
+/// `render` draws a series' folder as it draws the NIfTI twin, and a folder
+/// of two series is one error line naming the folder, with a non-zero exit.
+#[test]
+fn render_draws_a_series_as_its_twin_and_refuses_a_mixed_folder_in_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (row, col) = ([0.0, 1.0, 0.0], [0.0, 0.0, -1.0]);
+    let dir = tmp.path().join("ct");
+    write_all(&dir, &series("1.2.3.4", row, col, (1.0, -1024.0)), |k| format!("IM{k}"));
+    nifti_twin(tmp.path(), row, col, (1.0, -1024.0));
+    let out = |name: &str| tmp.path().join(name).display().to_string();
+    let twin = tmp.path().join("twin.nii").display().to_string();
+    for (input, png) in [(dir.display().to_string(), "series.png"), (twin, "twin.png")] {
+        let (code, err) = surfcast(&[
+            "render",
+            &input,
+            "--threshold",
+            "-500,2000",
+            "--view",
+            "left",
+            "--size",
+            "96",
+            "-q",
+            "-o",
+            &out(png),
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let [a, b] = ["series.png", "twin.png"].map(|n| std::fs::read(tmp.path().join(n)).unwrap());
+    assert!(a == b, "the series and its NIfTI twin draw different pictures");
+    let img = image::load_from_memory(&a).unwrap().to_rgba8();
+    assert!(img.pixels().any(|p| p[0] > 0), "something is drawn");
+    write_all(&dir, &series("1.2.3.9", row, col, (1.0, 0.0))[..2], |k| format!("other{k}"));
+    let (code, err) = surfcast(&["render", &dir.display().to_string(), "--threshold", "0", "-o", &out("x.png")]);
+    assert_ne!(code, 0);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains(&dir.display().to_string()) && err.contains("2 DICOM series"), "{err}");
+    assert!(!tmp.path().join("x.png").exists());
+}
