@@ -307,3 +307,56 @@ fn render_draws_a_series_as_its_twin_and_refuses_a_mixed_folder_in_one_line() {
     assert!(err.contains(&dir.display().to_string()) && err.contains("2 DICOM series"), "{err}");
     assert!(!tmp.path().join("x.png").exists());
 }
+
+/// Sequences are passed over, nested, whether explicit or, under VR UN
+/// (a private sequence whose VR a converter did not know), implicit.
+#[test]
+fn sequences_are_passed_over_explicit_or_implicit_under_un() {
+    let tmp = tempfile::tempdir().unwrap();
+    let files = series("1.2.3.4", [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], (1.0, 0.0));
+    let plain = &files[0].1;
+    let at = plain.windows(4).position(|w| w == [0x08, 0x00, 0x16, 0x00]).expect("SOP Class UID");
+    let item = |inner: &[u8]| {
+        [&[0xfe, 0xff, 0x00, 0xe0, 0xff, 0xff, 0xff, 0xff][..], inner, &[0xfe, 0xff, 0x0d, 0xe0, 0, 0, 0, 0]].concat()
+    };
+    let sequence_end = [0xfe, 0xff, 0xdd, 0xe0, 0, 0, 0, 0];
+    // Under UN: an item of undefined length holding an implicit element.
+    let implicit_element = [&[0x09, 0x00, 0x11, 0x10, 4, 0, 0, 0][..], b"ABCD"].concat();
+    let un = [
+        &[0x09, 0x00, 0x10, 0x10][..],
+        b"UN",
+        &[0, 0, 0xff, 0xff, 0xff, 0xff],
+        &item(&implicit_element),
+        &sequence_end,
+    ]
+    .concat();
+    // An explicit SQ, an item holding an explicit element and a nested SQ.
+    let explicit_element = [&[0x08, 0x00, 0x50, 0x11][..], b"UI", &[4, 0], b"1.2\0"].concat();
+    let nested = [
+        &[0x08, 0x00, 0x40, 0x11][..],
+        b"SQ",
+        &[0, 0, 0xff, 0xff, 0xff, 0xff],
+        &item(&explicit_element),
+        &sequence_end,
+    ]
+    .concat();
+    let sq = [
+        &[0x08, 0x00, 0x40, 0x11][..],
+        b"SQ",
+        &[0, 0, 0xff, 0xff, 0xff, 0xff],
+        &item(&[explicit_element.clone(), nested].concat()),
+        &sequence_end,
+    ]
+    .concat();
+    let with = [&plain[..at], &un, &sq, &plain[at..]].concat();
+    let file = tmp.path().join("seq.dcm");
+    std::fs::write(&file, &with).unwrap();
+    let v = read_volume(&file, &ReadLimits::default()).unwrap();
+    std::fs::write(&file, plain).unwrap();
+    assert_eq!(v.samples, read_volume(&file, &ReadLimits::default()).unwrap().samples);
+    // A sequence that never ends is an error, not a loop or a panic.
+    let cut = [&plain[..at], &un[..un.len() - 8]].concat();
+    std::fs::write(&file, cut).unwrap();
+    let e = err_of(read_volume(&file, &ReadLimits::default()));
+    assert!(e.contains("seq.dcm") && e.contains("bad DICOM file"), "{e}");
+}

@@ -16,8 +16,8 @@
 //! element's buffer by the length its header declares, before reading it
 //! (fuzzing made it allocate 3 GB for a 600-byte file within 43 runs). This
 //! reader walks the file's top-level elements in place, each length checked
-//! against the bytes there, reads the 15 attributes it needs and passes
-//! over the rest, sequences included. (The tests write their files with
+//! against the bytes there, reads the attributes it needs and passes over
+//! the rest, sequences included. (The tests write their files with
 //! dicom-rs.)
 
 use super::orient::{ras_to_lps, reorient};
@@ -153,10 +153,12 @@ impl<'a> Cursor<'a> {
     /// undefined length, passed over), explicit VR or implicit.
     fn element(&mut self, explicit: bool, depth: usize) -> Result<(Tag, Option<&'a [u8]>)> {
         let tag = self.tag()?;
+        let mut vr = None;
         let len = if explicit && tag.0 != 0xfffe {
-            let vr = self.take(2)?;
+            let code = self.take(2)?;
+            vr = Some(code);
             if matches!(
-                vr,
+                code,
                 b"OB" | b"OD" | b"OF" | b"OL" | b"OV" | b"OW" | b"SQ" | b"SV" | b"UC" | b"UN" | b"UR" | b"UT" | b"UV"
             ) {
                 self.take(2)?;
@@ -168,7 +170,8 @@ impl<'a> Cursor<'a> {
             self.u32()?
         };
         if len == UNDEFINED_LENGTH {
-            self.pass_items(explicit, depth + 1)?;
+            // A sequence of unknown VR (UN) is coded implicitly inside.
+            self.pass_items(explicit && vr != Some(b"UN"), depth + 1)?;
             return Ok((tag, None));
         }
         Ok((tag, Some(self.take(len as usize)?)))
@@ -242,7 +245,7 @@ impl<'a> Elements<'a> {
 
 /// Reads the file meta group and the data set's top-level elements, up to
 /// the pixel data: the transfer syntax decides how the data set is coded.
-fn elements(bytes: &[u8]) -> Result<(String, Elements<'_>)> {
+fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
     if !has_magic(bytes) {
         bail!("not a DICOM file: no \"DICM\" after the 128-byte preamble");
     }
@@ -261,7 +264,7 @@ fn elements(bytes: &[u8]) -> Result<(String, Elements<'_>)> {
         IMPLICIT_LITTLE => false,
         "" => bail!("bad DICOM file: no transfer syntax in its meta group"),
         other => bail!(
-            "{} is not supported: decompress the series first (e.g. gdcmconv --raw, or dcmdjpeg)",
+            "{} is not supported: convert the series to uncompressed little endian first (e.g. gdcmconv --raw, or dcmdjpeg)",
             syntax_name(other)
         ),
     };
@@ -277,7 +280,7 @@ fn elements(bytes: &[u8]) -> Result<(String, Elements<'_>)> {
             (_, None) => {}
         }
     }
-    Ok((syntax, Elements { found }))
+    Ok(Elements { found })
 }
 
 /// What the transfer syntaxes this reader refuses hold.
@@ -299,7 +302,7 @@ fn syntax_name(uid: &str) -> String {
 /// Parses one DICOM file's bytes into a slice, checking what this reader
 /// needs of it.
 pub fn read_slice(bytes: &[u8]) -> Result<Slice> {
-    let (_, e) = elements(bytes)?;
+    let e = elements(bytes)?;
     let sop_class = e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default();
     if sop_class == SEG_STORAGE {
         bail!("a DICOM SEG is not supported: convert it to .nrrd or .nii.gz (e.g. with dcmqi's segimage2itkimage)");
