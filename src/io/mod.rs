@@ -23,7 +23,8 @@ use rayon::prelude::*;
 use std::io::{BufRead, Read};
 use std::path::Path;
 
-/// The volume formats surfcast reads, chosen by file name.
+/// The volume formats surfcast reads, chosen by file name (a folder, or a
+/// file with DICOM's magic code and no known extension, is DICOM).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
     Scn {
