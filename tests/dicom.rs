@@ -78,10 +78,21 @@ fn raw(i: usize, j: usize, k: usize) -> i16 {
 /// pixels (between columns, between rows) and 2.5 mm apart.
 fn series(uid: &str, row: [f64; 3], col: [f64; 3], rescale: (f64, f64)) -> Vec<(usize, Vec<u8>)> {
     let n = [row[1] * col[2] - row[2] * col[1], row[2] * col[0] - row[0] * col[2], row[0] * col[1] - row[1] * col[0]];
+    let origin = [-20.0, 15.0, 40.0];
+    series_at(uid, row, col, rescale, |k| [0, 1, 2].map(|a| origin[a] + n[a] * 2.5 * k as f64))
+}
+
+/// As `series`, slice k's first pixel at `position(k)`.
+fn series_at(
+    uid: &str,
+    row: [f64; 3],
+    col: [f64; 3],
+    rescale: (f64, f64),
+    position: impl Fn(usize) -> [f64; 3],
+) -> Vec<(usize, Vec<u8>)> {
     (0..SLICES)
         .map(|k| {
-            let origin = [-20.0, 15.0, 40.0];
-            let position = [0, 1, 2].map(|a| origin[a] + n[a] * 2.5 * k as f64);
+            let position = position(k);
             let pixels = (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k)).collect();
             let spec = SliceSpec {
                 series: uid.into(),
@@ -238,23 +249,7 @@ fn a_gantry_tilt_is_read_unsheared_with_a_warning() {
     let tmp = tempfile::tempdir().unwrap();
     let (row, col) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
     // Each slice 0.5 mm further along y: a tilt of atan(0.5 / 2.5).
-    let files: Vec<(usize, Vec<u8>)> = (0..SLICES)
-        .map(|k| {
-            let spec = SliceSpec {
-                series: "7.7".into(),
-                rows: ROWS as u16,
-                columns: COLUMNS as u16,
-                pixel_spacing: [0.9, 0.7],
-                orientation: [row[0], row[1], row[2], col[0], col[1], col[2]],
-                position: [-20.0, 15.0 + 0.5 * k as f64, 40.0 + 2.5 * k as f64],
-                rescale: (1.0, 0.0),
-                pixels: (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k)).collect(),
-                signed: true,
-                bits_stored: 16,
-            };
-            (k, write_slice(&spec).unwrap())
-        })
-        .collect();
+    let files = series_at("7.7", row, col, (1.0, 0.0), |k| [-20.0, 15.0 + 0.5 * k as f64, 40.0 + 2.5 * k as f64]);
     let dir = tmp.path().join("tilt");
     write_all(&dir, &files, |k| format!("s{k}.dcm"));
     let v = read_volume(&dir, &ReadLimits::default()).unwrap();
@@ -322,32 +317,15 @@ fn sequences_are_passed_over_explicit_or_implicit_under_un() {
     let sequence_end = [0xfe, 0xff, 0xdd, 0xe0, 0, 0, 0, 0];
     // Under UN: an item of undefined length holding an implicit element.
     let implicit_element = [&[0x09, 0x00, 0x11, 0x10, 4, 0, 0, 0][..], b"ABCD"].concat();
-    let un = [
-        &[0x09, 0x00, 0x10, 0x10][..],
-        b"UN",
-        &[0, 0, 0xff, 0xff, 0xff, 0xff],
-        &item(&implicit_element),
-        &sequence_end,
-    ]
-    .concat();
+    // An element of undefined length (tag, explicit VR) holding `items`.
+    let sequence = |tag: [u8; 4], vr: &[u8], items: &[u8]| {
+        [&tag[..], vr, &[0, 0, 0xff, 0xff, 0xff, 0xff], items, &sequence_end].concat()
+    };
+    let un = sequence([0x09, 0x00, 0x10, 0x10], b"UN", &item(&implicit_element));
     // An explicit SQ, an item holding an explicit element and a nested SQ.
     let explicit_element = [&[0x08, 0x00, 0x50, 0x11][..], b"UI", &[4, 0], b"1.2\0"].concat();
-    let nested = [
-        &[0x08, 0x00, 0x40, 0x11][..],
-        b"SQ",
-        &[0, 0, 0xff, 0xff, 0xff, 0xff],
-        &item(&explicit_element),
-        &sequence_end,
-    ]
-    .concat();
-    let sq = [
-        &[0x08, 0x00, 0x40, 0x11][..],
-        b"SQ",
-        &[0, 0, 0xff, 0xff, 0xff, 0xff],
-        &item(&[explicit_element.clone(), nested].concat()),
-        &sequence_end,
-    ]
-    .concat();
+    let nested = sequence([0x08, 0x00, 0x40, 0x11], b"SQ", &item(&explicit_element));
+    let sq = sequence([0x08, 0x00, 0x40, 0x11], b"SQ", &item(&[explicit_element.clone(), nested].concat()));
     let with = [&plain[..at], &un, &sq, &plain[at..]].concat();
     let file = tmp.path().join("seq.dcm");
     std::fs::write(&file, &with).unwrap();

@@ -435,9 +435,7 @@ pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Vo
             );
         }
         // A gantry tilt: the slices' first pixels drift across the normal.
-        let drift =
-            (0..3).map(|a| slices[slices.len() - 1].1.position[a] - slices[0].1.position[a]).collect::<Vec<_>>();
-        let drift = [drift[0], drift[1], drift[2]];
+        let drift: [f64; 3] = std::array::from_fn(|a| slices[slices.len() - 1].1.position[a] - slices[0].1.position[a]);
         let sideways = cross(drift, normal);
         let tilt = dot(sideways, sideways).sqrt().atan2(dot(drift, normal)).to_degrees();
         if tilt > 0.05 {
