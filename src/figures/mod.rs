@@ -348,6 +348,7 @@ fn place_tile<T: Copy>(grid: &mut [T], w: usize, tile: &[T], [tw, th, n]: [usize
 /// The frames of a montage's views (all of one size) in the picture's
 /// grid: what `--ids` writes for a montage, pixel for pixel under the
 /// picture, 0 (and no coverage) in empty cells.
+#[cfg(feature = "gpu")]
 fn montage_frame(frames: &[Frame], cols: u32, rows: u32) -> Frame {
     let (tw, th) = (frames[0].width as usize, frames[0].height as usize);
     let mut grid = Frame::new(tw as u32 * cols, th as u32 * rows);

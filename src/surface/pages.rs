@@ -238,7 +238,8 @@ fn for_page(dims: [usize; 3], p: [usize; 3], mut f: impl FnMut(usize, usize)) {
 /// Calls `f(page, offset)` for each place voxel `v` takes in the pages
 /// (as their voxels are clamped: a voxel on a page's edge is in the next
 /// page's apron too, and those on the volume's faces fill the places
-/// beyond it).
+/// beyond it). (The GPU's normal pages use it.)
+#[cfg(feature = "gpu")]
 pub(crate) fn for_places(dims: [usize; 3], pages: [usize; 3], v: [usize; 3], mut f: impl FnMut(usize, [usize; 3])) {
     let mut visit = |xs: &[(usize, usize)], ys: &[(usize, usize)], zs: &[(usize, usize)]| {
         for &(qz, lz) in zs {
