@@ -12,7 +12,7 @@ use crate::cli::BenchArgs;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{floor::FloorPass, renderer::GpuRenderer, GpuContext};
-use crate::scene::{compute_normals, load_input, InputOptions, Scene, Stopwatch};
+use crate::scene::{compute_normals, load_input, set_opacities, InputOptions, LoadedInput, Scene, Stopwatch};
 use crate::surface::{SurfaceMode, SurfaceOptions};
 use crate::view::RenderParams;
 use anyhow::Result;
@@ -117,9 +117,9 @@ struct OwnScene {
 }
 
 impl OwnScene {
-    /// The input of `opts`, read again, in `mode`.
-    fn load(ctx: &GpuContext, opts: &InputOptions, mode: SurfaceMode) -> Result<Self> {
-        let input = load_input(opts)?;
+    /// A copy of the input read (`input`, so that its warnings are not
+    /// printed again), in `mode`.
+    fn of(ctx: &GpuContext, input: LoadedInput, opts: &InputOptions, mode: SurfaceMode) -> Result<Self> {
         let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
         let mut scene = Scene::unsurfaced(input, normals, spacing);
         scene.set_surface(SurfaceOptions { mode, ..opts.surface });
@@ -150,6 +150,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let input = load_input(&opts)?;
     let read_ms = sw.lap().as_secs_f64() * 1e3;
     let dims = input.labels.dims;
+    // A copy for the second scenes: the translucent one, and the other
+    // mode's in turn.
+    let in_turn = dims.len() <= IN_TURN_VOXELS;
+    let mut spare = (in_turn || !args.translucent.is_empty()).then(|| input.clone());
     let (normals, spacing) = compute_normals(&input, opts.normals, opts.ignore_spacing);
     let normals_ms = sw.lap().as_secs_f64() * 1e3;
     let mut scene = Scene::with_normals(input, normals, spacing);
@@ -181,9 +185,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let mut translucent = if args.translucent.is_empty() {
         None
     } else {
-        let mut topts = opts.clone();
-        topts.opacity.extend(args.translucent.iter().cloned());
-        Some(OwnScene::load(&ctx, &topts, other)?)
+        let mut copy = if in_turn { spare.clone() } else { spare.take() }.expect("a copy of the input");
+        set_opacities(&mut copy.objects, &args.translucent, &opts.input)?;
+        Some(OwnScene::of(&ctx, copy, &opts, other)?)
     };
     let mut times = Vec::new();
     let mut skipped = Vec::new();
@@ -213,11 +217,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     drop(translucent);
     // The modes in turn: the other mode in a scene of its own.
-    let in_turn = if skipped.is_empty() && dims.len() <= IN_TURN_VOXELS {
-        let mut other = OwnScene::load(&ctx, &opts, other)?;
-        Some(time_modes_in_turn(args, &ctx, &mut renderer, &scene, &mut other)?)
-    } else {
-        None
+    let in_turn = match spare.filter(|_| skipped.is_empty() && in_turn) {
+        Some(copy) => {
+            let mut other = OwnScene::of(&ctx, copy, &opts, other)?;
+            Some(time_modes_in_turn(args, &ctx, &mut renderer, &scene, &mut other)?)
+        }
+        None => None,
     };
     let texture_bytes = renderer.texture_bytes();
     let line = |name: &str, s: &Summary| {

@@ -50,6 +50,7 @@ pub struct InputOptions {
 }
 
 /// The volumes as read: labels, the intensity scene if any, the colour table.
+#[derive(Clone)]
 pub struct LoadedInput {
     pub labels: LabelVolume,
     pub intensity: Option<Vec<f32>>,
@@ -162,10 +163,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         refs.iter().map(|r| objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: {e}", opts.input.display()))).collect()
     };
     let (hide, show) = (resolve(&opts.hide)?, resolve(&opts.show)?);
-    for (r, a) in &opts.opacity {
-        let l = objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: --opacity: {e}", opts.input.display()))?;
-        objects.objects[l as usize].opacity = *a;
-    }
+    set_opacities(&mut objects, &opts.opacity, &opts.input)?;
     if !show.is_empty() {
         objects.show_only(&show);
     }
@@ -178,6 +176,15 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     }
     warnings.extend(scan_like.map(|n| named(&opts.input, &n)));
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds, warnings })
+}
+
+/// The objects' `--opacity` options (errors name the `input` file).
+pub fn set_opacities(objects: &mut ObjectTable, opacity: &[(LabelRef, f32)], input: &Path) -> Result<()> {
+    for (r, a) in opacity {
+        let l = objects.resolve(r).map_err(|e| anyhow::anyhow!("{}: --opacity: {e}", input.display()))?;
+        objects.objects[l as usize].opacity = *a;
+    }
+    Ok(())
 }
 
 /// The normals of a loaded input, and the voxel size they were computed in.
