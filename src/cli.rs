@@ -374,7 +374,7 @@ pub struct RenderArgs {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// Volume file.
+    /// Volume file (.scn, .nii, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows), or a DICOM series (its folder or one of its files).
     pub input: PathBuf,
     /// Names from a colour table (as render's --colors), listed beside the labels.
     #[arg(long, value_name = "FILE")]

@@ -234,11 +234,14 @@ fn series_that_are_not_one_volume_say_why_naming_the_files() {
     let mut jpeg = files[0].1.clone();
     let ts = b"1.2.840.10008.1.2.1\0";
     let at = jpeg.windows(ts.len()).position(|w| w == ts).expect("the transfer syntax in the meta group");
-    jpeg[at..at + ts.len()].copy_from_slice(b"1.2.840.10008.1.2.5\0");
-    let rle = tmp.path().join("rle.dcm");
-    std::fs::write(&rle, jpeg).unwrap();
-    let e = err_of(read_volume(&rle, &limits));
-    assert!(e.contains("rle.dcm") && e.contains("compressed pixel data (RLE") && e.contains("gdcmconv"), "{e}");
+    // A longer UID: the element's 16-bit length before it follows.
+    let jpeg_ls_uid = b"1.2.840.10008.1.2.4.80";
+    jpeg[at - 2..at].copy_from_slice(&(jpeg_ls_uid.len() as u16).to_le_bytes());
+    jpeg.splice(at..at + ts.len(), jpeg_ls_uid.iter().copied());
+    let jpeg_ls = tmp.path().join("jpeg_ls.dcm");
+    std::fs::write(&jpeg_ls, jpeg).unwrap();
+    let e = err_of(read_volume(&jpeg_ls, &limits));
+    assert!(e.contains("jpeg_ls.dcm") && e.contains("compressed pixel data (JPEG-LS") && e.contains("gdcmconv"), "{e}");
     // Over the memory limit: refused before the pixels are stacked.
     let e = err_of(read_volume(&gap.join("s0.dcm"), &ReadLimits { max_voxel_bytes: 1000 }));
     assert!(e.contains("memory limit"), "{e}");
@@ -337,4 +340,119 @@ fn sequences_are_passed_over_explicit_or_implicit_under_un() {
     std::fs::write(&file, cut).unwrap();
     let e = err_of(read_volume(&file, &ReadLimits::default()));
     assert!(e.contains("seq.dcm") && e.contains("bad DICOM file"), "{e}");
+}
+
+/// The compressed series of tests/data/dicom-compressed (made by its
+/// make.py with GDCM and pydicom, and checked there by pylibjpeg): 7 axial
+/// slices of 12 x 10, 16-bit signed (intercept -1024) or 8-bit unsigned.
+fn compressed(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-compressed").join(name)
+}
+
+#[test]
+fn jpeg_lossless_and_rle_series_read_as_their_uncompressed_twins() {
+    let limits = ReadLimits::default();
+    for bits in [16, 8] {
+        let twin = read_volume(&compressed(&format!("raw_{bits}")), &limits).unwrap();
+        // The twin holds make.py's formula, rescaled, at 0.7 x 0.9 x 2.5 mm.
+        assert_eq!([twin.dims.nx, twin.dims.ny, twin.dims.nz], [COLUMNS, ROWS, SLICES]);
+        assert_eq!(twin.spacing.map(|s| (s * 10.0).round() as i32), [7, 9, 25]);
+        for (i, j, k) in [(0, 0, 0), (11, 0, 0), (0, 9, 0), (5, 4, 6), (11, 9, 6)] {
+            let want = match bits {
+                16 => (i * 3 + j * 50 + k * 700) as f64 - 900.0 - 1024.0,
+                _ => ((i * 7 + j * 19 + k * 31) % 256) as f64,
+            };
+            assert_eq!(twin.samples.get_f32(twin.dims.index(i, j, k)) as f64, want, "raw_{bits} at {i},{j},{k}");
+        }
+        for syntax in ["jpeg_sv1", "jpeg_p14", "rle"] {
+            let dir = compressed(&format!("{syntax}_{bits}"));
+            for input in [dir.clone(), dir.join("slice3.dcm")] {
+                let v = read_volume(&input, &limits).unwrap();
+                assert_eq!(v.dims, twin.dims, "{}", input.display());
+                assert_eq!(v.spacing, twin.spacing, "{}", input.display());
+                assert_eq!(v.samples, twin.samples, "{}", input.display());
+            }
+        }
+    }
+}
+
+#[test]
+fn damaged_compressed_pixels_are_named_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let limits = ReadLimits::default();
+    let file = |name: &str| std::fs::read(compressed(name).join("slice2.dcm")).unwrap();
+    let bad = tmp.path().join("bad.dcm");
+    let error_of = |bytes: &[u8]| {
+        std::fs::write(&bad, bytes).unwrap();
+        err_of(read_volume(&bad, &limits))
+    };
+    // The pixel data's tail gone: inside a fragment, or after it.
+    for name in ["jpeg_sv1_16", "rle_16", "rle_8"] {
+        let bytes = file(name);
+        for cut in [12, 30, 60] {
+            let e = error_of(&bytes[..bytes.len() - cut]);
+            assert!(
+                e.contains("bad.dcm") && e.contains("bad DICOM file: it ends inside an element"),
+                "{name} - {cut}: {e}"
+            );
+        }
+    }
+    // A JPEG whose frame is not the slice's size, and one that is not
+    // lossless: found from its frame header, before anything is decoded.
+    let jpeg = file("jpeg_sv1_16");
+    let sof = jpeg.windows(2).position(|w| w == [0xff, 0xc3]).expect("a lossless frame header");
+    let mut wide = jpeg.clone();
+    wide[sof + 7..sof + 9].copy_from_slice(&60000u16.to_be_bytes());
+    let e = error_of(&wide);
+    assert!(e.contains("a frame of 60000 x 10 pixels") && e.contains("the slice is 12 x 10"), "{e}");
+    let mut lossy = jpeg.clone();
+    lossy[sof + 1] = 0xc1;
+    assert!(error_of(&lossy).contains("not lossless"));
+    // An RLE header with segments for another sample size.
+    let rle = file("rle_16");
+    let header = rle.windows(8).position(|w| w == [2, 0, 0, 0, 64, 0, 0, 0]).expect("the RLE header");
+    let mut three = rle.clone();
+    three[header] = 3;
+    let e = error_of(&three);
+    assert!(e.contains("3 segments, where 16-bit greyscale has 2"), "{e}");
+    // A segment past the frame's end, and one that decodes short.
+    let mut past = rle.clone();
+    past[header + 8..header + 12].copy_from_slice(&5000u32.to_le_bytes());
+    let e = error_of(&past);
+    assert!(e.contains("bad RLE pixels: segment 0 at bytes 64 to 5000 of"), "{e}");
+    let mut short = rle.clone();
+    short[header + 8..header + 12].copy_from_slice(&70u32.to_le_bytes());
+    let e = error_of(&short);
+    assert!(e.contains("bad RLE pixels: segment 0 decodes to") && e.contains("120 expected"), "{e}");
+    // A slice over the memory limit is refused before it is decoded.
+    std::fs::write(&bad, &jpeg).unwrap();
+    let e = err_of(read_volume(&bad, &ReadLimits { max_voxel_bytes: 200 }));
+    assert!(e.contains("memory limit"), "{e}");
+}
+
+#[test]
+fn another_series_in_a_refused_syntax_is_passed_over_when_a_file_is_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    let limits = ReadLimits::default();
+    let folder = tmp.path().join("mixed");
+    std::fs::create_dir(&folder).unwrap();
+    for k in 0..SLICES {
+        let name = format!("slice{k}.dcm");
+        std::fs::copy(compressed("jpeg_sv1_16").join(&name), folder.join(name)).unwrap();
+    }
+    // A slice of the 8-bit series, said to be JPEG 2000 (22 characters
+    // where RLE's UID and its padding take 20).
+    let mut other = std::fs::read(compressed("rle_8").join("slice0.dcm")).unwrap();
+    let rle = b"1.2.840.10008.1.2.5\0";
+    let at = other.windows(rle.len()).position(|w| w == rle).expect("the transfer syntax");
+    let j2k = b"1.2.840.10008.1.2.4.91";
+    other[at - 2..at].copy_from_slice(&(j2k.len() as u16).to_le_bytes());
+    other.splice(at..at + rle.len(), j2k.iter().copied());
+    std::fs::write(folder.join("scout.dcm"), other).unwrap();
+    let twin = read_volume(&compressed("raw_16"), &limits).unwrap();
+    let v = read_volume(&folder.join("slice4.dcm"), &limits).unwrap();
+    assert_eq!((v.dims, v.samples), (twin.dims, twin.samples));
+    // The folder alone does not say which: the refused file is named.
+    let e = err_of(read_volume(&folder, &limits));
+    assert!(e.contains("scout.dcm") && e.contains("compressed pixel data (JPEG 2000"), "{e}");
 }

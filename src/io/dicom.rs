@@ -4,7 +4,9 @@
 //! UID, as 3D Slicer and ITK-SNAP open a series.
 //!
 //! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
-//! explicit VR), one sample a pixel of 8 or 16 bits, signed or not, the
+//! explicit VR), and the lossless compressed ones most archives send: JPEG
+//! lossless (process 14, and its selection value 1) and RLE lossless; one
+//! sample a pixel of 8 or 16 bits, signed or not, the
 //! bits beyond Bits Stored dropped, Rescale Slope and Intercept applied (a
 //! CT's Hounsfield units). The slices must share their size, pixel spacing
 //! and orientation, and lie evenly spaced along their normal, sorted by
@@ -18,12 +20,16 @@
 //! reader walks the file's top-level elements in place, each length checked
 //! against the bytes there, reads the attributes it needs and passes over
 //! the rest, sequences included. (The tests write their files with
-//! dicom-rs.)
+//! dicom-rs.) JPEG lossless frames are decoded by jpeg-decoder, once their
+//! frame header is found to be one component of the slice's size (it
+//! allocates by that header); RLE, a byte-wise PackBits per segment, is
+//! decoded here, into buffers the slice's size.
 
 use super::orient::{ras_to_lps, reorient};
 use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Where the magic code "DICM" lies: after the 128-byte preamble.
@@ -31,6 +37,9 @@ const MAGIC_AT: usize = 128;
 
 const IMPLICIT_LITTLE: &str = "1.2.840.10008.1.2";
 const EXPLICIT_LITTLE: &str = "1.2.840.10008.1.2.1";
+const JPEG_LOSSLESS: &str = "1.2.840.10008.1.2.4.57";
+const JPEG_LOSSLESS_SV1: &str = "1.2.840.10008.1.2.4.70";
+const RLE_LOSSLESS: &str = "1.2.840.10008.1.2.5";
 
 /// Segmentation Storage: a DICOM SEG, a label map in frames of its own.
 const SEG_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.66.4";
@@ -202,11 +211,58 @@ impl<'a> Cursor<'a> {
             }
         }
     }
+
+    /// Compressed Pixel Data (explicit VR, undefined length): its
+    /// fragments, each an item, after the offset table (the first item).
+    fn fragments(&mut self) -> Result<Vec<&'a [u8]>> {
+        self.tag()?;
+        self.take(4)?;
+        if self.u32()? != UNDEFINED_LENGTH {
+            bail!("bad DICOM file: compressed Pixel Data of a defined length (it must be in fragments)");
+        }
+        let mut items = Vec::new();
+        loop {
+            let tag = self.tag()?;
+            let len = self.u32()?;
+            match tag {
+                SEQUENCE_END => break,
+                ITEM if len != UNDEFINED_LENGTH => items.push(self.take(len as usize)?),
+                _ => bail!(
+                    "bad DICOM file: ({:04x},{:04x}) in compressed Pixel Data, where a fragment was due",
+                    tag.0,
+                    tag.1
+                ),
+            }
+        }
+        if items.is_empty() {
+            bail!("bad DICOM file: compressed Pixel Data without its offset table");
+        }
+        items.remove(0);
+        Ok(items)
+    }
 }
 
-/// The top-level elements of a file, as read: tag and value bytes.
+/// How a file's pixels are coded: as they are, or compressed in fragments
+/// (encapsulated).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Coding {
+    Native,
+    JpegLossless,
+    Rle,
+    /// Another compressed syntax (JPEG-LS, JPEG 2000, lossy JPEG, video):
+    /// its elements are read (a folder's other series are told apart by
+    /// them), its pixels refused.
+    Refused,
+}
+
+/// The top-level elements of a file, as read: tag and value bytes; for
+/// compressed pixels, the fragments of the Pixel Data (its offset table
+/// left out).
 struct Elements<'a> {
     found: Vec<(Tag, &'a [u8])>,
+    syntax: String,
+    coding: Coding,
+    fragments: Vec<&'a [u8]>,
 }
 
 impl<'a> Elements<'a> {
@@ -257,11 +313,15 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
             found.push((tag, v));
         }
     }
-    let meta = Elements { found };
+    let meta = Elements { found, syntax: String::new(), coding: Coding::Native, fragments: Vec::new() };
     let syntax = meta.text(TRANSFER_SYNTAX).unwrap_or_default();
-    let explicit = match syntax.as_str() {
-        EXPLICIT_LITTLE => true,
-        IMPLICIT_LITTLE => false,
+    let (explicit, coding) = match syntax.as_str() {
+        EXPLICIT_LITTLE => (true, Coding::Native),
+        IMPLICIT_LITTLE => (false, Coding::Native),
+        JPEG_LOSSLESS | JPEG_LOSSLESS_SV1 => (true, Coding::JpegLossless),
+        RLE_LOSSLESS => (true, Coding::Rle),
+        // The JPEG family's and video's: encapsulated, explicit VR.
+        other if other.starts_with("1.2.840.10008.1.2.4.") => (true, Coding::Refused),
         "" => bail!("bad DICOM file: no transfer syntax in its meta group"),
         other => bail!(
             "{} is not supported: convert the series to uncompressed little endian first (e.g. gdcmconv --raw, or dcmdjpeg)",
@@ -270,6 +330,11 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
     };
     let mut found = meta.found;
     while !c.done() {
+        if coding != Coding::Native && (Cursor { b: c.b, at: c.at }).tag().ok() == Some(PIXEL_DATA) {
+            // (Refused pixels are not looked at.)
+            let fragments = if coding == Coding::Refused { Vec::new() } else { c.fragments()? };
+            return Ok(Elements { found, syntax, coding, fragments });
+        }
         match c.element(explicit, 0)? {
             (PIXEL_DATA, None) => bail!("encapsulated pixel data under an uncompressed transfer syntax"),
             (PIXEL_DATA, Some(v)) => {
@@ -280,7 +345,7 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
             (_, None) => {}
         }
     }
-    Ok(Elements { found })
+    Ok(Elements { found, syntax, coding, fragments: Vec::new() })
 }
 
 /// What the transfer syntaxes this reader refuses hold.
@@ -290,18 +355,17 @@ fn syntax_name(uid: &str) -> String {
         "1.2.840.10008.1.2.2" => "big-endian DICOM",
         "1.2.840.10008.1.2.4.50" => "compressed pixel data (JPEG baseline)",
         "1.2.840.10008.1.2.4.51" => "compressed pixel data (JPEG extended)",
-        "1.2.840.10008.1.2.4.57" | "1.2.840.10008.1.2.4.70" => "compressed pixel data (JPEG lossless)",
         "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81" => "compressed pixel data (JPEG-LS)",
         "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => "compressed pixel data (JPEG 2000)",
-        "1.2.840.10008.1.2.5" => "compressed pixel data (RLE)",
         _ => "compressed pixel data",
     };
     format!("{name}, transfer syntax {uid},")
 }
 
 /// Parses one DICOM file's bytes into a slice, checking what this reader
-/// needs of it.
-pub fn read_slice(bytes: &[u8]) -> Result<Slice> {
+/// needs of it; compressed pixels are decoded only where the slice fits
+/// `limits`.
+pub fn read_slice(bytes: &[u8], limits: &ReadLimits) -> Result<Slice> {
     let e = elements(bytes)?;
     let sop_class = e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default();
     if sop_class == SEG_STORAGE {
@@ -325,8 +389,32 @@ pub fn read_slice(bytes: &[u8]) -> Result<Slice> {
     if !(allocated == 8 || allocated == 16) || !(1..=allocated).contains(&stored) {
         bail!("{allocated} bits allocated ({stored} stored) a pixel: 8 or 16 are supported");
     }
-    let data = e.get(PIXEL_DATA).context("no Pixel Data")?;
     let need = rows * columns * allocated as usize / 8;
+    let decoded;
+    let data = match e.coding {
+        Coding::Native => e.get(PIXEL_DATA).context("no Pixel Data")?,
+        Coding::Refused => bail!(
+            "{} is not supported: convert the series to uncompressed little endian first (e.g. gdcmconv --raw, or dcmdjpeg)",
+            syntax_name(&e.syntax)
+        ),
+        coding => {
+            if need as u64 > limits.max_voxel_bytes {
+                bail!(
+                    "a {columns} x {rows} slice needs over {} MiB, the memory limit (raise it with --max-memory)",
+                    limits.max_voxel_bytes >> 20
+                );
+            }
+            if e.fragments.is_empty() {
+                bail!("no Pixel Data (no compressed fragment)");
+            }
+            let frame = e.fragments.concat();
+            decoded = match coding {
+                Coding::JpegLossless => decode_jpeg_lossless(&frame, rows, columns, allocated)?,
+                _ => decode_rle(&frame, rows * columns, allocated)?,
+            };
+            &decoded[..]
+        }
+    };
     if data.len() < need {
         bail!("Pixel Data holds {} bytes, {columns} x {rows} pixels of {allocated} bits need {need}", data.len());
     }
@@ -350,6 +438,127 @@ pub fn read_slice(bytes: &[u8]) -> Result<Slice> {
         pixels: pixels_of(&data[..need], allocated, stored, signed),
         rescale: (slope, intercept),
     })
+}
+
+/// The JPEG markers that start a frame (SOF0 to SOF15, less DHT, JPG and
+/// DAC).
+fn starts_frame(marker: u8) -> bool {
+    (0xc0..=0xcf).contains(&marker) && !matches!(marker, 0xc4 | 0xc8 | 0xcc)
+}
+
+/// A JPEG stream's frame header: (process marker, precision, height, width,
+/// components), found by walking its segments up to the first frame.
+fn jpeg_frame_header(jpeg: &[u8]) -> Result<(u8, u8, usize, usize, u8)> {
+    if jpeg.get(..2) != Some(&[0xff, 0xd8]) {
+        bail!("bad JPEG lossless pixels: no JPEG start of image");
+    }
+    let mut at = 2;
+    loop {
+        let Some(&[0xff, marker]) = jpeg.get(at..at + 2) else {
+            bail!("bad JPEG lossless pixels: no frame header");
+        };
+        at += 2;
+        match marker {
+            // fill bytes, and markers without a segment
+            0xff => at -= 1,
+            0x01 | 0xd0..=0xd7 => {}
+            0xd9 | 0xda => bail!("bad JPEG lossless pixels: no frame header"),
+            _ => {
+                let Some(&[hi, lo]) = jpeg.get(at..at + 2) else { bail!("bad JPEG lossless pixels: truncated") };
+                let len = u16::from_be_bytes([hi, lo]) as usize;
+                if starts_frame(marker) {
+                    let Some(h) = jpeg.get(at + 2..at + 8) else { bail!("bad JPEG lossless pixels: truncated") };
+                    let height = u16::from_be_bytes([h[1], h[2]]) as usize;
+                    let width = u16::from_be_bytes([h[3], h[4]]) as usize;
+                    return Ok((marker, h[0], height, width, h[5]));
+                }
+                at += len.max(2);
+            }
+        }
+    }
+}
+
+/// A JPEG lossless frame (process 14) as little-endian samples of
+/// `allocated` bits, checked to be one component of `columns` x `rows`
+/// before it is decoded.
+fn decode_jpeg_lossless(jpeg: &[u8], rows: usize, columns: usize, allocated: u32) -> Result<Vec<u8>> {
+    let (marker, precision, height, width, components) = jpeg_frame_header(jpeg)?;
+    if marker != 0xc3 {
+        bail!("bad JPEG lossless pixels: the frame is not lossless (marker {marker:02X})");
+    }
+    if (height, width, components) != (rows, columns, 1) {
+        bail!(
+            "bad JPEG lossless pixels: a frame of {width} x {height} pixels and {components} components, \
+             where the slice is {columns} x {rows} and greyscale"
+        );
+    }
+    if precision as u32 > allocated {
+        bail!("bad JPEG lossless pixels: {precision}-bit samples in {allocated} bits allocated");
+    }
+    let mut decoder = jpeg_decoder::Decoder::new(jpeg);
+    decoder.set_max_decoding_buffer_size(rows * columns);
+    let samples = decoder.decode().map_err(|e| anyhow::anyhow!("bad JPEG lossless pixels: {e}"))?;
+    let wide = precision > 8;
+    if samples.len() != rows * columns * (1 + wide as usize) {
+        bail!("bad JPEG lossless pixels: {} bytes decoded for {columns} x {rows} pixels", samples.len());
+    }
+    Ok(match (wide, allocated) {
+        (false, 8) => samples,
+        (false, _) => samples.iter().flat_map(|&b| [b, 0]).collect(),
+        (true, _) => samples.chunks_exact(2).flat_map(|c| u16::from_ne_bytes([c[0], c[1]]).to_le_bytes()).collect(),
+    })
+}
+
+/// An RLE lossless frame (DICOM PS3.5 annex G) as little-endian samples of
+/// `allocated` bits: one segment a byte of the sample, most significant
+/// first, each `pixels` bytes once decoded.
+fn decode_rle(frame: &[u8], pixels: usize, allocated: u32) -> Result<Vec<u8>> {
+    let word = |i: usize| frame.get(4 * i..4 * i + 4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as usize);
+    let segments = word(0).context("bad RLE pixels: no RLE header")?;
+    let bytes = allocated as usize / 8;
+    if segments != bytes {
+        bail!("bad RLE pixels: {segments} segments, where {allocated}-bit greyscale has {bytes}");
+    }
+    let mut out = vec![0u8; pixels * bytes];
+    for s in 0..segments {
+        let start = word(1 + s).context("bad RLE pixels: no RLE header")?;
+        let end = if s + 1 < segments { word(2 + s).unwrap_or(0) } else { frame.len() };
+        let Some(segment) = frame.get(start..end).filter(|_| start >= 64) else {
+            bail!("bad RLE pixels: segment {s} at bytes {start} to {end} of {}", frame.len());
+        };
+        // Byte `bytes - 1 - s` of each little-endian sample.
+        let got = unpack_bits(segment, pixels, |i, b| out[i * bytes + bytes - 1 - s] = b);
+        if got < pixels {
+            bail!("bad RLE pixels: segment {s} decodes to {got} bytes, {pixels} expected");
+        }
+    }
+    Ok(out)
+}
+
+/// PackBits: each `put(i, byte)` for i below `len`, from runs (a count
+/// byte n: n + 1 literal bytes follow for n < 128, one byte repeated 257 - n
+/// times for n > 128, nothing for 128); the bytes put.
+fn unpack_bits(segment: &[u8], len: usize, mut put: impl FnMut(usize, u8)) -> usize {
+    let (mut at, mut i) = (0, 0);
+    while i < len && at < segment.len() {
+        let n = segment[at] as usize;
+        at += 1;
+        if n < 128 {
+            for &b in segment.iter().skip(at).take((n + 1).min(len - i)) {
+                put(i, b);
+                i += 1;
+            }
+            at += n + 1;
+        } else if n > 128 {
+            let Some(&b) = segment.get(at) else { break };
+            for _ in 0..(257 - n).min(len - i) {
+                put(i, b);
+                i += 1;
+            }
+            at += 1;
+        }
+    }
+    i
 }
 
 /// The pixels of `bytes` (little endian), the bits past `stored` dropped:
@@ -516,36 +725,51 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     let wanted = if path.is_dir() {
         None
     } else {
+        // Its series, from its elements alone (its pixels are read below).
         let bytes = std::fs::read(path).context("cannot read")?;
-        Some(read_slice(&bytes)?.series)
+        Some(elements(&bytes)?.text(SERIES_UID).unwrap_or_default())
     };
     progress.start("reading", files.len() as u64);
     // The pixels kept so far: under the memory limit, checked file by file
     // (each file's bytes are its size, read whole, then let go).
     let mut kept = 0u64;
     let mut series: Vec<(String, Vec<(String, Slice)>)> = Vec::new();
-    for file in &files {
-        progress.advance(1);
+    // A few files at a time in parallel (decoding compressed slices is most
+    // of the time), in order, so that the limit is checked as before.
+    let read = |file: &PathBuf| -> Result<Option<(String, Slice)>> {
         if !is_dicom_file(file) {
-            continue;
+            return Ok(None);
         }
         let name = file.display().to_string();
         let bytes = std::fs::read(file).with_context(|| format!("{name}: cannot read"))?;
-        let slice = read_slice(&bytes).with_context(|| name.clone())?;
-        if wanted.as_ref().is_some_and(|w| *w != slice.series) {
-            continue;
+        // Another series than the file given is passed over before its
+        // pixels are looked at.
+        if let Some(w) = &wanted {
+            if elements(&bytes).with_context(|| name.clone())?.text(SERIES_UID).unwrap_or_default() != *w {
+                return Ok(None);
+            }
         }
-        kept += 2 * (slice.rows * slice.columns) as u64;
-        if kept > limits.max_voxel_bytes {
-            bail!(
-                "{}: the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
-                dir.display(),
-                limits.max_voxel_bytes >> 20
-            );
-        }
-        match series.iter_mut().find(|(uid, _)| *uid == slice.series) {
-            Some((_, slices)) => slices.push((name, slice)),
-            None => series.push((slice.series.clone(), vec![(name, slice)])),
+        let slice = read_slice(&bytes, limits).with_context(|| name.clone())?;
+        Ok(Some((name, slice)))
+    };
+    let batch = 4 * rayon::current_num_threads();
+    for files in files.chunks(batch) {
+        let slices: Vec<Result<Option<(String, Slice)>>> = files.par_iter().map(read).collect();
+        for slice in slices {
+            progress.advance(1);
+            let Some((name, slice)) = slice? else { continue };
+            kept += 2 * (slice.rows * slice.columns) as u64;
+            if kept > limits.max_voxel_bytes {
+                bail!(
+                    "{}: the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
+                    dir.display(),
+                    limits.max_voxel_bytes >> 20
+                );
+            }
+            match series.iter_mut().find(|(uid, _)| *uid == slice.series) {
+                Some((_, slices)) => slices.push((name, slice)),
+                None => series.push((slice.series.clone(), vec![(name, slice)])),
+            }
         }
     }
     match series.len() {
