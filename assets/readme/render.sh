@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
-# Renders the README's pictures again, all but viewer.png (a screenshot of
-# the viewer under Xvfb). Run it from the repository root after
+# Renders the README's pictures again, all but viewer.png, a screenshot of
+# the viewer under Xvfb, taken by hand:
+#   xvfb-run -a -s "-screen 0 1280x800x24" bash -c "$S view $D/aal.nii.gz \
+#     --colors $D/aal.nii.lut --tilt 60 --spin -120 & sleep 20; \
+#     import -window root $R/viewer.png; kill %1"
+# Run it from the repository root after
 # `cargo build --release`, with ../shared/data present; the pictures side by
 # side are joined with ImageMagick's `convert`. Nothing here runs in CI.
 set -euo pipefail
