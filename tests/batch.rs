@@ -70,6 +70,17 @@ fn list_lines_and_output_names() {
         ]
     );
     assert_eq!(default_output_name(Path::new("x/T1.nii")), PathBuf::from("T1.png"));
+    // One file of a DICOM series: the series' folder names it.
+    assert_eq!(default_output_name(Path::new("x/ct_series/IM0001.dcm")), PathBuf::from("ct_series.png"));
+    let tmp = tempfile::tempdir().unwrap();
+    let folder = tmp.path().join("t1_series");
+    std::fs::create_dir(&folder).unwrap();
+    let mut magic = vec![0u8; 128];
+    magic.extend(b"DICM");
+    std::fs::write(folder.join("IM0001"), &magic).unwrap();
+    std::fs::write(folder.join("notes"), b"not DICOM").unwrap();
+    assert_eq!(default_output_name(&folder.join("IM0001")), PathBuf::from("t1_series.png"));
+    assert_eq!(default_output_name(&folder.join("notes")), PathBuf::from("notes.png"));
     // Two lines writing one output is an error up front, naming both.
     let err = parse_list("a/s.nii\nb/s.nii.gz\n").unwrap_err().to_string();
     assert!(err.contains("line 2") && err.contains("line 1"), "{err}");

@@ -25,9 +25,18 @@ pub struct Entry {
 }
 
 /// The default output name: the input's file name without its volume
-/// extensions (`.nii.gz`, `.seg.nrrd`, ...), with `.png`.
+/// extensions (`.nii.gz`, `.seg.nrrd`, ...), with `.png`; for one file of a
+/// DICOM series (`.dcm`, or DICOM's magic code), its folder's name, as the
+/// folder is the volume (and its files are often named alike in every
+/// series: `IM0001`).
 pub fn default_output_name(input: &Path) -> PathBuf {
-    let name = input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let dicom_file = input.extension().is_some_and(|e| e.eq_ignore_ascii_case("dcm"))
+        || (input.is_file() && crate::io::dicom::is_dicom_file(input));
+    let named = match input.parent().and_then(|p| p.file_name()) {
+        Some(folder) if dicom_file => folder,
+        _ => input.file_name().unwrap_or_default(),
+    };
+    let name = named.to_string_lossy().into_owned();
     let mut stem = name.as_str();
     for ext in [".gz", ".nii", ".scn", ".nrrd", ".nhdr", ".mgz", ".mgh", ".mha", ".mhd", ".seg", ".dcm"] {
         if stem.len() > ext.len() && stem.to_ascii_lowercase().ends_with(ext) {
