@@ -431,7 +431,7 @@ fn damaged_compressed_pixels_are_named_errors() {
 }
 
 #[test]
-fn another_series_in_a_refused_syntax_is_passed_over_when_a_file_is_given() {
+fn another_series_in_a_refused_syntax_is_passed_over_or_listed() {
     let tmp = tempfile::tempdir().unwrap();
     let limits = ReadLimits::default();
     let folder = tmp.path().join("mixed");
@@ -452,7 +452,18 @@ fn another_series_in_a_refused_syntax_is_passed_over_when_a_file_is_given() {
     let twin = read_volume(&compressed("raw_16"), &limits).unwrap();
     let v = read_volume(&folder.join("slice4.dcm"), &limits).unwrap();
     assert_eq!((v.dims, v.samples), (twin.dims, twin.samples));
-    // The folder alone does not say which: the refused file is named.
+    // The folder alone does not say which: both series are listed, the
+    // refused one with its syntax.
     let e = err_of(read_volume(&folder, &limits));
-    assert!(e.contains("scout.dcm") && e.contains("compressed pixel data (JPEG 2000"), "{e}");
+    assert!(e.contains("holds 2 DICOM series") && e.contains("(7 slices, e.g. "), "{e}");
+    assert!(
+        e.contains("(1 slice, e.g. ") && e.contains("scout.dcm; not read: compressed pixel data (JPEG 2000)"),
+        "{e}"
+    );
+    // A folder of that series alone: its error.
+    let alone = tmp.path().join("alone");
+    std::fs::create_dir(&alone).unwrap();
+    std::fs::copy(folder.join("scout.dcm"), alone.join("scout.dcm")).unwrap();
+    let e = err_of(read_volume(&alone, &limits));
+    assert!(e.contains("scout.dcm") && e.contains("JPEG 2000") && e.contains("is not supported: convert"), "{e}");
 }

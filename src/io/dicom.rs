@@ -366,7 +366,11 @@ fn syntax_name(uid: &str) -> String {
 /// needs of it; compressed pixels are decoded only where the slice fits
 /// `limits`.
 pub fn read_slice(bytes: &[u8], limits: &ReadLimits) -> Result<Slice> {
-    let e = elements(bytes)?;
+    slice_of(elements(bytes)?, limits)
+}
+
+/// [`read_slice`] from a file's elements.
+fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
     let sop_class = e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default();
     if sop_class == SEG_STORAGE {
         bail!("a DICOM SEG is not supported: convert it to .nrrd or .nii.gz (e.g. with dcmqi's segimage2itkimage)");
@@ -736,28 +740,42 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     let mut series: Vec<(String, Vec<(String, Slice)>)> = Vec::new();
     // A few files at a time in parallel (decoding compressed slices is most
     // of the time), in order, so that the limit is checked as before.
-    let read = |file: &PathBuf| -> Result<Option<(String, Slice)>> {
+    // Files of a series in a syntax this reader refuses: (series, file,
+    // syntax, why), told apart from the others only once all are read.
+    let mut refused: Vec<(String, String, String, anyhow::Error)> = Vec::new();
+    let read = |file: &PathBuf| -> Result<Option<FileRead>> {
         if !is_dicom_file(file) {
             return Ok(None);
         }
         let name = file.display().to_string();
         let bytes = std::fs::read(file).with_context(|| format!("{name}: cannot read"))?;
+        let e = elements(&bytes).with_context(|| name.clone())?;
+        let uid = e.text(SERIES_UID).unwrap_or_default();
         // Another series than the file given is passed over before its
         // pixels are looked at.
-        if let Some(w) = &wanted {
-            if elements(&bytes).with_context(|| name.clone())?.text(SERIES_UID).unwrap_or_default() != *w {
-                return Ok(None);
-            }
+        if wanted.as_ref().is_some_and(|w| *w != uid) {
+            return Ok(None);
         }
-        let slice = read_slice(&bytes, limits).with_context(|| name.clone())?;
-        Ok(Some((name, slice)))
+        let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
+        match (slice_of(e, limits).with_context(|| name.clone()), syntax) {
+            (Ok(slice), _) => Ok(Some(FileRead::Slice(name, slice))),
+            (Err(why), Some(syntax)) if wanted.is_none() => Ok(Some(FileRead::Refused(uid, name, syntax, why))),
+            (Err(why), _) => Err(why),
+        }
     };
     let batch = 4 * rayon::current_num_threads();
     for files in files.chunks(batch) {
-        let slices: Vec<Result<Option<(String, Slice)>>> = files.par_iter().map(read).collect();
+        let slices: Vec<Result<Option<FileRead>>> = files.par_iter().map(read).collect();
         for slice in slices {
             progress.advance(1);
-            let Some((name, slice)) = slice? else { continue };
+            let (name, slice) = match slice? {
+                None => continue,
+                Some(FileRead::Refused(uid, name, syntax, why)) => {
+                    refused.push((uid, name, syntax, why));
+                    continue;
+                }
+                Some(FileRead::Slice(name, slice)) => (name, slice),
+            };
             kept += 2 * (slice.rows * slice.columns) as u64;
             if kept > limits.max_voxel_bytes {
                 bail!(
@@ -772,13 +790,44 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             }
         }
     }
-    match series.len() {
-        0 => bail!("{}: no DICOM slice there", dir.display()),
-        1 => stack(series.remove(0).1, limits),
-        n => {
-            let list: Vec<String> =
-                series.iter().map(|(uid, s)| format!("{uid} ({} slices, e.g. {})", s.len(), s[0].0)).collect();
+    // The series refused, each once: its files, the first one and its
+    // syntax and error.
+    let mut refused_series: Vec<(String, usize, String, String, anyhow::Error)> = Vec::new();
+    for (uid, name, syntax, why) in refused {
+        match refused_series.iter_mut().find(|(u, ..)| *u == uid) {
+            Some((_, count, ..)) => *count += 1,
+            None => refused_series.push((uid, 1, name, syntax, why)),
+        }
+    }
+    let in_series = |uid: &String| series.iter().any(|(u, _)| u == uid);
+    let more = refused_series.iter().filter(|(uid, ..)| !in_series(uid)).count();
+    match (series.len() + more, refused_series.is_empty()) {
+        (0, true) => bail!("{}: no DICOM slice there", dir.display()),
+        // One series, some (or all) of whose files are refused: the first.
+        (1, false) => Err(refused_series.remove(0).4),
+        (1, true) => stack(series.remove(0).1, limits),
+        (n, _) => {
+            let mut list: Vec<String> =
+                series.iter().map(|(uid, s)| format!("{uid} ({}, e.g. {})", slices(s.len()), s[0].0)).collect();
+            list.extend(refused_series.iter().filter(|(uid, ..)| !in_series(uid)).map(
+                |(uid, count, name, syntax, _)| {
+                    format!("{uid} ({}, e.g. {name}; not read: {})", slices(*count), syntax.trim_end_matches(','))
+                },
+            ));
             bail!("{} holds {n} DICOM series: give one file of the one to read: {}", dir.display(), list.join("; "))
         }
     }
+}
+
+/// "1 slice", "7 slices".
+fn slices(n: usize) -> String {
+    format!("{n} slice{}", if n == 1 { "" } else { "s" })
+}
+
+/// What [`read_series`] makes of one file of the folder: a slice (with the
+/// file's name), or a file in a refused syntax: its series, name, syntax
+/// and error.
+enum FileRead {
+    Slice(String, Slice),
+    Refused(String, String, String, anyhow::Error),
 }
