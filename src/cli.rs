@@ -379,6 +379,9 @@ pub struct InfoArgs {
     /// Names from a colour table (as render's --colors), listed beside the labels.
     #[arg(long, value_name = "FILE")]
     pub colors: Option<PathBuf>,
+    /// List the labels these thresholds make of an intensity volume (as render's --threshold): each one's values and voxels.
+    #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_hyphen_values = true)]
+    pub threshold: Option<List<f64>>,
     /// Largest volume a reader accepts, in MiB of voxel data.
     #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
     pub max_memory: u64,

@@ -203,6 +203,9 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         let named = crate::io::colors::read_color_table(path)?.into_iter().filter(|e| e.name.is_some());
         vol.meta.label_table.splice(0..0, named);
     }
+    if let Some(t) = &args.threshold {
+        crate::labels::check_thresholds(&t.0).map_err(|e| e.context(args.input.display().to_string()))?;
+    }
     let d = vol.dims;
     let s = vol.spacing;
     let (lo, hi) = vol.samples.range();
@@ -214,6 +217,23 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     println!("value range: {lo} .. {hi}");
     if vol.meta.label_map {
         println!("kind:        label map (the file says so)");
+    }
+    if let Some(t) = &args.threshold {
+        // What render --threshold would draw: label k for [Tk, Tk+1).
+        let t = &t.0;
+        let lv = LabelVolume::from_thresholds(&vol, t).map_err(|e| e.context(args.input.display().to_string()))?;
+        let stats = lv.stats();
+        let count = |k: usize| stats.get(k).map_or(0, |s| s.count);
+        println!("thresholds:  {} labels (label, values, voxels)", t.len());
+        println!("  {:>6}  below {}  {} voxels (not drawn)", 0, t[0], count(0));
+        for (k, lo) in t.iter().enumerate() {
+            let values = match t.get(k + 1) {
+                Some(hi) => format!("{lo} to below {hi}"),
+                None => format!("{lo} and over"),
+            };
+            println!("  {:>6}  {values}  {} voxels", k + 1, count(k + 1));
+        }
+        return Ok(());
     }
     // The labels take the samples (no copy of a whole-body map); the
     // names stay with the metadata.

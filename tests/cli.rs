@@ -180,6 +180,17 @@ fn threshold_scene_and_info() {
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains(&format!("{:>6} {:<6}  {} voxels", 1, "-", 8 * 16 * 16)), "{stdout}");
     assert!(stdout.contains(&format!("{:>6} Spleen  {} voxels", 2, 6 * 16 * 16)), "{stdout}");
+    // Thresholds on the scan: the labels render would make, counted.
+    let (code, stdout, err) = surfcast(&["info", &ct, "--threshold", "50,150"]);
+    assert_eq!(code, 0, "{err}");
+    let background = 24 * 24 * 24 - 14 * 16 * 16;
+    assert!(stdout.contains(&format!("{:>6}  below 50  {background} voxels (not drawn)", 0)), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6}  50 to below 150  {} voxels", 1, 8 * 16 * 16)), "{stdout}");
+    assert!(stdout.contains(&format!("{:>6}  150 and over  {} voxels", 2, 6 * 16 * 16)), "{stdout}");
+    // Thresholds that make no labels: an error before anything is printed.
+    let (code, stdout, err) = surfcast(&["info", &ct, "--threshold", "150,50"]);
+    assert_ne!(code, 0);
+    assert!(stdout.is_empty() && err.contains("thresholds must increase"), "{stdout} {err}");
 }
 
 fn assert_clean_error(args: &[&str], needles: &[&str]) {
