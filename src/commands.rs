@@ -210,6 +210,9 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     let s = vol.spacing;
     let (lo, hi) = vol.samples.range();
     println!("file:        {}", args.input.display());
+    if let Some(source) = &vol.meta.source {
+        println!("read as:     {source}");
+    }
     println!("dimensions:  {} x {} x {}", d.nx, d.ny, d.nz);
     println!("voxel size:  {} x {} x {} mm", s[0], s[1], s[2]);
     println!("box:         {:.1} x {:.1} x {:.1} mm", d.nx as f32 * s[0], d.ny as f32 * s[1], d.nz as f32 * s[2]);

@@ -224,6 +224,9 @@ pub struct VolumeMeta {
     pub label_map: bool,
     /// Things worth saying once on stderr (overlapping segments, ...).
     pub warnings: Vec<String>,
+    /// Where a reader says more than the format: a DICOM series' UID,
+    /// description, slices and coding (`info` prints it).
+    pub source: Option<String>,
 }
 
 /// A scalar volume: dimensions, voxel size in mm, samples in LPS+ order.

@@ -34,6 +34,7 @@ fn write_slice(s: &SliceSpec) -> anyhow::Result<Vec<u8>> {
         DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(sop_instance.as_str())),
         DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
         DataElement::new(tags::SERIES_INSTANCE_UID, VR::UI, PrimitiveValue::from(s.series.as_str())),
+        DataElement::new(tags::SERIES_DESCRIPTION, VR::LO, PrimitiveValue::from("AX 2.5 mm")),
         DataElement::new(tags::IMAGE_POSITION_PATIENT, VR::DS, PrimitiveValue::from(ds(&s.position))),
         DataElement::new(tags::IMAGE_ORIENTATION_PATIENT, VR::DS, PrimitiveValue::from(ds(&s.orientation))),
         DataElement::new(tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16)),
@@ -165,6 +166,8 @@ fn a_series_reads_as_its_nifti_twin_in_any_orientation_and_file_order() {
                     assert!(matches!(v.samples, Samples::I16(_)), "kept as stored");
                 }
                 assert!(v.meta.warnings.is_empty(), "{:?}", v.meta.warnings);
+                let source = "DICOM series 1.2.3.4 \"AX 2.5 mm\", 7 slices, uncompressed";
+                assert_eq!(v.meta.source.as_deref(), Some(source));
             }
         }
     }
@@ -371,6 +374,9 @@ fn jpeg_lossless_and_rle_series_read_as_their_uncompressed_twins() {
                 assert_eq!(v.dims, twin.dims, "{}", input.display());
                 assert_eq!(v.spacing, twin.spacing, "{}", input.display());
                 assert_eq!(v.samples, twin.samples, "{}", input.display());
+                let coding = if syntax == "rle" { "RLE lossless" } else { "JPEG lossless" };
+                let source = v.meta.source.unwrap_or_default();
+                assert!(source.ends_with(&format!(", 7 slices, {coding}")), "{source}");
             }
         }
     }

@@ -52,6 +52,7 @@ const MEDIA_SOP_CLASS: Tag = (0x0002, 0x0002);
 const SOP_CLASS: Tag = (0x0008, 0x0016);
 const SLICE_THICKNESS: Tag = (0x0018, 0x0050);
 const SERIES_UID: Tag = (0x0020, 0x000e);
+const SERIES_DESCRIPTION: Tag = (0x0008, 0x103e);
 const IMAGE_POSITION: Tag = (0x0020, 0x0032);
 const IMAGE_ORIENTATION: Tag = (0x0020, 0x0037);
 const SAMPLES_PER_PIXEL: Tag = (0x0028, 0x0002);
@@ -89,6 +90,10 @@ pub fn is_dicom_file(path: &Path) -> bool {
 #[derive(Clone, Debug)]
 pub struct Slice {
     pub series: String,
+    /// Series Description, as the scanner names the series.
+    pub description: String,
+    /// How its pixels were stored: "uncompressed", "JPEG lossless", ...
+    pub coding: &'static str,
     pub rows: usize,
     pub columns: usize,
     /// Between rows, then between columns (mm), as Pixel Spacing says.
@@ -433,6 +438,12 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
     let intercept = first(RESCALE_INTERCEPT, "Rescale Intercept")?.unwrap_or(0.0);
     Ok(Slice {
         series: e.text(SERIES_UID).unwrap_or_default(),
+        description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
+        coding: match e.coding {
+            Coding::JpegLossless => "JPEG lossless",
+            Coding::Rle => "RLE lossless",
+            _ => "uncompressed",
+        },
         rows,
         columns,
         pixel_spacing: [spacing[0], spacing[1]],
@@ -662,7 +673,13 @@ pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Vo
     let [dr, dc] = first.pixel_spacing;
     let lps = [0, 1, 2].map(|a| [row[a] * dc, col[a] * dr, normal[a] * slice_spacing, origin[a]]);
     let (dims, spacing, samples) = reorient(samples, [columns, rows, slices.len()], &ras_to_lps(&lps))?;
-    let meta = VolumeMeta { warnings, ..Default::default() };
+    let description = match first.description.as_str() {
+        "" => String::new(),
+        d => format!(" \"{d}\""),
+    };
+    let source =
+        format!("DICOM series {}{description}, {}, {}", first.series, slices_count(slices.len()), first.coding);
+    let meta = VolumeMeta { warnings, source: Some(source), ..Default::default() };
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }
 
@@ -808,10 +825,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         (1, true) => stack(series.remove(0).1, limits),
         (n, _) => {
             let mut list: Vec<String> =
-                series.iter().map(|(uid, s)| format!("{uid} ({}, e.g. {})", slices(s.len()), s[0].0)).collect();
+                series.iter().map(|(uid, s)| format!("{uid} ({}, e.g. {})", slices_count(s.len()), s[0].0)).collect();
             list.extend(refused_series.iter().filter(|(uid, ..)| !in_series(uid)).map(
                 |(uid, count, name, syntax, _)| {
-                    format!("{uid} ({}, e.g. {name}; not read: {})", slices(*count), syntax.trim_end_matches(','))
+                    format!("{uid} ({}, e.g. {name}; not read: {})", slices_count(*count), syntax.trim_end_matches(','))
                 },
             ));
             bail!("{} holds {n} DICOM series: give one file of the one to read: {}", dir.display(), list.join("; "))
@@ -820,7 +837,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
 }
 
 /// "1 slice", "7 slices".
-fn slices(n: usize) -> String {
+fn slices_count(n: usize) -> String {
     format!("{n} slice{}", if n == 1 { "" } else { "s" })
 }
 
