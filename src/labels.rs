@@ -125,19 +125,21 @@ macro_rules! with_labels {
 /// [`Codebook`]. Either way 0 is the background and two voxels hold one
 /// label where they hold one value, which is all most loops ask.
 pub trait Label: Copy + Eq + Send + Sync + 'static {
-    fn widen(self) -> u16;
+    /// The stored value as a u16 (named apart from std's coming
+    /// `widen`, which would shadow a trait method of that name).
+    fn value(self) -> u16;
 }
 
 impl Label for u8 {
     #[inline(always)]
-    fn widen(self) -> u16 {
+    fn value(self) -> u16 {
         self as u16
     }
 }
 
 impl Label for u16 {
     #[inline(always)]
-    fn widen(self) -> u16 {
+    fn value(self) -> u16 {
         self
     }
 }
@@ -225,8 +227,8 @@ impl LabelData {
         fn masked<L: Label>(labels: &[L], members: &Members, out: &mut [bool]) {
             match members.range {
                 // Two compares, which vectorise, where a lookup does not.
-                Some((lo, hi)) => out.iter_mut().zip(labels).for_each(|(o, &l)| *o = (lo..=hi).contains(&l.widen())),
-                None => out.iter_mut().zip(labels).for_each(|(o, &l)| *o = members.table[l.widen() as usize]),
+                Some((lo, hi)) => out.iter_mut().zip(labels).for_each(|(o, &l)| *o = (lo..=hi).contains(&l.value())),
+                None => out.iter_mut().zip(labels).for_each(|(o, &l)| *o = members.table[l.value() as usize]),
             }
         }
         let to = from + out.len();
@@ -238,7 +240,7 @@ impl LabelData {
 
     /// Every stored value, widened.
     fn to_vec(&self) -> Vec<u16> {
-        with_labels!(self, lab => lab.iter().map(|&l| l.widen()).collect())
+        with_labels!(self, lab => lab.iter().map(|&l| l.value()).collect())
     }
 
     /// The labels' bytes as the GPU's texture takes them, and the bytes a
@@ -404,7 +406,7 @@ impl LabelVolume {
                         let mut x0 = 0;
                         while x0 < row.len() {
                             let (l, x1) = (row[x0], run_end(row, x0));
-                            let s = &mut stats[self.codebook.label(l.widen()) as usize];
+                            let s = &mut stats[self.codebook.label(l.value()) as usize];
                             s.count += (x1 - x0) as u64;
                             let (lo, hi) = ([x0 as u32, y as u32, z as u32], [x1 as u32 - 1, y as u32, z as u32]);
                             for k in 0..3 {

@@ -109,7 +109,7 @@ impl BlockLists {
                         for y in y0..y1 {
                             let at = d.index(0, y, z);
                             with_labels!(&lv.labels, lab => {
-                                for l in lab[at + x0..at + x1].iter().map(|l| l.widen()) {
+                                for l in lab[at + x0..at + x1].iter().map(|l| l.value()) {
                                     if l != 0 && !labels[start..].contains(&l) {
                                         labels.push(l);
                                     }

@@ -16,7 +16,9 @@ pub fn check(bytes: &[u8], format: Format) {
     }
 }
 
-/// Compresses `bytes`, so that the fuzzer controls the decompressed stream.
+/// Compresses `bytes`, so that the fuzzer controls the decompressed stream
+/// (the gzip targets' alone).
+#[allow(dead_code)]
 pub fn gzip(bytes: &[u8]) -> Vec<u8> {
     use std::io::Write;
     let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());

@@ -205,7 +205,7 @@ fn compute_in_slabs_of<L: Label>(
                     for x in 0..nx {
                         let i = (x + nx * (y + ny * z)) as usize;
                         let l = lab[i];
-                        if l.widen() == 0 {
+                        if l.value() == 0 {
                             continue;
                         }
                         let label_at = |x: i32, y: i32, z: i32| -> Option<L> {

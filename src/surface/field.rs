@@ -452,7 +452,7 @@ pub fn intensity_field(
     let exact: Vec<f32> = with_labels!(&lv.labels, lab => intensity
         .par_iter()
         .zip(lab.par_iter())
-        .map(|(&v, &l)| signed(v, is_visible(lv.codebook.label(l.widen()) as usize)))
+        .map(|(&v, &l)| signed(v, is_visible(lv.codebook.label(l.value()) as usize)))
         .collect());
     let values: Vec<f16> = exact.par_iter().map(|&v| f16::from_f32(v)).collect();
     // Outside the volume reads as the darkest intensity would.
