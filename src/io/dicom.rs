@@ -23,7 +23,8 @@
 //! dicom-rs.) JPEG lossless frames are decoded by jpeg-decoder, once their
 //! frame header is found to be one component of the slice's size (it
 //! allocates by that header); RLE, a byte-wise PackBits per segment, is
-//! decoded here, into buffers the slice's size.
+//! decoded here, into buffers the slice's size (no crate decodes DICOM's
+//! RLE apart from a whole DICOM toolkit, and it is some forty lines).
 
 use super::orient::{ras_to_lps, reorient};
 use crate::progress::Progress;
