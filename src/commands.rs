@@ -203,9 +203,14 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         let named = crate::io::colors::read_color_table(path)?.into_iter().filter(|e| e.name.is_some());
         vol.meta.label_table.splice(0..0, named);
     }
-    if let Some(t) = &args.threshold {
-        crate::labels::check_thresholds(&t.0).map_err(|e| e.context(args.input.display().to_string()))?;
-    }
+    // The labels of --threshold, made (and the thresholds checked) before
+    // anything is printed.
+    let thresholded = match &args.threshold {
+        Some(t) => {
+            Some(LabelVolume::from_thresholds(&vol, &t.0).map_err(|e| e.context(args.input.display().to_string()))?)
+        }
+        None => None,
+    };
     let d = vol.dims;
     let s = vol.spacing;
     let (lo, hi) = vol.samples.range();
@@ -221,10 +226,9 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     if vol.meta.label_map {
         println!("kind:        label map (the file says so)");
     }
-    if let Some(t) = &args.threshold {
+    if let (Some(t), Some(lv)) = (&args.threshold, &thresholded) {
         // What render --threshold would draw: label k for [Tk, Tk+1).
         let t = &t.0;
-        let lv = LabelVolume::from_thresholds(&vol, t).map_err(|e| e.context(args.input.display().to_string()))?;
         let stats = lv.stats();
         let count = |k: usize| stats.get(k).map_or(0, |s| s.count);
         println!("thresholds:  {} labels (label, values, voxels)", t.len());

@@ -269,21 +269,6 @@ pub struct LabelStats {
     pub max: [u32; 3],
 }
 
-/// Whether `thresholds` can make labels: one at least, increasing, and
-/// each label's number a u16.
-pub fn check_thresholds(thresholds: &[f64]) -> Result<()> {
-    if thresholds.is_empty() {
-        bail!("--threshold needs at least one value");
-    }
-    if thresholds.len() > u16::MAX as usize {
-        bail!("too many thresholds");
-    }
-    if let Some(w) = thresholds.windows(2).find(|w| w[0] >= w[1]) {
-        bail!("thresholds must increase: {} is not below {}", w[0], w[1]);
-    }
-    Ok(())
-}
-
 impl LabelVolume {
     /// Labels as given, kept as bytes where the largest allows, or coded in
     /// bytes where few enough are present (see [`Codebook`]).
@@ -341,7 +326,15 @@ impl LabelVolume {
 
     /// Labels by intensity: label k (1-based) for values in [T_k, T_k+1).
     pub fn from_thresholds(vol: &Volume, thresholds: &[f64]) -> Result<Self> {
-        check_thresholds(thresholds)?;
+        if thresholds.is_empty() {
+            bail!("--threshold needs at least one value");
+        }
+        if thresholds.len() > u16::MAX as usize {
+            bail!("too many thresholds");
+        }
+        if let Some(w) = thresholds.windows(2).find(|w| w[0] >= w[1]) {
+            bail!("thresholds must increase: {} is not below {}", w[0], w[1]);
+        }
         let labels = (0..vol.samples.len())
             .map(|i| {
                 let v = vol.samples.get_f32(i) as f64;

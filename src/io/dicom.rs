@@ -329,10 +329,7 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
         // The JPEG family's and video's: encapsulated, explicit VR.
         other if other.starts_with("1.2.840.10008.1.2.4.") => (true, Coding::Refused),
         "" => bail!("bad DICOM file: no transfer syntax in its meta group"),
-        other => bail!(
-            "{} is not supported: convert the series to uncompressed little endian first (e.g. gdcmconv --raw, or dcmdjpeg)",
-            syntax_name(other)
-        ),
+        other => return Err(refusal(other)),
     };
     let mut found = meta.found;
     while !c.done() {
@@ -365,7 +362,15 @@ fn syntax_name(uid: &str) -> String {
         "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => "compressed pixel data (JPEG 2000)",
         _ => "compressed pixel data",
     };
-    format!("{name}, transfer syntax {uid},")
+    format!("{name}, transfer syntax {uid}")
+}
+
+/// The error of a transfer syntax this reader refuses, with what to do.
+fn refusal(uid: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{}, is not supported: convert the series to uncompressed little endian first (e.g. gdcmconv --raw, or dcmdjpeg)",
+        syntax_name(uid)
+    )
 }
 
 /// Parses one DICOM file's bytes into a slice, checking what this reader
@@ -403,10 +408,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
     let decoded;
     let data = match e.coding {
         Coding::Native => e.get(PIXEL_DATA).context("no Pixel Data")?,
-        Coding::Refused => bail!(
-            "{} is not supported: convert the series to uncompressed little endian first (e.g. gdcmconv --raw, or dcmdjpeg)",
-            syntax_name(&e.syntax)
-        ),
+        Coding::Refused => return Err(refusal(&e.syntax)),
         coding => {
             if need as u64 > limits.max_voxel_bytes {
                 bail!(
@@ -756,11 +758,9 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // (each file's bytes are its size, read whole, then let go).
     let mut kept = 0u64;
     let mut series: Vec<(String, Vec<(String, Slice)>)> = Vec::new();
-    // A few files at a time in parallel (decoding compressed slices is most
-    // of the time), in order, so that the limit is checked as before.
-    // Files of a series in a syntax this reader refuses: (series, file,
-    // syntax, why), told apart from the others only once all are read.
-    let mut refused: Vec<(String, String, String, anyhow::Error)> = Vec::new();
+    // Series in a syntax this reader refuses, told apart from the others
+    // only once all files are read.
+    let mut refused: Vec<RefusedSeries> = Vec::new();
     let read = |file: &PathBuf| -> Result<Option<FileRead>> {
         if !is_dicom_file(file) {
             return Ok(None);
@@ -781,6 +781,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             (Err(why), _) => Err(why),
         }
     };
+    // A few files at a time in parallel (decoding compressed slices is most
+    // of the time), in order, so that the limit is checked file by file.
     let batch = 4 * rayon::current_num_threads();
     for files in files.chunks(batch) {
         let slices: Vec<Result<Option<FileRead>>> = files.par_iter().map(read).collect();
@@ -789,7 +791,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             let (name, slice) = match slice? {
                 None => continue,
                 Some(FileRead::Refused(uid, name, syntax, why)) => {
-                    refused.push((uid, name, syntax, why));
+                    match refused.iter_mut().find(|r| r.uid == uid) {
+                        Some(r) => r.files += 1,
+                        None => refused.push(RefusedSeries { uid, files: 1, first: name, syntax, why }),
+                    }
                     continue;
                 }
                 Some(FileRead::Slice(name, slice)) => (name, slice),
@@ -808,33 +813,32 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             }
         }
     }
-    // The series refused, each once: its files, the first one and its
-    // syntax and error.
-    let mut refused_series: Vec<(String, usize, String, String, anyhow::Error)> = Vec::new();
-    for (uid, name, syntax, why) in refused {
-        match refused_series.iter_mut().find(|(u, ..)| *u == uid) {
-            Some((_, count, ..)) => *count += 1,
-            None => refused_series.push((uid, 1, name, syntax, why)),
-        }
-    }
-    let in_series = |uid: &String| series.iter().any(|(u, _)| u == uid);
-    let more = refused_series.iter().filter(|(uid, ..)| !in_series(uid)).count();
-    match (series.len() + more, refused_series.is_empty()) {
+    // The refused series that no readable file belongs to.
+    let others: Vec<&RefusedSeries> = refused.iter().filter(|r| !series.iter().any(|(u, _)| *u == r.uid)).collect();
+    match (series.len() + others.len(), refused.is_empty()) {
         (0, true) => bail!("{}: no DICOM slice there", dir.display()),
         // One series, some (or all) of whose files are refused: the first.
-        (1, false) => Err(refused_series.remove(0).4),
+        (1, false) => Err(refused.remove(0).why),
         (1, true) => stack(series.remove(0).1, limits),
         (n, _) => {
-            let mut list: Vec<String> =
-                series.iter().map(|(uid, s)| format!("{uid} ({}, e.g. {})", slices_count(s.len()), s[0].0)).collect();
-            list.extend(refused_series.iter().filter(|(uid, ..)| !in_series(uid)).map(
-                |(uid, count, name, syntax, _)| {
-                    format!("{uid} ({}, e.g. {name}; not read: {})", slices_count(*count), syntax.trim_end_matches(','))
-                },
-            ));
+            let read = series.iter().map(|(uid, s)| format!("{uid} ({}, e.g. {})", slices_count(s.len()), s[0].0));
+            let not_read = others
+                .iter()
+                .map(|r| format!("{} ({}, e.g. {}; not read: {})", r.uid, slices_count(r.files), r.first, r.syntax));
+            let list: Vec<String> = read.chain(not_read).collect();
             bail!("{} holds {n} DICOM series: give one file of the one to read: {}", dir.display(), list.join("; "))
         }
     }
+}
+
+/// A series in a syntax this reader refuses, as [`read_series`] met it:
+/// its files, the first one, the syntax and that file's error.
+struct RefusedSeries {
+    uid: String,
+    files: usize,
+    first: String,
+    syntax: String,
+    why: anyhow::Error,
 }
 
 /// "1 slice", "7 slices".
