@@ -767,7 +767,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         }
         let name = file.display().to_string();
         let bytes = std::fs::read(file).with_context(|| format!("{name}: cannot read"))?;
-        let e = elements(&bytes).with_context(|| name.clone())?;
+        // The file given is named by the caller already.
+        let given = !path.is_dir() && file.file_name() == path.file_name();
+        let named = |e: anyhow::Error| if given { e } else { e.context(name.clone()) };
+        let e = elements(&bytes).map_err(named)?;
         let uid = e.text(SERIES_UID).unwrap_or_default();
         // Another series than the file given is passed over before its
         // pixels are looked at.
@@ -775,7 +778,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             return Ok(None);
         }
         let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
-        match (slice_of(e, limits).with_context(|| name.clone()), syntax) {
+        match (slice_of(e, limits).map_err(named), syntax) {
             (Ok(slice), _) => Ok(Some(FileRead::Slice(name, slice))),
             (Err(why), Some(syntax)) if wanted.is_none() => Ok(Some(FileRead::Refused(uid, name, syntax, why))),
             (Err(why), _) => Err(why),
