@@ -162,7 +162,7 @@ pub fn read_volume_bytes(bytes: &[u8], format: Format, limits: &ReadLimits) -> R
         Format::Mgh { gzip: false } => mgh::read(bytes, len, limits),
         Format::Mgh { gzip: true } => mgh::read(gz(bytes), None, limits),
         Format::MetaImage => metaimage::read(bytes, len, limits, None),
-        Format::Dicom => dicom::stack(vec![("the slice".into(), dicom::read_slice(bytes, limits)?)], limits),
+        Format::Dicom => dicom::read_file_bytes(bytes, limits),
     }
 }
 

@@ -1,7 +1,8 @@
 //! DICOM series: the single-frame slices of one series (a CT or MR scan)
 //! read into one volume. The input is the series' folder, or any one file
 //! of it, whose folder is then searched for the rest by Series Instance
-//! UID, as 3D Slicer and ITK-SNAP open a series.
+//! UID, as 3D Slicer and ITK-SNAP open a series. A segmentation (DICOM
+//! SEG), one multi-frame file, is read on its own (the `seg` module).
 //!
 //! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
 //! explicit VR), and the lossless compressed ones most archives send: JPEG
@@ -26,6 +27,8 @@
 //! decoded here, into buffers the slice's size (no crate decodes DICOM's
 //! RLE apart from a whole DICOM toolkit, and it is some forty lines).
 
+mod seg;
+
 use super::orient::{ras_to_lps, reorient};
 use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
@@ -41,9 +44,6 @@ const EXPLICIT_LITTLE: &str = "1.2.840.10008.1.2.1";
 const JPEG_LOSSLESS: &str = "1.2.840.10008.1.2.4.57";
 const JPEG_LOSSLESS_SV1: &str = "1.2.840.10008.1.2.4.70";
 const RLE_LOSSLESS: &str = "1.2.840.10008.1.2.5";
-
-/// Segmentation Storage: a DICOM SEG, a label map in frames of its own.
-const SEG_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.66.4";
 
 /// A data element's tag: (group, element).
 type Tag = (u16, u16);
@@ -164,9 +164,10 @@ impl<'a> Cursor<'a> {
         self.b.get(self.at..self.at + 2).map(|g| u16::from_le_bytes([g[0], g[1]]))
     }
 
-    /// The next element's tag and value (`None`: a sequence, or a value of
-    /// undefined length, passed over), explicit VR or implicit.
-    fn element(&mut self, explicit: bool, depth: usize) -> Result<(Tag, Option<&'a [u8]>)> {
+    /// The next element's tag and value, explicit VR or implicit, and
+    /// whether its length was undefined (a sequence's items, up to their
+    /// delimiter, or encapsulated pixel data).
+    fn element(&mut self, explicit: bool, depth: usize) -> Result<(Tag, &'a [u8], bool)> {
         let tag = self.tag()?;
         let mut vr = None;
         let len = if explicit && tag.0 != 0xfffe {
@@ -186,35 +187,48 @@ impl<'a> Cursor<'a> {
         };
         if len == UNDEFINED_LENGTH {
             // A sequence of unknown VR (UN) is coded implicitly inside.
-            self.pass_items(explicit && vr != Some(b"UN"), depth + 1)?;
-            return Ok((tag, None));
+            let items = self.pass_items(explicit && vr != Some(b"UN"), depth + 1)?;
+            return Ok((tag, items, true));
         }
-        Ok((tag, Some(self.take(len as usize)?)))
+        Ok((tag, self.take(len as usize)?, false))
     }
 
     /// Passes over the items of a sequence of undefined length, up to its
-    /// end (items of undefined length element by element).
-    fn pass_items(&mut self, explicit: bool, depth: usize) -> Result<()> {
+    /// end (items of undefined length element by element); returns them,
+    /// the delimiter left out.
+    fn pass_items(&mut self, explicit: bool, depth: usize) -> Result<&'a [u8]> {
         if depth > MAX_DEPTH {
             bail!("bad DICOM file: sequences nested over {MAX_DEPTH} deep");
         }
+        let start = self.at;
         loop {
+            let at = self.at;
             let tag = self.tag()?;
             let len = self.u32()?;
             match tag {
-                SEQUENCE_END => return Ok(()),
-                ITEM if len == UNDEFINED_LENGTH => loop {
-                    if (Cursor { b: self.b, at: self.at }).tag().ok() == Some(ITEM_END) {
-                        self.take(8)?;
-                        break;
-                    }
-                    self.element(explicit, depth)?;
-                },
+                SEQUENCE_END => return Ok(&self.b[start..at]),
                 ITEM => {
-                    self.take(len as usize)?;
+                    self.item(len, explicit, depth)?;
                 }
                 _ => bail!("bad DICOM file: ({:04x},{:04x}) inside a sequence, where an item was due", tag.0, tag.1),
             }
+        }
+    }
+
+    /// An item's elements, once its header (of length `len`) is read: its
+    /// bytes, up to its delimiter where its length is undefined.
+    fn item(&mut self, len: u32, explicit: bool, depth: usize) -> Result<&'a [u8]> {
+        if len != UNDEFINED_LENGTH {
+            return self.take(len as usize);
+        }
+        let start = self.at;
+        loop {
+            let at = self.at;
+            if (Cursor { b: self.b, at }).tag().ok() == Some(ITEM_END) {
+                self.take(8)?;
+                return Ok(&self.b[start..at]);
+            }
+            self.element(explicit, depth)?;
         }
     }
 
@@ -266,12 +280,44 @@ enum Coding {
 /// left out).
 struct Elements<'a> {
     found: Vec<(Tag, &'a [u8])>,
+    /// Whether the data set is coded with explicit VR (its items too).
+    explicit: bool,
     syntax: String,
     coding: Coding,
     fragments: Vec<&'a [u8]>,
 }
 
 impl<'a> Elements<'a> {
+    /// The elements of a data set inside a sequence's item.
+    fn of_item(bytes: &'a [u8], explicit: bool) -> Result<Elements<'a>> {
+        let mut c = Cursor { b: bytes, at: 0 };
+        let mut found = Vec::new();
+        while !c.done() {
+            let (tag, v, _) = c.element(explicit, 1)?;
+            found.push((tag, v));
+        }
+        Ok(Elements { found, explicit, syntax: String::new(), coding: Coding::Native, fragments: Vec::new() })
+    }
+    /// The items of sequence `tag` (none where it is absent), each a data
+    /// set.
+    fn items(&self, tag: Tag) -> Result<Vec<Elements<'a>>> {
+        let Some(bytes) = self.get(tag) else { return Ok(Vec::new()) };
+        let mut c = Cursor { b: bytes, at: 0 };
+        let mut out = Vec::new();
+        while !c.done() {
+            let found = c.tag()?;
+            let len = c.u32()?;
+            if found != ITEM {
+                bail!("bad DICOM file: ({:04x},{:04x}) inside a sequence, where an item was due", found.0, found.1);
+            }
+            out.push(Elements::of_item(c.item(len, self.explicit, 1)?, self.explicit)?);
+        }
+        Ok(out)
+    }
+    /// The first item of sequence `tag`, if any.
+    fn first_item(&self, tag: Tag) -> Result<Option<Elements<'a>>> {
+        Ok(self.items(tag)?.into_iter().next())
+    }
     fn get(&self, tag: Tag) -> Option<&'a [u8]> {
         self.found.iter().find(|(t, _)| *t == tag).map(|(_, v)| *v)
     }
@@ -315,11 +361,10 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
     let mut found = Vec::new();
     // The meta group is explicit VR little endian, whatever follows.
     while c.peek_group() == Some(0x0002) {
-        if let (tag, Some(v)) = c.element(true, 0)? {
-            found.push((tag, v));
-        }
+        let (tag, v, _) = c.element(true, 0)?;
+        found.push((tag, v));
     }
-    let meta = Elements { found, syntax: String::new(), coding: Coding::Native, fragments: Vec::new() };
+    let meta = Elements { found, explicit: true, syntax: String::new(), coding: Coding::Native, fragments: Vec::new() };
     let syntax = meta.text(TRANSFER_SYNTAX).unwrap_or_default();
     let (explicit, coding) = match syntax.as_str() {
         EXPLICIT_LITTLE => (true, Coding::Native),
@@ -336,19 +381,18 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
         if coding != Coding::Native && (Cursor { b: c.b, at: c.at }).tag().ok() == Some(PIXEL_DATA) {
             // (Refused pixels are not looked at.)
             let fragments = if coding == Coding::Refused { Vec::new() } else { c.fragments()? };
-            return Ok(Elements { found, syntax, coding, fragments });
+            return Ok(Elements { found, explicit, syntax, coding, fragments });
         }
         match c.element(explicit, 0)? {
-            (PIXEL_DATA, None) => bail!("encapsulated pixel data under an uncompressed transfer syntax"),
-            (PIXEL_DATA, Some(v)) => {
+            (PIXEL_DATA, _, true) => bail!("encapsulated pixel data under an uncompressed transfer syntax"),
+            (PIXEL_DATA, v, false) => {
                 found.push((PIXEL_DATA, v));
                 break;
             }
-            (tag, Some(v)) => found.push((tag, v)),
-            (_, None) => {}
+            (tag, v, _) => found.push((tag, v)),
         }
     }
-    Ok(Elements { found, syntax, coding, fragments: Vec::new() })
+    Ok(Elements { found, explicit, syntax, coding, fragments: Vec::new() })
 }
 
 /// What the transfer syntaxes this reader refuses hold.
@@ -373,19 +417,19 @@ fn refusal(uid: &str) -> anyhow::Error {
     )
 }
 
-/// Parses one DICOM file's bytes into a slice, checking what this reader
-/// needs of it; compressed pixels are decoded only where the slice fits
-/// `limits`.
-pub fn read_slice(bytes: &[u8], limits: &ReadLimits) -> Result<Slice> {
-    slice_of(elements(bytes)?, limits)
+/// Reads one DICOM file's bytes: a segmentation (DICOM SEG) into its label
+/// map, another file as a series of one slice.
+pub fn read_file_bytes(bytes: &[u8], limits: &ReadLimits) -> Result<Volume> {
+    let e = elements(bytes)?;
+    if seg::is_segmentation(&e) {
+        return seg::read(&e, limits);
+    }
+    stack(vec![("the slice".into(), slice_of(e, limits)?)], limits)
 }
 
-/// [`read_slice`] from a file's elements.
+/// One file's elements made a slice, checking what this reader needs of
+/// it; compressed pixels are decoded only where the slice fits `limits`.
 fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
-    let sop_class = e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default();
-    if sop_class == SEG_STORAGE {
-        bail!("a DICOM SEG is not supported: convert it to .nrrd or .nii.gz (e.g. with dcmqi's segimage2itkimage)");
-    }
     if e.numbers(NUMBER_OF_FRAMES, "Number of Frames")?.is_some_and(|n| n.first().is_some_and(|&n| n > 1.0)) {
         bail!("multi-frame (enhanced) DICOM is not supported: export the series as single-frame slices");
     }
@@ -749,9 +793,14 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     let wanted = if path.is_dir() {
         None
     } else {
-        // Its series, from its elements alone (its pixels are read below).
+        // Its series, from its elements alone (its pixels are read below);
+        // a segmentation is read on its own.
         let bytes = std::fs::read(path).context("cannot read")?;
-        Some(elements(&bytes)?.text(SERIES_UID).unwrap_or_default())
+        let e = elements(&bytes)?;
+        if seg::is_segmentation(&e) {
+            return read_segmentation(&bytes, progress, limits);
+        }
+        Some(e.text(SERIES_UID).unwrap_or_default())
     };
     progress.start("reading", files.len() as u64);
     // The pixels kept so far: under the memory limit, checked file by file
@@ -761,6 +810,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // Series in a syntax this reader refuses, told apart from the others
     // only once all files are read.
     let mut refused: Vec<RefusedSeries> = Vec::new();
+    // Segmentations (a DICOM SEG beside its scan): their series and file.
+    let mut segmentations: Vec<(String, String)> = Vec::new();
     let read = |file: &PathBuf| -> Result<Option<FileRead>> {
         if !is_dicom_file(file) {
             return Ok(None);
@@ -776,6 +827,9 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         // pixels are looked at.
         if wanted.as_ref().is_some_and(|w| *w != uid) {
             return Ok(None);
+        }
+        if seg::is_segmentation(&e) {
+            return Ok(Some(FileRead::Segmentation(uid, name)));
         }
         let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
         match (slice_of(e, limits).map_err(named), syntax) {
@@ -800,6 +854,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                     }
                     continue;
                 }
+                Some(FileRead::Segmentation(uid, name)) => {
+                    segmentations.push((uid, name));
+                    continue;
+                }
                 Some(FileRead::Slice(name, slice)) => (name, slice),
             };
             kept += 2 * (slice.rows * slice.columns) as u64;
@@ -818,8 +876,14 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     }
     // The refused series that no readable file belongs to.
     let others: Vec<&RefusedSeries> = refused.iter().filter(|r| !series.iter().any(|(u, _)| *u == r.uid)).collect();
-    match (series.len() + others.len(), refused.is_empty()) {
+    match (series.len() + others.len() + segmentations.len(), refused.is_empty()) {
         (0, true) => bail!("{}: no DICOM slice there", dir.display()),
+        // A folder holding one segmentation alone.
+        (1, true) if series.is_empty() => {
+            let name = &segmentations[0].1;
+            let bytes = std::fs::read(name).with_context(|| format!("{name}: cannot read"))?;
+            read_segmentation(&bytes, &crate::progress::Silent, limits).with_context(|| name.clone())
+        }
         // One series, some (or all) of whose files are refused: the first.
         (1, false) => Err(refused.remove(0).why),
         (1, true) => stack(series.remove(0).1, limits),
@@ -828,10 +892,20 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             let not_read = others
                 .iter()
                 .map(|r| format!("{} ({}, e.g. {}; not read: {})", r.uid, slices_count(r.files), r.first, r.syntax));
-            let list: Vec<String> = read.chain(not_read).collect();
+            let segmentations = segmentations.iter().map(|(uid, name)| format!("{uid} (a DICOM SEG, {name})"));
+            let list: Vec<String> = read.chain(not_read).chain(segmentations).collect();
             bail!("{} holds {n} DICOM series: give one file of the one to read: {}", dir.display(), list.join("; "))
         }
     }
+}
+
+/// A DICOM SEG's label map, from its file's bytes (a file: one step of
+/// reading).
+fn read_segmentation(bytes: &[u8], progress: &dyn Progress, limits: &ReadLimits) -> Result<Volume> {
+    progress.start("reading", 1);
+    let vol = seg::read(&elements(bytes)?, limits);
+    progress.advance(1);
+    vol
 }
 
 /// A series in a syntax this reader refuses, as [`read_series`] met it:
@@ -854,5 +928,7 @@ fn slices_count(n: usize) -> String {
 /// and error.
 enum FileRead {
     Slice(String, Slice),
+    /// A DICOM SEG: its series and name.
+    Segmentation(String, String),
     Refused(String, String, String, anyhow::Error),
 }
