@@ -2,7 +2,7 @@
 //! rescaling, and the errors of series that are not one volume.
 
 use std::path::Path;
-use surfcast::io::{nifti, read_volume};
+use surfcast::io::{nifti, read_volume, read_volume_bytes, Format};
 use surfcast::volume::{ReadLimits, Samples, Volume};
 
 /// A slice to write: the fields surfcast's reader reads.
@@ -472,4 +472,52 @@ fn another_series_in_a_refused_syntax_is_passed_over_or_listed() {
     std::fs::copy(folder.join("scout.dcm"), alone.join("scout.dcm")).unwrap();
     let e = err_of(read_volume(&alone, &limits));
     assert!(e.contains("scout.dcm") && e.contains("JPEG 2000") && e.contains("is not supported: convert"), "{e}");
+}
+
+/// The multi-frame files of tests/data/dicom-enhanced (made by its make.py
+/// with highdicom: Legacy Converted Enhanced CT Images of the raw series,
+/// frames in reverse order, rescale in the shared functional groups).
+fn enhanced(bits: u32) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/dicom-enhanced/enhanced_{bits}.dcm"))
+}
+
+/// Replaces the first `from` in `bytes` with `to`, of the same length.
+fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
+    assert_eq!(from.len(), to.len());
+    let at = bytes.windows(from.len()).position(|w| w == from).expect("the bytes to patch");
+    let mut out = bytes.to_vec();
+    out[at..at + to.len()].copy_from_slice(to);
+    out
+}
+
+#[test]
+fn a_multi_frame_image_reads_as_the_series_it_was_made_from() {
+    let limits = ReadLimits::default();
+    for bits in [16, 8] {
+        let twin = read_volume(&compressed(&format!("raw_{bits}")), &limits).unwrap();
+        let v = read_volume(&enhanced(bits), &limits).unwrap();
+        assert_eq!((v.dims, v.spacing), (twin.dims, twin.spacing), "{bits} bits");
+        assert_eq!(v.samples, twin.samples, "{bits} bits");
+        let source = v.meta.source.unwrap_or_default();
+        assert!(source.contains("7 slices, uncompressed, multi-frame"), "{source}");
+    }
+    // Damaged: two frames at one place (frame 1 moved onto frame 2's),
+    // more frames said than there are, a memory limit; each error names the
+    // file and, where one is to blame, the frames.
+    let tmp = tempfile::tempdir().unwrap();
+    let good = std::fs::read(enhanced(16)).unwrap();
+    let file = tmp.path().join("mf.dcm");
+    let read = |bytes: &[u8], limits: &ReadLimits| {
+        std::fs::write(&file, bytes).unwrap();
+        err_of(read_volume(&file, limits))
+    };
+    let e = read(&patched(&good, b"-5.0\\-7.0\\25.0", b"-5.0\\-7.0\\22.5"), &limits);
+    assert!(e.contains("mf.dcm: mf.dcm frame 1 and mf.dcm frame 2 lie at one position"), "{e}");
+    let e = read(&patched(&good, b"(\x00\x08\x00IS\x02\x007 ", b"(\x00\x08\x00IS\x02\x009 "), &limits);
+    assert!(e.contains("mf.dcm") && e.contains("Pixel Data holds") && e.contains("9 frames"), "{e}");
+    let e = read(&good, &ReadLimits { max_voxel_bytes: 1000 });
+    assert!(e.contains("mf.dcm") && e.contains("memory limit"), "{e}");
+    for cut in (0..good.len()).step_by(5) {
+        assert!(read_volume_bytes(&good[..cut], Format::Dicom, &limits).is_err());
+    }
 }

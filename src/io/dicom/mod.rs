@@ -1,8 +1,10 @@
 //! DICOM series: the single-frame slices of one series (a CT or MR scan)
 //! read into one volume. The input is the series' folder, or any one file
 //! of it, whose folder is then searched for the rest by Series Instance
-//! UID, as 3D Slicer and ITK-SNAP open a series. A segmentation (DICOM
-//! SEG), one multi-frame file, is read on its own (the `seg` module).
+//! UID, as 3D Slicer and ITK-SNAP open a series. A multi-frame image
+//! (enhanced CT or MR) is read as the series of its frames (`enhanced`); a
+//! segmentation (DICOM SEG), one multi-frame file, is read on its own into
+//! a label map (`seg`).
 //!
 //! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
 //! explicit VR), and the lossless compressed ones most archives send: JPEG
@@ -27,6 +29,8 @@
 //! decoded here, into buffers the slice's size (no crate decodes DICOM's
 //! RLE apart from a whole DICOM toolkit, and it is some forty lines).
 
+mod enhanced;
+mod groups;
 mod seg;
 
 use super::orient::{ras_to_lps, reorient};
@@ -424,31 +428,64 @@ pub fn read_file_bytes(bytes: &[u8], limits: &ReadLimits) -> Result<Volume> {
     if seg::is_segmentation(&e) {
         return seg::read(&e, limits);
     }
-    stack(vec![("the slice".into(), slice_of(e, limits)?)], limits)
+    stack(slices_of(e, "the file", limits)?, limits)
+}
+
+/// One file's elements made slices, each with the name messages give it: a
+/// single-frame file's slice (`name`), or a multi-frame image's frames
+/// (`name frame N`).
+fn slices_of(e: Elements, name: &str, limits: &ReadLimits) -> Result<Vec<(String, Slice)>> {
+    if groups::frame_count(&e)? > 1 {
+        return enhanced::slices(&e, name, limits);
+    }
+    Ok(vec![(name.to_string(), slice_of(e, limits)?)])
+}
+
+/// How a file's pixels are laid out: a frame's rows and columns, and the
+/// bits of a sample.
+struct PixelFormat {
+    rows: usize,
+    columns: usize,
+    allocated: u32,
+    stored: u32,
+    signed: bool,
+}
+
+impl PixelFormat {
+    fn of(e: &Elements) -> Result<PixelFormat> {
+        let samples = e.us(SAMPLES_PER_PIXEL, "Samples per Pixel")?.unwrap_or(1);
+        if samples != 1 {
+            bail!("{samples} samples a pixel (a colour image): surfcast reads greyscale slices");
+        }
+        let rows = e.us(ROWS, "Rows")?.context("no Rows")? as usize;
+        let columns = e.us(COLUMNS, "Columns")?.context("no Columns")? as usize;
+        if rows == 0 || columns == 0 {
+            bail!("bad image size: {columns} x {rows}");
+        }
+        let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")? as u32;
+        let stored = e.us(BITS_STORED, "Bits Stored")?.map_or(allocated, |b| b as u32);
+        let signed = e.us(PIXEL_REPRESENTATION, "Pixel Representation")? == Some(1);
+        if !(allocated == 8 || allocated == 16) || !(1..=allocated).contains(&stored) {
+            bail!("{allocated} bits allocated ({stored} stored) a pixel: 8 or 16 are supported");
+        }
+        Ok(PixelFormat { rows, columns, allocated, stored, signed })
+    }
+
+    /// The bytes of one frame.
+    fn frame_bytes(&self) -> usize {
+        self.rows * self.columns * self.allocated as usize / 8
+    }
+
+    fn pixels(&self, bytes: &[u8]) -> Pixels {
+        pixels_of(bytes, self.allocated, self.stored, self.signed)
+    }
 }
 
 /// One file's elements made a slice, checking what this reader needs of
 /// it; compressed pixels are decoded only where the slice fits `limits`.
 fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
-    if e.numbers(NUMBER_OF_FRAMES, "Number of Frames")?.is_some_and(|n| n.first().is_some_and(|&n| n > 1.0)) {
-        bail!("multi-frame (enhanced) DICOM is not supported: export the series as single-frame slices");
-    }
-    let samples = e.us(SAMPLES_PER_PIXEL, "Samples per Pixel")?.unwrap_or(1);
-    if samples != 1 {
-        bail!("{samples} samples a pixel (a colour image): surfcast reads greyscale slices");
-    }
-    let rows = e.us(ROWS, "Rows")?.context("no Rows")? as usize;
-    let columns = e.us(COLUMNS, "Columns")?.context("no Columns")? as usize;
-    if rows == 0 || columns == 0 {
-        bail!("bad image size: {columns} x {rows}");
-    }
-    let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")? as u32;
-    let stored = e.us(BITS_STORED, "Bits Stored")?.map_or(allocated, |b| b as u32);
-    let signed = e.us(PIXEL_REPRESENTATION, "Pixel Representation")? == Some(1);
-    if !(allocated == 8 || allocated == 16) || !(1..=allocated).contains(&stored) {
-        bail!("{allocated} bits allocated ({stored} stored) a pixel: 8 or 16 are supported");
-    }
-    let need = rows * columns * allocated as usize / 8;
+    let format = PixelFormat::of(&e)?;
+    let (rows, columns, allocated, need) = (format.rows, format.columns, format.allocated, format.frame_bytes());
     let decoded;
     let data = match e.coding {
         Coding::Native => e.get(PIXEL_DATA).context("no Pixel Data")?,
@@ -497,7 +534,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
         orientation: std::array::from_fn(|i| orientation[i]),
         position: std::array::from_fn(|i| position[i]),
         thickness: first(SLICE_THICKNESS, "Slice Thickness")?.filter(|&t| t > 0.0),
-        pixels: pixels_of(&data[..need], allocated, stored, signed),
+        pixels: format.pixels(&data[..need]),
         rescale: (slope, intercept),
     })
 }
@@ -832,8 +869,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             return Ok(Some(FileRead::Segmentation(uid, name)));
         }
         let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
-        match (slice_of(e, limits).map_err(named), syntax) {
-            (Ok(slice), _) => Ok(Some(FileRead::Slice(name, slice))),
+        match (slices_of(e, &name, limits).map_err(named), syntax) {
+            (Ok(slices), _) => Ok(Some(FileRead::Slices(slices))),
             (Err(why), Some(syntax)) if wanted.is_none() => Ok(Some(FileRead::Refused(uid, name, syntax, why))),
             (Err(why), _) => Err(why),
         }
@@ -845,7 +882,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         let slices: Vec<Result<Option<FileRead>>> = files.par_iter().map(read).collect();
         for slice in slices {
             progress.advance(1);
-            let (name, slice) = match slice? {
+            let slices = match slice? {
                 None => continue,
                 Some(FileRead::Refused(uid, name, syntax, why)) => {
                     match refused.iter_mut().find(|r| r.uid == uid) {
@@ -858,19 +895,21 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                     segmentations.push((uid, name));
                     continue;
                 }
-                Some(FileRead::Slice(name, slice)) => (name, slice),
+                Some(FileRead::Slices(slices)) => slices,
             };
-            kept += 2 * (slice.rows * slice.columns) as u64;
-            if kept > limits.max_voxel_bytes {
-                bail!(
-                    "{}: the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
-                    dir.display(),
-                    limits.max_voxel_bytes >> 20
-                );
-            }
-            match series.iter_mut().find(|(uid, _)| *uid == slice.series) {
-                Some((_, slices)) => slices.push((name, slice)),
-                None => series.push((slice.series.clone(), vec![(name, slice)])),
+            for (name, slice) in slices {
+                kept += 2 * (slice.rows * slice.columns) as u64;
+                if kept > limits.max_voxel_bytes {
+                    bail!(
+                        "{}: the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
+                        dir.display(),
+                        limits.max_voxel_bytes >> 20
+                    );
+                }
+                match series.iter_mut().find(|(uid, _)| *uid == slice.series) {
+                    Some((_, slices)) => slices.push((name, slice)),
+                    None => series.push((slice.series.clone(), vec![(name, slice)])),
+                }
             }
         }
     }
@@ -923,11 +962,12 @@ fn slices_count(n: usize) -> String {
     format!("{n} slice{}", if n == 1 { "" } else { "s" })
 }
 
-/// What [`read_series`] makes of one file of the folder: a slice (with the
-/// file's name), or a file in a refused syntax: its series, name, syntax
+/// What [`read_series`] makes of one file of the folder: its slices (with
+/// their names), a DICOM SEG, or a file in a refused syntax: its series, name, syntax
 /// and error.
 enum FileRead {
-    Slice(String, Slice),
+    /// Its slices, each with its name (a multi-frame file's frames).
+    Slices(Vec<(String, Slice)>),
     /// A DICOM SEG: its series and name.
     Segmentation(String, String),
     Refused(String, String, String, anyhow::Error),

@@ -17,8 +17,9 @@
 //! Read with the series reader's element walk ([`super::Elements`]), for
 //! the reasons its module doc gives; only uncompressed SEGs are read.
 
+use super::groups::{frame_count, Groups, PIXEL_MEASURES, PLANE_ORIENTATION, PLANE_POSITION, SPACING_BETWEEN_SLICES};
 use super::{cross, dot, unit, Coding, Elements, Pixels, Slice, Tag};
-use super::{BITS_ALLOCATED, COLUMNS, IMAGE_ORIENTATION, IMAGE_POSITION, NUMBER_OF_FRAMES, PIXEL_DATA};
+use super::{BITS_ALLOCATED, COLUMNS, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA};
 use super::{PIXEL_SPACING, ROWS, SAMPLES_PER_PIXEL, SERIES_DESCRIPTION, SERIES_UID, SLICE_THICKNESS};
 use crate::io::colors::LabelEntry;
 use crate::volume::{Dims, ReadLimits, Volume};
@@ -38,12 +39,6 @@ const SEGMENT_IDENTIFICATION: Tag = (0x0062, 0x000a);
 const REFERENCED_SEGMENT_NUMBER: Tag = (0x0062, 0x000b);
 const RECOMMENDED_CIELAB: Tag = (0x0062, 0x000d);
 const MAX_FRACTIONAL_VALUE: Tag = (0x0062, 0x000e);
-const SHARED_GROUPS: Tag = (0x5200, 0x9229);
-const PER_FRAME_GROUPS: Tag = (0x5200, 0x9230);
-const PIXEL_MEASURES: Tag = (0x0028, 0x9110);
-const PLANE_POSITION: Tag = (0x0020, 0x9113);
-const PLANE_ORIENTATION: Tag = (0x0020, 0x9116);
-const SPACING_BETWEEN_SLICES: Tag = (0x0018, 0x0088);
 
 /// Whether a file's SOP class is a segmentation's.
 pub(super) fn is_segmentation(e: &Elements) -> bool {
@@ -95,9 +90,9 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
     let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")?;
     let kind = kind_of(e, allocated)?;
     let segments = segments(e, kind)?;
-    let shared = e.first_item(SHARED_GROUPS)?;
-    let per_frame = e.items(PER_FRAME_GROUPS)?;
-    let frames = frames(e, &per_frame, shared.as_ref(), kind, &segments)?;
+    let count = frame_count(e)?;
+    let groups = Groups::of(e, count)?;
+    let frames = frames(&groups, count, kind, &segments)?;
     // The pixel data holds every frame: checked before any is looked at.
     let plane = rows * columns;
     let bits_per_frame = plane as u64 * allocated as u64;
@@ -110,7 +105,7 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
             frames.len()
         );
     }
-    let geometry = geometry(&per_frame, shared.as_ref(), &frames)?;
+    let geometry = geometry(&groups, &frames)?;
     let wide = match kind {
         Kind::LabelMap { bytes } => bytes == 2,
         _ => segments.iter().any(|s| s.number > 255),
@@ -265,31 +260,19 @@ fn segments(e: &Elements, kind: Kind) -> Result<Vec<Segment>> {
 
 /// The frames, each with its plane's position and (but for label maps) its
 /// segment, from the per-frame functional groups.
-fn frames(
-    e: &Elements,
-    per_frame: &[Elements],
-    shared: Option<&Elements>,
-    kind: Kind,
-    segments: &[Segment],
-) -> Result<Vec<Frame>> {
-    let count = match e.numbers(NUMBER_OF_FRAMES, "Number of Frames")?.and_then(|n| n.first().copied()) {
-        Some(n) if n >= 1.0 && n.fract() == 0.0 => n as usize,
-        Some(n) => bail!("bad Number of Frames: {n}"),
-        None => bail!("no Number of Frames"),
-    };
-    if per_frame.len() != count {
-        bail!("bad DICOM SEG: {count} frames, but {} per-frame functional groups", per_frame.len());
-    }
+fn frames(groups: &Groups, count: usize, kind: Kind, segments: &[Segment]) -> Result<Vec<Frame>> {
     let mut out = Vec::with_capacity(count);
-    for (f, groups) in per_frame.iter().enumerate() {
-        let position = group(groups, shared, PLANE_POSITION)?
+    for f in 0..count {
+        let position = groups
+            .of_frame(f, PLANE_POSITION)?
             .with_context(|| format!("frame {}: no Plane Position", f + 1))?
             .required(IMAGE_POSITION, "Image Position (Patient)", 3)
             .with_context(|| format!("frame {}", f + 1))?;
         let segment = if matches!(kind, Kind::LabelMap { .. }) {
             0
         } else {
-            let id = group(groups, shared, SEGMENT_IDENTIFICATION)?
+            let id = groups
+                .of_frame(f, SEGMENT_IDENTIFICATION)?
                 .with_context(|| format!("frame {}: no Segment Identification", f + 1))?;
             let n = id
                 .us(REFERENCED_SEGMENT_NUMBER, "Referenced Segment Number")?
@@ -302,17 +285,6 @@ fn frames(
         out.push(Frame { position: std::array::from_fn(|a| position[a]), segment });
     }
     Ok(out)
-}
-
-/// A functional group's first item: the frame's own, else the shared one.
-fn group<'a>(frame: &Elements<'a>, shared: Option<&Elements<'a>>, tag: Tag) -> Result<Option<Elements<'a>>> {
-    match frame.first_item(tag)? {
-        Some(item) => Ok(Some(item)),
-        None => match shared {
-            Some(s) => s.first_item(tag),
-            None => Ok(None),
-        },
-    }
 }
 
 /// Where the label map's planes lie, and which plane each frame is.
@@ -330,14 +302,13 @@ struct Geometry {
 
 /// The planes the frames lie on: one orientation and pixel spacing, the
 /// planes on one grid along the normal (frames of one plane at one place).
-fn geometry(per_frame: &[Elements], shared: Option<&Elements>, frames: &[Frame]) -> Result<Geometry> {
-    let first = &per_frame[0];
-    let orientation = group(first, shared, PLANE_ORIENTATION)?.context("no Plane Orientation")?.required(
+fn geometry(groups: &Groups, frames: &[Frame]) -> Result<Geometry> {
+    let orientation = groups.of_frame(0, PLANE_ORIENTATION)?.context("no Plane Orientation")?.required(
         IMAGE_ORIENTATION,
         "Image Orientation (Patient)",
         6,
     )?;
-    let measures = group(first, shared, PIXEL_MEASURES)?.context("no Pixel Measures")?;
+    let measures = groups.of_frame(0, PIXEL_MEASURES)?.context("no Pixel Measures")?;
     let pixel_spacing = measures.required(PIXEL_SPACING, "Pixel Spacing", 2)?;
     if pixel_spacing.iter().any(|&s| s <= 0.0) {
         bail!("bad Pixel Spacing: {} \\ {} mm", pixel_spacing[0], pixel_spacing[1]);
@@ -349,14 +320,14 @@ fn geometry(per_frame: &[Elements], shared: Option<&Elements>, frames: &[Frame])
     let thickness = positive(SLICE_THICKNESS, "Slice Thickness")?;
     // Frames of other orientations or pixel spacings (rare) would need
     // resampling.
-    for (f, groups) in per_frame.iter().enumerate().skip(1) {
-        if let Some(o) = groups.first_item(PLANE_ORIENTATION)? {
+    for f in 1..frames.len() {
+        if let Some(o) = groups.own(f, PLANE_ORIENTATION)? {
             let o = o.required(IMAGE_ORIENTATION, "Image Orientation (Patient)", 6)?;
             if o.iter().zip(&orientation).any(|(a, b)| (a - b).abs() > 1e-4) {
                 bail!("frame {} is not oriented as frame 1: the SEG mixes planes", f + 1);
             }
         }
-        if let Some(m) = groups.first_item(PIXEL_MEASURES)? {
+        if let Some(m) = groups.own(f, PIXEL_MEASURES)? {
             let s = m.required(PIXEL_SPACING, "Pixel Spacing", 2)?;
             if s.iter().zip(&pixel_spacing).any(|(a, b)| (a - b).abs() > 1e-4) {
                 bail!("frame {} has another Pixel Spacing than frame 1: the SEG mixes planes", f + 1);
