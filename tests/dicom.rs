@@ -476,9 +476,10 @@ fn another_series_in_a_refused_syntax_is_passed_over_or_listed() {
 
 /// The multi-frame files of tests/data/dicom-enhanced (made by its make.py
 /// with highdicom: Legacy Converted Enhanced CT Images of the raw series,
-/// frames in reverse order, rescale in the shared functional groups).
-fn enhanced(bits: u32) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/dicom-enhanced/enhanced_{bits}.dcm"))
+/// frames in reverse order, rescale in the shared functional groups), each
+/// in a folder of its own: `raw_16`, `jpeg_8`, `rle_16`, `jpeg_split_16`...
+fn enhanced(variant: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-enhanced").join(variant).join("mf.dcm")
 }
 
 /// Replaces the first `from` in `bytes` with `to`, of the same length.
@@ -493,19 +494,33 @@ fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
 #[test]
 fn a_multi_frame_image_reads_as_the_series_it_was_made_from() {
     let limits = ReadLimits::default();
-    for bits in [16, 8] {
+    // Uncompressed; JPEG lossless a fragment a frame (no offset table),
+    // RLE (with one), and JPEG frames in two fragments without and with an
+    // offset table.
+    let variants = [
+        ("raw_16", "uncompressed"),
+        ("raw_8", "uncompressed"),
+        ("jpeg_16", "JPEG lossless"),
+        ("jpeg_8", "JPEG lossless"),
+        ("rle_16", "RLE lossless"),
+        ("rle_8", "RLE lossless"),
+        ("jpeg_split_16", "JPEG lossless"),
+        ("jpeg_bot_16", "JPEG lossless"),
+    ];
+    for (variant, coding) in variants {
+        let bits = &variant[variant.len() - 2..].trim_start_matches('_');
         let twin = read_volume(&compressed(&format!("raw_{bits}")), &limits).unwrap();
-        let v = read_volume(&enhanced(bits), &limits).unwrap();
-        assert_eq!((v.dims, v.spacing), (twin.dims, twin.spacing), "{bits} bits");
-        assert_eq!(v.samples, twin.samples, "{bits} bits");
+        let v = read_volume(&enhanced(variant), &limits).unwrap();
+        assert_eq!((v.dims, v.spacing), (twin.dims, twin.spacing), "{variant}");
+        assert_eq!(v.samples, twin.samples, "{variant}");
         let source = v.meta.source.unwrap_or_default();
-        assert!(source.contains("7 slices, uncompressed, multi-frame"), "{source}");
+        assert!(source.contains(&format!("7 slices, {coding}, multi-frame")), "{variant}: {source}");
     }
     // Damaged: two frames at one place (frame 1 moved onto frame 2's),
     // more frames said than there are, a memory limit; each error names the
     // file and, where one is to blame, the frames.
     let tmp = tempfile::tempdir().unwrap();
-    let good = std::fs::read(enhanced(16)).unwrap();
+    let good = std::fs::read(enhanced("raw_16")).unwrap();
     let file = tmp.path().join("mf.dcm");
     let read = |bytes: &[u8], limits: &ReadLimits| {
         std::fs::write(&file, bytes).unwrap();
@@ -520,4 +535,30 @@ fn a_multi_frame_image_reads_as_the_series_it_was_made_from() {
     for cut in (0..good.len()).step_by(5) {
         assert!(read_volume_bytes(&good[..cut], Format::Dicom, &limits).is_err());
     }
+    // An offset table that does not fit the fragments: its first offset
+    // moved off the first fragment, or the table cut short.
+    let bot = std::fs::read(enhanced("jpeg_bot_16")).unwrap();
+    // Pixel Data (7FE0,0010) OB of undefined length, then the table's item.
+    let pixel_data = [0xe0, 0x7f, 0x10, 0x00, b'O', b'B', 0, 0, 0xff, 0xff, 0xff, 0xff];
+    let table_at = bot.windows(12).position(|w| w == pixel_data).expect("the Pixel Data") + 12 + 8;
+    assert_eq!(bot[table_at - 4..table_at], [28, 0, 0, 0], "an offset table of 7 frames");
+    let mut moved = bot.clone();
+    moved[table_at] = 2;
+    let e = err_of(read_volume_bytes(&moved, Format::Dicom, &limits));
+    assert!(e.contains("frame 1's offset 2 starts no fragment"), "{e}");
+    let mut short = bot.clone();
+    short[table_at - 4] = 24;
+    let e = err_of(read_volume_bytes(&short, Format::Dicom, &limits));
+    assert!(e.contains("bad"), "{e}");
+    // A JPEG frame split so that a fragment starting a frame is damaged:
+    // the frames cannot be told apart, an error.
+    let split = std::fs::read(enhanced("jpeg_split_16")).unwrap();
+    let soi = split
+        .windows(10)
+        .position(|w| w[..8] == [0xfe, 0xff, 0x00, 0xe0, w[4], w[5], w[6], w[7]] && w[8..] == [0xff, 0xd8]);
+    let mut damaged = split.clone();
+    let first_soi = soi.expect("a fragment starting a JPEG frame") + 8;
+    damaged[first_soi + 1] = 0x00;
+    let e = err_of(read_volume_bytes(&damaged, Format::Dicom, &limits));
+    assert!(e.contains("do not split into 7 frames"), "{e}");
 }

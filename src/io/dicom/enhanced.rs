@@ -1,6 +1,9 @@
 //! Multi-frame images (enhanced CT and MR, and their legacy-converted
 //! forms): one file holding a series' slices as frames, each placed by its
-//! functional groups, read as the slices of a series. Uncompressed only.
+//! functional groups, read as the slices of a series: uncompressed, or
+//! compressed as the series reader reads slices (JPEG lossless, RLE), a
+//! frame in one fragment or more (by the Basic Offset Table, else by where
+//! each JPEG frame starts).
 //!
 //! A file of several stacks (a localizer's three planes), echoes or time
 //! points has frames at one place, which stacking refuses naming them.
@@ -13,31 +16,16 @@ use super::{IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_SPACING, RESCAL
 use super::{SERIES_DESCRIPTION, SERIES_UID, SLICE_THICKNESS};
 use crate::volume::ReadLimits;
 use anyhow::{bail, Context, Result};
+use std::borrow::Cow;
 
 /// The frames of a multi-frame file `name` as slices, each named by the
 /// file's name (not its folder: messages name the file already) and
 /// number, `mf.dcm frame N`.
 pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Vec<(String, Slice)>> {
-    if e.coding != Coding::Native {
-        bail!(
-            "compressed multi-frame DICOM ({}) is not supported: convert it to uncompressed little endian first (e.g. gdcmconv --raw)",
-            super::syntax_name(&e.syntax)
-        );
-    }
     let format = PixelFormat::of(e)?;
     let frames = frame_count(e)?;
     let frame_bytes = format.frame_bytes();
-    let data = e.get(PIXEL_DATA).context("no Pixel Data")?;
     let need = frames as u64 * frame_bytes as u64;
-    if (data.len() as u64) < need {
-        bail!(
-            "Pixel Data holds {} bytes, {frames} frames of {} x {} pixels of {} bits need {need}",
-            data.len(),
-            format.columns,
-            format.rows,
-            format.allocated
-        );
-    }
     if 2 * need > limits.max_voxel_bytes {
         bail!(
             "{frames} frames of {} x {} need over {} MiB, the memory limit (raise it with --max-memory)",
@@ -46,6 +34,27 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
             limits.max_voxel_bytes >> 20
         );
     }
+    let frame_data: Vec<Cow<[u8]>> = match e.coding {
+        Coding::Native => {
+            let data = e.get(PIXEL_DATA).context("no Pixel Data")?;
+            if (data.len() as u64) < need {
+                bail!(
+                    "Pixel Data holds {} bytes, {frames} frames of {} x {} pixels of {} bits need {need}",
+                    data.len(),
+                    format.columns,
+                    format.rows,
+                    format.allocated
+                );
+            }
+            data.chunks_exact(frame_bytes).take(frames).map(Cow::Borrowed).collect()
+        }
+        Coding::Refused => return Err(super::refusal(&e.syntax)),
+        coding => compressed_frames(e, frames)?
+            .iter()
+            .enumerate()
+            .map(|(f, frame)| format.decode(coding, frame).map(Cow::Owned).with_context(|| format!("frame {}", f + 1)))
+            .collect::<Result<_>>()?,
+    };
     let groups = Groups::of(e, frames)?;
     // Rescale and Slice Thickness where no functional group says them.
     let first =
@@ -75,11 +84,11 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
         let slope = first(rescale_from, RESCALE_SLOPE, "Rescale Slope")?.filter(|&s| s != 0.0).unwrap_or(1.0);
         let intercept = first(rescale_from, RESCALE_INTERCEPT, "Rescale Intercept")?.unwrap_or(0.0);
         let thickness = first(&measures, SLICE_THICKNESS, "Slice Thickness")?.filter(|&t| t > 0.0);
-        let pixels = format.pixels(&data[f * frame_bytes..(f + 1) * frame_bytes]);
+        let pixels = format.pixels(&frame_data[f]);
         let slice = Slice {
             series: e.text(SERIES_UID).unwrap_or_default(),
             description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
-            coding: "uncompressed, multi-frame",
+            coding: e.coding.name(true),
             rows: format.rows,
             columns: format.columns,
             pixel_spacing: [spacing[0], spacing[1]],
@@ -92,4 +101,58 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
         out.push((frame_name, slice));
     }
     Ok(out)
+}
+
+/// The compressed frames of a multi-frame file: by its Basic Offset Table
+/// (byte offsets of each frame's first fragment, from the first
+/// fragment's item header), else a fragment a frame, else (JPEG) a frame
+/// from each fragment that starts a JPEG stream (the SOI marker).
+fn compressed_frames<'a>(e: &Elements<'a>, frames: usize) -> Result<Vec<Cow<'a, [u8]>>> {
+    let fragments = &e.fragments;
+    // Where each fragment starts: its item header (8 bytes), then its data.
+    let mut starts = Vec::with_capacity(fragments.len());
+    let mut at = 0u64;
+    for f in fragments {
+        starts.push(at);
+        at += 8 + f.len() as u64;
+    }
+    let first_fragments: Vec<usize> = if !e.offset_table.is_empty() {
+        if e.offset_table.len() != 4 * frames {
+            bail!(
+                "bad compressed Pixel Data: an offset table of {} bytes for {frames} frames (4 bytes a frame)",
+                e.offset_table.len()
+            );
+        }
+        let offsets = e.offset_table.chunks_exact(4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]) as u64);
+        offsets
+            .enumerate()
+            .map(|(f, offset)| {
+                starts.binary_search(&offset).ok().with_context(|| {
+                    format!("bad compressed Pixel Data: frame {}'s offset {offset} starts no fragment", f + 1)
+                })
+            })
+            .collect::<Result<_>>()?
+    } else if fragments.len() == frames {
+        (0..frames).collect()
+    } else if e.coding == Coding::JpegLossless {
+        (0..fragments.len()).filter(|&i| fragments[i].starts_with(&[0xff, 0xd8])).collect()
+    } else {
+        bail!("bad compressed Pixel Data: {} fragments for {frames} frames, and no offset table", fragments.len());
+    };
+    if first_fragments.len() != frames
+        || first_fragments.first() != Some(&0)
+        || !first_fragments.is_sorted_by(|a, b| a < b)
+    {
+        bail!(
+            "bad compressed Pixel Data: {} fragments do not split into {frames} frames (the frames start at fragments {:?})",
+            fragments.len(),
+            &first_fragments[..first_fragments.len().min(8)]
+        );
+    }
+    let ends = first_fragments.iter().skip(1).copied().chain([fragments.len()]);
+    Ok(first_fragments
+        .iter()
+        .zip(ends)
+        .map(|(&a, b)| if b == a + 1 { Cow::Borrowed(fragments[a]) } else { Cow::Owned(fragments[a..b].concat()) })
+        .collect())
 }

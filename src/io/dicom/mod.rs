@@ -236,9 +236,10 @@ impl<'a> Cursor<'a> {
         }
     }
 
-    /// Compressed Pixel Data (explicit VR, undefined length): its
-    /// fragments, each an item, after the offset table (the first item).
-    fn fragments(&mut self) -> Result<Vec<&'a [u8]>> {
+    /// Compressed Pixel Data (explicit VR, undefined length): its Basic
+    /// Offset Table (the first item, maybe empty) and its fragments, each
+    /// an item.
+    fn fragments(&mut self) -> Result<(&'a [u8], Vec<&'a [u8]>)> {
         self.tag()?;
         self.take(4)?;
         if self.u32()? != UNDEFINED_LENGTH {
@@ -261,8 +262,8 @@ impl<'a> Cursor<'a> {
         if items.is_empty() {
             bail!("bad DICOM file: compressed Pixel Data without its offset table");
         }
-        items.remove(0);
-        Ok(items)
+        let offset_table = items.remove(0);
+        Ok((offset_table, items))
     }
 }
 
@@ -279,9 +280,22 @@ enum Coding {
     Refused,
 }
 
+impl Coding {
+    /// How a slice read was stored, as `info` says it.
+    fn name(self, multi_frame: bool) -> &'static str {
+        match (self, multi_frame) {
+            (Coding::JpegLossless, false) => "JPEG lossless",
+            (Coding::JpegLossless, true) => "JPEG lossless, multi-frame",
+            (Coding::Rle, false) => "RLE lossless",
+            (Coding::Rle, true) => "RLE lossless, multi-frame",
+            (_, false) => "uncompressed",
+            (_, true) => "uncompressed, multi-frame",
+        }
+    }
+}
+
 /// The top-level elements of a file, as read: tag and value bytes; for
-/// compressed pixels, the fragments of the Pixel Data (its offset table
-/// left out).
+/// compressed pixels, the fragments of the Pixel Data and its offset table.
 struct Elements<'a> {
     found: Vec<(Tag, &'a [u8])>,
     /// Whether the data set is coded with explicit VR (its items too).
@@ -289,6 +303,7 @@ struct Elements<'a> {
     syntax: String,
     coding: Coding,
     fragments: Vec<&'a [u8]>,
+    offset_table: &'a [u8],
 }
 
 impl<'a> Elements<'a> {
@@ -300,7 +315,14 @@ impl<'a> Elements<'a> {
             let (tag, v, _) = c.element(explicit, 1)?;
             found.push((tag, v));
         }
-        Ok(Elements { found, explicit, syntax: String::new(), coding: Coding::Native, fragments: Vec::new() })
+        Ok(Elements {
+            found,
+            explicit,
+            syntax: String::new(),
+            coding: Coding::Native,
+            fragments: Vec::new(),
+            offset_table: &[],
+        })
     }
     /// The items of sequence `tag` (none where it is absent), each a data
     /// set.
@@ -368,7 +390,14 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
         let (tag, v, _) = c.element(true, 0)?;
         found.push((tag, v));
     }
-    let meta = Elements { found, explicit: true, syntax: String::new(), coding: Coding::Native, fragments: Vec::new() };
+    let meta = Elements {
+        found,
+        explicit: true,
+        syntax: String::new(),
+        coding: Coding::Native,
+        fragments: Vec::new(),
+        offset_table: &[],
+    };
     let syntax = meta.text(TRANSFER_SYNTAX).unwrap_or_default();
     let (explicit, coding) = match syntax.as_str() {
         EXPLICIT_LITTLE => (true, Coding::Native),
@@ -384,8 +413,9 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
     while !c.done() {
         if coding != Coding::Native && (Cursor { b: c.b, at: c.at }).tag().ok() == Some(PIXEL_DATA) {
             // (Refused pixels are not looked at.)
-            let fragments = if coding == Coding::Refused { Vec::new() } else { c.fragments()? };
-            return Ok(Elements { found, explicit, syntax, coding, fragments });
+            let (offset_table, fragments) =
+                if coding == Coding::Refused { (&[][..], Vec::new()) } else { c.fragments()? };
+            return Ok(Elements { found, explicit, syntax, coding, fragments, offset_table });
         }
         match c.element(explicit, 0)? {
             (PIXEL_DATA, _, true) => bail!("encapsulated pixel data under an uncompressed transfer syntax"),
@@ -396,7 +426,7 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
             (tag, v, _) => found.push((tag, v)),
         }
     }
-    Ok(Elements { found, explicit, syntax, coding, fragments: Vec::new() })
+    Ok(Elements { found, explicit, syntax, coding, fragments: Vec::new(), offset_table: &[] })
 }
 
 /// What the transfer syntaxes this reader refuses hold.
@@ -479,6 +509,15 @@ impl PixelFormat {
     fn pixels(&self, bytes: &[u8]) -> Pixels {
         pixels_of(bytes, self.allocated, self.stored, self.signed)
     }
+
+    /// A compressed frame decoded, into a frame's bytes (or an error).
+    fn decode(&self, coding: Coding, frame: &[u8]) -> Result<Vec<u8>> {
+        match coding {
+            Coding::JpegLossless => decode_jpeg_lossless(frame, self.rows, self.columns, self.allocated),
+            Coding::Rle => decode_rle(frame, self.rows * self.columns, self.allocated),
+            Coding::Native | Coding::Refused => unreachable!("decoded only where compressed in a syntax read"),
+        }
+    }
 }
 
 /// One file's elements made a slice, checking what this reader needs of
@@ -500,11 +539,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
             if e.fragments.is_empty() {
                 bail!("no Pixel Data (no compressed fragment)");
             }
-            let frame = e.fragments.concat();
-            decoded = match coding {
-                Coding::JpegLossless => decode_jpeg_lossless(&frame, rows, columns, allocated)?,
-                _ => decode_rle(&frame, rows * columns, allocated)?,
-            };
+            decoded = format.decode(coding, &e.fragments.concat())?;
             &decoded[..]
         }
     };
@@ -523,11 +558,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
     Ok(Slice {
         series: e.text(SERIES_UID).unwrap_or_default(),
         description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
-        coding: match e.coding {
-            Coding::JpegLossless => "JPEG lossless",
-            Coding::Rle => "RLE lossless",
-            _ => "uncompressed",
-        },
+        coding: e.coding.name(false),
         rows,
         columns,
         pixel_spacing: [spacing[0], spacing[1]],
