@@ -1,6 +1,9 @@
 //! DICOM series against the same voxels in NIfTI: geometry, order,
 //! rescaling, and the errors of series that are not one volume.
 
+mod common;
+use common::{err_of, patched};
+
 use std::path::Path;
 use surfcast::io::{nifti, read_volume, read_volume_bytes, Format};
 use surfcast::volume::{ReadLimits, Samples, Volume};
@@ -133,13 +136,6 @@ fn write_all(dir: &Path, files: &[(usize, Vec<u8>)], name: impl Fn(usize) -> Str
     std::fs::create_dir_all(dir).unwrap();
     for (k, bytes) in files {
         std::fs::write(dir.join(name(*k)), bytes).unwrap();
-    }
-}
-
-fn err_of(r: anyhow::Result<Volume>) -> String {
-    match r {
-        Ok(_) => panic!("expected an error"),
-        Err(e) => format!("{e:#}"),
     }
 }
 
@@ -480,15 +476,6 @@ fn another_series_in_a_refused_syntax_is_passed_over_or_listed() {
 /// in a folder of its own: `raw_16`, `jpeg_8`, `rle_16`, `jpeg_split_16`...
 fn enhanced(variant: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-enhanced").join(variant).join("mf.dcm")
-}
-
-/// Replaces the first `from` in `bytes` with `to`, of the same length.
-fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
-    assert_eq!(from.len(), to.len());
-    let at = bytes.windows(from.len()).position(|w| w == from).expect("the bytes to patch");
-    let mut out = bytes.to_vec();
-    out[at..at + to.len()].copy_from_slice(to);
-    out
 }
 
 #[test]

@@ -2,6 +2,9 @@
 //! tests/data/dicom-seg, written by highdicom (its make.py) as segmentations
 //! of the 7-slice CT in tests/data/dicom-compressed/raw_16.
 
+mod common;
+use common::{err_of, patched};
+
 use std::path::{Path, PathBuf};
 use surfcast::io::{read_volume, read_volume_bytes, Format};
 use surfcast::volume::{ReadLimits, Samples, Volume};
@@ -32,13 +35,6 @@ fn labels(v: &Volume) -> Vec<u8> {
     match &v.samples {
         Samples::U8(s) => s.clone(),
         other => panic!("a SEG of 3 segments reads as bytes, not {}", other.type_name()),
-    }
-}
-
-fn err_of(r: anyhow::Result<Volume>) -> String {
-    match r {
-        Ok(_) => panic!("expected an error"),
-        Err(e) => format!("{e:#}"),
     }
 }
 
@@ -156,15 +152,6 @@ fn a_seg_beside_its_scan_is_read_when_given_and_listed_in_its_folder() {
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("DICOM SEG") && stdout.contains("bone") && stdout.contains("lesion"), "{stdout}");
     assert!(err.contains("seg.dcm") && err.contains("segments overlap in 2 voxels"), "{err}");
-}
-
-/// Replaces the first `from` in `bytes` with `to`, of the same length.
-fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
-    assert_eq!(from.len(), to.len());
-    let at = bytes.windows(from.len()).position(|w| w == from).expect("the bytes to patch");
-    let mut out = bytes.to_vec();
-    out[at..at + to.len()].copy_from_slice(to);
-    out
 }
 
 /// A damaged SEG is one error naming what is wrong, never a panic: cut

@@ -129,3 +129,21 @@ pub fn closest_approach(g: &surfcast::view::ViewGeometry, u: u32, v: u32, c_mm: 
     let tc = w.dot(d_mm);
     (tc, w.length_squared() - tc * tc)
 }
+
+/// The error's message, with its causes (the test expected an error).
+pub fn err_of<T>(r: anyhow::Result<T>) -> String {
+    match r {
+        Ok(_) => panic!("expected an error"),
+        Err(e) => format!("{e:#}"),
+    }
+}
+
+/// Replaces the first `from` in `bytes` with `to`, of the same length (a
+/// file damaged in one field).
+pub fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
+    assert_eq!(from.len(), to.len());
+    let at = bytes.windows(from.len()).position(|w| w == from).expect("the bytes to patch");
+    let mut out = bytes.to_vec();
+    out[at..at + to.len()].copy_from_slice(to);
+    out
+}

@@ -471,6 +471,20 @@ fn slices_of(e: Elements, name: &str, limits: &ReadLimits) -> Result<Vec<(String
     Ok(vec![(name.to_string(), slice_of(e, limits)?)])
 }
 
+/// A greyscale image's rows and columns (one sample a pixel).
+fn image_size(e: &Elements) -> Result<(usize, usize)> {
+    let samples = e.us(SAMPLES_PER_PIXEL, "Samples per Pixel")?.unwrap_or(1);
+    if samples != 1 {
+        bail!("{samples} samples a pixel (a colour image): surfcast reads greyscale images");
+    }
+    let rows = e.us(ROWS, "Rows")?.context("no Rows")? as usize;
+    let columns = e.us(COLUMNS, "Columns")?.context("no Columns")? as usize;
+    if rows == 0 || columns == 0 {
+        bail!("bad image size: {columns} x {rows}");
+    }
+    Ok((rows, columns))
+}
+
 /// How a file's pixels are laid out: a frame's rows and columns, and the
 /// bits of a sample.
 struct PixelFormat {
@@ -483,15 +497,7 @@ struct PixelFormat {
 
 impl PixelFormat {
     fn of(e: &Elements) -> Result<PixelFormat> {
-        let samples = e.us(SAMPLES_PER_PIXEL, "Samples per Pixel")?.unwrap_or(1);
-        if samples != 1 {
-            bail!("{samples} samples a pixel (a colour image): surfcast reads greyscale slices");
-        }
-        let rows = e.us(ROWS, "Rows")?.context("no Rows")? as usize;
-        let columns = e.us(COLUMNS, "Columns")?.context("no Columns")? as usize;
-        if rows == 0 || columns == 0 {
-            bail!("bad image size: {columns} x {rows}");
-        }
+        let (rows, columns) = image_size(e)?;
         let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")? as u32;
         let stored = e.us(BITS_STORED, "Bits Stored")?.map_or(allocated, |b| b as u32);
         let signed = e.us(PIXEL_REPRESENTATION, "Pixel Representation")? == Some(1);

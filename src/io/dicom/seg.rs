@@ -19,8 +19,8 @@
 
 use super::groups::{frame_count, Groups, PIXEL_MEASURES, PLANE_ORIENTATION, PLANE_POSITION, SPACING_BETWEEN_SLICES};
 use super::{cross, dot, unit, Coding, Elements, Pixels, Slice, Tag};
-use super::{BITS_ALLOCATED, COLUMNS, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA};
-use super::{PIXEL_SPACING, ROWS, SAMPLES_PER_PIXEL, SERIES_DESCRIPTION, SERIES_UID, SLICE_THICKNESS};
+use super::{BITS_ALLOCATED, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA};
+use super::{PIXEL_SPACING, SERIES_DESCRIPTION, SERIES_UID, SLICE_THICKNESS};
 use crate::io::colors::LabelEntry;
 use crate::volume::{Dims, ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
@@ -78,15 +78,7 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
             super::syntax_name(&e.syntax)
         );
     }
-    let samples = e.us(SAMPLES_PER_PIXEL, "Samples per Pixel")?.unwrap_or(1);
-    if samples != 1 {
-        bail!("bad DICOM SEG: {samples} samples a pixel");
-    }
-    let rows = e.us(ROWS, "Rows")?.context("no Rows")? as usize;
-    let columns = e.us(COLUMNS, "Columns")?.context("no Columns")? as usize;
-    if rows == 0 || columns == 0 {
-        bail!("bad image size: {columns} x {rows}");
-    }
+    let (rows, columns) = super::image_size(e)?;
     let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")?;
     let kind = kind_of(e, allocated)?;
     let segments = segments(e, kind)?;
