@@ -34,6 +34,9 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
             limits.max_voxel_bytes >> 20
         );
     }
+    // One per-frame item a frame (which bounds the frames by the file's
+    // size), before any frame is decoded.
+    let groups = Groups::of(e, frames)?;
     let frame_data: Vec<Cow<[u8]>> = match e.coding {
         Coding::Native => {
             let data = e.get(PIXEL_DATA).context("no Pixel Data")?;
@@ -55,8 +58,7 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
             .map(|(f, frame)| format.decode(coding, frame).map(Cow::Owned).with_context(|| format!("frame {}", f + 1)))
             .collect::<Result<_>>()?,
     };
-    let groups = Groups::of(e, frames)?;
-    // Rescale and Slice Thickness where no functional group says them.
+    // An element's first number.
     let first =
         |e: &Elements, tag, what| -> Result<Option<f64>> { Ok(e.numbers(tag, what)?.and_then(|v| v.first().copied())) };
     let file_name = std::path::Path::new(name).file_name().map_or(name.into(), |n| n.to_string_lossy());
