@@ -516,7 +516,9 @@ fn a_multi_frame_image_reads_as_the_series_it_was_made_from() {
     let e = read(&patched(&good, b"-5.0\\-7.0\\25.0", b"-5.0\\-7.0\\22.5"), &limits);
     assert!(e.contains("mf.dcm: mf.dcm frame 1 and mf.dcm frame 2 lie at one position"), "{e}");
     let e = read(&patched(&good, b"(\x00\x08\x00IS\x02\x007 ", b"(\x00\x08\x00IS\x02\x009 "), &limits);
-    assert!(e.contains("mf.dcm") && e.contains("Pixel Data holds") && e.contains("9 frames"), "{e}");
+    assert!(e.contains("mf.dcm") && e.contains("9 frames, but 7 per-frame functional groups"), "{e}");
+    let e = read(&patched(&good, b"(\x00\x10\x00US\x02\x00\x0a\x00", b"(\x00\x10\x00US\x02\x00\x0b\x00"), &limits);
+    assert!(e.contains("mf.dcm") && e.contains("Pixel Data holds") && e.contains("12 x 11 pixels"), "{e}");
     let e = read(&good, &ReadLimits { max_voxel_bytes: 1000 });
     assert!(e.contains("mf.dcm") && e.contains("memory limit"), "{e}");
     for cut in (0..good.len()).step_by(5) {
