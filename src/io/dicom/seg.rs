@@ -1,7 +1,6 @@
 //! DICOM SEG: a segmentation stored as DICOM (Segmentation Storage, and
 //! Label Map Segmentation Storage), as 3D Slicer, dcmqi and highdicom
-//! write it, read into a label map with its segments'
-//! names and colours.
+//! write it, read into a label map with its segments' names and colours.
 //!
 //! A SEG is one multi-frame file. Each frame is one plane of one segment
 //! (BINARY: a bit a pixel, frames packed bit after bit; FRACTIONAL: a byte
@@ -102,38 +101,64 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
         Kind::LabelMap { bytes } => bytes == 2,
         _ => segments.iter().any(|s| s.number > 255),
     };
-    let slices = geometry.planes;
-    Dims::checked([columns as i64, rows as i64, slices as i64], 2, limits)?;
-    // The frames of each plane, drawn plane by plane in parallel.
-    let mut of_plane: Vec<Vec<usize>> = vec![Vec::new(); slices];
-    for (f, &k) in geometry.plane_of.iter().enumerate() {
-        of_plane[k].push(f);
-    }
-    let label_at = |f: usize, p: usize| -> u16 {
-        match kind {
+    Dims::checked([columns as i64, rows as i64, geometry.planes as i64], 2, limits)?;
+    let pixels = FramePixels { kind, data, plane, bits_per_frame, frames: &frames };
+    let (labels, overlaps) = draw(&pixels, &geometry);
+    let slices = planes_as_slices(e, &labels, &geometry, (rows, columns), wide);
+    drop(labels);
+    let mut vol = super::stack(slices, limits)?;
+    describe(&mut vol, e, kind, &segments, frames.len(), overlaps);
+    Ok(vol)
+}
+
+/// The frames' pixels, as the segment (label) each says a pixel is in.
+struct FramePixels<'a> {
+    kind: Kind,
+    data: &'a [u8],
+    /// Pixels a frame.
+    plane: usize,
+    bits_per_frame: u64,
+    frames: &'a [Frame],
+}
+
+impl FramePixels<'_> {
+    /// The label frame f gives pixel p: its segment, or the value itself
+    /// (LABELMAP); 0 outside.
+    fn label(&self, f: usize, p: usize) -> u16 {
+        let at = f * self.plane + p;
+        match self.kind {
             Kind::Binary => {
-                let bit = f as u64 * bits_per_frame + p as u64;
-                if data[(bit >> 3) as usize] >> (bit & 7) & 1 == 1 {
-                    frames[f].segment
+                let bit = f as u64 * self.bits_per_frame + p as u64;
+                if self.data[(bit >> 3) as usize] >> (bit & 7) & 1 == 1 {
+                    self.frames[f].segment
                 } else {
                     0
                 }
             }
-            Kind::Fractional { half } if data[f * plane + p] as u32 >= half => frames[f].segment,
+            Kind::Fractional { half } if self.data[at] as u32 >= half => self.frames[f].segment,
             Kind::Fractional { .. } => 0,
-            Kind::LabelMap { bytes: 1 } => data[f * plane + p] as u16,
-            Kind::LabelMap { .. } => u16::from_le_bytes([data[2 * (f * plane + p)], data[2 * (f * plane + p) + 1]]),
+            Kind::LabelMap { bytes: 1 } => self.data[at] as u16,
+            Kind::LabelMap { .. } => u16::from_le_bytes([self.data[2 * at], self.data[2 * at + 1]]),
         }
-    };
-    let mut labels = vec![0u16; plane * slices];
-    let overlaps: u64 = labels
-        .par_chunks_mut(plane)
+    }
+}
+
+/// The label map, plane by plane (in parallel), and the voxels where two
+/// segments overlap (the lower number is kept).
+fn draw(pixels: &FramePixels, geometry: &Geometry) -> (Vec<u16>, u64) {
+    let mut of_plane: Vec<Vec<usize>> = vec![Vec::new(); geometry.planes];
+    for (f, &k) in geometry.plane_of.iter().enumerate() {
+        of_plane[k].push(f);
+    }
+    let mut labels = vec![0u16; pixels.plane * geometry.planes];
+    let overlaps = labels
+        .par_chunks_mut(pixels.plane)
         .zip(&of_plane)
-        .map(|(out, fs)| {
+        .map(|(out, frames)| {
             let mut overlaps = 0u64;
-            for &f in fs {
+            for &f in frames {
                 for (p, o) in out.iter_mut().enumerate() {
-                    let label = label_at(f, p);
+                    let label = pixels.label(f, p);
                     if label != 0 {
                         overlaps += (*o != 0 && *o != label) as u64;
                         *o = if *o == 0 { label } else { (*o).min(label) };
@@ -143,8 +168,20 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
             overlaps
         })
         .sum();
-    let slices: Vec<(String, Slice)> = labels
-        .chunks_exact(plane)
+    (labels, overlaps)
+}
+
+/// The label map's planes as the slices of a series, for [`super::stack`]:
+/// in bytes, unless a label is past 255 (`wide`).
+fn planes_as_slices(
+    e: &Elements,
+    labels: &[u16],
+    geometry: &Geometry,
+    (rows, columns): (usize, usize),
+    wide: bool,
+) -> Vec<(String, Slice)> {
+    labels
+        .chunks_exact(rows * columns)
         .enumerate()
         .map(|(k, plane)| {
             let position =
@@ -166,9 +203,12 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
             };
             (format!("plane {k}"), slice)
         })
-        .collect();
-    drop(labels);
-    let mut vol = super::stack(slices, limits)?;
+        .collect()
+}
+
+/// The label map's metadata: the segments as its label table, the overlap
+/// warning, and what `info` says it was read as.
+fn describe(vol: &mut Volume, e: &Elements, kind: Kind, segments: &[Segment], frames: usize, overlaps: u64) {
     let described = |s: &&Segment| s.number != 0;
     vol.meta.label_table = segments
         .iter()
@@ -198,12 +238,10 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
     };
     let count = segments.iter().filter(described).count();
     vol.meta.source = Some(format!(
-        "DICOM SEG {}{description}, {count} segment{}, {} frames ({kind_name})",
+        "DICOM SEG {}{description}, {count} segment{}, {frames} frames ({kind_name})",
         e.text(SERIES_UID).unwrap_or_default(),
         if count == 1 { "" } else { "s" },
-        frames.len()
     ));
-    Ok(vol)
 }
 
 /// The SEG's kind, from Segmentation Type and Bits Allocated.
