@@ -62,6 +62,8 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
     let first =
         |e: &Elements, tag, what| -> Result<Option<f64>> { Ok(e.numbers(tag, what)?.and_then(|v| v.first().copied())) };
     let file_name = std::path::Path::new(name).file_name().map_or(name.into(), |n| n.to_string_lossy());
+    let series = e.text(SERIES_UID).unwrap_or_default();
+    let description = e.text(SERIES_DESCRIPTION).unwrap_or_default();
     let mut out = Vec::with_capacity(frames);
     for f in 0..frames {
         let frame_name = format!("{file_name} frame {}", f + 1);
@@ -88,8 +90,8 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
         let thickness = first(&measures, SLICE_THICKNESS, "Slice Thickness")?.filter(|&t| t > 0.0);
         let pixels = format.pixels(&frame_data[f]);
         let slice = Slice {
-            series: e.text(SERIES_UID).unwrap_or_default(),
-            description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
+            series: series.clone(),
+            description: description.clone(),
             coding: e.coding.name(true),
             rows: format.rows,
             columns: format.columns,

@@ -54,7 +54,8 @@ impl<'a> Groups<'a> {
         }
     }
 
-    /// Whether frame f has an item of group `tag` of its own.
+    /// Frame f's own item of group `tag`, if it has one (the shared one
+    /// not looked at).
     pub(super) fn own(&self, f: usize, tag: Tag) -> Result<Option<Elements<'a>>> {
         self.per_frame[f].first_item(tag)
     }

@@ -794,10 +794,7 @@ pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Vo
     let [dr, dc] = first.pixel_spacing;
     let lps = [0, 1, 2].map(|a| [row[a] * dc, col[a] * dr, normal[a] * slice_spacing, origin[a]]);
     let (dims, spacing, samples) = reorient(samples, [columns, rows, slices.len()], &ras_to_lps(&lps))?;
-    let description = match first.description.as_str() {
-        "" => String::new(),
-        d => format!(" \"{d}\""),
-    };
+    let description = quoted(&first.description);
     let source =
         format!("DICOM series {}{description}, {}, {}", first.series, slices_count(slices.len()), first.coding);
     let meta = VolumeMeta { warnings, source: Some(source), ..Default::default() };
@@ -872,7 +869,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         let bytes = std::fs::read(path).context("cannot read")?;
         let e = elements(&bytes)?;
         if seg::is_segmentation(&e) {
-            return read_segmentation(&bytes, progress, limits);
+            return read_segmentation(&e, progress, limits);
         }
         Some(e.text(SERIES_UID).unwrap_or_default())
     };
@@ -958,7 +955,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         (1, true) if series.is_empty() => {
             let name = &segmentations[0].1;
             let bytes = std::fs::read(name).with_context(|| format!("{name}: cannot read"))?;
-            read_segmentation(&bytes, &crate::progress::Silent, limits).with_context(|| name.clone())
+            let e = elements(&bytes).with_context(|| name.clone())?;
+            read_segmentation(&e, &crate::progress::Silent, limits).with_context(|| name.clone())
         }
         // One series, some (or all) of whose files are refused: the first.
         (1, false) => Err(refused.remove(0).why),
@@ -975,11 +973,11 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     }
 }
 
-/// A DICOM SEG's label map, from its file's bytes (a file: one step of
+/// A DICOM SEG's label map, from its file's elements (a file: one step of
 /// reading).
-fn read_segmentation(bytes: &[u8], progress: &dyn Progress, limits: &ReadLimits) -> Result<Volume> {
+fn read_segmentation(e: &Elements, progress: &dyn Progress, limits: &ReadLimits) -> Result<Volume> {
     progress.start("reading", 1);
-    let vol = seg::read(&elements(bytes)?, limits);
+    let vol = seg::read(e, limits);
     progress.advance(1);
     vol
 }
@@ -992,6 +990,15 @@ struct RefusedSeries {
     first: String,
     syntax: String,
     why: anyhow::Error,
+}
+
+/// A Series Description as messages quote it after the UID (nothing for
+/// none).
+fn quoted(description: &str) -> String {
+    match description {
+        "" => String::new(),
+        d => format!(" \"{d}\""),
+    }
 }
 
 /// "1 slice", "7 slices".

@@ -180,6 +180,8 @@ fn planes_as_slices(
     (rows, columns): (usize, usize),
     wide: bool,
 ) -> Vec<(String, Slice)> {
+    let series = e.text(SERIES_UID).unwrap_or_default();
+    let description = e.text(SERIES_DESCRIPTION).unwrap_or_default();
     labels
         .chunks_exact(rows * columns)
         .enumerate()
@@ -189,8 +191,8 @@ fn planes_as_slices(
             let pixels =
                 if wide { Pixels::U16(plane.to_vec()) } else { Pixels::U8(plane.iter().map(|&l| l as u8).collect()) };
             let slice = Slice {
-                series: e.text(SERIES_UID).unwrap_or_default(),
-                description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
+                series: series.clone(),
+                description: description.clone(),
                 coding: "uncompressed",
                 rows,
                 columns,
@@ -227,10 +229,7 @@ fn describe(vol: &mut Volume, e: &Elements, kind: Kind, segments: &[Segment], fr
             "segments overlap in {overlaps} voxels; the lower segment number is drawn there (surfcast draws one label a voxel)"
         ));
     }
-    let description = match e.text(SERIES_DESCRIPTION).unwrap_or_default().as_str() {
-        "" => String::new(),
-        d => format!(" \"{d}\""),
-    };
+    let description = super::quoted(&e.text(SERIES_DESCRIPTION).unwrap_or_default());
     let kind_name = match kind {
         Kind::Binary => "BINARY",
         Kind::Fractional { .. } => "FRACTIONAL",
