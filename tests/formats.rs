@@ -951,6 +951,12 @@ fn the_real_atlas_resaved_in_every_format_renders_the_same_ids() {
     files.push((dir.path().join("aal.raw"), Ty::U16.encode(&vals, true)));
     files.push((dir.path().join("aal.mhd"), mha_header(sides, Ty::I16, &a, false, true, "aal_mhd.raw").into_bytes()));
     files.push((dir.path().join("aal_mhd.raw"), Ty::I16.encode(&vals, true)));
+    // A two-file NIfTI-1: the header (and its empty extender), the image.
+    let mut pair = nifti::write_bytes(sides, a.map(|r| r.map(|v| v as f32)), 512, &Ty::U16.encode(&vals, false));
+    pair[108..112].copy_from_slice(&0f32.to_le_bytes());
+    pair[344..348].copy_from_slice(b"ni1\0");
+    files.push((dir.path().join("aal.img"), pair.split_off(352)));
+    files.push((dir.path().join("aal.hdr"), pair));
     for (p, b) in &files {
         std::fs::write(p, b).unwrap();
     }
@@ -977,12 +983,22 @@ fn formats_are_chosen_by_extension() {
         ("a.mha", Format::MetaImage),
         ("a.mhd", Format::MetaImage),
         ("a.nii", Format::Nifti { gzip: false }),
+        ("a.hdr", Format::NiftiPair),
+        ("A.IMG", Format::NiftiPair),
+        ("a.img.gz", Format::NiftiPair),
         ("IM0001.DCM", Format::Dicom),
     ] {
         assert_eq!(Format::from_path(Path::new(name)).unwrap(), f, "{name}");
     }
-    let e = err_of(Format::from_path(Path::new("a.img")));
-    assert!(e.contains(".nrrd") && e.contains(".mgz") && e.contains(".mha") && e.contains("DICOM folder"), "{e}");
+    let e = err_of(Format::from_path(Path::new("a.xyz")));
+    assert!(
+        e.contains(".nrrd")
+            && e.contains(".mgz")
+            && e.contains(".mha")
+            && e.contains(".hdr/.img")
+            && e.contains("DICOM folder"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -281,7 +281,7 @@ fn malformed_nifti_is_an_error() {
     assert!(msg.contains("unsupported NIfTI datatype code 128") && msg.contains("float32"), "{msg}");
     let mut b = good.clone();
     b[344..348].copy_from_slice(b"ni1\0");
-    assert!(e(&b).contains(".hdr/.img"));
+    assert!(e(&b).contains("two-file NIfTI (magic ni1)") && e(&b).contains(".img file beside it"));
     let mut b = good.clone();
     b[40..42].copy_from_slice(&4i16.to_le_bytes());
     b[48..50].copy_from_slice(&3i16.to_le_bytes());

@@ -180,6 +180,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         ("scn_gz", vec![Format::Scn { gzip: true }]),
         ("nifti", vec![Format::Nifti { gzip: false }]),
         ("nifti_gz", vec![Format::Nifti { gzip: true }]),
+        ("nifti_pair", vec![Format::NiftiPair]),
         ("colors", vec![]),
         ("nrrd", vec![Format::Nrrd]),
         ("metaimage", vec![Format::MetaImage]),
@@ -227,7 +228,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         }
     }
     assert!(n >= 10, "the fuzz regression inputs are missing ({n})");
-    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom"] {
+    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom", "nifti_pair"] {
         let files = std::fs::read_dir(root.join(dir)).map(|d| d.count()).unwrap_or(0);
         assert!(files >= 5, "tests/fuzz-cases/{dir} is missing or nearly empty ({files} files)");
     }

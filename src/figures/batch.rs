@@ -38,7 +38,8 @@ pub fn default_output_name(input: &Path) -> PathBuf {
     };
     let name = named.to_string_lossy().into_owned();
     let mut stem = name.as_str();
-    for ext in [".gz", ".nii", ".scn", ".nrrd", ".nhdr", ".mgz", ".mgh", ".mha", ".mhd", ".seg", ".dcm"] {
+    for ext in [".gz", ".nii", ".hdr", ".img", ".scn", ".nrrd", ".nhdr", ".mgz", ".mgh", ".mha", ".mhd", ".seg", ".dcm"]
+    {
         if stem.len() > ext.len() && stem.to_ascii_lowercase().ends_with(ext) {
             stem = &stem[..stem.len() - ext.len()];
         }

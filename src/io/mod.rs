@@ -1,4 +1,5 @@
-//! File formats: volume readers (`.scn`, NIfTI-1/2 `.nii`, NRRD `.nrrd` /
+//! File formats: volume readers (`.scn`, NIfTI-1/2 `.nii` and `.hdr` /
+//! `.img` pairs (Analyze 7.5 too), NRRD `.nrrd` /
 //! `.nhdr` and Slicer `.seg.nrrd`, FreeSurfer `.mgh` / `.mgz`, MetaImage
 //! `.mha` / `.mhd`, gzip-compressed where the format allows, DICOM series),
 //! colour tables,
@@ -34,6 +35,10 @@ pub enum Format {
     Nifti {
         gzip: bool,
     },
+    /// A two-file NIfTI-1 or NIfTI-2, or Analyze 7.5: `.hdr` and `.img`
+    /// (either gzipped, as its first bytes say). From bytes: the fixed
+    /// header, then the image file.
+    NiftiPair,
     /// `.nrrd` (`.seg.nrrd` too) and `.nhdr`; compression is the header's.
     Nrrd,
     /// `.mgh`, and `.mgz` (gzip).
@@ -49,7 +54,7 @@ pub enum Format {
 
 /// The extensions [`Format::from_path`] knows, for messages.
 pub const EXTENSIONS: &str =
-    ".scn, .scn.gz, .nii, .nii.gz, .nrrd, .seg.nrrd, .nhdr, .mgh, .mgz, .mgh.gz, .mha, .mhd, .dcm, or a DICOM folder";
+    ".scn, .scn.gz, .nii, .nii.gz, .hdr/.img, .nrrd, .seg.nrrd, .nhdr, .mgh, .mgz, .mgh.gz, .mha, .mhd, .dcm, or a DICOM folder";
 
 impl Format {
     pub fn from_path(path: &Path) -> Result<Format> {
@@ -63,6 +68,13 @@ impl Format {
             Format::Nifti { gzip: false }
         } else if ends(".nii.gz") {
             Format::Nifti { gzip: true }
+        } else if ends(".hdr") || ends(".img") || ends(".hdr.gz") || ends(".img.gz") {
+            // Some scanners' DICOM files are named .img.
+            if path.is_file() && dicom::is_dicom_file(path) {
+                Format::Dicom
+            } else {
+                Format::NiftiPair
+            }
         } else if ends(".nrrd") || ends(".nhdr") {
             Format::Nrrd
         } else if ends(".mgh") {
@@ -113,6 +125,9 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
         if format == Format::Dicom {
             return dicom::read_series(path, limits, progress);
         }
+        if format == Format::NiftiPair {
+            return read_pair_files(path, limits, progress);
+        }
         let file = std::fs::File::open(path).context("cannot open")?;
         let file_len = file.metadata().context("cannot stat")?.len();
         progress.start("reading", file_len);
@@ -130,6 +145,7 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
             Format::Mgh { gzip: true } => mgh::read(gz(reader), None, limits),
             Format::MetaImage => metaimage::read(reader, Some(file_len), limits, dir),
             Format::Dicom => unreachable!("read as a series above"),
+            Format::NiftiPair => unreachable!("read from its two files above"),
         };
         read.map(|mut vol| {
             if renamed {
@@ -163,6 +179,43 @@ pub fn read_volume_bytes(bytes: &[u8], format: Format, limits: &ReadLimits) -> R
         Format::Mgh { gzip: true } => mgh::read(gz(bytes), None, limits),
         Format::MetaImage => metaimage::read(bytes, len, limits, None),
         Format::Dicom => dicom::read_file_bytes(bytes, limits),
+        Format::NiftiPair => {
+            let header_len = if bytes.starts_with(&540i32.to_le_bytes()) || bytes.starts_with(&540i32.to_be_bytes()) {
+                540
+            } else {
+                348
+            };
+            let (header, image) = bytes.split_at(header_len.min(bytes.len()));
+            nifti::read_pair_header(header, limits)?.read_image(image, "(bytes)", Some(image.len() as u64))
+        }
+    }
+}
+
+/// A `.hdr`/`.img` pair, from either file's path: each file is gzipped or
+/// not as its first bytes say; the progress is the image file's bytes.
+fn read_pair_files(path: &Path, limits: &ReadLimits, progress: &dyn Progress) -> Result<Volume> {
+    let (header_path, image_path) = nifti::pair_files(path)?;
+    let cannot = |what: &str, p: &Path| format!("cannot {what} {}", p.display());
+    let header_file = std::fs::File::open(&header_path).with_context(|| cannot("open", &header_path))?;
+    let mut header = std::io::BufReader::new(header_file);
+    let header_gz = header.fill_buf().with_context(|| cannot("read", &header_path))?.starts_with(&GZIP_MAGIC);
+    let header =
+        if header_gz { nifti::read_pair_header(gz(header), limits) } else { nifti::read_pair_header(header, limits) };
+    // Named when the image file was the one given.
+    let header = match header {
+        Err(e) if header_path != path => Err(e.context(format!("header file {}", header_path.display()))),
+        other => other,
+    }?;
+    let image_file = std::fs::File::open(&image_path).with_context(|| cannot("open", &image_path))?;
+    let image_len = image_file.metadata().with_context(|| cannot("stat", &image_path))?.len();
+    progress.start("reading", image_len);
+    let mut image = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(image_file, progress));
+    let image_gz = image.fill_buf().with_context(|| cannot("read", &image_path))?.starts_with(&GZIP_MAGIC);
+    let name = image_path.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    if image_gz {
+        header.read_image(gz(image), &name, None)
+    } else {
+        header.read_image(image, &name, Some(image_len))
     }
 }
 

@@ -1,5 +1,14 @@
-//! NIfTI-1 and NIfTI-2 single-file volumes (`.nii`, `.nii.gz`), either byte
-//! order, and the XML label table a header extension may carry.
+//! NIfTI-1 and NIfTI-2 volumes, either byte order: single files (`.nii`,
+//! `.nii.gz`), two-file pairs (`.hdr` with its `.img`), and the Analyze 7.5
+//! pairs NIfTI grew from (a 348-byte header with no magic, as SPM and FSL
+//! wrote them); and the XML label table a header extension may carry.
+//!
+//! An Analyze header has no transform: its voxels are read as SPM, FSL,
+//! ITK and nibabel read them, radiologically stored (x from the patient's
+//! right to left, y posterior to anterior, z inferior to superior), with
+//! SPM's scale factor (`funused1`, at NIfTI's `scl_slope`) and offset
+//! (`funused2`). Its `orient` field, which those tools ignore too, is
+//! reported when set.
 //!
 //! The voxel-to-world transform (sform, else qform, else pixdim) is honoured:
 //! axes are permuted and flipped (by [`super::orient`]) so the returned
@@ -16,6 +25,7 @@ use super::{label_xml, read_payload, Payload, Raw};
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
+use std::path::{Path, PathBuf};
 
 const HEADER_LEN: usize = 348;
 const HEADER2_LEN: usize = 540;
@@ -36,11 +46,23 @@ pub const SUPPORTED_TYPES: [(i16, &str, u64); 8] = [
     (768, "uint32", 4),
 ];
 
+/// Where a header's voxels are, as its magic string says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Storage {
+    /// `n+1` or `n+2`: after the header, in its own file (`.nii`).
+    Single,
+    /// `ni1` or `ni2`: in an image file beside the header (`.hdr`, `.img`).
+    Pair,
+    /// No magic, a 348-byte header: an Analyze 7.5 pair.
+    Analyze,
+}
+
 /// The header fields surfcast uses.
 #[derive(Clone, Debug)]
 pub struct Header {
-    /// 1 or 2.
+    /// 1 or 2 (an Analyze header reads as 1).
     pub version: u8,
+    pub storage: Storage,
     pub sides: [i64; 3],
     pub datatype: i16,
     pub bytes_per_voxel: u64,
@@ -91,6 +113,7 @@ impl Fields<'_> {
 /// The fields of either header version, before validation.
 struct RawHeader {
     version: u8,
+    storage: Storage,
     header_len: u64,
     big_endian: bool,
     dim: [i64; 8],
@@ -106,8 +129,24 @@ struct RawHeader {
     intent_code: i32,
 }
 
-/// Parses and validates the 348-byte NIfTI-1 header.
+/// Parses and validates the 348-byte NIfTI-1 header of a single file
+/// (magic `n+1`).
 pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header> {
+    let h = parse_header1(b, limits)?;
+    match h.storage {
+        Storage::Single => Ok(h),
+        Storage::Pair => bail!(PAIR_IN_ONE_FILE),
+        Storage::Analyze => bail!("not a NIfTI-1 file: bad magic string"),
+    }
+}
+
+/// What a single file holding a pair's header is told.
+const PAIR_IN_ONE_FILE: &str =
+    "this is the header of a two-file NIfTI (magic ni1): its voxels are in the .img file beside it; name it .hdr";
+
+/// Parses and validates a 348-byte header of any storage: NIfTI-1 by its
+/// magic, else Analyze 7.5.
+fn parse_header1(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header> {
     let le = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
     let be = match (le, i32::from_be_bytes([b[0], b[1], b[2], b[3]])) {
         (348, _) => false,
@@ -115,17 +154,20 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
         _ => bail!("not a NIfTI file: sizeof_hdr is {le}, not 348 (NIfTI-1) or 540 (NIfTI-2)"),
     };
     let f = Fields { b, be };
-    match &b[344..348] {
-        b"n+1\0" => {}
-        b"ni1\0" => {
-            bail!("two-file NIfTI (.hdr/.img) is not supported; convert it to a single .nii")
-        }
-        _ => bail!("not a NIfTI-1 file: bad magic string"),
-    }
+    let storage = match &b[344..348] {
+        b"n+1\0" => Storage::Single,
+        b"ni1\0" => Storage::Pair,
+        _ => Storage::Analyze,
+    };
+    let analyze = storage == Storage::Analyze;
     let row = |at: usize| [f.f32(at), f.f32(at + 4), f.f32(at + 8), f.f32(at + 12)];
-    validate(
+    // Analyze keeps other fields where NIfTI has its transform codes and
+    // intent (`orient` and `originator` at 252, `unused1` at 68).
+    let nifti_only = |v: i32| if analyze { 0 } else { v };
+    let mut h = validate(
         RawHeader {
             version: 1,
+            storage,
             header_len: HEADER_LEN as u64,
             big_endian: be,
             dim: std::array::from_fn(|i| f.i16(40 + 2 * i) as i64),
@@ -133,19 +175,40 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
             pixdim: std::array::from_fn(|i| f.f32(76 + 4 * i)),
             vox_offset: f.f32(108),
             scl: [f.f32(112), f.f32(116)],
-            qform_code: f.i16(252) as i32,
-            sform_code: f.i16(254) as i32,
+            qform_code: nifti_only(f.i16(252) as i32),
+            sform_code: nifti_only(f.i16(254) as i32),
             quatern: [f.f32(256), f.f32(260), f.f32(264)],
             qoffset: [f.f32(268), f.f32(272), f.f32(276)],
             srow: [row(280), row(296), row(312)],
-            intent_code: f.i16(68) as i32,
+            intent_code: nifti_only(f.i16(68) as i32),
         },
         limits,
-    )
+    )?;
+    if analyze {
+        let orient = b[252];
+        if orient != 0 && orient != b'0' {
+            let kind = match orient {
+                1 => "1, coronal",
+                2 => "2, sagittal",
+                3 => "3, transverse flipped",
+                4 => "4, coronal flipped",
+                5 => "5, sagittal flipped",
+                _ => "not one of 0 to 5",
+            };
+            h.warnings.push(format!(
+                "Analyze orient is {kind}: ignored, as SPM, FSL and nibabel ignore it (read as transverse, x from right to left)"
+            ));
+        }
+        // SPM2: an offset that is not finite is none.
+        if !h.scl_inter.is_finite() {
+            h.scl_inter = 0.0;
+        }
+    }
+    Ok(h)
 }
 
-/// Parses and validates the 540-byte NIfTI-2 header (magic `n+2`), with the
-/// same rules as NIfTI-1.
+/// Parses and validates the 540-byte NIfTI-2 header (magic `n+2`, or `ni2`
+/// for a pair), with the same rules as NIfTI-1.
 pub fn parse_header2(b: &[u8; HEADER2_LEN], limits: &ReadLimits) -> Result<Header> {
     let le = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
     let be = match (le, i32::from_be_bytes([b[0], b[1], b[2], b[3]])) {
@@ -154,17 +217,16 @@ pub fn parse_header2(b: &[u8; HEADER2_LEN], limits: &ReadLimits) -> Result<Heade
         _ => bail!("not a NIfTI-2 file: sizeof_hdr is {le}, not 540"),
     };
     let f = Fields { b, be };
-    match &b[4..12] {
-        b"n+2\0\r\n\x1a\n" => {}
-        m if &m[..4] == b"ni2\0" => {
-            bail!("two-file NIfTI (.hdr/.img) is not supported; convert it to a single .nii")
-        }
+    let storage = match &b[4..12] {
+        b"n+2\0\r\n\x1a\n" => Storage::Single,
+        b"ni2\0\r\n\x1a\n" => Storage::Pair,
         _ => bail!("not a NIfTI-2 file: bad magic string"),
-    }
+    };
     let row = |at: usize| [f.f64(at), f.f64(at + 8), f.f64(at + 16), f.f64(at + 24)];
     validate(
         RawHeader {
             version: 2,
+            storage,
             header_len: HEADER2_LEN as u64,
             big_endian: be,
             dim: std::array::from_fn(|i| f.i64(16 + 8 * i)),
@@ -208,8 +270,15 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     if !(vox_offset.is_finite() && vox_offset >= 0.0) || vox_offset as u64 > MAX_EXTENSION_BYTES {
         bail!("bad NIfTI header: vox_offset = {vox_offset}");
     }
-    let vox_offset = (vox_offset as u64).max(h.header_len);
-    let affine = if h.sform_code > 0 {
+    // A pair's offset is into its image file; a single file's voxels
+    // follow the header.
+    let vox_offset =
+        if h.storage == Storage::Single { (vox_offset as u64).max(h.header_len) } else { vox_offset as u64 };
+    let affine = if h.storage == Storage::Analyze {
+        // Radiological storage: x runs from the patient's right to left.
+        let p = pixdim.map(|p| p.abs() as f64);
+        [[-p[0], 0.0, 0.0, 0.0], [0.0, p[1], 0.0, 0.0], [0.0, 0.0, p[2], 0.0]]
+    } else if h.sform_code > 0 {
         h.srow
     } else if h.qform_code > 0 {
         quaternion_affine(h.quatern, h.qoffset, pixdim.map(|p| p.abs() as f64), qfac)
@@ -224,6 +293,7 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     }
     Ok(Header {
         version: h.version,
+        storage: h.storage,
         sides,
         datatype,
         bytes_per_voxel: bpv,
@@ -242,8 +312,9 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
 /// The grid spacings pixdim[1..=3], read as niftilib reads them, so that a
 /// file other tools open opens here too: 0 or not finite is 1 mm, with a
 /// warning. A negative one, with a qform, is read as its magnitude, with a
-/// warning (niftilib would read 1 mm); without a transform it flips its
-/// axis (see `validate`). Unused, and not warned of, with an sform.
+/// warning (niftilib would read 1 mm), as in an Analyze header (nibabel
+/// reads that so); without a transform it flips its axis (see
+/// `validate`). Unused, and not warned of, with an sform.
 fn grid_spacings(h: &RawHeader, warnings: &mut Vec<String>) -> [f32; 3] {
     std::array::from_fn(|i| {
         let p = h.pixdim[i + 1] as f32;
@@ -252,7 +323,7 @@ fn grid_spacings(h: &RawHeader, warnings: &mut Vec<String>) -> [f32; 3] {
         } else if p == 0.0 || !p.is_finite() {
             warnings.push(format!("pixdim[{}] is {p}: read as 1 mm", i + 1));
             1.0
-        } else if p < 0.0 && h.qform_code > 0 {
+        } else if p < 0.0 && (h.qform_code > 0 || h.storage == Storage::Analyze) {
             warnings.push(format!("pixdim[{}] is {p}: read as {} mm", i + 1, -p));
             p
         } else {
@@ -280,27 +351,16 @@ fn quaternion_affine(bcd: [f64; 3], offset: [f64; 3], pixdim: [f64; 3], qfac: f6
     m
 }
 
-/// Reads a NIfTI-1 or NIfTI-2 volume (told apart by `sizeof_hdr`, 348 or
-/// 540, in either byte order); `file_len` (when known) is checked against
-/// the header before voxel memory is allocated.
+/// Reads a single-file NIfTI-1 or NIfTI-2 volume (told apart by
+/// `sizeof_hdr`, 348 or 540, in either byte order); `file_len` (when known)
+/// is checked against the header before voxel memory is allocated.
 pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Result<Volume> {
-    let mut first = [0u8; 4];
-    r.read_exact(&mut first)
-        .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
-    let (le, be) = (i32::from_le_bytes(first), i32::from_be_bytes(first));
-    let h = if le == 540 || be == 540 {
-        let mut hb = [0u8; HEADER2_LEN];
-        hb[..4].copy_from_slice(&first);
-        r.read_exact(&mut hb[4..])
-            .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 540-byte NIfTI-2 header"))?;
-        parse_header2(&hb, limits)?
-    } else {
-        let mut hb = [0u8; HEADER_LEN];
-        hb[..4].copy_from_slice(&first);
-        r.read_exact(&mut hb[4..])
-            .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
-        parse_header(&hb, limits)?
-    };
+    let h = read_header(&mut r, limits)?;
+    match h.storage {
+        Storage::Single => {}
+        Storage::Pair => bail!(PAIR_IN_ONE_FILE),
+        Storage::Analyze => bail!("not a NIfTI-1 file: bad magic string"),
+    }
     let n = (h.sides[0] * h.sides[1] * h.sides[2]) as u64;
     let bytes = n * h.bytes_per_voxel;
     if let Some(len) = file_len {
@@ -318,14 +378,132 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     if (between.len() as u64) < skip {
         bail!("file is truncated before the voxel data (vox_offset {})", h.vox_offset);
     }
+    let meta = meta_of(&h, &between);
+    voxels(r, file_len, &h, meta)
+}
+
+/// The header file of a two-file NIfTI-1 or NIfTI-2 volume, or of an
+/// Analyze 7.5 one, from its stream: the fixed header, then any
+/// extensions.
+pub fn read_pair_header<H: Read>(mut header: H, limits: &ReadLimits) -> Result<PairHeader> {
+    let h = read_header(&mut header, limits)?;
+    if h.storage == Storage::Single {
+        bail!("the header says its voxels follow it in the same file (magic n+1), not in an .img file: name it .nii");
+    }
+    // The extension flag and extensions follow the header in its file.
+    let mut rest = Vec::new();
+    if h.storage == Storage::Pair {
+        header.take(MAX_EXTENSION_BYTES).read_to_end(&mut rest).context("cannot read the header extensions")?;
+    }
+    let mut meta = meta_of(&h, &rest);
+    meta.source = Some(match h.storage {
+        Storage::Analyze if scaled(&h) => format!(
+            "Analyze 7.5 pair, x stored from right to left (as SPM and FSL assume), SPM scale {} and offset {}",
+            h.scl_slope, h.scl_inter
+        ),
+        Storage::Analyze => "Analyze 7.5 pair, x stored from right to left (as SPM and FSL assume)".to_string(),
+        _ => format!("NIfTI-{} pair (.hdr and .img)", h.version),
+    });
+    Ok(PairHeader { header: h, meta })
+}
+
+/// A pair's header, read (see [`read_pair_header`]).
+pub struct PairHeader {
+    pub header: Header,
+    meta: VolumeMeta,
+}
+
+impl PairHeader {
+    /// The volume, from the stream of the image file (`image_name`, for
+    /// messages), whose length (when known) is checked against the header
+    /// before voxel memory is allocated.
+    pub fn read_image<I: Read>(self, mut image: I, image_name: &str, image_len: Option<u64>) -> Result<Volume> {
+        let h = &self.header;
+        let bytes = (h.sides[0] * h.sides[1] * h.sides[2]) as u64 * h.bytes_per_voxel;
+        let skip = h.vox_offset;
+        let truncated = |len: u64| {
+            anyhow::anyhow!(
+                "the image file {image_name} is truncated: the header says {} x {} x {} voxels ({bytes} bytes from offset {skip}), the image file has {len} bytes",
+                h.sides[0], h.sides[1], h.sides[2]
+            )
+        };
+        if let Some(len) = image_len {
+            if len < skip + bytes {
+                return Err(truncated(len));
+            }
+        }
+        let skipped = std::io::copy(&mut (&mut image).take(skip), &mut std::io::sink())
+            .with_context(|| format!("cannot read the image file {image_name}"))?;
+        if skipped < skip {
+            return Err(truncated(skipped));
+        }
+        voxels(image, image_len.map(|l| l - skip), h, self.meta).with_context(|| format!("image file {image_name}"))
+    }
+}
+
+/// The header and image files of the pair `path` is one of (`.hdr`,
+/// `.img`, either gzipped as `.gz`): the other one beside it, with the same
+/// stem, in the case of the given one's extension or the other.
+pub fn pair_files(path: &Path) -> Result<(PathBuf, PathBuf)> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let lower = name.to_lowercase();
+    let (stem, given_header) = [(".hdr", true), (".hdr.gz", true), (".img", false), (".img.gz", false)]
+        .into_iter()
+        .find(|(ext, _)| lower.ends_with(ext))
+        .map(|(ext, header)| (&name[..name.len() - ext.len()], header))
+        .context("not a .hdr or .img file")?;
+    let other = if given_header { "img" } else { "hdr" };
+    let found = [other.to_string(), other.to_uppercase()]
+        .iter()
+        .flat_map(|e| [format!("{stem}.{e}"), format!("{stem}.{e}.gz"), format!("{stem}.{e}.GZ")])
+        .map(|n| path.with_file_name(n))
+        .find(|p| p.is_file());
+    let Some(found) = found else {
+        let what = if given_header { "image" } else { "header" };
+        bail!("the {what} file of this .hdr/.img pair is missing: no {stem}.{other} (or {stem}.{other}.gz) beside it");
+    };
+    Ok(if given_header { (path.to_path_buf(), found) } else { (found, path.to_path_buf()) })
+}
+
+/// The fixed header of either version, told apart by its first 4 bytes.
+fn read_header<R: Read>(r: &mut R, limits: &ReadLimits) -> Result<Header> {
+    let mut first = [0u8; 4];
+    r.read_exact(&mut first)
+        .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
+    let (le, be) = (i32::from_le_bytes(first), i32::from_be_bytes(first));
+    if le == 540 || be == 540 {
+        let mut hb = [0u8; HEADER2_LEN];
+        hb[..4].copy_from_slice(&first);
+        r.read_exact(&mut hb[4..])
+            .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 540-byte NIfTI-2 header"))?;
+        parse_header2(&hb, limits)
+    } else {
+        let mut hb = [0u8; HEADER_LEN];
+        hb[..4].copy_from_slice(&first);
+        r.read_exact(&mut hb[4..])
+            .map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 348-byte NIfTI header"))?;
+        parse_header1(&hb, limits)
+    }
+}
+
+/// What the header and the bytes after it (the extension flag, then the
+/// extensions) say of the volume.
+fn meta_of(h: &Header, after_header: &[u8]) -> VolumeMeta {
     let mut meta =
         VolumeMeta { label_map: h.intent_code == INTENT_LABEL, warnings: h.warnings.clone(), ..Default::default() };
-    if between.first().is_some_and(|&flag| flag != 0) {
-        extensions(&between[4.min(between.len())..], h.big_endian, &mut meta);
+    if after_header.first().is_some_and(|&flag| flag != 0) {
+        extensions(&after_header[4.min(after_header.len())..], h.big_endian, &mut meta);
     }
-    let ty = element(&h)?;
-    let raw = read_payload(&mut r, bytes, ty.bytes(), false, Payload::of(file_len))?;
-    let samples = decode(raw, ty, &h)?;
+    meta
+}
+
+/// The voxels from `r` on (their stream's length `len` from there, when
+/// known: checked already), decoded, scaled and reoriented to LPS+.
+fn voxels<R: Read>(r: R, len: Option<u64>, h: &Header, meta: VolumeMeta) -> Result<Volume> {
+    let bytes = (h.sides[0] * h.sides[1] * h.sides[2]) as u64 * h.bytes_per_voxel;
+    let ty = element(h)?;
+    let raw = read_payload(r, bytes, ty.bytes(), false, Payload::of(len))?;
+    let samples = decode(raw, ty, h)?;
     let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
     let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
@@ -379,11 +557,16 @@ fn element(h: &Header) -> Result<Element> {
     })
 }
 
+/// Whether the header scales the stored values (`scl_slope`, `scl_inter`).
+fn scaled(h: &Header) -> bool {
+    let (slope, inter) = (h.scl_slope, h.scl_inter);
+    slope.is_finite() && slope != 0.0 && inter.is_finite() && (slope != 1.0 || inter != 0.0)
+}
+
 fn decode(raw: Raw, ty: Element, h: &Header) -> Result<Samples> {
     let samples = orient::decode(raw, ty, h.big_endian)?;
     let (slope, inter) = (h.scl_slope, h.scl_inter);
-    let scaled = slope.is_finite() && slope != 0.0 && inter.is_finite() && (slope != 1.0 || inter != 0.0);
-    Ok(if scaled {
+    Ok(if scaled(h) {
         Samples::F32((0..samples.len()).map(|i| samples.get_f32(i) * slope + inter).collect())
     } else {
         samples
