@@ -343,13 +343,14 @@ fn sequences_are_passed_over_explicit_or_implicit_under_un() {
 
 /// The compressed series of tests/data/dicom-compressed (made by its
 /// make.py with GDCM and pydicom, and checked there by pylibjpeg): 7 axial
-/// slices of 12 x 10, 16-bit signed (intercept -1024) or 8-bit unsigned.
+/// slices of 12 x 10, 16-bit signed (intercept -1024) or 8-bit unsigned;
+/// the 16-bit JPEG 2000 codestreams are signed.
 fn compressed(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-compressed").join(name)
 }
 
 #[test]
-fn jpeg_lossless_and_rle_series_read_as_their_uncompressed_twins() {
+fn compressed_series_read_as_their_uncompressed_twins() {
     let limits = ReadLimits::default();
     for bits in [16, 8] {
         let twin = read_volume(&compressed(&format!("raw_{bits}")), &limits).unwrap();
@@ -363,19 +364,41 @@ fn jpeg_lossless_and_rle_series_read_as_their_uncompressed_twins() {
             };
             assert_eq!(twin.samples.get_f32(twin.dims.index(i, j, k)) as f64, want, "raw_{bits} at {i},{j},{k}");
         }
-        for syntax in ["jpeg_sv1", "jpeg_p14", "rle"] {
+        for (syntax, coding) in [
+            ("jpeg_sv1", "JPEG lossless"),
+            ("jpeg_p14", "JPEG lossless"),
+            ("rle", "RLE lossless"),
+            ("j2k", "JPEG 2000 lossless"),
+            ("j2k_91", "JPEG 2000"),
+        ] {
             let dir = compressed(&format!("{syntax}_{bits}"));
             for input in [dir.clone(), dir.join("slice3.dcm")] {
                 let v = read_volume(&input, &limits).unwrap();
                 assert_eq!(v.dims, twin.dims, "{}", input.display());
                 assert_eq!(v.spacing, twin.spacing, "{}", input.display());
                 assert_eq!(v.samples, twin.samples, "{}", input.display());
-                let coding = if syntax == "rle" { "RLE lossless" } else { "JPEG lossless" };
                 let source = v.meta.source.unwrap_or_default();
                 assert!(source.ends_with(&format!(", 7 slices, {coding}")), "{source}");
             }
         }
     }
+}
+
+#[test]
+fn a_lossy_jpeg_2000_series_reads_as_openjpeg_decodes_it() {
+    // The irreversible wavelet, in tiles: within rounding of OpenJPEG's
+    // decode (make.py), and not the original (it is lossy).
+    let limits = ReadLimits::default();
+    let v = read_volume(&compressed("j2k_lossy_16"), &limits).unwrap();
+    let openjpeg = read_volume(&compressed("j2k_lossy_16_openjpeg"), &limits).unwrap();
+    let original = read_volume(&compressed("raw_16"), &limits).unwrap();
+    assert_eq!((v.dims, v.spacing), (openjpeg.dims, openjpeg.spacing));
+    let (got, want, raw) = (v.samples.to_f32(), openjpeg.samples.to_f32(), original.samples.to_f32());
+    let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst <= 1.0, "{worst} from OpenJPEG's decode");
+    let error = got.iter().zip(&raw).map(|(a, b)| (a - b).abs()).sum::<f32>() / got.len() as f32;
+    assert!(error > 0.5, "lossy: a mean error of {error} against the original");
+    assert!(v.meta.source.unwrap().ends_with("7 slices, JPEG 2000"));
 }
 
 #[test]
@@ -426,6 +449,30 @@ fn damaged_compressed_pixels_are_named_errors() {
     short[header + 8..header + 12].copy_from_slice(&70u32.to_le_bytes());
     let e = error_of(&short);
     assert!(e.contains("bad RLE pixels: segment 0 decodes to") && e.contains("120 expected"), "{e}");
+    // JPEG 2000: a codestream whose SIZ marker gives another size, more
+    // components or thousands of tiles is refused before it is decoded; a
+    // damaged one is an error of the decoder's, never a panic.
+    let j2k = file("j2k_16");
+    let siz = j2k.windows(4).position(|w| w == [0xff, 0x4f, 0xff, 0x51]).expect("a JPEG 2000 codestream");
+    let mut wide = j2k.clone();
+    wide[siz + 8..siz + 12].copy_from_slice(&60000u32.to_be_bytes());
+    let e = error_of(&wide);
+    assert!(e.contains("bad JPEG 2000 pixels: a frame of 60000 x 10 pixels") && e.contains("slice is 12 x 10"), "{e}");
+    let mut many = j2k.clone();
+    many[siz + 8..siz + 16].copy_from_slice(&[0, 0, 0x10, 0, 0, 0, 0x10, 0]);
+    many[siz + 16..siz + 24].copy_from_slice(&[0, 0, 0x0f, 0xf4, 0, 0, 0x0f, 0xf6]);
+    many[siz + 24..siz + 32].copy_from_slice(&[0, 0, 0, 1, 0, 0, 0, 1]);
+    let e = error_of(&many);
+    assert!(e.contains("bad JPEG 2000 pixels: 16777216 tiles (at most 4096"), "{e}");
+    let mut signed8 = j2k.clone();
+    signed8[siz + 42] = 0x90; // 17 bits, signed
+    assert!(error_of(&signed8).contains("17-bit samples in 16 bits allocated"));
+    let end = j2k.windows(2).rposition(|w| w == [0xff, 0xd9]).expect("the end of the codestream");
+    for at in (siz + 45..end).step_by(3) {
+        let mut flipped = j2k.clone();
+        flipped[at] ^= 0x5a;
+        let _ = read_volume_bytes(&flipped, Format::Dicom, &limits);
+    }
     // A slice over the memory limit is refused before it is decoded.
     std::fs::write(&bad, &jpeg).unwrap();
     let e = err_of(read_volume(&bad, &ReadLimits { max_voxel_bytes: 200 }));
@@ -442,14 +489,14 @@ fn another_series_in_a_refused_syntax_is_passed_over_or_listed() {
         let name = format!("slice{k}.dcm");
         std::fs::copy(compressed("jpeg_sv1_16").join(&name), folder.join(name)).unwrap();
     }
-    // A slice of the 8-bit series, said to be JPEG 2000 (22 characters
-    // where RLE's UID and its padding take 20).
+    // A slice of the 8-bit series, said to be JPEG-LS (22 characters where
+    // RLE's UID and its padding take 20).
     let mut other = std::fs::read(compressed("rle_8").join("slice0.dcm")).unwrap();
     let rle = b"1.2.840.10008.1.2.5\0";
     let at = other.windows(rle.len()).position(|w| w == rle).expect("the transfer syntax");
-    let j2k = b"1.2.840.10008.1.2.4.91";
-    other[at - 2..at].copy_from_slice(&(j2k.len() as u16).to_le_bytes());
-    other.splice(at..at + rle.len(), j2k.iter().copied());
+    let jpeg_ls = b"1.2.840.10008.1.2.4.80";
+    other[at - 2..at].copy_from_slice(&(jpeg_ls.len() as u16).to_le_bytes());
+    other.splice(at..at + rle.len(), jpeg_ls.iter().copied());
     std::fs::write(folder.join("scout.dcm"), other).unwrap();
     let twin = read_volume(&compressed("raw_16"), &limits).unwrap();
     let v = read_volume(&folder.join("slice4.dcm"), &limits).unwrap();
@@ -458,16 +505,13 @@ fn another_series_in_a_refused_syntax_is_passed_over_or_listed() {
     // refused one with its syntax.
     let e = err_of(read_volume(&folder, &limits));
     assert!(e.contains("holds 2 DICOM series") && e.contains("(7 slices, e.g. "), "{e}");
-    assert!(
-        e.contains("(1 slice, e.g. ") && e.contains("scout.dcm; not read: compressed pixel data (JPEG 2000)"),
-        "{e}"
-    );
+    assert!(e.contains("(1 slice, e.g. ") && e.contains("scout.dcm; not read: compressed pixel data (JPEG-LS)"), "{e}");
     // A folder of that series alone: its error.
     let alone = tmp.path().join("alone");
     std::fs::create_dir(&alone).unwrap();
     std::fs::copy(folder.join("scout.dcm"), alone.join("scout.dcm")).unwrap();
     let e = err_of(read_volume(&alone, &limits));
-    assert!(e.contains("scout.dcm") && e.contains("JPEG 2000") && e.contains("is not supported: convert"), "{e}");
+    assert!(e.contains("scout.dcm") && e.contains("JPEG-LS") && e.contains("is not supported: convert"), "{e}");
 }
 
 /// The multi-frame files of tests/data/dicom-enhanced (made by its make.py
@@ -491,6 +535,8 @@ fn a_multi_frame_image_reads_as_the_series_it_was_made_from() {
         ("jpeg_8", "JPEG lossless"),
         ("rle_16", "RLE lossless"),
         ("rle_8", "RLE lossless"),
+        ("j2k_16", "JPEG 2000 lossless"),
+        ("j2k_8", "JPEG 2000 lossless"),
         ("jpeg_split_16", "JPEG lossless"),
         ("jpeg_bot_16", "JPEG lossless"),
     ];

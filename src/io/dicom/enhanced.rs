@@ -138,8 +138,8 @@ fn compressed_frames<'a>(e: &Elements<'a>, frames: usize) -> Result<Vec<Cow<'a, 
             .collect::<Result<_>>()?
     } else if fragments.len() == frames {
         (0..frames).collect()
-    } else if e.coding == Coding::JpegLossless {
-        (0..fragments.len()).filter(|&i| fragments[i].starts_with(&[0xff, 0xd8])).collect()
+    } else if let Some(start) = e.coding.frame_start() {
+        (0..fragments.len()).filter(|&i| fragments[i].starts_with(start)).collect()
     } else {
         bail!("bad compressed Pixel Data: {} fragments for {frames} frames, and no offset table", fragments.len());
     };

@@ -7,8 +7,9 @@
 //! a label map (`seg`).
 //!
 //! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
-//! explicit VR), and the lossless compressed ones most archives send: JPEG
-//! lossless (process 14, and its selection value 1) and RLE lossless; one
+//! explicit VR), and the compressed ones most archives send: JPEG lossless
+//! (process 14, and its selection value 1), RLE lossless, and JPEG 2000
+//! (lossless only, and lossless or lossy); one
 //! sample a pixel of 8 or 16 bits, signed or not, the
 //! bits beyond Bits Stored dropped, Rescale Slope and Intercept applied (a
 //! CT's Hounsfield units). The slices must share their size, pixel spacing
@@ -25,9 +26,12 @@
 //! the rest, sequences included. (The tests write their files with
 //! dicom-rs.) JPEG lossless frames are decoded by jpeg-decoder, once their
 //! frame header is found to be one component of the slice's size (it
-//! allocates by that header); RLE, a byte-wise PackBits per segment, is
-//! decoded here, into buffers the slice's size (no crate decodes DICOM's
-//! RLE apart from a whole DICOM toolkit, and it is some forty lines).
+//! allocates by that header); JPEG 2000 frames by hayro-jpeg2000 (pure
+//! Rust, where the other decoders bind OpenJPEG's C), once their SIZ marker
+//! is found to be one component of the slice's size in a few tiles; RLE,
+//! a byte-wise PackBits per segment, is decoded here, into buffers the
+//! slice's size (no crate decodes DICOM's RLE apart from a whole DICOM
+//! toolkit, and it is some forty lines).
 
 mod enhanced;
 mod groups;
@@ -48,6 +52,8 @@ const EXPLICIT_LITTLE: &str = "1.2.840.10008.1.2.1";
 const JPEG_LOSSLESS: &str = "1.2.840.10008.1.2.4.57";
 const JPEG_LOSSLESS_SV1: &str = "1.2.840.10008.1.2.4.70";
 const RLE_LOSSLESS: &str = "1.2.840.10008.1.2.5";
+const JPEG_2000_LOSSLESS: &str = "1.2.840.10008.1.2.4.90";
+const JPEG_2000: &str = "1.2.840.10008.1.2.4.91";
 
 /// A data element's tag: (group, element).
 type Tag = (u16, u16);
@@ -274,7 +280,11 @@ enum Coding {
     Native,
     JpegLossless,
     Rle,
-    /// Another compressed syntax (JPEG-LS, JPEG 2000, lossy JPEG, video):
+    /// JPEG 2000, lossless only (`.90`).
+    Jpeg2000Lossless,
+    /// JPEG 2000, lossless or lossy (`.91`).
+    Jpeg2000,
+    /// Another compressed syntax (JPEG-LS, HTJ2K, lossy JPEG, video):
     /// its elements are read (a folder's other series are told apart by
     /// them), its pixels refused.
     Refused,
@@ -288,8 +298,23 @@ impl Coding {
             (Coding::JpegLossless, true) => "JPEG lossless, multi-frame",
             (Coding::Rle, false) => "RLE lossless",
             (Coding::Rle, true) => "RLE lossless, multi-frame",
+            (Coding::Jpeg2000Lossless, false) => "JPEG 2000 lossless",
+            (Coding::Jpeg2000Lossless, true) => "JPEG 2000 lossless, multi-frame",
+            (Coding::Jpeg2000, false) => "JPEG 2000",
+            (Coding::Jpeg2000, true) => "JPEG 2000, multi-frame",
             (_, false) => "uncompressed",
             (_, true) => "uncompressed, multi-frame",
+        }
+    }
+
+    /// The bytes a compressed frame starts with, where frames can be told
+    /// apart by them: JPEG's start of image, JPEG 2000's start of
+    /// codestream and its size marker.
+    fn frame_start(self) -> Option<&'static [u8]> {
+        match self {
+            Coding::JpegLossless => Some(&[0xff, 0xd8]),
+            Coding::Jpeg2000Lossless | Coding::Jpeg2000 => Some(&[0xff, 0x4f, 0xff, 0x51]),
+            _ => None,
         }
     }
 }
@@ -404,6 +429,8 @@ fn elements(bytes: &[u8]) -> Result<Elements<'_>> {
         IMPLICIT_LITTLE => (false, Coding::Native),
         JPEG_LOSSLESS | JPEG_LOSSLESS_SV1 => (true, Coding::JpegLossless),
         RLE_LOSSLESS => (true, Coding::Rle),
+        JPEG_2000_LOSSLESS => (true, Coding::Jpeg2000Lossless),
+        JPEG_2000 => (true, Coding::Jpeg2000),
         // The JPEG family's and video's: encapsulated, explicit VR.
         other if other.starts_with("1.2.840.10008.1.2.4.") => (true, Coding::Refused),
         "" => bail!("bad DICOM file: no transfer syntax in its meta group"),
@@ -438,6 +465,10 @@ fn syntax_name(uid: &str) -> String {
         "1.2.840.10008.1.2.4.51" => "compressed pixel data (JPEG extended)",
         "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81" => "compressed pixel data (JPEG-LS)",
         "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => "compressed pixel data (JPEG 2000)",
+        "1.2.840.10008.1.2.4.92" | "1.2.840.10008.1.2.4.93" => "compressed pixel data (JPEG 2000 multi-component)",
+        "1.2.840.10008.1.2.4.201" | "1.2.840.10008.1.2.4.202" | "1.2.840.10008.1.2.4.203" => {
+            "compressed pixel data (High-Throughput JPEG 2000)"
+        }
         _ => "compressed pixel data",
     };
     format!("{name}, transfer syntax {uid}")
@@ -521,6 +552,9 @@ impl PixelFormat {
         match coding {
             Coding::JpegLossless => decode_jpeg_lossless(frame, self.rows, self.columns, self.allocated),
             Coding::Rle => decode_rle(frame, self.rows * self.columns, self.allocated),
+            Coding::Jpeg2000Lossless | Coding::Jpeg2000 => {
+                decode_jpeg2000(frame, self.rows, self.columns, self.allocated)
+            }
             Coding::Native | Coding::Refused => unreachable!("decoded only where compressed in a syntax read"),
         }
     }
@@ -642,6 +676,114 @@ fn decode_jpeg_lossless(jpeg: &[u8], rows: usize, columns: usize, allocated: u32
         (false, 8) => samples,
         (false, _) => samples.iter().flat_map(|&b| [b, 0]).collect(),
         (true, _) => samples.chunks_exact(2).flat_map(|c| u16::from_ne_bytes([c[0], c[1]]).to_le_bytes()).collect(),
+    })
+}
+
+/// The most tiles a JPEG 2000 frame may have (the decoder keeps state per
+/// tile; DICOM's frames are coded as one tile, or a few).
+const MAX_JPEG_2000_TILES: u64 = 4096;
+
+/// A JPEG 2000 frame's codestream: the frame itself, or the contiguous
+/// codestream box of a JP2 file (which DICOM says not to send, but some
+/// writers do).
+fn jpeg2000_codestream(frame: &[u8]) -> Result<&[u8]> {
+    if !frame.starts_with(&[0, 0, 0, 12, b'j', b'P', b' ', b' ']) {
+        return Ok(frame);
+    }
+    let mut at = 0usize;
+    while let Some(head) = frame.get(at..at + 8) {
+        let len = u32::from_be_bytes([head[0], head[1], head[2], head[3]]) as usize;
+        let (start, end) = match len {
+            0 => (at + 8, frame.len()),
+            // A 64-bit length (only a huge box has one).
+            1 => bail!("bad JPEG 2000 pixels: a JP2 box of a 64-bit length"),
+            n if n >= 8 => (at + 8, at.saturating_add(n).min(frame.len())),
+            _ => bail!("bad JPEG 2000 pixels: a JP2 box of {len} bytes"),
+        };
+        if &head[4..8] == b"jp2c" {
+            return Ok(&frame[start..end]);
+        }
+        at = end;
+    }
+    bail!("bad JPEG 2000 pixels: a JP2 file without its codestream")
+}
+
+/// A JPEG 2000 codestream's image size, from its SIZ marker (which starts
+/// it, after SOC): (width, height, components, tiles, the first
+/// component's precision and sign, whether it is subsampled).
+struct Jpeg2000Size {
+    width: u64,
+    height: u64,
+    components: u16,
+    tiles: u64,
+    precision: u8,
+    signed: bool,
+    subsampled: bool,
+}
+
+fn jpeg2000_size(stream: &[u8]) -> Result<Jpeg2000Size> {
+    let Some(siz) = stream.get(..45).filter(|s| s.starts_with(&[0xff, 0x4f, 0xff, 0x51])) else {
+        bail!("bad JPEG 2000 pixels: no JPEG 2000 codestream (SOC and SIZ markers)");
+    };
+    let word = |at: usize| u32::from_be_bytes([siz[at], siz[at + 1], siz[at + 2], siz[at + 3]]) as u64;
+    let (x, y, x0, y0) = (word(8), word(12), word(16), word(20));
+    let (tile_w, tile_h, tile_x0, tile_y0) = (word(24), word(28), word(32), word(36));
+    if x0 >= x || y0 >= y || tile_w == 0 || tile_h == 0 || tile_x0 > x0 || tile_y0 > y0 {
+        bail!("bad JPEG 2000 pixels: bad image or tile size in the SIZ marker");
+    }
+    Ok(Jpeg2000Size {
+        width: x - x0,
+        height: y - y0,
+        components: u16::from_be_bytes([siz[40], siz[41]]),
+        tiles: (x - tile_x0).div_ceil(tile_w) * (y - tile_y0).div_ceil(tile_h),
+        precision: (siz[42] & 0x7f) + 1,
+        signed: siz[42] & 0x80 != 0,
+        subsampled: siz[43] != 1 || siz[44] != 1,
+    })
+}
+
+/// A JPEG 2000 frame as little-endian samples of `allocated` bits, checked
+/// to be one component of `columns` x `rows` in a few tiles before it is
+/// decoded (the decoder allocates by its header). A signed codestream's
+/// samples come back from the decoder shifted up by half their range, as
+/// unsigned ones are coded: they are shifted back, and stored as two's
+/// complement, as DICOM stores signed pixels.
+fn decode_jpeg2000(frame: &[u8], rows: usize, columns: usize, allocated: u32) -> Result<Vec<u8>> {
+    let stream = jpeg2000_codestream(frame)?;
+    let size = jpeg2000_size(stream)?;
+    if (size.width, size.height, size.components) != (columns as u64, rows as u64, 1) || size.subsampled {
+        bail!(
+            "bad JPEG 2000 pixels: a frame of {} x {} pixels and {} components, where the slice is {columns} x {rows} and greyscale",
+            size.width,
+            size.height,
+            size.components
+        );
+    }
+    if size.tiles > MAX_JPEG_2000_TILES {
+        bail!("bad JPEG 2000 pixels: {} tiles (at most {MAX_JPEG_2000_TILES} are read)", size.tiles);
+    }
+    if size.precision as u32 > allocated {
+        bail!("bad JPEG 2000 pixels: {}-bit samples in {allocated} bits allocated", size.precision);
+    }
+    let bad = |e: hayro_jpeg2000::DecodeError| anyhow::anyhow!("bad JPEG 2000 pixels: {e}");
+    let image =
+        hayro_jpeg2000::Image::from_codestream(stream, 1, &hayro_jpeg2000::DecodeSettings::default()).map_err(bad)?;
+    let mut context = hayro_jpeg2000::DecoderContext::default();
+    let decoded = image.decode(&mut context).map_err(bad)?;
+    let [component] = decoded.components() else {
+        bail!("bad JPEG 2000 pixels: {} components decoded", decoded.components().len());
+    };
+    let samples = component.samples();
+    if samples.len() != rows * columns {
+        bail!("bad JPEG 2000 pixels: {} samples decoded for {columns} x {rows} pixels", samples.len());
+    }
+    let max = (1i64 << size.precision) - 1;
+    let shift = if size.signed { 1i64 << (size.precision - 1) } else { 0 };
+    let value = |v: f32| (v.round() as i64).clamp(0, max) - shift;
+    Ok(if allocated == 8 {
+        samples.iter().map(|&v| value(v) as u8).collect()
+    } else {
+        samples.iter().flat_map(|&v| (value(v) as u16).to_le_bytes()).collect()
     })
 }
 

@@ -4,8 +4,15 @@ uncompressed twins: 7 axial slices of 12 x 10 pixels each.
     pip install pydicom==3.0.2 numpy python-gdcm==3.2.6 pylibjpeg pylibjpeg-libjpeg
     python tests/data/dicom-compressed/make.py
 
-GDCM makes the JPEG lossless files, pydicom the RLE ones; each file is
-decoded again (pylibjpeg and pydicom) and checked against the formula.
+GDCM makes the JPEG lossless and JPEG 2000 files (j2k: the lossless-only
+syntax 1.2.840.10008.1.2.4.90; j2k_91: 1.2.840.10008.1.2.4.91, which GDCM
+codes reversibly too), pydicom the RLE ones; each file is decoded again
+(pylibjpeg, GDCM and pydicom) and checked against the formula.
+
+j2k_lossy_16 is JPEG 2000 truly lossy (the irreversible 9/7 wavelet at a
+rate of 5, in 8 x 8 tiles), and j2k_lossy_16_openjpeg the same slices as
+OpenJPEG (in GDCM) decodes them, uncompressed: a decoder should agree with
+it within rounding.
 Not part of the test command: the files are committed.
 """
 import os
@@ -62,7 +69,7 @@ def write_raw(folder, bits, series):
         ds.save_as(os.path.join(folder, f"slice{k}.dcm"), enforce_file_format=True)
 
 
-def gdcm_transcode(src, dst, syntax):
+def gdcm_transcode(src, dst, syntax, codec=None):
     os.makedirs(dst, exist_ok=True)
     for name in sorted(os.listdir(src)):
         reader = gdcm.ImageReader()
@@ -70,6 +77,8 @@ def gdcm_transcode(src, dst, syntax):
         assert reader.Read(), name
         change = gdcm.ImageChangeTransferSyntax()
         change.SetTransferSyntax(gdcm.TransferSyntax(syntax))
+        if codec is not None:
+            change.SetUserCodec(codec)
         change.SetInput(reader.GetImage())
         assert change.Change(), name
         writer = gdcm.ImageWriter()
@@ -77,6 +86,16 @@ def gdcm_transcode(src, dst, syntax):
         writer.SetFile(reader.GetFile())
         writer.SetImage(change.GetOutput())
         assert writer.Write(), name
+
+
+def j2k_lossy(src, dst, decoded):
+    codec = gdcm.JPEG2000Codec()
+    codec.SetReversible(False)
+    codec.SetRate(0, 5.0)
+    codec.SetTileSize(8, 8)
+    codec.SetNumberOfResolutions(2)
+    gdcm_transcode(src, dst, gdcm.TransferSyntax.JPEG2000, codec)
+    gdcm_transcode(dst, decoded, gdcm.TransferSyntax.ExplicitVRLittleEndian)
 
 
 def rle(src, dst):
@@ -103,11 +122,25 @@ def main():
         for name, syntax in (
             ("jpeg_sv1", gdcm.TransferSyntax.JPEGLosslessProcess14_1),
             ("jpeg_p14", gdcm.TransferSyntax.JPEGLosslessProcess14),
+            ("j2k", gdcm.TransferSyntax.JPEG2000Lossless),
+            ("j2k_91", gdcm.TransferSyntax.JPEG2000),
         ):
             out = os.path.join(HERE, f"{name}_{bits}")
             shutil.rmtree(out, ignore_errors=True)
             gdcm_transcode(raw, out, syntax)
             check(out, bits, str(gdcm.TransferSyntax(syntax).GetString()).strip("\0 "))
+        if bits == 16:
+            lossy, decoded = os.path.join(HERE, "j2k_lossy_16"), os.path.join(HERE, "j2k_lossy_16_openjpeg")
+            shutil.rmtree(lossy, ignore_errors=True)
+            shutil.rmtree(decoded, ignore_errors=True)
+            j2k_lossy(raw, lossy, decoded)
+            lossy_pixels = [pydicom.dcmread(os.path.join(lossy, f"slice{k}.dcm")).pixel_array for k in range(SLICES)]
+            for k in range(SLICES):
+                d = pydicom.dcmread(os.path.join(decoded, f"slice{k}.dcm"))
+                assert d.file_meta.TransferSyntaxUID == ExplicitVRLittleEndian
+                assert np.abs(d.pixel_array.astype(int) - lossy_pixels[k]).max() <= 1
+            error = np.mean([np.abs(p.astype(int) - e).mean() for p, e in zip(lossy_pixels, values(16))])
+            assert error > 0.5, f"j2k_lossy_16 is lossy (mean error {error})"
         out = os.path.join(HERE, f"rle_{bits}")
         shutil.rmtree(out, ignore_errors=True)
         rle(raw, out)

@@ -7,6 +7,7 @@ then compressed:
 - jpeg_B/mf.dcm: JPEG lossless (selection value 1) by GDCM, a fragment a
   frame and an empty offset table;
 - rle_B/mf.dcm: RLE lossless by pydicom, with an offset table;
+- j2k_B/mf.dcm: JPEG 2000 lossless by GDCM, a fragment a frame;
 - jpeg_split_16/mf.dcm, jpeg_bot_16/mf.dcm: jpeg_16's frames in two
   fragments each (pydicom's encapsulate), without and with an offset table.
 
@@ -33,6 +34,21 @@ from pydicom.encaps import encapsulate, generate_frames
 from pydicom.uid import RLELossless, generate_uid
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def gdcm_transcode(src, dst, syntax):
+    r = gdcm.ImageReader()
+    r.SetFileName(src)
+    assert r.Read()
+    change = gdcm.ImageChangeTransferSyntax()
+    change.SetTransferSyntax(gdcm.TransferSyntax(syntax))
+    change.SetInput(r.GetImage())
+    assert change.Change()
+    w = gdcm.ImageWriter()
+    w.SetFileName(dst)
+    w.SetFile(r.GetFile())
+    w.SetImage(change.GetOutput())
+    assert w.Write()
 
 
 def main():
@@ -65,22 +81,13 @@ def main():
         for f, d in enumerate(ct):
             assert np.array_equal(frames[f], d.pixel_array), (bits, f)
         jpeg = out(f"jpeg_{bits}")
-        r = gdcm.ImageReader()
-        r.SetFileName(path)
-        assert r.Read()
-        change = gdcm.ImageChangeTransferSyntax()
-        change.SetTransferSyntax(gdcm.TransferSyntax(gdcm.TransferSyntax.JPEGLosslessProcess14_1))
-        change.SetInput(r.GetImage())
-        assert change.Change()
-        w = gdcm.ImageWriter()
-        w.SetFileName(jpeg)
-        w.SetFile(r.GetFile())
-        w.SetImage(change.GetOutput())
-        assert w.Write()
+        gdcm_transcode(path, jpeg, gdcm.TransferSyntax.JPEGLosslessProcess14_1)
+        j2k = out(f"j2k_{bits}")
+        gdcm_transcode(path, j2k, gdcm.TransferSyntax.JPEG2000Lossless)
         rle = pydicom.dcmread(path)
         rle.compress(RLELossless, encoding_plugin="pydicom")
         rle.save_as(out(f"rle_{bits}"))
-        written = [jpeg, out(f"rle_{bits}")]
+        written = [jpeg, j2k, out(f"rle_{bits}")]
         if bits == 16:
             for name, bot in (("jpeg_split_16", False), ("jpeg_bot_16", True)):
                 d = pydicom.dcmread(jpeg)
