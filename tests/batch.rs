@@ -70,6 +70,9 @@ fn list_lines_and_output_names() {
         ]
     );
     assert_eq!(default_output_name(Path::new("x/T1.nii")), PathBuf::from("T1.png"));
+    // Either file of a .hdr/.img pair.
+    assert_eq!(default_output_name(Path::new("x/T1.hdr")), PathBuf::from("T1.png"));
+    assert_eq!(default_output_name(Path::new("x/atlas.IMG.gz")), PathBuf::from("atlas.png"));
     // One file of a DICOM series: the series' folder names it.
     assert_eq!(default_output_name(Path::new("x/ct_series/IM0001.dcm")), PathBuf::from("ct_series.png"));
     let tmp = tempfile::tempdir().unwrap();

@@ -473,6 +473,37 @@ fn damaged_compressed_pixels_are_named_errors() {
         flipped[at] ^= 0x5a;
         let _ = read_volume_bytes(&flipped, Format::Dicom, &limits);
     }
+    // A codestream wrapped in a JP2 file (which DICOM says not to send) is
+    // found in its box and read; a JP2 file without one is an error.
+    let item = siz - 8;
+    assert_eq!(j2k[item..item + 4], [0xfe, 0xff, 0x00, 0xe0], "the fragment's item");
+    let len = u32::from_le_bytes(j2k[item + 4..item + 8].try_into().unwrap()) as usize;
+    let codestream = &j2k[siz..siz + len];
+    let jp2 = |boxes: &[(&[u8; 4], &[u8])]| {
+        let mut out = vec![0, 0, 0, 12, b'j', b'P', b' ', b' ', 0x0d, 0x0a, 0x87, 0x0a];
+        for (kind, data) in boxes {
+            out.extend(((8 + data.len()) as u32).to_be_bytes());
+            out.extend(*kind);
+            out.extend(*data);
+        }
+        if out.len() % 2 == 1 {
+            out.push(0);
+        }
+        let mut file = j2k[..item + 4].to_vec();
+        file.extend((out.len() as u32).to_le_bytes());
+        file.extend(out);
+        file.extend(&j2k[siz + len..]);
+        file
+    };
+    let wrapped = jp2(&[(b"ftyp", &b"jp2 \0\0\0\0jp2 "[..]), (b"jp2c", codestream)]);
+    std::fs::write(&bad, &wrapped).unwrap();
+    let v = read_volume(&bad, &limits).unwrap();
+    // (The file alone in its folder: one slice, the series' third.)
+    let twin = read_volume(&compressed("raw_16"), &limits).unwrap().samples.to_f32();
+    let plane = COLUMNS * ROWS;
+    assert_eq!(v.samples.to_f32(), twin[2 * plane..3 * plane], "the JP2-wrapped slice");
+    let e = error_of(&jp2(&[(b"ftyp", &b"jp2 \0\0\0\0jp2 "[..]), (b"xml ", codestream)]));
+    assert!(e.contains("bad JPEG 2000 pixels: a JP2 file without its codestream"), "{e}");
     // A slice over the memory limit is refused before it is decoded.
     std::fs::write(&bad, &jpeg).unwrap();
     let e = err_of(read_volume(&bad, &ReadLimits { max_voxel_bytes: 200 }));

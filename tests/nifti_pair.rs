@@ -172,6 +172,9 @@ fn damaged_or_incomplete_pairs_are_one_line_errors_naming_the_file() {
     write("huge.img", &img);
     fails(&write("huge.hdr", &huge), "30000");
 
+    // A name that is not there is said to be so.
+    fails(&d.join("typo.img"), "cannot open");
+
     // The command line says it in one line, with a non-zero exit.
     let (code, _, err) = surfcast(&["info", lone.to_str().unwrap()]);
     assert_ne!(code, 0);

@@ -194,6 +194,8 @@ pub fn read_volume_bytes(bytes: &[u8], format: Format, limits: &ReadLimits) -> R
 /// A `.hdr`/`.img` pair, from either file's path: each file is gzipped or
 /// not as its first bytes say; the progress is the image file's bytes.
 fn read_pair_files(path: &Path, limits: &ReadLimits, progress: &dyn Progress) -> Result<Volume> {
+    // A mistyped name is that, before it is a pair without a partner.
+    std::fs::metadata(path).context("cannot open")?;
     let (header_path, image_path) = nifti::pair_files(path)?;
     let cannot = |what: &str, p: &Path| format!("cannot {what} {}", p.display());
     let header_file = std::fs::File::open(&header_path).with_context(|| cannot("open", &header_path))?;
