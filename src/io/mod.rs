@@ -109,6 +109,11 @@ impl Format {
 /// gzip's first two bytes.
 const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 
+/// Whether the stream starts with gzip's magic (looked at, not consumed).
+fn starts_gzipped(r: &mut impl BufRead) -> std::io::Result<bool> {
+    Ok(r.fill_buf()?.starts_with(&GZIP_MAGIC))
+}
+
 /// Reads a volume, choosing the reader by extension and gzip by the first
 /// bytes (a renamed file is read as stored, with a warning). Errors name
 /// the file; the reader's warnings go to stderr, once each, naming the file.
@@ -133,7 +138,7 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
         progress.start("reading", file_len);
         let mut reader = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(file, progress));
         let dir = path.parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
-        let gzipped = reader.fill_buf().context("cannot read")?.starts_with(&GZIP_MAGIC);
+        let gzipped = starts_gzipped(&mut reader).context("cannot read")?;
         let (format, renamed) = format.as_stored(gzipped);
         let read = match format {
             Format::Scn { gzip: false } => scn::read(reader, Some(file_len), limits),
@@ -200,7 +205,7 @@ fn read_pair_files(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     let cannot = |what: &str, p: &Path| format!("cannot {what} {}", p.display());
     let header_file = std::fs::File::open(&header_path).with_context(|| cannot("open", &header_path))?;
     let mut header = std::io::BufReader::new(header_file);
-    let header_gz = header.fill_buf().with_context(|| cannot("read", &header_path))?.starts_with(&GZIP_MAGIC);
+    let header_gz = starts_gzipped(&mut header).with_context(|| cannot("read", &header_path))?;
     let header =
         if header_gz { nifti::read_pair_header(gz(header), limits) } else { nifti::read_pair_header(header, limits) };
     // Named when the image file was the one given.
@@ -212,7 +217,7 @@ fn read_pair_files(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     let image_len = image_file.metadata().with_context(|| cannot("stat", &image_path))?.len();
     progress.start("reading", image_len);
     let mut image = std::io::BufReader::with_capacity(1 << 20, CountingReader::new(image_file, progress));
-    let image_gz = image.fill_buf().with_context(|| cannot("read", &image_path))?.starts_with(&GZIP_MAGIC);
+    let image_gz = starts_gzipped(&mut image).with_context(|| cannot("read", &image_path))?;
     let name = image_path.file_name().unwrap_or_default().to_string_lossy().into_owned();
     if image_gz {
         header.read_image(gz(image), &name, None)

@@ -132,17 +132,20 @@ struct RawHeader {
 /// Parses and validates the 348-byte NIfTI-1 header of a single file
 /// (magic `n+1`).
 pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header> {
-    let h = parse_header1(b, limits)?;
+    single_file(parse_header1(b, limits)?)
+}
+
+/// `h`, if it is a single file's header: a pair's, or one without NIfTI's
+/// magic, is refused as a `.nii`.
+fn single_file(h: Header) -> Result<Header> {
     match h.storage {
         Storage::Single => Ok(h),
-        Storage::Pair => bail!(PAIR_IN_ONE_FILE),
+        Storage::Pair => bail!(
+            "this is the header of a two-file NIfTI (magic ni1): its voxels are in the .img file beside it; name it .hdr"
+        ),
         Storage::Analyze => bail!("not a NIfTI-1 file: bad magic string"),
     }
 }
-
-/// What a single file holding a pair's header is told.
-const PAIR_IN_ONE_FILE: &str =
-    "this is the header of a two-file NIfTI (magic ni1): its voxels are in the .img file beside it; name it .hdr";
 
 /// Parses and validates a 348-byte header of any storage: NIfTI-1 by its
 /// magic, else Analyze 7.5.
@@ -355,12 +358,7 @@ fn quaternion_affine(bcd: [f64; 3], offset: [f64; 3], pixdim: [f64; 3], qfac: f6
 /// `sizeof_hdr`, 348 or 540, in either byte order); `file_len` (when known)
 /// is checked against the header before voxel memory is allocated.
 pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Result<Volume> {
-    let h = read_header(&mut r, limits)?;
-    match h.storage {
-        Storage::Single => {}
-        Storage::Pair => bail!(PAIR_IN_ONE_FILE),
-        Storage::Analyze => bail!("not a NIfTI-1 file: bad magic string"),
-    }
+    let h = single_file(read_header(&mut r, limits)?)?;
     let n = (h.sides[0] * h.sides[1] * h.sides[2]) as u64;
     let bytes = n * h.bytes_per_voxel;
     if let Some(len) = file_len {
@@ -409,7 +407,7 @@ pub fn read_pair_header<H: Read>(mut header: H, limits: &ReadLimits) -> Result<P
 
 /// A pair's header, read (see [`read_pair_header`]).
 pub struct PairHeader {
-    pub header: Header,
+    header: Header,
     meta: VolumeMeta,
 }
 
