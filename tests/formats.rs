@@ -65,7 +65,8 @@ impl Ty {
             Ty::U32 => 768,
             Ty::F32 => 16,
             Ty::F64 => 64,
-            Ty::I64 | Ty::U64 => panic!("no NIfTI code used for 64-bit integers"),
+            Ty::I64 => 1024,
+            Ty::U64 => 1280,
         }
     }
     fn nrrd(self) -> &'static str {
@@ -458,7 +459,7 @@ fn nifti2_round_trips_both_endians() {
     let vals = labels(sides);
     for (oname, a) in orientations() {
         let want = reference(sides, &vals, &a);
-        for ty in [Ty::U8, Ty::I16, Ty::U16, Ty::I32, Ty::F32, Ty::F64] {
+        for ty in [Ty::U8, Ty::I8, Ty::I16, Ty::U16, Ty::I32, Ty::U32, Ty::I64, Ty::U64, Ty::F32, Ty::F64] {
             for be in [false, true] {
                 let bytes = nifti2_bytes(sides, &vals, ty, &a, be, None);
                 let got = read_volume_bytes(&bytes, Format::Nifti { gzip: false }, &limits()).unwrap();
@@ -484,8 +485,10 @@ fn nifti2_round_trips_both_endians() {
     b[24..32].copy_from_slice(&(1i64 << 40).to_le_bytes());
     assert!(e(&b).contains("out of range"));
     let mut b = good.clone();
-    b[12..14].copy_from_slice(&1024i16.to_le_bytes());
-    assert!(e(&b).contains("unsupported NIfTI datatype code 1024"));
+    b[12..14].copy_from_slice(&32i16.to_le_bytes());
+    assert!(e(&b).contains("unsupported NIfTI datatype code 32 (complex64)"), "{}", e(&b));
+    b[12..14].copy_from_slice(&999i16.to_le_bytes());
+    assert!(e(&b).contains("unsupported NIfTI datatype code 999; supported: uint8"), "{}", e(&b));
     let mut b = good.clone();
     b[168..176].copy_from_slice(&(-8i64).to_le_bytes());
     assert!(e(&b).contains("vox_offset"));

@@ -35,7 +35,7 @@ pub const INTENT_LABEL: i32 = 1002;
 const MAX_EXTENSION_BYTES: u64 = 64 << 20;
 
 /// Data types this reader accepts: (code, name, bytes per voxel).
-pub const SUPPORTED_TYPES: [(i16, &str, u64); 8] = [
+pub const SUPPORTED_TYPES: [(i16, &str, u64); 10] = [
     (2, "uint8", 1),
     (4, "int16", 2),
     (8, "int32", 4),
@@ -44,6 +44,22 @@ pub const SUPPORTED_TYPES: [(i16, &str, u64); 8] = [
     (256, "int8", 1),
     (512, "uint16", 2),
     (768, "uint32", 4),
+    // Written by Python pipelines from int64 arrays (nibabel before 5.0,
+    // SimpleITK, MONAI); ITK and so 3D Slicer read them too.
+    (1024, "int64", 8),
+    (1280, "uint64", 8),
+];
+
+/// Data types of the standard this reader refuses, by what they hold, so
+/// that the refusal says why (code, what it is).
+const REFUSED_TYPES: [(i16, &str); 7] = [
+    (1, "1-bit binary"),
+    (32, "complex64"),
+    (128, "RGB24, a colour image"),
+    (1536, "float128"),
+    (1792, "complex128"),
+    (2048, "complex256"),
+    (2304, "RGBA32, a colour image"),
 ];
 
 /// Where a header's voxels are, as its magic string says.
@@ -263,7 +279,11 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     let datatype = h.datatype;
     let Some(&(_, _, bpv)) = SUPPORTED_TYPES.iter().find(|t| t.0 == datatype) else {
         let names: Vec<&str> = SUPPORTED_TYPES.iter().map(|t| t.1).collect();
-        bail!("unsupported NIfTI datatype code {datatype} (supported: {})", names.join(", "));
+        let what = match REFUSED_TYPES.iter().find(|t| t.0 == datatype) {
+            Some((_, name)) => format!(" ({name})"),
+            None => String::new(),
+        };
+        bail!("unsupported NIfTI datatype code {datatype}{what}; supported: {}", names.join(", "));
     };
     let (_, _) = Dims::checked(sides, bpv, limits)?;
     let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
@@ -551,6 +571,8 @@ fn element(h: &Header) -> Result<Element> {
         768 => Element::U32,
         16 => Element::F32,
         64 => Element::F64,
+        1024 => Element::I64,
+        1280 => Element::U64,
         other => bail!("unsupported NIfTI datatype {other}"),
     })
 }
