@@ -3,7 +3,7 @@
 //! of the 7-slice CT in tests/data/dicom-compressed/raw_16.
 
 mod common;
-use common::{err_of, patched};
+use common::{err_of, patched, render_ids, surfcast};
 
 use std::path::{Path, PathBuf};
 use surfcast::io::{read_volume, read_volume_bytes, Format};
@@ -80,15 +80,6 @@ fn a_seg_reads_as_its_nifti_twin_with_names_and_colours() {
     }
 }
 
-fn surfcast(args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
-
 /// A SEG in its scan's folder: given, it is read; one of the scan's files
 /// given reads the scan; the folder lists both; a folder of the SEG alone
 /// reads it. `render` draws it as it draws the twin, in the SEG's colours,
@@ -115,34 +106,16 @@ fn a_seg_beside_its_scan_is_read_when_given_and_listed_in_its_folder() {
     std::fs::copy(data("dicom-seg/binary.dcm"), alone.join("seg.dcm")).unwrap();
     assert_eq!(read_volume(&alone, &limits).unwrap().samples, seg.samples);
 
-    let out = |n: &str| tmp.path().join(n).display().to_string();
     let seg_file = folder.join("seg.dcm").display().to_string();
     let twin = data("dicom-seg/expected.nii.gz").display().to_string();
-    for (input, name) in [(&seg_file, "seg"), (&twin, "twin")] {
-        let (code, _, err) = surfcast(&[
-            "render",
-            input,
-            "--surface",
-            "voxel",
-            "--size",
-            "64",
-            "--cpu",
-            "-q",
-            "-o",
-            &out(&format!("{name}.png")),
-            "--ids",
-            &out(&format!("{name}-ids.png")),
-        ]);
-        assert_eq!(code, 0, "{err}");
-    }
-    let ids = |n: &str| image::open(out(n)).unwrap().to_luma16();
-    let (a, b) = (ids("seg-ids.png"), ids("twin-ids.png"));
+    let a = render_ids(&seg_file, &["--surface", "voxel"], tmp.path(), "seg");
+    let b = render_ids(&twin, &["--surface", "voxel"], tmp.path(), "twin");
     assert!(a == b, "the SEG and its twin draw different objects");
     for label in [1u16, 2, 3] {
         assert!(a.pixels().any(|p| p[0] == label), "segment {label} is drawn");
     }
     // Where bone is drawn, it has the SEG's colour, shaded.
-    let rgb = image::open(out("seg.png")).unwrap().to_rgb8();
+    let rgb = image::open(tmp.path().join("seg.png")).unwrap().to_rgb8();
     let bone: Vec<_> = rgb.pixels().zip(a.pixels()).filter(|(_, id)| id[0] == 1).map(|(c, _)| c.0).collect();
     assert!(
         bone.iter().all(|c| c[0] >= c[1] && c[1] >= c[2]) && bone.iter().any(|c| c[0] > c[2] + 40),

@@ -3,7 +3,7 @@
 //! nibabel (its make.py), and damaged copies of them.
 
 mod common;
-use common::err_of;
+use common::{err_of, surfcast};
 
 use std::path::{Path, PathBuf};
 use surfcast::io::{read_volume, read_volume_bytes, Format};
@@ -19,15 +19,6 @@ fn limits() -> ReadLimits {
 
 fn read(path: &Path) -> Volume {
     read_volume(path, &limits()).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
-}
-
-fn surfcast(args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
 }
 
 const SIDES: [usize; 3] = [14, 12, 9];

@@ -278,7 +278,10 @@ fn malformed_nifti_is_an_error() {
     let mut b = good.clone();
     b[70..72].copy_from_slice(&128i16.to_le_bytes());
     let msg = e(&b);
-    assert!(msg.contains("unsupported NIfTI datatype code 128 (RGB24, a colour image)") && msg.contains("float32"), "{msg}");
+    assert!(
+        msg.contains("unsupported NIfTI datatype code 128 (RGB24, a colour image)") && msg.contains("float32"),
+        "{msg}"
+    );
     let mut b = good.clone();
     b[344..348].copy_from_slice(b"ni1\0");
     assert!(e(&b).contains("two-file NIfTI (magic ni1)") && e(&b).contains(".img file beside it"));

@@ -187,6 +187,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         ("mgz", vec![Format::Mgh { gzip: true }]),
         ("label_xml", vec![]),
         ("dicom", vec![Format::Dicom]),
+        ("rtstruct", vec![]),
     ] {
         let Ok(entries) = std::fs::read_dir(root.join(dir)) else { continue };
         for e in entries {
@@ -224,11 +225,19 @@ fn fuzz_regression_inputs_do_not_panic() {
             if dir == "label_xml" {
                 let _ = surfcast::io::label_xml::parse(&text);
             }
+            if dir == "rtstruct" {
+                // On the fuzz target's grid (fuzz/fuzz_targets/rtstruct.rs).
+                use surfcast::io::dicom::{read_structure_set_bytes, GridPlane};
+                let grid = GridPlane::axial_stack((40, 36, 24), [0.8, 0.9], 1.5, [-17.3, -13.9, -20.0]);
+                if let Ok(v) = read_structure_set_bytes(&bytes, grid, &limits) {
+                    assert_eq!(v.dims.len(), v.samples.len());
+                }
+            }
             n += 1;
         }
     }
     assert!(n >= 10, "the fuzz regression inputs are missing ({n})");
-    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom", "nifti_pair"] {
+    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom", "nifti_pair", "rtstruct"] {
         let files = std::fs::read_dir(root.join(dir)).map(|d| d.count()).unwrap_or(0);
         assert!(files >= 5, "tests/fuzz-cases/{dir} is missing or nearly empty ({files} files)");
     }

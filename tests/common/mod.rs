@@ -138,6 +138,33 @@ pub fn err_of<T>(r: anyhow::Result<T>) -> String {
     }
 }
 
+/// Runs the surfcast binary: its exit code, stdout and stderr.
+pub fn surfcast(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+/// Renders `input` on the CPU at 64 x 64 with `args` into `dir`, as
+/// NAME.png and its id image NAME-ids.png: that id image.
+pub fn render_ids(
+    input: &str,
+    args: &[&str],
+    dir: &std::path::Path,
+    name: &str,
+) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>> {
+    let (png, ids) = (dir.join(format!("{name}.png")), dir.join(format!("{name}-ids.png")));
+    let (png, ids) = (png.display().to_string(), ids.display().to_string());
+    let mut all = vec!["render", input, "--size", "64", "--cpu", "-q", "-o", &png, "--ids", &ids];
+    all.extend_from_slice(args);
+    let (code, _, err) = surfcast(&all);
+    assert_eq!(code, 0, "{err}");
+    image::open(&ids).unwrap().to_luma16()
+}
+
 /// Replaces the first `from` in `bytes` with `to`, of the same length (a
 /// file damaged in one field).
 pub fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {

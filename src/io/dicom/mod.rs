@@ -4,7 +4,9 @@
 //! UID, as 3D Slicer and ITK-SNAP open a series. A multi-frame image
 //! (enhanced CT or MR) is read as the series of its frames (`enhanced`); a
 //! segmentation (DICOM SEG), one multi-frame file, is read on its own into
-//! a label map (`seg`).
+//! a label map (`seg`); an RT structure set, contours, is drawn on the
+//! grid of the series it references, found in its folder (`rtstruct`).
+//! Files of a folder that hold no image (plans, reports) are passed over.
 //!
 //! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
 //! explicit VR), and the compressed ones most archives send: JPEG lossless
@@ -29,7 +31,10 @@
 mod codecs;
 mod enhanced;
 mod groups;
+mod rtstruct;
 mod seg;
+
+pub use rtstruct::GridPlane;
 
 use super::orient::{ras_to_lps, reorient};
 use crate::progress::Progress;
@@ -483,7 +488,21 @@ pub fn read_file_bytes(bytes: &[u8], limits: &ReadLimits) -> Result<Volume> {
     if seg::is_segmentation(&e) {
         return seg::read(&e, limits);
     }
+    if rtstruct::is_structure_set(&e) {
+        bail!("an RT structure set is drawn on the grid of the series it references: give its file in that series' folder");
+    }
     stack(slices_of(e, "the file", limits)?, limits)
+}
+
+/// Reads an RT structure set's bytes into its label map on a given grid:
+/// the planes of the series it is drawn on (for tests and fuzzing; files
+/// find their series with [`read_series`]).
+pub fn read_structure_set_bytes(bytes: &[u8], grid: Vec<GridPlane>, limits: &ReadLimits) -> Result<Volume> {
+    let e = elements(bytes)?;
+    if !rtstruct::is_structure_set(&e) {
+        bail!("not an RT structure set");
+    }
+    rtstruct::read_on(&e, grid, "(given)", limits)
 }
 
 /// One file's elements made slices, each with the name messages give it: a
@@ -778,9 +797,14 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         if seg::is_segmentation(&e) {
             return read_segmentation(&e, progress, limits);
         }
+        if rtstruct::is_structure_set(&e) {
+            return read_structure_set(&e, &dir, &files, limits, progress);
+        }
         Some(e.text(SERIES_UID).unwrap_or_default())
     };
     progress.start("reading", files.len() as u64);
+    // Where messages name the folder: the caller names a folder given.
+    let at = if path.is_dir() { String::new() } else { format!("{}: ", dir.display()) };
     // The pixels kept so far: under the memory limit, checked file by file
     // (each file's bytes are its size, read whole, then let go).
     let mut kept = 0u64;
@@ -788,8 +812,9 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // Series in a syntax this reader refuses, told apart from the others
     // only once all files are read.
     let mut refused: Vec<RefusedSeries> = Vec::new();
-    // Segmentations (a DICOM SEG beside its scan): their series and file.
-    let mut segmentations: Vec<(String, String)> = Vec::new();
+    // Segmentations (a DICOM SEG or an RT structure set beside its scan):
+    // their series, file and kind.
+    let mut segmentations: Vec<(String, String, &str)> = Vec::new();
     let read = |file: &PathBuf| -> Result<Option<FileRead>> {
         if !is_dicom_file(file) {
             return Ok(None);
@@ -807,7 +832,13 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             return Ok(None);
         }
         if seg::is_segmentation(&e) {
-            return Ok(Some(FileRead::Segmentation(uid, name)));
+            return Ok(Some(FileRead::Segmentation(uid, name, "a DICOM SEG")));
+        }
+        if rtstruct::is_structure_set(&e) {
+            return Ok(Some(FileRead::Segmentation(uid, name, "an RT structure set")));
+        }
+        if !holds_image(&e) {
+            return Ok(None);
         }
         let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
         match (slices_of(e, &name, limits).map_err(named), syntax) {
@@ -832,8 +863,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                     }
                     continue;
                 }
-                Some(FileRead::Segmentation(uid, name)) => {
-                    segmentations.push((uid, name));
+                Some(FileRead::Segmentation(uid, name, kind)) => {
+                    segmentations.push((uid, name, kind));
                     continue;
                 }
                 Some(FileRead::Slices(slices)) => slices,
@@ -842,8 +873,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                 kept += 2 * (slice.rows * slice.columns) as u64;
                 if kept > limits.max_voxel_bytes {
                     bail!(
-                        "{}: the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
-                        dir.display(),
+                        "{at}the series' slices need over {} MiB, the memory limit (raise it with --max-memory)",
                         limits.max_voxel_bytes >> 20
                     );
                 }
@@ -857,10 +887,13 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // The refused series that no readable file belongs to.
     let others: Vec<&RefusedSeries> = refused.iter().filter(|r| !series.iter().any(|(u, _)| *u == r.uid)).collect();
     match (series.len() + others.len() + segmentations.len(), refused.is_empty()) {
-        (0, true) => bail!("{}: no DICOM slice there", dir.display()),
+        (0, true) => bail!("{at}no DICOM slice there"),
         // A folder holding one segmentation alone.
         (1, true) if series.is_empty() => {
             let name = &segmentations[0].1;
+            if segmentations[0].2 == "an RT structure set" {
+                bail!("{name}: an RT structure set is drawn on the grid of the series it references, and no series is beside it");
+            }
             let bytes = std::fs::read(name).with_context(|| format!("{name}: cannot read"))?;
             let e = elements(&bytes).with_context(|| name.clone())?;
             read_segmentation(&e, &crate::progress::Silent, limits).with_context(|| name.clone())
@@ -873,9 +906,9 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             let not_read = others
                 .iter()
                 .map(|r| format!("{} ({}, e.g. {}; not read: {})", r.uid, slices_count(r.files), r.first, r.syntax));
-            let segmentations = segmentations.iter().map(|(uid, name)| format!("{uid} (a DICOM SEG, {name})"));
+            let segmentations = segmentations.iter().map(|(uid, name, kind)| format!("{uid} ({kind}, {name})"));
             let list: Vec<String> = read.chain(not_read).chain(segmentations).collect();
-            bail!("{} holds {n} DICOM series: give one file of the one to read: {}", dir.display(), list.join("; "))
+            bail!("{at}the folder holds {n} DICOM series: give one file of the one to read: {}", list.join("; "))
         }
     }
 }
@@ -887,6 +920,88 @@ fn read_segmentation(e: &Elements, progress: &dyn Progress, limits: &ReadLimits)
     let vol = seg::read(e, limits);
     progress.advance(1);
     vol
+}
+
+/// A file's SOP class: the data set's, else its file meta's.
+fn sop_class(e: &Elements) -> String {
+    e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default()
+}
+
+/// Whether a file's elements hold an image (else a plan, a report, a
+/// presentation state: passed over in a folder).
+fn holds_image(e: &Elements) -> bool {
+    e.get(ROWS).is_some() || e.get(PIXEL_DATA).is_some() || !e.fragments.is_empty()
+}
+
+/// An RT structure set's label map (a file: its elements `e`), drawn on the
+/// grid of the series it references among `files` of folder `dir`; the
+/// series' files are read as the stage "reading" (their elements alone).
+fn read_structure_set(
+    e: &Elements,
+    dir: &Path,
+    files: &[PathBuf],
+    limits: &ReadLimits,
+    progress: &dyn Progress,
+) -> Result<Volume> {
+    let refs = rtstruct::references(e)?;
+    progress.start("reading", files.len() as u64);
+    // Each image file's series, Frame of Reference and plane.
+    let planes: Vec<(String, String, String, Result<rtstruct::GridPlane>)> = files
+        .par_iter()
+        .filter_map(|file| {
+            let plane = (|| -> Result<Option<(String, String, Result<rtstruct::GridPlane>)>> {
+                if !is_dicom_file(file) {
+                    return Ok(None);
+                }
+                let bytes = std::fs::read(file).context("cannot read")?;
+                let e = elements(&bytes)?;
+                if seg::is_segmentation(&e) || rtstruct::is_structure_set(&e) || !holds_image(&e) {
+                    return Ok(None);
+                }
+                let uid = e.text(SERIES_UID).unwrap_or_default();
+                Ok(Some((uid, rtstruct::frame_of_reference(&e), rtstruct::grid_plane_of(&e))))
+            })();
+            progress.advance(1);
+            let name = file.display().to_string();
+            match plane {
+                Ok(None) => None,
+                Ok(Some((uid, frame, plane))) => Some((name, uid, frame, plane)),
+                // An unreadable file may be of the series: said if it is.
+                Err(why) => Some((name, String::new(), String::new(), Err(why))),
+            }
+        })
+        .collect();
+    let mut uids: Vec<&str> = planes.iter().map(|p| p.1.as_str()).filter(|u| !u.is_empty()).collect();
+    uids.sort();
+    uids.dedup();
+    let referenced = refs.series.iter().find(|s| uids.contains(&s.as_str())).cloned().or_else(|| {
+        // Failing the series' UID, the one series of its Frame of Reference.
+        let mut of_frame: Vec<&str> =
+            planes.iter().filter(|p| refs.frames.contains(&p.2)).map(|p| p.1.as_str()).collect();
+        of_frame.sort();
+        of_frame.dedup();
+        (of_frame.len() == 1).then(|| of_frame[0].to_string())
+    });
+    let Some(series) = referenced else {
+        let wanted = match (refs.series.first(), refs.frames.first()) {
+            (Some(s), _) => format!("series {s}"),
+            (None, Some(f)) => format!("a series of Frame of Reference {f}"),
+            (None, None) => "a series, but names none".to_string(),
+        };
+        bail!(
+            "an RT structure set is drawn on the grid of the series it references; it references {wanted}, which is not in {}",
+            dir.display()
+        );
+    };
+    let mut grid = Vec::new();
+    for (name, uid, _, plane) in planes {
+        match plane {
+            Ok(p) if uid == series => grid.push(p),
+            Err(why) if uid == series || uid.is_empty() => return Err(why.context(name)),
+            _ => {}
+        }
+    }
+    rtstruct::read_on(e, grid, &series, limits)
 }
 
 /// A series in a syntax this reader refuses, as [`read_series`] met it:
@@ -919,7 +1034,7 @@ fn slices_count(n: usize) -> String {
 enum FileRead {
     /// Its slices, each with its name (a multi-frame file's frames).
     Slices(Vec<(String, Slice)>),
-    /// A DICOM SEG: its series and name.
-    Segmentation(String, String),
+    /// A DICOM SEG or an RT structure set: its series, name and kind.
+    Segmentation(String, String, &'static str),
     Refused(String, String, String, anyhow::Error),
 }

@@ -41,7 +41,7 @@ const MAX_FRACTIONAL_VALUE: Tag = (0x0062, 0x000e);
 
 /// Whether a file's SOP class is a segmentation's.
 pub(super) fn is_segmentation(e: &Elements) -> bool {
-    let class = e.text(super::SOP_CLASS).or_else(|| e.text(super::MEDIA_SOP_CLASS)).unwrap_or_default();
+    let class = super::sop_class(e);
     class == SEG_STORAGE || class == LABEL_MAP_SEG_STORAGE
 }
 
