@@ -183,6 +183,27 @@ fn render_draws_a_structure_set_as_its_twin() {
     assert!(err.contains("rs.dcm") && err.contains("structures overlap in"), "{err}");
 }
 
+/// ROI Numbers that are no labels (70000 here) are renumbered in order,
+/// with a warning; what encloses nothing or lies off the slices is said.
+#[test]
+fn structures_numbered_past_the_labels_are_renumbered() {
+    let seed = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds/rtstruct/odd.dcm");
+    let v = read_structure_set_bytes(&std::fs::read(seed).unwrap(), axial_grid(), &ReadLimits::default()).unwrap();
+    let names: Vec<(u32, Option<&str>)> = v.meta.label_table.iter().map(|e| (e.label, e.name.as_deref())).collect();
+    assert_eq!(names, [(1, Some("C")), (2, Some("D"))]);
+    let got = labels(&v);
+    assert!(got.iter().all(|&l| l == 0 || l == 2) && got.contains(&2), "D's triangle alone is drawn");
+    let warnings = v.meta.warnings.join("\n");
+    for w in [
+        "the structures are labelled 1..N in their order",
+        "2 point or open contours",
+        "1 polygon off the series' slices",
+        "no voxel drawn of C (1)",
+    ] {
+        assert!(warnings.contains(w), "{w}: {warnings}");
+    }
+}
+
 /// A damaged structure set is one error naming what is wrong, never a
 /// panic: cut anywhere, a contour of a structure not described, bytes
 /// given without their series; the memory limit holds.

@@ -157,8 +157,9 @@ impl Grid {
     }
 }
 
-/// One structure: its label, name and colour.
+/// One structure: its ROI Number, label, name and colour.
 struct Structure {
+    number: f64,
     label: u16,
     name: Option<String>,
     color: Option<[u8; 3]>,
@@ -198,9 +199,10 @@ pub(super) fn read_on(e: &Elements, planes: Vec<GridPlane>, series: &str, limits
         bail!("the referenced series mixes slices of different sizes");
     }
     Dims::checked([columns as i64, rows as i64, grid.planes.len() as i64], 2, limits)?;
-    let structures = structures(e)?;
+    let contours = e.items(ROI_CONTOURS)?;
+    let (structures, renumbered) = structures(e, &contours)?;
     let mut passed = PassedOver::default();
-    let polygons = polygons(e, &structures, &grid, &mut passed)?;
+    let polygons = polygons(&contours, &structures, &grid, &mut passed)?;
     let (labels, overlaps) = draw(&grid, &structures, &polygons, rows * columns);
     // Each structure's voxels as drawn (the smaller ones over the larger).
     let mut index = vec![usize::MAX; 1 << 16];
@@ -215,13 +217,21 @@ pub(super) fn read_on(e: &Elements, planes: Vec<GridPlane>, series: &str, limits
     let wide = structures.iter().any(|s| s.label > 255);
     let slices = label_slices(&grid, &labels, wide, series);
     drop(labels);
-    let mut vol = super::stack(slices, limits)?;
+    let mut vol = super::stack(slices, limits).with_context(|| format!("the series {series}"))?;
     describe(&mut vol, e, &structures, &drawing, series);
+    if renumbered {
+        vol.meta.warnings.push(
+            "the ROI Numbers are not labels 1..65535, each once: the structures are labelled 1..N in their order"
+                .to_string(),
+        );
+    }
     Ok(vol)
 }
 
-/// The structures, in the order of the Structure Set ROI Sequence.
-fn structures(e: &Elements) -> Result<Vec<Structure>> {
+/// The structures, in the order of the Structure Set ROI Sequence, with
+/// their colours from `contours` (the ROI Contour Sequence); and whether
+/// they were renumbered, their ROI Numbers not fitting labels.
+fn structures(e: &Elements, contours: &[Elements]) -> Result<(Vec<Structure>, bool)> {
     let rois = e.items(STRUCTURE_SET_ROIS)?;
     if rois.is_empty() {
         bail!("an RT structure set without structures (no Structure Set ROI Sequence)");
@@ -240,22 +250,24 @@ fn structures(e: &Elements) -> Result<Vec<Structure>> {
     if rois.len() > 65535 {
         bail!("{} structures: at most 65535 are read", rois.len());
     }
-    let colors = colors(e, &numbers)?;
-    Ok(rois
+    let colors = colors(contours, &numbers)?;
+    let structures = rois
         .iter()
         .enumerate()
         .map(|(i, roi)| Structure {
+            number: numbers[i],
             label: if as_numbers { numbers[i] as u16 } else { i as u16 + 1 },
             name: roi.text(ROI_NAME).filter(|n| !n.is_empty()),
             color: colors[i],
         })
-        .collect())
+        .collect();
+    Ok((structures, !as_numbers))
 }
 
 /// Each structure's ROI Display Color, by its ROI Number.
-fn colors(e: &Elements, numbers: &[f64]) -> Result<Vec<Option<[u8; 3]>>> {
+fn colors(contours: &[Elements], numbers: &[f64]) -> Result<Vec<Option<[u8; 3]>>> {
     let mut out = vec![None; numbers.len()];
-    for c in e.items(ROI_CONTOURS)? {
+    for c in contours {
         let Some(n) = c.numbers(REFERENCED_ROI_NUMBER, "Referenced ROI Number")?.and_then(|v| v.first().copied())
         else {
             continue;
@@ -268,18 +280,18 @@ fn colors(e: &Elements, numbers: &[f64]) -> Result<Vec<Option<[u8; 3]>>> {
     Ok(out)
 }
 
-/// The structures' closed polygons, each on its plane of the grid.
-fn polygons(e: &Elements, structures: &[Structure], grid: &Grid, passed: &mut PassedOver) -> Result<Vec<Polygon>> {
-    let numbers: Vec<Option<f64>> = e
-        .items(STRUCTURE_SET_ROIS)?
-        .iter()
-        .map(|roi| Ok(roi.numbers(ROI_NUMBER, "ROI Number")?.and_then(|v| v.first().copied())))
-        .collect::<Result<_>>()?;
-    debug_assert_eq!(numbers.len(), structures.len());
+/// The structures' closed polygons (from `contours`, the ROI Contour
+/// Sequence), each on its plane of the grid.
+fn polygons(
+    contours: &[Elements],
+    structures: &[Structure],
+    grid: &Grid,
+    passed: &mut PassedOver,
+) -> Result<Vec<Polygon>> {
     let mut out = Vec::new();
-    for roi in e.items(ROI_CONTOURS)? {
+    for roi in contours {
         let n = roi.numbers(REFERENCED_ROI_NUMBER, "Referenced ROI Number")?.and_then(|v| v.first().copied());
-        let Some(structure) = numbers.iter().position(|&m| m.is_some() && m == n) else {
+        let Some(structure) = structures.iter().position(|s| Some(s.number) == n) else {
             bail!(
                 "an ROI Contour Sequence item references ROI Number {}, which the Structure Set ROI Sequence does not describe",
                 n.map_or("(none)".to_string(), |n| n.to_string())
