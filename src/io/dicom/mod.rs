@@ -798,7 +798,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             return read_segmentation(&e, progress, limits);
         }
         if rtstruct::is_structure_set(&e) {
-            return read_structure_set(&e, &dir, &files, limits, progress);
+            return rtstruct::read_in_folder(&e, &dir, &files, limits, progress);
         }
         Some(e.text(SERIES_UID).unwrap_or_default())
     };
@@ -814,7 +814,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     let mut refused: Vec<RefusedSeries> = Vec::new();
     // Segmentations (a DICOM SEG or an RT structure set beside its scan):
     // their series, file and kind.
-    let mut segmentations: Vec<(String, String, &str)> = Vec::new();
+    let mut segmentations: Vec<(String, String, SegmentationKind)> = Vec::new();
     let read = |file: &PathBuf| -> Result<Option<FileRead>> {
         if !is_dicom_file(file) {
             return Ok(None);
@@ -832,10 +832,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             return Ok(None);
         }
         if seg::is_segmentation(&e) {
-            return Ok(Some(FileRead::Segmentation(uid, name, "a DICOM SEG")));
+            return Ok(Some(FileRead::Segmentation(uid, name, SegmentationKind::Seg)));
         }
         if rtstruct::is_structure_set(&e) {
-            return Ok(Some(FileRead::Segmentation(uid, name, "an RT structure set")));
+            return Ok(Some(FileRead::Segmentation(uid, name, SegmentationKind::StructureSet)));
         }
         if !holds_image(&e) {
             return Ok(None);
@@ -891,7 +891,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         // A folder holding one segmentation alone.
         (1, true) if series.is_empty() => {
             let name = &segmentations[0].1;
-            if segmentations[0].2 == "an RT structure set" {
+            if segmentations[0].2 == SegmentationKind::StructureSet {
                 bail!("{name}: an RT structure set is drawn on the grid of the series it references, and no series is beside it");
             }
             let bytes = std::fs::read(name).with_context(|| format!("{name}: cannot read"))?;
@@ -906,7 +906,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             let not_read = others
                 .iter()
                 .map(|r| format!("{} ({}, e.g. {}; not read: {})", r.uid, slices_count(r.files), r.first, r.syntax));
-            let segmentations = segmentations.iter().map(|(uid, name, kind)| format!("{uid} ({kind}, {name})"));
+            let segmentations =
+                segmentations.iter().map(|(uid, name, kind)| format!("{uid} ({}, {name})", kind.name()));
             let list: Vec<String> = read.chain(not_read).chain(segmentations).collect();
             bail!("{at}the folder holds {n} DICOM series: give one file of the one to read: {}", list.join("; "))
         }
@@ -931,77 +932,6 @@ fn sop_class(e: &Elements) -> String {
 /// presentation state: passed over in a folder).
 fn holds_image(e: &Elements) -> bool {
     e.get(ROWS).is_some() || e.get(PIXEL_DATA).is_some() || !e.fragments.is_empty()
-}
-
-/// An RT structure set's label map (a file: its elements `e`), drawn on the
-/// grid of the series it references among `files` of folder `dir`; the
-/// series' files are read as the stage "reading" (their elements alone).
-fn read_structure_set(
-    e: &Elements,
-    dir: &Path,
-    files: &[PathBuf],
-    limits: &ReadLimits,
-    progress: &dyn Progress,
-) -> Result<Volume> {
-    let refs = rtstruct::references(e)?;
-    progress.start("reading", files.len() as u64);
-    // Each image file's series, Frame of Reference and plane.
-    let planes: Vec<(String, String, String, Result<rtstruct::GridPlane>)> = files
-        .par_iter()
-        .filter_map(|file| {
-            let plane = (|| -> Result<Option<(String, String, Result<rtstruct::GridPlane>)>> {
-                if !is_dicom_file(file) {
-                    return Ok(None);
-                }
-                let bytes = std::fs::read(file).context("cannot read")?;
-                let e = elements(&bytes)?;
-                if seg::is_segmentation(&e) || rtstruct::is_structure_set(&e) || !holds_image(&e) {
-                    return Ok(None);
-                }
-                let uid = e.text(SERIES_UID).unwrap_or_default();
-                Ok(Some((uid, rtstruct::frame_of_reference(&e), rtstruct::grid_plane_of(&e))))
-            })();
-            progress.advance(1);
-            let name = file.display().to_string();
-            match plane {
-                Ok(None) => None,
-                Ok(Some((uid, frame, plane))) => Some((name, uid, frame, plane)),
-                // An unreadable file may be of the series: said if it is.
-                Err(why) => Some((name, String::new(), String::new(), Err(why))),
-            }
-        })
-        .collect();
-    let mut uids: Vec<&str> = planes.iter().map(|p| p.1.as_str()).filter(|u| !u.is_empty()).collect();
-    uids.sort();
-    uids.dedup();
-    let referenced = refs.series.iter().find(|s| uids.contains(&s.as_str())).cloned().or_else(|| {
-        // Failing the series' UID, the one series of its Frame of Reference.
-        let mut of_frame: Vec<&str> =
-            planes.iter().filter(|p| refs.frames.contains(&p.2)).map(|p| p.1.as_str()).collect();
-        of_frame.sort();
-        of_frame.dedup();
-        (of_frame.len() == 1).then(|| of_frame[0].to_string())
-    });
-    let Some(series) = referenced else {
-        let wanted = match (refs.series.first(), refs.frames.first()) {
-            (Some(s), _) => format!("series {s}"),
-            (None, Some(f)) => format!("a series of Frame of Reference {f}"),
-            (None, None) => "a series, but names none".to_string(),
-        };
-        bail!(
-            "an RT structure set is drawn on the grid of the series it references; it references {wanted}, which is not in {}",
-            dir.display()
-        );
-    };
-    let mut grid = Vec::new();
-    for (name, uid, _, plane) in planes {
-        match plane {
-            Ok(p) if uid == series => grid.push(p),
-            Err(why) if uid == series || uid.is_empty() => return Err(why.context(name)),
-            _ => {}
-        }
-    }
-    rtstruct::read_on(e, grid, &series, limits)
 }
 
 /// A series in a syntax this reader refuses, as [`read_series`] met it:
@@ -1035,6 +965,22 @@ enum FileRead {
     /// Its slices, each with its name (a multi-frame file's frames).
     Slices(Vec<(String, Slice)>),
     /// A DICOM SEG or an RT structure set: its series, name and kind.
-    Segmentation(String, String, &'static str),
+    Segmentation(String, String, SegmentationKind),
     Refused(String, String, String, anyhow::Error),
+}
+
+/// The segmentations a folder may hold beside its scan.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum SegmentationKind {
+    Seg,
+    StructureSet,
+}
+
+impl SegmentationKind {
+    fn name(self) -> &'static str {
+        match self {
+            SegmentationKind::Seg => "a DICOM SEG",
+            SegmentationKind::StructureSet => "an RT structure set",
+        }
+    }
 }

@@ -30,9 +30,11 @@
 use super::{cross, dot, unit, Elements, Pixels, Slice, Tag};
 use super::{IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_SPACING, SERIES_DESCRIPTION, SERIES_UID};
 use crate::io::colors::LabelEntry;
+use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Volume};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
+use std::path::{Path, PathBuf};
 
 /// RT Structure Set Storage.
 const RT_STRUCTURE_SET_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.481.3";
@@ -59,13 +61,13 @@ pub(super) fn is_structure_set(e: &Elements) -> bool {
 
 /// The series a structure set is drawn on, as it names them: the
 /// referenced series' UIDs, and the Frames of Reference.
-pub(super) struct References {
-    pub series: Vec<String>,
-    pub frames: Vec<String>,
+struct References {
+    series: Vec<String>,
+    frames: Vec<String>,
 }
 
 /// The series and Frames of Reference a structure set's file references.
-pub(super) fn references(e: &Elements) -> Result<References> {
+fn references(e: &Elements) -> Result<References> {
     let mut refs = References { series: Vec::new(), frames: Vec::new() };
     for frame in e.items(REFERENCED_FRAME_OF_REFERENCES)? {
         refs.frames.extend(frame.text(FRAME_OF_REFERENCE_UID).filter(|u| !u.is_empty()));
@@ -76,6 +78,92 @@ pub(super) fn references(e: &Elements) -> Result<References> {
         }
     }
     Ok(refs)
+}
+
+/// One image file of a structure set's folder: its name, series, Frame of
+/// Reference and plane (or why it could not be read).
+struct FolderImage {
+    name: String,
+    series: String,
+    frame: String,
+    plane: Result<GridPlane>,
+}
+
+/// An RT structure set's label map (a file: its elements `e`), drawn on the
+/// grid of the series it references among `files` of folder `dir`; the
+/// folder's files are read as the stage "reading" (their elements alone).
+pub(super) fn read_in_folder(
+    e: &Elements,
+    dir: &Path,
+    files: &[PathBuf],
+    limits: &ReadLimits,
+    progress: &dyn Progress,
+) -> Result<Volume> {
+    let refs = references(e)?;
+    progress.start("reading", files.len() as u64);
+    let images: Vec<FolderImage> = files
+        .par_iter()
+        .filter_map(|file| {
+            let image = folder_image(file);
+            progress.advance(1);
+            let name = file.display().to_string();
+            match image {
+                Ok(None) => None,
+                Ok(Some((series, frame, plane))) => Some(FolderImage { name, series, frame, plane }),
+                // An unreadable file may be of the series: said if it is.
+                Err(why) => Some(FolderImage { name, series: String::new(), frame: String::new(), plane: Err(why) }),
+            }
+        })
+        .collect();
+    let Some(series) = referenced_series(&refs, &images) else {
+        let wanted = match (refs.series.first(), refs.frames.first()) {
+            (Some(s), _) => format!("it references series {s}"),
+            (None, Some(f)) => format!("it references a series of Frame of Reference {f}"),
+            (None, None) => "it names none".to_string(),
+        };
+        bail!(
+            "an RT structure set is drawn on the grid of the series it references; {wanted}, which is not in {}",
+            dir.display()
+        );
+    };
+    let mut grid = Vec::new();
+    for image in images {
+        match image.plane {
+            Ok(p) if image.series == series => grid.push(p),
+            Err(why) if image.series == series || image.series.is_empty() => return Err(why.context(image.name)),
+            _ => {}
+        }
+    }
+    read_on(e, grid, &series, limits)
+}
+
+/// An image file's series, Frame of Reference and plane; none for a file
+/// that is not DICOM or holds no image.
+fn folder_image(file: &Path) -> Result<Option<(String, String, Result<GridPlane>)>> {
+    if !super::is_dicom_file(file) {
+        return Ok(None);
+    }
+    let bytes = std::fs::read(file).context("cannot read")?;
+    let e = super::elements(&bytes)?;
+    if super::seg::is_segmentation(&e) || is_structure_set(&e) || !super::holds_image(&e) {
+        return Ok(None);
+    }
+    let series = e.text(SERIES_UID).unwrap_or_default();
+    Ok(Some((series, e.text(FRAME_OF_REFERENCE_UID).unwrap_or_default(), grid_plane_of(&e))))
+}
+
+/// The series of `images` a structure set is drawn on: the first it
+/// references that is there; failing that, the one series there of its
+/// Frame of Reference.
+fn referenced_series(refs: &References, images: &[FolderImage]) -> Option<String> {
+    if let Some(s) = refs.series.iter().find(|s| images.iter().any(|i| i.series == **s)) {
+        return Some(s.clone());
+    }
+    let mut of_frame: Vec<&str> =
+        images.iter().filter(|i| refs.frames.contains(&i.frame)).map(|i| i.series.as_str()).collect();
+    of_frame.sort();
+    of_frame.dedup();
+    (of_frame.len() == 1).then(|| of_frame[0].to_string())
 }
 
 /// One slice plane of the grid a structure set is drawn on: a slice of its
@@ -530,7 +618,7 @@ fn describe(vol: &mut Volume, e: &Elements, structures: &[Structure], drawing: &
 
 /// The grid of a series' slices, from their files' elements alone (their
 /// pixels are not decoded); a multi-frame image is refused.
-pub(super) fn grid_plane_of(e: &Elements) -> Result<GridPlane> {
+fn grid_plane_of(e: &Elements) -> Result<GridPlane> {
     if super::groups::frame_count(e)? > 1 {
         bail!("a structure set drawn on a multi-frame image is not supported");
     }
@@ -548,9 +636,4 @@ pub(super) fn grid_plane_of(e: &Elements) -> Result<GridPlane> {
         orientation: std::array::from_fn(|i| orientation[i]),
         position: std::array::from_fn(|i| position[i]),
     })
-}
-
-/// The Frame of Reference UID of a file's elements.
-pub(super) fn frame_of_reference(e: &Elements) -> String {
-    e.text(FRAME_OF_REFERENCE_UID).unwrap_or_default()
 }
