@@ -54,6 +54,9 @@ const RLE_LOSSLESS: &str = "1.2.840.10008.1.2.5";
 const JPEG_2000_LOSSLESS: &str = "1.2.840.10008.1.2.4.90";
 const JPEG_2000: &str = "1.2.840.10008.1.2.4.91";
 
+/// RT Dose Storage: a dose grid, listed in a folder but not read.
+const RT_DOSE_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.481.2";
+
 /// A data element's tag: (group, element).
 type Tag = (u16, u16);
 
@@ -840,7 +843,14 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         if !holds_image(&e) {
             return Ok(None);
         }
-        let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
+        // What a file not read is, for the folder's list: a syntax this
+        // reader refuses, or a dose grid beside its CT (its pixels doses,
+        // as often as not in 32 bits).
+        let syntax = if e.coding == Coding::Refused {
+            Some(syntax_name(&e.syntax))
+        } else {
+            (sop_class(&e) == RT_DOSE_STORAGE).then(|| "an RT dose grid".to_string())
+        };
         match (slices_of(e, &name, limits).map_err(named), syntax) {
             (Ok(slices), _) => Ok(Some(FileRead::Slices(slices))),
             (Err(why), Some(syntax)) if wanted.is_none() => Ok(Some(FileRead::Refused(uid, name, syntax, why))),

@@ -10,7 +10,8 @@ pixel centre against each polygon), as a NIfTI twin:
   polygon on each slice), Empty (ROI 9, no contour), and one BODY polygon
   beyond the series' slices;
 - coronal/: a 32 x 20 x 16 CT in coronal slices (rows run from superior to
-  inferior) and rs.dcm: BODY and Ball again.
+  inferior) and rs.dcm: BODY and Ball again;
+- dose.dcm: an RT dose grid (32-bit), which a folder lists but does not read.
 
 Also the seeds of the fuzz target rtstruct (fuzz/seeds/rtstruct): small
 structure sets on the axial CT's grid, which the target draws them on.
@@ -283,6 +284,31 @@ def coronal():
     expected(s, structures, folder)
 
 
+def dose():
+    """dose.dcm: an RT dose grid (32 bits a pixel, 10 frames placed by the
+    Grid Frame Offset Vector), as planning systems export it beside the CT."""
+    m = meta("1.2.840.10008.5.1.4.1.1.481.2", generate_uid())
+    d = Dataset()
+    d.file_meta = m
+    d.SOPClassUID, d.SOPInstanceUID = m.MediaStorageSOPClassUID, m.MediaStorageSOPInstanceUID
+    d.Modality = "RTDOSE"
+    d.SeriesInstanceUID, d.FrameOfReferenceUID = generate_uid(), generate_uid()
+    d.ImagePositionPatient = ["-15", "-12", "-18"]
+    d.ImageOrientationPatient = ["1", "0", "0", "0", "1", "0"]
+    d.PixelSpacing = ["2.5", "2.5"]
+    d.NumberOfFrames = 10
+    d.GridFrameOffsetVector = [f"{3.0 * i:g}" for i in range(10)]
+    d.FrameIncrementPointer = (0x3004, 0x000C)
+    d.Rows, d.Columns = 12, 14
+    d.SamplesPerPixel, d.PhotometricInterpretation = 1, "MONOCHROME2"
+    d.BitsAllocated, d.BitsStored, d.HighBit, d.PixelRepresentation = 32, 32, 31, 0
+    d.DoseUnits, d.DoseType, d.DoseSummationType, d.DoseGridScaling = "GY", "PHYSICAL", "PLAN", "0.0001"
+    z, y, x = np.mgrid[0:10, 0:12, 0:14]
+    gy = 60.0 * np.exp(-((x - 7) ** 2 + (y - 6) ** 2) / 20.0 - (z - 5) ** 2 / 8.0)
+    d.PixelData = (gy / 0.0001).astype("<u4").tobytes()
+    d.save_as(os.path.join(HERE, "dose.dcm"), enforce_file_format=True)
+
+
 def seeds():
     folder = os.path.join(HERE, "..", "..", "..", "fuzz", "seeds", "rtstruct")
     os.makedirs(folder, exist_ok=True)
@@ -304,6 +330,7 @@ def seeds():
 if __name__ == "__main__":
     axial()
     coronal()
+    dose()
     seeds()
     for name in ("axial", "coronal"):
         rs = pydicom.dcmread(os.path.join(HERE, name, "rs.dcm"))
