@@ -5,13 +5,14 @@
 //! A structure set holds no voxels: each structure (ROI) is a stack of
 //! closed polygons in patient coordinates (LPS mm), one or more a slice. So
 //! it is drawn on the grid of the series it references (RT Referenced
-//! Series), which must lie in its folder, as 3D Slicer (SlicerRT) and
-//! plastimatch load it; failing a series of that UID, the one series of its
+//! Series), which must lie in its folder, as planning systems export the
+//! two side by side; failing a series of that UID, the one series of its
 //! Frame of Reference there. Each polygon goes to the nearest slice plane
 //! (within half a slice spacing), and the pixels whose centres it encloses
 //! are the structure's, by the even-odd rule: the polygons of one structure
 //! on one slice are combined by exclusive or, so that a polygon inside
-//! another is a hole, as plastimatch and dicompyler read them.
+//! another is a hole, as dicompyler-core combines them for its dose-volume
+//! histograms.
 //!
 //! Structures overlap by design (the body outline, EXTERNAL, holds the
 //! organs; a planning target volume holds its tumour), but a label map has
