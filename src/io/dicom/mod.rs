@@ -933,6 +933,23 @@ fn read_segmentation(e: &Elements, progress: &dyn Progress, limits: &ReadLimits)
     vol
 }
 
+/// A label map's planes (`labels`, plane after plane) as the slices of a
+/// series, for [`stack`]: each a copy of `template` at its position, its
+/// pixels in bytes unless a label is past 255 (`wide`). SEGs and structure
+/// sets go through the series' own stacking this way.
+fn label_slices(labels: &[u16], positions: &[[f64; 3]], template: &Slice, wide: bool) -> Vec<(String, Slice)> {
+    labels
+        .chunks_exact(template.rows * template.columns)
+        .zip(positions)
+        .enumerate()
+        .map(|(k, (plane, &position))| {
+            let pixels =
+                if wide { Pixels::U16(plane.to_vec()) } else { Pixels::U8(plane.iter().map(|&l| l as u8).collect()) };
+            (format!("plane {k}"), Slice { position, pixels, ..template.clone() })
+        })
+        .collect()
+}
+
 /// A file's SOP class: the data set's, else its file meta's.
 fn sop_class(e: &Elements) -> String {
     e.text(SOP_CLASS).or_else(|| e.text(MEDIA_SOP_CLASS)).unwrap_or_default()

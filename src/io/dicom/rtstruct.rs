@@ -536,31 +536,24 @@ fn draw(grid: &Grid, structures: &[Structure], polygons: &[Polygon], plane: usiz
 }
 
 /// The label map's planes as the slices of a series, for [`super::stack`],
-/// at the grid's planes: in bytes, unless a label is past 255 (`wide`).
+/// at the grid's planes.
 fn label_slices(grid: &Grid, labels: &[u16], wide: bool, series: &str) -> Vec<(String, Slice)> {
-    labels
-        .chunks_exact(grid.planes[0].rows * grid.planes[0].columns)
-        .zip(&grid.planes)
-        .enumerate()
-        .map(|(k, (plane, at))| {
-            let pixels =
-                if wide { Pixels::U16(plane.to_vec()) } else { Pixels::U8(plane.iter().map(|&l| l as u8).collect()) };
-            let slice = Slice {
-                series: series.to_string(),
-                description: String::new(),
-                coding: "uncompressed",
-                rows: at.rows,
-                columns: at.columns,
-                pixel_spacing: at.pixel_spacing,
-                orientation: at.orientation,
-                position: at.position,
-                thickness: Some(grid.spacing),
-                pixels,
-                rescale: (1.0, 0.0),
-            };
-            (format!("plane {k}"), slice)
-        })
-        .collect()
+    let first = &grid.planes[0];
+    let template = Slice {
+        series: series.to_string(),
+        description: String::new(),
+        coding: "uncompressed",
+        rows: first.rows,
+        columns: first.columns,
+        pixel_spacing: first.pixel_spacing,
+        orientation: first.orientation,
+        position: first.position,
+        thickness: Some(grid.spacing),
+        pixels: Pixels::U8(Vec::new()),
+        rescale: (1.0, 0.0),
+    };
+    let positions: Vec<[f64; 3]> = grid.planes.iter().map(|p| p.position).collect();
+    super::label_slices(labels, &positions, &template, wide)
 }
 
 /// The label map's metadata: the structures as its label table, what was

@@ -171,8 +171,8 @@ fn draw(pixels: &FramePixels, geometry: &Geometry) -> (Vec<u16>, u64) {
     (labels, overlaps)
 }
 
-/// The label map's planes as the slices of a series, for [`super::stack`]:
-/// in bytes, unless a label is past 255 (`wide`).
+/// The label map's planes as the slices of a series, for [`super::stack`],
+/// on the geometry's grid of planes.
 fn planes_as_slices(
     e: &Elements,
     labels: &[u16],
@@ -180,32 +180,23 @@ fn planes_as_slices(
     (rows, columns): (usize, usize),
     wide: bool,
 ) -> Vec<(String, Slice)> {
-    let series = e.text(SERIES_UID).unwrap_or_default();
-    let description = e.text(SERIES_DESCRIPTION).unwrap_or_default();
-    labels
-        .chunks_exact(rows * columns)
-        .enumerate()
-        .map(|(k, plane)| {
-            let position =
-                std::array::from_fn(|a| geometry.origin[a] + geometry.normal[a] * geometry.spacing * k as f64);
-            let pixels =
-                if wide { Pixels::U16(plane.to_vec()) } else { Pixels::U8(plane.iter().map(|&l| l as u8).collect()) };
-            let slice = Slice {
-                series: series.clone(),
-                description: description.clone(),
-                coding: "uncompressed",
-                rows,
-                columns,
-                pixel_spacing: geometry.pixel_spacing,
-                orientation: geometry.orientation,
-                position,
-                thickness: Some(geometry.spacing),
-                pixels,
-                rescale: (1.0, 0.0),
-            };
-            (format!("plane {k}"), slice)
-        })
-        .collect()
+    let template = Slice {
+        series: e.text(SERIES_UID).unwrap_or_default(),
+        description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
+        coding: "uncompressed",
+        rows,
+        columns,
+        pixel_spacing: geometry.pixel_spacing,
+        orientation: geometry.orientation,
+        position: geometry.origin,
+        thickness: Some(geometry.spacing),
+        pixels: Pixels::U8(Vec::new()),
+        rescale: (1.0, 0.0),
+    };
+    let positions: Vec<[f64; 3]> = (0..geometry.planes)
+        .map(|k| std::array::from_fn(|a| geometry.origin[a] + geometry.normal[a] * geometry.spacing * k as f64))
+        .collect();
+    super::label_slices(labels, &positions, &template, wide)
 }
 
 /// The label map's metadata: the segments as its label table, the overlap
