@@ -74,7 +74,7 @@ pub struct ManArgs {
 /// Options that say what to load.
 #[derive(Args, Debug, Clone)]
 pub struct InputArgs {
-    /// Label volume (.scn, .nii, .hdr/.img, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows; a DICOM SEG or RT structure set), or an intensity volume with --threshold (those, or a DICOM series: its folder, one of its files, or a multi-frame file).
+    /// Label volume (.scn, .nii, .hdr/.img, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows; a DICOM SEG or RT structure set), or an intensity volume with --threshold (those, a DICOM series: its folder, one of its files, or a multi-frame file; or an RT dose grid, thresholds in Gy).
     pub input: PathBuf,
     /// Intensity scene of the same size, for --normals scene.
     #[arg(long, value_name = "FILE")]
@@ -374,7 +374,7 @@ pub struct RenderArgs {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// Volume file (.scn, .nii, .hdr/.img, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows), a DICOM series (its folder, one of its files, or a multi-frame file), a DICOM SEG or an RT structure set.
+    /// Volume file (.scn, .nii, .hdr/.img, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows), a DICOM series (its folder, one of its files, or a multi-frame file), a DICOM SEG, an RT structure set or an RT dose grid.
     pub input: PathBuf,
     /// Names from a colour table (as render's --colors), listed beside the labels.
     #[arg(long, value_name = "FILE")]

@@ -222,7 +222,9 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     println!("voxel size:  {} x {} x {} mm", s[0], s[1], s[2]);
     println!("box:         {:.1} x {:.1} x {:.1} mm", d.nx as f32 * s[0], d.ny as f32 * s[1], d.nz as f32 * s[2]);
     println!("data type:   {}", vol.samples.type_name());
-    println!("value range: {lo} .. {hi}");
+    // The values' unit, where the file says one (a dose grid's Gy).
+    let unit = vol.meta.unit.as_deref().map_or(String::new(), |u| format!(" {u}"));
+    println!("value range: {lo} .. {hi}{unit}");
     if vol.meta.label_map {
         println!("kind:        label map (the file says so)");
     }
@@ -232,11 +234,11 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         let stats = lv.stats();
         let count = |k: usize| stats.get(k).map_or(0, |s| s.count);
         println!("thresholds:  {} labels (label, values, voxels)", t.len());
-        println!("  {:>6}  below {}  {} voxels (not drawn)", 0, t[0], count(0));
+        println!("  {:>6}  below {}{unit}  {} voxels (not drawn)", 0, t[0], count(0));
         for (k, lo) in t.iter().enumerate() {
             let values = match t.get(k + 1) {
-                Some(hi) => format!("{lo} to below {hi}"),
-                None => format!("{lo} and over"),
+                Some(hi) => format!("{lo} to below {hi}{unit}"),
+                None => format!("{lo}{unit} and over"),
             };
             println!("  {:>6}  {values}  {} voxels", k + 1, count(k + 1));
         }

@@ -227,6 +227,9 @@ pub struct VolumeMeta {
     /// Where a reader says more than the format: a DICOM series' UID,
     /// description, slices and coding (`info` prints it).
     pub source: Option<String>,
+    /// The unit of the values, where the file says one (a dose grid's
+    /// Gy): the labels thresholds make are named by it, `30 Gy`.
+    pub unit: Option<String>,
 }
 
 /// A scalar volume: dimensions, voxel size in mm, samples in LPS+ order.

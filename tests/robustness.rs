@@ -188,6 +188,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         ("label_xml", vec![]),
         ("dicom", vec![Format::Dicom]),
         ("rtstruct", vec![]),
+        ("dose", vec![Format::Dicom]),
     ] {
         let Ok(entries) = std::fs::read_dir(root.join(dir)) else { continue };
         for e in entries {
@@ -237,7 +238,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         }
     }
     assert!(n >= 10, "the fuzz regression inputs are missing ({n})");
-    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom", "nifti_pair", "rtstruct"] {
+    for dir in ["nrrd", "metaimage", "mgz", "label_xml", "dicom", "nifti_pair", "rtstruct", "dose"] {
         let files = std::fs::read_dir(root.join(dir)).map(|d| d.count()).unwrap_or(0);
         assert!(files >= 5, "tests/fuzz-cases/{dir} is missing or nearly empty ({files} files)");
     }

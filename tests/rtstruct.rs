@@ -106,7 +106,7 @@ fn a_structure_set_reads_as_its_nifti_twin_with_names_and_colours() {
 /// The series a structure set is drawn on is found in its folder: by its
 /// UID, else by its Frame of Reference; without either there, one line
 /// says what is missing. The folder given lists the structure set beside
-/// the CT (and a dose grid, not read); a CT file given reads the CT.
+/// the CT (and a dose grid); a CT file given reads the CT.
 #[test]
 fn a_structure_set_finds_its_series_in_its_folder() {
     let limits = ReadLimits::default();
@@ -135,14 +135,15 @@ fn a_structure_set_finds_its_series_in_its_folder() {
     assert_eq!(ct.dims.nz, 24);
     let e = err_of(read_volume(&folder, &limits));
     assert!(e.contains("holds 2 DICOM series") && e.contains("(an RT structure set, ") && e.contains("rs.dcm)"), "{e}");
-    // A dose grid beside them is listed, not read; alone, it says why.
+    // A dose grid beside them is listed; given, it reads (its doses:
+    // tests/dicom_dose.rs), and the other two as before.
     std::fs::copy(data("dose.dcm"), folder.join("dose.dcm")).unwrap();
     let e = err_of(read_volume(&folder, &limits));
-    assert!(e.contains("holds 3 DICOM series") && e.contains("dose.dcm; not read: an RT dose grid)"), "{e}");
+    assert!(e.contains("holds 3 DICOM series") && e.contains("(an RT dose grid, ") && e.contains("dose.dcm)"), "{e}");
     assert_eq!(read_volume(&folder.join("ct005.dcm"), &limits).unwrap().dims.nz, 24);
     assert_eq!(read_volume(&folder.join("rs.dcm"), &limits).unwrap().samples, twin.samples);
-    let e = err_of(read_volume(&folder.join("dose.dcm"), &limits));
-    assert!(e.contains("dose.dcm") && e.contains("32 bits allocated"), "{e}");
+    let dose = read_volume(&folder.join("dose.dcm"), &limits).unwrap();
+    assert_eq!((dose.dims.nx, dose.dims.ny, dose.dims.nz), (14, 12, 10));
     std::fs::remove_file(folder.join("dose.dcm")).unwrap();
 
     // Another series UID in the structure set: the CT of its Frame of

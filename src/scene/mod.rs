@@ -3,7 +3,8 @@
 //! Loading follows the input options every front end shares; a big
 //! volume's preview and its refinement are in `scene/preview.rs`.
 
-use crate::io::{colors::read_color_table, read_volume_with_progress};
+use crate::io::colors::{read_color_table, LabelEntry};
+use crate::io::read_volume_with_progress;
 use crate::labels::{LabelData, LabelStats, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::objects::{LabelRef, ObjectTable};
@@ -110,6 +111,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
     let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
+    let unit = vol.meta.unit.take();
     let named = |path: &Path, w: &String| format!("{}: {w}", path.display());
     let mut warnings: Vec<String> = vol.meta.warnings.iter().map(|w| named(&opts.input, w)).collect();
     let (labels, mut intensity) = match &opts.threshold {
@@ -149,8 +151,10 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let mut objects = ObjectTable::new(&stats);
     // Names and colours stored in the file (not for thresholded labels,
     // which number intensity bands, not the file's labels).
-    if opts.threshold.is_none() {
-        objects.apply_color_table(&file_labels);
+    match (&opts.threshold, &unit) {
+        (None, _) => objects.apply_color_table(&file_labels),
+        (Some(t), Some(unit)) => objects.apply_color_table(&threshold_names(t, unit)),
+        (Some(_), None) => {}
     }
     if let Some(path) = &opts.colors {
         objects.apply_color_table(&read_color_table(path)?);
@@ -176,6 +180,19 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     }
     warnings.extend(scan_like.map(|n| named(&opts.input, &n)));
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds, warnings })
+}
+
+/// The names of the labels `thresholds` make in a volume whose values
+/// have a unit: each by the value it starts at, `30 Gy` (an isodose).
+fn threshold_names(thresholds: &[f64], unit: &str) -> Vec<LabelEntry> {
+    let entry = |(k, t): (usize, &f64)| LabelEntry {
+        label: k as u32 + 1,
+        name: Some(format!("{t} {unit}")),
+        color: None,
+        visible: true,
+        opacity: None,
+    };
+    thresholds.iter().enumerate().map(entry).collect()
 }
 
 /// The objects' `--opacity` options (errors name the `input` file).

@@ -5,7 +5,9 @@
 //! (enhanced CT or MR) is read as the series of its frames (`enhanced`); a
 //! segmentation (DICOM SEG), one multi-frame file, is read on its own into
 //! a label map (`seg`); an RT structure set, contours, is drawn on the
-//! grid of the series it references, found in its folder (`rtstruct`).
+//! grid of the series it references, found in its folder (`rtstruct`); an
+//! RT dose grid, one multi-frame file, is read on its own into its doses
+//! (`dose`).
 //! Files of a folder that hold no image (plans, reports) are passed over.
 //!
 //! Accepted: the uncompressed little-endian transfer syntaxes (implicit and
@@ -29,6 +31,7 @@
 //! dicom-rs.) Compressed frames are decoded by `codecs`.
 
 mod codecs;
+mod dose;
 mod enhanced;
 mod groups;
 mod rtstruct;
@@ -53,9 +56,6 @@ const JPEG_LOSSLESS_SV1: &str = "1.2.840.10008.1.2.4.70";
 const RLE_LOSSLESS: &str = "1.2.840.10008.1.2.5";
 const JPEG_2000_LOSSLESS: &str = "1.2.840.10008.1.2.4.90";
 const JPEG_2000: &str = "1.2.840.10008.1.2.4.91";
-
-/// RT Dose Storage: a dose grid, listed in a folder but not read.
-const RT_DOSE_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.481.2";
 
 /// A data element's tag: (group, element).
 type Tag = (u16, u16);
@@ -485,14 +485,12 @@ fn refusal(uid: &str) -> anyhow::Error {
 }
 
 /// Reads one DICOM file's bytes: a segmentation (DICOM SEG) into its label
-/// map, another file as a series of one slice.
+/// map, an RT dose grid into its doses, another file as a series of one
+/// slice.
 pub fn read_file_bytes(bytes: &[u8], limits: &ReadLimits) -> Result<Volume> {
     let e = elements(bytes)?;
-    if seg::is_segmentation(&e) {
-        return seg::read(&e, limits);
-    }
-    if rtstruct::is_structure_set(&e) {
-        bail!("an RT structure set is drawn on the grid of the series it references: give its file in that series' folder");
+    if let Some(kind) = OwnFile::of(&e) {
+        return kind.read(&e, limits);
     }
     stack(slices_of(e, "the file", limits)?, limits)
 }
@@ -794,14 +792,14 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         None
     } else {
         // Its series, from its elements alone (its pixels are read below);
-        // a segmentation is read on its own.
+        // a segmentation or a dose grid is read on its own.
         let bytes = std::fs::read(path).context("cannot read")?;
         let e = elements(&bytes)?;
-        if seg::is_segmentation(&e) {
-            return read_segmentation(&e, progress, limits);
-        }
         if rtstruct::is_structure_set(&e) {
             return rtstruct::read_in_folder(&e, &dir, &files, limits, progress);
+        }
+        if let Some(kind) = OwnFile::of(&e) {
+            return read_alone(kind, &e, progress, limits);
         }
         Some(e.text(SERIES_UID).unwrap_or_default())
     };
@@ -815,9 +813,9 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // Series in a syntax this reader refuses, told apart from the others
     // only once all files are read.
     let mut refused: Vec<RefusedSeries> = Vec::new();
-    // Segmentations (a DICOM SEG or an RT structure set beside its scan):
-    // their series, file and kind.
-    let mut segmentations: Vec<(String, String, SegmentationKind)> = Vec::new();
+    // Files read on their own (a DICOM SEG, an RT structure set or dose
+    // grid beside its scan): their series, file and kind.
+    let mut own_files: Vec<(String, String, OwnFile)> = Vec::new();
     let read = |file: &PathBuf| -> Result<Option<FileRead>> {
         if !is_dicom_file(file) {
             return Ok(None);
@@ -834,23 +832,15 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         if wanted.as_ref().is_some_and(|w| *w != uid) {
             return Ok(None);
         }
-        if seg::is_segmentation(&e) {
-            return Ok(Some(FileRead::Segmentation(uid, name, SegmentationKind::Seg)));
-        }
-        if rtstruct::is_structure_set(&e) {
-            return Ok(Some(FileRead::Segmentation(uid, name, SegmentationKind::StructureSet)));
+        if let Some(kind) = OwnFile::of(&e) {
+            return Ok(Some(FileRead::OwnFile(uid, name, kind)));
         }
         if !holds_image(&e) {
             return Ok(None);
         }
         // What a file not read is, for the folder's list: a syntax this
-        // reader refuses, or a dose grid beside its CT (its pixels doses,
-        // as often as not in 32 bits).
-        let syntax = if e.coding == Coding::Refused {
-            Some(syntax_name(&e.syntax))
-        } else {
-            (sop_class(&e) == RT_DOSE_STORAGE).then(|| "an RT dose grid".to_string())
-        };
+        // reader refuses.
+        let syntax = (e.coding == Coding::Refused).then(|| syntax_name(&e.syntax));
         match (slices_of(e, &name, limits).map_err(named), syntax) {
             (Ok(slices), _) => Ok(Some(FileRead::Slices(slices))),
             (Err(why), Some(syntax)) if wanted.is_none() => Ok(Some(FileRead::Refused(uid, name, syntax, why))),
@@ -873,8 +863,8 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                     }
                     continue;
                 }
-                Some(FileRead::Segmentation(uid, name, kind)) => {
-                    segmentations.push((uid, name, kind));
+                Some(FileRead::OwnFile(uid, name, kind)) => {
+                    own_files.push((uid, name, kind));
                     continue;
                 }
                 Some(FileRead::Slices(slices)) => slices,
@@ -896,17 +886,17 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     }
     // The refused series that no readable file belongs to.
     let others: Vec<&RefusedSeries> = refused.iter().filter(|r| !series.iter().any(|(u, _)| *u == r.uid)).collect();
-    match (series.len() + others.len() + segmentations.len(), refused.is_empty()) {
+    match (series.len() + others.len() + own_files.len(), refused.is_empty()) {
         (0, true) => bail!("{at}no DICOM slice there"),
-        // A folder holding one segmentation alone.
+        // A folder holding one file read on its own, alone.
         (1, true) if series.is_empty() => {
-            let name = &segmentations[0].1;
-            if segmentations[0].2 == SegmentationKind::StructureSet {
+            let (_, name, kind) = &own_files[0];
+            if *kind == OwnFile::StructureSet {
                 bail!("{name}: an RT structure set is drawn on the grid of the series it references, and no series is beside it");
             }
             let bytes = std::fs::read(name).with_context(|| format!("{name}: cannot read"))?;
             let e = elements(&bytes).with_context(|| name.clone())?;
-            read_segmentation(&e, &crate::progress::Silent, limits).with_context(|| name.clone())
+            read_alone(*kind, &e, &crate::progress::Silent, limits).with_context(|| name.clone())
         }
         // One series, some (or all) of whose files are refused: the first.
         (1, false) => Err(refused.remove(0).why),
@@ -916,19 +906,18 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
             let not_read = others
                 .iter()
                 .map(|r| format!("{} ({}, e.g. {}; not read: {})", r.uid, slices_count(r.files), r.first, r.syntax));
-            let segmentations =
-                segmentations.iter().map(|(uid, name, kind)| format!("{uid} ({}, {name})", kind.name()));
-            let list: Vec<String> = read.chain(not_read).chain(segmentations).collect();
+            let own_files = own_files.iter().map(|(uid, name, kind)| format!("{uid} ({}, {name})", kind.name()));
+            let list: Vec<String> = read.chain(not_read).chain(own_files).collect();
             bail!("{at}the folder holds {n} DICOM series: give one file of the one to read: {}", list.join("; "))
         }
     }
 }
 
-/// A DICOM SEG's label map, from its file's elements (a file: one step of
+/// A file read on its own, from its elements (a file: one step of
 /// reading).
-fn read_segmentation(e: &Elements, progress: &dyn Progress, limits: &ReadLimits) -> Result<Volume> {
+fn read_alone(kind: OwnFile, e: &Elements, progress: &dyn Progress, limits: &ReadLimits) -> Result<Volume> {
     progress.start("reading", 1);
-    let vol = seg::read(e, limits);
+    let vol = kind.read(e, limits);
     progress.advance(1);
     vol
 }
@@ -986,28 +975,56 @@ fn slices_count(n: usize) -> String {
 }
 
 /// What [`read_series`] makes of one file of the folder: its slices (with
-/// their names), a DICOM SEG, or a file in a refused syntax: its series, name, syntax
-/// and error.
+/// their names), a file read on its own, or a file in a refused syntax: its
+/// series, name, syntax and error.
 enum FileRead {
     /// Its slices, each with its name (a multi-frame file's frames).
     Slices(Vec<(String, Slice)>),
-    /// A DICOM SEG or an RT structure set: its series, name and kind.
-    Segmentation(String, String, SegmentationKind),
+    /// A DICOM SEG, an RT structure set or dose grid: its series, name and
+    /// kind.
+    OwnFile(String, String, OwnFile),
     Refused(String, String, String, anyhow::Error),
 }
 
-/// The segmentations a folder may hold beside its scan.
+/// The files read on their own, not as a series' slices, that a folder may
+/// hold beside its scan.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum SegmentationKind {
+enum OwnFile {
     Seg,
     StructureSet,
+    Dose,
 }
 
-impl SegmentationKind {
+impl OwnFile {
+    fn of(e: &Elements) -> Option<OwnFile> {
+        if seg::is_segmentation(e) {
+            Some(OwnFile::Seg)
+        } else if rtstruct::is_structure_set(e) {
+            Some(OwnFile::StructureSet)
+        } else if dose::is_dose(e) {
+            Some(OwnFile::Dose)
+        } else {
+            None
+        }
+    }
+
     fn name(self) -> &'static str {
         match self {
-            SegmentationKind::Seg => "a DICOM SEG",
-            SegmentationKind::StructureSet => "an RT structure set",
+            OwnFile::Seg => "a DICOM SEG",
+            OwnFile::StructureSet => "an RT structure set",
+            OwnFile::Dose => "an RT dose grid",
+        }
+    }
+
+    /// The file read from its elements alone: a structure set needs its
+    /// series, so it is refused.
+    fn read(self, e: &Elements, limits: &ReadLimits) -> Result<Volume> {
+        match self {
+            OwnFile::Seg => seg::read(e, limits),
+            OwnFile::Dose => dose::read(e, limits),
+            OwnFile::StructureSet => bail!(
+                "an RT structure set is drawn on the grid of the series it references: give its file in that series' folder"
+            ),
         }
     }
 }

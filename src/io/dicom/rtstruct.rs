@@ -146,7 +146,7 @@ fn folder_image(file: &Path) -> Result<Option<(String, String, Result<GridPlane>
     }
     let bytes = std::fs::read(file).context("cannot read")?;
     let e = super::elements(&bytes)?;
-    if super::seg::is_segmentation(&e) || is_structure_set(&e) || !super::holds_image(&e) {
+    if super::OwnFile::of(&e).is_some() || !super::holds_image(&e) {
         return Ok(None);
     }
     let series = e.text(SERIES_UID).unwrap_or_default();

@@ -11,7 +11,7 @@ pixel centre against each polygon), as a NIfTI twin:
   beyond the series' slices;
 - coronal/: a 32 x 20 x 16 CT in coronal slices (rows run from superior to
   inferior) and rs.dcm: BODY and Ball again;
-- dose.dcm: an RT dose grid (32-bit), which a folder lists but does not read.
+- dose.dcm: an RT dose grid (32-bit), which a folder lists beside the CT.
 
 Also the seeds of the fuzz target rtstruct (fuzz/seeds/rtstruct): small
 structure sets on the axial CT's grid, which the target draws them on.

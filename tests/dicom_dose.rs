@@ -1,0 +1,163 @@
+//! DICOM RT dose grids against the same doses in NIfTI: the files of
+//! tests/data/dicom-dose, written by pydicom (its make.py) with twins whose
+//! doses and placement numpy computed there, independently of the reader.
+
+mod common;
+use common::{err_of, patched, surfcast};
+
+use std::path::{Path, PathBuf};
+use surfcast::io::{read_volume, read_volume_bytes, Format};
+use surfcast::volume::{ReadLimits, Samples, Volume};
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-dose").join(name)
+}
+
+/// What make.py says of a twin: its voxels at 30 Gy or over, and its
+/// largest dose.
+fn expected(twin: &str) -> (usize, f64) {
+    let text = std::fs::read_to_string(data("expected.txt")).unwrap();
+    let line = text.lines().find(|l| l.starts_with(&format!("{twin} "))).expect("a line of the twin");
+    let w: Vec<&str> = line.split_whitespace().collect();
+    (w[1].parse().unwrap(), w[2].parse().unwrap())
+}
+
+fn doses(v: &Volume) -> &[f32] {
+    match &v.samples {
+        Samples::F32(s) => s,
+        other => panic!("doses read as float32, not {}", other.type_name()),
+    }
+}
+
+/// Each grid reads as its twin, voxel for voxel: the planes in order along
+/// their normal (relative offsets up or down, or the planes' z), the pixels
+/// times Dose Grid Scaling, 16 or 32 bits, the bits past Bits Stored
+/// dropped (sign-extended where signed), axial or coronal, reoriented to
+/// LPS+ as the twin is. The 30 Gy isodose encloses the sphere's volume.
+#[test]
+fn a_dose_grid_reads_as_its_nifti_twin() {
+    let limits = ReadLimits::default();
+    for (file, twin, planes) in [
+        ("ball.dcm", "ball.nii.gz", "20 planes 3.000 mm apart"),
+        ("ball16.dcm", "ball16.nii.gz", "20 planes 3.000 mm apart"),
+        ("absolute.dcm", "ball.nii.gz", "20 planes 3.000 mm apart"),
+        ("coronal.dcm", "coronal.nii.gz", "16 planes 2.500 mm apart"),
+        ("error.dcm", "error.nii.gz", "12 planes 2.000 mm apart"),
+    ] {
+        let v = read_volume(&data(file), &limits).unwrap();
+        let t = read_volume(&data(twin), &limits).unwrap();
+        assert_eq!((v.dims, v.spacing), (t.dims, t.spacing), "{file}");
+        let (got, want) = (doses(&v), doses(&t));
+        let differ = got.iter().zip(want).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{file}: {differ} voxels differ from {twin}");
+        let (at_30, most) = expected(twin);
+        assert_eq!(got.iter().filter(|&&d| d >= 30.0).count(), at_30, "{file}");
+        let largest = got.iter().fold(f32::MIN, |m, &d| m.max(d));
+        assert!((largest as f64 - most).abs() < 1e-5, "{file}: largest dose {largest}, make.py's {most}");
+        let source = v.meta.source.clone().unwrap_or_default();
+        let kind = if file == "error.dcm" { "dose difference" } else { "physical dose" };
+        let said = format!("DICOM RT dose grid \"Plan 1\", {kind} of the plan, in Gy, {planes}");
+        assert_eq!(source, said, "{file}");
+    }
+    // 60 - 1.5 r Gy: 30 Gy or over within 20 mm, in voxels of 2.5 x 2 x 3 mm.
+    let (at_30, _) = expected("ball.nii.gz");
+    let sphere = 4.0 / 3.0 * std::f64::consts::PI * 20f64.powi(3) / (2.5 * 2.0 * 3.0);
+    assert!((at_30 as f64 / sphere - 1.0).abs() < 0.03, "{at_30} voxels against the sphere's {sphere:.0}");
+    // The signed grid has negative doses, which a reader not extending the
+    // sign of its 14 bits (or keeping the 2 set past them) would not give.
+    let e = read_volume(&data("error.dcm"), &limits).unwrap();
+    assert!(doses(&e).iter().any(|&d| d < -4.9) && doses(&e).iter().any(|&d| d > 4.9));
+    // The bytes read as the file does.
+    let bytes = std::fs::read(data("ball.dcm")).unwrap();
+    let v = read_volume_bytes(&bytes, Format::Dicom, &limits).unwrap();
+    assert_eq!(v.samples, read_volume(&data("ball.nii.gz"), &limits).unwrap().samples);
+}
+
+/// Thresholds in Gy draw isodose surfaces, named by their doses: `info
+/// --threshold` counts the voxels at each dose, and `render` draws the
+/// same pictures (ids and shades, in both surface modes) as from the twin,
+/// with its labels faded and hidden by those names.
+#[test]
+fn thresholds_in_gy_draw_the_isodose_surfaces_of_the_twin() {
+    let ball = data("ball.dcm").display().to_string();
+    let (code, out, err) = surfcast(&["info", &ball, "--threshold", "30,50"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("read as:     DICOM RT dose grid \"Plan 1\", physical dose of the plan, in Gy"), "{out}");
+    let at_30 = expected("ball.nii.gz").0;
+    let twin = read_volume(&data("ball.nii.gz"), &ReadLimits::default()).unwrap();
+    let at_50 = doses(&twin).iter().filter(|&&d| d >= 50.0).count();
+    assert!(at_50 > 0 && at_50 < at_30);
+    assert!(out.contains(&format!("30 to below 50 Gy  {} voxels", at_30 - at_50)), "{out}");
+    assert!(out.contains(&format!("50 Gy and over  {at_50} voxels")), "{out}");
+    assert!(out.contains("value range: 0 .. 57.87") && out.contains(" Gy\n"), "{out}");
+    let tmp = tempfile::tempdir().unwrap();
+    let twin_path = data("ball.nii.gz").display().to_string();
+    // The 30 Gy surface faded over the 50 Gy one; then the 50 Gy alone,
+    // the 30 Gy hidden by its name (the twin, without a unit, has none).
+    for surface in ["smooth", "voxel"] {
+        for (case, shown, dose_args, twin_args) in [
+            ("faded", 1, ["--opacity", "30 Gy=0.4"], ["--opacity", "1=0.4"]),
+            ("inner", 2, ["--hide", "30 Gy"], ["--hide", "1"]),
+        ] {
+            let args = ["--threshold", "30,50", "--surface", surface, "--view", "anterior"];
+            let name = format!("{case}-{surface}");
+            let with = |more: [&'static str; 2]| [&args[..], &more[..]].concat();
+            let ids = common::render_ids(&ball, &with(dose_args), tmp.path(), &format!("dose-{name}"));
+            let twin_ids = common::render_ids(&twin_path, &with(twin_args), tmp.path(), &format!("twin-{name}"));
+            assert_eq!(ids, twin_ids, "{name}: ids");
+            assert!(ids.pixels().any(|p| p.0[0] == shown), "{name}: isodose {shown} drawn");
+            let png = |of: &str| image::open(tmp.path().join(format!("{of}-{name}.png"))).unwrap().to_rgb8();
+            assert_eq!(png("dose"), png("twin"), "{name}: shades");
+        }
+    }
+}
+
+/// A dose grid beside its CT is listed by the folder given, read when its
+/// file is given (the CT too, by one of its files), and read from a folder
+/// that holds it alone.
+#[test]
+fn a_dose_grid_in_its_study_folder() {
+    let limits = ReadLimits::default();
+    let study = data("study");
+    let e = err_of(read_volume(&study, &limits));
+    assert!(e.contains("holds 2 DICOM series") && e.contains("(an RT dose grid, ") && e.contains("RD.dcm)"), "{e}");
+    assert!(e.contains("(4 slices, e.g. "), "{e}");
+    let twin = read_volume(&data("ball.nii.gz"), &limits).unwrap();
+    assert_eq!(read_volume(&study.join("RD.dcm"), &limits).unwrap().samples, twin.samples);
+    assert_eq!(read_volume(&study.join("ct2.dcm"), &limits).unwrap().dims.nz, 4);
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::copy(study.join("RD.dcm"), tmp.path().join("RD.dcm")).unwrap();
+    assert_eq!(read_volume(tmp.path(), &limits).unwrap().samples, twin.samples);
+}
+
+/// Damaged and unusable grids: one line each, naming what is wrong; cut
+/// anywhere, never a panic.
+#[test]
+fn damaged_dose_grids_say_what_is_wrong() {
+    let limits = ReadLimits::default();
+    let e = err_of(read_volume(&data("uneven.dcm"), &limits));
+    assert!(e.contains("uneven.dcm") && e.contains("unevenly spaced") && e.contains("between frames 7 and 8"), "{e}");
+    let e = err_of(read_volume(&data("no_scaling.dcm"), &limits));
+    assert!(e.contains("no_scaling.dcm") && e.contains("no Dose Grid Scaling"), "{e}");
+    let small = ReadLimits { max_voxel_bytes: 40_000 };
+    let e = err_of(read_volume(&data("ball.dcm"), &small));
+    assert!(e.contains("30 x 26 x 20 voxels") && e.contains("memory limit"), "{e}");
+    let bytes = std::fs::read(data("ball.dcm")).unwrap();
+    // An offset short; a scaling of 0; 8 bits a pixel.
+    let short = patched(&bytes, b"0\\3\\6\\9", b"0\\3  \\9");
+    let e = err_of(read_volume_bytes(&short, Format::Dicom, &limits));
+    assert!(e.contains("Grid Frame Offset Vector gives 19 offsets for 20 frames"), "{e}");
+    let e = err_of(read_volume_bytes(&patched(&bytes, b"2.5E-05", b"0.0E-05"), Format::Dicom, &limits));
+    assert!(e.contains("bad Dose Grid Scaling: 0"), "{e}");
+    // Bits Allocated (0028,0100), US: its value follows the tag, VR and
+    // length.
+    let mut eight = bytes.clone();
+    let at = bytes.windows(6).position(|w| w == [0x28, 0, 0, 1, b'U', b'S']).expect("Bits Allocated");
+    eight[at + 8] = 8;
+    let e = err_of(read_volume_bytes(&eight, Format::Dicom, &limits));
+    assert!(e.contains("8 bits allocated") && e.contains("16 or 32"), "{e}");
+    for cut in (0..bytes.len()).step_by(997).chain([bytes.len() - 1]) {
+        let r = read_volume_bytes(&bytes[..cut], Format::Dicom, &limits);
+        assert!(r.is_err(), "cut at {cut} of {}", bytes.len());
+    }
+}
