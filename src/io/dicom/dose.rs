@@ -14,9 +14,8 @@
 //! the CT's grid (a dose grid is coarser, and covers a part of it).
 
 use super::groups::frame_count;
-use super::{cross, dot, image_size, quoted, syntax_name, unit, Coding, Elements, Tag};
-use super::{BITS_ALLOCATED, BITS_STORED, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_REPRESENTATION};
-use super::{PIXEL_SPACING, SERIES_DESCRIPTION, SLICE_THICKNESS};
+use super::{cross, dot, quoted, syntax_name, unit, Coding, Elements, PixelFormat, Tag};
+use super::{IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_SPACING, SERIES_DESCRIPTION, SLICE_THICKNESS};
 use crate::io::orient::{ras_to_lps, reorient};
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
@@ -36,31 +35,7 @@ pub(super) fn is_dose(e: &Elements) -> bool {
     super::sop_class(e) == RT_DOSE_STORAGE
 }
 
-/// How a dose grid's pixels are stored.
-struct DosePixels {
-    rows: usize,
-    columns: usize,
-    allocated: u32,
-    stored: u32,
-    signed: bool,
-}
-
-impl DosePixels {
-    fn of(e: &Elements) -> Result<DosePixels> {
-        let (rows, columns) = image_size(e)?;
-        let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")? as u32;
-        let stored = e.us(BITS_STORED, "Bits Stored")?.map_or(allocated, |b| b as u32);
-        let signed = e.us(PIXEL_REPRESENTATION, "Pixel Representation")? == Some(1);
-        if !(allocated == 16 || allocated == 32) || !(1..=allocated).contains(&stored) {
-            bail!("{allocated} bits allocated ({stored} stored) a dose pixel: 16 or 32 are supported");
-        }
-        Ok(DosePixels { rows, columns, allocated, stored, signed })
-    }
-
-    fn frame_bytes(&self) -> usize {
-        self.rows * self.columns * self.allocated as usize / 8
-    }
-
+impl PixelFormat {
     /// The pixel values of one frame's bytes (little endian) into `out`,
     /// times `scaling`; the bits past Bits Stored dropped (signed values
     /// sign-extended).
@@ -90,7 +65,7 @@ impl DosePixels {
 
 /// Reads an RT dose grid into a volume of doses, in LPS+ voxel order.
 pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
-    let format = DosePixels::of(e)?;
+    let format = PixelFormat::of_sizes(e, [16, 32])?;
     let frames = frame_count(e)?;
     let (rows, columns) = (format.rows, format.columns);
     // Checked before anything is allocated: the doses take 4 bytes a voxel.

@@ -541,13 +541,19 @@ struct PixelFormat {
 }
 
 impl PixelFormat {
+    /// An image's: 8 or 16 bits a sample.
     fn of(e: &Elements) -> Result<PixelFormat> {
+        Self::of_sizes(e, [8, 16])
+    }
+
+    /// With a sample of either size (Bits Allocated) in `sizes`.
+    fn of_sizes(e: &Elements, sizes: [u32; 2]) -> Result<PixelFormat> {
         let (rows, columns) = image_size(e)?;
         let allocated = e.us(BITS_ALLOCATED, "Bits Allocated")?.context("no Bits Allocated")? as u32;
         let stored = e.us(BITS_STORED, "Bits Stored")?.map_or(allocated, |b| b as u32);
         let signed = e.us(PIXEL_REPRESENTATION, "Pixel Representation")? == Some(1);
-        if !(allocated == 8 || allocated == 16) || !(1..=allocated).contains(&stored) {
-            bail!("{allocated} bits allocated ({stored} stored) a pixel: 8 or 16 are supported");
+        if !sizes.contains(&allocated) || !(1..=allocated).contains(&stored) {
+            bail!("{allocated} bits allocated ({stored} stored) a pixel: {} or {} are supported", sizes[0], sizes[1]);
         }
         Ok(PixelFormat { rows, columns, allocated, stored, signed })
     }
