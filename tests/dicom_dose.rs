@@ -90,6 +90,10 @@ fn thresholds_in_gy_draw_the_isodose_surfaces_of_the_twin() {
     assert!(out.contains(&format!("30 to below 50 Gy  {} voxels", at_30 - at_50)), "{out}");
     assert!(out.contains(&format!("50 Gy and over  {at_50} voxels")), "{out}");
     assert!(out.contains("value range: 0 .. 57.87") && out.contains(" Gy\n"), "{out}");
+    // Without thresholds: what to give.
+    let (code, _, err) = surfcast(&["render", &ball, "-o", "/dev/null"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("values are in Gy (0 to 57.9), not labels") && err.contains("--threshold 28.9,55.0"), "{err}");
     let tmp = tempfile::tempdir().unwrap();
     let twin_path = data("ball.nii.gz").display().to_string();
     // The 30 Gy surface faded over the 50 Gy one; then the 50 Gy alone,

@@ -112,6 +112,16 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
     let unit = vol.meta.unit.take();
+    if let (None, Some(unit)) = (&opts.threshold, &unit) {
+        // Values with a unit (a dose grid's Gy) are never labels.
+        let (lo, hi) = vol.samples.range();
+        bail!(
+            "{}: its values are in {unit} ({lo} to {hi:.1}), not labels: give the levels to draw with --threshold, e.g. --threshold {:.1},{:.1} (50 and 95 % of the largest)",
+            opts.input.display(),
+            0.5 * hi,
+            0.95 * hi
+        );
+    }
     let named = |path: &Path, w: &String| format!("{}: {w}", path.display());
     let mut warnings: Vec<String> = vol.meta.warnings.iter().map(|w| named(&opts.input, w)).collect();
     let (labels, mut intensity) = match &opts.threshold {
