@@ -112,6 +112,12 @@ pub struct InputArgs {
     /// Smoothing of label maps: the Gaussian's width in mm (at least 0.75 voxel along each axis).
     #[arg(long, value_name = "MM", default_value_t = DEFAULT_SMOOTH_MM, value_parser = parse_smooth)]
     pub smooth: f32,
+    /// An RT dose grid whose isodose surfaces (--isodose) are added to the labels, placed by where both lie in the patient.
+    #[arg(long, value_name = "FILE", requires = "isodose")]
+    pub dose: Option<PathBuf>,
+    /// Isodose levels of --dose in Gy, increasing: each a label of its own, named by its dose ("30 Gy").
+    #[arg(long, value_name = "GY[,GY,...]", value_parser = parse_thresholds, requires = "dose")]
+    pub isodose: Option<List<f64>>,
 }
 
 fn parse_smooth(s: &str) -> Result<f32, String> {
@@ -158,6 +164,11 @@ impl InputArgs {
             upsample: 1,
             tile_z: 1,
             surface: SurfaceOptions { mode: self.surface, smooth_mm: self.smooth },
+            isodose: self
+                .dose
+                .clone()
+                .zip(self.isodose.clone())
+                .map(|(dose, levels)| crate::scene::Isodose { dose, levels: levels.0 }),
         }
     }
 }
@@ -553,6 +564,10 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
     }
     if let Some(t) = &opts.threshold {
         s += &format!(" --threshold {}", t.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(","));
+    }
+    if let Some(iso) = &opts.isodose {
+        let levels: Vec<String> = iso.levels.iter().map(|v| v.to_string()).collect();
+        s += &format!(" --dose {} --isodose {}", q(&iso.dose), levels.join(","));
     }
     if opts.normals != crate::normals::NormalMethod::Object {
         s += &format!(" --normals {}", opts.normals);

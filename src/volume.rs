@@ -230,6 +230,10 @@ pub struct VolumeMeta {
     /// The unit of the values, where the file says one (a dose grid's
     /// Gy): the labels thresholds make are named by it, `30 Gy`.
     pub unit: Option<String>,
+    /// Where the first voxel's centre lies in the patient, LPS mm, where
+    /// the reader places it (DICOM's Image Position (Patient)): a dose grid
+    /// is put on the labels' grid by it (`--dose`).
+    pub origin: Option<[f64; 3]>,
 }
 
 /// A scalar volume: dimensions, voxel size in mm, samples in LPS+ order.

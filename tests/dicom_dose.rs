@@ -7,6 +7,7 @@ use common::{err_of, patched, surfcast};
 
 use std::path::{Path, PathBuf};
 use surfcast::io::{read_volume, read_volume_bytes, Format};
+use surfcast::scene::{load_input, InputOptions, Isodose};
 use surfcast::volume::{ReadLimits, Samples, Volume};
 
 fn data(name: &str) -> PathBuf {
@@ -125,10 +126,10 @@ fn a_dose_grid_in_its_study_folder() {
     let study = data("study");
     let e = err_of(read_volume(&study, &limits));
     assert!(e.contains("holds 2 DICOM series") && e.contains("(an RT dose grid, ") && e.contains("RD.dcm)"), "{e}");
-    assert!(e.contains("(4 slices, e.g. "), "{e}");
+    assert!(e.contains("(20 slices, e.g. "), "{e}");
     let twin = read_volume(&data("ball.nii.gz"), &limits).unwrap();
     assert_eq!(read_volume(&study.join("RD.dcm"), &limits).unwrap().samples, twin.samples);
-    assert_eq!(read_volume(&study.join("ct2.dcm"), &limits).unwrap().dims.nz, 4);
+    assert_eq!(read_volume(&study.join("ct02.dcm"), &limits).unwrap().dims.nz, 20);
     let tmp = tempfile::tempdir().unwrap();
     std::fs::copy(study.join("RD.dcm"), tmp.path().join("RD.dcm")).unwrap();
     assert_eq!(read_volume(tmp.path(), &limits).unwrap().samples, twin.samples);
@@ -163,5 +164,120 @@ fn damaged_dose_grids_say_what_is_wrong() {
     for cut in (0..bytes.len()).step_by(997).chain([bytes.len() - 1]) {
         let r = read_volume_bytes(&bytes[..cut], Format::Dicom, &limits);
         assert!(r.is_err(), "cut at {cut} of {}", bytes.len());
+    }
+}
+
+/// The study's planning CT, as make.py writes it: voxel (x, y, z)'s centre
+/// in LPS mm.
+fn planning_ct_point(v: [usize; 3]) -> [f64; 3] {
+    [-26.0 + 1.5 * v[0] as f64, -25.0 + 1.5 * v[1] as f64, -10.0 + 2.0 * v[2] as f64]
+}
+
+/// `--dose RD.dcm --isodose 30,45` on the thresholded planning CT adds the
+/// isodoses as labels 3 and 4, named and coloured by dose, placed by where
+/// the grids lie: each voxel's label is the one the dose's formula (60 -
+/// 1.5 r Gy) gives it, within half a millimetre of the isodose spheres (r
+/// = 20 and 10 mm), over the body (larger) and under the bone rod
+/// (smaller, so drawn whole through them).
+#[test]
+fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
+    let study = data("study");
+    let opts = |levels: Vec<f64>| InputOptions {
+        input: study.join("ct00.dcm"),
+        threshold: Some(vec![-500.0, 500.0]),
+        isodose: Some(Isodose { dose: study.join("RD.dcm"), levels }),
+        ..Default::default()
+    };
+    let plain = load_input(&InputOptions { isodose: None, ..opts(vec![30.0]) }).unwrap();
+    let with = load_input(&opts(vec![30.0, 45.0])).unwrap();
+    let d = with.labels.dims;
+    assert_eq!((d.nx, d.ny, d.nz), (40, 32, 20));
+    let names: Vec<&str> = with.objects.objects.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(&names[3..], ["30 Gy", "45 Gy"]);
+    let (low, high) = (with.objects.objects[3].color, with.objects.objects[4].color);
+    assert!(low[2] > low[0] && high[0] > high[2], "low doses blue, high red: {low:?} {high:?}");
+    let (mut checked, mut rod) = (0, 0);
+    for z in 0..d.nz {
+        for y in 0..d.ny {
+            for x in 0..d.nx {
+                let p = planning_ct_point([x, y, z]);
+                let r = ((p[0] - 4.0).powi(2) + (p[1] + 3.0).powi(2) + (p[2] - 10.0).powi(2)).sqrt();
+                let (was, got) = (plain.labels.get(x, y, z), with.labels.get(x, y, z));
+                let want = match r {
+                    _ if was == 2 => 2,
+                    r if r < 9.5 => 4,
+                    r if r > 10.5 && r < 19.5 => 3,
+                    r if r > 20.5 => was,
+                    _ => continue,
+                };
+                assert_eq!(got, want, "voxel ({x}, {y}, {z}), r = {r:.2} mm, was {was}");
+                checked += 1;
+                rod += (was == 2 && r < 9.5) as usize;
+            }
+        }
+    }
+    assert!(checked > 20_000 && rod > 20, "{checked} voxels checked, {rod} of the rod inside 45 Gy");
+    // Drawn: the 30 Gy shell hidden by name shows the 45 Gy one and the
+    // rod; the command line names both options.
+    let ct = study.join("ct00.dcm").display().to_string();
+    let rd = study.join("RD.dcm").display().to_string();
+    let tmp = tempfile::tempdir().unwrap();
+    let args =
+        ["--threshold", "-500,500", "--dose", &rd, "--isodose", "30,45", "--hide", "1,30 Gy", "--view", "anterior"];
+    let ids = common::render_ids(&ct, &args, tmp.path(), "isodose");
+    let seen = |l: u16| ids.pixels().filter(|p| p.0[0] == l).count();
+    assert!(
+        seen(4) > 50 && seen(2) > 10 && seen(3) == 0 && seen(1) == 0,
+        "{} {} {} {}",
+        seen(1),
+        seen(2),
+        seen(3),
+        seen(4)
+    );
+    let line = surfcast::cli::render_command_line(&opts(vec![30.0, 45.0]), &Default::default(), &[], "o.png");
+    assert!(line.contains(&format!(" --dose {rd} --isodose 30,45")), "{line}");
+    // On a structure set (its largest label drawn is 7; Empty, 9, has no
+    // voxel): after it, as label 8.
+    let rtstruct = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-rtstruct");
+    let on_rs = load_input(&InputOptions {
+        input: rtstruct.join("axial/rs.dcm"),
+        isodose: Some(Isodose { dose: rtstruct.join("dose.dcm"), levels: vec![30.0] }),
+        ..Default::default()
+    })
+    .unwrap();
+    assert_eq!(on_rs.objects.objects.len(), 9);
+    assert_eq!(on_rs.objects.objects[8].name, "30 Gy");
+    assert!(on_rs.objects.objects[8].voxels > 100, "{}", on_rs.objects.objects[8].voxels);
+}
+
+/// What --dose refuses, one line each: a label map or a dose grid whose
+/// files do not place them, a level no voxel reaches, one option alone.
+#[test]
+fn isodoses_need_both_grids_placed() {
+    let study = data("study");
+    let ct = study.join("ct00.dcm").display().to_string();
+    let rd = study.join("RD.dcm").display().to_string();
+    let twin = data("ball.nii.gz").display().to_string();
+    let labels = data("coronal.nii.gz").display().to_string();
+    for (args, said) in [
+        (
+            vec![labels.as_str(), "--threshold", "30", "--dose", &rd, "--isodose", "30"],
+            "--dose needs a label map whose file places it",
+        ),
+        (
+            vec![ct.as_str(), "--threshold", "-500", "--dose", &twin, "--isodose", "30"],
+            "ball.nii.gz: its place in the patient is not known",
+        ),
+        (
+            vec![ct.as_str(), "--threshold", "-500", "--dose", &rd, "--isodose", "80"],
+            "no voxel of the label map gets 80 Gy or more (its largest dose there is 5",
+        ),
+        (vec![ct.as_str(), "--threshold", "-500", "--dose", &rd], "--isodose"),
+    ] {
+        let mut all = vec!["render", "-o", "/dev/null"];
+        all.extend(args.iter().copied());
+        let (code, _, err) = surfcast(&all);
+        assert_ne!(code, 0, "{all:?}");
+        assert!(err.contains(said), "{all:?}: {err}");
     }
 }

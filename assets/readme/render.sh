@@ -51,4 +51,13 @@ render "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 \
     --background ffffff --orientation-labels -o "$R/montage.png"
 "$S" turntable "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 --view anterior \
     --frame objects --size 256 --frames 36 --background ffffff -o "$R/turntable.gif" -q
+# Isodoses of a synthetic plan on the cranium (plan.py, which needs pydicom
+# and numpy), cut open at the target.
+if python3 -c "import pydicom, numpy" 2>/dev/null; then
+    python3 "$R/plan.py" "$t/plan"
+    render "$t/plan/ct000.dcm" --threshold 1,2 --dose "$t/plan/RD.dcm" --isodose 20,50,57 --opacity 1=0.3 \
+        --crop ":,:,:70" --view superior --tilt -30 --size 384 -o "$R/isodose.png"
+else
+    echo "isodose.png not rendered: plan.py needs pydicom and numpy" >&2
+fi
 echo "rendered the README's pictures into $R"

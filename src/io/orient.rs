@@ -93,6 +93,17 @@ pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3])
     Ok((dims, spacing, samples))
 }
 
+/// Where the first voxel of the samples [`reorient`] gives lies: its
+/// centre in LPS+ mm, from the same transform and sides.
+pub fn lps_origin(sides: [usize; 3], affine_ras: &[[f64; 4]; 3]) -> Result<[f64; 3]> {
+    let o = orientation(affine_ras)?;
+    // Its index in the file: the last along each axis reversed.
+    let at: [f64; 3] = std::array::from_fn(|i| if o.flip[i] { sides[i] as f64 - 1.0 } else { 0.0 });
+    let ras: [f64; 3] =
+        std::array::from_fn(|r| (0..3).map(|i| affine_ras[r][i] * at[i]).sum::<f64>() + affine_ras[r][3]);
+    Ok([-ras[0], -ras[1], ras[2]])
+}
+
 /// Maps each output voxel (LPS+ order) to the index of its input voxel.
 fn reorder(in_dims: [usize; 3], o: &Orientation) -> impl Fn(usize, usize, usize) -> usize + Sync {
     // Input stride along each output axis, and the input offset of output 0.

@@ -18,6 +18,7 @@ use anyhow::{bail, Result};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+mod isodose;
 mod preview;
 pub use preview::{Refined, Refinement};
 
@@ -48,6 +49,17 @@ pub struct InputOptions {
     pub tile_z: usize,
     /// Voxel or smooth surfaces.
     pub surface: SurfaceOptions,
+    /// Isodose surfaces of a dose grid added as labels (`--dose`,
+    /// `--isodose`).
+    pub isodose: Option<Isodose>,
+}
+
+/// A dose grid, and the levels (Gy, increasing) whose isodose surfaces
+/// are added to the labels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Isodose {
+    pub dose: PathBuf,
+    pub levels: Vec<f64>,
 }
 
 /// The volumes as read: labels, the intensity scene if any, the colour table.
@@ -112,6 +124,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
     let unit = vol.meta.unit.take();
+    let origin = vol.meta.origin;
     if let (None, Some(unit)) = (&opts.threshold, &unit) {
         // Values with a unit (a dose grid's Gy) are never labels.
         let (lo, hi) = vol.samples.range();
@@ -134,6 +147,18 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     };
     // The smooth surface follows the scan only where the labels came from it.
     let mut thresholds = opts.threshold.clone();
+    let mut isodose_labels = Vec::new();
+    let labels = match &opts.isodose {
+        None => labels,
+        Some(iso) => {
+            // Its labels are not the scan's bands: drawn from the label map.
+            thresholds = None;
+            let (labels, names, notes) = with_isodoses(labels, origin, iso, opts, progress)?;
+            isodose_labels = names;
+            warnings.extend(notes.iter().map(|w| named(&iso.dose, w)));
+            labels
+        }
+    };
     if let Some(path) = &opts.scene {
         thresholds = None;
         let s = read_volume_with_progress(path, &opts.limits, progress)?;
@@ -166,6 +191,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         (Some(t), Some(unit)) => objects.apply_color_table(&threshold_names(t, unit)),
         (Some(_), None) => {}
     }
+    objects.apply_color_table(&isodose_labels);
     if let Some(path) = &opts.colors {
         objects.apply_color_table(&read_color_table(path)?);
     }
@@ -190,6 +216,31 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     }
     warnings.extend(scan_like.map(|n| named(&opts.input, &n)));
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds, warnings })
+}
+
+/// The labels with `iso`'s isodoses added (see [`isodose`]); `origin`:
+/// where the input's first voxel lies, if its file says.
+fn with_isodoses(
+    labels: LabelVolume,
+    origin: Option<[f64; 3]>,
+    iso: &Isodose,
+    opts: &InputOptions,
+    progress: &dyn Progress,
+) -> Result<(LabelVolume, Vec<LabelEntry>, Vec<String>)> {
+    let input = opts.input.display();
+    let Some(origin) = origin else {
+        bail!("{input}: --dose needs a label map whose file places it in the patient (a DICOM series, SEG or RT structure set)");
+    };
+    if opts.upsample > 1 || opts.tile_z > 1 {
+        bail!("{input}: --dose does not go with --upsample or --tile-z");
+    }
+    let dose = read_volume_with_progress(&iso.dose, &opts.limits, progress)?;
+    let (labels, names, notes) = isodose::add_isodoses(&labels, origin, &dose, &iso.levels)
+        .map_err(|e| e.context(iso.dose.display().to_string()))?;
+    for note in &notes {
+        eprintln!("surfcast: warning: {}: {note}", iso.dose.display());
+    }
+    Ok((labels, names, notes))
 }
 
 /// The names of the labels `thresholds` make in a volume whose values

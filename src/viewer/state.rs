@@ -230,14 +230,16 @@ impl ViewerState {
 
     /// Opens `path` in place of the input (a file dropped on the window),
     /// as `surfcast view PATH` with this session's options would, less
-    /// those about the old file's contents: its intensity scene, the labels
-    /// hidden, shown, coloured and made translucent, the colour table, the
-    /// cuts, and the table's selection and filter. Returns the view to
-    /// reset to: `initial`'s angles and zoom, uncut (the image size kept).
+    /// those about the old file's contents: its intensity scene and dose
+    /// grid, the labels hidden, shown, coloured and made translucent, the
+    /// colour table, the cuts, and the table's selection and filter.
+    /// Returns the view to reset to: `initial`'s angles and zoom, uncut
+    /// (the image size kept).
     pub fn open(&mut self, path: std::path::PathBuf, initial: &RenderParams) -> RenderParams {
         let input = &mut self.input;
         input.input = path;
         input.scene = None;
+        input.isodose = None;
         input.hide.clear();
         input.show.clear();
         input.colors = None;

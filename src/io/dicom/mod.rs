@@ -39,7 +39,7 @@ mod seg;
 
 pub use rtstruct::GridPlane;
 
-use super::orient::{ras_to_lps, reorient};
+use super::orient::{lps_origin, ras_to_lps, reorient};
 use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
@@ -726,11 +726,13 @@ pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Vo
     let origin = slices[0].1.position;
     let [dr, dc] = first.pixel_spacing;
     let lps = [0, 1, 2].map(|a| [row[a] * dc, col[a] * dr, normal[a] * slice_spacing, origin[a]]);
-    let (dims, spacing, samples) = reorient(samples, [columns, rows, slices.len()], &ras_to_lps(&lps))?;
+    let sides = [columns, rows, slices.len()];
+    let origin = Some(lps_origin(sides, &ras_to_lps(&lps))?);
+    let (dims, spacing, samples) = reorient(samples, sides, &ras_to_lps(&lps))?;
     let description = quoted(&first.description);
     let source =
         format!("DICOM series {}{description}, {}, {}", first.series, slices_count(slices.len()), first.coding);
-    let meta = VolumeMeta { warnings, source: Some(source), ..Default::default() };
+    let meta = VolumeMeta { warnings, source: Some(source), origin, ..Default::default() };
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }
 

@@ -18,7 +18,8 @@ twin (float32, Gy):
   of 16 (the 2 past them set), -5 to 5 Gy;
 - uneven.dcm, no_scaling.dcm: ball.dcm with one offset moved, and without
   Dose Grid Scaling (errors);
-- study/: a 4-slice CT series with ball.dcm beside it, as RD.dcm.
+- study/: a planning CT under ball.dcm's dose (a body, and a bone rod
+  through the dose), with ball.dcm beside it as RD.dcm.
 
 expected.txt: per twin, the voxels at 30 Gy or over, and the largest dose.
 
@@ -136,27 +137,34 @@ def write_dose(grid, path, dose, scaling, bits=32, signed=False, stored=None, of
     return stored_doses
 
 
-def ct_series(folder, grid):
-    """Four CT slices over the dose grid's middle, 3 mm apart."""
+def planning_ct(folder):
+    """A planning CT under the dose: 40 x 32 pixels of 1.5 mm, 20 slices
+    2 mm apart from (-26, -25, -10) (LPS mm); 40 HU inside an elliptic body
+    (semi-axes 28 and 24 mm about the dose's centre), 1000 HU in a bone rod
+    of radius 3 mm along z at x = 9, y = -3, -1000 HU outside."""
     os.makedirs(folder, exist_ok=True)
     series = generate_uid()
-    rng = np.random.default_rng(3)
-    for k in range(4):
+    x = -26.0 + 1.5 * np.arange(40)
+    y = -25.0 + 1.5 * np.arange(32)
+    xx, yy = np.meshgrid(x, y)
+    hu = np.where(((xx - 4) / 28) ** 2 + ((yy + 3) / 24) ** 2 < 1, 40, -1000)
+    hu = np.where((xx - 9) ** 2 + (yy + 3) ** 2 < 9, 1000, hu).astype("<i2")
+    for k in range(20):
         m = meta(CT_STORAGE)
         d = Dataset()
         d.file_meta = m
         d.SOPClassUID, d.SOPInstanceUID = m.MediaStorageSOPClassUID, m.MediaStorageSOPInstanceUID
         d.Modality = "CT"
         d.SeriesInstanceUID, d.FrameOfReferenceUID = series, FRAME_OF_REFERENCE
-        d.ImagePositionPatient = [ds(grid.position[0]), ds(grid.position[1]), ds(grid.position[2] + 3.0 * k)]
+        d.ImagePositionPatient = ["-26", "-25", ds(-10.0 + 2.0 * k)]
         d.ImageOrientationPatient = ["1", "0", "0", "0", "1", "0"]
-        d.PixelSpacing = ["1", "1"]
-        d.Rows, d.Columns = 16, 16
+        d.PixelSpacing = ["1.5", "1.5"]
+        d.Rows, d.Columns = 32, 40
         d.SamplesPerPixel, d.PhotometricInterpretation = 1, "MONOCHROME2"
         d.BitsAllocated, d.BitsStored, d.HighBit, d.PixelRepresentation = 16, 16, 15, 1
-        d.RescaleIntercept, d.RescaleSlope = "-1024", "1"
-        d.PixelData = rng.integers(0, 2000, (16, 16)).astype("<i2").tobytes()
-        d.save_as(os.path.join(folder, f"ct{k}.dcm"), enforce_file_format=True)
+        d.RescaleIntercept, d.RescaleSlope = "0", "1"
+        d.PixelData = hu.tobytes()
+        d.save_as(os.path.join(folder, f"ct{k:02d}.dcm"), enforce_file_format=True)
 
 
 def main():
@@ -191,7 +199,7 @@ def main():
     write_dose(axial, os.path.join(HERE, "no_scaling.dcm"), ball_dose, 2.5e-5, with_scaling=False)
 
     study = os.path.join(HERE, "study")
-    ct_series(study, axial)
+    planning_ct(study)
     write_dose(axial, os.path.join(study, "RD.dcm"), ball_dose, 2.5e-5)
 
     with open(os.path.join(HERE, "expected.txt"), "w") as f:
