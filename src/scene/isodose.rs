@@ -1,8 +1,8 @@
 //! Isodose surfaces on a label map (`--dose RD.dcm --isodose 30,50`): a
 //! dose grid put on the labels' grid by where both lie in the patient,
 //! each level's region (the voxels whose dose, interpolated trilinearly,
-//! is at or over it) added as a label of its own, `30 Gy`, after the
-//! file's labels.
+//! is at or over it) added as a label of its own, `30 Gy` (`30` for a
+//! relative dose), after the file's labels.
 //!
 //! A voxel has one label, and regions overlap: where a level's region
 //! meets an object of the label map, the smaller of the two is drawn, as
@@ -45,6 +45,8 @@ pub fn add_isodoses(
     if first + levels.len() as u64 > u16::MAX as u64 + 1 {
         bail!("{} labels and {} isodoses are over the 65535 labels a volume may have", first - 1, levels.len());
     }
+    // Gy, or none for a relative dose.
+    let unit = dose.meta.unit.as_deref().map_or(String::new(), |u| format!(" {u}"));
     let doses = dose.samples.to_f32();
     let on_grid = DoseOnGrid::new(labels.spacing, origin, dose, dose_origin, &doses);
     // The highest level each voxel reaches (0 for none), level k from 1.
@@ -72,7 +74,10 @@ pub fn add_isodoses(
         at_or_over[k] += at_or_over[k + 1];
     }
     if at_or_over[1] == 0 {
-        bail!("no voxel of the label map gets {} Gy or more (its largest dose there is {largest:.1} Gy)", levels[0]);
+        bail!(
+            "no voxel of the label map gets {}{unit} or more (its largest dose there is {largest:.1}{unit})",
+            levels[0]
+        );
     }
     let count = |l: u16| stats.get(l as usize).map_or(0, |s| s.count);
     let mut merged = labels.to_vec();
@@ -88,7 +93,7 @@ pub fn add_isodoses(
         .enumerate()
         .map(|(k, &level)| LabelEntry {
             label: (first + k as u64) as u32,
-            name: Some(format!("{level} Gy")),
+            name: Some(format!("{level}{unit}")),
             color: Some(dose_colour(k, levels.len())),
             visible: true,
             opacity: None,
@@ -98,7 +103,7 @@ pub fn add_isodoses(
         .iter()
         .zip(&at_or_over[1..])
         .filter(|(_, &n)| n == 0)
-        .map(|(level, _)| format!("no voxel of the label map gets {level} Gy or more: that isodose is empty"))
+        .map(|(level, _)| format!("no voxel of the label map gets {level}{unit} or more: that isodose is empty"))
         .collect();
     Ok((LabelVolume::new(labels.dims, labels.spacing, merged), names, warnings))
 }
