@@ -234,6 +234,9 @@ pub struct VolumeMeta {
     /// the reader places it (DICOM's Image Position (Patient)): a dose grid
     /// is put on the labels' grid by it (`--dose`).
     pub origin: Option<[f64; 3]>,
+    /// The Frame of Reference UID of those positions (DICOM): a dose grid
+    /// of another one is not put on the labels.
+    pub frame_of_reference: Option<String>,
 }
 
 /// A scalar volume: dimensions, voxel size in mm, samples in LPS+ order.

@@ -251,12 +251,24 @@ fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
 }
 
 /// What --dose refuses, one line each: a label map or a dose grid whose
-/// files do not place them, a level no voxel reaches, one option alone.
+/// files do not place them, a dose grid of another Frame of Reference, a
+/// level no voxel reaches, one option alone.
 #[test]
 fn isodoses_need_both_grids_placed() {
     let study = data("study");
     let ct = study.join("ct00.dcm").display().to_string();
     let rd = study.join("RD.dcm").display().to_string();
+    // The dose grid's Frame of Reference UID (0020,0052), its last digit
+    // changed.
+    let mut other = std::fs::read(&rd).unwrap();
+    let at = other.windows(6).position(|w| w == [0x20, 0, 0x52, 0, b'U', b'I']).expect("a Frame of Reference");
+    let len = u16::from_le_bytes([other[at + 6], other[at + 7]]) as usize;
+    let last = (at + 8..at + 8 + len).rev().find(|&i| other[i].is_ascii_digit()).unwrap();
+    other[last] = if other[last] == b'1' { b'2' } else { b'1' };
+    let tmp = tempfile::tempdir().unwrap();
+    let other_rd = tmp.path().join("RD.dcm");
+    std::fs::write(&other_rd, &other).unwrap();
+    let other_rd = other_rd.display().to_string();
     let twin = data("ball.nii.gz").display().to_string();
     let labels = data("coronal.nii.gz").display().to_string();
     for (args, said) in [
@@ -272,6 +284,7 @@ fn isodoses_need_both_grids_placed() {
             vec![ct.as_str(), "--threshold", "-500", "--dose", &rd, "--isodose", "80"],
             "no voxel of the label map gets 80 Gy or more (its largest dose there is 5",
         ),
+        (vec![ct.as_str(), "--threshold", "-500", "--dose", &other_rd, "--isodose", "30"], "is not the label map's ("),
         (vec![ct.as_str(), "--threshold", "-500", "--dose", &rd], "--isodose"),
     ] {
         let mut all = vec!["render", "-o", "/dev/null"];

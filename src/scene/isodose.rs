@@ -13,7 +13,8 @@
 //! and are smaller: each voxel gets the highest level it reaches.
 //!
 //! Both grids must be placed by their files (DICOM series, SEGs, structure
-//! sets and dose grids are) and share the patient's axes, as a planning
+//! sets and dose grids are), in one Frame of Reference where both name
+//! theirs, and share the patient's axes, as a planning
 //! CT's and its dose grid's do: voxel centres are taken at their places
 //! along the LPS axes, so an oblique grid is drawn as its nearest
 //! axis-aligned one, as everywhere in surfcast.
@@ -26,17 +27,25 @@ use rayon::prelude::*;
 
 /// The labels with the isodoses of `dose` at `levels` (increasing) added
 /// after the largest label, and the names and colours of those labels.
-/// `origin` is where the labels' first voxel lies (LPS mm); the dose grid
-/// says its own.
+/// `origin` is where the labels' first voxel lies (LPS mm), in Frame of
+/// Reference `frame` where the file names it; the dose grid says its own,
+/// and must be in the same one.
 pub fn add_isodoses(
     labels: &LabelVolume,
-    origin: [f64; 3],
+    (origin, frame): ([f64; 3], Option<&str>),
     dose: &Volume,
     levels: &[f64],
 ) -> Result<(LabelVolume, Vec<LabelEntry>, Vec<String>)> {
     let Some(dose_origin) = dose.meta.origin else {
         bail!("its place in the patient is not known (an RT dose grid's file gives it)");
     };
+    if let (Some(labels_frame), Some(dose_frame)) = (frame, dose.meta.frame_of_reference.as_deref()) {
+        if labels_frame != dose_frame {
+            bail!(
+                "its Frame of Reference ({dose_frame}) is not the label map's ({labels_frame}): a dose grid is drawn on the scan it was planned on"
+            );
+        }
+    }
     if levels.is_empty() || levels.windows(2).any(|w| w[0] >= w[1]) {
         bail!("--isodose needs increasing levels");
     }

@@ -124,7 +124,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
     let unit = vol.meta.unit.take();
-    let origin = vol.meta.origin;
+    let (origin, frame) = (vol.meta.origin, vol.meta.frame_of_reference.take());
     if let (None, Some(unit)) = (&opts.threshold, &unit) {
         // Values with a unit (a dose grid's Gy) are never labels.
         let (lo, hi) = vol.samples.range();
@@ -153,7 +153,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         Some(iso) => {
             // Its labels are not the scan's bands: drawn from the label map.
             thresholds = None;
-            let (labels, names, notes) = with_isodoses(labels, origin, iso, opts, progress)?;
+            let (labels, names, notes) = with_isodoses(labels, (origin, frame.as_deref()), iso, opts, progress)?;
             isodose_labels = names;
             warnings.extend(notes.iter().map(|w| named(&iso.dose, w)));
             labels
@@ -219,10 +219,11 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
 }
 
 /// The labels with `iso`'s isodoses added (see [`isodose`]); `origin`:
-/// where the input's first voxel lies, if its file says.
+/// where the input's first voxel lies, and in which Frame of Reference, if
+/// its file says.
 fn with_isodoses(
     labels: LabelVolume,
-    origin: Option<[f64; 3]>,
+    (origin, frame): (Option<[f64; 3]>, Option<&str>),
     iso: &Isodose,
     opts: &InputOptions,
     progress: &dyn Progress,
@@ -235,7 +236,7 @@ fn with_isodoses(
         bail!("{input}: --dose does not go with --upsample or --tile-z");
     }
     let dose = read_volume_with_progress(&iso.dose, &opts.limits, progress)?;
-    let (labels, names, notes) = isodose::add_isodoses(&labels, origin, &dose, &iso.levels)
+    let (labels, names, notes) = isodose::add_isodoses(&labels, (origin, frame), &dose, &iso.levels)
         .map_err(|e| e.context(iso.dose.display().to_string()))?;
     for note in &notes {
         eprintln!("surfcast: warning: {}: {note}", iso.dose.display());

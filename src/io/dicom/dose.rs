@@ -15,7 +15,8 @@
 
 use super::groups::frame_count;
 use super::{cross, dot, quoted, syntax_name, unit, Coding, Elements, PixelFormat, Tag};
-use super::{IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_SPACING, SERIES_DESCRIPTION, SLICE_THICKNESS};
+use super::{FRAME_OF_REFERENCE_UID, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_SPACING};
+use super::{SERIES_DESCRIPTION, SLICE_THICKNESS};
 use crate::io::orient::{lps_origin, ras_to_lps, reorient};
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
@@ -127,7 +128,9 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
     let origin = Some(lps_origin(sides, &ras_to_lps(&lps))?);
     let (dims, voxel_size, samples) = reorient(Samples::F32(doses), sides, &ras_to_lps(&lps))?;
     let unit = (e.text(DOSE_UNITS).unwrap_or_default().eq_ignore_ascii_case("GY")).then(|| "Gy".to_string());
-    let meta = VolumeMeta { source: Some(describe(e, frames, plane_spacing)), unit, origin, ..Default::default() };
+    let frame_of_reference = e.text(FRAME_OF_REFERENCE_UID).filter(|f| !f.is_empty());
+    let source = Some(describe(e, frames, plane_spacing));
+    let meta = VolumeMeta { source, unit, origin, frame_of_reference, ..Default::default() };
     Ok(Volume::new(dims, voxel_size, samples).with_meta(meta))
 }
 

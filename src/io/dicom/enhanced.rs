@@ -12,8 +12,8 @@ use super::groups::{
     frame_count, Groups, PIXEL_MEASURES, PIXEL_VALUE_TRANSFORMATION, PLANE_ORIENTATION, PLANE_POSITION,
 };
 use super::{Coding, Elements, PixelFormat, Slice};
+use super::{FRAME_OF_REFERENCE_UID, SERIES_DESCRIPTION, SERIES_UID, SLICE_THICKNESS};
 use super::{IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_SPACING, RESCALE_INTERCEPT, RESCALE_SLOPE};
-use super::{SERIES_DESCRIPTION, SERIES_UID, SLICE_THICKNESS};
 use crate::volume::ReadLimits;
 use anyhow::{bail, Context, Result};
 use std::borrow::Cow;
@@ -64,6 +64,7 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
     let file_name = std::path::Path::new(name).file_name().map_or(name.into(), |n| n.to_string_lossy());
     let series = e.text(SERIES_UID).unwrap_or_default();
     let description = e.text(SERIES_DESCRIPTION).unwrap_or_default();
+    let frame_of_reference = e.text(FRAME_OF_REFERENCE_UID).unwrap_or_default();
     let mut out = Vec::with_capacity(frames);
     for f in 0..frames {
         let frame_name = format!("{file_name} frame {}", f + 1);
@@ -99,6 +100,7 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
             orientation: std::array::from_fn(|i| orientation[i]),
             position: std::array::from_fn(|i| position[i]),
             thickness,
+            frame_of_reference: frame_of_reference.clone(),
             pixels,
             rescale: (slope, intercept),
         };

@@ -65,6 +65,7 @@ const MEDIA_SOP_CLASS: Tag = (0x0002, 0x0002);
 const SOP_CLASS: Tag = (0x0008, 0x0016);
 const SLICE_THICKNESS: Tag = (0x0018, 0x0050);
 const SERIES_UID: Tag = (0x0020, 0x000e);
+const FRAME_OF_REFERENCE_UID: Tag = (0x0020, 0x0052);
 const SERIES_DESCRIPTION: Tag = (0x0008, 0x103e);
 const IMAGE_POSITION: Tag = (0x0020, 0x0032);
 const IMAGE_ORIENTATION: Tag = (0x0020, 0x0037);
@@ -118,6 +119,9 @@ pub struct Slice {
     pub position: [f64; 3],
     /// Slice Thickness, for a series of one slice.
     pub thickness: Option<f64>,
+    /// Frame of Reference UID: the patient coordinates its position is in
+    /// (empty where the file gives none).
+    pub frame_of_reference: String,
     pub pixels: Pixels,
     pub rescale: (f64, f64),
 }
@@ -625,6 +629,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
         orientation: std::array::from_fn(|i| orientation[i]),
         position: std::array::from_fn(|i| position[i]),
         thickness: first(SLICE_THICKNESS, "Slice Thickness")?.filter(|&t| t > 0.0),
+        frame_of_reference: e.text(FRAME_OF_REFERENCE_UID).unwrap_or_default(),
         pixels: format.pixels(&data[..need]),
         rescale: (slope, intercept),
     })
@@ -732,7 +737,8 @@ pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Vo
     let description = quoted(&first.description);
     let source =
         format!("DICOM series {}{description}, {}, {}", first.series, slices_count(slices.len()), first.coding);
-    let meta = VolumeMeta { warnings, source: Some(source), origin, ..Default::default() };
+    let frame_of_reference = Some(first.frame_of_reference.clone()).filter(|f| !f.is_empty());
+    let meta = VolumeMeta { warnings, source: Some(source), origin, frame_of_reference, ..Default::default() };
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }
 

@@ -29,7 +29,7 @@
 //! the reasons its module doc gives.
 
 use super::{cross, dot, unit, Elements, Pixels, Slice, Tag};
-use super::{IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_SPACING, SERIES_DESCRIPTION, SERIES_UID};
+use super::{FRAME_OF_REFERENCE_UID, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_SPACING, SERIES_DESCRIPTION, SERIES_UID};
 use crate::io::colors::LabelEntry;
 use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Volume};
@@ -40,7 +40,6 @@ use std::path::{Path, PathBuf};
 /// RT Structure Set Storage.
 const RT_STRUCTURE_SET_STORAGE: &str = "1.2.840.10008.5.1.4.1.1.481.3";
 
-const FRAME_OF_REFERENCE_UID: Tag = (0x0020, 0x0052);
 const STRUCTURE_SET_LABEL: Tag = (0x3006, 0x0002);
 const REFERENCED_FRAME_OF_REFERENCES: Tag = (0x3006, 0x0010);
 const RT_REFERENCED_STUDIES: Tag = (0x3006, 0x0012);
@@ -304,7 +303,8 @@ pub(super) fn read_on(e: &Elements, planes: Vec<GridPlane>, series: &str, limits
     }
     let drawing = Drawing { polygons: polygons.len(), voxels, overlaps, passed };
     let wide = structures.iter().any(|s| s.label > 255);
-    let slices = label_slices(&grid, &labels, wide, series);
+    let frame = references(e)?.frames.into_iter().next().unwrap_or_default();
+    let slices = label_slices(&grid, &labels, wide, series, &frame);
     drop(labels);
     let mut vol = super::stack(slices, limits).with_context(|| format!("the series {series}"))?;
     describe(&mut vol, e, &structures, &drawing, series);
@@ -536,8 +536,8 @@ fn draw(grid: &Grid, structures: &[Structure], polygons: &[Polygon], plane: usiz
 }
 
 /// The label map's planes as the slices of a series, for [`super::stack`],
-/// at the grid's planes.
-fn label_slices(grid: &Grid, labels: &[u16], wide: bool, series: &str) -> Vec<(String, Slice)> {
+/// at the grid's planes, in the structure set's Frame of Reference.
+fn label_slices(grid: &Grid, labels: &[u16], wide: bool, series: &str, frame: &str) -> Vec<(String, Slice)> {
     let first = &grid.planes[0];
     let template = Slice {
         series: series.to_string(),
@@ -549,6 +549,7 @@ fn label_slices(grid: &Grid, labels: &[u16], wide: bool, series: &str) -> Vec<(S
         orientation: first.orientation,
         position: first.position,
         thickness: Some(grid.spacing),
+        frame_of_reference: frame.to_string(),
         pixels: Pixels::U8(Vec::new()),
         rescale: (1.0, 0.0),
     };

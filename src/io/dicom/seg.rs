@@ -190,6 +190,7 @@ fn planes_as_slices(
         orientation: geometry.orientation,
         position: geometry.origin,
         thickness: Some(geometry.spacing),
+        frame_of_reference: e.text(super::FRAME_OF_REFERENCE_UID).unwrap_or_default(),
         pixels: Pixels::U8(Vec::new()),
         rescale: (1.0, 0.0),
     };

@@ -11,7 +11,8 @@ pixel centre against each polygon), as a NIfTI twin:
   beyond the series' slices;
 - coronal/: a 32 x 20 x 16 CT in coronal slices (rows run from superior to
   inferior) and rs.dcm: BODY and Ball again;
-- dose.dcm: an RT dose grid (32-bit), which a folder lists beside the CT.
+- dose.dcm: an RT dose grid (32-bit) in the axial CT's Frame of Reference,
+  which a folder lists beside the CT.
 
 Also the seeds of the fuzz target rtstruct (fuzz/seeds/rtstruct): small
 structure sets on the axial CT's grid, which the target draws them on.
@@ -292,7 +293,9 @@ def dose():
     d.file_meta = m
     d.SOPClassUID, d.SOPInstanceUID = m.MediaStorageSOPClassUID, m.MediaStorageSOPInstanceUID
     d.Modality = "RTDOSE"
-    d.SeriesInstanceUID, d.FrameOfReferenceUID = generate_uid(), generate_uid()
+    # In the axial CT's Frame of Reference, as a plan's dose is.
+    frame = pydicom.dcmread(os.path.join(HERE, "axial", "ct000.dcm")).FrameOfReferenceUID
+    d.SeriesInstanceUID, d.FrameOfReferenceUID = generate_uid(), frame
     d.ImagePositionPatient = ["-15", "-12", "-18"]
     d.ImageOrientationPatient = ["1", "0", "0", "0", "1", "0"]
     d.PixelSpacing = ["2.5", "2.5"]
