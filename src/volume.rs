@@ -231,8 +231,9 @@ pub struct VolumeMeta {
     /// Gy): the labels thresholds make are named by it, `30 Gy`.
     pub unit: Option<String>,
     /// Where the first voxel's centre lies in the patient, LPS mm, where
-    /// the reader places it (DICOM's Image Position (Patient)): a dose grid
-    /// is put on the labels' grid by it (`--dose`).
+    /// the reader places it (DICOM's Image Position (Patient), a NIfTI's
+    /// sform or qform): a dose grid is put on the labels' grid by it
+    /// (`--dose`).
     pub origin: Option<[f64; 3]>,
     /// The Frame of Reference UID of those positions (DICOM): a dose grid
     /// of another one is not put on the labels.

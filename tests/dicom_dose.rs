@@ -236,6 +236,22 @@ fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
     );
     let line = surfcast::cli::render_command_line(&opts(vec![30.0, 45.0]), &Default::default(), &[], "o.png");
     assert!(line.contains(&format!(" --dose {rd} --isodose 30,45")), "{line}");
+    // The same label map as NIfTI, placed by its sform (as dcm2niix writes
+    // a CT and TotalSegmentator its segmentations): the same isodoses.
+    let ras = [[-1.5, 0.0, 0.0, 26.0], [0.0, -1.5, 0.0, 25.0], [0.0, 0.0, 2.0, -10.0]];
+    let bytes: Vec<u8> = plain.labels.to_vec().iter().map(|&l| l as u8).collect();
+    let nifti = surfcast::io::nifti::write_bytes([d.nx, d.ny, d.nz], ras, 2, &bytes);
+    let nifti_path = tmp.path().join("labels.nii");
+    std::fs::write(&nifti_path, nifti).unwrap();
+    let from_nifti =
+        load_input(&InputOptions { input: nifti_path, threshold: None, ..opts(vec![30.0, 45.0]) }).unwrap();
+    assert_eq!(from_nifti.labels.to_vec(), with.labels.to_vec(), "a NIfTI label map in the CT's place");
+    // And the dose as NIfTI (the dose grid's twin, placed by its sform, in
+    // no unit): the same isodoses, named by their levels alone.
+    let twin_dose = Some(Isodose { dose: data("ball.nii.gz"), levels: vec![30.0, 45.0] });
+    let by_twin = load_input(&InputOptions { isodose: twin_dose, ..opts(vec![]) }).unwrap();
+    assert_eq!(by_twin.labels.to_vec(), with.labels.to_vec(), "the dose grid's NIfTI twin");
+    assert_eq!(by_twin.objects.objects[3].name, "30");
     // On a structure set (its largest label drawn is 7; Empty, 9, has no
     // voxel): after it, as label 8.
     let rtstruct = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/dicom-rtstruct");
@@ -269,16 +285,16 @@ fn isodoses_need_both_grids_placed() {
     let other_rd = tmp.path().join("RD.dcm");
     std::fs::write(&other_rd, &other).unwrap();
     let other_rd = other_rd.display().to_string();
-    let twin = data("ball.nii.gz").display().to_string();
-    let labels = data("coronal.nii.gz").display().to_string();
+    // An IFT .scn file says nothing of where it lies.
+    let labels = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/headsq_ct.scn").display().to_string();
     for (args, said) in [
         (
             vec![labels.as_str(), "--threshold", "30", "--dose", &rd, "--isodose", "30"],
             "--dose needs a label map whose file places it",
         ),
         (
-            vec![ct.as_str(), "--threshold", "-500", "--dose", &twin, "--isodose", "30"],
-            "ball.nii.gz: its place in the patient is not known",
+            vec![ct.as_str(), "--threshold", "-500", "--dose", &labels, "--isodose", "30"],
+            "headsq_ct.scn: its place in the patient is not known",
         ),
         (
             vec![ct.as_str(), "--threshold", "-500", "--dose", &rd, "--isodose", "80"],

@@ -91,6 +91,9 @@ pub struct Header {
     pub intent_code: i32,
     /// Voxel (i, j, k) to RAS+ world (mm), rows of a 3x4 matrix.
     pub affine: [[f64; 4]; 3],
+    /// Whether the affine places the voxels in the scanner's space (an
+    /// sform or a qform), not just scales them.
+    pub placed: bool,
     pub big_endian: bool,
     /// What was read other than as written (a zero voxel size, say).
     pub warnings: Vec<String>,
@@ -327,6 +330,7 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
         scl_inter: h.scl[1] as f32,
         intent_code: h.intent_code,
         affine,
+        placed: h.storage != Storage::Analyze && (h.sform_code > 0 || h.qform_code > 0),
         big_endian: h.big_endian,
         warnings,
     })
@@ -517,12 +521,15 @@ fn meta_of(h: &Header, after_header: &[u8]) -> VolumeMeta {
 
 /// The voxels from `r` on (their stream's length `len` from there, when
 /// known: checked already), decoded, scaled and reoriented to LPS+.
-fn voxels<R: Read>(r: R, len: Option<u64>, h: &Header, meta: VolumeMeta) -> Result<Volume> {
+fn voxels<R: Read>(r: R, len: Option<u64>, h: &Header, mut meta: VolumeMeta) -> Result<Volume> {
     let bytes = (h.sides[0] * h.sides[1] * h.sides[2]) as u64 * h.bytes_per_voxel;
     let ty = element(h)?;
     let raw = read_payload(r, bytes, ty.bytes(), false, Payload::of(len))?;
     let samples = decode(raw, ty, h)?;
     let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
+    if h.placed {
+        meta.origin = Some(orient::lps_origin(sides, &h.affine).context("bad NIfTI header")?);
+    }
     let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }
