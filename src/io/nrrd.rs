@@ -43,6 +43,8 @@ pub struct Header {
     pub space_to_ras: [f64; 3],
     /// Per axis: `Some(vector)` or `None` for a `none` entry.
     pub directions: Option<Vec<Option<[f64; 3]>>>,
+    /// The first voxel's centre (`space origin`), in the header's space.
+    pub origin: Option<[f64; 3]>,
     pub spacings: Option<Vec<f64>>,
     pub kinds: Option<Vec<String>>,
     pub data_file: Option<String>,
@@ -211,11 +213,13 @@ pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header>
         }
         None => None,
     };
-    if let Some(v) = get(&["space origin"]) {
-        if vectors("space origin", v)?.len() != 1 {
-            bail!("bad NRRD header: space origin {v:?} should be one (x,y,z) vector");
-        }
-    }
+    let origin = match get(&["space origin"]) {
+        Some(v) => match vectors("space origin", v)?.as_slice() {
+            [Some(o)] => Some(*o),
+            _ => bail!("bad NRRD header: space origin {v:?} should be one (x,y,z) vector"),
+        },
+        None => None,
+    };
     let spacings = match get(&["spacings"]) {
         Some(v) => {
             let s: Vec<f64> = v
@@ -258,6 +262,7 @@ pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header>
         big_endian,
         space_to_ras,
         directions,
+        origin,
         spacings,
         kinds,
         data_file,
@@ -333,6 +338,9 @@ impl Header {
                 m[r][c] = v[r] * self.space_to_ras[r];
             }
         }
+        for r in 0..3 {
+            m[r][3] = self.origin.map_or(0.0, |o| o[r]) * self.space_to_ras[r];
+        }
         Ok(m)
     }
 }
@@ -378,6 +386,11 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
             samples
         }
     };
+    // Placed in the patient where the header gives both the axes and where
+    // they start (Slicer's segmentations, cropped to their extent, do).
+    if h.origin.is_some() && h.directions.is_some() {
+        meta.origin = Some(orient::lps_origin(s3, &affine).context("bad NRRD header")?);
+    }
     let (dims, spacing, samples) = reorient(samples, s3, &affine).context("bad NRRD header")?;
     Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }

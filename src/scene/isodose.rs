@@ -13,8 +13,9 @@
 //! and are smaller: each voxel gets the highest level it reaches.
 //!
 //! Both grids must be placed by their files (DICOM series, SEGs, structure
-//! sets and dose grids are, and NIfTI files with an sform or a qform, as
-//! dcm2niix writes a CT), in one Frame of Reference where both name
+//! sets and dose grids are, NIfTI files with an sform or a qform, as
+//! dcm2niix writes a CT, and NRRD files with a space origin, as 3D Slicer
+//! writes a segmentation), in one Frame of Reference where both name
 //! theirs, and share the patient's axes, as a planning
 //! CT's and its dose grid's do: voxel centres are taken at their places
 //! along the LPS axes, so an oblique grid is drawn as its nearest
