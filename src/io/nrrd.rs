@@ -214,8 +214,9 @@ pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header>
         None => None,
     };
     let origin = match get(&["space origin"]) {
+        // `none` gives no origin, as for a space direction.
         Some(v) => match vectors("space origin", v)?.as_slice() {
-            [Some(o)] => Some(*o),
+            [o] => *o,
             _ => bail!("bad NRRD header: space origin {v:?} should be one (x,y,z) vector"),
         },
         None => None,
