@@ -23,7 +23,7 @@
 
 use crate::io::colors::LabelEntry;
 use crate::labels::LabelVolume;
-use crate::volume::{Dims, Volume};
+use crate::volume::{Dims, Samples, Volume};
 use anyhow::{bail, Result};
 use rayon::prelude::*;
 
@@ -58,8 +58,12 @@ pub fn add_isodoses(
     }
     // Gy, or none for a relative dose.
     let unit = dose.meta.unit.as_deref().map_or(String::new(), |u| format!(" {u}"));
-    let doses = dose.samples.to_f32();
-    let on_grid = DoseOnGrid::new(labels.spacing, origin, dose, dose_origin, &doses);
+    // A dose grid's doses are float32 already: no copy of them.
+    let doses = match &dose.samples {
+        Samples::F32(v) => std::borrow::Cow::Borrowed(&v[..]),
+        other => std::borrow::Cow::Owned(other.to_f32()),
+    };
+    let on_grid = DoseOnGrid::new(labels.dims, labels.spacing, origin, dose, dose_origin, &doses);
     // The highest level each voxel reaches (0 for none), level k from 1.
     let plane = labels.dims.nx * labels.dims.ny;
     let mut reached = vec![0u16; labels.dims.len()];
@@ -132,38 +136,53 @@ fn dose_colour(k: usize, n: usize) -> [u8; 3] {
 
 /// A dose grid sampled at the voxel centres of a label map's grid.
 struct DoseOnGrid<'a> {
-    /// Per axis: the dose grid's continuous index at the label map's voxel
-    /// 0, and its step per voxel.
-    start: [f64; 3],
-    step: [f64; 3],
+    /// Per axis, for each of the label map's voxel planes: the dose grid's
+    /// lower neighbour plane and the weight of the upper one; `None` beyond
+    /// the dose grid's voxel centres. (The grids share their axes, so this
+    /// is worked out once per plane, not per voxel.)
+    along: [Vec<Option<(usize, f32)>>; 3],
     dims: Dims,
     doses: &'a [f32],
 }
 
 impl<'a> DoseOnGrid<'a> {
-    fn new(spacing: [f32; 3], origin: [f64; 3], dose: &Volume, dose_origin: [f64; 3], doses: &'a [f32]) -> Self {
-        let start = std::array::from_fn(|a| (origin[a] - dose_origin[a]) / dose.spacing[a] as f64);
-        let step = std::array::from_fn(|a| spacing[a] as f64 / dose.spacing[a] as f64);
-        DoseOnGrid { start, step, dims: dose.dims, doses }
+    fn new(
+        labels: Dims,
+        spacing: [f32; 3],
+        origin: [f64; 3],
+        dose: &Volume,
+        dose_origin: [f64; 3],
+        doses: &'a [f32],
+    ) -> Self {
+        let (sides, n) = (labels.as_array(), dose.dims.as_array());
+        let along = std::array::from_fn(|a| {
+            let start = (origin[a] - dose_origin[a]) / dose.spacing[a] as f64;
+            let step = spacing[a] as f64 / dose.spacing[a] as f64;
+            let last = (n[a] - 1) as f64;
+            (0..sides[a])
+                .map(|i| {
+                    let u = start + step * i as f64;
+                    // Within a millionth of a voxel of the last plane is on it.
+                    (u >= -1e-6 && u <= last + 1e-6).then(|| {
+                        let u = u.clamp(0.0, last);
+                        let base = (u.floor() as usize).min(n[a].saturating_sub(2));
+                        (base, (u - base as f64) as f32)
+                    })
+                })
+                .collect()
+        });
+        DoseOnGrid { along, dims: dose.dims, doses }
     }
 
     /// The dose at the centre of label voxel `v`, interpolated trilinearly
     /// between the dose grid's voxel centres; 0 beyond them, where the plan
     /// gave no dose.
     fn at(&self, v: [usize; 3]) -> f32 {
+        let (Some(x), Some(y), Some(z)) = (self.along[0][v[0]], self.along[1][v[1]], self.along[2][v[2]]) else {
+            return 0.0;
+        };
+        let (base, frac) = ([x.0, y.0, z.0], [x.1, y.1, z.1]);
         let n = self.dims.as_array();
-        let mut base = [0usize; 3];
-        let mut frac = [0f32; 3];
-        for a in 0..3 {
-            let u = self.start[a] + self.step[a] * v[a] as f64;
-            // Within half a micrometre of the last plane counts as on it.
-            if !(u >= -1e-6 && u <= (n[a] - 1) as f64 + 1e-6) {
-                return 0.0;
-            }
-            let u = u.clamp(0.0, (n[a] - 1) as f64);
-            base[a] = (u.floor() as usize).min(n[a].saturating_sub(2));
-            frac[a] = (u - base[a] as f64) as f32;
-        }
         let mut sum = 0.0;
         for corner in 0..8 {
             let mut w = 1.0;
