@@ -232,7 +232,8 @@ pub struct VolumeMeta {
     pub unit: Option<String>,
     /// Where the first voxel's centre lies in the patient, LPS mm, where
     /// the reader places it (DICOM's Image Position (Patient), a NIfTI's
-    /// sform or qform, a NRRD's space origin): a dose grid is put on the
+    /// sform or qform, a NRRD's space origin, a MetaImage's Offset, an
+    /// MGH's c_ras): a dose grid is put on the
     /// labels' grid by it (`--dose`).
     pub origin: Option<[f64; 3]>,
     /// The Frame of Reference UID of those positions (DICOM): a dose grid

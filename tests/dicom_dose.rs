@@ -246,38 +246,57 @@ fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
     let from_nifti =
         load_input(&InputOptions { input: nifti_path, threshold: None, ..opts(vec![30.0, 45.0]) }).unwrap();
     assert_eq!(from_nifti.labels.to_vec(), with.labels.to_vec(), "a NIfTI label map in the CT's place");
-    // A NRRD of a part of it, placed by its space origin (as 3D Slicer
-    // writes a segmentation, cropped to its extent): the same part.
+    // A part of it as NRRD, placed by its space origin (as 3D Slicer writes
+    // a segmentation, cropped to its extent), as MetaImage by its Offset
+    // and as MGH by its centre: the same part.
     let (lo, n) = ([5, 4, 2], [30usize, 26, 16]);
-    let mut nrrd = format!(
+    let spacing = [1.5, 1.5, 2.0];
+    let first = [0, 1, 2].map(|a| [-26.0, -25.0, -10.0][a] + spacing[a] * lo[a] as f64);
+    let mut voxels = Vec::new();
+    for z in 0..n[2] {
+        for y in 0..n[1] {
+            voxels.extend((0..n[0]).map(|x| plain.labels.get(x + lo[0], y + lo[1], z + lo[2]) as u8));
+        }
+    }
+    let nrrd = format!(
         "NRRD0004\ntype: uint8\ndimension: 3\nspace: left-posterior-superior\nsizes: {} {} {}\n\
          space directions: (1.5,0,0) (0,1.5,0) (0,0,2)\nkinds: domain domain domain\nencoding: raw\n\
          space origin: ({},{},{})\n\n",
-        n[0],
-        n[1],
-        n[2],
-        -26.0 + 1.5 * lo[0] as f64,
-        -25.0 + 1.5 * lo[1] as f64,
-        -10.0 + 2.0 * lo[2] as f64
-    )
-    .into_bytes();
-    for z in 0..n[2] {
-        for y in 0..n[1] {
-            nrrd.extend((0..n[0]).map(|x| plain.labels.get(x + lo[0], y + lo[1], z + lo[2]) as u8));
-        }
+        n[0], n[1], n[2], first[0], first[1], first[2]
+    );
+    let mha = format!(
+        "ObjectType = Image\nNDims = 3\nTransformMatrix = 1 0 0 0 1 0 0 0 1\nOffset = {} {} {}\n\
+         ElementSpacing = 1.5 1.5 2\nDimSize = {} {} {}\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
+        first[0], first[1], first[2], n[0], n[1], n[2]
+    );
+    // MGH: the LPS+ axes in RAS (-x, -y, z), and c_ras the RAS position of
+    // voxel n / 2.
+    let mut mgh = Vec::new();
+    for v in [1, n[0] as i32, n[1] as i32, n[2] as i32, 1, 0, 0] {
+        mgh.extend(v.to_be_bytes());
     }
-    let nrrd_path = tmp.path().join("part.nrrd");
-    std::fs::write(&nrrd_path, nrrd).unwrap();
-    let part = load_input(&InputOptions { input: nrrd_path, threshold: None, ..opts(vec![30.0, 45.0]) }).unwrap();
-    let mut differ = 0;
-    for z in 0..n[2] {
-        for y in 0..n[1] {
-            for x in 0..n[0] {
-                differ += (part.labels.get(x, y, z) != with.labels.get(x + lo[0], y + lo[1], z + lo[2])) as usize;
+    mgh.extend(1i16.to_be_bytes());
+    let mdc = [-1.0f32, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0];
+    let centre = [0, 1, 2].map(|a| first[a] + spacing[a] * (n[a] / 2) as f64);
+    let c_ras = [-centre[0], -centre[1], centre[2]];
+    for v in spacing.iter().chain(&mdc.map(f64::from)).chain(&c_ras) {
+        mgh.extend((*v as f32).to_be_bytes());
+    }
+    mgh.resize(284, 0);
+    for (name, header) in [("part.nrrd", nrrd.into_bytes()), ("part.mha", mha.into_bytes()), ("part.mgh", mgh)] {
+        let path = tmp.path().join(name);
+        std::fs::write(&path, [header, voxels.clone()].concat()).unwrap();
+        let part = load_input(&InputOptions { input: path, threshold: None, ..opts(vec![30.0, 45.0]) }).unwrap();
+        let mut differ = 0;
+        for z in 0..n[2] {
+            for y in 0..n[1] {
+                for x in 0..n[0] {
+                    differ += (part.labels.get(x, y, z) != with.labels.get(x + lo[0], y + lo[1], z + lo[2])) as usize;
+                }
             }
         }
+        assert_eq!(differ, 0, "a part of the label map as {name}, placed in the patient");
     }
-    assert_eq!(differ, 0, "a part of the label map as NRRD, placed by its space origin");
     // And the dose as NIfTI (the dose grid's twin, placed by its sform, in
     // no unit): the same isodoses, named by their levels alone.
     let twin_dose = Some(Isodose { dose: data("ball.nii.gz"), levels: vec![30.0, 45.0] });

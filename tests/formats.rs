@@ -196,6 +196,16 @@ fn assert_same(got: &Volume, want: &Volume, what: &str) {
     assert_eq!(bad, 0, "{what}: {bad} voxels differ from the NIfTI reading");
 }
 
+/// Where a reader places the first voxel (LPS+ order) in the patient, as
+/// the NIfTI reading does from the same transform (what `--dose` places a
+/// dose grid by).
+fn assert_placed_as(got: &Volume, want: &Volume, what: &str) {
+    let (Some(g), Some(w)) = (got.meta.origin, want.meta.origin) else {
+        panic!("{what}: origin {:?}, the NIfTI reading's {:?}", got.meta.origin, want.meta.origin);
+    };
+    assert!((0..3).all(|i| (g[i] - w[i]).abs() < 1e-3), "{what}: origin {g:?}, the NIfTI reading's {w:?}");
+}
+
 // ---- writers, from the formats' documentation ----
 
 fn nrrd_header(sides: [usize; 3], ty: Ty, a: &Affine, space_lps: bool, enc: &str, be: bool) -> String {
@@ -348,7 +358,9 @@ fn nrrd_round_trips_every_type_both_endians_raw_and_gzip() {
             {
                 let bytes = nrrd_bytes(sides, &vals, ty, &a, lps, gz, be);
                 let got = read_volume_bytes(&bytes, Format::Nrrd, &limits()).unwrap();
-                assert_same(&got, &want, &format!("NRRD {oname} {ty:?} gzip {gz} big-endian {be} LPS space {lps}"));
+                let what = format!("NRRD {oname} {ty:?} gzip {gz} big-endian {be} LPS space {lps}");
+                assert_same(&got, &want, &what);
+                assert_placed_as(&got, &want, &what);
             }
         }
     }
@@ -398,6 +410,7 @@ fn mgh_and_mgz_round_trip() {
             let bytes = mgh_bytes(sides, &vals, ty, &a);
             let got = read_volume_bytes(&bytes, Format::Mgh { gzip: false }, &limits()).unwrap();
             assert_same(&got, &want, &format!("MGH {oname} {ty:?}"));
+            assert_placed_as(&got, &want, &format!("MGH {oname} {ty:?}"));
             let got = read_volume_bytes(&gzip(&bytes), Format::Mgh { gzip: true }, &limits()).unwrap();
             assert_same(&got, &want, &format!("MGZ {oname} {ty:?}"));
         }
@@ -412,6 +425,7 @@ fn mgh_and_mgz_round_trip() {
     let unit_lia = [[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0]];
     let got = read_volume_bytes(&b, Format::Mgh { gzip: false }, &limits()).unwrap();
     assert_same(&got, &reference(sides, &vals, &unit_lia), "MGH without goodRASFlag");
+    assert_eq!(got.meta.origin, None, "MGH without goodRASFlag is not placed in the patient");
 }
 
 #[test]
@@ -426,7 +440,9 @@ fn metaimage_round_trips_mha_and_mhd() {
                 let got =
                     read_volume_bytes(&mha_bytes(sides, &vals, ty, &a, compressed, msb), Format::MetaImage, &limits())
                         .unwrap();
-                assert_same(&got, &want, &format!("MHA {oname} {ty:?} compressed {compressed} MSB {msb}"));
+                let what = format!("MHA {oname} {ty:?} compressed {compressed} MSB {msb}");
+                assert_same(&got, &want, &what);
+                assert_placed_as(&got, &want, &what);
             }
         }
         // .mhd with the data beside it.
@@ -445,7 +461,9 @@ fn metaimage_round_trips_mha_and_mhd() {
     .into_bytes();
     b.extend(Ty::U8.encode(&vals, false));
     let las = [[1.0, 0.0, 0.0, 0.0], [0.0, -2.0, 0.0, 0.0], [0.0, 0.0, -3.0, 0.0]];
-    assert_same(&read_volume_bytes(&b, Format::MetaImage, &limits()).unwrap(), &reference(sides, &vals, &las), "LAS");
+    let got = read_volume_bytes(&b, Format::MetaImage, &limits()).unwrap();
+    assert_same(&got, &reference(sides, &vals, &las), "LAS");
+    assert_eq!(got.meta.origin, None, "a MetaImage without an Offset is not placed in the patient");
     // A missing data file is one clear error naming it.
     let p = dir.path().join("lost.mhd");
     std::fs::write(&p, mha_header(sides, Ty::U8, &ras(), false, false, "gone.raw")).unwrap();
@@ -457,6 +475,11 @@ fn metaimage_round_trips_mha_and_mhd() {
 fn nifti2_round_trips_both_endians() {
     let sides = [4, 6, 5];
     let vals = labels(sides);
+    // The reference's own origin, worked out by hand: RAS+ voxels keep
+    // their order along z and turn along x and y, so LPS+ voxel 0 is file
+    // voxel (3, 5, 0), at RAS (10 + 3 * 0.5, -3 + 5 * 0.75, 7).
+    let o = reference(sides, &vals, &ras()).meta.origin.unwrap();
+    assert!((o[0] + 11.5).abs() < 1e-6 && (o[1] + 0.75).abs() < 1e-6 && (o[2] - 7.0).abs() < 1e-6, "{o:?}");
     for (oname, a) in orientations() {
         let want = reference(sides, &vals, &a);
         for ty in [Ty::U8, Ty::I8, Ty::I16, Ty::U16, Ty::I32, Ty::U32, Ty::I64, Ty::U64, Ty::F32, Ty::F64] {
@@ -464,6 +487,7 @@ fn nifti2_round_trips_both_endians() {
                 let bytes = nifti2_bytes(sides, &vals, ty, &a, be, None);
                 let got = read_volume_bytes(&bytes, Format::Nifti { gzip: false }, &limits()).unwrap();
                 assert_same(&got, &want, &format!("NIfTI-2 {oname} {ty:?} big-endian {be}"));
+                assert_placed_as(&got, &want, &format!("NIfTI-2 {oname} {ty:?} big-endian {be}"));
                 let got = read_volume_bytes(&gzip(&bytes), Format::Nifti { gzip: true }, &limits()).unwrap();
                 assert_same(&got, &want, &format!("NIfTI-2 gz {oname} {ty:?} big-endian {be}"));
             }

@@ -7,14 +7,15 @@
 //! (`LOCAL` or a file name; it is the last key), `CompressedData` (zlib),
 //! `BinaryDataByteOrderMSB` / `ElementByteOrderMSB`, `HeaderSize`,
 //! `ElementNumberOfChannels`, `TransformMatrix` (the direction of voxel
-//! axis i is numbers 3i..3i+3, in ITK's LPS+ world) and `Offset`. Without a
+//! axis i is numbers 3i..3i+3, in ITK's LPS+ world) and `Offset` (the first
+//! voxel's centre, which places the volume in the patient for `--dose`). Without a
 //! `TransformMatrix`, `AnatomicalOrientation` is used as ITK writes it: each
 //! letter is the side an axis starts from (`RAI` is LPS+). Hand-written: a
 //! short `Key = Value` text header.
 
 use super::orient::{self, ras_to_lps, reorient, Element};
 use super::{read_payload, Payload, Raw};
-use crate::volume::{check_spacing, Dims, ReadLimits, Volume};
+use crate::volume::{check_spacing, Dims, ReadLimits, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::collections::BTreeMap;
 use std::io::{BufRead, Read};
@@ -33,6 +34,8 @@ pub struct Header {
     pub compressed: bool,
     /// Voxel axis directions in LPS+ (one row per axis).
     pub directions: [[f64; 3]; 3],
+    /// The first voxel's centre in LPS+ mm (`Offset`), where given.
+    pub offset: Option<[f64; 3]>,
     /// `None` for `LOCAL`.
     pub data_file: Option<String>,
     pub header_size: i64,
@@ -180,11 +183,16 @@ pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header>
             None => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
         },
     };
-    if let Some(v) = get("Offset").or_else(|| get("Position")).or_else(|| get("Origin")) {
-        if numbers("Offset", v)?.len() != ndims {
-            bail!("bad MetaImage header: Offset should hold {ndims} numbers");
+    let offset = match get("Offset").or_else(|| get("Position")).or_else(|| get("Origin")) {
+        Some(v) => {
+            let o = numbers("Offset", v)?;
+            if o.len() != ndims {
+                bail!("bad MetaImage header: Offset should hold {ndims} numbers");
+            }
+            Some([o[0], o[1], o[2]])
         }
-    }
+        None => None,
+    };
     let header_size = match get("HeaderSize") {
         Some(v) => v
             .parse::<i64>()
@@ -198,7 +206,7 @@ pub fn read_header<R: BufRead>(r: &mut R, limits: &ReadLimits) -> Result<Header>
     }
     let file = get("ElementDataFile").unwrap_or("LOCAL");
     let data_file = if file.eq_ignore_ascii_case("LOCAL") { None } else { Some(file.to_string()) };
-    Ok(Header { sides, spacing, ty, big_endian, compressed, directions, data_file, header_size, len })
+    Ok(Header { sides, spacing, ty, big_endian, compressed, directions, offset, data_file, header_size, len })
 }
 
 /// `AnatomicalOrientation` as ITK writes it: per axis the side it starts
@@ -258,10 +266,18 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
         for c in 0..3 {
             lps[r][c] = h.directions[c][r] * h.spacing[c];
         }
+        lps[r][3] = h.offset.map_or(0.0, |o| o[r]);
     }
     let sides = h.sides.map(|s| s as usize);
-    let (dims, spacing, samples) = reorient(samples, sides, &ras_to_lps(&lps)).context("bad MetaImage header")?;
-    Ok(Volume::new(dims, spacing, samples))
+    let affine = ras_to_lps(&lps);
+    // Placed in the patient where the header says where the voxels start
+    // (ITK writes an Offset always; a hand-written header may not).
+    let mut meta = VolumeMeta::default();
+    if h.offset.is_some() {
+        meta.origin = Some(orient::lps_origin(sides, &affine).context("bad MetaImage header")?);
+    }
+    let (dims, spacing, samples) = reorient(samples, sides, &affine).context("bad MetaImage header")?;
+    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }
 
 fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -> Result<Raw> {

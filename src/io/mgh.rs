@@ -5,13 +5,14 @@
 //! direction cosines `Mdc` and the centre `c_ras`), then big-endian voxels
 //! of type uchar, int, float or short. The vox2ras matrix made from them
 //! (FreeSurfer's coronal LIA default without `goodRASFlag`) is turned into
-//! LPS+ order by [`super::orient`]. Float volumes whose values are all
+//! LPS+ order by [`super::orient`]; with `goodRASFlag` it also places the
+//! volume in the patient (for `--dose`). Float volumes whose values are all
 //! integers serve as label maps (as every float volume does). Hand-written:
 //! the header is one fixed binary layout.
 
 use super::orient::{self, reorient, Element};
 use super::{read_payload, Payload};
-use crate::volume::{Dims, ReadLimits, Volume};
+use crate::volume::{Dims, ReadLimits, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use std::io::Read;
 
@@ -28,6 +29,9 @@ pub struct Header {
     /// Direction cosines of the three voxel axes in RAS+ (one row per axis).
     pub mdc: [[f64; 3]; 3],
     pub c_ras: [f64; 3],
+    /// Whether `goodRASFlag` set the above (else FreeSurfer's default,
+    /// which places nothing in the patient).
+    pub placed: bool,
 }
 
 /// Parses and validates the header.
@@ -71,7 +75,7 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
     if mdc.iter().flatten().chain(&c_ras).any(|v| !v.is_finite()) {
         bail!("bad MGH header: the direction cosines or centre are not finite");
     }
-    Ok(Header { sides, frames, ty, size, mdc, c_ras })
+    Ok(Header { sides, frames, ty, size, mdc, c_ras, placed: good_ras })
 }
 
 impl Header {
@@ -110,6 +114,11 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     let raw = read_payload(&mut r, bytes, h.ty.bytes(), false, Payload::of(file_len))?;
     let samples = orient::decode(raw, h.ty, true)?;
     let sides = h.sides.map(|s| s as usize);
-    let (dims, spacing, samples) = reorient(samples, sides, &h.vox2ras()).context("bad MGH header")?;
-    Ok(Volume::new(dims, spacing, samples))
+    let affine = h.vox2ras();
+    let mut meta = VolumeMeta::default();
+    if h.placed {
+        meta.origin = Some(orient::lps_origin(sides, &affine).context("bad MGH header")?);
+    }
+    let (dims, spacing, samples) = reorient(samples, sides, &affine).context("bad MGH header")?;
+    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
 }

@@ -14,8 +14,9 @@
 //!
 //! Both grids must be placed by their files (DICOM series, SEGs, structure
 //! sets and dose grids are, NIfTI files with an sform or a qform, as
-//! dcm2niix writes a CT, and NRRD files with a space origin, as 3D Slicer
-//! writes a segmentation), in one Frame of Reference where both name
+//! dcm2niix writes a CT, NRRD files with a space origin, as 3D Slicer
+//! writes a segmentation, MetaImage files with an Offset, as ITK writes
+//! them, and MGH files with goodRASFlag), in one Frame of Reference where both name
 //! theirs, and share the patient's axes, as a planning
 //! CT's and its dose grid's do: voxel centres are taken at their places
 //! along the LPS axes, so an oblique grid is drawn as its nearest

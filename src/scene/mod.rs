@@ -230,7 +230,7 @@ fn with_isodoses(
 ) -> Result<(LabelVolume, Vec<LabelEntry>, Vec<String>)> {
     let input = opts.input.display();
     let Some(origin) = origin else {
-        bail!("{input}: --dose needs a label map whose file places it in the patient (a DICOM series, SEG or RT structure set, a NIfTI with an sform or qform, or a NRRD with a space origin)");
+        bail!("{input}: --dose needs a label map whose file places it in the patient (a DICOM series, SEG or RT structure set, a NIfTI with an sform or qform, a NRRD with a space origin, a MetaImage with an Offset, or an MGH with goodRASFlag)");
     };
     if opts.upsample > 1 || opts.tile_z > 1 {
         bail!("{input}: --dose does not go with --upsample or --tile-z");
