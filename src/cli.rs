@@ -295,6 +295,22 @@ pub struct PictureArgs {
     /// Write the patient directions (A/P, L/R, S/I) at the image's edges.
     #[arg(long)]
     pub orientation_labels: bool,
+    /// Draw a scale bar at the bottom-left corner: a round length in mm (1, 2 or 5 times a power of ten), at most a quarter of the width.
+    #[arg(long)]
+    pub scale_bar: bool,
+    /// List the objects drawn (their colours and names) at the top-left corner.
+    #[arg(long)]
+    pub legend: bool,
+}
+
+impl PictureArgs {
+    pub fn marks(&self) -> crate::figures::Marks {
+        crate::figures::Marks {
+            orientation_labels: self.orientation_labels,
+            scale_bar: self.scale_bar,
+            legend: self.legend,
+        }
+    }
 }
 
 /// Several views in one picture.
@@ -339,7 +355,7 @@ pub fn picture_options(
         params,
         frame: view.frame,
         background: picture.background,
-        orientation_labels: picture.orientation_labels,
+        marks: picture.marks(),
         views,
         grid: montage.grid,
     })

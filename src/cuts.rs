@@ -171,6 +171,14 @@ impl CutGeometry {
         Self { lo, hi, planes, n_planes }
     }
 
+    /// Whether the cuts keep point `p` (voxel coordinates; a voxel's
+    /// centre is its index plus one half).
+    pub fn keeps(&self, p: Vec3) -> bool {
+        p.cmpge(self.lo).all()
+            && p.cmple(self.hi).all()
+            && self.planes[..self.n_planes].iter().all(|(w, d, _)| w.dot(p) <= *d)
+    }
+
     /// Whether anything is cut.
     pub fn is_empty(&self) -> bool {
         self.n_planes == 0 && self.lo.max_element() <= -NO_BOUND && self.hi.min_element() >= NO_BOUND

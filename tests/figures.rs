@@ -540,3 +540,153 @@ fn viewer_view_buttons_and_fit_to_visible() {
     let line = s.command_line(&scene.objects, &scene.objects);
     assert!(line.contains("--frame objects") && line.contains("--tilt 90 --spin -180"), "{line}");
 }
+
+/// Two balls of 8 mm radius, 80 mm apart along x (labels 1 and 2), in a
+/// volume of 0.8 x 1 x 2 mm voxels.
+fn two_balls_apart() -> surfcast::labels::LabelVolume {
+    let s = [0.8, 1.0, 2.0];
+    phantom([150, 40, 20], s, |x, y, z| {
+        let (x, y, z) = (x * s[0], y * s[1], z * s[2]);
+        let r = |cx: f32| ((x - cx).powi(2) + (y - 20.0).powi(2) + (z - 20.0).powi(2)).sqrt();
+        if r(20.0) < 8.0 {
+            1
+        } else if r(100.0) < 8.0 {
+            2
+        } else {
+            0
+        }
+    })
+}
+
+/// The mean pixel position of label `l` in an id image.
+fn centroid(ids: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>, l: u16) -> (f32, f32) {
+    let at: Vec<(f32, f32)> = ids
+        .enumerate_pixels()
+        .filter(|(_, _, p)| p.0[0] == l)
+        .map(|(x, y, _)| (x as f32 + 0.5, y as f32 + 0.5))
+        .collect();
+    assert!(!at.is_empty(), "label {l} is seen");
+    let n = at.len() as f32;
+    (at.iter().map(|p| p.0).sum::<f32>() / n, at.iter().map(|p| p.1).sum::<f32>() / n)
+}
+
+/// Runs of `color` along the rows of `img` in `[x0, x1) x [y0, y1)`: the
+/// longest.
+fn longest_run(img: &image::RgbaImage, color: [u8; 3], [x0, y0, x1, y1]: [u32; 4]) -> u32 {
+    let mut best = 0;
+    for y in y0..y1 {
+        let mut run = 0;
+        for x in x0..x1 {
+            run = if img.get_pixel(x, y).0[..3] == color { run + 1 } else { 0 };
+            best = best.max(run);
+        }
+    }
+    best
+}
+
+#[test]
+fn the_scale_bar_is_a_round_length_at_the_picture_s_scale() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_scn(dir.path(), "balls.scn", &two_balls_apart());
+    let input = input.to_str().unwrap();
+    for (size, zoom) in [(400, "1"), (300, "2.5")] {
+        let (png, ids) = (dir.path().join(format!("bar{size}.png")), dir.path().join(format!("ids{size}.png")));
+        let (size_s, png_s, ids_s) = (size.to_string(), png.to_str().unwrap(), ids.to_str().unwrap());
+        let args = ["render", input, "--view", "anterior", "--size", &size_s, "--zoom", zoom, "--ids", ids_s];
+        run_ok(&[&args[..], &["--scale-bar", "-q", "-o", png_s]].concat());
+        // The picture's scale, from the balls' centres 80 mm apart (the
+        // view's right is the patient's left, +x).
+        let id_image = image::open(&ids).unwrap().to_luma16();
+        let scale = if zoom == "1" {
+            let ((x1, y1), (x2, y2)) = (centroid(&id_image, 1), centroid(&id_image, 2));
+            assert!((y1 - y2).abs() < 0.5 && x2 > x1, "{x1},{y1} {x2},{y2}");
+            (x2 - x1) / 80.0
+        } else {
+            // Zoomed in, the balls are off the picture: 2.5 times the scale
+            // of the same view at that size unzoomed.
+            let (plain, plain_png) = (dir.path().join("plain_ids.png"), dir.path().join("plain.png"));
+            let (plain_s, plain_png_s) = (plain.to_str().unwrap(), plain_png.to_str().unwrap());
+            run_ok(&[
+                "render",
+                input,
+                "--view",
+                "anterior",
+                "--size",
+                &size_s,
+                "--ids",
+                plain_s,
+                "-q",
+                "-o",
+                plain_png_s,
+            ]);
+            let p = image::open(&plain).unwrap().to_luma16();
+            2.5 * (centroid(&p, 2).0 - centroid(&p, 1).0) / 80.0
+        };
+        let img = rgba(&png);
+        let bar = longest_run(&img, [255; 3], [0, size * 85 / 100, size / 2, size]);
+        let mm = bar as f32 / scale;
+        // A round length: 1, 2 or 5 times a power of ten, within 2 %.
+        let decade = 10f32.powf(mm.log10().floor());
+        let round = [1.0, 2.0, 5.0, 10.0].iter().any(|m| (mm / (m * decade) - 1.0).abs() < 0.02);
+        assert!(round, "size {size} zoom {zoom}: a bar of {bar} px at {scale} px/mm is {mm} mm");
+        assert!(bar * 10 >= size && bar * 4 <= size, "{bar} px: a tenth to a quarter of {size}");
+        // The picture is the render but for the bar's corner.
+        let plain = dir.path().join("nobar.png");
+        run_ok(&[&args[..], &["-q", "-o", plain.to_str().unwrap()]].concat());
+        let a = rgba(&plain);
+        let changed = a.enumerate_pixels().filter(|(x, y, p)| img.get_pixel(*x, *y) != *p);
+        assert!(changed.clone().count() > bar as usize, "the bar and its length are written");
+        assert!(
+            changed.clone().all(|(x, y, _)| x < size / 2 && y > size * 3 / 4),
+            "only the bottom-left corner changes"
+        );
+    }
+    // The rule itself: 0.3 mm pixels, 512 wide: at most 38.4 mm, so 20 mm.
+    let bar = surfcast::figures::ScaleBar::fit(0.3, 512, "mm").unwrap();
+    assert_eq!((bar.length, bar.pixels, bar.text().as_str()), (20.0, 67, "20 mm"));
+    let bar = surfcast::figures::ScaleBar::fit(0.004, 512, "mm").unwrap();
+    assert_eq!((bar.length, bar.text().as_str()), (0.5, "0.5 mm"));
+    assert_eq!(surfcast::figures::ScaleBar::fit(0.3, 20, "mm"), None, "under 8 pixels: no bar");
+}
+
+#[test]
+fn the_legend_lists_the_objects_drawn_in_their_colours() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = write_scn(dir.path(), "balls.scn", &two_balls_apart());
+    let input = input.to_str().unwrap();
+    let (red, green) = ([255, 0, 0], [0, 255, 0]);
+    // The swatches of each colour in the top-left corner: their pixels
+    // and mean row.
+    let swatches = |extra: &[&str], name: &str| {
+        let png = dir.path().join(name);
+        let base =
+            ["render", input, "--view", "superior", "--size", "240", "--color", "1=ff0000", "--color", "2=00ff00"];
+        run_ok(&[&base[..], extra, &["--legend", "-q", "-o", png.to_str().unwrap()]].concat());
+        let img = rgba(&png);
+        let of = |c: [u8; 3]| {
+            let px: Vec<u32> = img
+                .enumerate_pixels()
+                .filter(|(x, y, p)| *x < 60 && *y < 80 && p.0[..3] == c)
+                .map(|(_, y, _)| y)
+                .collect();
+            (px.len(), px.iter().sum::<u32>() as f32 / px.len().max(1) as f32)
+        };
+        (of(red), of(green))
+    };
+    let ((n1, y1), (n2, y2)) = swatches(&[], "both.png");
+    assert!(n1 > 20 && n2 > 20, "both swatches: {n1} and {n2} px");
+    assert_eq!(n1, n2, "swatches of one size");
+    assert!(y1 < y2, "label 1 above label 2");
+    for (extra, what) in [
+        (&["--hide", "2"][..], "hidden"),
+        (&["--opacity", "2=0"][..], "at opacity 0"),
+        (&["--crop", ":75,:,:"][..], "cropped away"),
+        (&["--clip", "1,0,0,-10"][..], "clipped away"),
+    ] {
+        let ((n1, _), (n2, _)) = swatches(extra, "one.png");
+        assert!(n1 > 20 && n2 == 0, "label 2 {what} is not listed: {n1} and {n2} px");
+    }
+    // A cut through a ball keeps it listed.
+    let ((n1, _), (n2, _)) = swatches(&["--crop", ":130,:,:"], "cut.png");
+    assert!(n1 > 20 && n2 > 20, "a ball cut through stays listed");
+}

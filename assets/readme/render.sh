@@ -45,10 +45,14 @@ convert "$t/headsq_voxel.png" "$t/headsq_smooth.png" +append "$R/headsq_modes.pn
 render "$D/cranium_labels.scn" --tilt 90 --spin 30 --opacity 1=0.3 --size 384 -o "$R/skin_translucent.png"
 render "$D/cranium_labels.scn" --tilt 90 --spin 90 --clip 1,0,0,0 --size 384 -o "$R/mid_sagittal_cut.png"
 
-# Figures: the montage and the turntable.
+# Figures: the montage, the legend and scale bar, and the turntable.
 render "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 \
     --views anterior,left,superior,inferior --grid 2x2 --size 320 --frame objects \
     --background ffffff --orientation-labels -o "$R/montage.png"
+render "$D/aal.nii.gz" --colors "$D/aal.nii.lut" \
+    --show Precentral_L,Postcentral_L,Frontal_Mid_L,Temporal_Sup_L,Temporal_Mid_L,Parietal_Inf_L,Occipital_Mid_L \
+    --view left --frame objects --width 560 --height 360 --background ffffff --legend --scale-bar \
+    -o "$R/legend.png"
 "$S" turntable "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 --view anterior \
     --frame objects --size 256 --frames 36 --background ffffff -o "$R/turntable.gif" -q
 # Isodoses of a synthetic plan on the cranium (plan.py, which needs pydicom

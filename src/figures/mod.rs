@@ -1,5 +1,6 @@
 //! Pictures for papers and for quality control: named views, framing on the
-//! visible objects, orientation letters, montages of several views, and the
+//! visible objects, orientation letters, a scale bar and a legend, montages
+//! of several views, and the
 //! rendering session that `render`, `turntable` and `batch` share (one GPU
 //! device for many frames and many volumes).
 
@@ -13,7 +14,7 @@ pub mod turntable;
 
 use crate::frame::{Background, Frame};
 use crate::scene::Scene;
-use crate::view::{view_rotation, RenderParams};
+use crate::view::{view_rotation, RenderParams, ViewGeometry};
 use anyhow::{bail, Result};
 use glam::{DVec3, Vec3};
 
@@ -367,7 +368,8 @@ pub struct PictureOptions {
     pub params: RenderParams,
     pub frame: FrameMode,
     pub background: Background,
-    pub orientation_labels: bool,
+    /// What is written over the picture.
+    pub marks: Marks,
     /// A montage of these views (`params`' tilt and spin as offsets), in a
     /// grid of `grid` (default one row).
     pub views: Vec<NamedView>,
@@ -422,14 +424,147 @@ pub fn render_views(
         if p.normalize {
             frame.normalize();
         }
-        let letters = opts.orientation_labels.then(|| edge_letters(p));
+        let letters = opts.marks.orientation_labels.then(|| edge_letters(p));
         tiles.push(Picture::of_frame(&frame, opts.background, letters.as_ref()));
         frames.push(frame);
     }
-    if tiles.len() == 1 {
-        return Ok((tiles.pop().unwrap(), frames.pop().expect("one view")));
+    // The scale bar and the legend once, over the montage: its views share
+    // one scale and one scene.
+    let (mut picture, frame) = if tiles.len() == 1 {
+        (tiles.pop().unwrap(), frames.pop().expect("one view"))
+    } else {
+        let grid = opts.grid.unwrap_or(Grid { cols: tiles.len() as u32, rows: 1 });
+        let picture = Picture::montage(&tiles, grid.cols, grid.rows, opts.background)?;
+        (picture, montage_frame(&frames, grid.cols, grid.rows))
+    };
+    opts.marks.draw(&mut picture, scene, &views[0], opts.background);
+    Ok((picture, frame))
+}
+
+/// What is written over a picture besides the render: orientation letters
+/// at the edges of each view (`--orientation-labels`), a scale bar
+/// (`--scale-bar`) and a legend of the objects drawn (`--legend`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Marks {
+    pub orientation_labels: bool,
+    pub scale_bar: bool,
+    pub legend: bool,
+}
+
+impl Marks {
+    /// The scale bar and the legend of `scene` seen by `params` (the
+    /// orientation letters go on each view, by [`Picture::of_frame`]):
+    /// worked out once for all the frames of a turntable.
+    pub fn overlay(&self, scene: &Scene, params: &RenderParams) -> Overlay {
+        let g = ViewGeometry::new(scene.labels.dims.as_array(), scene.spacing, params);
+        // Spacing ignored: the scene's unit is the voxel, not the mm.
+        let unit = if scene.spacing == scene.labels.spacing { "mm" } else { "voxels" };
+        Overlay {
+            scale_bar: self.scale_bar.then(|| ScaleBar::fit((g.du * g.spacing).length(), g.width, unit)).flatten(),
+            legend: self
+                .legend
+                .then(|| drawn_objects(scene, params).into_iter().map(|o| (o.name.clone(), o.color)).collect()),
+            below_letters: self.orientation_labels,
+            view_size: [g.width, g.height],
+        }
     }
-    let grid = opts.grid.unwrap_or(Grid { cols: tiles.len() as u32, rows: 1 });
-    let picture = Picture::montage(&tiles, grid.cols, grid.rows, opts.background)?;
-    Ok((picture, montage_frame(&frames, grid.cols, grid.rows)))
+
+    /// Draws the scale bar and the legend over `picture` (one view, or a
+    /// montage of views of `params`' scale).
+    pub fn draw(&self, picture: &mut Picture, scene: &Scene, params: &RenderParams, background: Background) {
+        if self.scale_bar || self.legend {
+            self.overlay(scene, params).draw(picture, background);
+        }
+    }
+}
+
+/// The scale bar and the legend to write over a picture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Overlay {
+    pub scale_bar: Option<ScaleBar>,
+    /// The objects drawn, as (name, colour).
+    pub legend: Option<Vec<(String, [u8; 3])>>,
+    /// Whether the legend stops above the left orientation letter.
+    pub below_letters: bool,
+    /// The size of one view (a montage's tile): the text's size, and where
+    /// that view's left letter lies.
+    pub view_size: [u32; 2],
+}
+
+impl Overlay {
+    pub fn draw(&self, picture: &mut Picture, background: Background) {
+        let [w, h] = self.view_size;
+        let style = text::Style::on(background, w, h);
+        if let Some(bar) = &self.scale_bar {
+            text::draw_scale_bar(picture, bar, &style);
+        }
+        if let Some(entries) = &self.legend {
+            // Above the first view's left letter, or down the picture.
+            let bottom =
+                if self.below_letters { (h as i64 - text::label_px(w, h) as i64) / 2 } else { picture.height as i64 };
+            text::draw_legend(picture, entries, &style, bottom);
+        }
+    }
+}
+
+/// A scale bar: `length` in `unit`, `pixels` long in the picture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScaleBar {
+    pub length: f64,
+    pub unit: &'static str,
+    pub pixels: u32,
+}
+
+impl ScaleBar {
+    /// The longest round length (1, 2 or 5 times a power of ten) whose bar
+    /// spans at most a quarter of a picture `width` pixels wide, at
+    /// `pixel_size` units a pixel (an orthographic view has one scale
+    /// everywhere); `None` under 8 pixels.
+    pub fn fit(pixel_size: f32, width: u32, unit: &'static str) -> Option<ScaleBar> {
+        if !(pixel_size.is_finite() && pixel_size > 0.0) {
+            return None;
+        }
+        let most = 0.25 * width as f64 * pixel_size as f64;
+        let decade = 10f64.powf(most.log10().floor());
+        let length = [5.0, 2.0, 1.0].into_iter().map(|m| m * decade).find(|&l| l <= most * (1.0 + 1e-9))?;
+        let pixels = (length / pixel_size as f64).round() as u32;
+        (pixels >= 8).then_some(ScaleBar { length, unit, pixels })
+    }
+
+    /// What is written above the bar: `50 mm`, `0.5 mm`.
+    pub fn text(&self) -> String {
+        format!("{} {}", format_length(self.length), self.unit)
+    }
+}
+
+/// A round length without trailing zeros (`0.2`, `5`, `200`).
+fn format_length(l: f64) -> String {
+    let s = format!("{l:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The objects a legend lists: those drawn (visible, opacity above 0) with
+/// a voxel whose centre the view's cuts keep, in label order.
+pub fn drawn_objects<'a>(scene: &'a Scene, params: &RenderParams) -> Vec<&'a crate::objects::Object> {
+    let dims = scene.labels.dims;
+    let cuts = crate::cuts::CutGeometry::new(&params.cuts, dims.as_array(), Vec3::from(scene.spacing));
+    let mut kept = vec![false; scene.objects.objects.len()];
+    if cuts.is_empty() {
+        for o in scene.objects.objects.iter().filter(|o| o.voxels > 0) {
+            kept[o.label as usize] = true;
+        }
+    } else {
+        for z in 0..dims.nz {
+            for y in 0..dims.ny {
+                let row = dims.index(0, y, z);
+                for x in 0..dims.nx {
+                    let l = scene.labels.label(row + x) as usize;
+                    if l < kept.len() && !kept[l] && cuts.keeps(Vec3::new(x as f32, y as f32, z as f32) + 0.5) {
+                        kept[l] = true;
+                    }
+                }
+            }
+        }
+    }
+    scene.objects.objects.iter().skip(1).filter(|o| kept[o.label as usize] && scene.objects.is_drawn(o.label)).collect()
 }

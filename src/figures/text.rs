@@ -1,8 +1,8 @@
-//! Orientation letters in PNGs: text rasterised with `ab_glyph` from the
-//! shipped font (`assets/fonts/`, an ASCII subset of DejaVu Sans Bold under
+//! Text and marks in PNGs (orientation letters, the scale bar, the
+//! legend): text rasterised with `ab_glyph` from the shipped font (`assets/fonts/`, an ASCII subset of DejaVu Sans Bold under
 //! its Bitstream Vera licence).
 
-use super::Picture;
+use super::{Picture, ScaleBar};
 use crate::frame::Background;
 use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
 
@@ -118,5 +118,72 @@ pub fn draw_edge_letters(p: &mut Picture, letters: &[String; 4], background: Bac
             _ => (pw - w - margin, (ph - h) / 2),
         };
         draw_text(p, text, px, x, y, color, halo);
+    }
+}
+
+/// How the scale bar and the legend are written on a picture: ink and
+/// halo by the background (as the orientation letters), text a little
+/// smaller than those letters.
+#[derive(Clone, Copy, Debug)]
+pub struct Style {
+    pub px: f32,
+    pub ink: [u8; 3],
+    pub halo: [u8; 3],
+    pub margin: i64,
+}
+
+impl Style {
+    pub fn on(background: Background, width: u32, height: u32) -> Self {
+        let (ink, halo) = if background.is_light() { ([0; 3], [255; 3]) } else { ([255; 3], [0; 3]) };
+        let px = (label_px(width, height) * 0.6).clamp(9.0, 40.0);
+        Style { px, ink, halo, margin: (label_px(width, height) * 0.3).round() as i64 + 1 }
+    }
+}
+
+/// Fills the rectangle `[x0, x1) x [y0, y1)` with `color`, in a one-pixel
+/// frame of `halo` (clipped to the picture).
+fn fill_rect(p: &mut Picture, [x0, y0, x1, y1]: [i64; 4], color: [u8; 3], halo: [u8; 3]) {
+    let (pw, ph) = (p.width as i64, p.height as i64);
+    for y in (y0 - 1).max(0)..(y1 + 1).min(ph) {
+        for x in (x0 - 1).max(0)..(x1 + 1).min(pw) {
+            let inside = (x0..x1).contains(&x) && (y0..y1).contains(&y);
+            let i = (y * pw + x) as usize * 4;
+            let c = if inside { color } else { halo };
+            p.rgba[i..i + 4].copy_from_slice(&[c[0], c[1], c[2], 255]);
+        }
+    }
+}
+
+/// The scale bar at the picture's bottom-left corner: a bar `bar.pixels`
+/// long, its length written above it.
+pub fn draw_scale_bar(p: &mut Picture, bar: &ScaleBar, style: &Style) {
+    let thick = (style.px / 5.0).round().max(2.0) as i64;
+    let (x0, y1) = (style.margin, p.height as i64 - style.margin);
+    fill_rect(p, [x0, y1 - thick, x0 + bar.pixels as i64, y1], style.ink, style.halo);
+    let text = bar.text();
+    let (_, h, _) = rasterise(&text, style.px);
+    draw_text(p, &text, style.px, x0, y1 - thick - h as i64 - (style.px * 0.3).round() as i64, style.ink, style.halo);
+}
+
+/// Rows of a legend of `entries` (name, colour) at the picture's top-left
+/// corner: a swatch of the colour, then the name. Rows end above `bottom`
+/// (and clear of the scale bar's corner); what does not fit ends in a row
+/// "+ N more".
+pub fn draw_legend(p: &mut Picture, entries: &[(String, [u8; 3])], style: &Style, bottom: i64) {
+    let row = (style.px * 1.35).round() as i64;
+    let swatch = (style.px * 0.8).round() as i64;
+    let bottom = bottom.min(p.height as i64 - 3 * row) - style.margin;
+    let fit = ((bottom - style.margin) / row).max(0) as usize;
+    let shown = if entries.len() > fit { fit.saturating_sub(1) } else { entries.len() };
+    let x = style.margin;
+    for (k, (name, color)) in entries.iter().take(shown).enumerate() {
+        let y = style.margin + k as i64 * row;
+        // Framed in grey, which shows on any background and any colour.
+        fill_rect(p, [x, y + (row - swatch) / 2, x + swatch, y + (row + swatch) / 2], *color, [128; 3]);
+        draw_text(p, name, style.px, x + swatch + (style.px * 0.5).round() as i64, y, style.ink, style.halo);
+    }
+    if shown < entries.len() && fit > 0 {
+        let more = format!("+ {} more", entries.len() - shown);
+        draw_text(p, &more, style.px, x, style.margin + shown as i64 * row, style.ink, style.halo);
     }
 }

@@ -101,6 +101,8 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
             Sink::Pngs(args.output.clone())
         }
     };
+    // One scale and one set of objects for every frame.
+    let overlay = args.picture.marks().overlay(&scene, &base);
     let (mut rendering, mut encoding) = (Duration::ZERO, Duration::ZERO);
     let mut size = (0, 0);
     for k in 0..args.frames {
@@ -113,7 +115,8 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
             frame.normalize();
         }
         let letters = args.picture.orientation_labels.then(|| edge_letters(&p));
-        let picture = Picture::of_frame(&frame, background, letters.as_ref());
+        let mut picture = Picture::of_frame(&frame, background, letters.as_ref());
+        overlay.draw(&mut picture, background);
         size = (picture.width, picture.height);
         match &mut sink {
             Sink::Gif(g) => g.add(&picture)?,
