@@ -22,6 +22,8 @@ struct SliceSpec {
     pixels: Vec<i16>,
     signed: bool,
     bits_stored: u16,
+    /// Echo Numbers (a multi-echo MR's echo), where written.
+    echo: Option<String>,
 }
 
 /// `s` as a DICOM file's bytes (CT Image Storage, explicit VR little
@@ -31,8 +33,9 @@ fn write_slice(s: &SliceSpec) -> anyhow::Result<Vec<u8>> {
     use dicom_dictionary_std::tags;
     use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
     let ds = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join("\\");
-    let sop_instance = format!("{}.{}", s.series, (s.position[2] * 1000.0).round() as i64 + 100000);
-    let elements = [
+    let echo = s.echo.as_deref().map_or(String::new(), |e| format!(".{e}"));
+    let sop_instance = format!("{}.{}{echo}", s.series, (s.position[2] * 1000.0).round() as i64 + 100000);
+    let mut elements = vec![
         DataElement::new(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from("1.2.840.10008.5.1.4.1.1.2")),
         DataElement::new(tags::SOP_INSTANCE_UID, VR::UI, PrimitiveValue::from(sop_instance.as_str())),
         DataElement::new(tags::MODALITY, VR::CS, PrimitiveValue::from("CT")),
@@ -57,6 +60,9 @@ fn write_slice(s: &SliceSpec) -> anyhow::Result<Vec<u8>> {
             PrimitiveValue::U16(s.pixels.iter().map(|&p| p as u16).collect::<Vec<u16>>().into()),
         ),
     ];
+    if let Some(e) = &s.echo {
+        elements.push(DataElement::new(tags::ECHO_NUMBERS, VR::IS, PrimitiveValue::from(e.as_str())));
+    }
     let file = InMemDicomObject::from_element_iter(elements).with_meta(
         FileMetaTableBuilder::new()
             .transfer_syntax("1.2.840.10008.1.2.1")
@@ -109,6 +115,7 @@ fn series_at(
                 pixels,
                 signed: true,
                 bits_stored: 16,
+                echo: None,
             };
             (k, write_slice(&spec).unwrap())
         })
@@ -183,6 +190,7 @@ fn bits_past_bits_stored_are_dropped() {
         pixels,
         signed,
         bits_stored: 12,
+        echo: None,
     };
     // An overlay bit above the 12 stored ones, and a 12-bit -1.
     let file = tmp.path().join("one.dcm");
@@ -244,6 +252,74 @@ fn series_that_are_not_one_volume_say_why_naming_the_files() {
     // Over the memory limit: refused before the pixels are stacked.
     let e = err_of(read_volume(&gap.join("s0.dcm"), &ReadLimits { max_voxel_bytes: 1000 }));
     assert!(e.contains("memory limit"), "{e}");
+}
+
+/// The echoes of a multi-echo MR share one series (as many scanners write
+/// them): each is a volume of its own, listed apart in the folder, and a
+/// file of one reads that echo, as 3D Slicer and dcm2niix split them.
+#[test]
+fn the_echoes_of_one_series_are_volumes_of_their_own() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("mr");
+    std::fs::create_dir_all(&dir).unwrap();
+    let limits = ReadLimits::default();
+    // Echo 2 is echo 1 halved, at the same positions.
+    for (echo, divide) in [("1", 1), ("2", 2)] {
+        for k in 0..SLICES {
+            let spec = SliceSpec {
+                series: "1.2.3.7".into(),
+                rows: ROWS as u16,
+                columns: COLUMNS as u16,
+                pixel_spacing: [0.9, 0.7],
+                orientation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+                position: [-20.0, 15.0, 40.0 + 2.5 * k as f64],
+                rescale: (1.0, 0.0),
+                pixels: (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k) / divide).collect(),
+                signed: true,
+                bits_stored: 16,
+                echo: Some(echo.into()),
+            };
+            std::fs::write(dir.join(format!("e{echo}_{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
+        }
+    }
+    let e = err_of(read_volume(&dir, &limits));
+    assert!(
+        e.contains("2 DICOM series")
+            && e.contains("1.2.3.7 echo 1 (7 slices")
+            && e.contains("1.2.3.7 echo 2 (7 slices"),
+        "{e}"
+    );
+    let first = read_volume(&dir.join("e1_3.dcm"), &limits).unwrap();
+    let second = read_volume(&dir.join("e2_0.dcm"), &limits).unwrap();
+    assert_eq!((first.dims.nz, second.dims.nz), (SLICES, SLICES));
+    let halved: Vec<f32> = first.samples.to_f32().iter().map(|&v| (v as i16 / 2) as f32).collect();
+    assert_eq!(second.samples.to_f32(), halved, "echo 2's file reads echo 2");
+    let source = second.meta.source.clone().unwrap_or_default();
+    assert!(source.ends_with(", echo 2 of echoes 1, 2"), "{source}");
+    // One echo alone in its folder is a plain series.
+    let one = tmp.path().join("one");
+    std::fs::create_dir_all(&one).unwrap();
+    for k in 0..SLICES {
+        let spec = SliceSpec {
+            series: "1.2.3.8".into(),
+            rows: ROWS as u16,
+            columns: COLUMNS as u16,
+            pixel_spacing: [0.9, 0.7],
+            orientation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            position: [-20.0, 15.0, 40.0 + 2.5 * k as f64],
+            rescale: (1.0, 0.0),
+            pixels: vec![k as i16; ROWS * COLUMNS],
+            signed: true,
+            bits_stored: 16,
+            echo: Some("1".into()),
+        };
+        std::fs::write(one.join(format!("s{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
+    }
+    for path in [one.clone(), one.join("s2.dcm")] {
+        let v = read_volume(&path, &limits).unwrap();
+        let source = v.meta.source.unwrap_or_default();
+        assert!(v.dims.nz == SLICES && !source.contains("echo"), "{}: {source}", path.display());
+    }
 }
 
 #[test]

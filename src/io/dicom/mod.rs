@@ -1,7 +1,9 @@
 //! DICOM series: the single-frame slices of one series (a CT or MR scan)
 //! read into one volume. The input is the series' folder, or any one file
 //! of it, whose folder is then searched for the rest by Series Instance
-//! UID, as 3D Slicer and ITK-SNAP open a series. A multi-frame image
+//! UID, as 3D Slicer and ITK-SNAP open a series; the echoes of a
+//! multi-echo MR, which share a series, are told apart by Echo Numbers,
+//! each a volume of its own (the file given's echo is read). A multi-frame image
 //! (enhanced CT or MR) is read as the series of its frames (`enhanced`); a
 //! segmentation (DICOM SEG), one multi-frame file, is read on its own into
 //! a label map (`seg`); an RT structure set, contours, is drawn on the
@@ -65,6 +67,7 @@ const MEDIA_SOP_CLASS: Tag = (0x0002, 0x0002);
 const SOP_CLASS: Tag = (0x0008, 0x0016);
 const SLICE_THICKNESS: Tag = (0x0018, 0x0050);
 const SERIES_UID: Tag = (0x0020, 0x000e);
+const ECHO_NUMBERS: Tag = (0x0018, 0x0086);
 const FRAME_OF_REFERENCE_UID: Tag = (0x0020, 0x0052);
 const SERIES_DESCRIPTION: Tag = (0x0008, 0x103e);
 const IMAGE_POSITION: Tag = (0x0020, 0x0032);
@@ -104,6 +107,9 @@ pub fn is_dicom_file(path: &Path) -> bool {
 #[derive(Clone, Debug)]
 pub struct Slice {
     pub series: String,
+    /// Echo Numbers, as written (empty where none): the echoes of a
+    /// multi-echo MR share their series and are stacked apart.
+    pub echo: String,
     /// Series Description, as the scanner names the series.
     pub description: String,
     /// How its pixels were stored: "uncompressed", "JPEG lossless", ...
@@ -621,6 +627,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
     let intercept = first(RESCALE_INTERCEPT, "Rescale Intercept")?.unwrap_or(0.0);
     Ok(Slice {
         series: e.text(SERIES_UID).unwrap_or_default(),
+        echo: echo_of(&e),
         description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
         coding: e.coding.name(false),
         rows,
@@ -815,7 +822,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         if let Some(kind) = OwnFile::of(&e) {
             return read_alone(kind, &e, progress, limits);
         }
-        Some(e.text(SERIES_UID).unwrap_or_default())
+        Some((e.text(SERIES_UID).unwrap_or_default(), echo_of(&e)))
     };
     progress.start("reading", files.len() as u64);
     // Where messages name the folder: the caller names a folder given.
@@ -823,7 +830,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // The pixels kept so far: under the memory limit, checked file by file
     // (each file's bytes are its size, read whole, then let go).
     let mut kept = 0u64;
-    let mut series: Vec<(String, Vec<(String, Slice)>)> = Vec::new();
+    // Each series' slices, by series and echo.
+    let mut series: Vec<(SeriesEcho, Vec<(String, Slice)>)> = Vec::new();
+    // The other echoes of the file given's series, passed over.
+    let mut other_echoes: Vec<String> = Vec::new();
     // Series in a syntax this reader refuses, told apart from the others
     // only once all files are read.
     let mut refused: Vec<RefusedSeries> = Vec::new();
@@ -843,7 +853,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         let uid = e.text(SERIES_UID).unwrap_or_default();
         // Another series than the file given is passed over before its
         // pixels are looked at.
-        if wanted.as_ref().is_some_and(|w| *w != uid) {
+        if wanted.as_ref().is_some_and(|(w, _)| *w != uid) {
             return Ok(None);
         }
         if let Some(kind) = OwnFile::of(&e) {
@@ -851,6 +861,11 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         }
         if !holds_image(&e) {
             return Ok(None);
+        }
+        // And so is another echo of its series.
+        let echo = echo_of(&e);
+        if wanted.as_ref().is_some_and(|(_, w)| *w != echo) {
+            return Ok(Some(FileRead::OtherEcho(echo)));
         }
         // What a file not read is, for the folder's list: a syntax this
         // reader refuses.
@@ -881,6 +896,12 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                     own_files.push((uid, name, kind));
                     continue;
                 }
+                Some(FileRead::OtherEcho(echo)) => {
+                    if !other_echoes.contains(&echo) {
+                        other_echoes.push(echo);
+                    }
+                    continue;
+                }
                 Some(FileRead::Slices(slices)) => slices,
             };
             for (name, slice) in slices {
@@ -891,15 +912,16 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                         limits.max_voxel_bytes >> 20
                     );
                 }
-                match series.iter_mut().find(|(uid, _)| *uid == slice.series) {
+                let key = SeriesEcho { uid: slice.series.clone(), echo: slice.echo.clone() };
+                match series.iter_mut().find(|(k, _)| *k == key) {
                     Some((_, slices)) => slices.push((name, slice)),
-                    None => series.push((slice.series.clone(), vec![(name, slice)])),
+                    None => series.push((key, vec![(name, slice)])),
                 }
             }
         }
     }
     // The refused series that no readable file belongs to.
-    let others: Vec<&RefusedSeries> = refused.iter().filter(|r| !series.iter().any(|(u, _)| *u == r.uid)).collect();
+    let others: Vec<&RefusedSeries> = refused.iter().filter(|r| !series.iter().any(|(k, _)| k.uid == r.uid)).collect();
     match (series.len() + others.len() + own_files.len(), refused.is_empty()) {
         (0, true) => bail!("{at}no DICOM slice there"),
         // A folder holding one file read on its own, alone.
@@ -914,9 +936,25 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         }
         // One series, some (or all) of whose files are refused: the first.
         (1, false) => Err(refused.remove(0).why),
-        (1, true) => stack(series.remove(0).1, limits),
+        (1, true) => {
+            let mut vol = stack(series.remove(0).1, limits)?;
+            if let (Some((_, echo)), false) = (&wanted, other_echoes.is_empty()) {
+                // Said where the source is: one echo of several.
+                other_echoes.push(echo.clone());
+                other_echoes
+                    .sort_by(|a, b| a.parse::<f64>().unwrap_or(f64::MAX).total_cmp(&b.parse().unwrap_or(f64::MAX)));
+                let source = vol.meta.source.get_or_insert_with(String::new);
+                source.push_str(&format!(", echo {echo} of echoes {}", other_echoes.join(", ")));
+            }
+            Ok(vol)
+        }
         (n, _) => {
-            let read = series.iter().map(|(uid, s)| format!("{uid} ({}, e.g. {})", slices_count(s.len()), s[0].0));
+            // A series of several echoes: each echo is listed apart.
+            let echoes = |uid: &str| series.iter().filter(|(k, _)| k.uid == uid).count();
+            let read = series.iter().map(|(k, s)| {
+                let echo = if echoes(&k.uid) > 1 { format!(" echo {}", k.echo) } else { String::new() };
+                format!("{}{echo} ({}, e.g. {})", k.uid, slices_count(s.len()), s[0].0)
+            });
             let not_read = others
                 .iter()
                 .map(|r| format!("{} ({}, e.g. {}; not read: {})", r.uid, slices_count(r.files), r.first, r.syntax));
@@ -974,6 +1012,20 @@ struct RefusedSeries {
     why: anyhow::Error,
 }
 
+/// A series of slices in a folder: its UID and echo (the echoes of a
+/// multi-echo MR share one UID, and each is a volume of its own, as 3D
+/// Slicer and dcm2niix split them).
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct SeriesEcho {
+    uid: String,
+    echo: String,
+}
+
+/// A file's Echo Numbers as written (empty where none).
+fn echo_of(e: &Elements) -> String {
+    e.text(ECHO_NUMBERS).unwrap_or_default()
+}
+
 /// A Series Description as messages quote it after the UID (nothing for
 /// none).
 fn quoted(description: &str) -> String {
@@ -998,6 +1050,8 @@ enum FileRead {
     /// kind.
     OwnFile(String, String, OwnFile),
     Refused(String, String, String, anyhow::Error),
+    /// Another echo of the series of the file given: its Echo Numbers.
+    OtherEcho(String),
 }
 
 /// The files read on their own, not as a series' slices, that a folder may
