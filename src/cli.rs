@@ -572,7 +572,13 @@ pub enum OnOff {
 }
 
 /// The `surfcast render ...` command line that reproduces a view.
-pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &[u16], output: &str) -> String {
+pub fn render_command_line(
+    opts: &InputOptions,
+    params: &RenderParams,
+    marks: &crate::figures::Marks,
+    hidden: &[u16],
+    output: &str,
+) -> String {
     let q = |p: &std::path::Path| shell_quote(&p.display().to_string());
     let mut s = format!("surfcast render {}", q(&opts.input));
     if let Some(scene) = &opts.scene {
@@ -640,6 +646,15 @@ pub fn render_command_line(opts: &InputOptions, params: &RenderParams, hidden: &
         s += " --normalize";
     }
     s += &cuts_arguments(&params.cuts);
+    for (on, flag) in [
+        (marks.orientation_labels, " --orientation-labels"),
+        (marks.scale_bar, " --scale-bar"),
+        (marks.legend, " --legend"),
+    ] {
+        if on {
+            s += flag;
+        }
+    }
     s + &format!(" -o {}", shell_quote(output))
 }
 

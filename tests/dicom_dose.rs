@@ -234,7 +234,13 @@ fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
         seen(3),
         seen(4)
     );
-    let line = surfcast::cli::render_command_line(&opts(vec![30.0, 45.0]), &Default::default(), &[], "o.png");
+    let line = surfcast::cli::render_command_line(
+        &opts(vec![30.0, 45.0]),
+        &Default::default(),
+        &Default::default(),
+        &[],
+        "o.png",
+    );
     assert!(line.contains(&format!(" --dose {rd} --isodose 30,45")), "{line}");
     // The same label map as NIfTI, placed by its sform (as dcm2niix writes
     // a CT and TotalSegmentator its segmentations): the same isodoses.

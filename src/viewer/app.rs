@@ -286,7 +286,14 @@ impl ViewerApp {
             if self.state.params.normalize {
                 f.normalize();
             }
-            f.write_png(&path)
+            let Phase::Ready(r) = &self.phase else { anyhow::bail!("the scene is not loaded yet") };
+            let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
+            // As `render` writes it, on its default background.
+            let (marks, background) = (self.state.marks, crate::frame::Background::BLACK);
+            let letters = marks.orientation_labels.then(|| crate::figures::edge_letters(&params));
+            let mut picture = crate::figures::Picture::of_frame(&f, background, letters.as_ref());
+            marks.draw(&mut picture, &r.scene, &params, background);
+            picture.write_png(&path)
         });
         self.state.status = match result {
             Ok(()) => format!("saved {}", path.display()),

@@ -82,6 +82,9 @@ pub struct ViewerState {
     pub renders: u64,
     /// Where "Save PNG" writes.
     pub save_path: String,
+    /// What "Save PNG" writes over the image: orientation letters, a
+    /// scale bar, a legend (as `render` does).
+    pub marks: crate::figures::Marks,
     /// A line for the status bar (last save, last error).
     pub status: String,
     /// What the file itself calls for (a scan opened as labels), shown
@@ -143,6 +146,7 @@ impl ViewerState {
             spin_failure: Default::default(),
             frame_intervals: Vec::new(),
             save_path: "surfcast.png".into(),
+            marks: Default::default(),
             status: String::new(),
             notice: String::new(),
             filter: String::new(),
@@ -299,7 +303,7 @@ impl ViewerState {
         input.normals = self.normals;
         input.hide.clear();
         input.show.clear();
-        crate::cli::render_command_line(&input, &self.params, &hidden, &self.save_path)
+        crate::cli::render_command_line(&input, &self.params, &self.marks, &hidden, &self.save_path)
     }
 }
 

@@ -87,6 +87,12 @@ impl ViewerApp {
             let label = ui.label("PNG file");
             ui.text_edit_singleline(&mut self.state.save_path).labelled_by(label.id);
         });
+        ui.horizontal(|ui| {
+            let m = &mut self.state.marks;
+            ui.checkbox(&mut m.orientation_labels, "Letters");
+            ui.checkbox(&mut m.scale_bar, "Scale bar");
+            ui.checkbox(&mut m.legend, "Legend");
+        });
         // A preview's image is not what the command line draws.
         let save = ui.add_enabled(editable, egui::Button::new("Save PNG")).clicked();
         if let Phase::Ready(r) = &self.phase {
