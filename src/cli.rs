@@ -301,6 +301,9 @@ pub struct PictureArgs {
     /// List the objects drawn (their colours and names) at the top-left corner.
     #[arg(long)]
     pub legend: bool,
+    /// Darken each object's outline: its silhouette, and where it meets another object.
+    #[arg(long)]
+    pub outlines: bool,
 }
 
 impl PictureArgs {
@@ -309,6 +312,7 @@ impl PictureArgs {
             orientation_labels: self.orientation_labels,
             scale_bar: self.scale_bar,
             legend: self.legend,
+            outlines: self.outlines,
         }
     }
 }
@@ -647,6 +651,7 @@ pub fn render_command_line(
     }
     s += &cuts_arguments(&params.cuts);
     for (on, flag) in [
+        (marks.outlines, " --outlines"),
         (marks.orientation_labels, " --orientation-labels"),
         (marks.scale_bar, " --scale-bar"),
         (marks.legend, " --legend"),

@@ -38,6 +38,35 @@ impl Frame {
         }
     }
 
+    /// Draws the objects' outlines (`--outlines`): a pixel whose id
+    /// differs from a pixel up to `width` away along a row or a column, and
+    /// is the larger of the two, is darkened to a fifth. So a silhouette's
+    /// line lies on the object, and the line between two objects on the
+    /// higher label's side, one line `width` wide either way. Its coverage
+    /// stays, and so does the id image.
+    pub fn outline(&mut self, width: u32) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let reach = width.max(1) as usize;
+        let ids = &self.ids;
+        let edge = |x: usize, y: usize| {
+            let id = ids[y * w + x];
+            id != 0
+                && (1..=reach).any(|k| {
+                    let lower = |i: usize| ids[i] < id;
+                    (x >= k && lower(y * w + x - k))
+                        || (x + k < w && lower(y * w + x + k))
+                        || (y >= k && lower((y - k) * w + x))
+                        || (y + k < h && lower((y + k) * w + x))
+                })
+        };
+        let dark: Vec<usize> = (0..w * h).filter(|&i| edge(i % w, i / w)).collect();
+        for i in dark {
+            for c in &mut self.rgba[4 * i..4 * i + 3] {
+                *c = (*c as u32 / 5) as u8;
+            }
+        }
+    }
+
     /// The image over a black background: opaque RGBA.
     pub fn over_black(&self) -> Vec<u8> {
         self.on_background(Background::BLACK)

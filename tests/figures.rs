@@ -690,3 +690,58 @@ fn the_legend_lists_the_objects_drawn_in_their_colours() {
     let ((n1, _), (n2, _)) = swatches(&["--crop", ":130,:,:"], "cut.png");
     assert!(n1 > 20 && n2 > 20, "a ball cut through stays listed");
 }
+
+#[test]
+fn outlines_darken_the_silhouettes_and_the_line_between_objects() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two boxes that touch at x = 12, label 2 in front of label 1 at places.
+    let lv = phantom([24, 20, 16], [1.0, 1.0, 1.5], |x, y, z| {
+        if (4.0..12.0).contains(&x) && (3.0..17.0).contains(&y) && (3.0..13.0).contains(&z) {
+            1
+        } else if (12.0..20.0).contains(&x) && (5.0..15.0).contains(&y) && (2.0..10.0).contains(&z) {
+            2
+        } else {
+            0
+        }
+    });
+    let input = write_scn(dir.path(), "touching.scn", &lv);
+    let input = input.to_str().unwrap();
+    let out = |n: &str| dir.path().join(n).display().to_string();
+    let view = ["--tilt", "30", "--spin", "20", "--size", "120"];
+    run_ok(&[&["render", input, "-q", "-o", &out("plain.png"), "--ids", &out("plain_ids.png")][..], &view].concat());
+    run_ok(
+        &[&["render", input, "-q", "--outlines", "-o", &out("lined.png"), "--ids", &out("lined_ids.png")][..], &view]
+            .concat(),
+    );
+    let ids = image::open(out("plain_ids.png")).unwrap().to_luma16();
+    assert_eq!(ids, image::open(out("lined_ids.png")).unwrap().to_luma16(), "the id image is the render's");
+    let (plain, lined) = (rgba(Path::new(&out("plain.png"))), rgba(Path::new(&out("lined.png"))));
+    let (w, h) = ids.dimensions();
+    let id = |x: i64, y: i64| {
+        if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
+            u16::MAX
+        } else {
+            ids.get_pixel(x as u32, y as u32).0[0]
+        }
+    };
+    let (mut silhouette, mut between) = (0, 0);
+    for (x, y, p) in plain.enumerate_pixels() {
+        let (xi, yi) = (x as i64, y as i64);
+        let me = id(xi, yi);
+        let lower: Vec<u16> = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+            .iter()
+            .map(|(dx, dy)| id(xi + dx, yi + dy))
+            .filter(|&n| n < me)
+            .collect();
+        let q = lined.get_pixel(x, y);
+        if me != 0 && !lower.is_empty() {
+            // A fifth of the colour over black, the coverage kept.
+            assert!((0..3).all(|c| q.0[c] == p.0[c] / 5), "({x}, {y}) outlined: {p:?} -> {q:?}");
+            silhouette += lower.contains(&0) as usize;
+            between += lower.iter().any(|&n| n != 0) as usize;
+        } else {
+            assert_eq!(p, q, "({x}, {y}) is no outline and keeps its colour");
+        }
+    }
+    assert!(silhouette > 100 && between > 10, "{silhouette} silhouette pixels, {between} between the boxes");
+}

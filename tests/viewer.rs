@@ -346,8 +346,8 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     assert!(a == b, "the viewer's PNG and the command line's PNG differ");
 }
 
-/// The letters, the scale bar and the legend that "Save PNG" writes are
-/// those of the command line it shows.
+/// The outlines, the letters, the scale bar and the legend that "Save PNG"
+/// writes are those of the command line it shows.
 #[test]
 fn save_png_writes_the_marks_the_command_line_names() {
     let dir = tempfile::tempdir().unwrap();
@@ -357,7 +357,7 @@ fn save_png_writes_the_marks_the_command_line_names() {
     h.step();
     h.get_by_label("Save PNG").click();
     h.step();
-    for name in ["Letters", "Scale bar", "Legend"] {
+    for name in ["Outlines", "Letters", "Scale bar", "Legend"] {
         h.get_by_role_and_label(Role::CheckBox, name).click();
         h.step();
     }
@@ -367,7 +367,7 @@ fn save_png_writes_the_marks_the_command_line_names() {
     h.step();
     assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
     let line = h.state().command_line().unwrap();
-    assert!(line.contains(" --orientation-labels --scale-bar --legend -o "), "{line}");
+    assert!(line.contains(" --outlines --orientation-labels --scale-bar --legend -o "), "{line}");
     let (a, b) = (image::open(&plain).unwrap().to_rgba8(), image::open(&marked).unwrap().to_rgba8());
     let changed = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
     assert!(changed > 100, "the marks are drawn ({changed} pixels)");

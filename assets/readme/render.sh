@@ -51,7 +51,7 @@ render "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 \
     --background ffffff --orientation-labels -o "$R/montage.png"
 render "$D/aal.nii.gz" --colors "$D/aal.nii.lut" \
     --show Precentral_L,Postcentral_L,Frontal_Mid_L,Temporal_Sup_L,Temporal_Mid_L,Parietal_Inf_L,Occipital_Mid_L \
-    --view left --frame objects --width 560 --height 360 --background ffffff --legend --scale-bar \
+    --view left --frame objects --width 560 --height 360 --background ffffff --outlines --legend --scale-bar \
     -o "$R/legend.png"
 "$S" turntable "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 --view anterior \
     --frame objects --size 256 --frames 36 --background ffffff -o "$R/turntable.gif" -q

@@ -424,6 +424,7 @@ pub fn render_views(
         if p.normalize {
             frame.normalize();
         }
+        opts.marks.outline(&mut frame);
         let letters = opts.marks.orientation_labels.then(|| edge_letters(p));
         tiles.push(Picture::of_frame(&frame, opts.background, letters.as_ref()));
         frames.push(frame);
@@ -441,17 +442,28 @@ pub fn render_views(
     Ok((picture, frame))
 }
 
-/// What is written over a picture besides the render: orientation letters
-/// at the edges of each view (`--orientation-labels`), a scale bar
-/// (`--scale-bar`) and a legend of the objects drawn (`--legend`).
+/// What is written over a picture besides the render: the objects'
+/// outlines (`--outlines`) and orientation letters at the edges of each
+/// view (`--orientation-labels`), a scale bar (`--scale-bar`) and a legend
+/// of the objects drawn (`--legend`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Marks {
     pub orientation_labels: bool,
     pub scale_bar: bool,
     pub legend: bool,
+    /// Outlines of the objects, from the id image (`--outlines`).
+    pub outlines: bool,
 }
 
 impl Marks {
+    /// The outlines, when asked, over a view's frame (which must have its
+    /// ids): a pixel wide up to 768 pixels, wider on larger views.
+    pub fn outline(&self, frame: &mut Frame) {
+        if self.outlines {
+            frame.outline((frame.width.min(frame.height) as f32 / 768.0).ceil() as u32);
+        }
+    }
+
     /// The scale bar and the legend of `scene` seen by `params` (the
     /// orientation letters go on each view, by [`Picture::of_frame`]):
     /// worked out once for all the frames of a turntable.

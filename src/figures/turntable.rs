@@ -89,8 +89,8 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     base.cuts.check(scene.dims(), scene.spacing).with_context(|| opts.input.display().to_string())?;
     apply_frame(&scene, &mut base, args.view.frame);
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
-    // Pictures only: no id image.
-    session.set_ids(false);
+    // Pictures only: no id image, unless the outlines are drawn from it.
+    session.set_ids(args.picture.outlines);
     session.load(&scene)?;
     let background = args.picture.background;
     let mut sink = match kind {
@@ -114,6 +114,7 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
         if p.normalize {
             frame.normalize();
         }
+        args.picture.marks().outline(&mut frame);
         let letters = args.picture.orientation_labels.then(|| edge_letters(&p));
         let mut picture = Picture::of_frame(&frame, background, letters.as_ref());
         overlay.draw(&mut picture, background);

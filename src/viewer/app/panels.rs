@@ -89,6 +89,7 @@ impl ViewerApp {
         });
         ui.horizontal(|ui| {
             let m = &mut self.state.marks;
+            ui.checkbox(&mut m.outlines, "Outlines");
             ui.checkbox(&mut m.orientation_labels, "Letters");
             ui.checkbox(&mut m.scale_bar, "Scale bar");
             ui.checkbox(&mut m.legend, "Legend");
