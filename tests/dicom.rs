@@ -254,6 +254,23 @@ fn series_that_are_not_one_volume_say_why_naming_the_files() {
     assert!(e.contains("memory limit"), "{e}");
 }
 
+/// Axial slice k of a series, 2.5 mm apart, of echo `echo`.
+fn echo_slice(series: &str, k: usize, pixels: Vec<i16>, echo: &str) -> SliceSpec {
+    SliceSpec {
+        series: series.into(),
+        rows: ROWS as u16,
+        columns: COLUMNS as u16,
+        pixel_spacing: [0.9, 0.7],
+        orientation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        position: [-20.0, 15.0, 40.0 + 2.5 * k as f64],
+        rescale: (1.0, 0.0),
+        pixels,
+        signed: true,
+        bits_stored: 16,
+        echo: Some(echo.into()),
+    }
+}
+
 /// The echoes of a multi-echo MR share one series (as many scanners write
 /// them): each is a volume of its own, listed apart in the folder, and a
 /// file of one reads that echo, as 3D Slicer and dcm2niix split them.
@@ -266,19 +283,8 @@ fn the_echoes_of_one_series_are_volumes_of_their_own() {
     // Echo 2 is echo 1 halved, at the same positions.
     for (echo, divide) in [("1", 1), ("2", 2)] {
         for k in 0..SLICES {
-            let spec = SliceSpec {
-                series: "1.2.3.7".into(),
-                rows: ROWS as u16,
-                columns: COLUMNS as u16,
-                pixel_spacing: [0.9, 0.7],
-                orientation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-                position: [-20.0, 15.0, 40.0 + 2.5 * k as f64],
-                rescale: (1.0, 0.0),
-                pixels: (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k) / divide).collect(),
-                signed: true,
-                bits_stored: 16,
-                echo: Some(echo.into()),
-            };
+            let pixels = (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k) / divide).collect();
+            let spec = echo_slice("1.2.3.7", k, pixels, echo);
             std::fs::write(dir.join(format!("e{echo}_{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
         }
     }
@@ -300,19 +306,7 @@ fn the_echoes_of_one_series_are_volumes_of_their_own() {
     let one = tmp.path().join("one");
     std::fs::create_dir_all(&one).unwrap();
     for k in 0..SLICES {
-        let spec = SliceSpec {
-            series: "1.2.3.8".into(),
-            rows: ROWS as u16,
-            columns: COLUMNS as u16,
-            pixel_spacing: [0.9, 0.7],
-            orientation: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-            position: [-20.0, 15.0, 40.0 + 2.5 * k as f64],
-            rescale: (1.0, 0.0),
-            pixels: vec![k as i16; ROWS * COLUMNS],
-            signed: true,
-            bits_stored: 16,
-            echo: Some("1".into()),
-        };
+        let spec = echo_slice("1.2.3.8", k, vec![k as i16; ROWS * COLUMNS], "1");
         std::fs::write(one.join(format!("s{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
     }
     for path in [one.clone(), one.join("s2.dcm")] {

@@ -1,8 +1,8 @@
 //! Pictures for papers and for quality control: named views, framing on the
-//! visible objects, orientation letters, a scale bar and a legend, montages
-//! of several views, and the
-//! rendering session that `render`, `turntable` and `batch` share (one GPU
-//! device for many frames and many volumes).
+//! visible objects, outlines, orientation letters, a scale bar and a
+//! legend, montages of several views, and the rendering session that
+//! `render`, `turntable` and `batch` share (one GPU device for many frames
+//! and many volumes).
 
 #[cfg(feature = "gpu")]
 pub mod batch;

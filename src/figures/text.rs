@@ -1,6 +1,7 @@
 //! Text and marks in PNGs (orientation letters, the scale bar, the
-//! legend): text rasterised with `ab_glyph` from the shipped font (`assets/fonts/`, an ASCII subset of DejaVu Sans Bold under
-//! its Bitstream Vera licence).
+//! legend): text rasterised with `ab_glyph` from the shipped font
+//! (`assets/fonts/`, an ASCII subset of DejaVu Sans Bold under its
+//! Bitstream Vera licence).
 
 use super::{Picture, ScaleBar};
 use crate::frame::Background;

@@ -3,8 +3,9 @@
 //! of it, whose folder is then searched for the rest by Series Instance
 //! UID, as 3D Slicer and ITK-SNAP open a series; the echoes of a
 //! multi-echo MR, which share a series, are told apart by Echo Numbers,
-//! each a volume of its own (the file given's echo is read). A multi-frame image
-//! (enhanced CT or MR) is read as the series of its frames (`enhanced`); a
+//! each a volume of its own (the file given's echo is read). A
+//! multi-frame image (enhanced CT or MR) is read as the series of its
+//! frames (`enhanced`); a
 //! segmentation (DICOM SEG), one multi-frame file, is read on its own into
 //! a label map (`seg`); an RT structure set, contours, is drawn on the
 //! grid of the series it references, found in its folder (`rtstruct`); an
