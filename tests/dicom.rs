@@ -24,6 +24,9 @@ struct SliceSpec {
     bits_stored: u16,
     /// Echo Numbers (a multi-echo MR's echo), where written.
     echo: Option<String>,
+    /// Temporal Position Identifier (a dynamic series' time point), where
+    /// written.
+    time_point: Option<String>,
 }
 
 /// `s` as a DICOM file's bytes (CT Image Storage, explicit VR little
@@ -33,7 +36,8 @@ fn write_slice(s: &SliceSpec) -> anyhow::Result<Vec<u8>> {
     use dicom_dictionary_std::tags;
     use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
     let ds = |v: &[f64]| v.iter().map(|x| format!("{x}")).collect::<Vec<_>>().join("\\");
-    let echo = s.echo.as_deref().map_or(String::new(), |e| format!(".{e}"));
+    let echo =
+        [&s.echo, &s.time_point].iter().filter_map(|v| v.as_deref()).map(|v| format!(".{v}")).collect::<String>();
     let sop_instance = format!("{}.{}{echo}", s.series, (s.position[2] * 1000.0).round() as i64 + 100000);
     let mut elements = vec![
         DataElement::new(tags::SOP_CLASS_UID, VR::UI, PrimitiveValue::from("1.2.840.10008.5.1.4.1.1.2")),
@@ -62,6 +66,9 @@ fn write_slice(s: &SliceSpec) -> anyhow::Result<Vec<u8>> {
     ];
     if let Some(e) = &s.echo {
         elements.push(DataElement::new(tags::ECHO_NUMBERS, VR::IS, PrimitiveValue::from(e.as_str())));
+    }
+    if let Some(t) = &s.time_point {
+        elements.push(DataElement::new(tags::TEMPORAL_POSITION_IDENTIFIER, VR::IS, PrimitiveValue::from(t.as_str())));
     }
     let file = InMemDicomObject::from_element_iter(elements).with_meta(
         FileMetaTableBuilder::new()
@@ -116,6 +123,7 @@ fn series_at(
                 signed: true,
                 bits_stored: 16,
                 echo: None,
+                time_point: None,
             };
             (k, write_slice(&spec).unwrap())
         })
@@ -191,6 +199,7 @@ fn bits_past_bits_stored_are_dropped() {
         signed,
         bits_stored: 12,
         echo: None,
+        time_point: None,
     };
     // An overlay bit above the 12 stored ones, and a 12-bit -1.
     let file = tmp.path().join("one.dcm");
@@ -254,8 +263,9 @@ fn series_that_are_not_one_volume_say_why_naming_the_files() {
     assert!(e.contains("memory limit"), "{e}");
 }
 
-/// Axial slice k of a series, 2.5 mm apart, of echo `echo`.
-fn echo_slice(series: &str, k: usize, pixels: Vec<i16>, echo: &str) -> SliceSpec {
+/// Axial slice k of a series, 2.5 mm apart, of echo `echo` (and of a time
+/// point, where given).
+fn echo_slice(series: &str, k: usize, pixels: Vec<i16>, echo: &str, time_point: Option<&str>) -> SliceSpec {
     SliceSpec {
         series: series.into(),
         rows: ROWS as u16,
@@ -268,6 +278,7 @@ fn echo_slice(series: &str, k: usize, pixels: Vec<i16>, echo: &str) -> SliceSpec
         signed: true,
         bits_stored: 16,
         echo: Some(echo.into()),
+        time_point: time_point.map(String::from),
     }
 }
 
@@ -284,7 +295,7 @@ fn the_echoes_of_one_series_are_volumes_of_their_own() {
     for (echo, divide) in [("1", 1), ("2", 2)] {
         for k in 0..SLICES {
             let pixels = (0..ROWS * COLUMNS).map(|p| raw(p % COLUMNS, p / COLUMNS, k) / divide).collect();
-            let spec = echo_slice("1.2.3.7", k, pixels, echo);
+            let spec = echo_slice("1.2.3.7", k, pixels, echo, None);
             std::fs::write(dir.join(format!("e{echo}_{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
         }
     }
@@ -301,12 +312,12 @@ fn the_echoes_of_one_series_are_volumes_of_their_own() {
     let halved: Vec<f32> = first.samples.to_f32().iter().map(|&v| (v as i16 / 2) as f32).collect();
     assert_eq!(second.samples.to_f32(), halved, "echo 2's file reads echo 2");
     let source = second.meta.source.clone().unwrap_or_default();
-    assert!(source.ends_with(", echo 2 of echoes 1, 2"), "{source}");
+    assert!(source.ends_with(", echo 2, one of 2 in the series (echo 1; echo 2)"), "{source}");
     // One echo alone in its folder is a plain series.
     let one = tmp.path().join("one");
     std::fs::create_dir_all(&one).unwrap();
     for k in 0..SLICES {
-        let spec = echo_slice("1.2.3.8", k, vec![k as i16; ROWS * COLUMNS], "1");
+        let spec = echo_slice("1.2.3.8", k, vec![k as i16; ROWS * COLUMNS], "1", None);
         std::fs::write(one.join(format!("s{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
     }
     for path in [one.clone(), one.join("s2.dcm")] {
@@ -314,6 +325,24 @@ fn the_echoes_of_one_series_are_volumes_of_their_own() {
         let source = v.meta.source.unwrap_or_default();
         assert!(v.dims.nz == SLICES && !source.contains("echo"), "{}: {source}", path.display());
     }
+    // The time points of a dynamic series (DCE), of one echo: each time
+    // point its own volume, sorted by number (10 after 9).
+    let dynamic = tmp.path().join("dynamic");
+    std::fs::create_dir_all(&dynamic).unwrap();
+    for t in [1, 9, 10] {
+        for k in 0..SLICES {
+            let pixels = vec![(t * 100 + k) as i16; ROWS * COLUMNS];
+            let spec = echo_slice("1.2.3.9", k, pixels, "1", Some(&t.to_string()));
+            std::fs::write(dynamic.join(format!("t{t}_{k}.dcm")), write_slice(&spec).unwrap()).unwrap();
+        }
+    }
+    let e = err_of(read_volume(&dynamic, &limits));
+    assert!(e.contains("3 DICOM series") && e.contains("1.2.3.9 echo 1, time point 10 (7 slices"), "{e}");
+    let v = read_volume(&dynamic.join("t10_4.dcm"), &limits).unwrap();
+    assert_eq!(v.samples.to_f32()[0], 1000.0, "time point 10, slice 0");
+    let source = v.meta.source.unwrap_or_default();
+    let list = "(echo 1, time point 1; echo 1, time point 9; echo 1, time point 10)";
+    assert!(source.ends_with(&format!(", echo 1, time point 10, one of 3 in the series {list}")), "{source}");
 }
 
 #[test]

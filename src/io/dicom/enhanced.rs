@@ -92,7 +92,7 @@ pub(super) fn slices(e: &Elements, name: &str, limits: &ReadLimits) -> Result<Ve
         let pixels = format.pixels(&frame_data[f]);
         let slice = Slice {
             series: series.clone(),
-            echo: String::new(),
+            stack: String::new(),
             description: description.clone(),
             coding: e.coding.name(true),
             rows: format.rows,

@@ -1,9 +1,10 @@
 //! DICOM series: the single-frame slices of one series (a CT or MR scan)
 //! read into one volume. The input is the series' folder, or any one file
 //! of it, whose folder is then searched for the rest by Series Instance
-//! UID, as 3D Slicer and ITK-SNAP open a series; the echoes of a
-//! multi-echo MR, which share a series, are told apart by Echo Numbers,
-//! each a volume of its own (the file given's echo is read). A
+//! UID, as 3D Slicer and ITK-SNAP open a series; the stacks that share a
+//! series (the echoes of a multi-echo MR, the time points of a dynamic
+//! one) are told apart by Echo Numbers and Temporal Position Identifier,
+//! each a volume of its own (the file given's stack is read). A
 //! multi-frame image (enhanced CT or MR) is read as the series of its
 //! frames (`enhanced`); a
 //! segmentation (DICOM SEG), one multi-frame file, is read on its own into
@@ -47,6 +48,7 @@ use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
+use std::cmp::Ordering;
 use std::path::{Path, PathBuf};
 
 /// Where the magic code "DICM" lies: after the 128-byte preamble.
@@ -69,6 +71,7 @@ const SOP_CLASS: Tag = (0x0008, 0x0016);
 const SLICE_THICKNESS: Tag = (0x0018, 0x0050);
 const SERIES_UID: Tag = (0x0020, 0x000e);
 const ECHO_NUMBERS: Tag = (0x0018, 0x0086);
+const TEMPORAL_POSITION: Tag = (0x0020, 0x0100);
 const FRAME_OF_REFERENCE_UID: Tag = (0x0020, 0x0052);
 const SERIES_DESCRIPTION: Tag = (0x0008, 0x103e);
 const IMAGE_POSITION: Tag = (0x0020, 0x0032);
@@ -108,9 +111,10 @@ pub fn is_dicom_file(path: &Path) -> bool {
 #[derive(Clone, Debug)]
 pub struct Slice {
     pub series: String,
-    /// Echo Numbers, as written (empty where none): the echoes of a
-    /// multi-echo MR share their series and are stacked apart.
-    pub echo: String,
+    /// Which stack of its series the slice is in, when several share it
+    /// (`echo 2`, `time point 3`; empty where the file says none): each
+    /// is stacked apart.
+    pub stack: String,
     /// Series Description, as the scanner names the series.
     pub description: String,
     /// How its pixels were stored: "uncompressed", "JPEG lossless", ...
@@ -628,7 +632,7 @@ fn slice_of(e: Elements, limits: &ReadLimits) -> Result<Slice> {
     let intercept = first(RESCALE_INTERCEPT, "Rescale Intercept")?.unwrap_or(0.0);
     Ok(Slice {
         series: e.text(SERIES_UID).unwrap_or_default(),
-        echo: echo_of(&e),
+        stack: stack_of(&e),
         description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
         coding: e.coding.name(false),
         rows,
@@ -823,7 +827,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         if let Some(kind) = OwnFile::of(&e) {
             return read_alone(kind, &e, progress, limits);
         }
-        Some((e.text(SERIES_UID).unwrap_or_default(), echo_of(&e)))
+        Some((e.text(SERIES_UID).unwrap_or_default(), stack_of(&e)))
     };
     progress.start("reading", files.len() as u64);
     // Where messages name the folder: the caller names a folder given.
@@ -831,10 +835,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
     // The pixels kept so far: under the memory limit, checked file by file
     // (each file's bytes are its size, read whole, then let go).
     let mut kept = 0u64;
-    // Each series' slices, by series and echo.
-    let mut series: Vec<(SeriesEcho, Vec<(String, Slice)>)> = Vec::new();
-    // The other echoes of the file given's series, passed over.
-    let mut other_echoes: Vec<String> = Vec::new();
+    // Each series' slices, by series and stack.
+    let mut series: Vec<(SeriesStack, Vec<(String, Slice)>)> = Vec::new();
+    // The other stacks of the file given's series, passed over.
+    let mut other_stacks: Vec<String> = Vec::new();
     // Series in a syntax this reader refuses, told apart from the others
     // only once all files are read.
     let mut refused: Vec<RefusedSeries> = Vec::new();
@@ -863,10 +867,10 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         if !holds_image(&e) {
             return Ok(None);
         }
-        // And so is another echo of its series.
-        let echo = echo_of(&e);
-        if wanted.as_ref().is_some_and(|(_, w)| *w != echo) {
-            return Ok(Some(FileRead::OtherEcho(echo)));
+        // And so is another stack of its series.
+        let stack = stack_of(&e);
+        if wanted.as_ref().is_some_and(|(_, w)| *w != stack) {
+            return Ok(Some(FileRead::OtherStack(stack)));
         }
         // What a file not read is, for the folder's list: a syntax this
         // reader refuses.
@@ -897,9 +901,9 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                     own_files.push((uid, name, kind));
                     continue;
                 }
-                Some(FileRead::OtherEcho(echo)) => {
-                    if !other_echoes.contains(&echo) {
-                        other_echoes.push(echo);
+                Some(FileRead::OtherStack(stack)) => {
+                    if !other_stacks.contains(&stack) {
+                        other_stacks.push(stack);
                     }
                     continue;
                 }
@@ -913,7 +917,7 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
                         limits.max_voxel_bytes >> 20
                     );
                 }
-                let key = SeriesEcho { uid: slice.series.clone(), echo: slice.echo.clone() };
+                let key = SeriesStack { uid: slice.series.clone(), stack: slice.stack.clone() };
                 match series.iter_mut().find(|(k, _)| *k == key) {
                     Some((_, slices)) => slices.push((name, slice)),
                     None => series.push((key, vec![(name, slice)])),
@@ -939,22 +943,23 @@ pub fn read_series(path: &Path, limits: &ReadLimits, progress: &dyn Progress) ->
         (1, false) => Err(refused.remove(0).why),
         (1, true) => {
             let mut vol = stack(series.remove(0).1, limits)?;
-            if let (Some((_, echo)), false) = (&wanted, other_echoes.is_empty()) {
-                // Said where the source is: one echo of several.
-                other_echoes.push(echo.clone());
-                other_echoes
-                    .sort_by(|a, b| a.parse::<f64>().unwrap_or(f64::MAX).total_cmp(&b.parse().unwrap_or(f64::MAX)));
+            if let (Some((_, stack)), false) = (&wanted, other_stacks.is_empty()) {
+                // Said where the source is: one stack of several.
+                other_stacks.push(stack.clone());
+                other_stacks.sort_by(|a, b| stack_order(a).partial_cmp(&stack_order(b)).unwrap_or(Ordering::Equal));
+                let n = other_stacks.len();
+                let list = if n <= 6 { format!(" ({})", other_stacks.join("; ")) } else { String::new() };
                 let source = vol.meta.source.get_or_insert_with(String::new);
-                source.push_str(&format!(", echo {echo} of echoes {}", other_echoes.join(", ")));
+                source.push_str(&format!(", {stack}, one of {n} in the series{list}"));
             }
             Ok(vol)
         }
         (n, _) => {
-            // A series of several echoes: each echo is listed apart.
-            let echoes = |uid: &str| series.iter().filter(|(k, _)| k.uid == uid).count();
+            // A series of several stacks: each is listed apart.
+            let stacks = |uid: &str| series.iter().filter(|(k, _)| k.uid == uid).count();
             let read = series.iter().map(|(k, s)| {
-                let echo = if echoes(&k.uid) > 1 { format!(" echo {}", k.echo) } else { String::new() };
-                format!("{}{echo} ({}, e.g. {})", k.uid, slices_count(s.len()), s[0].0)
+                let stack = if stacks(&k.uid) > 1 { format!(" {}", k.stack) } else { String::new() };
+                format!("{}{stack} ({}, e.g. {})", k.uid, slices_count(s.len()), s[0].0)
             });
             let not_read = others
                 .iter()
@@ -1013,18 +1018,31 @@ struct RefusedSeries {
     why: anyhow::Error,
 }
 
-/// A series of slices in a folder: its UID and echo (the echoes of a
-/// multi-echo MR share one UID, and each is a volume of its own, as 3D
-/// Slicer and dcm2niix split them).
+/// A series of slices in a folder: its UID and stack (the echoes of a
+/// multi-echo MR, or the time points of a dynamic one, share one UID, and
+/// each is a volume of its own, as 3D Slicer and dcm2niix split them).
 #[derive(Clone, Debug, PartialEq, Eq)]
-struct SeriesEcho {
+struct SeriesStack {
     uid: String,
-    echo: String,
+    stack: String,
 }
 
-/// A file's Echo Numbers as written (empty where none).
-fn echo_of(e: &Elements) -> String {
-    e.text(ECHO_NUMBERS).unwrap_or_default()
+/// Which stack of its series a file's image is in: `echo 2`, `time point
+/// 3`, `echo 2, time point 3`, from Echo Numbers and Temporal Position
+/// Identifier as written (empty where it gives neither).
+fn stack_of(e: &Elements) -> String {
+    let parts = [("echo", ECHO_NUMBERS), ("time point", TEMPORAL_POSITION)];
+    let named: Vec<String> = parts
+        .iter()
+        .filter_map(|(name, tag)| e.text(*tag).filter(|v| !v.is_empty()).map(|v| format!("{name} {v}")))
+        .collect();
+    named.join(", ")
+}
+
+/// The numbers of a stack's name, to sort stacks by (`echo 10` after
+/// `echo 9`).
+fn stack_order(stack: &str) -> Vec<f64> {
+    stack.split(|c: char| !(c.is_ascii_digit() || c == '.')).filter_map(|n| n.parse().ok()).collect()
 }
 
 /// A Series Description as messages quote it after the UID (nothing for
@@ -1051,8 +1069,8 @@ enum FileRead {
     /// kind.
     OwnFile(String, String, OwnFile),
     Refused(String, String, String, anyhow::Error),
-    /// Another echo of the series of the file given: its Echo Numbers.
-    OtherEcho(String),
+    /// Another stack of the series of the file given: its name.
+    OtherStack(String),
 }
 
 /// The files read on their own, not as a series' slices, that a folder may

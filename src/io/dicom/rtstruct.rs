@@ -541,7 +541,7 @@ fn label_slices(grid: &Grid, labels: &[u16], wide: bool, series: &str, frame: &s
     let first = &grid.planes[0];
     let template = Slice {
         series: series.to_string(),
-        echo: String::new(),
+        stack: String::new(),
         description: String::new(),
         coding: "uncompressed",
         rows: first.rows,

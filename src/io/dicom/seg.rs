@@ -182,7 +182,7 @@ fn planes_as_slices(
 ) -> Vec<(String, Slice)> {
     let template = Slice {
         series: e.text(SERIES_UID).unwrap_or_default(),
-        echo: String::new(),
+        stack: String::new(),
         description: e.text(SERIES_DESCRIPTION).unwrap_or_default(),
         coding: "uncompressed",
         rows,
