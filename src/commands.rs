@@ -223,6 +223,12 @@ pub fn info(args: &InfoArgs) -> Result<()> {
     println!("dimensions:  {} x {} x {}", d.nx, d.ny, d.nz);
     println!("voxel size:  {} x {} x {} mm", s[0], s[1], s[2]);
     println!("box:         {:.1} x {:.1} x {:.1} mm", d.nx as f32 * s[0], d.ny as f32 * s[1], d.nz as f32 * s[2]);
+    // Where the file places it in the patient (what --dose goes by).
+    if let Some(o) = vol.meta.origin {
+        let frame =
+            vol.meta.frame_of_reference.as_deref().map_or(String::new(), |f| format!(", frame of reference {f}"));
+        println!("origin:      ({:.2}, {:.2}, {:.2}) mm LPS, the first voxel's centre{frame}", o[0], o[1], o[2]);
+    }
     println!("data type:   {}", vol.samples.type_name());
     // The values' unit, where the file says one (a dose grid's Gy).
     let unit = vol.meta.unit.as_deref().map_or(String::new(), |u| format!(" {u}"));

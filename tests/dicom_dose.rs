@@ -117,6 +117,39 @@ fn thresholds_in_gy_draw_the_isodose_surfaces_of_the_twin() {
     }
 }
 
+/// `info` says where a file places its first voxel, and in which Frame of
+/// Reference, as make.py placed the grids: what `--dose` goes by.
+#[test]
+fn info_gives_where_the_grids_lie_in_the_patient() {
+    let origin = |path: PathBuf| {
+        let (code, out, err) = surfcast(&["info", &path.display().to_string()]);
+        assert_eq!(code, 0, "{err}");
+        out.lines().find(|l| l.starts_with("origin:")).map(String::from)
+    };
+    let line = |o: &str| Some(format!("origin:      ({o}) mm LPS, the first voxel's centre"));
+    // The place, without the Frame of Reference.
+    let place = |path: PathBuf| origin(path).map(|l| l.split(", frame of reference").next().unwrap().to_string());
+    // Axial from (-35, -28, -20); the same grid stored top down; coronal
+    // from (-24, -20, 30), its columns going down 19 rows of 2 mm, its
+    // planes along +y.
+    assert_eq!(place(data("ball.dcm")), line("-35.00, -28.00, -20.00"));
+    assert_eq!(place(data("ball16.dcm")), line("-35.00, -28.00, -20.00"));
+    assert_eq!(place(data("coronal.dcm")), line("-24.00, -20.00, -8.00"));
+    // The NIfTI twin, placed by its sform, names no Frame of Reference.
+    assert_eq!(origin(data("ball.nii.gz")), place(data("ball.dcm")));
+    // The plan's dose grid and its CT name one Frame of Reference.
+    let (ct, rd) = (origin(data("study/ct00.dcm")).unwrap(), origin(data("study/RD.dcm")).unwrap());
+    assert!(ct.starts_with("origin:      (-26.00, -25.00, -10.00) mm LPS"), "{ct}");
+    let frame = |l: &str| l.split(", frame of reference ").nth(1).map(String::from);
+    assert!(frame(&ct).is_some() && frame(&ct) == frame(&rd), "{ct}\n{rd}");
+    // A file that places nothing says nothing.
+    let tmp = tempfile::tempdir().unwrap();
+    let scn = tmp.path().join("plain.scn");
+    let vol = Volume::new(surfcast::volume::Dims::new(2, 2, 2), [1.0; 3], Samples::U8(vec![0, 1, 0, 1, 0, 1, 0, 1]));
+    surfcast::io::scn::write(std::fs::File::create(&scn).unwrap(), &vol).unwrap();
+    assert_eq!(origin(scn), None);
+}
+
 /// A dose grid beside its CT is listed by the folder given, read when its
 /// file is given (the CT too, by one of its files), and read from a folder
 /// that holds it alone.
