@@ -745,3 +745,20 @@ fn outlines_darken_the_silhouettes_and_the_line_between_objects() {
     }
     assert!(silhouette > 100 && between > 10, "{silhouette} silhouette pixels, {between} between the boxes");
 }
+
+#[test]
+fn the_shipped_font_writes_european_names_whole() {
+    use surfcast::figures::text::rasterise;
+    // Each letter beyond ASCII has a glyph of its own: a name with it is
+    // wider than the name without it, and unlike the plain letter.
+    for (name, without, plain) in [
+        ("Ösophagus", "sophagus", "Osophagus"),
+        ("Hippocampe gauche é", "Hippocampe gauche ", "Hippocampe gauche e"),
+        ("Łokieć", "okie", "Lokiec"),
+        ("Straße", "Strae", "Strasse"),
+    ] {
+        let (w, _, cov) = rasterise(name, 24.0);
+        assert!(w > rasterise(without, 24.0).0 + 4, "{name:?}: {w} px wide");
+        assert_ne!(cov, rasterise(plain, 24.0).2, "{name:?} is drawn as {plain:?}");
+    }
+}

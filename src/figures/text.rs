@@ -1,13 +1,14 @@
 //! Text and marks in PNGs (orientation letters, the scale bar, the
 //! legend): text rasterised with `ab_glyph` from the shipped font
-//! (`assets/fonts/`, an ASCII subset of DejaVu Sans Bold under its
-//! Bitstream Vera licence).
+//! (`assets/fonts/`, a subset of DejaVu Sans Bold under its Bitstream Vera
+//! licence: ASCII, Latin-1 and Latin Extended-A, so that the names of
+//! European label tables are written whole).
 
 use super::{Picture, ScaleBar};
 use crate::frame::Background;
 use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
 
-const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-Bold-ASCII.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans-Bold-Latin.ttf");
 
 fn font() -> FontRef<'static> {
     FontRef::try_from_slice(FONT).expect("the shipped font parses")
@@ -16,6 +17,14 @@ fn font() -> FontRef<'static> {
 /// Coverage (0..1) of `text` at `px` pixels high, in a tight box: width,
 /// height and the row-major values.
 pub fn rasterise(text: &str, px: f32) -> (usize, usize, Vec<f32>) {
+    let (w, h, cov, _) = rasterise_in_line(text, px);
+    (w, h, cov)
+}
+
+/// As [`rasterise`], with where the tight box's top lies below the line's
+/// top (the font's ascent above the baseline): names set in rows share
+/// their baseline, whatever their letters reach (an `Ö` higher than a `B`).
+fn rasterise_in_line(text: &str, px: f32) -> (usize, usize, Vec<f32>, i64) {
     let font = font();
     let scaled = font.as_scaled(PxScale::from(px));
     let mut x = 0.0f32;
@@ -32,7 +41,7 @@ pub fn rasterise(text: &str, px: f32) -> (usize, usize, Vec<f32>) {
     }
     let outlined: Vec<_> = glyphs.into_iter().filter_map(|g| font.outline_glyph(g)).collect();
     if outlined.is_empty() {
-        return (0, 0, Vec::new());
+        return (0, 0, Vec::new(), 0);
     }
     let (mut x0, mut y0, mut x1, mut y1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
     for g in &outlined {
@@ -52,13 +61,31 @@ pub fn rasterise(text: &str, px: f32) -> (usize, usize, Vec<f32>) {
             }
         });
     }
-    (w, h, cov)
+    (w, h, cov, y0.floor() as i64)
 }
 
 /// Draws `text` with its top-left corner at `(x, y)`: `color` over the
 /// picture, with a one-pixel halo of `halo` so it reads on any image.
 fn draw_text(p: &mut Picture, text: &str, px: f32, x: i64, y: i64, color: [u8; 3], halo: [u8; 3]) {
-    let (w, h, cov) = rasterise(text, px);
+    draw_coverage(p, rasterise(text, px), x, y, color, halo);
+}
+
+/// As [`draw_text`], with the line's top at `y`: texts drawn in rows
+/// share their baselines.
+fn draw_line(p: &mut Picture, text: &str, px: f32, x: i64, y: i64, color: [u8; 3], halo: [u8; 3]) {
+    let (w, h, cov, top) = rasterise_in_line(text, px);
+    draw_coverage(p, (w, h, cov), x, y + top, color, halo);
+}
+
+/// Draws a text's coverage (`w` x `h`) with its top-left corner at `(x, y)`.
+fn draw_coverage(
+    p: &mut Picture,
+    (w, h, cov): (usize, usize, Vec<f32>),
+    x: i64,
+    y: i64,
+    color: [u8; 3],
+    halo: [u8; 3],
+) {
     let (pw, ph) = (p.width as i64, p.height as i64);
     // The halo: the coverage dilated by one pixel.
     let at = |cx: i64, cy: i64| {
@@ -179,12 +206,15 @@ pub fn draw_legend(p: &mut Picture, entries: &[(String, [u8; 3])], style: &Style
     let x = style.margin;
     for (k, (name, color)) in entries.iter().take(shown).enumerate() {
         let y = style.margin + k as i64 * row;
-        // Framed in grey, which shows on any background and any colour.
-        fill_rect(p, [x, y + (row - swatch) / 2, x + swatch, y + (row + swatch) / 2], *color, [128; 3]);
-        draw_text(p, name, style.px, x + swatch + (style.px * 0.5).round() as i64, y, style.ink, style.halo);
+        // Framed in grey, which shows on any background and any colour;
+        // centred on the capitals (DejaVu's run from 0.2 to 0.93 of the
+        // size below the line's top).
+        let top = y + (style.px * 0.57).round() as i64 - swatch / 2;
+        fill_rect(p, [x, top, x + swatch, top + swatch], *color, [128; 3]);
+        draw_line(p, name, style.px, x + swatch + (style.px * 0.5).round() as i64, y, style.ink, style.halo);
     }
     if shown < entries.len() && fit > 0 {
         let more = format!("+ {} more", entries.len() - shown);
-        draw_text(p, &more, style.px, x, style.margin + shown as i64 * row, style.ink, style.halo);
+        draw_line(p, &more, style.px, x, style.margin + shown as i64 * row, style.ink, style.halo);
     }
 }
