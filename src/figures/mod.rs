@@ -424,9 +424,7 @@ pub fn render_views(
         if p.normalize {
             frame.normalize();
         }
-        opts.marks.outline(&mut frame);
-        let letters = opts.marks.orientation_labels.then(|| edge_letters(p));
-        tiles.push(Picture::of_frame(&frame, opts.background, letters.as_ref()));
+        tiles.push(opts.marks.view_picture(&mut frame, p, opts.background));
         frames.push(frame);
     }
     // The scale bar and the legend once, over the montage: its views share
@@ -456,12 +454,16 @@ pub struct Marks {
 }
 
 impl Marks {
-    /// The outlines, when asked, over a view's frame (which must have its
-    /// ids): a pixel wide up to 768 pixels, wider on larger views.
-    pub fn outline(&self, frame: &mut Frame) {
+    /// One view's picture: its frame (which must have its ids for the
+    /// outlines) with the outlines drawn in, on `background`, with the
+    /// orientation letters of `params`. The outlines are a pixel wide up
+    /// to 768 pixels, wider on larger views.
+    pub fn view_picture(&self, frame: &mut Frame, params: &RenderParams, background: Background) -> Picture {
         if self.outlines {
             frame.outline((frame.width.min(frame.height) as f32 / 768.0).ceil() as u32);
         }
+        let letters = self.orientation_labels.then(|| edge_letters(params));
+        Picture::of_frame(frame, background, letters.as_ref())
     }
 
     /// The scale bar and the legend of `scene` seen by `params` (the

@@ -3,7 +3,7 @@
 //! prints counts rendering and read-back, not compositing or encoding.
 
 use super::session::Session;
-use super::{apply_frame, edge_letters, Picture};
+use super::{apply_frame, Picture};
 use crate::cli::{TurnAxis, TurntableArgs};
 use crate::frame::Background;
 use crate::scene::load_scene;
@@ -102,7 +102,8 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
         }
     };
     // One scale and one set of objects for every frame.
-    let overlay = args.picture.marks().overlay(&scene, &base);
+    let marks = args.picture.marks();
+    let overlay = marks.overlay(&scene, &base);
     let (mut rendering, mut encoding) = (Duration::ZERO, Duration::ZERO);
     let mut size = (0, 0);
     for k in 0..args.frames {
@@ -114,9 +115,7 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
         if p.normalize {
             frame.normalize();
         }
-        args.picture.marks().outline(&mut frame);
-        let letters = args.picture.orientation_labels.then(|| edge_letters(&p));
-        let mut picture = Picture::of_frame(&frame, background, letters.as_ref());
+        let mut picture = marks.view_picture(&mut frame, &p, background);
         overlay.draw(&mut picture, background);
         size = (picture.width, picture.height);
         match &mut sink {

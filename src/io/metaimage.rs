@@ -269,15 +269,11 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
         lps[r][3] = h.offset.map_or(0.0, |o| o[r]);
     }
     let sides = h.sides.map(|s| s as usize);
-    let affine = ras_to_lps(&lps);
+    let r = reorient(samples, sides, &ras_to_lps(&lps)).context("bad MetaImage header")?;
     // Placed in the patient where the header says where the voxels start
     // (ITK writes an Offset always; a hand-written header may not).
-    let mut meta = VolumeMeta::default();
-    if h.offset.is_some() {
-        meta.origin = Some(orient::lps_origin(sides, &affine).context("bad MetaImage header")?);
-    }
-    let (dims, spacing, samples) = reorient(samples, sides, &affine).context("bad MetaImage header")?;
-    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
+    let meta = VolumeMeta { origin: h.offset.and(Some(r.first_voxel)), ..Default::default() };
+    Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }
 
 fn read_data<R: BufRead>(mut r: R, avail: Option<u64>, bytes: u64, h: &Header) -> Result<Raw> {

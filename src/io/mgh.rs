@@ -114,11 +114,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     let raw = read_payload(&mut r, bytes, h.ty.bytes(), false, Payload::of(file_len))?;
     let samples = orient::decode(raw, h.ty, true)?;
     let sides = h.sides.map(|s| s as usize);
-    let affine = h.vox2ras();
-    let mut meta = VolumeMeta::default();
-    if h.placed {
-        meta.origin = Some(orient::lps_origin(sides, &affine).context("bad MGH header")?);
-    }
-    let (dims, spacing, samples) = reorient(samples, sides, &affine).context("bad MGH header")?;
-    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
+    let r = reorient(samples, sides, &h.vox2ras()).context("bad MGH header")?;
+    let meta = VolumeMeta { origin: h.placed.then_some(r.first_voxel), ..Default::default() };
+    Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }

@@ -527,11 +527,9 @@ fn voxels<R: Read>(r: R, len: Option<u64>, h: &Header, mut meta: VolumeMeta) -> 
     let raw = read_payload(r, bytes, ty.bytes(), false, Payload::of(len))?;
     let samples = decode(raw, ty, h)?;
     let sides = [h.sides[0] as usize, h.sides[1] as usize, h.sides[2] as usize];
-    if h.placed {
-        meta.origin = Some(orient::lps_origin(sides, &h.affine).context("bad NIfTI header")?);
-    }
-    let (dims, spacing, samples) = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
-    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
+    let r = reorient(samples, sides, &h.affine).context("bad NIfTI header")?;
+    meta.origin = h.placed.then_some(r.first_voxel);
+    Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }
 
 /// NIfTI header extensions (`esize`, `ecode`, data): an XML `LabelTable`

@@ -387,13 +387,11 @@ pub fn read<R: BufRead>(mut r: R, file_len: Option<u64>, limits: &ReadLimits, di
             samples
         }
     };
+    let r = reorient(samples, s3, &affine).context("bad NRRD header")?;
     // Placed in the patient where the header gives both the axes and where
     // they start (Slicer's segmentations, cropped to their extent, do).
-    if h.origin.is_some() && h.directions.is_some() {
-        meta.origin = Some(orient::lps_origin(s3, &affine).context("bad NRRD header")?);
-    }
-    let (dims, spacing, samples) = reorient(samples, s3, &affine).context("bad NRRD header")?;
-    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
+    meta.origin = (h.origin.is_some() && h.directions.is_some()).then_some(r.first_voxel);
+    Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }
 
 fn detached_path(name: &str, dir: Option<&Path>) -> Result<PathBuf> {

@@ -66,10 +66,21 @@ pub fn orientation(affine: &[[f64; 4]; 3]) -> Result<Orientation> {
     Ok(Orientation { axis, flip, spacing })
 }
 
+/// A volume turned into LPS+ order by [`reorient`].
+pub struct Reoriented {
+    pub dims: Dims,
+    pub spacing: [f32; 3],
+    pub samples: Samples,
+    /// Where its first voxel's centre lies, LPS+ mm, by the transform's
+    /// translation: the volume's place in the patient, for the readers
+    /// whose files place it (`VolumeMeta::origin`).
+    pub first_voxel: [f64; 3],
+}
+
 /// Reorders `samples` (file order, `sides` voxels per axis, first axis
 /// fastest) into LPS+ order by the transform `affine_ras` (voxel to RAS+
-/// mm). Returns the dimensions, voxel size and samples of the result.
-pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3]) -> Result<(Dims, [f32; 3], Samples)> {
+/// mm).
+pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3]) -> Result<Reoriented> {
     if affine_ras.iter().flatten().any(|v| !v.is_finite()) {
         bail!("the voxel-to-world transform is not finite");
     }
@@ -90,18 +101,11 @@ pub fn reorient(samples: Samples, sides: [usize; 3], affine_ras: &[[f64; 4]; 3])
     } else {
         samples.gather(dims, reorder(sides, &o))
     };
-    Ok((dims, spacing, samples))
-}
-
-/// Where the first voxel of the samples [`reorient`] gives lies: its
-/// centre in LPS+ mm, from the same transform and sides.
-pub fn lps_origin(sides: [usize; 3], affine_ras: &[[f64; 4]; 3]) -> Result<[f64; 3]> {
-    let o = orientation(affine_ras)?;
-    // Its index in the file: the last along each axis reversed.
+    // The first voxel's index in the file: the last along each flipped axis.
     let at: [f64; 3] = std::array::from_fn(|i| if o.flip[i] { sides[i] as f64 - 1.0 } else { 0.0 });
     let ras: [f64; 3] =
         std::array::from_fn(|r| (0..3).map(|i| affine_ras[r][i] * at[i]).sum::<f64>() + affine_ras[r][3]);
-    Ok([-ras[0], -ras[1], ras[2]])
+    Ok(Reoriented { dims, spacing, samples, first_voxel: [-ras[0], -ras[1], ras[2]] })
 }
 
 /// Maps each output voxel (LPS+ order) to the index of its input voxel.

@@ -290,9 +290,7 @@ impl ViewerApp {
             let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
             // As `render` writes it, on its default background.
             let (marks, background) = (self.state.marks, crate::frame::Background::BLACK);
-            marks.outline(&mut f);
-            let letters = marks.orientation_labels.then(|| crate::figures::edge_letters(&params));
-            let mut picture = crate::figures::Picture::of_frame(&f, background, letters.as_ref());
+            let mut picture = marks.view_picture(&mut f, &params, background);
             marks.draw(&mut picture, &r.scene, &params, background);
             picture.write_png(&path)
         });

@@ -17,7 +17,7 @@ use super::groups::frame_count;
 use super::{cross, dot, quoted, syntax_name, unit, Coding, Elements, PixelFormat, Tag};
 use super::{FRAME_OF_REFERENCE_UID, IMAGE_ORIENTATION, IMAGE_POSITION, PIXEL_DATA, PIXEL_SPACING};
 use super::{SERIES_DESCRIPTION, SLICE_THICKNESS};
-use crate::io::orient::{lps_origin, ras_to_lps, reorient};
+use crate::io::orient::{ras_to_lps, reorient};
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
@@ -125,13 +125,13 @@ pub(super) fn read(e: &Elements, limits: &ReadLimits) -> Result<Volume> {
     let origin: [f64; 3] = std::array::from_fn(|a| position[a] + normal[a] * first);
     let lps = [0, 1, 2].map(|a| [row[a] * spacing[1], col[a] * spacing[0], normal[a] * plane_spacing, origin[a]]);
     let sides = [columns, rows, frames];
-    let origin = Some(lps_origin(sides, &ras_to_lps(&lps))?);
-    let (dims, voxel_size, samples) = reorient(Samples::F32(doses), sides, &ras_to_lps(&lps))?;
+    let r = reorient(Samples::F32(doses), sides, &ras_to_lps(&lps))?;
+    let origin = Some(r.first_voxel);
     let unit = (e.text(DOSE_UNITS).unwrap_or_default().eq_ignore_ascii_case("GY")).then(|| "Gy".to_string());
     let frame_of_reference = e.text(FRAME_OF_REFERENCE_UID).filter(|f| !f.is_empty());
     let source = Some(describe(e, frames, plane_spacing));
     let meta = VolumeMeta { source, unit, origin, frame_of_reference, ..Default::default() };
-    Ok(Volume::new(dims, voxel_size, samples).with_meta(meta))
+    Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }
 
 /// Where each frame lies along the grid's normal, from Image Position

@@ -43,7 +43,7 @@ mod seg;
 
 pub use rtstruct::GridPlane;
 
-use super::orient::{lps_origin, ras_to_lps, reorient};
+use super::orient::{ras_to_lps, reorient};
 use crate::progress::Progress;
 use crate::volume::{Dims, ReadLimits, Samples, Volume, VolumeMeta};
 use anyhow::{bail, Context, Result};
@@ -744,14 +744,14 @@ pub fn stack(mut slices: Vec<(String, Slice)>, limits: &ReadLimits) -> Result<Vo
     let [dr, dc] = first.pixel_spacing;
     let lps = [0, 1, 2].map(|a| [row[a] * dc, col[a] * dr, normal[a] * slice_spacing, origin[a]]);
     let sides = [columns, rows, slices.len()];
-    let origin = Some(lps_origin(sides, &ras_to_lps(&lps))?);
-    let (dims, spacing, samples) = reorient(samples, sides, &ras_to_lps(&lps))?;
+    let r = reorient(samples, sides, &ras_to_lps(&lps))?;
+    let origin = Some(r.first_voxel);
     let description = quoted(&first.description);
     let source =
         format!("DICOM series {}{description}, {}, {}", first.series, slices_count(slices.len()), first.coding);
     let frame_of_reference = Some(first.frame_of_reference.clone()).filter(|f| !f.is_empty());
     let meta = VolumeMeta { warnings, source: Some(source), origin, frame_of_reference, ..Default::default() };
-    Ok(Volume::new(dims, spacing, samples).with_meta(meta))
+    Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }
 
 /// The slices' pixels in order, one volume, rescaled where a slice says so.
