@@ -104,7 +104,8 @@ pub struct InputArgs {
     #[arg(long)]
     pub ignore_spacing: bool,
     /// Largest volume a reader accepts, in MiB of voxel data.
-    #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
+    #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20,
+        value_parser = clap::value_parser!(u64).range(1..))]
     pub max_memory: u64,
     /// Surfaces: smooth (sub-voxel, from the filtered label map or the thresholded scan) or voxel (exact voxel faces).
     #[arg(long, default_value = "smooth", value_name = "smooth|voxel")]
@@ -298,7 +299,7 @@ pub struct PictureArgs {
     /// Draw a scale bar at the bottom-left corner: a round length in mm (1, 2 or 5 times a power of ten), at most a quarter of the width.
     #[arg(long)]
     pub scale_bar: bool,
-    /// List the objects drawn (their colours and names) at the top-left corner.
+    /// List the objects seen (their colours and names) at the top-left corner.
     #[arg(long)]
     pub legend: bool,
     /// Darken each object's outline: its silhouette, and where it meets another object.
@@ -414,7 +415,8 @@ pub struct InfoArgs {
     #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_hyphen_values = true)]
     pub threshold: Option<List<f64>>,
     /// Largest volume a reader accepts, in MiB of voxel data.
-    #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20)]
+    #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20,
+        value_parser = clap::value_parser!(u64).range(1..))]
     pub max_memory: u64,
 }
 

@@ -116,8 +116,9 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             Err(e) => return (Err(e), None),
         };
         report("read", sw.lap());
-        // The id image is made for --ids, and for the outlines drawn from it.
-        let ids = args.ids.is_some() || picture_opts.marks.outlines;
+        // The id image is made for --ids, and for the outlines and the
+        // legend drawn from it.
+        let ids = args.ids.is_some() || picture_opts.marks.need_ids();
         let alongside = gpu_alongside(opening, &input, &opts, cut, ids, !args.quiet);
         let prepared = prepare_scene_alongside(input, &opts, report, &bars, octants, sw, alongside);
         match prepared {

@@ -66,7 +66,7 @@ impl Dims {
                 sides[0],
                 sides[1],
                 sides[2],
-                bytes >> 20,
+                bytes.div_ceil(1 << 20),
                 limits.max_voxel_bytes >> 20
             );
         }

@@ -216,6 +216,8 @@ fn bad_input_gives_one_clear_error_line() {
     assert_clean_error(&["info", cut.to_str().unwrap()], &["cut.scn", "truncated"]);
     assert_clean_error(&["render", "/nonexistent/volume.scn", "-o", o], &["/nonexistent/volume.scn"]);
     assert_clean_error(&["render", &labels, "--show", "7", "-o", o], &["label 7 is not present"]);
+    let (code, _, err) = surfcast(&["info", &labels, "--max-memory", "0"]);
+    assert!(code != 0 && err.contains("--max-memory") && err.contains("not in 1.."), "{err}");
     assert_clean_error(&["render", &labels, "--normals", "scene", "-o", o], &["--scene"]);
     assert_clean_error(&["render", &labels, "-o", "/nonexistent-dir/out.png", "--cpu"], &["/nonexistent-dir/out.png"]);
     // A scene of another size.
@@ -360,6 +362,11 @@ fn outputs_are_checked_before_anything_is_rendered() {
     assert_clean_error(&render(&labels, &["-o", &at("a.png"), "--ids", &tif]), &["ids.tif", ".png"]);
     let mp4 = at("turn.mp4");
     assert_clean_error(&["turntable", &labels, "--cpu", "--frames", "2", "-o", &mp4], &["turn.mp4", "OUT.gif"]);
+    // Not the temporary file's name: the GIF's, and the folder it lacks.
+    let lost = at("none/turn.gif");
+    let (code, out, err) = surfcast(&["turntable", &labels, "--cpu", "--frames", "2", "-o", &lost]);
+    assert!(code != 0 && err.contains("none/turn.gif: the folder") && !err.contains(".surfcast-"), "{err}");
+    assert!(!out.contains("rendered"), "rendered before the folder was checked: {out}");
     // A crop past the volume, in every command that renders.
     let past = ["--crop", "30:,:,:"];
     let gif = at("t.gif");

@@ -650,7 +650,7 @@ fn the_scale_bar_is_a_round_length_at_the_picture_s_scale() {
 }
 
 #[test]
-fn the_legend_lists_the_objects_drawn_in_their_colours() {
+fn the_legend_lists_the_objects_seen_in_their_colours() {
     let dir = tempfile::tempdir().unwrap();
     let input = write_scn(dir.path(), "balls.scn", &two_balls_apart());
     let input = input.to_str().unwrap();
@@ -659,9 +659,9 @@ fn the_legend_lists_the_objects_drawn_in_their_colours() {
     // and mean row.
     let swatches = |extra: &[&str], name: &str| {
         let png = dir.path().join(name);
-        let base =
-            ["render", input, "--view", "superior", "--size", "240", "--color", "1=ff0000", "--color", "2=00ff00"];
-        run_ok(&[&base[..], extra, &["--legend", "-q", "-o", png.to_str().unwrap()]].concat());
+        let base = ["render", input, "--size", "240", "--color", "1=ff0000", "--color", "2=00ff00"];
+        let view: &[&str] = if extra.iter().any(|a| a.starts_with("--view")) { &[] } else { &["--view", "superior"] };
+        run_ok(&[&base[..], view, extra, &["--legend", "-q", "-o", png.to_str().unwrap()]].concat());
         let img = rgba(&png);
         let of = |c: [u8; 3]| {
             let px: Vec<u32> = img
@@ -689,6 +689,18 @@ fn the_legend_lists_the_objects_drawn_in_their_colours() {
     // A cut through a ball keeps it listed.
     let ((n1, _), (n2, _)) = swatches(&["--crop", ":130,:,:"], "cut.png");
     assert!(n1 > 20 && n2 > 20, "a ball cut through stays listed");
+    // The balls are alike and on one line along x: from either side, the
+    // nearer hides the other, which is not listed; translucent, it lets
+    // the other show through, and both are.
+    let ((n1, _), (n2, _)) = swatches(&["--view", "left"], "left.png");
+    assert!(n1 == 0 && n2 > 20, "from the left, ball 1 is hidden behind ball 2: {n1} and {n2} px");
+    let ((n1, _), (n2, _)) = swatches(&["--view", "right"], "right.png");
+    assert!(n1 > 20 && n2 == 0, "from the right, ball 2 is hidden behind ball 1: {n1} and {n2} px");
+    let ((n1, _), (n2, _)) = swatches(&["--view", "left", "--opacity", "2=0.5"], "through.png");
+    assert!(n1 > 20 && n2 > 20, "ball 1 is seen through ball 2: {n1} and {n2} px");
+    // A montage lists what any of its views shows.
+    let ((n1, _), (n2, _)) = swatches(&["--views", "left,right"], "both_sides.png");
+    assert!(n1 > 20 && n2 > 20, "each ball is seen from one side: {n1} and {n2} px");
 }
 
 #[test]

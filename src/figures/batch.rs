@@ -199,8 +199,9 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
     };
     let picture = crate::cli::picture_options(&args.view, &args.picture, &args.montage)?;
     let mut session = Session::new(args.device.cpu, args.device.gpu, true)?;
-    // Pictures only: no id image, unless the outlines are drawn from it.
-    session.set_ids(picture.marks.outlines);
+    // Pictures only: no id image, unless the outlines or the legend are
+    // drawn from it.
+    session.set_ids(picture.marks.need_ids());
     let n = entries.len();
     // Done / total with an ETA on a terminal; the per-volume lines go above
     // it there, and alone elsewhere.

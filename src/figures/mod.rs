@@ -436,14 +436,14 @@ pub fn render_views(
         let picture = Picture::montage(&tiles, grid.cols, grid.rows, opts.background)?;
         (picture, montage_frame(&frames, grid.cols, grid.rows))
     };
-    opts.marks.draw(&mut picture, scene, &views[0], opts.background);
+    opts.marks.draw(&mut picture, scene, &views[0], opts.background, &frame.ids);
     Ok((picture, frame))
 }
 
 /// What is written over a picture besides the render: the objects'
 /// outlines (`--outlines`) and orientation letters at the edges of each
 /// view (`--orientation-labels`), a scale bar (`--scale-bar`) and a legend
-/// of the objects drawn (`--legend`).
+/// of the objects seen (`--legend`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Marks {
     pub orientation_labels: bool,
@@ -454,6 +454,12 @@ pub struct Marks {
 }
 
 impl Marks {
+    /// Whether the picture's frames must have their id images: the
+    /// outlines are drawn from them, and the legend lists their objects.
+    pub fn need_ids(&self) -> bool {
+        self.outlines || self.legend
+    }
+
     /// One view's picture: its frame (which must have its ids for the
     /// outlines) with the outlines drawn in, on `background`, with the
     /// orientation letters of `params`. The outlines are a pixel wide up
@@ -467,9 +473,10 @@ impl Marks {
     }
 
     /// The scale bar and the legend of `scene` seen by `params` (the
-    /// orientation letters go on each view, by [`Picture::of_frame`]):
-    /// worked out once for all the frames of a turntable.
-    pub fn overlay(&self, scene: &Scene, params: &RenderParams) -> Overlay {
+    /// orientation letters go on each view, by [`Picture::of_frame`]), the
+    /// legend of the objects in the id image `ids` ([`legend_objects`]):
+    /// worked out once for all the frames of a turntable, with no ids.
+    pub fn overlay(&self, scene: &Scene, params: &RenderParams, ids: Option<&[u16]>) -> Overlay {
         let g = ViewGeometry::new(scene.labels.dims.as_array(), scene.spacing, params);
         // Spacing ignored: the scene's unit is the voxel, not the mm.
         let unit = if scene.spacing == scene.labels.spacing { "mm" } else { "voxels" };
@@ -477,17 +484,24 @@ impl Marks {
             scale_bar: self.scale_bar.then(|| ScaleBar::fit((g.du * g.spacing).length(), g.width, unit)).flatten(),
             legend: self
                 .legend
-                .then(|| drawn_objects(scene, params).into_iter().map(|o| (o.name.clone(), o.color)).collect()),
+                .then(|| legend_objects(scene, params, ids).into_iter().map(|o| (o.name.clone(), o.color)).collect()),
             below_letters: self.orientation_labels,
             view_size: [g.width, g.height],
         }
     }
 
     /// Draws the scale bar and the legend over `picture` (one view, or a
-    /// montage of views of `params`' scale).
-    pub fn draw(&self, picture: &mut Picture, scene: &Scene, params: &RenderParams, background: Background) {
+    /// montage of views of `params`' scale), whose frames' ids are `ids`.
+    pub fn draw(
+        &self,
+        picture: &mut Picture,
+        scene: &Scene,
+        params: &RenderParams,
+        background: Background,
+        ids: &[u16],
+    ) {
         if self.scale_bar || self.legend {
-            self.overlay(scene, params).draw(picture, background);
+            self.overlay(scene, params, Some(ids)).draw(picture, background);
         }
     }
 }
@@ -496,7 +510,7 @@ impl Marks {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Overlay {
     pub scale_bar: Option<ScaleBar>,
-    /// The objects drawn, as (name, colour).
+    /// The objects listed, as (name, colour).
     pub legend: Option<Vec<(String, [u8; 3])>>,
     /// Whether the legend stops above the left orientation letter.
     pub below_letters: bool,
@@ -557,8 +571,34 @@ fn format_length(l: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
-/// The objects a legend lists: those drawn (visible, opacity above 0) with
-/// a voxel whose centre the view's cuts keep, in label order.
+/// The objects a legend lists, in label order: those seen in a picture
+/// whose id image is `ids`, the first surface of each ray. Where that is
+/// a translucent object's, what lies behind it shows through, unknown to
+/// the ids: then, and with no ids (a turntable's legend, made before its
+/// frames), those drawn ([`drawn_objects`]).
+pub fn legend_objects<'a>(
+    scene: &'a Scene,
+    params: &RenderParams,
+    ids: Option<&[u16]>,
+) -> Vec<&'a crate::objects::Object> {
+    let objects = &scene.objects.objects;
+    let Some(ids) = ids else { return drawn_objects(scene, params) };
+    let mut seen = vec![false; objects.len()];
+    for &l in ids {
+        if let Some(s) = seen.get_mut(l as usize) {
+            *s = true;
+        }
+    }
+    seen[0] = false;
+    let seen: Vec<_> = objects.iter().filter(|o| seen[o.label as usize]).collect();
+    if seen.iter().any(|o| o.opacity < 1.0) {
+        return drawn_objects(scene, params);
+    }
+    seen
+}
+
+/// The objects drawn (visible, opacity above 0) with a voxel whose centre
+/// the view's cuts keep, in label order.
 pub fn drawn_objects<'a>(scene: &'a Scene, params: &RenderParams) -> Vec<&'a crate::objects::Object> {
     let dims = scene.labels.dims;
     let cuts = crate::cuts::CutGeometry::new(&params.cuts, dims.as_array(), Vec3::from(scene.spacing));

@@ -71,6 +71,9 @@ fn frames_past(dir: &Path, frames: u32) -> Vec<String> {
 
 pub fn run(args: &TurntableArgs) -> Result<()> {
     let kind = output_kind(&args.output)?;
+    if kind == TurntableOutput::Gif {
+        crate::io::png::check_folder(&args.output)?;
+    }
     if kind == TurntableOutput::PngDirectory {
         let past = frames_past(&args.output, args.frames);
         if let (Some(first), Some(last)) = (past.first(), past.last()) {
@@ -103,7 +106,9 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     };
     // One scale and one set of objects for every frame.
     let marks = args.picture.marks();
-    let overlay = marks.overlay(&scene, &base);
+    // The legend of the objects drawn: a turn shows each object at some
+    // angles only, and the frames go out as they are rendered.
+    let overlay = marks.overlay(&scene, &base, None);
     let (mut rendering, mut encoding) = (Duration::ZERO, Duration::ZERO);
     let mut size = (0, 0);
     for k in 0..args.frames {

@@ -22,12 +22,18 @@ pub fn check_target(path: &Path) -> Result<()> {
     if path.is_dir() {
         return bad("is a folder: give a file name in it, such as render.png".into());
     }
+    check_folder(path)
+}
+
+/// Checks that the folder `path` is to be written in exists (before any
+/// work is done, as the temporary file would name only itself).
+pub fn check_folder(path: &Path) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
     if !dir.is_dir() {
-        return bad(format!("the folder {} does not exist", dir.display()));
+        bail!("{}: the folder {} does not exist", path.display(), dir.display());
     }
     Ok(())
 }

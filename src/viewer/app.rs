@@ -291,7 +291,7 @@ impl ViewerApp {
             // As `render` writes it, on its default background.
             let (marks, background) = (self.state.marks, crate::frame::Background::BLACK);
             let mut picture = marks.view_picture(&mut f, &params, background);
-            marks.draw(&mut picture, &r.scene, &params, background);
+            marks.draw(&mut picture, &r.scene, &params, background, &f.ids);
             picture.write_png(&path)
         });
         self.state.status = match result {
