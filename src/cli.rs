@@ -539,6 +539,9 @@ pub struct BatchArgs {
     /// Append one JSON line per volume to this file: input, outputs, status, seconds, error.
     #[arg(long, value_name = "FILE.jsonl")]
     pub report: Option<PathBuf>,
+    /// Write an HTML page of the pictures when done, to look down for quality control: each volume's picture with its input, each failure with its error.
+    #[arg(long, value_name = "FILE.html")]
+    pub index: Option<PathBuf>,
     #[command(flatten)]
     pub device: DeviceArgs,
     /// Print only failures and the summary.
@@ -679,7 +682,9 @@ fn cuts_arguments(cuts: &crate::cuts::Cuts) -> String {
     s
 }
 
-fn shell_quote(s: &str) -> String {
+/// `s` as a shell reads it back: quoted where it holds more than letters,
+/// digits and `-_./=,:+`.
+pub fn shell_quote(s: &str) -> String {
     if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c)) {
         s.to_string()
     } else {

@@ -247,3 +247,72 @@ fn batch_shards_and_montages_from_standard_input() {
         assert_eq!((img.width(), img.height()), (48, 24), "a montage of two views in a row");
     }
 }
+
+/// The `src` of each `<img>` of a page, percent-decoded.
+fn image_sources(html: &str) -> Vec<String> {
+    html.split("<img src=\"")
+        .skip(1)
+        .map(|rest| {
+            let src = &rest[..rest.find('"').unwrap()];
+            let (mut bytes, raw) = (Vec::new(), src.as_bytes());
+            let mut i = 0;
+            while i < raw.len() {
+                if raw[i] == b'%' {
+                    bytes.push(u8::from_str_radix(&src[i + 1..i + 3], 16).unwrap());
+                    i += 3;
+                } else {
+                    bytes.push(raw[i]);
+                    i += 1;
+                }
+            }
+            String::from_utf8(bytes).unwrap()
+        })
+        .collect()
+}
+
+/// `--index`: one page with each volume's picture, found from the page's
+/// own folder (names with spaces and HTML's characters included), each
+/// failure with its error, and on a rerun the pictures found there.
+#[test]
+fn batch_writes_a_contact_sheet_of_its_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let odd = write_volume(d, "a&b <c>.scn", 1);
+    let plain = write_volume(d, "plain.scn", 2);
+    let broken = d.join("broken.scn");
+    std::fs::write(&broken, b"not an SCN file at all").unwrap();
+    let list = d.join("list.txt");
+    std::fs::write(&list, format!("{}\n{}\n{}\tsub/named\n", odd.display(), broken.display(), plain.display()))
+        .unwrap();
+    std::fs::create_dir(d.join("pages")).unwrap();
+    let (out, page) = (d.join("out"), d.join("pages/index.html"));
+    let run = |index: &Path| {
+        let args = ["batch", list.to_str().unwrap(), "--out-dir", out.to_str().unwrap(), "--size", "40", "-q"];
+        surfcast(&[&args[..], &["--index", index.to_str().unwrap()]].concat(), None)
+    };
+    // Checked before anything is rendered.
+    let (code, err) = run(&d.join("index.txt"));
+    assert!(code != 0 && err.contains("index.txt") && err.contains(".html"), "{err}");
+    assert!(!out.exists(), "nothing rendered for a bad page name");
+    let (code, err) = run(&page);
+    assert_ne!(code, 0, "the broken volume fails: {err}");
+    let html = std::fs::read_to_string(&page).unwrap();
+    let sources = image_sources(&html);
+    let pictures = [out.join("a&b <c>.png"), out.join("sub/named.png")];
+    assert_eq!(sources.len(), 2, "one picture a rendered volume: {html}");
+    for (src, picture) in sources.iter().zip(&pictures) {
+        assert!(!src.starts_with('/'), "relative to the page: {src}");
+        let found = d.join("pages").join(src);
+        assert_eq!(std::fs::read(&found).unwrap(), std::fs::read(picture).unwrap(), "{src} is {}", picture.display());
+    }
+    assert!(html.contains("a&amp;b &lt;c&gt;.scn (line 1)"), "names written as text: {html}");
+    assert!(!html.contains("<c>"), "no raw markup from a name: {html}");
+    let failure = html.lines().find(|l| l.contains("broken.scn")).unwrap();
+    assert!(failure.contains("(line 2)") && failure.contains("FAILED: ") && !failure.contains("<img"), "{failure}");
+    assert!(html.contains("3 volumes: 2 rendered, 0 found rendered already, 1 failed."), "{html}");
+    // A rerun renders nothing and still shows every picture.
+    let (_, err) = run(&page);
+    let again = std::fs::read_to_string(&page).unwrap();
+    assert!(again.contains("3 volumes: 0 rendered, 2 found rendered already, 1 failed."), "{err}\n{again}");
+    assert_eq!(image_sources(&again), sources);
+}

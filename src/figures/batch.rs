@@ -3,8 +3,10 @@
 //! a volume that fails is reported and the batch goes on; outputs that
 //! exist are skipped (a rerun resumes) unless `--force`; `--shard K/N`
 //! takes every N-th entry from the K-th (K counting from 0); `--report`
-//! appends one JSON line per volume.
+//! appends one JSON line per volume; `--index` writes a contact sheet
+//! (`contact_sheet`).
 
+use super::contact_sheet::{self, SheetEntry};
 use super::session::Session;
 use super::{render_picture, PictureOptions};
 use crate::cli::{BatchArgs, Shard};
@@ -185,6 +187,9 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
         std::fs::read_to_string(list_path).with_context(|| format!("{}: cannot read the list", list_path.display()))?
     };
     let entries = take_shard(parse_list(&text)?, args.shard);
+    if let Some(index) = &args.index {
+        contact_sheet::check_target(index)?;
+    }
     std::fs::create_dir_all(&args.out_dir)
         .with_context(|| format!("{}: cannot make the output directory", args.out_dir.display()))?;
     let mut report = match &args.report {
@@ -212,6 +217,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
     let (mut done, mut skipped, mut failed) = (0usize, 0usize, 0usize);
     let out_dir = args.out_dir.clone();
     let force = args.force;
+    let mut sheet = Vec::new();
     std::thread::scope(|scope| -> Result<()> {
         // The loader runs one volume ahead: a rendezvous channel, so at most
         // the volume rendering and the next one are in memory.
@@ -284,10 +290,22 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
                 // interleave within a line.
                 f.write_all(line.as_bytes()).context("cannot write the report")?;
             }
+            if args.index.is_some() {
+                let picture = outputs.first().cloned();
+                sheet.push(SheetEntry { input: entry.input, line: entry.line, picture, status });
+            }
         }
         Ok(())
     })?;
     bar.finish_and_clear();
+    if let Some(index) = &args.index {
+        let shard = args.shard.map_or(String::new(), |s| format!(", shard {}/{}", s.index, s.count));
+        let title = format!("surfcast batch: {}{shard}", list_path.display());
+        let words: Vec<String> = std::env::args().skip(1).map(|a| crate::cli::shell_quote(&a)).collect();
+        let command = format!("surfcast {}", words.join(" "));
+        contact_sheet::write(index, &title, &command, &sheet)?;
+        eprintln!("batch: wrote {}", index.display());
+    }
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
         "batch: {done} rendered, {skipped} skipped, {failed} failed in {secs:.1} s ({:.1} images/minute) on {}",

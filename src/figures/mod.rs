@@ -6,6 +6,7 @@
 
 #[cfg(feature = "gpu")]
 pub mod batch;
+pub mod contact_sheet;
 #[cfg(feature = "gpu")]
 pub mod session;
 pub mod text;
