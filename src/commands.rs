@@ -264,14 +264,29 @@ pub fn info(args: &InfoArgs) -> Result<()> {
                 println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
             } else {
                 let from = if args.colors.is_some() { "the table or the file" } else { "the file" };
-                println!("labels:      {} (label, name from {from}, voxels)", present.len());
+                println!(
+                    "labels:      {} (label, name from {from}, voxels, volume, the --crop of its box)",
+                    present.len()
+                );
                 let name =
                     |l: usize| meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.as_deref());
                 let width = present.iter().filter_map(|(l, _)| name(*l)).map(|n| n.chars().count()).max();
-                for (l, s) in present {
-                    match width {
-                        Some(w) => println!("  {l:>6} {:<w$}  {} voxels", name(l).unwrap_or("-"), s.count),
-                        None => println!("  {l:>6}  {} voxels", s.count),
+                let counts = present.iter().map(|(_, s)| format!("{} voxels", s.count).len()).max().unwrap_or(0);
+                let voxel_ml = s.iter().map(|&a| a as f64).product::<f64>() / 1000.0;
+                let volume = |st: &crate::labels::LabelStats| millilitres(st.count as f64 * voxel_ml);
+                let volumes =
+                    present.iter().filter(|(l, _)| *l != 0).map(|(_, st)| volume(st).len()).max().unwrap_or(0);
+                for (l, st) in present {
+                    let voxels = format!("{} voxels", st.count);
+                    let line = match width {
+                        Some(w) => format!("  {l:>6} {:<w$}  {voxels:<counts$}", name(l).unwrap_or("-")),
+                        None => format!("  {l:>6}  {voxels:<counts$}"),
+                    };
+                    // The background has no volume or box worth giving.
+                    if l == 0 {
+                        println!("{}", line.trim_end());
+                    } else {
+                        println!("{line}  {:>volumes$}  {}", volume(st), crop_of(st));
                     }
                 }
             }
@@ -279,6 +294,22 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         Err(e) => println!("labels:      none ({e})"),
     }
     Ok(())
+}
+
+/// A volume in mL, to a tenth of a millilitre (a thousandth below one).
+fn millilitres(ml: f64) -> String {
+    if ml >= 1.0 {
+        format!("{ml:.1} mL")
+    } else {
+        format!("{ml:.3} mL")
+    }
+}
+
+/// The `--crop` that keeps just a label's box (its voxels from `min` to
+/// `max`, in the LPS voxel order `info` and `--crop` share).
+fn crop_of(st: &crate::labels::LabelStats) -> String {
+    let axes: Vec<String> = (0..3).map(|a| format!("{}:{}", st.min[a], st.max[a] + 1)).collect();
+    format!("--crop {}", axes.join(","))
 }
 
 /// `completions SHELL`: the completion script on stdout.

@@ -667,3 +667,32 @@ fn a_whole_body_sized_render_gives_its_voxels_to_the_gpu_and_draws_as_the_cpu() 
     assert!(differ * 100 <= gpu_ids.len(), "{differ} pixels differ between the GPU and the CPU");
     assert_eq!(gpu_ids, cpu_ids, "the ids differ");
 }
+
+/// `info` gives each label's volume in mL and the `--crop` of its box,
+/// from the phantom's own boxes; that crop keeps the whole object (the
+/// same id image from an oblique view) and one voxel less does not.
+#[test]
+fn info_gives_each_label_its_volume_and_the_crop_of_its_box() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let (code, out, err) = surfcast(&["info", &labels]);
+    assert_eq!(code, 0, "{err}");
+    // Label 1: x 4..12, y 4..20, z 4..20; label 2: x 14..20; 2 mm^3 voxels.
+    let row = |l: u32| out.lines().find(|r| r.trim_start().starts_with(&format!("{l} "))).unwrap().to_string();
+    let words = |l: u32| row(l).split_whitespace().map(String::from).collect::<Vec<_>>();
+    assert_eq!(words(1), ["1", &(8 * 16 * 16).to_string(), "voxels", "4.1", "mL", "--crop", "4:12,4:20,4:20"]);
+    assert_eq!(words(2), ["2", &(6 * 16 * 16).to_string(), "voxels", "3.1", "mL", "--crop", "14:20,4:20,4:20"]);
+    assert_eq!(words(0), ["0", &(24 * 24 * 24 - 14 * 256).to_string(), "voxels"], "the background: voxels alone");
+    let ids_with = |crop: &[&str], name: &str| {
+        let (png, ids) = (dir.path().join(format!("{name}.png")), dir.path().join(format!("{name}_ids.png")));
+        let view = ["--show", "1", "--tilt", "30", "--spin", "40", "--size", "96", "--surface", "voxel", "-q"];
+        let out = ["-o", png.to_str().unwrap(), "--ids", ids.to_str().unwrap()];
+        let (code, _, err) = surfcast(&[&["render", &labels][..], &view, crop, &out].concat());
+        assert_eq!(code, 0, "{err}");
+        read_ids(&ids).2
+    };
+    let whole = ids_with(&[], "whole");
+    assert!(whole.iter().filter(|&&l| l == 1).count() > 500, "label 1 is seen");
+    assert_eq!(ids_with(&["--crop", "4:12,4:20,4:20"], "boxed"), whole, "the box's crop keeps the whole object");
+    assert_ne!(ids_with(&["--crop", "5:12,4:20,4:20"], "less"), whole, "a voxel less cuts it");
+}
