@@ -696,3 +696,48 @@ fn info_gives_each_label_its_volume_and_the_crop_of_its_box() {
     assert_eq!(ids_with(&["--crop", "4:12,4:20,4:20"], "boxed"), whole, "the box's crop keeps the whole object");
     assert_ne!(ids_with(&["--crop", "5:12,4:20,4:20"], "less"), whole, "a voxel less cuts it");
 }
+
+/// A picture is written through a link (the file it names replaced, the
+/// link kept) and into a pipe in place (a FIFO stays one, and gets the
+/// PNG): a temporary file renamed onto either would replace it, and as
+/// root `-o /dev/null` would replace `/dev/null`.
+#[cfg(unix)]
+#[test]
+fn pictures_are_written_through_links_and_into_pipes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let at = |name: &str| dir.path().join(name);
+    let render = |out: &Path| {
+        let (code, _, err) = surfcast(&["render", &labels, "--cpu", "--size", "32", "-q", "-o", out.to_str().unwrap()]);
+        assert_eq!(code, 0, "{err}");
+    };
+    render(&at("plain.png"));
+    let plain = std::fs::read(at("plain.png")).unwrap();
+    assert!(plain.starts_with(b"\x89PNG"), "a PNG");
+    std::fs::write(at("real.png"), b"old").unwrap();
+    std::os::unix::fs::symlink(at("real.png"), at("link.png")).unwrap();
+    render(&at("link.png"));
+    assert!(at("link.png").is_symlink(), "the link is kept");
+    assert_eq!(std::fs::read(at("real.png")).unwrap(), plain, "the file it names has the picture");
+    let fifo = at("pipe.png");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    if !made.is_ok_and(|s| s.success()) {
+        eprintln!("skipping the pipe: mkfifo is not available");
+        return;
+    }
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(fifo).unwrap())
+    };
+    render(&fifo);
+    // Before waiting on the reader, which a replaced pipe leaves waiting.
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(), "the pipe is still a pipe");
+    assert_eq!(reader.join().unwrap(), plain, "the pipe carries the picture");
+    let strays: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(".surfcast-"))
+        .collect();
+    assert!(strays.is_empty(), "no temporary file left: {strays:?}");
+}

@@ -69,12 +69,24 @@ pub fn write_gray16(path: &Path, width: u32, height: u32, values: &[u16]) -> Res
 }
 
 /// Writes any file the same way: `write` fills a temporary file beside
-/// `path`, which is then renamed onto it.
+/// `path`, which is then renamed onto it. A link is followed (the file it
+/// names is replaced, the link kept), and a device or a pipe (`-o
+/// /dev/stdout`, a FIFO) is written in place: a file renamed onto it
+/// would replace it, as root even `/dev/null`.
 pub fn atomic_write(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> Result<()>,
 ) -> Result<()> {
     let run = || -> Result<()> {
+        let linked = if path.is_symlink() { std::fs::canonicalize(path).ok() } else { None };
+        let path = linked.as_deref().unwrap_or(path);
+        if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+            let file = std::fs::OpenOptions::new().write(true).open(path).context("cannot open it to write")?;
+            let mut w = std::io::BufWriter::new(&file);
+            write(&mut w)?;
+            use std::io::Write;
+            return w.flush().context("cannot write");
+        }
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
