@@ -418,6 +418,9 @@ pub struct InfoArgs {
     #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20,
         value_parser = clap::value_parser!(u64).range(1..))]
     pub max_memory: u64,
+    /// Print one JSON object on one line (for pipelines): the same facts, each label's box as first and last voxels.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]

@@ -8,6 +8,7 @@ use crate::cpu_render;
 use crate::figures::{picture_views, render_views, session::Session, views_of};
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, GpuContext};
+use crate::info::VolumeInfo;
 use crate::io::read_volume_with_progress;
 use crate::labels::LabelVolume;
 use crate::occupancy::ALL_OCTANTS;
@@ -214,102 +215,15 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         }
         None => None,
     };
-    let d = vol.dims;
-    let s = vol.spacing;
-    let (lo, hi) = vol.samples.range();
-    println!("file:        {}", args.input.display());
-    if let Some(source) = &vol.meta.source {
-        println!("read as:     {source}");
-    }
-    println!("dimensions:  {} x {} x {}", d.nx, d.ny, d.nz);
-    println!("voxel size:  {} x {} x {} mm", s[0], s[1], s[2]);
-    println!("box:         {:.1} x {:.1} x {:.1} mm", d.nx as f32 * s[0], d.ny as f32 * s[1], d.nz as f32 * s[2]);
-    // Where the file places it in the patient (what --dose goes by).
-    if let Some(o) = vol.meta.origin {
-        let frame =
-            vol.meta.frame_of_reference.as_deref().map_or(String::new(), |f| format!(", frame of reference {f}"));
-        println!("origin:      ({:.2}, {:.2}, {:.2}) mm LPS, the first voxel's centre{frame}", o[0], o[1], o[2]);
-    }
-    println!("data type:   {}", vol.samples.type_name());
-    // The values' unit, where the file says one (a dose grid's Gy).
-    let unit = vol.meta.unit.as_deref().map_or(String::new(), |u| format!(" {u}"));
-    println!("value range: {lo} .. {hi}{unit}");
-    if vol.meta.label_map {
-        println!("kind:        label map (the file says so)");
-    }
-    if let (Some(t), Some(lv)) = (&args.threshold, &thresholded) {
-        // What render --threshold would draw: label k for [Tk, Tk+1).
-        let t = &t.0;
-        let stats = lv.stats();
-        let count = |k: usize| stats.get(k).map_or(0, |s| s.count);
-        println!("thresholds:  {} labels (label, values, voxels)", t.len());
-        println!("  {:>6}  below {}{unit}  {} voxels (not drawn)", 0, t[0], count(0));
-        for (k, lo) in t.iter().enumerate() {
-            let values = match t.get(k + 1) {
-                Some(hi) => format!("{lo} to below {hi}{unit}"),
-                None => format!("{lo}{unit} and over"),
-            };
-            println!("  {:>6}  {values}  {} voxels", k + 1, count(k + 1));
-        }
-        return Ok(());
-    }
-    // The labels take the samples (no copy of a whole-body map); the
-    // names stay with the metadata.
-    let meta = vol.meta.clone();
-    match LabelVolume::from_volume_owned(vol) {
-        Ok(lv) => {
-            let stats = lv.stats();
-            let present: Vec<_> = stats.iter().enumerate().filter(|(_, s)| s.count > 0).collect();
-            if present.len() > crate::objects::MANY_LABELS {
-                println!("labels:      {} distinct values (an intensity volume? use --threshold)", present.len());
-            } else {
-                let from = if args.colors.is_some() { "the table or the file" } else { "the file" };
-                println!(
-                    "labels:      {} (label, name from {from}, voxels, volume, the --crop of its box)",
-                    present.len()
-                );
-                let name =
-                    |l: usize| meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.as_deref());
-                let width = present.iter().filter_map(|(l, _)| name(*l)).map(|n| n.chars().count()).max();
-                let counts = present.iter().map(|(_, s)| format!("{} voxels", s.count).len()).max().unwrap_or(0);
-                let voxel_ml = s.iter().map(|&a| a as f64).product::<f64>() / 1000.0;
-                let volume = |st: &crate::labels::LabelStats| millilitres(st.count as f64 * voxel_ml);
-                let volumes =
-                    present.iter().filter(|(l, _)| *l != 0).map(|(_, st)| volume(st).len()).max().unwrap_or(0);
-                for (l, st) in present {
-                    let voxels = format!("{} voxels", st.count);
-                    let line = match width {
-                        Some(w) => format!("  {l:>6} {:<w$}  {voxels:<counts$}", name(l).unwrap_or("-")),
-                        None => format!("  {l:>6}  {voxels:<counts$}"),
-                    };
-                    // The background has no volume or box worth giving.
-                    if l == 0 {
-                        println!("{}", line.trim_end());
-                    } else {
-                        println!("{line}  {:>volumes$}  {}", volume(st), crop_of(st));
-                    }
-                }
-            }
-        }
-        Err(e) => println!("labels:      none ({e})"),
+    let thresholds = args.threshold.as_ref().zip(thresholded.as_ref()).map(|(t, lv)| (&t.0[..], lv));
+    let info = VolumeInfo::of(&args.input.display().to_string(), vol, thresholds, args.colors.is_some());
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", info.json())?;
+    } else {
+        write!(out, "{}", info.text())?;
     }
     Ok(())
-}
-
-/// A volume in mL, to a tenth of a millilitre (a thousandth below one).
-fn millilitres(ml: f64) -> String {
-    if ml >= 1.0 {
-        format!("{ml:.1} mL")
-    } else {
-        format!("{ml:.3} mL")
-    }
-}
-
-/// The `--crop` that keeps just a label's box (its voxels from `min` to
-/// `max`, in the LPS voxel order `info` and `--crop` share).
-fn crop_of(st: &crate::labels::LabelStats) -> String {
-    let axes: Vec<String> = (0..3).map(|a| format!("{}:{}", st.min[a], st.max[a] + 1)).collect();
-    format!("--crop {}", axes.join(","))
 }
 
 /// `completions SHELL`: the completion script on stdout.

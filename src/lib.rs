@@ -27,6 +27,7 @@ pub mod figures;
 pub mod frame;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod info;
 pub mod io;
 pub mod labels;
 pub mod normals;

@@ -683,6 +683,22 @@ fn info_gives_each_label_its_volume_and_the_crop_of_its_box() {
     assert_eq!(words(1), ["1", &(8 * 16 * 16).to_string(), "voxels", "4.1", "mL", "--crop", "4:12,4:20,4:20"]);
     assert_eq!(words(2), ["2", &(6 * 16 * 16).to_string(), "voxels", "3.1", "mL", "--crop", "14:20,4:20,4:20"]);
     assert_eq!(words(0), ["0", &(24 * 24 * 24 - 14 * 256).to_string(), "voxels"], "the background: voxels alone");
+    // --json: the same facts, one object.
+    let (code, json, err) = surfcast(&["info", &labels, "--json"]);
+    assert_eq!((code, json.lines().count()), (0, 1), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["dimensions"], serde_json::json!([24, 24, 24]));
+    let spacing: Vec<f64> = v["voxel_size_mm"].as_array().unwrap().iter().map(|s| s.as_f64().unwrap()).collect();
+    assert_eq!(spacing, [1.0, 1.0, 2.0]);
+    let rows = v["labels"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    let one = &rows[1];
+    assert_eq!((one["label"].as_u64(), one["voxels"].as_u64()), (Some(1), Some(2048)));
+    assert!((one["volume_ml"].as_f64().unwrap() - 4.096).abs() < 1e-9, "{one}");
+    assert_eq!((&one["box_min"], &one["box_max"]), (&serde_json::json!([4, 4, 4]), &serde_json::json!([11, 19, 19])));
+    assert_eq!(one["crop"], "4:12,4:20,4:20");
+    assert_eq!(rows[2]["crop"], "14:20,4:20,4:20");
+    assert!(v["origin_mm_lps"].is_null() && v["label_map"].is_boolean(), "{v}");
     let ids_with = |crop: &[&str], name: &str| {
         let (png, ids) = (dir.path().join(format!("{name}.png")), dir.path().join(format!("{name}_ids.png")));
         let view = ["--show", "1", "--tilt", "30", "--spin", "40", "--size", "96", "--surface", "voxel", "-q"];
@@ -695,6 +711,20 @@ fn info_gives_each_label_its_volume_and_the_crop_of_its_box() {
     assert!(whole.iter().filter(|&&l| l == 1).count() > 500, "label 1 is seen");
     assert_eq!(ids_with(&["--crop", "4:12,4:20,4:20"], "boxed"), whole, "the box's crop keeps the whole object");
     assert_ne!(ids_with(&["--crop", "5:12,4:20,4:20"], "less"), whole, "a voxel less cuts it");
+    // The labels --threshold would make, in JSON as in the text.
+    let (_, ct) = write_phantoms(dir.path());
+    let (code, text, err) = surfcast(&["info", &ct, "--threshold", "50,150"]);
+    assert_eq!(code, 0, "{err}");
+    let (_, json, _) = surfcast(&["info", &ct, "--threshold", "50,150", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let rows = v["thresholds"].as_array().unwrap();
+    let expected =
+        [(None, Some(50.0), 24 * 24 * 24 - 14 * 256), (Some(50.0), Some(150.0), 2048), (Some(150.0), None, 1536)];
+    for (k, (row, (from, below, voxels))) in rows.iter().zip(expected).enumerate() {
+        assert_eq!((row["label"].as_u64(), row["from"].as_f64(), row["below"].as_f64()), (Some(k as u64), from, below));
+        assert_eq!(row["voxels"].as_u64(), Some(voxels as u64), "{row}");
+        assert!(text.contains(&format!("  {voxels} voxels")), "{text}");
+    }
 }
 
 /// A picture is written through a link (the file it names replaced, the

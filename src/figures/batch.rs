@@ -10,6 +10,7 @@ use super::contact_sheet::{self, SheetEntry};
 use super::session::Session;
 use super::{render_picture, PictureOptions};
 use crate::cli::{BatchArgs, Shard};
+use crate::info::json_string;
 use crate::scene::{load_scene, InputOptions, Scene};
 use anyhow::{anyhow, bail, Context, Result};
 use std::io::{Read, Write};
@@ -130,25 +131,6 @@ pub fn report_line(input: &Path, outputs: &[PathBuf], status: &Status, seconds: 
         json_string(&input.display().to_string()),
         outputs.join(",")
     )
-}
-
-/// A JSON string literal.
-pub fn json_string(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 2);
-    out.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            '\r' => out.push_str("\\r"),
-            '\t' => out.push_str("\\t"),
-            c if (c as u32) < 0x20 => out.push_str(&format!("\\u{:04x}", c as u32)),
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
 }
 
 /// What the loading thread hands over.
