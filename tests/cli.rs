@@ -771,3 +771,31 @@ fn pictures_are_written_through_links_and_into_pipes() {
         .collect();
     assert!(strays.is_empty(), "no temporary file left: {strays:?}");
 }
+
+/// A turntable counts its frames on a terminal (a bar, as batch's), and
+/// prints its one line alone into a pipe.
+#[test]
+fn turntable_counts_its_frames_on_a_terminal_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let gif = dir.path().join("turn.gif");
+    let args = ["turntable", &labels, "--cpu", "--size", "32", "--frames", "6", "-o", gif.to_str().unwrap()];
+    let o = Command::new(env!("CARGO_BIN_EXE_surfcast")).args(args).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains('\x1b') && !err.contains('\r') && err.lines().count() == 1, "{err:?}");
+    // A terminal, from util-linux's `script`, where there is one.
+    let line = [env!("CARGO_BIN_EXE_surfcast")].iter().chain(&args).map(|a| format!("'{a}'")).collect::<Vec<_>>();
+    let on_terminal = Command::new("script")
+        .args(["-q", "-e", "-c", &line.join(" "), "/dev/null"])
+        .env("TERM", "xterm")
+        .env("SURFCAST_PROGRESS_DELAY_MS", "0")
+        .output();
+    let Ok(o) = on_terminal else {
+        eprintln!("skipping the terminal: util-linux's script is not installed");
+        return;
+    };
+    let shown = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{shown}");
+    assert!(shown.contains("frames [") && shown.contains("6/6"), "no frame count on a terminal: {shown:?}");
+}

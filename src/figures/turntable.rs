@@ -6,9 +6,11 @@ use super::session::Session;
 use super::{apply_frame, Picture};
 use crate::cli::{TurnAxis, TurntableArgs};
 use crate::frame::Background;
-use crate::scene::load_scene;
+use crate::progress_bars::{self, Bars};
+use crate::scene::load_scene_with_progress;
 use crate::view::RenderParams;
 use anyhow::{bail, Context, Result};
+use indicatif::ProgressBar;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -87,7 +89,9 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
         }
     }
     let opts = args.input.options();
-    let scene = load_scene(&opts, |_, _| {})?;
+    // Bars on a terminal, as render shows them: the reading and the
+    // field's stages, then the frames.
+    let scene = load_scene_with_progress(&opts, |_, _| {}, &Bars::new(!args.quiet))?;
     let mut base = args.view.params()?;
     base.cuts.check(scene.dims(), scene.spacing).with_context(|| opts.input.display().to_string())?;
     apply_frame(&scene, &mut base, args.view.frame);
@@ -111,6 +115,7 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     let overlay = marks.overlay(&scene, &base, None);
     let (mut rendering, mut encoding) = (Duration::ZERO, Duration::ZERO);
     let mut size = (0, 0);
+    let bar = if args.quiet { ProgressBar::hidden() } else { progress_bars::bar(args.frames as u64, "frames") };
     for k in 0..args.frames {
         let p = frame_params(&base, args.axis, k, args.frames);
         let start = Instant::now();
@@ -128,7 +133,9 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
             Sink::Pngs(dir) => picture.write_png(&dir.join(frame_file_name(k)))?,
         }
         encoding += start.elapsed();
+        bar.inc(1);
     }
+    bar.finish_and_clear();
     if let Sink::Gif(g) = sink {
         let start = Instant::now();
         g.finish()?;
