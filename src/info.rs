@@ -7,6 +7,11 @@
 use crate::labels::{LabelStats, LabelVolume};
 use crate::volume::Volume;
 
+/// The volume of a voxel of `spacing` (mm), in mL.
+pub fn voxel_ml(spacing: [f32; 3]) -> f64 {
+    spacing.iter().map(|&a| a as f64).product::<f64>() / 1000.0
+}
+
 /// A JSON string literal.
 pub fn json_string(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 2);
@@ -144,7 +149,7 @@ impl VolumeInfo {
                     if present.len() > crate::objects::MANY_LABELS {
                         Content::ManyValues(present.len())
                     } else {
-                        let voxel_ml = spacing.iter().map(|&a| a as f64).product::<f64>() / 1000.0;
+                        let voxel_ml = voxel_ml(spacing);
                         let name = |l: usize| {
                             meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.clone())
                         };
@@ -304,7 +309,7 @@ impl VolumeInfo {
 }
 
 /// A volume in mL, to a tenth of a millilitre (a thousandth below one).
-fn millilitres(ml: f64) -> String {
+pub fn millilitres(ml: f64) -> String {
     if ml >= 1.0 {
         format!("{ml:.1} mL")
     } else {

@@ -441,6 +441,12 @@ pub fn row_caption(o: &Object) -> String {
     format!("{}: {} voxels", o.label, o.voxels)
 }
 
+/// What hovering a row's cell says: the object's volume (`voxel_ml` a
+/// voxel), as `info` gives it.
+pub fn row_volume(o: &Object, voxel_ml: f64) -> String {
+    format!("{}: {}", o.name, crate::info::millilitres(o.voxels as f64 * voxel_ml))
+}
+
 /// Whether the object table shows `o` under `filter`: the filter's words
 /// all appear in its name (any case) or one is its number.
 pub fn matches_filter(o: &Object, filter: &str) -> bool {
@@ -521,6 +527,16 @@ mod tests {
             t.objects[i + 1].name = n.to_string();
         }
         t
+    }
+
+    #[test]
+    fn a_row_gives_its_objects_voxels_and_volume() {
+        let t = table(&["liver", "vessel"], &[2048, 404]);
+        // 1 x 1 x 2 mm voxels: 2 mm^3, 0.002 mL each.
+        let ml = crate::info::voxel_ml([1.0, 1.0, 2.0]);
+        assert_eq!(row_caption(&t.objects[1]), "1: 2048 voxels");
+        assert_eq!(row_volume(&t.objects[1], ml), "liver: 4.1 mL");
+        assert_eq!(row_volume(&t.objects[2], ml), "vessel: 0.808 mL");
     }
 
     #[test]

@@ -138,7 +138,7 @@ impl ViewerApp {
     /// (colour, visibility, opacity, and a cell that selects). Edits on a
     /// selected row apply to the whole selection (`ViewerState::edit_targets`).
     pub(super) fn object_table(&mut self, ui: &mut egui::Ui) {
-        use crate::viewer::state::{apply_edit, row_caption, RowEdit, SortKey};
+        use crate::viewer::state::{apply_edit, row_caption, row_volume, RowEdit, SortKey};
         let Phase::Ready(r) = &mut self.phase else { return };
         let s = &mut self.state;
         ui.heading("Objects");
@@ -184,6 +184,7 @@ impl ViewerApp {
             ui.label(format!("{} selected: edits apply to all", s.selection.len()));
         }
         let rows = s.table_rows(&r.scene.objects);
+        let voxel_ml = super::voxel_ml(r.scene.labels.spacing);
         let (range, toggle) = ui.input(|i| (i.modifiers.shift, i.modifiers.command || i.modifiers.ctrl));
         let scroll_to = s.scroll_to.take();
         let mut edit: Option<(u16, RowEdit)> = None;
@@ -205,7 +206,7 @@ impl ViewerApp {
                         edit = Some((l, RowEdit::Opacity(o.opacity)));
                     }
                     let selected = s.selection.contains(&l);
-                    let cell = ui.selectable_label(selected, row_caption(o));
+                    let cell = ui.selectable_label(selected, row_caption(o)).on_hover_text(row_volume(o, voxel_ml));
                     if cell.clicked() {
                         clicked = Some(l);
                     }
