@@ -501,10 +501,11 @@ fn nifti2_round_trips_both_endians() {
     let mut b = good.clone();
     b[4] = b'x';
     assert!(e(&b).contains("NIfTI-2") && e(&b).contains("magic"));
+    // Two volumes said (dim[5]), one there.
     let mut b = good.clone();
     b[16..24].copy_from_slice(&5i64.to_le_bytes());
-    b[48..56].copy_from_slice(&2i64.to_le_bytes());
-    assert!(e(&b).contains("only 3D"));
+    b[56..64].copy_from_slice(&2i64.to_le_bytes());
+    assert!(e(&b).contains("truncated") && e(&b).contains("x 2 volumes"), "{}", e(&b));
     let mut b = good.clone();
     b[24..32].copy_from_slice(&(1i64 << 40).to_le_bytes());
     assert!(e(&b).contains("out of range"));

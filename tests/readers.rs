@@ -285,10 +285,11 @@ fn malformed_nifti_is_an_error() {
     let mut b = good.clone();
     b[344..348].copy_from_slice(b"ni1\0");
     assert!(e(&b).contains("two-file NIfTI (magic ni1)") && e(&b).contains(".img file beside it"));
+    // Three volumes said, one there.
     let mut b = good.clone();
     b[40..42].copy_from_slice(&4i16.to_le_bytes());
     b[48..50].copy_from_slice(&3i16.to_le_bytes());
-    assert!(e(&b).contains("only 3D"));
+    assert!(e(&b).contains("truncated") && e(&b).contains("4 x 4 x 4 voxels x 3 volumes"), "{}", e(&b));
     let mut b = good.clone();
     b[42..44].copy_from_slice(&(-5i16).to_le_bytes());
     assert!(e(&b).contains("out of range"));
@@ -394,4 +395,43 @@ fn real_atlas_is_oriented_left_posterior_superior() {
     let cerebellum = centroid(91); // Cerebelum_Crus1_L
     assert!(name(91).starts_with("Cerebelum"));
     assert!(frontal[2] > cerebellum[2] + 30.0, "frontal lies superior (larger z)");
+}
+
+/// A 4D NIfTI (time points, diffusion directions): its first volume is
+/// read, as the 3D file of that volume alone reads, with a warning that
+/// says how many there are; volumes past the first are never allocated
+/// (a gzipped file saying 2^31 of them reads as well).
+#[test]
+fn a_4d_nifti_reads_its_first_volume() {
+    let id = [[-1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 2.0, 0.0]];
+    let first: Vec<u8> = (0..60u8).map(|v| v % 3).collect();
+    let second = vec![7u8; 60];
+    let alone = nifti::write_bytes([3, 4, 5], id, 2, &first);
+    let mut four = nifti::write_bytes([3, 4, 5], id, 2, &[first.clone(), second].concat());
+    four[40..42].copy_from_slice(&4i16.to_le_bytes());
+    four[48..50].copy_from_slice(&2i16.to_le_bytes());
+    let fmt = Format::Nifti { gzip: false };
+    let (v, v3) =
+        (read_volume_bytes(&four, fmt, &limits()).unwrap(), read_volume_bytes(&alone, fmt, &limits()).unwrap());
+    assert_eq!((v.dims, v.spacing, &v.samples), (v3.dims, v3.spacing, &v3.samples), "the first volume, as alone");
+    assert!(
+        v.meta.warnings.iter().any(|w| w.contains("2 volumes (dim[4] = 2): the first is drawn")),
+        "{:?}",
+        v.meta.warnings
+    );
+    assert!(v3.meta.warnings.is_empty());
+    // Gzipped (no length to check): the first volume is all that is read.
+    let mut huge = four.clone();
+    huge[48..50].copy_from_slice(&i16::MAX.to_le_bytes());
+    huge[50..52].copy_from_slice(&i16::MAX.to_le_bytes());
+    huge[40..42].copy_from_slice(&5i16.to_le_bytes());
+    let gz = read_volume_bytes(&gzip(&huge), Format::Nifti { gzip: true }, &limits()).unwrap();
+    assert_eq!(gz.samples, v3.samples);
+    assert!(
+        gz.meta.warnings.iter().any(|w| w.contains(&format!("{} volumes", 32767u64 * 32767))),
+        "{:?}",
+        gz.meta.warnings
+    );
+    // Uncompressed, the file must hold them all.
+    assert!(err_of(read_volume_bytes(&huge, fmt, &limits())).contains("truncated"));
 }

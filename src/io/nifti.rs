@@ -80,6 +80,8 @@ pub struct Header {
     pub version: u8,
     pub storage: Storage,
     pub sides: [i64; 3],
+    /// Volumes one after another (dims 4 to 7), of which the first is read.
+    pub volumes: u64,
     pub datatype: i16,
     pub bytes_per_voxel: u64,
     pub pixdim: [f32; 3],
@@ -97,6 +99,24 @@ pub struct Header {
     pub big_endian: bool,
     /// What was read other than as written (a zero voxel size, say).
     pub warnings: Vec<String>,
+}
+
+impl Header {
+    /// The bytes of every volume the file holds.
+    fn all_bytes(&self) -> u64 {
+        let n = (self.sides[0] * self.sides[1] * self.sides[2]) as u64;
+        (n * self.bytes_per_voxel).saturating_mul(self.volumes)
+    }
+
+    /// Its size, as messages give it: `64 x 64 x 93 voxels`, and `x 5
+    /// volumes` where there are more.
+    fn size(&self) -> String {
+        let [x, y, z] = self.sides;
+        match self.volumes {
+            1 => format!("{x} x {y} x {z} voxels"),
+            n => format!("{x} x {y} x {z} voxels x {n} volumes"),
+        }
+    }
 }
 
 struct Fields<'a> {
@@ -274,11 +294,11 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     }
     let dim = |i: usize| if i as i64 <= ndim { h.dim[i] } else { 1 };
     let sides = [dim(1), dim(2), dim(3)];
-    for i in 4..=7 {
-        if dim(i) > 1 {
-            bail!("only 3D NIfTI volumes are supported: dim[{i}] = {}", dim(i));
-        }
-    }
+    // A 4D or 5D file (time points, diffusion directions, a vector's
+    // components) holds volumes one after another: the first is read, as
+    // ITK-SNAP opens one; the file must hold them all.
+    let extra: Vec<String> = (4..=7).filter(|&i| dim(i) > 1).map(|i| format!("dim[{i}] = {}", dim(i))).collect();
+    let volumes = (4..=7).fold(1u64, |n, i| n.saturating_mul(dim(i).max(1) as u64));
     let datatype = h.datatype;
     let Some(&(_, _, bpv)) = SUPPORTED_TYPES.iter().find(|t| t.0 == datatype) else {
         let names: Vec<&str> = SUPPORTED_TYPES.iter().map(|t| t.1).collect();
@@ -291,6 +311,12 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     let (_, _) = Dims::checked(sides, bpv, limits)?;
     let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
     let mut warnings = Vec::new();
+    if volumes > 1 {
+        warnings.push(format!(
+            "{volumes} volumes ({}): the first is drawn (`fslroi IN OUT K 1` takes out volume K, from 0)",
+            extra.join(", ")
+        ));
+    }
     let pixdim = grid_spacings(&h, &mut warnings);
     let vox_offset = h.vox_offset;
     if !(vox_offset.is_finite() && vox_offset >= 0.0) || vox_offset as u64 > MAX_EXTENSION_BYTES {
@@ -321,6 +347,7 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
         version: h.version,
         storage: h.storage,
         sides,
+        volumes,
         datatype,
         bytes_per_voxel: bpv,
         pixdim,
@@ -383,13 +410,14 @@ fn quaternion_affine(bcd: [f64; 3], offset: [f64; 3], pixdim: [f64; 3], qfac: f6
 /// is checked against the header before voxel memory is allocated.
 pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Result<Volume> {
     let h = single_file(read_header(&mut r, limits)?)?;
-    let n = (h.sides[0] * h.sides[1] * h.sides[2]) as u64;
-    let bytes = n * h.bytes_per_voxel;
+    let bytes = h.all_bytes();
     if let Some(len) = file_len {
-        if len < h.vox_offset + bytes {
+        if len < h.vox_offset.saturating_add(bytes) {
             bail!(
-                "file is truncated: the header says {} x {} x {} voxels ({} bytes from offset {}), the file has {len} bytes",
-                h.sides[0], h.sides[1], h.sides[2], bytes, h.vox_offset
+                "file is truncated: the header says {} ({} bytes from offset {}), the file has {len} bytes",
+                h.size(),
+                bytes,
+                h.vox_offset
             );
         }
     }
@@ -441,16 +469,16 @@ impl PairHeader {
     /// before voxel memory is allocated.
     pub fn read_image<I: Read>(self, mut image: I, image_name: &str, image_len: Option<u64>) -> Result<Volume> {
         let h = &self.header;
-        let bytes = (h.sides[0] * h.sides[1] * h.sides[2]) as u64 * h.bytes_per_voxel;
+        let bytes = h.all_bytes();
         let skip = h.vox_offset;
         let truncated = |len: u64| {
             anyhow::anyhow!(
-                "the image file {image_name} is truncated: the header says {} x {} x {} voxels ({bytes} bytes from offset {skip}), the image file has {len} bytes",
-                h.sides[0], h.sides[1], h.sides[2]
+                "the image file {image_name} is truncated: the header says {} ({bytes} bytes from offset {skip}), the image file has {len} bytes",
+                h.size()
             )
         };
         if let Some(len) = image_len {
-            if len < skip + bytes {
+            if len < skip.saturating_add(bytes) {
                 return Err(truncated(len));
             }
         }
