@@ -863,9 +863,15 @@ fn malformed_headers_are_one_line_errors() {
     let mut b = good.clone();
     b[0..4].copy_from_slice(&2i32.to_be_bytes());
     assert!(mgh(&b).contains("not an MGH file"));
+    // Three frames said, one there; then there, the first is read.
     let mut b = good.clone();
     b[16..20].copy_from_slice(&3i32.to_be_bytes());
-    assert!(mgh(&b).contains("3 frames"));
+    assert!(mgh(&b).contains("truncated") && mgh(&b).contains("4 x 4 x 4 voxels x 3 frames"), "{}", mgh(&b));
+    b.extend([9u8; 128]);
+    let v = read_volume_bytes(&b, Format::Mgh { gzip: false }, &limits()).unwrap();
+    let one = read_volume_bytes(&good, Format::Mgh { gzip: false }, &limits()).unwrap();
+    assert_eq!((v.dims, &v.samples), (one.dims, &one.samples), "the first frame, as alone");
+    assert!(v.meta.warnings.iter().any(|w| w.contains("3 frames: the first is drawn")), "{:?}", v.meta.warnings);
     let mut b = good.clone();
     b[20..24].copy_from_slice(&6i32.to_be_bytes());
     assert!(mgh(&b).contains("unsupported MGH data type 6"));

@@ -3,7 +3,8 @@
 //! A 284-byte big-endian header (version 1, width, height, depth, frames,
 //! type, dof, then, when `goodRASFlag` is set, the voxel sizes, the
 //! direction cosines `Mdc` and the centre `c_ras`), then big-endian voxels
-//! of type uchar, int, float or short. The vox2ras matrix made from them
+//! of type uchar, int, float or short, frame after frame (the first is
+//! read). The vox2ras matrix made from them
 //! (FreeSurfer's coronal LIA default without `goodRASFlag`) is turned into
 //! LPS+ order by [`super::orient`]; with `goodRASFlag` it also places the
 //! volume in the patient (for `--dose`). Float volumes whose values are all
@@ -43,10 +44,9 @@ pub fn parse_header(b: &[u8; HEADER_LEN], limits: &ReadLimits) -> Result<Header>
         bail!("not an MGH file: version is {version}, not 1");
     }
     let sides = [i32_at(4) as i64, i32_at(8) as i64, i32_at(12) as i64];
+    // Several frames (a functional series) follow one another: the first
+    // is read, as a 4D NIfTI's first volume.
     let frames = i32_at(16) as i64;
-    if frames > 1 {
-        bail!("only 3D MGH volumes are supported: this one has {frames} frames");
-    }
     if frames < 1 {
         bail!("bad MGH header: {frames} frames");
     }
@@ -101,20 +101,28 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     r.read_exact(&mut hb).map_err(|_| anyhow::anyhow!("file is truncated: shorter than the 284-byte MGH header"))?;
     let h = parse_header(&hb, limits)?;
     let bytes = (h.sides[0] * h.sides[1] * h.sides[2]) as u64 * h.ty.bytes();
+    // The file must hold every frame.
+    let all = bytes.saturating_mul(h.frames as u64);
+    let [x, y, z] = h.sides;
+    let size = match h.frames {
+        1 => format!("{x} x {y} x {z} voxels"),
+        n => format!("{x} x {y} x {z} voxels x {n} frames"),
+    };
     if let Some(len) = file_len {
-        if len < HEADER_LEN as u64 + bytes {
-            bail!(
-                "file is truncated: the header says {} x {} x {} voxels ({bytes} bytes), the file has {len} bytes",
-                h.sides[0],
-                h.sides[1],
-                h.sides[2]
-            );
+        if len < (HEADER_LEN as u64).saturating_add(all) {
+            bail!("file is truncated: the header says {size} ({all} bytes), the file has {len} bytes");
         }
     }
     let raw = read_payload(&mut r, bytes, h.ty.bytes(), false, Payload::of(file_len))?;
     let samples = orient::decode(raw, h.ty, true)?;
     let sides = h.sides.map(|s| s as usize);
     let r = reorient(samples, sides, &h.vox2ras()).context("bad MGH header")?;
-    let meta = VolumeMeta { origin: h.placed.then_some(r.first_voxel), ..Default::default() };
+    let mut meta = VolumeMeta { origin: h.placed.then_some(r.first_voxel), ..Default::default() };
+    if h.frames > 1 {
+        meta.warnings.push(format!(
+            "{} frames: the first is drawn (`mri_convert --frame K IN OUT` takes out frame K, from 0)",
+            h.frames
+        ));
+    }
     Ok(Volume::new(r.dims, r.spacing, r.samples).with_meta(meta))
 }
