@@ -58,6 +58,13 @@ fn json_list<T>(items: impl IntoIterator<Item = T>, f: impl Fn(T) -> String) -> 
     format!("[{}]", items.into_iter().map(f).collect::<Vec<_>>().join(","))
 }
 
+/// The fields of one object's size in JSON, without braces: `"label":5,
+/// "name":"liver","voxels":1523412,"volume_ml":1523.412` (what `info
+/// --json` and `batch --report` give of each label).
+pub fn volume_json(label: usize, name: Option<&str>, voxels: u64, ml: f64) -> String {
+    format!("\"label\":{label},\"name\":{},\"voxels\":{voxels},\"volume_ml\":{}", json_option(name), json_number(ml))
+}
+
 /// One label of a label map.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LabelRow {
@@ -281,11 +288,8 @@ impl VolumeInfo {
             Content::Labels { rows, .. } => fields.push(format!(
                 "\"labels\":{}",
                 json_list(rows, |r| format!(
-                    "{{\"label\":{},\"name\":{},\"voxels\":{},\"volume_ml\":{},\"box_min\":{},\"box_max\":{},\"crop\":{}}}",
-                    r.label,
-                    json_option(r.name.as_deref()),
-                    r.voxels,
-                    json_number(r.ml),
+                    "{{{},\"box_min\":{},\"box_max\":{},\"crop\":{}}}",
+                    volume_json(r.label, r.name.as_deref(), r.voxels, r.ml),
                     json_list(r.min, |v| v.to_string()),
                     json_list(r.max, |v| v.to_string()),
                     json_string(&r.crop())

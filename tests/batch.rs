@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use surfcast::cli::Shard;
-use surfcast::figures::batch::{default_output_name, parse_list, report_line, take_shard, Status};
+use surfcast::figures::batch::{default_output_name, parse_list, report_line, take_shard, Measured, Status};
 use surfcast::io::scn;
 use surfcast::volume::{Dims, Samples, Volume};
 
@@ -117,6 +117,7 @@ fn report_lines_are_json() {
         &[PathBuf::from("out/a.png")],
         &Status::Failed("bad\nheader\t\u{1}".into()),
         1.5,
+        None,
     );
     let v: serde_json::Value = serde_json::from_str(&line).unwrap();
     assert_eq!(v["input"], "dir/a \"quoted\"\\name.nii");
@@ -124,8 +125,12 @@ fn report_lines_are_json() {
     assert_eq!(v["status"], "failed");
     assert_eq!(v["error"], "bad\nheader\t\u{1}");
     assert_eq!(v["seconds"], 1.5);
-    let v: serde_json::Value = serde_json::from_str(&report_line(Path::new("a"), &[], &Status::Ok, 0.0)).unwrap();
+    assert!(v["labels"].is_null(), "a failed volume has no labels");
+    let liver = Measured { label: 5, name: "liver \"L\"".into(), voxels: 1200, ml: 1.8 };
+    let line = report_line(Path::new("a"), &[], &Status::Ok, 0.0, Some(&[liver]));
+    let v: serde_json::Value = serde_json::from_str(&line).unwrap();
     assert!(v["error"].is_null());
+    assert_eq!(v["labels"], serde_json::json!([{"label": 5, "name": "liver \"L\"", "voxels": 1200, "volume_ml": 1.8}]));
 }
 
 #[test]
@@ -178,6 +183,16 @@ fn batch_renders_reports_failures_goes_on_and_resumes() {
         assert_eq!(v["error"].is_null(), v["status"] == "ok");
     }
     assert!(r[1]["error"].as_str().unwrap().contains("broken.scn"));
+    // Each volume rendered, with its objects' voxels and volumes: the box
+    // of write_volume(k), 1.5 mm^3 voxels.
+    for (at, k) in [(0, 0usize), (2, 1), (4, 2)] {
+        let voxels = (5 + k) * (5 + k) * 10;
+        let labels = r[at]["labels"].as_array().unwrap_or_else(|| panic!("{}", r[at]));
+        assert_eq!(labels.len(), 1, "{}", r[at]);
+        assert_eq!((labels[0]["label"].as_u64(), labels[0]["voxels"].as_u64()), (Some(1), Some(voxels as u64)));
+        assert!((labels[0]["volume_ml"].as_f64().unwrap() - voxels as f64 * 1.5e-3).abs() < 1e-9, "{}", r[at]);
+    }
+    assert!(r[1]["labels"].is_null() && r[3]["labels"].is_null(), "failures have no labels");
     assert_eq!(r[0]["outputs"][0].as_str().unwrap(), outputs[0].to_str().unwrap());
     // Each picture is what `render` draws of that volume.
     let single = d.join("single.png");
@@ -200,6 +215,7 @@ fn batch_renders_reports_failures_goes_on_and_resumes() {
     assert_eq!(r.len(), 10, "the report is appended to");
     let status: Vec<&str> = r[5..].iter().map(|v| v["status"].as_str().unwrap()).collect();
     assert_eq!(status, ["skipped", "failed", "ok", "failed", "skipped"], "only the missing output is redone");
+    assert!(r[5]["labels"].is_null() && r[7]["labels"].is_array(), "a skipped volume is not read");
     assert_eq!(stamp(&outputs[0]), before[0]);
     assert_eq!(stamp(&outputs[2]), before[2]);
     // --force redoes everything.

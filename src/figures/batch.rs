@@ -10,7 +10,7 @@ use super::contact_sheet::{self, SheetEntry};
 use super::session::Session;
 use super::{render_picture, PictureOptions};
 use crate::cli::{BatchArgs, Shard};
-use crate::info::json_string;
+use crate::info::{json_string, volume_json};
 use crate::scene::{load_scene, InputOptions, Scene};
 use anyhow::{anyhow, bail, Context, Result};
 use std::io::{Read, Write};
@@ -117,17 +117,54 @@ pub enum Status {
     Failed(String),
 }
 
+/// One object of a volume rendered, as the report gives it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Measured {
+    pub label: u16,
+    pub name: String,
+    pub voxels: u64,
+    /// Its volume in mL.
+    pub ml: f64,
+}
+
+/// The objects present in `scene` (label order), with their volumes.
+pub fn measured(scene: &Scene) -> Vec<Measured> {
+    let voxel_ml = crate::info::voxel_ml(scene.labels.spacing);
+    scene
+        .objects
+        .objects
+        .iter()
+        .skip(1)
+        .filter(|o| o.voxels > 0)
+        .map(|o| Measured { label: o.label, name: o.name.clone(), voxels: o.voxels, ml: o.voxels as f64 * voxel_ml })
+        .collect()
+}
+
 /// A report line: `{"input": ..., "outputs": [...], "status": "ok",
-/// "seconds": 0.41, "error": null}`.
-pub fn report_line(input: &Path, outputs: &[PathBuf], status: &Status, seconds: f64) -> String {
+/// "seconds": 0.41, "error": null, "labels": [...]}`, the labels those of
+/// a volume rendered (`null` where it was skipped or failed).
+pub fn report_line(
+    input: &Path,
+    outputs: &[PathBuf],
+    status: &Status,
+    seconds: f64,
+    labels: Option<&[Measured]>,
+) -> String {
     let (status, error) = match status {
         Status::Ok => ("ok", "null".to_string()),
         Status::Skipped => ("skipped", "null".to_string()),
         Status::Failed(e) => ("failed", json_string(e)),
     };
     let outputs: Vec<String> = outputs.iter().map(|o| json_string(&o.display().to_string())).collect();
+    let labels = labels.map_or("null".to_string(), |ls| {
+        let rows: Vec<String> = ls
+            .iter()
+            .map(|m| format!("{{{}}}", volume_json(m.label as usize, Some(&m.name), m.voxels, m.ml)))
+            .collect();
+        format!("[{}]", rows.join(","))
+    });
     format!(
-        "{{\"input\":{},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error}}}",
+        "{{\"input\":{},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error},\"labels\":{labels}}}",
         json_string(&input.display().to_string()),
         outputs.join(",")
     )
@@ -221,19 +258,20 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
             }
         });
         for (k, msg) in rx.into_iter().enumerate() {
-            let (entry, status, outputs, seconds) = match msg {
+            let (entry, status, outputs, seconds, labels) = match msg {
                 Loaded::Skip(e) => {
                     let out = out_dir.join(&e.output);
-                    (e, Status::Skipped, vec![out], 0.0)
+                    (e, Status::Skipped, vec![out], 0.0, None)
                 }
                 Loaded::Scene(e, scene, load_s) => {
                     let start = Instant::now();
                     let out = out_dir.join(&e.output);
-                    let result = scene.and_then(|scene| render_one(&mut session, &scene, &picture, &out));
+                    let result = scene
+                        .and_then(|scene| render_one(&mut session, &scene, &picture, &out).map(|()| measured(&scene)));
                     let seconds = load_s + start.elapsed().as_secs_f64();
                     match result {
-                        Ok(()) => (e, Status::Ok, vec![out], seconds),
-                        Err(err) => (e, Status::Failed(format!("{err:#}")), vec![], seconds),
+                        Ok(labels) => (e, Status::Ok, vec![out], seconds, Some(labels)),
+                        Err(err) => (e, Status::Failed(format!("{err:#}")), vec![], seconds, None),
                     }
                 }
             };
@@ -267,7 +305,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
             }
             bar.inc(1);
             if let Some(f) = &mut report {
-                let line = report_line(&entry.input, &outputs, &status, seconds) + "\n";
+                let line = report_line(&entry.input, &outputs, &status, seconds, labels.as_deref()) + "\n";
                 // One write per line, so shards appending to one file do not
                 // interleave within a line.
                 f.write_all(line.as_bytes()).context("cannot write the report")?;
