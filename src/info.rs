@@ -31,19 +31,11 @@ pub fn json_string(s: &str) -> String {
     out
 }
 
-/// A JSON number, or `null` where it is not finite (JSON has no infinity).
-fn json_number(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        "null".into()
-    }
-}
-
-/// An `f32` as JSON, as short as it reads back (`3.2`, not the `f64`'s
+/// A JSON number, or `null` where it is not finite (JSON has no
+/// infinity); an `f32` as short as it reads back (`3.2`, not the `f64`'s
 /// `3.200000047683716`).
-fn json_f32(v: f32) -> String {
-    if v.is_finite() {
+fn json_number<T: Into<f64> + std::fmt::Display + Copy>(v: T) -> String {
+    if v.into().is_finite() {
         format!("{v}")
     } else {
         "null".into()
@@ -276,7 +268,7 @@ impl VolumeInfo {
             format!("\"file\":{}", json_string(&self.file)),
             format!("\"read_as\":{}", json_option(self.read_as.as_deref())),
             format!("\"dimensions\":{}", json_list(self.dims, |n| n.to_string())),
-            format!("\"voxel_size_mm\":{}", json_list(self.spacing, json_f32)),
+            format!("\"voxel_size_mm\":{}", json_list(self.spacing, json_number)),
             format!("\"origin_mm_lps\":{}", self.origin.map_or("null".into(), |o| json_list(o, json_number))),
             format!("\"frame_of_reference\":{}", json_option(self.frame_of_reference.as_deref())),
             format!("\"data_type\":{}", json_string(self.data_type)),

@@ -148,11 +148,7 @@ pub fn relative_to(path: &Path, dir: &Path) -> PathBuf {
 
 /// Writes the page (a temporary file renamed onto `path`).
 pub fn write(path: &Path, title: &str, command: &str, entries: &[SheetEntry]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let html = page(title, command, entries, dir);
+    let html = page(title, command, entries, crate::io::png::folder_of(path));
     crate::io::png::atomic_write(path, |f| {
         use std::io::Write;
         f.write_all(html.as_bytes()).map_err(Into::into)

@@ -103,11 +103,7 @@ pub fn read<R: Read>(mut r: R, file_len: Option<u64>, limits: &ReadLimits) -> Re
     let bytes = (h.sides[0] * h.sides[1] * h.sides[2]) as u64 * h.ty.bytes();
     // The file must hold every frame.
     let all = bytes.saturating_mul(h.frames as u64);
-    let [x, y, z] = h.sides;
-    let size = match h.frames {
-        1 => format!("{x} x {y} x {z} voxels"),
-        n => format!("{x} x {y} x {z} voxels x {n} frames"),
-    };
+    let size = super::size_said(h.sides, h.frames as u64, "frames");
     if let Some(len) = file_len {
         if len < (HEADER_LEN as u64).saturating_add(all) {
             bail!("file is truncated: the header says {size} ({all} bytes), the file has {len} bytes");

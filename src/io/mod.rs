@@ -324,6 +324,15 @@ impl Raw {
     }
 }
 
+/// A file's size as its errors say it: `64 x 64 x 93 voxels`, and `x 5
+/// volumes` (or frames: `unit`) where it holds `count` of them.
+pub(crate) fn size_said([x, y, z]: [i64; 3], count: u64, unit: &str) -> String {
+    match count {
+        1 => format!("{x} x {y} x {z} voxels"),
+        n => format!("{x} x {y} x {z} voxels x {n} {unit}"),
+    }
+}
+
 /// Reads exactly `expected` bytes of elements of `unit` bytes (see
 /// [`Payload`] for how the buffer is made). Fails on a short stream and,
 /// when `exact`, on trailing data.

@@ -111,11 +111,7 @@ impl Header {
     /// Its size, as messages give it: `64 x 64 x 93 voxels`, and `x 5
     /// volumes` where there are more.
     fn size(&self) -> String {
-        let [x, y, z] = self.sides;
-        match self.volumes {
-            1 => format!("{x} x {y} x {z} voxels"),
-            n => format!("{x} x {y} x {z} voxels x {n} volumes"),
-        }
+        super::size_said(self.sides, self.volumes, "volumes")
     }
 }
 
@@ -297,7 +293,6 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     // A 4D or 5D file (time points, diffusion directions, a vector's
     // components) holds volumes one after another: the first is read, as
     // ITK-SNAP opens one; the file must hold them all.
-    let extra: Vec<String> = (4..=7).filter(|&i| dim(i) > 1).map(|i| format!("dim[{i}] = {}", dim(i))).collect();
     let volumes = (4..=7).fold(1u64, |n, i| n.saturating_mul(dim(i).max(1) as u64));
     let datatype = h.datatype;
     let Some(&(_, _, bpv)) = SUPPORTED_TYPES.iter().find(|t| t.0 == datatype) else {
@@ -312,6 +307,7 @@ fn validate(h: RawHeader, limits: &ReadLimits) -> Result<Header> {
     let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
     let mut warnings = Vec::new();
     if volumes > 1 {
+        let extra: Vec<String> = (4..=7).filter(|&i| dim(i) > 1).map(|i| format!("dim[{i}] = {}", dim(i))).collect();
         warnings.push(format!(
             "{volumes} volumes ({}): the first is drawn (`fslroi IN OUT K 1` takes out volume K, from 0)",
             extra.join(", ")

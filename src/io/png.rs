@@ -25,13 +25,19 @@ pub fn check_target(path: &Path) -> Result<()> {
     check_folder(path)
 }
 
+/// The folder a file `path` is written in: its parent, or `.` for a bare
+/// name.
+pub fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
 /// Checks that the folder `path` is to be written in exists (before any
 /// work is done, as the temporary file would name only itself).
 pub fn check_folder(path: &Path) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
+    let dir = folder_of(path);
     if !dir.is_dir() {
         bail!("{}: the folder {} does not exist", path.display(), dir.display());
     }
@@ -80,17 +86,17 @@ pub fn atomic_write(
     let run = || -> Result<()> {
         let linked = if path.is_symlink() { std::fs::canonicalize(path).ok() } else { None };
         let path = linked.as_deref().unwrap_or(path);
-        if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
-            let file = std::fs::OpenOptions::new().write(true).open(path).context("cannot open it to write")?;
-            let mut w = std::io::BufWriter::new(&file);
+        // Fills `file` through a buffer, flushed.
+        let fill = |file: &std::fs::File| -> Result<()> {
+            let mut w = std::io::BufWriter::new(file);
             write(&mut w)?;
             use std::io::Write;
-            return w.flush().context("cannot write");
-        }
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
+            w.flush().context("cannot write")
         };
+        if std::fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir()) {
+            return fill(&std::fs::OpenOptions::new().write(true).open(path).context("cannot open it to write")?);
+        }
+        let dir = folder_of(path);
         let mut builder = tempfile::Builder::new();
         builder.prefix(".surfcast-").suffix(".tmp");
         // Like any new file, readable by others as the umask allows (tempfile
@@ -101,12 +107,7 @@ pub fn atomic_write(
             builder.permissions(std::fs::Permissions::from_mode(0o666));
         }
         let tmp = builder.tempfile_in(dir).with_context(|| format!("cannot create a file in {}", dir.display()))?;
-        {
-            let mut w = std::io::BufWriter::new(tmp.as_file());
-            write(&mut w)?;
-            use std::io::Write;
-            w.flush().context("cannot write")?;
-        }
+        fill(tmp.as_file())?;
         tmp.persist(path).map_err(|e| e.error).context("cannot rename the finished image into place")?;
         Ok(())
     };

@@ -15,7 +15,6 @@ use super::state::ViewerState;
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, scene_textures::SurfaceTextures, GpuContext};
-use crate::info::voxel_ml;
 use crate::normals::Normals;
 use crate::scene::{Refined, Scene};
 use crate::surface::SurfaceMode;

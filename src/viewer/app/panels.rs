@@ -184,7 +184,7 @@ impl ViewerApp {
             ui.label(format!("{} selected: edits apply to all", s.selection.len()));
         }
         let rows = s.table_rows(&r.scene.objects);
-        let voxel_ml = super::voxel_ml(r.scene.labels.spacing);
+        let voxel_ml = crate::info::voxel_ml(r.scene.labels.spacing);
         let (range, toggle) = ui.input(|i| (i.modifiers.shift, i.modifiers.command || i.modifiers.ctrl));
         let scroll_to = s.scroll_to.take();
         let mut edit: Option<(u16, RowEdit)> = None;
