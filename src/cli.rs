@@ -7,7 +7,7 @@ use crate::figures::{FrameMode, Grid, NamedView};
 use crate::frame::Background;
 use crate::objects::LabelRef;
 use crate::scene::InputOptions;
-use crate::surface::{SurfaceMode, SurfaceOptions, DEFAULT_SMOOTH_MM};
+use crate::surface::{Placement, SurfaceMode, SurfaceOptions, DEFAULT_SMOOTH_MM};
 use crate::view::{RenderParams, Shading};
 use crate::volume::ReadLimits;
 use clap::{Args, Parser, Subcommand};
@@ -76,7 +76,7 @@ pub struct ManArgs {
 pub struct InputArgs {
     /// Label volume (.scn, .nii, .hdr/.img, .nrrd, .seg.nrrd, .nhdr, .mgz, .mgh, .mha, .mhd; .gz where the format allows; a DICOM SEG or RT structure set), or an intensity volume with --threshold (those, a DICOM series: its folder, one of its files, or a multi-frame file; or an RT dose grid, thresholds in Gy).
     pub input: PathBuf,
-    /// Intensity scene of the same size, for --normals scene.
+    /// Intensity scene of the same size, for --normals scene and --place scene.
     #[arg(long, value_name = "FILE")]
     pub scene: Option<PathBuf>,
     /// Make labels from the input's intensities: label k for values in [Tk, Tk+1).
@@ -113,6 +113,9 @@ pub struct InputArgs {
     /// Smoothing of label maps: the Gaussian's width in mm (at least 0.75 voxel along each axis).
     #[arg(long, value_name = "MM", default_value_t = DEFAULT_SMOOTH_MM, value_parser = parse_smooth)]
     pub smooth: f32,
+    /// Where a label map's smooth surfaces lie: labels (its filtered masks) or scene (the --scene scan's iso-surfaces at the intensities found to separate the labels: for labels made by thresholding that scan).
+    #[arg(long, default_value = "labels", value_name = "labels|scene", requires = "scene")]
+    pub place: Placement,
     /// An RT dose grid whose isodose surfaces (--isodose) are added to the labels, placed by where both lie in the patient.
     #[arg(long, value_name = "FILE", requires = "isodose")]
     pub dose: Option<PathBuf>,
@@ -164,7 +167,7 @@ impl InputArgs {
             limits: ReadLimits { max_voxel_bytes: self.max_memory.saturating_mul(1 << 20) },
             upsample: 1,
             tile_z: 1,
-            surface: SurfaceOptions { mode: self.surface, smooth_mm: self.smooth },
+            surface: SurfaceOptions { mode: self.surface, smooth_mm: self.smooth, place: self.place },
             isodose: self
                 .dose
                 .clone()
@@ -625,6 +628,9 @@ pub fn render_command_line(
         s += &format!(" --surface {}", opts.surface.mode);
     } else if opts.surface.smooth_mm != DEFAULT_SMOOTH_MM {
         s += &format!(" --smooth {}", opts.surface.smooth_mm);
+    }
+    if opts.surface.place != Placement::Labels {
+        s += &format!(" --place {}", opts.surface.place);
     }
     let d = RenderParams::default();
     let sh = &params.shading;

@@ -117,6 +117,9 @@ pub fn render(args: &RenderArgs) -> Result<()> {
             Err(e) => return (Err(e), None),
         };
         report("read", sw.lap());
+        if let (true, Some(found)) = (verbose, &input.boundaries) {
+            eprintln!("surfcast: {}: --place scene: {}", opts.input.display(), found.summary());
+        }
         // The id image is made for --ids, and for the outlines and the
         // legend drawn from it.
         let ids = args.ids.is_some() || picture_opts.marks.need_ids();

@@ -799,3 +799,123 @@ fn turntable_counts_its_frames_on_a_terminal_only() {
     assert!(o.status.success(), "{shown}");
     assert!(shown.contains("frames [") && shown.contains("6/6"), "no frame count on a terminal: {shown:?}");
 }
+
+/// The distance of voxel `v`'s centre from the centre of a 32^3 volume.
+fn ball_r(v: [usize; 3]) -> f32 {
+    let p = v.map(|c| c as f32 + 0.5 - 16.0);
+    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+}
+
+/// A scan whose intensity falls with the distance from the centre of a
+/// 32^3 volume (16 bits, as a CT's), and the labels thresholding it at 1000
+/// makes (8 bits, as a mask tool writes them): their paths.
+fn write_scan_and_its_mask(dir: &Path, mask: impl Fn(usize, u16) -> u8) -> (String, String) {
+    let d = Dims::new(32, 32, 32);
+    let intensity: Vec<u16> = (0..d.len())
+        .map(|i| (1000.0 + 90.0 * (9.3 - ball_r([i % 32, (i / 32) % 32, i / 1024]))).round().max(0.0) as u16)
+        .collect();
+    let labels: Vec<u8> = intensity.iter().enumerate().map(|(i, &v)| mask(i, v)).collect();
+    let (lp, ip) = (dir.join("mask.scn"), dir.join("scan.scn"));
+    scn::write(std::fs::File::create(&lp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(labels))).unwrap();
+    scn::write(std::fs::File::create(&ip).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(intensity))).unwrap();
+    (lp.display().to_string(), ip.display().to_string())
+}
+
+/// Renders on the CPU at 64 x 64: the ids, the RGB image and stderr.
+fn ids_of(args: &[&str], dir: &Path, name: &str) -> (Vec<u16>, Vec<u8>, String) {
+    let ids = dir.join(format!("{name}-ids.png")).display().to_string();
+    let png = dir.join(format!("{name}.png")).display().to_string();
+    let mut all = vec!["render", "--size", "64", "--tilt", "20", "--spin", "35", "--cpu", "-o", &png, "--ids", &ids];
+    all.extend_from_slice(args);
+    let (code, _, err) = surfcast(&all);
+    assert_eq!(code, 0, "{err}");
+    (read_ids(Path::new(&ids)).2, image::open(&png).unwrap().to_rgb8().into_raw(), err)
+}
+
+#[test]
+fn place_scene_draws_a_mask_where_thresholding_its_scan_draws_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mask, scan) = write_scan_and_its_mask(dir.path(), |_, v| (v >= 1000) as u8);
+    let (placed, placed_rgb, err) = ids_of(&[&mask, "--scene", &scan, "--place", "scene", "-v"], dir.path(), "placed");
+    // -v says what was found; a mask made by a threshold gives no warning.
+    assert!(!err.contains("warning"), "{err}");
+    let found = err.lines().find(|l| l.contains("--place scene:")).unwrap_or_else(|| panic!("{err}"));
+    assert!(found.contains("mask.scn") && found.contains("1 boundary") && found.contains("100.00 %"), "{found}");
+    assert!(placed.iter().filter(|&&l| l == 1).count() > 250, "the ball is drawn");
+    // The threshold found lies between the intensities of the voxels on
+    // either side of the mask's faces (any there separates them all)...
+    let t: f32 = found.rsplit("0|1 at ").next().unwrap().trim().parse().unwrap_or_else(|_| panic!("{found}"));
+    let (mut above, mut below) = (f32::MIN, f32::MAX);
+    let d = 32usize;
+    let value = |x: usize, y: usize, z: usize| 1000.0 + 90.0 * (9.3 - ball_r([x, y, z]));
+    for z in 0..d {
+        for y in 0..d {
+            for x in 0..d - 1 {
+                for (a, b) in [
+                    (value(x, y, z), value(x + 1, y, z)),
+                    (value(y, x, z), value(y, x + 1, z)),
+                    (value(y, z, x), value(y, z, x + 1)),
+                ] {
+                    let (a, b) = (a.round(), b.round());
+                    if (a >= 1000.0) != (b >= 1000.0) {
+                        above = above.max(a.min(b));
+                        below = below.min(a.max(b));
+                    }
+                }
+            }
+        }
+    }
+    assert!(above < t && t <= below, "{t} not in ({above}, {below}]");
+    // ...and the surface is the scan's iso-surface there: the picture of
+    // --threshold at it, shading and depth, and not the filtered mask's.
+    let (thresholded, thresholded_rgb, _) = ids_of(&[&scan, "--threshold", &t.to_string()], dir.path(), "thresholded");
+    let (_, filtered_rgb, _) = ids_of(&[&mask, "--scene", &scan], dir.path(), "filtered");
+    let mean_diff =
+        |a: &[u8], b: &[u8]| a.iter().zip(b).map(|(&p, &q)| (p as f64 - q as f64).abs()).sum::<f64>() / a.len() as f64;
+    let (near, far) = (mean_diff(&placed_rgb, &thresholded_rgb), mean_diff(&filtered_rgb, &thresholded_rgb));
+    let ids_differ = placed.iter().zip(&thresholded).filter(|(p, q)| p != q).count();
+    eprintln!("unlike --threshold {t}'s: placed {near:.3}, filtered {far:.3} grey levels; {ids_differ} ids");
+    assert!(near < 0.02 && far > 0.1 && ids_differ == 0, "placed {near}, filtered {far}, {ids_differ} ids");
+    // --place scene needs the scan.
+    let (code, _, err) = surfcast(&["render", &mask, "--place", "scene", "-o", "x.png"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--scene"), "{err}");
+}
+
+#[test]
+fn place_scene_warns_once_where_the_labels_do_not_follow_the_scan() {
+    // A mask drawn by hand: every third voxel of the ball's box.
+    let dir = tempfile::tempdir().unwrap();
+    let (mask, scan) = write_scan_and_its_mask(dir.path(), |i, _| {
+        let p = [i % 32, (i / 32) % 32, i / 1024];
+        (p.iter().all(|c| (8..24).contains(c)) && i % 3 == 0) as u8
+    });
+    let (ids, _, err) = ids_of(&[&mask, "--scene", &scan, "--place", "scene"], dir.path(), "hand");
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("warning")).collect();
+    assert_eq!(warnings.len(), 1, "{err}");
+    assert!(warnings[0].contains("mask.scn") && warnings[0].contains("scan.scn"), "{}", warnings[0]);
+    assert!(warnings[0].contains("leave --place scene out"), "{}", warnings[0]);
+    // Still drawn, every labelled voxel kept.
+    assert!(ids.iter().filter(|&&l| l == 1).count() > 300);
+}
+
+#[test]
+fn the_equivalent_command_line_carries_place_scene() {
+    // What the viewer shows for a scene placed by its scan reads back as
+    // the same options.
+    use clap::Parser;
+    use surfcast::surface::{Placement, SurfaceOptions};
+    for place in [Placement::Scene, Placement::Labels] {
+        let opts = surfcast::scene::InputOptions {
+            input: "mask.scn".into(),
+            scene: Some("scan.scn".into()),
+            surface: SurfaceOptions { place, ..Default::default() },
+            ..Default::default()
+        };
+        let line = surfcast::cli::render_command_line(&opts, &Default::default(), &Default::default(), &[], "o.png");
+        assert_eq!(line.contains("--place scene"), place == Placement::Scene, "{line}");
+        let cli = surfcast::cli::Cli::try_parse_from(line.split_whitespace()).unwrap();
+        let surfcast::cli::Command::Render(args) = cli.command else { panic!("{line}") };
+        assert_eq!(args.input.options().surface, opts.surface, "{line}");
+    }
+}

@@ -8,7 +8,7 @@ use surfcast::frame::compare;
 use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::normals::NormalMethod;
 use surfcast::scene::{load_scene, InputOptions};
-use surfcast::surface::{SurfaceMode, SurfaceOptions};
+use surfcast::surface::{Placement, SurfaceMode, SurfaceOptions};
 use surfcast::view::RenderParams;
 
 fn views() -> Vec<RenderParams> {
@@ -82,6 +82,54 @@ fn gpu_matches_cpu_on_the_thresholded_ct() {
     let mut scene = load_scene(&opts, |_, _| {}).unwrap();
     assert!(scene.thresholds.is_some() && scene.field.is_some());
     gpu_matches_cpu(&mut scene, "cranium thresholded");
+}
+
+#[test]
+fn the_ct_label_map_placed_by_its_scan_draws_what_thresholding_the_scan_draws() {
+    // The labels are the CT's thresholds 882 and 1250 (its README): with
+    // `--place scene` their smooth surfaces are the CT's iso-surfaces, as
+    // `--threshold` draws them, with the bone alone and with every object.
+    let Some(dir) = data_dir() else { return };
+    let placed = InputOptions {
+        input: dir.join("cranium_labels.scn"),
+        scene: Some(dir.join("cranium_ct.scn")),
+        surface: SurfaceOptions { place: Placement::Scene, ..Default::default() },
+        ..Default::default()
+    };
+    let thresholded =
+        InputOptions { input: dir.join("cranium_ct.scn"), threshold: Some(vec![882.0, 1250.0]), ..Default::default() };
+    let filtered = InputOptions { surface: SurfaceOptions::default(), ..placed.clone() };
+    let mut scenes = [&placed, &thresholded, &filtered].map(|o| load_scene(o, |_, _| {}).unwrap());
+    assert_eq!(scenes[0].labels.to_vec(), scenes[1].labels.to_vec(), "the labels are the CT's thresholds");
+    let found = scenes[0].boundaries.clone().expect("--place scene finds the boundaries");
+    assert_eq!(found.agreement().0, found.agreement().1, "{}", found.summary());
+    for shown in [None, Some(2u16)] {
+        for scene in scenes.iter_mut() {
+            if let Some(l) = shown {
+                scene.objects.show_only(&[l]);
+                scene.objects_changed();
+            }
+        }
+        for p in views().into_iter().take(2).map(|p| RenderParams { size: Some(256), ..p }) {
+            let [a, b, c] = [0, 1, 2].map(|k| cpu_render::render(&scenes[k], &p, true));
+            let (same, apart) = (compare(&a, &b), compare(&c, &b));
+            let what = format!("{shown:?} tilt {} spin {}", p.tilt_deg, p.spin_deg);
+            eprintln!(
+                "{what}: placed against thresholded {:.3} (ids {}), filtered against thresholded {:.3} (ids {})",
+                same.mean_abs, same.ids_differ, apart.mean_abs, apart.ids_differ
+            );
+            // The thresholds found are the CT's to within a step of 1 HU.
+            assert!(same.mean_abs <= 0.05 && same.ids_differ <= 30, "{what}: placed {same:?}");
+            assert!(
+                apart.mean_abs > 3.0 * same.mean_abs,
+                "{what}: the filtered labels draw as near: the test shows nothing"
+            );
+        }
+    }
+    // And the GPU draws it as the CPU does.
+    let Some(ctx) = gpu() else { return };
+    let mut r = GpuRenderer::new(&ctx, &scenes[0]).unwrap();
+    gpu_matches_cpu_in_mode(&ctx, &mut r, &scenes[0], "cranium bone placed by the CT");
 }
 
 #[test]

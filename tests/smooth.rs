@@ -11,7 +11,7 @@ use surfcast::gpu::renderer::GpuRenderer;
 use surfcast::labels::LabelVolume;
 use surfcast::normals::NormalMethod;
 use surfcast::scene::{LoadedInput, Scene};
-use surfcast::surface::{SurfaceMode, SurfaceOptions};
+use surfcast::surface::{Boundaries, Placement, SurfaceMode, SurfaceOptions};
 use surfcast::trace::phong;
 use surfcast::view::RenderParams;
 
@@ -249,10 +249,10 @@ fn hiding_in_smooth_mode_reveals_what_is_behind_and_showing_restores() {
     assert_eq!(before.rgba, after.rgba, "showing again gives the first image back");
 }
 
-#[test]
-fn iso_surface_of_a_scan_lies_on_the_analytic_sphere() {
-    // Intensity falls linearly with the distance from the centre: the
-    // iso-surface at 1000 is the sphere of radius 12.3 voxels.
+/// A scan whose intensity falls linearly with the distance from the
+/// centre of 40^3 unit voxels, its iso-surface at 1000 the sphere of radius
+/// 12.3 voxels about `c`; and the labels thresholding it there makes.
+fn scan_ball() -> (Vec<f32>, LabelVolume, Vec3, f32) {
     let n = [40usize, 40, 40];
     let c = Vec3::splat(20.0);
     let r = 12.3f32;
@@ -264,9 +264,13 @@ fn iso_surface_of_a_scan_lies_on_the_analytic_sphere() {
         .collect();
     let labels =
         phantom(n, [1.0; 3], |x, y, z| (1000.0 + 100.0 * (r - (Vec3::new(x, y, z) - c).length()) >= 1000.0) as u16);
-    let input = LoadedInput::from_thresholds(labels, intensity, vec![1000.0]);
-    let mut scene = Scene::prepare(input, NormalMethod::Object, false);
-    scene.set_surface(mode(SurfaceMode::Smooth));
+    (intensity, labels, c, r)
+}
+
+/// The worst depth error (voxels) of the scene's smooth hits against the
+/// sphere of radius `r` about `c`, over the rays within 0.9 r of its
+/// centre, and how many rays that is.
+fn sphere_depth_error(scene: &Scene, c: Vec3, r: f32) -> (f32, usize) {
     let p = RenderParams { size: Some(128), tilt_deg: 25.0, spin_deg: 40.0, ..Default::default() };
     let g = scene.geometry(&p);
     let data = scene.trace_data();
@@ -288,9 +292,41 @@ fn iso_surface_of_a_scan_lies_on_the_analytic_sphere() {
             count += 1;
         }
     }
+    (worst, count)
+}
+
+#[test]
+fn iso_surface_of_a_scan_lies_on_the_analytic_sphere() {
+    let (intensity, labels, c, r) = scan_ball();
+    let input = LoadedInput::from_thresholds(labels, intensity, vec![1000.0]);
+    let mut scene = Scene::prepare(input, NormalMethod::Object, false);
+    scene.set_surface(mode(SurfaceMode::Smooth));
+    let (worst, count) = sphere_depth_error(&scene, c, r);
     eprintln!("iso-surface: {count} rays, worst depth error {worst:.4} voxel");
     assert!(count > 1000);
     assert!(worst < 0.1, "hit depth off the sphere by {worst} voxel");
+}
+
+#[test]
+fn a_label_map_placed_by_its_scan_lies_on_the_analytic_sphere() {
+    // The labels alone, and the scan they were made from (`--scene`): with
+    // `--place scene` the surface is the scan's iso-surface, as with
+    // `--threshold`; the filtered labels' is not.
+    let (intensity, labels, c, r) = scan_ball();
+    let boundaries = Boundaries::estimate(&labels, &intensity);
+    assert_eq!(boundaries.pairs.len(), 1);
+    assert_eq!(boundaries.agreement().0, boundaries.agreement().1);
+    let input = LoadedInput { boundaries: Some(boundaries), ..LoadedInput::from_labels(labels, Some(intensity)) };
+    let mut scene = Scene::prepare(input, NormalMethod::Object, false);
+    scene.set_surface(SurfaceOptions { place: Placement::Scene, ..mode(SurfaceMode::Smooth) });
+    let (worst, count) = sphere_depth_error(&scene, c, r);
+    eprintln!("placed by the scan: {count} rays, worst depth error {worst:.4} voxel");
+    assert!(count > 1000);
+    assert!(worst < 0.1, "hit depth off the sphere by {worst} voxel");
+    scene.set_surface(mode(SurfaceMode::Smooth));
+    let (filtered, _) = sphere_depth_error(&scene, c, r);
+    eprintln!("the filtered labels: worst depth error {filtered:.4} voxel");
+    assert!(filtered > 2.0 * worst, "the filtered labels' surface is as near ({filtered}): the test shows nothing");
 }
 
 #[test]

@@ -35,6 +35,14 @@ for row in skin bone ct; do
 done
 convert "$t/skin.png" "$t/bone.png" "$t/ct.png" -append "$R/modes.png"
 
+# A label map's smooth surfaces: its filtered masks (left), and placed by
+# the CT it was thresholded from (right).
+for place in labels scene; do
+    render "$D/cranium_labels.scn" --scene "$D/cranium_ct.scn" --place "$place" --show 2 \
+        --view anterior --spin 25 --tilt -10 --frame objects --zoom 1.05 --size 340 -o "$t/place_$place.png"
+done
+convert "$t/place_labels.png" "$t/place_scene.png" +append "$R/placement.png"
+
 # The README's first render, in both modes.
 for mode in voxel smooth; do
     render assets/headsq_ct.scn --threshold 500,1150 --tilt 90 --size 384 --surface "$mode" -o "$t/headsq_$mode.png"

@@ -71,6 +71,9 @@ pub struct LoadedInput {
     pub stats: Vec<LabelStats>,
     /// The thresholds that made the labels from `intensity`, if they did.
     pub thresholds: Option<Vec<f64>>,
+    /// With `--place scene`: the intensities of `intensity` that separate
+    /// the labels, which place their smooth surfaces.
+    pub boundaries: Option<surface::Boundaries>,
     /// What the files call for, each line naming its file: the readers'
     /// warnings and [`ObjectTable::scan_like_note`]. They went to stderr
     /// already; the viewer shows them above the image too.
@@ -95,7 +98,7 @@ impl LoadedInput {
     pub fn from_labels(labels: LabelVolume, intensity: Option<Vec<f32>>) -> Self {
         let stats = labels.stats();
         let objects = ObjectTable::new(&stats);
-        Self { labels, intensity, objects, stats, thresholds: None, warnings: Vec::new() }
+        Self { labels, intensity, objects, stats, thresholds: None, boundaries: None, warnings: Vec::new() }
     }
 
     /// Labels made from `intensity` by `thresholds` (as `--threshold` does).
@@ -182,6 +185,15 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     if opts.normals == NormalMethod::Scene && intensity.is_none() {
         bail!("--normals scene needs an intensity volume: give --scene FILE or --threshold");
     }
+    let boundaries = match (opts.surface.place, &opts.scene, &intensity) {
+        (surface::Placement::Labels, ..) => None,
+        (surface::Placement::Scene, Some(scene), Some(intensity)) => {
+            let found = surface::Boundaries::estimate(&labels, intensity);
+            warnings.extend(placement_note(&found, &opts.input, scene));
+            Some(found)
+        }
+        _ => bail!("{}: --place scene needs the scan the labels came from: give --scene FILE", opts.input.display()),
+    };
     let stats = labels.stats();
     let mut objects = ObjectTable::new(&stats);
     // Names and colours stored in the file (not for thresholded labels,
@@ -215,7 +227,29 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         eprintln!("surfcast: warning: {}: {note}", opts.input.display());
     }
     warnings.extend(scan_like.map(|n| named(&opts.input, &n)));
-    Ok(LoadedInput { labels, intensity, objects, stats, thresholds, warnings })
+    Ok(LoadedInput { labels, intensity, objects, stats, thresholds, boundaries, warnings })
+}
+
+/// The least share of the faces between labels that their thresholds in
+/// the scan must separate for `--place scene` to go without a warning: a
+/// label map made by thresholding the scan has them all.
+const PLACEMENT_AGREEMENT: f64 = 0.9;
+
+/// The warning for `--place scene` where the labels do not follow one
+/// intensity of `scene` at their boundaries (printed too).
+fn placement_note(found: &surface::Boundaries, input: &Path, scene: &Path) -> Option<String> {
+    let (separated, faces) = found.agreement();
+    if faces == 0 || separated as f64 >= PLACEMENT_AGREEMENT * faces as f64 {
+        return None;
+    }
+    let note = format!(
+        "{}: --place scene: only {:.1} % of the voxel faces between labels lie across one intensity of {}, so the labels were not made by thresholding it and their surfaces will follow its noise; leave --place scene out to smooth the labels instead",
+        input.display(),
+        100.0 * separated as f64 / faces as f64,
+        scene.display()
+    );
+    eprintln!("surfcast: warning: {note}");
+    Some(note)
 }
 
 /// The labels with `iso`'s isodoses added (see [`isodose`]); `origin`:
@@ -296,6 +330,8 @@ pub struct Scene {
     pub field: Option<SurfaceField>,
     /// The thresholds that made the labels from `intensity`, if they did.
     pub thresholds: Option<Vec<f64>>,
+    /// [`LoadedInput::boundaries`].
+    pub boundaries: Option<surface::Boundaries>,
     /// [`LoadedInput::warnings`].
     pub warnings: Vec<String>,
     /// `objects.packed(&labels.codebook)`, kept in step by [`Scene::objects_changed`].
@@ -313,24 +349,52 @@ pub struct Scene {
     field_version: u64,
 }
 
+/// How a scene's scan places its smooth surfaces, if it does.
+#[derive(Clone, Copy)]
+enum ScanPlaces<'a> {
+    /// The labels are its thresholds.
+    Thresholds(&'a [f64]),
+    /// The labels' boundaries lie at these intensities (`--place scene`).
+    Boundaries(&'a surface::Boundaries),
+}
+
+/// The scan and how it places the smooth surfaces of `surface`, if it
+/// does: the labels' thresholds, else the boundaries `--place scene` found
+/// (kept from loading whatever the placement, so that a later `surface`
+/// may ask for them).
+fn scan_places<'a>(
+    intensity: Option<&'a [f32]>,
+    thresholds: Option<&'a [f64]>,
+    boundaries: Option<&'a surface::Boundaries>,
+    surface: SurfaceOptions,
+) -> Option<(&'a [f32], ScanPlaces<'a>)> {
+    match (intensity?, thresholds, boundaries, surface.place) {
+        (i, Some(t), ..) => Some((i, ScanPlaces::Thresholds(t))),
+        (i, None, Some(b), surface::Placement::Scene) => Some((i, ScanPlaces::Boundaries(b))),
+        _ => None,
+    }
+}
+
 /// The smooth field of `surface` over the labels' layers `layer_of`: the
-/// scan's iso-surfaces where the labels are its thresholds, else the
-/// filtered masks'.
+/// scan's iso-surfaces where the labels are its thresholds or `--place
+/// scene` asks, else the filtered masks'.
 fn smooth_field(
     lv: &LabelVolume,
-    intensity: Option<&[f32]>,
-    thresholds: Option<&[f64]>,
+    scan: Option<(&[f32], ScanPlaces)>,
     layer_of: &[u8],
     layers: usize,
     spacing: [f32; 3],
     surface: SurfaceOptions,
 ) -> SurfaceField {
     let smooth_mm = surface.smooth_mm;
-    match (thresholds, intensity) {
-        (Some(t), Some(intensity)) => surface::layered_field(lv, layer_of, layers, |m| {
+    match scan {
+        Some((intensity, ScanPlaces::Thresholds(t))) => surface::layered_field(lv, layer_of, layers, |m| {
             surface::intensity_field(lv, intensity, t, m, spacing, smooth_mm)
         }),
-        _ => surface::layered_field(lv, layer_of, layers, |m| surface::label_field(lv, m, spacing, smooth_mm)),
+        Some((intensity, ScanPlaces::Boundaries(b))) => surface::layered_field(lv, layer_of, layers, |m| {
+            surface::placed_field(lv, intensity, b, m, spacing, smooth_mm)
+        }),
+        None => surface::layered_field(lv, layer_of, layers, |m| surface::label_field(lv, m, spacing, smooth_mm)),
     }
 }
 
@@ -366,6 +430,7 @@ impl Scene {
             surface: SurfaceOptions::voxel(),
             field: None,
             thresholds: input.thresholds,
+            boundaries: input.boundaries,
             warnings: input.warnings,
             packed_objects,
             field_layers: Vec::new(),
@@ -430,8 +495,7 @@ impl Scene {
             SurfaceMode::Voxel => None,
             SurfaceMode::Smooth => Some(smooth_field(
                 &self.labels,
-                self.intensity.as_deref(),
-                self.thresholds.as_deref(),
+                scan_places(self.intensity.as_deref(), self.thresholds.as_deref(), self.boundaries.as_ref(), surface),
                 &layer_of,
                 layers,
                 self.spacing,

@@ -3,11 +3,11 @@
 //! surface mode needs (the smooth field, or voxel normals) is made on
 //! another thread from the voxels the scene lends it.
 
-use super::{smooth_field, Scene};
+use super::{scan_places, smooth_field, Scene};
 use crate::labels::{LabelData, LabelVolume};
 use crate::normals::{self, NormalMethod, Normals};
 use crate::progress::{stage, Progress};
-use crate::surface::{SurfaceField, SurfaceMode, SurfaceOptions};
+use crate::surface::{Boundaries, SurfaceField, SurfaceMode, SurfaceOptions};
 
 /// What refining a preview to a surface mode computes (the smooth field,
 /// or voxel normals), with the voxel arrays it reads taken out of the
@@ -17,6 +17,7 @@ pub struct Refinement {
     labels: LabelVolume,
     intensity: Option<Vec<f32>>,
     thresholds: Option<Vec<f64>>,
+    boundaries: Option<Boundaries>,
     spacing: [f32; 3],
     surface: SurfaceOptions,
     method: NormalMethod,
@@ -77,19 +78,12 @@ impl Refinement {
 
     /// Computes the field or the normals, reporting to `progress`.
     pub fn run(self, progress: &dyn Progress) -> Refined {
-        let Refinement { labels, intensity, thresholds, spacing, surface, method, layer_of, layers } = self;
+        let Refinement { labels, intensity, thresholds, boundaries, spacing, surface, method, layer_of, layers } = self;
         let (field, normals) = match surface.mode {
             SurfaceMode::Smooth => {
                 let field = stage(progress, "smooth field", || {
-                    smooth_field(
-                        &labels,
-                        intensity.as_deref(),
-                        thresholds.as_deref(),
-                        &layer_of,
-                        layers,
-                        spacing,
-                        surface,
-                    )
+                    let scan = scan_places(intensity.as_deref(), thresholds.as_deref(), boundaries.as_ref(), surface);
+                    smooth_field(&labels, scan, &layer_of, layers, spacing, surface)
                 });
                 (Some(field), None)
             }
@@ -153,6 +147,7 @@ impl Scene {
             labels,
             intensity: self.intensity.take(),
             thresholds: self.thresholds.clone(),
+            boundaries: self.boundaries.clone(),
             spacing: self.spacing,
             surface,
             method: self.normals.method,

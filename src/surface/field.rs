@@ -442,22 +442,43 @@ pub fn intensity_field(
         .collect();
     let lowest = intensity.par_iter().cloned().reduce(|| f32::INFINITY, f32::min);
     let distance = |v: f32| edges.iter().map(|&e| (v - e).abs()).fold(f32::INFINITY, f32::min);
-    // Small against any intensity step, yet a normal 16-bit float.
-    let margin = 1e-3f32;
-    let signed = |v: f32, inside: bool| {
-        let d = distance(v);
-        let d = if d.is_finite() { d } else { 1.0 };
-        constrain(if inside { d } else { -d }, inside, margin)
-    };
+    let signed = |v: f32, inside: bool| scan_value(distance(v), inside);
     let exact: Vec<f32> = with_labels!(&lv.labels, lab => intensity
         .par_iter()
         .zip(lab.par_iter())
         .map(|(&v, &l)| signed(v, is_visible(lv.codebook.label(l.value()) as usize)))
         .collect());
-    let values: Vec<f16> = exact.par_iter().map(|&v| f16::from_f32(v)).collect();
     // Outside the volume reads as the darkest intensity would.
     let outside = if lowest.is_finite() { signed(lowest, false) } else { -1.0 };
-    let dims = lv.dims.as_array();
+    scan_field(lv.dims.as_array(), exact, outside, spacing, smooth_mm)
+}
+
+/// The margin of a scan's field at voxels on the wrong side of its
+/// threshold: small against any intensity step, yet a normal 16-bit float.
+pub(super) const SCAN_MARGIN: f32 = 1e-3;
+
+/// A scan's intensity `value` as a field value: its distance `d` to the
+/// nearest threshold (infinite where none), signed and constrained by
+/// `inside`.
+#[inline]
+pub(super) fn scan_value(d: f32, inside: bool) -> f32 {
+    let d = if d.is_finite() { d } else { 1.0 };
+    constrain(if inside { d } else { -d }, inside, SCAN_MARGIN)
+}
+
+/// The field whose values at the voxels are `exact` (a scan's signed
+/// distances to its thresholds, constrained to the labels' sign; `outside`
+/// beyond the volume), with its cell marks, and normals from the same
+/// values filtered by the label maps' normal filter, as a scan's gradient
+/// is noisy from voxel to voxel.
+pub(super) fn scan_field(
+    dims: [usize; 3],
+    exact: Vec<f32>,
+    outside: f32,
+    spacing: [f32; 3],
+    smooth_mm: f32,
+) -> SurfaceField {
+    let values: Vec<f16> = exact.par_iter().map(|&v| f16::from_f32(v)).collect();
     let inside: Vec<bool> = values.par_iter().map(|v| v.to_f32() > 0.0).collect();
     let sigma = sigma_voxels(smooth_mm, spacing).map(|s| s * NORMAL_SIGMA_FACTOR);
     let mut filtered = Slab::default();

@@ -11,7 +11,9 @@
 //! - from a scan thresholded with `--threshold`, `phi` is the intensity's
 //!   signed distance to the nearest threshold between a visible and a
 //!   hidden label, so the surface is the iso-surface of the trilinearly
-//!   interpolated scan at that threshold (what marching cubes gives).
+//!   interpolated scan at that threshold (what marching cubes gives);
+//! - from a label map placed by its scan (`--place scene`), the same, at
+//!   the intensities found to separate its labels (`placement`).
 //!
 //! Either way `phi` is then clamped so that it is positive exactly at the
 //! voxels of visible objects and negative elsewhere. That constraint is what
@@ -48,9 +50,11 @@ mod blur;
 mod cell;
 mod field;
 pub mod pages;
+mod placement;
 
 pub use cell::{crossing_bracket, cubic_at, first_crossing, reentry_bracket, refine, Cell};
 pub use field::{intensity_field, label_field, sigma_voxels};
+pub use placement::{placed_field, Boundaries, Boundary};
 
 use crate::labels::LabelVolume;
 use half::f16;
@@ -93,17 +97,50 @@ pub const DEFAULT_SMOOTH_MM: f32 = 1.0;
 /// The least smoothing along an axis, in voxels of that axis: enough for the
 /// steps between thick slices to blend.
 pub const MIN_SIGMA_VOXELS: f32 = 0.75;
-/// The surface mode and its parameter, as chosen by the user.
+/// Where a label map's smooth surfaces lie.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Placement {
+    /// The filtered masks' zero level.
+    #[default]
+    Labels,
+    /// The scan's iso-surfaces at the intensities that separate the labels
+    /// (see `placement`), where a scan is given.
+    Scene,
+}
+
+impl std::str::FromStr for Placement {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "labels" => Ok(Placement::Labels),
+            "scene" => Ok(Placement::Scene),
+            _ => Err(format!("unknown placement {s:?} (labels or scene)")),
+        }
+    }
+}
+
+impl std::fmt::Display for Placement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Placement::Labels => "labels",
+            Placement::Scene => "scene",
+        })
+    }
+}
+
+/// The surface mode and its parameters, as chosen by the user.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfaceOptions {
     pub mode: SurfaceMode,
     /// Gaussian width (mm) for label maps.
     pub smooth_mm: f32,
+    /// Where a label map's smooth surfaces lie.
+    pub place: Placement,
 }
 
 impl Default for SurfaceOptions {
     fn default() -> Self {
-        Self { mode: SurfaceMode::Smooth, smooth_mm: DEFAULT_SMOOTH_MM }
+        Self { mode: SurfaceMode::Smooth, smooth_mm: DEFAULT_SMOOTH_MM, place: Placement::Labels }
     }
 }
 
