@@ -123,16 +123,9 @@ fn label_field_computing(
         window.copy_within(held - plane..held, 0);
         blur_planes(inside, mask, dims, wide_sigma, near, Some(&band), &mut scratch, &mut wide);
         let slab_normals = band_normals(inside, dims, Some(&band), z0..z1, |v| {
-            // One voxel thin along an axis: both neighbours along it are out.
-            let is_in = |a: usize, step: i32| {
-                let mut q = v;
-                q[a] += step;
-                (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b])
-                    && inside.at(q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize))
-            };
-            let thin = (0..3).any(|a| !is_in(a, -1) && !is_in(a, 1));
-            let field = if thin { &blurred } else { &wide };
-            ridge_gradient(&|q| field.sample(dims, q, 0.0) - 0.5, v, spacing).0
+            let thin = thin_axes(|q| inside.at(q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)), dims, v);
+            let field = if thin.contains(&true) { &blurred } else { &wide };
+            ridge_gradient(&|q| field.sample(dims, q, 0.0) - 0.5, v, spacing, thin)
         });
         normals.append(slab_normals);
     }
@@ -389,22 +382,36 @@ fn encode_outward(grad: glam::Vec3) -> [i8; 2] {
     }
 }
 
+/// The axes along which the structure at voxel `v` is one voxel thin: both
+/// its neighbours along the axis are outside (`is_in` false, or beyond the
+/// volume of `dims`).
+fn thin_axes(is_in: impl Fn([i32; 3]) -> bool, dims: [usize; 3], v: [i32; 3]) -> [bool; 3] {
+    let within = |q: [i32; 3]| (0..3).all(|b| q[b] >= 0 && (q[b] as usize) < dims[b]);
+    let inside = |a: usize, step: i32| {
+        let mut q = v;
+        q[a] += step;
+        within(q) && is_in(q)
+    };
+    std::array::from_fn(|a| !inside(a, -1) && !inside(a, 1))
+}
+
 /// The gradient (per mm) of `f` at `v` by central differences, except that
-/// across a structure one voxel thin along an axis (the field falls on
-/// both sides) the central difference, which vanishes there, is replaced
-/// by the steeper side, as lighting is two-sided. Says whether any axis was
-/// thin.
-fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) -> (glam::Vec3, bool) {
+/// along an axis across which the structure is one voxel thin (`thin`, and
+/// the field falls on both sides) the central difference, which vanishes
+/// there, is replaced by the steeper side, as lighting is two-sided. Only
+/// there: where a smooth convex surface faces an axis (a forehead seen from
+/// the front), the field falls on both sides of its apex too, and the
+/// steeper side would tilt its normals one way and the next voxel's the
+/// other, a seam along the apex.
+fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3], thin: [bool; 3]) -> glam::Vec3 {
     let centre = f(v);
-    let mut thin = false;
     let mut g = [0f32; 3];
     for a in 0..3 {
         let (mut lo, mut hi) = (v, v);
         lo[a] -= 1;
         hi[a] += 1;
         let (below, above) = (centre - f(lo), f(hi) - centre);
-        let d = if below > 0.0 && above < 0.0 {
-            thin = true;
+        let d = if thin[a] && below > 0.0 && above < 0.0 {
             if below >= -above {
                 below
             } else {
@@ -415,7 +422,7 @@ fn ridge_gradient(f: &impl Fn([i32; 3]) -> f32, v: [i32; 3], spacing: [f32; 3]) 
         };
         g[a] = d / spacing[a];
     }
-    (glam::Vec3::from(g), thin)
+    glam::Vec3::from(g)
 }
 
 /// The field of visible objects made by thresholds (label k for
@@ -494,13 +501,12 @@ pub(super) fn scan_field(
     );
     let exact = Slab { values: exact, base: 0 };
     let normals = band_normals(Slices::whole(&inside), dims, None, 0..dims[2], |v| {
-        let (grad, thin) = ridge_gradient(&|q| filtered.sample(dims, q, outside), v, spacing);
-        // Across structures the filter thins out, the field's own.
-        if thin {
-            ridge_gradient(&|q| exact.sample(dims, q, outside), v, spacing).0
-        } else {
-            grad
-        }
+        let [nx, ny, _] = dims;
+        let thin = thin_axes(|q| inside[q[0] as usize + nx * (q[1] as usize + ny * q[2] as usize)], dims, v);
+        // Across structures one voxel thin, which the filter thins out, the
+        // field's own.
+        let field = if thin.contains(&true) { &exact } else { &filtered };
+        ridge_gradient(&|q| field.sample(dims, q, outside), v, spacing, thin)
     });
     let mut values = values;
     mark_cells(&mut values, 0, Slices::whole(&inside), None, dims);
@@ -723,6 +729,64 @@ mod tests {
         }
         assert!(floored > 50, "the floor rarely applies ({floored}): the test shows little");
         assert!(across_one_voxel > 20, "few one-voxel floors ({across_one_voxel}): the test shows little");
+    }
+
+    /// The mean angle (degrees) between the band normals of `field` and
+    /// the outward radial direction from `c` (voxel coordinates), over
+    /// those within `cos_cone` of a pole (an axis direction) and over the
+    /// rest; and how many there were in the cones.
+    fn mean_against_radial(field: &SurfaceField, dims: [usize; 3], c: [f32; 3], cos_cone: f32) -> (f32, f32, usize) {
+        let (mut poles, mut elsewhere, mut n, mut m) = (0.0f32, 0.0f32, 0, 0);
+        for (i, code) in field.normals.iter() {
+            let v = [i % dims[0], (i / dims[0]) % dims[1], i / (dims[0] * dims[1])];
+            let radial = glam::Vec3::from(std::array::from_fn(|a| v[a] as f32 - c[a])).normalize();
+            let angle = crate::normals::decode_octahedral(code).dot(radial).clamp(-1.0, 1.0).acos().to_degrees();
+            if radial.abs().max_element() > cos_cone {
+                poles += angle;
+                n += 1;
+            } else {
+                elsewhere += angle;
+                m += 1;
+            }
+        }
+        (poles / n.max(1) as f32, elsewhere / m.max(1) as f32, n)
+    }
+
+    #[test]
+    fn normals_stay_smooth_where_a_convex_surface_faces_an_axis() {
+        // A noisy scan of a ball thresholded at 1000: near each pole the
+        // field falls on both sides along the axes across it, as across a
+        // one-voxel plate, but nothing there is thin. The normals there
+        // are as good as elsewhere (the old rule took one-sided
+        // differences there, of the noisy unfiltered field for a scan: a
+        // seam along a forehead seen from the front).
+        let dims = [40usize, 40, 40];
+        let c = [19.5f32; 3];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let intensity: Vec<f32> = (0..dims.iter().product::<usize>())
+            .map(|i| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 20.0;
+                let v = [i % 40, (i / 40) % 40, i / 1600];
+                let r = (0..3).map(|a| (v[a] as f32 - c[a]).powi(2)).sum::<f32>().sqrt();
+                1000.0 + 100.0 * (14.0 - r) + noise
+            })
+            .collect();
+        let labels = intensity.iter().map(|&v| (v >= 1000.0) as u16).collect();
+        let lv = LabelVolume::new(crate::volume::Dims::new(40, 40, 40), [1.0; 3], labels);
+        let field = intensity_field(&lv, &intensity, &[1000.0], &[false, true], [1.0; 3], 1.0);
+        let (poles, elsewhere, n) = mean_against_radial(&field, dims, c, 0.97);
+        eprintln!("normals against radial: mean {poles:.2} degrees near the poles ({n}), {elsewhere:.2} elsewhere");
+        assert!(n > 50, "few normals near the poles: the test shows little");
+        // (The old rule: 1.80 degrees near the poles, 0.72 elsewhere.)
+        assert!(poles <= elsewhere, "{poles} degrees near the poles, {elsewhere} elsewhere");
+        // The same for a label map's filtered mask.
+        let field = label_field(&lv, &[false, true], [1.0; 3], 1.0);
+        let (poles, elsewhere, _) = mean_against_radial(&field, dims, c, 0.97);
+        eprintln!("the mask's: mean {poles:.2} degrees near the poles, {elsewhere:.2} elsewhere");
+        // The mask's caps are flat voxel faces, a terrace at their edges:
+        // twice as far off as elsewhere (the old rule: 2.45 and 1.07).
+        assert!(poles <= 2.1 * elsewhere, "{poles} degrees near the poles, {elsewhere} elsewhere");
     }
 
     #[test]
