@@ -4,12 +4,12 @@
 mod common;
 use egui::accesskit::Role;
 use egui::{Event, PointerButton, Pos2};
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::Harness;
 use std::time::{Duration, Instant};
 use surfcast::io::scn;
 use surfcast::scene::InputOptions;
-use surfcast::surface::{SurfaceMode, SurfaceOptions};
+use surfcast::surface::{Placement, SurfaceMode, SurfaceOptions};
 use surfcast::view::RenderParams;
 use surfcast::viewer::{ViewerApp, ViewerState};
 use surfcast::volume::{Dims, Samples, Volume};
@@ -344,6 +344,69 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     let b = run_shown_command(&line, dir.path());
     assert_eq!(a.dimensions(), b.dimensions());
     assert!(a == b, "the viewer's PNG and the command line's PNG differ");
+}
+
+/// A scan whose intensity falls with the distance from the centre of a
+/// 32^3 volume, and the mask thresholding it at 1000 makes: their paths.
+fn scan_and_its_mask(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let d = Dims::new(32, 32, 32);
+    let intensity: Vec<u16> = (0..d.len())
+        .map(|i| {
+            let p = [i % 32, (i / 32) % 32, i / 1024].map(|c| c as f32 + 0.5 - 16.0);
+            (1000.0 + 90.0 * (9.3 - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())).round().max(0.0) as u16
+        })
+        .collect();
+    let mask: Vec<u8> = intensity.iter().map(|&v| (v >= 1000) as u8).collect();
+    let (mp, sp) = (dir.join("mask.scn"), dir.join("scan.scn"));
+    scn::write(std::fs::File::create(&mp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(mask))).unwrap();
+    scn::write(std::fs::File::create(&sp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(intensity))).unwrap();
+    (mp, sp)
+}
+
+#[test]
+fn placing_by_the_scan_redraws_and_save_png_writes_what_its_command_writes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mask, scan) = scan_and_its_mask(dir.path());
+    let input = InputOptions { input: mask, scene: Some(scan), ..Default::default() };
+    let Some(mut h) = ready_harness_with(input) else { return };
+    let before = h.state_mut().read_frame().unwrap();
+    assert!(!h.state().command_line().unwrap().contains("--place"));
+    // "placed by: scan" makes the field from the scan, found on the spot.
+    h.get_by_role_and_label(Role::RadioButton, "scan").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().state.input.surface.place, Placement::Scene);
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains("--scene") && line.contains("--place scene"), "{line}");
+    let after = h.state_mut().read_frame().unwrap();
+    assert!(after.rgba != before.rgba, "the surface placed by the scan is drawn");
+    assert!(
+        h.state().state.status.is_empty() || !h.state().state.status.contains("--place"),
+        "{}",
+        h.state().state.status
+    );
+    let saved = dir.path().join("saved.png");
+    h.state_mut().state.save_path = saved.display().to_string();
+    h.step();
+    h.get_by_label("Save PNG").click();
+    h.step();
+    h.step();
+    assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
+    let line = h.state().command_line().unwrap();
+    let a = image::open(&saved).unwrap().to_rgba8();
+    let b = run_shown_command(&line, dir.path());
+    assert!(a == b, "the viewer's PNG and the command line's PNG differ");
+    // Voxel surfaces have no placement to choose.
+    h.get_by_role_and_label(Role::RadioButton, "voxel").click();
+    h.step();
+    assert!(h.get_by_role_and_label(Role::RadioButton, "labels").accesskit_node().is_disabled());
+    // A file dropped on the window has no scan: it opens placed by its
+    // labels (--place scene alone would refuse it).
+    drop_file(&mut h, &phantom_file(dir.path()));
+    step_until(&mut h, "the dropped file did not load", |app| app.is_ready() && app.image_rect.is_some());
+    assert!(h.state().error().is_none());
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains("two.scn") && !line.contains("--place") && !line.contains("--scene"), "{line}");
 }
 
 /// The outlines, the letters, the scale bar and the legend that "Save PNG"

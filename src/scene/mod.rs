@@ -189,7 +189,10 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         (surface::Placement::Labels, ..) => None,
         (surface::Placement::Scene, Some(scene), Some(intensity)) => {
             let found = surface::Boundaries::estimate(&labels, intensity);
-            warnings.extend(placement_note(&found, &opts.input, scene));
+            if let Some(note) = placement_note(&found, &opts.input, scene) {
+                eprintln!("surfcast: warning: {note}");
+                warnings.push(note);
+            }
             Some(found)
         }
         _ => bail!("{}: --place scene needs the scan the labels came from: give --scene FILE", opts.input.display()),
@@ -235,9 +238,10 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
 /// label map made by thresholding the scan has them all.
 const PLACEMENT_AGREEMENT: f64 = 0.9;
 
-/// The warning for `--place scene` where the labels do not follow one
-/// intensity of `scene` at their boundaries (printed too).
-fn placement_note(found: &surface::Boundaries, input: &Path, scene: &Path) -> Option<String> {
+/// The warning for `--place scene` where the labels of `input` do not
+/// follow one intensity of `scene` at their boundaries (see
+/// [`surface::Boundaries::agreement`]).
+pub fn placement_note(found: &surface::Boundaries, input: &Path, scene: &Path) -> Option<String> {
     let (separated, faces) = found.agreement();
     if faces == 0 || separated as f64 >= PLACEMENT_AGREEMENT * faces as f64 {
         return None;
@@ -248,7 +252,6 @@ fn placement_note(found: &surface::Boundaries, input: &Path, scene: &Path) -> Op
         100.0 * separated as f64 / faces as f64,
         scene.display()
     );
-    eprintln!("surfcast: warning: {note}");
     Some(note)
 }
 
@@ -440,13 +443,20 @@ impl Scene {
         }
     }
 
-    /// Switches the surface mode (or the smoothing): rebuilds the field and
-    /// the jump cubes when they change.
+    /// Switches the surface mode (or the smoothing, or the placement):
+    /// rebuilds the field and the jump cubes when they change. A scene
+    /// loaded with a scan but without `--place scene` finds its boundaries
+    /// when first placed by the scan.
     pub fn set_surface(&mut self, surface: SurfaceOptions) {
         let built = !self.occupancy.forward.is_empty();
         let made = surface.mode == SurfaceMode::Voxel && !self.face_lit || self.field.is_some();
         if built && surface == self.surface && made {
             return;
+        }
+        if let (surface::Placement::Scene, None, None, Some(intensity)) =
+            (surface.place, &self.boundaries, &self.thresholds, &self.intensity)
+        {
+            self.boundaries = Some(surface::Boundaries::estimate(&self.labels, intensity));
         }
         self.surface = surface;
         self.face_lit = false;

@@ -17,7 +17,7 @@ use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, scene_textures::SurfaceTextures, GpuContext};
 use crate::normals::Normals;
 use crate::scene::{Refined, Scene};
-use crate::surface::SurfaceMode;
+use crate::surface::{Placement, SurfaceOptions};
 use crate::view::RenderParams;
 use eframe::egui;
 use std::time::{Duration, Instant};
@@ -369,18 +369,25 @@ impl ViewerApp {
         }
     }
 
-    /// Smooth or voxel surfaces: the scene rebuilds its field and jump
-    /// cubes, the renderer takes them.
-    fn switch_surface(&mut self, mode: SurfaceMode) {
+    /// Smooth or voxel surfaces, placed by the labels or the scan: the
+    /// scene rebuilds its field and jump cubes, the renderer takes them.
+    fn switch_surface(&mut self, surface: SurfaceOptions) {
         if !self.editable() {
             return;
         }
-        self.state.input.surface.mode = mode;
+        self.state.input.surface = surface;
         if let Phase::Ready(r) = &mut self.phase {
             if r.scene.surface == self.state.input.surface {
                 return;
             }
             r.scene.set_surface(self.state.input.surface);
+            // Placed by a scan the labels do not follow: say so.
+            let input = &self.state.input;
+            if let (Placement::Scene, Some(found), Some(scan)) = (surface.place, &r.scene.boundaries, &input.scene) {
+                if let Some(note) = crate::scene::placement_note(found, &input.input, scan) {
+                    self.state.status = note;
+                }
+            }
             if let Err(e) = r.renderer.update_objects(&r.gpu, &r.scene) {
                 self.state.status = format!("{e:#}");
             }

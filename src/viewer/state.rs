@@ -243,6 +243,8 @@ impl ViewerState {
         let input = &mut self.input;
         input.input = path;
         input.scene = None;
+        // Nothing to place the next file's surfaces by.
+        input.surface.place = crate::surface::Placement::Labels;
         input.isodose = None;
         input.hide.clear();
         input.show.clear();

@@ -6,7 +6,7 @@
 
 use super::{Phase, ViewerApp};
 use crate::normals::NormalMethod;
-use crate::surface::SurfaceMode;
+use crate::surface::{Placement, SurfaceMode};
 use eframe::egui;
 
 impl ViewerApp {
@@ -41,14 +41,25 @@ impl ViewerApp {
         }
         ui.separator();
         ui.heading("Shading");
-        let mut surface = s.input.surface.mode;
+        let mut surface = s.input.surface;
         ui.horizontal(|ui| {
             ui.add_enabled_ui(editable, |ui| {
                 ui.label("surface");
-                ui.radio_value(&mut surface, SurfaceMode::Smooth, "smooth");
-                ui.radio_value(&mut surface, SurfaceMode::Voxel, "voxel");
+                ui.radio_value(&mut surface.mode, SurfaceMode::Smooth, "smooth");
+                ui.radio_value(&mut surface.mode, SurfaceMode::Voxel, "voxel");
             });
         });
+        // A label map with its scan: smooth surfaces placed by either
+        // (--place); thresholds already follow the scan.
+        if s.input.scene.is_some() {
+            ui.horizontal(|ui| {
+                ui.add_enabled_ui(editable && surface.mode == SurfaceMode::Smooth, |ui| {
+                    ui.label("placed by");
+                    ui.radio_value(&mut surface.place, Placement::Labels, "labels");
+                    ui.radio_value(&mut surface.place, Placement::Scene, "scan");
+                });
+            });
+        }
         let mut method = s.normals;
         if s.has_scene {
             ui.add_enabled_ui(editable, |ui| {
@@ -114,7 +125,7 @@ impl ViewerApp {
         if method != self.state.normals {
             self.switch_normals(method);
         }
-        if surface != self.state.input.surface.mode {
+        if surface != self.state.input.surface {
             self.switch_surface(surface);
         }
     }
