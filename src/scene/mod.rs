@@ -188,7 +188,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     let boundaries = match (opts.surface.place, &opts.scene, &intensity) {
         (surface::Placement::Labels, ..) => None,
         (surface::Placement::Scene, Some(scene), Some(intensity)) => {
-            let found = surface::Boundaries::estimate(&labels, intensity);
+            let found = stage(progress, "boundaries in the scan", || surface::Boundaries::estimate(&labels, intensity));
             if let Some(note) = placement_note(&found, &opts.input, scene) {
                 eprintln!("surfcast: warning: {note}");
                 warnings.push(note);

@@ -53,25 +53,40 @@ pub struct Boundaries {
     pub pairs: Vec<Boundary>,
 }
 
-/// One boundary's faces as they are counted: per candidate threshold, the
-/// change in how many faces straddle it (a difference array), and the sum
-/// of the faces' middle intensities.
-#[derive(Clone)]
+/// One boundary's faces as they are counted: per face, the candidate
+/// thresholds it straddles (first and last; a face a few bytes, where a
+/// count per candidate would be 32 kB a boundary and a thread, and an
+/// atlas has hundreds of boundaries), and the sum of the faces' middle
+/// intensities.
+#[derive(Clone, Default)]
 struct Tally {
-    changes: Vec<i64>,
+    straddled: Vec<(u16, u16)>,
     faces: u64,
     middles: f64,
 }
 
 impl Tally {
-    fn new() -> Self {
-        Self { changes: vec![0; STEPS + 2], faces: 0, middles: 0.0 }
-    }
-
-    fn merge(&mut self, other: &Tally) {
-        self.changes.iter_mut().zip(&other.changes).for_each(|(a, b)| *a += b);
+    fn merge(&mut self, mut other: Tally) {
+        self.straddled.append(&mut other.straddled);
         self.faces += other.faces;
         self.middles += other.middles;
+    }
+
+    /// How many faces straddle each candidate.
+    fn straddling(&self) -> Vec<i64> {
+        let mut changes = vec![0i64; STEPS + 2];
+        for &(first, last) in &self.straddled {
+            changes[first as usize] += 1;
+            changes[last as usize + 1] -= 1;
+        }
+        let mut count = 0;
+        changes[..=STEPS]
+            .iter()
+            .map(|c| {
+                count += c;
+                count
+            })
+            .collect()
     }
 }
 
@@ -137,7 +152,7 @@ impl Boundaries {
                 }
                 let (la, lb) = (lv.codebook.label(a), lv.codebook.label(b));
                 let (va, vb) = (intensity[i] as f64, intensity[j] as f64);
-                let tally = tallies.entry((la.min(lb), la.max(lb))).or_insert_with(Tally::new);
+                let tally = tallies.entry((la.min(lb), la.max(lb))).or_default();
                 tally.faces += 1;
                 if !(va.is_finite() && vb.is_finite()) {
                     return;
@@ -147,23 +162,28 @@ impl Boundaries {
                 if low < high {
                     let r = steps.straddled(low, high);
                     if r.start() <= r.end() {
-                        tally.changes[*r.start()] += 1;
-                        tally.changes[r.end() + 1] -= 1;
+                        tally.straddled.push((*r.start() as u16, *r.end() as u16));
                     }
                 }
             };
+            // Along x, y and z: each row against itself shifted, the next
+            // row and the row above, passing over runs of one label fast.
             for y in 0..ny {
                 let row = plane * z + nx * y;
-                for x in 0..nx {
-                    let i = row + x;
-                    if x + 1 < nx {
-                        face(i, i + 1);
+                let changes = |i: usize, j: usize, n: usize| {
+                    lab[i..i + n].iter().zip(&lab[j..j + n]).enumerate().filter(|(_, (a, b))| a != b).map(|(k, _)| k)
+                };
+                for k in changes(row, row + 1, nx - 1) {
+                    face(row + k, row + k + 1);
+                }
+                if y + 1 < ny {
+                    for k in changes(row, row + nx, nx) {
+                        face(row + k, row + k + nx);
                     }
-                    if y + 1 < ny {
-                        face(i, i + nx);
-                    }
-                    if z + 1 < nz {
-                        face(i, i + plane);
+                }
+                if z + 1 < nz {
+                    for k in changes(row, row + plane, nx) {
+                        face(row + k, row + k + plane);
                     }
                 }
             }
@@ -172,7 +192,7 @@ impl Boundaries {
         .reduce(HashMap::new, |mut a, b| {
             for (pair, t) in b {
                 match a.get_mut(&pair) {
-                    Some(mine) => mine.merge(&t),
+                    Some(mine) => mine.merge(t),
                     None => {
                         a.insert(pair, t);
                     }
@@ -188,12 +208,7 @@ impl Boundaries {
 
     /// The threshold of one boundary from its tally.
     fn boundary(labels: (u16, u16), tally: &Tally, steps: Steps) -> Boundary {
-        let mut straddling = Vec::with_capacity(STEPS + 1);
-        let mut count = 0i64;
-        for change in &tally.changes[..=STEPS] {
-            count += change;
-            straddling.push(count);
-        }
+        let straddling = tally.straddling();
         let most = straddling.iter().copied().max().unwrap_or(0);
         if most == 0 {
             let threshold = (tally.middles / tally.faces.max(1) as f64) as f32;
