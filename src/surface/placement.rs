@@ -62,6 +62,8 @@ pub struct Boundaries {
 struct Tally {
     straddled: Vec<(u16, u16)>,
     faces: u64,
+    /// The faces whose two intensities are finite, and their middles' sum.
+    finite: u64,
     middles: f64,
 }
 
@@ -69,6 +71,7 @@ impl Tally {
     fn merge(&mut self, mut other: Tally) {
         self.straddled.append(&mut other.straddled);
         self.faces += other.faces;
+        self.finite += other.finite;
         self.middles += other.middles;
     }
 
@@ -99,8 +102,10 @@ struct Steps {
 }
 
 impl Steps {
+    /// Candidate `j`, a 32-bit float as the intensities are, so that what
+    /// it separates here is what it separates in the field.
     fn at(&self, j: usize) -> f64 {
-        self.lo + j as f64 * self.step
+        (self.lo + j as f64 * self.step) as f32 as f64
     }
 
     /// The candidates `j` with `a < at(j) <= b` (`a < b`), as a range.
@@ -157,6 +162,7 @@ impl Boundaries {
                 if !(va.is_finite() && vb.is_finite()) {
                     return;
                 }
+                tally.finite += 1;
                 tally.middles += 0.5 * (va + vb);
                 let (low, high) = (va.min(vb), va.max(vb));
                 if low < high {
@@ -211,7 +217,7 @@ impl Boundaries {
         let straddling = tally.straddling();
         let most = straddling.iter().copied().max().unwrap_or(0);
         if most == 0 {
-            let threshold = (tally.middles / tally.faces.max(1) as f64) as f32;
+            let threshold = (tally.middles / tally.finite.max(1) as f64) as f32;
             return Boundary {
                 labels,
                 threshold,
@@ -435,6 +441,47 @@ mod tests {
         let by_hand =
             faces_of(&lv, &intensity, (0, 1)).iter().filter(|f| f.0 < b.threshold && b.threshold <= f.1).count();
         assert_eq!(b.separated, by_hand as u64);
+    }
+
+    #[test]
+    fn any_labels_and_scan_give_counts_that_add_up() {
+        // Random labels on random scans, with NaN, infinities, one value
+        // throughout, and volumes one voxel thin: no panic, and each
+        // boundary's faces and separated faces as counted by hand.
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) as u32
+        };
+        for (k, dims) in [[1, 1, 1], [5, 1, 1], [1, 4, 3], [7, 6, 5], [3, 9, 2]].into_iter().enumerate() {
+            for scan in 0..4 {
+                let n = dims.iter().product::<usize>();
+                let labels: Vec<u16> = (0..n).map(|_| (next() % 4) as u16 * 100).collect();
+                let intensity: Vec<f32> = (0..n)
+                    .map(|_| match (scan, next() % 10) {
+                        (0, _) => 7.0,
+                        (1, 0) => f32::NAN,
+                        (1, 1) => f32::INFINITY,
+                        (2, _) => (next() % 5) as f32,
+                        _ => (next() % 1000) as f32 * 1e-3 - 0.5,
+                    })
+                    .collect();
+                let lv = LabelVolume::new(Dims::new(dims[0], dims[1], dims[2]), [1.0; 3], labels);
+                let found = Boundaries::estimate(&lv, &intensity);
+                for b in &found.pairs {
+                    let faces = faces_of(&lv, &intensity, b.labels);
+                    assert_eq!(b.faces, faces.len() as u64, "{dims:?} scan {scan}: {:?}", b.labels);
+                    // A face with an intensity not finite separates nothing.
+                    let finite = |f: &&(f32, f32)| f.0.is_finite() && f.1.is_finite();
+                    let by_hand =
+                        faces.iter().filter(finite).filter(|f| f.0 < b.threshold && b.threshold <= f.1).count() as u64;
+                    assert_eq!(b.separated, by_hand, "{dims:?} scan {scan} ({k}): {b:?}");
+                    assert!(b.threshold.is_finite(), "{b:?}");
+                }
+                let field = placed_field(&lv, &intensity, &found, &[false, true], [1.0; 3], 1.0);
+                assert!(field.outside < 0.0);
+            }
+        }
     }
 
     #[test]
