@@ -417,6 +417,9 @@ pub struct InfoArgs {
     /// List the labels these thresholds make of an intensity volume (as render's --threshold): each one's values and voxels.
     #[arg(long, value_name = "T1[,T2,...]", value_parser = parse_thresholds, allow_hyphen_values = true)]
     pub threshold: Option<List<f64>>,
+    /// The scan of a label map (the same size): list the intensity that separates each two labels that touch, by which render --place scene places their surfaces.
+    #[arg(long, value_name = "FILE", conflicts_with = "threshold")]
+    pub scene: Option<PathBuf>,
     /// Largest volume a reader accepts, in MiB of voxel data.
     #[arg(long, value_name = "MIB", default_value_t = crate::volume::DEFAULT_MAX_VOXEL_BYTES >> 20,
         value_parser = clap::value_parser!(u64).range(1..))]

@@ -219,7 +219,24 @@ pub fn info(args: &InfoArgs) -> Result<()> {
         None => None,
     };
     let thresholds = args.threshold.as_ref().zip(thresholded.as_ref()).map(|(t, lv)| (&t.0[..], lv));
-    let info = VolumeInfo::of(&args.input.display().to_string(), vol, thresholds, args.colors.is_some());
+    // The scan, of the same size, read before anything is printed too.
+    let scan = match &args.scene {
+        Some(path) => {
+            let s = read_volume_with_progress(path, &limits, &Bars::new(true))?;
+            if s.dims != vol.dims {
+                let [a, b] = [s.dims, vol.dims].map(|d| format!("{} x {} x {}", d.nx, d.ny, d.nz));
+                anyhow::bail!(
+                    "{}: the scene is {a} voxels but the label volume {} is {b}",
+                    path.display(),
+                    args.input.display()
+                );
+            }
+            Some((path.display().to_string(), s.samples.to_f32()))
+        }
+        None => None,
+    };
+    let scan = scan.as_ref().map(|(name, values)| (name.as_str(), &values[..]));
+    let info = VolumeInfo::of(&args.input.display().to_string(), vol, thresholds, args.colors.is_some(), scan);
     let mut out = std::io::stdout().lock();
     if args.json {
         writeln!(out, "{}", info.json())?;

@@ -5,6 +5,7 @@
 //! `--threshold` would make.
 
 use crate::labels::{LabelStats, LabelVolume};
+use crate::surface::{significant, Boundaries};
 use crate::volume::Volume;
 
 /// The volume of a voxel of `spacing` (mm), in mL.
@@ -116,13 +117,25 @@ pub struct VolumeInfo {
     pub unit: Option<String>,
     pub label_map: bool,
     pub content: Content,
+    /// With a scan (`--scene`): its file, and the intensities that separate
+    /// the labels (none where the volume is not labels).
+    pub boundaries: Option<(String, Option<Boundaries>)>,
 }
 
 impl VolumeInfo {
     /// Gathers it from `vol` (whose samples the labels take), with the
     /// labels of `thresholded` where `--threshold` made them; names from a
-    /// colour table where `table` (they are in the volume's label table).
-    pub fn of(file: &str, vol: Volume, thresholds: Option<(&[f64], &LabelVolume)>, table: bool) -> VolumeInfo {
+    /// colour table where `table` (they are in the volume's label table);
+    /// the boundaries between the labels in `scan` (its file and values, of
+    /// the volume's size) where given.
+    pub fn of(
+        file: &str,
+        vol: Volume,
+        thresholds: Option<(&[f64], &LabelVolume)>,
+        table: bool,
+        scan: Option<(&str, &[f32])>,
+    ) -> VolumeInfo {
+        let mut boundaries = scan.map(|(name, _)| (name.to_string(), None));
         let d = vol.dims;
         let meta = vol.meta.clone();
         let spacing = vol.spacing;
@@ -148,6 +161,9 @@ impl VolumeInfo {
                     if present.len() > crate::objects::MANY_LABELS {
                         Content::ManyValues(present.len())
                     } else {
+                        if let (Some((_, found)), Some((_, values))) = (&mut boundaries, scan) {
+                            *found = Some(Boundaries::estimate(&lv, values));
+                        }
                         let voxel_ml = voxel_ml(spacing);
                         let name = |l: usize| {
                             meta.label_table.iter().find(|e| e.label as usize == l).and_then(|e| e.name.clone())
@@ -181,6 +197,7 @@ impl VolumeInfo {
             unit: meta.unit,
             label_map: meta.label_map,
             content,
+            boundaries,
         }
     }
 
@@ -259,6 +276,24 @@ impl VolumeInfo {
                 }
             }
         }
+        if let Some((scan, Some(found))) = &self.boundaries {
+            let (separated, faces) = found.agreement();
+            line(format!(
+                "boundaries:  {} in {scan}, separating {} of {faces} voxel faces (labels, the intensity --place scene places them at, the range that separates as many if wider, faces separated)",
+                found.pairs.len(),
+                percent(separated, faces)
+            ));
+            for b in &found.pairs {
+                let (t, lo, hi) = (significant(b.threshold), significant(b.separating.0), significant(b.separating.1));
+                let range = if lo == hi { String::new() } else { format!("  ({lo} to {hi})") };
+                line(format!(
+                    "  {:>6}  at {t}{range}  {} of {} faces",
+                    format!("{}|{}", b.labels.0, b.labels.1),
+                    b.separated,
+                    b.faces
+                ));
+            }
+        }
         out
     }
 
@@ -300,8 +335,29 @@ impl VolumeInfo {
             Content::ManyValues(n) => fields.push(format!("\"labels\":null,\"distinct_values\":{n}")),
             Content::NotLabels(why) => fields.push(format!("\"labels\":null,\"not_labels\":{}", json_string(why))),
         }
+        if let Some((scan, found)) = &self.boundaries {
+            let boundary = |b: &crate::surface::Boundary| {
+                format!(
+                    "{{\"labels\":[{},{}],\"threshold\":{},\"separating\":[{},{}],\"faces\":{},\"separated\":{}}}",
+                    b.labels.0,
+                    b.labels.1,
+                    json_number(b.threshold),
+                    json_number(b.separating.0),
+                    json_number(b.separating.1),
+                    b.faces,
+                    b.separated
+                )
+            };
+            let list = found.as_ref().map_or("null".into(), |f| json_list(&f.pairs, boundary));
+            fields.push(format!("\"scene\":{},\"boundaries\":{list}", json_string(scan)));
+        }
         format!("{{{}}}", fields.join(","))
     }
+}
+
+/// `part` of `whole` as a percentage, to a hundredth.
+fn percent(part: u64, whole: u64) -> String {
+    format!("{:.2} %", 100.0 * part as f64 / whole.max(1) as f64)
 }
 
 /// A volume in mL, to a tenth of a millilitre (a thousandth below one).

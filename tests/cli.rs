@@ -919,3 +919,43 @@ fn the_equivalent_command_line_carries_place_scene() {
         assert_eq!(args.input.options().surface, opts.surface, "{line}");
     }
 }
+
+#[test]
+fn info_with_a_scene_lists_the_intensities_that_separate_the_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mask, scan) = write_scan_and_its_mask(dir.path(), |_, v| (v >= 1000) as u8);
+    // The mask's faces by hand: voxel pairs one in, one out.
+    let inside = |v: [usize; 3]| (1000.0 + 90.0 * (9.3 - ball_r(v))).round() >= 1000.0;
+    let mut faces = 0;
+    for z in 0..32 {
+        for y in 0..32 {
+            for x in 0..31 {
+                for (a, b) in [([x, y, z], [x + 1, y, z]), ([y, x, z], [y, x + 1, z]), ([y, z, x], [y, z, x + 1])] {
+                    faces += (inside(a) != inside(b)) as usize;
+                }
+            }
+        }
+    }
+    let (code, out, err) = surfcast(&["info", &mask, "--scene", &scan]);
+    assert_eq!(code, 0, "{err}");
+    let head = out.lines().find(|l| l.starts_with("boundaries:")).unwrap_or_else(|| panic!("{out}"));
+    assert!(head.contains("1 in") && head.contains("scan.scn") && head.contains("100.00 %"), "{head}");
+    let row = out.lines().find(|l| l.trim_start().starts_with("0|1")).unwrap_or_else(|| panic!("{out}"));
+    assert!(row.ends_with(&format!("{faces} of {faces} faces")), "{row} (by hand {faces})");
+    let (code, json, err) = surfcast(&["info", &mask, "--scene", &scan, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(json.contains(&format!("\"faces\":{faces},\"separated\":{faces}")), "{json}");
+    assert!(json.contains("\"boundaries\":[{\"labels\":[0,1],\"threshold\":"), "{json}");
+    // A scan of another size: one line naming it; none with --threshold.
+    let other = dir.path().join("small.scn");
+    scn::write(
+        std::fs::File::create(&other).unwrap(),
+        &Volume::new(Dims::new(4, 4, 4), [1.0; 3], Samples::U8(vec![0; 64])),
+    )
+    .unwrap();
+    let (code, _, err) = surfcast(&["info", &mask, "--scene", other.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.trim().lines().count() == 1 && err.contains("small.scn") && err.contains("32 x 32 x 32"), "{err}");
+    let (code, _, _) = surfcast(&["info", &scan, "--threshold", "1000", "--scene", &scan]);
+    assert_ne!(code, 0);
+}

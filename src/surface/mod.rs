@@ -54,7 +54,7 @@ mod placement;
 
 pub use cell::{crossing_bracket, cubic_at, first_crossing, reentry_bracket, refine, Cell};
 pub use field::{intensity_field, label_field, sigma_voxels};
-pub use placement::{placed_field, Boundaries, Boundary};
+pub use placement::{placed_field, significant, Boundaries, Boundary};
 
 use crate::labels::LabelVolume;
 use half::f16;

@@ -277,7 +277,7 @@ impl Boundaries {
 }
 
 /// `v` to 5 significant digits (a CT's 881.1, an MR's 0.41234).
-fn significant(v: f32) -> f32 {
+pub fn significant(v: f32) -> f32 {
     if v == 0.0 || !v.is_finite() {
         return v;
     }
