@@ -310,6 +310,16 @@ fn run_shown_command(line: &str, dir: &std::path::Path) -> image::RgbaImage {
     image::open(&again).unwrap().to_rgba8()
 }
 
+/// Names the PNG file `path` and clicks "Save PNG": saved.
+fn save_png_as(h: &mut Harness<'static, ViewerApp>, path: &std::path::Path) {
+    h.state_mut().state.save_path = path.display().to_string();
+    h.step();
+    h.get_by_label("Save PNG").click();
+    h.step();
+    h.step();
+    assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
+}
+
 #[test]
 fn save_png_writes_what_the_equivalent_render_command_writes() {
     let dir = tempfile::tempdir().unwrap();
@@ -331,12 +341,7 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     assert!(status.contains("saved.jpg") && status.contains(".png"), "{status}");
     assert!(!jpg.exists());
     let saved = dir.path().join("saved.png");
-    h.state_mut().state.save_path = saved.display().to_string();
-    h.step();
-    h.get_by_label("Save PNG").click();
-    h.step();
-    h.step();
-    assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
+    save_png_as(&mut h, &saved);
     let line = h.state().command_line().unwrap();
     assert!(line.contains("--hide 1") && line.contains("--size") && line.contains("--color 2=0ac81e"), "{line}");
     // Run the command line it shows, writing elsewhere.
@@ -386,12 +391,7 @@ fn placing_by_the_scan_redraws_and_save_png_writes_what_its_command_writes() {
         h.state().state.status
     );
     let saved = dir.path().join("saved.png");
-    h.state_mut().state.save_path = saved.display().to_string();
-    h.step();
-    h.get_by_label("Save PNG").click();
-    h.step();
-    h.step();
-    assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
+    save_png_as(&mut h, &saved);
     let line = h.state().command_line().unwrap();
     let a = image::open(&saved).unwrap().to_rgba8();
     let b = run_shown_command(&line, dir.path());
@@ -416,19 +416,12 @@ fn save_png_writes_the_marks_the_command_line_names() {
     let dir = tempfile::tempdir().unwrap();
     let Some(mut h) = ready_harness(dir.path()) else { return };
     let (plain, marked) = (dir.path().join("plain.png"), dir.path().join("marked.png"));
-    h.state_mut().state.save_path = plain.display().to_string();
-    h.step();
-    h.get_by_label("Save PNG").click();
-    h.step();
+    save_png_as(&mut h, &plain);
     for name in ["Outlines", "Letters", "Scale bar", "Legend"] {
         h.get_by_role_and_label(Role::CheckBox, name).click();
         h.step();
     }
-    h.state_mut().state.save_path = marked.display().to_string();
-    h.step();
-    h.get_by_label("Save PNG").click();
-    h.step();
-    assert!(h.state().state.status.starts_with("saved"), "{}", h.state().state.status);
+    save_png_as(&mut h, &marked);
     let line = h.state().command_line().unwrap();
     assert!(line.contains(" --outlines --orientation-labels --scale-bar --legend -o "), "{line}");
     let (a, b) = (image::open(&plain).unwrap().to_rgba8(), image::open(&marked).unwrap().to_rgba8());
@@ -449,10 +442,7 @@ fn the_surface_toggle_switches_modes_and_save_png_follows() {
     let voxel = h.state_mut().read_frame().unwrap();
     assert!(voxel.rgba != smooth.rgba, "voxel surfaces look the same as smooth ones");
     let saved = dir.path().join("voxel.png");
-    h.state_mut().state.save_path = saved.display().to_string();
-    h.step();
-    h.get_by_label("Save PNG").click();
-    h.step();
+    save_png_as(&mut h, &saved);
     let line = h.state().command_line().unwrap();
     assert!(line.contains("--surface voxel"), "{line}");
     assert!(image::open(&saved).unwrap().to_rgba8() == run_shown_command(&line, dir.path()));
