@@ -308,6 +308,9 @@ pub struct PictureArgs {
     /// Darken each object's outline: its silhouette, and where it meets another object.
     #[arg(long)]
     pub outlines: bool,
+    /// Anti-aliasing: trace K x K rays a pixel and average them (1 to 4; the render takes K^2 times as long).
+    #[arg(long, value_name = "K", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=4))]
+    pub supersample: u32,
 }
 
 impl PictureArgs {
@@ -366,6 +369,7 @@ pub fn picture_options(
         marks: picture.marks(),
         views,
         grid: montage.grid,
+        supersample: picture.supersample,
     })
 }
 

@@ -23,6 +23,44 @@ impl Frame {
         Self { width, height, rgba: vec![0u8; n * 4], ids: vec![0; n] }
     }
 
+    /// The frame `k` times smaller along each side (its sides divisible by
+    /// `k`), each pixel the mean of its `k` x `k` (premultiplied colour and
+    /// coverage, rounded) and the label most of them hit (of those as many,
+    /// the first in row order).
+    pub fn downsampled(&self, k: u32) -> Frame {
+        let (w, h) = (self.width / k, self.height / k);
+        let (k, big_w) = (k as usize, self.width as usize);
+        let mut out = Frame::new(w, h);
+        let n = (k * k) as u32;
+        let mut ids = Vec::with_capacity(k * k);
+        for y in 0..h as usize {
+            for x in 0..w as usize {
+                let mut sum = [0u32; 4];
+                ids.clear();
+                for j in 0..k {
+                    let row = (y * k + j) * big_w + x * k;
+                    for i in row..row + k {
+                        for (s, &c) in sum.iter_mut().zip(&self.rgba[4 * i..4 * i + 4]) {
+                            *s += c as u32;
+                        }
+                        ids.push(self.ids[i]);
+                    }
+                }
+                let at = y * w as usize + x;
+                for (c, s) in out.rgba[4 * at..4 * at + 4].iter_mut().zip(sum) {
+                    *c = ((s + n / 2) / n) as u8;
+                }
+                let count = |id: u16| ids.iter().filter(|&&o| o == id).count();
+                out.ids[at] = ids
+                    .iter()
+                    .copied()
+                    .max_by_key(|&id| (count(id), std::cmp::Reverse(ids.iter().position(|&o| o == id))))
+                    .unwrap_or(0);
+            }
+        }
+        out
+    }
+
     /// Stretches the image so its brightest channel reaches 255 (the report's
     /// "for better visualisation"; background stays 0).
     pub fn normalize(&mut self) {
@@ -184,4 +222,30 @@ pub fn compare(a: &Frame, b: &Frame) -> FrameDiff {
     }
     let ids_differ = a.ids.iter().zip(&b.ids).filter(|(x, y)| x != y).count();
     FrameDiff { mean_abs: sum as f64 / (3 * n) as f64, frac_over_3: over as f64 / n as f64, ids_differ }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn downsampling_averages_each_block_and_takes_the_label_most_hit() {
+        // A 4 x 2 frame into 2 x 1: blocks of 2 x 2.
+        let mut f = Frame::new(4, 2);
+        f.rgba = (0..32).map(|i| (i * 8) as u8).collect();
+        f.ids = vec![3, 5, 7, 7, 5, 3, 7, 2];
+        let d = f.downsampled(2);
+        assert_eq!((d.width, d.height), (2, 1));
+        // Pixel 0 averages big pixels 0, 1, 4, 5; pixel 1 pixels 2, 3, 6, 7.
+        let mean = |px: [usize; 4], c: usize| {
+            let s: u32 = px.iter().map(|&p| f.rgba[4 * p + c] as u32).sum();
+            ((s + 2) / 4) as u8
+        };
+        for c in 0..4 {
+            assert_eq!(d.rgba[c], mean([0, 1, 4, 5], c));
+            assert_eq!(d.rgba[4 + c], mean([2, 3, 6, 7], c));
+        }
+        // 3 and 5 twice each: the first in row order; 7 three times.
+        assert_eq!(d.ids, [3, 7]);
+    }
 }

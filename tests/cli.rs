@@ -959,3 +959,62 @@ fn info_with_a_scene_lists_the_intensities_that_separate_the_labels() {
     let (code, _, _) = surfcast(&["info", &scan, "--threshold", "1000", "--scene", &scan]);
     assert_ne!(code, 0);
 }
+
+#[test]
+fn supersample_averages_k_by_k_rays_a_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ball, _) = write_scan_and_its_mask(dir.path(), |_, v| (v >= 1000) as u8);
+    let render = |size: &str, k: &str, name: &str| {
+        let (png, ids) = (dir.path().join(format!("{name}.png")), dir.path().join(format!("{name}-ids.png")));
+        let (code, _, err) = surfcast(&[
+            "render",
+            &ball,
+            "--size",
+            size,
+            "--supersample",
+            k,
+            "--background",
+            "none",
+            "--tilt",
+            "20",
+            "--cpu",
+            "-q",
+            "-o",
+            png.to_str().unwrap(),
+            "--ids",
+            ids.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        (image::open(&png).unwrap().to_rgba8(), read_ids(&ids).2)
+    };
+    let (small, small_ids) = render("40", "3", "small");
+    let (big, big_ids) = render("120", "1", "big");
+    assert_eq!(small.dimensions(), (40, 40));
+    // Each pixel: the mean coverage of its 3 x 3 rays, the label most hit.
+    let (mut between, mut checked) = (0, 0);
+    for y in 0..40u32 {
+        for x in 0..40u32 {
+            let rays: Vec<(u32, u32)> = (0..9).map(|k| (3 * x + k % 3, 3 * y + k / 3)).collect();
+            let alpha: u32 = rays.iter().map(|&(u, v)| big.get_pixel(u, v).0[3] as u32).sum();
+            assert_eq!(small.get_pixel(x, y).0[3] as u32, (alpha + 4) / 9, "coverage at {x} {y}");
+            let hits = rays.iter().filter(|&&(u, v)| big_ids[(v * 120 + u) as usize] == 1).count();
+            assert_eq!(small_ids[(y * 40 + x) as usize] == 1, hits >= 5, "label at {x} {y}: {hits} of 9 rays hit");
+            between += (alpha > 0 && alpha < 9 * 255) as usize;
+            checked += 1;
+        }
+    }
+    // The silhouette is anti-aliased: pixels part covered, as one ray a
+    // pixel never gives on opaque objects.
+    assert!(between > 30, "{between} of {checked} pixels part covered");
+    assert!(big.pixels().all(|p| p.0[3] == 0 || p.0[3] == 255));
+    // Past the largest render: one line, before anything is written.
+    let out = dir.path().join("x.png");
+    let out = out.to_str().unwrap();
+    let (code, _, err) = surfcast(&["render", &ball, "--size", "5000", "--supersample", "4", "-o", out]);
+    assert_ne!(code, 0);
+    assert!(err.trim().lines().count() == 1, "{err}");
+    assert!(err.contains("--supersample 4") && err.contains("20000 x 20000"), "{err}");
+    let (code, _, _) = surfcast(&["render", &ball, "--supersample", "5", "-o", out]);
+    assert_ne!(code, 0);
+    assert!(!Path::new(out).exists());
+}

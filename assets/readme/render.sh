@@ -56,7 +56,7 @@ render "$D/cranium_labels.scn" --tilt 90 --spin 90 --clip 1,0,0,0 --size 384 -o 
 # Figures: the montage, the legend and scale bar, and the turntable.
 render "$D/cranium_labels.scn" --show 2 --color 2=f0e6d2 \
     --views anterior,left,superior,inferior --grid 2x2 --size 320 --frame objects \
-    --background ffffff --orientation-labels -o "$R/montage.png"
+    --background ffffff --orientation-labels --supersample 3 -o "$R/montage.png"
 render "$D/aal.nii.gz" --colors "$D/aal.nii.lut" \
     --show Precentral_L,Postcentral_L,Frontal_Mid_L,Temporal_Sup_L,Temporal_Mid_L,Parietal_Inf_L,Occipital_Mid_L \
     --view left --frame objects --width 560 --height 360 --background ffffff --outlines --legend --scale-bar \

@@ -376,6 +376,8 @@ pub struct PictureOptions {
     /// grid of `grid` (default one row).
     pub views: Vec<NamedView>,
     pub grid: Option<Grid>,
+    /// Rays a pixel along each side (`--supersample`; 1: one a pixel).
+    pub supersample: u32,
 }
 
 #[cfg(feature = "gpu")]
@@ -410,6 +412,42 @@ pub fn views_of(params: &RenderParams, opts: &PictureOptions) -> Vec<RenderParam
     }
 }
 
+/// The largest side of a supersampled render, in pixels.
+pub const MAX_SUPERSAMPLED_SIDE: u32 = 16384;
+
+/// One view, with `k` x `k` rays a pixel averaged into each (`--supersample`
+/// K): the view rendered `k` times as wide and high, then
+/// [`Frame::downsampled`].
+#[cfg(feature = "gpu")]
+pub fn render_view(
+    session: &mut session::Session,
+    scene: &Scene,
+    params: &RenderParams,
+    k: u32,
+    mut report: impl FnMut(&str, std::time::Duration),
+) -> Result<Frame> {
+    if k <= 1 {
+        return session.render(scene, params, report);
+    }
+    let g = scene.geometry(params);
+    let (width, height) = (g.width * k, g.height * k);
+    if width.max(height) > MAX_SUPERSAMPLED_SIDE {
+        anyhow::bail!(
+            "--supersample {k}: the {} x {} image would be rendered at {width} x {height} pixels, over {MAX_SUPERSAMPLED_SIDE}; take a smaller K or size",
+            g.width,
+            g.height
+        );
+    }
+    // The same view at k times the pixels: the shorter side spans the same
+    // sphere, so each pixel's k x k rays fill it.
+    let big = RenderParams { size: Some(width), height: Some(height), ..*params };
+    let frame = session.render(scene, &big, &mut report)?;
+    let start = std::time::Instant::now();
+    let small = frame.downsampled(k);
+    report("supersample", start.elapsed());
+    Ok(small)
+}
+
 /// [`render_picture`] of views made by [`picture_views`].
 #[cfg(feature = "gpu")]
 pub fn render_views(
@@ -422,7 +460,7 @@ pub fn render_views(
     let mut tiles = Vec::with_capacity(views.len());
     let mut frames = Vec::with_capacity(views.len());
     for p in views {
-        let mut frame = session.render(scene, p, &mut report)?;
+        let mut frame = render_view(session, scene, p, opts.supersample, &mut report)?;
         if p.normalize {
             frame.normalize();
         }

@@ -119,7 +119,7 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
     for k in 0..args.frames {
         let p = frame_params(&base, args.axis, k, args.frames);
         let start = Instant::now();
-        let mut frame = session.render(&scene, &p, |_, _| {})?;
+        let mut frame = super::render_view(&mut session, &scene, &p, args.picture.supersample, |_, _| {})?;
         rendering += start.elapsed();
         let start = Instant::now();
         if p.normalize {
