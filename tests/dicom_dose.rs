@@ -258,6 +258,12 @@ fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
     let args =
         ["--threshold", "-500,500", "--dose", &rd, "--isodose", "30,45", "--hide", "1,30 Gy", "--view", "anterior"];
     let ids = common::render_ids(&ct, &args, tmp.path(), "isodose");
+    // The isodoses do not follow the scan: --place scene says so.
+    let out = tmp.path().join("placed.png").display().to_string();
+    let placed = [&["render", &ct][..], &args, &["--scene", &ct, "--place", "scene", "-o", &out]].concat();
+    let (code, _, err) = common::surfcast(&placed);
+    assert_ne!(code, 0);
+    assert!(err.contains("--place scene does not go with --dose"), "{err}");
     let seen = |l: u16| ids.pixels().filter(|p| p.0[0] == l).count();
     assert!(
         seen(4) > 50 && seen(2) > 10 && seen(3) == 0 && seen(1) == 0,

@@ -187,6 +187,13 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     }
     let boundaries = match (opts.surface.place, &opts.scene, &intensity) {
         (surface::Placement::Labels, ..) => None,
+        // The isodoses' boundaries are the dose grid's, not the scan's.
+        (surface::Placement::Scene, ..) if opts.isodose.is_some() => {
+            bail!(
+                "{}: --place scene does not go with --dose: the isodoses do not follow the scan",
+                opts.input.display()
+            )
+        }
         (surface::Placement::Scene, Some(scene), Some(intensity)) => {
             let found = stage(progress, "boundaries in the scan", || surface::Boundaries::estimate(&labels, intensity));
             if let Some(note) = placement_note(&found, &opts.input, scene) {
