@@ -593,11 +593,12 @@ pub enum OnOff {
     Off,
 }
 
-/// The `surfcast render ...` command line that reproduces a view.
+/// The `surfcast render ...` command line that reproduces a view, with
+/// `marks` over it and `supersample` rays a pixel along each side.
 pub fn render_command_line(
     opts: &InputOptions,
     params: &RenderParams,
-    marks: &crate::figures::Marks,
+    (marks, supersample): (&crate::figures::Marks, u32),
     hidden: &[u16],
     output: &str,
 ) -> String {
@@ -680,6 +681,9 @@ pub fn render_command_line(
         if on {
             s += flag;
         }
+    }
+    if supersample > 1 {
+        s += &format!(" --supersample {supersample}");
     }
     s + &format!(" -o {}", shell_quote(output))
 }

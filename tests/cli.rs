@@ -912,7 +912,8 @@ fn the_equivalent_command_line_carries_place_scene() {
             surface: SurfaceOptions { place, ..Default::default() },
             ..Default::default()
         };
-        let line = surfcast::cli::render_command_line(&opts, &Default::default(), &Default::default(), &[], "o.png");
+        let line =
+            surfcast::cli::render_command_line(&opts, &Default::default(), (&Default::default(), 1), &[], "o.png");
         assert_eq!(line.contains("--place scene"), place == Placement::Scene, "{line}");
         let cli = surfcast::cli::Cli::try_parse_from(line.split_whitespace()).unwrap();
         let surfcast::cli::Command::Render(args) = cli.command else { panic!("{line}") };

@@ -276,7 +276,7 @@ fn isodoses_of_a_dose_grid_are_added_to_the_labels_of_its_ct() {
     let line = surfcast::cli::render_command_line(
         &opts(vec![30.0, 45.0]),
         &Default::default(),
-        &Default::default(),
+        (&Default::default(), 1),
         &[],
         "o.png",
     );

@@ -409,6 +409,29 @@ fn placing_by_the_scan_redraws_and_save_png_writes_what_its_command_writes() {
     assert!(line.contains("two.scn") && !line.contains("--place") && !line.contains("--scene"), "{line}");
 }
 
+#[test]
+fn anti_aliased_save_png_writes_what_its_supersampled_command_writes() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(mut h) = ready_harness(dir.path()) else { return };
+    let rail = h.get_by_role_and_label(Role::Slider, "spin").rect();
+    click(&mut h, egui::pos2(rail.min.x + 0.3 * rail.width(), rail.center().y));
+    let (plain, smooth) = (dir.path().join("plain.png"), dir.path().join("antialiased.png"));
+    save_png_as(&mut h, &plain);
+    h.get_by_role_and_label(Role::CheckBox, "Anti-alias").click();
+    h.step();
+    save_png_as(&mut h, &smooth);
+    let line = h.state().command_line().unwrap();
+    assert!(line.contains(" --supersample 3 -o "), "{line}");
+    let (a, b) = (image::open(&plain).unwrap().to_rgba8(), image::open(&smooth).unwrap().to_rgba8());
+    assert_eq!(a.dimensions(), b.dimensions());
+    assert!(a != b, "anti-aliasing changed nothing");
+    assert!(b == run_shown_command(&line, dir.path()), "the viewer's PNG and the command line's PNG differ");
+    // The image shown renders at its own size again.
+    h.step();
+    let f = h.state_mut().read_frame().unwrap();
+    assert_eq!((f.width, f.height), a.dimensions());
+}
+
 /// The outlines, the letters, the scale bar and the legend that "Save PNG"
 /// writes are those of the command line it shows.
 #[test]

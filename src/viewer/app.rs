@@ -11,7 +11,7 @@
 mod panels;
 mod work;
 
-use super::state::ViewerState;
+use super::state::{ViewerState, ANTIALIAS};
 use crate::cpu_render;
 use crate::frame::Frame;
 use crate::gpu::{renderer::GpuRenderer, scene_textures::SurfaceTextures, GpuContext};
@@ -201,6 +201,22 @@ impl ViewerApp {
         read.map(|_| frame)
     }
 
+    /// The frame shown, rendered `k` x `k` rays a pixel and averaged (as
+    /// `render --supersample`, which the command line then carries).
+    fn read_supersampled(&mut self, k: u32) -> anyhow::Result<Frame> {
+        let Phase::Ready(r) = &mut self.phase else { anyhow::bail!("the scene is not loaded yet") };
+        let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
+        let g = r.scene.geometry(&params);
+        let big = RenderParams { size: Some(g.width * k), height: Some(g.height * k), ..params };
+        let shown_with_ids = r.renderer.ids();
+        r.renderer.set_ids(true);
+        let frame = r.renderer.render_frame(&r.gpu, &r.scene, &big, true);
+        r.renderer.set_ids(shown_with_ids);
+        // The next frame shown renders at its own size again.
+        self.state.dirty = true;
+        frame.map(|f| f.downsampled(k))
+    }
+
     /// Renders when something changed: once a frame at most, never in a
     /// pass egui will throw away, at the level of detail's divisor.
     fn render_if_dirty(&mut self, ctx: &egui::Context, frame: &eframe::Frame) {
@@ -282,7 +298,9 @@ impl ViewerApp {
 
     fn save_png(&mut self) {
         let path = std::path::PathBuf::from(&self.state.save_path);
-        let result = crate::io::png::check_target(&path).and_then(|_| self.read_frame()).and_then(|mut f| {
+        let frame =
+            |app: &mut Self| if app.state.antialias { app.read_supersampled(ANTIALIAS) } else { app.read_frame() };
+        let result = crate::io::png::check_target(&path).and_then(|_| frame(self)).and_then(|mut f| {
             if self.state.params.normalize {
                 f.normalize();
             }

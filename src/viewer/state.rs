@@ -16,6 +16,8 @@ const ZOOM_PER_POINT: f32 = 1.002;
 pub const DEFAULT_FRAME_BUDGET_MS: f64 = crate::cli::DEFAULT_FRAME_BUDGET_MS;
 /// The most the level of detail divides the image side by.
 pub const MAX_LOD_DIVISOR: u32 = 4;
+/// Rays a pixel along each side of an anti-aliased "Save PNG".
+pub const ANTIALIAS: u32 = 3;
 
 /// The level of detail while the view turns (as VTK's desired update
 /// rate): the number the image side is divided by (1, 2 or 4) so that a
@@ -85,6 +87,9 @@ pub struct ViewerState {
     /// What "Save PNG" writes over the image: orientation letters, a
     /// scale bar, a legend (as `render` does).
     pub marks: crate::figures::Marks,
+    /// Whether "Save PNG" anti-aliases, with [`ANTIALIAS`] x [`ANTIALIAS`]
+    /// rays a pixel (`--supersample`).
+    pub antialias: bool,
     /// A line for the status bar (last save, last error).
     pub status: String,
     /// What the file itself calls for (a scan opened as labels), shown
@@ -147,6 +152,7 @@ impl ViewerState {
             frame_intervals: Vec::new(),
             save_path: "surfcast.png".into(),
             marks: Default::default(),
+            antialias: false,
             status: String::new(),
             notice: String::new(),
             filter: String::new(),
@@ -305,7 +311,8 @@ impl ViewerState {
         input.normals = self.normals;
         input.hide.clear();
         input.show.clear();
-        crate::cli::render_command_line(&input, &self.params, &self.marks, &hidden, &self.save_path)
+        let supersample = if self.antialias { ANTIALIAS } else { 1 };
+        crate::cli::render_command_line(&input, &self.params, (&self.marks, supersample), &hidden, &self.save_path)
     }
 }
 

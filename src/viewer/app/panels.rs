@@ -7,6 +7,7 @@
 use super::{Phase, ViewerApp};
 use crate::normals::NormalMethod;
 use crate::surface::{Placement, SurfaceMode};
+use crate::viewer::state::ANTIALIAS;
 use eframe::egui;
 
 impl ViewerApp {
@@ -98,12 +99,14 @@ impl ViewerApp {
             let label = ui.label("PNG file");
             ui.text_edit_singleline(&mut self.state.save_path).labelled_by(label.id);
         });
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let m = &mut self.state.marks;
             ui.checkbox(&mut m.outlines, "Outlines");
             ui.checkbox(&mut m.orientation_labels, "Letters");
             ui.checkbox(&mut m.scale_bar, "Scale bar");
             ui.checkbox(&mut m.legend, "Legend");
+            ui.checkbox(&mut self.state.antialias, "Anti-alias")
+                .on_hover_text(format!("Save PNG traces {ANTIALIAS} x {ANTIALIAS} rays a pixel (--supersample)"));
         });
         // A preview's image is not what the command line draws.
         let save = ui.add_enabled(editable, egui::Button::new("Save PNG")).clicked();
