@@ -145,67 +145,7 @@ impl Boundaries {
             return Boundaries::default();
         }
         let steps = Steps { lo: lo as f64, step: ((hi - lo) as f64 / STEPS as f64).max(f64::MIN_POSITIVE) };
-        let [nx, ny, nz] = lv.dims.as_array();
-        let plane = nx * ny;
-        let tallies: HashMap<(u16, u16), Tally> = with_labels!(&lv.labels, lab => (0..nz)
-        .into_par_iter()
-        .fold(HashMap::new, |mut tallies: HashMap<(u16, u16), Tally>, z| {
-            let mut face = |i: usize, j: usize| {
-                let (a, b) = (lab[i].value(), lab[j].value());
-                if a == b {
-                    return;
-                }
-                let (la, lb) = (lv.codebook.label(a), lv.codebook.label(b));
-                let (va, vb) = (intensity[i] as f64, intensity[j] as f64);
-                let tally = tallies.entry((la.min(lb), la.max(lb))).or_default();
-                tally.faces += 1;
-                if !(va.is_finite() && vb.is_finite()) {
-                    return;
-                }
-                tally.finite += 1;
-                tally.middles += 0.5 * (va + vb);
-                let (low, high) = (va.min(vb), va.max(vb));
-                if low < high {
-                    let r = steps.straddled(low, high);
-                    if r.start() <= r.end() {
-                        tally.straddled.push((*r.start() as u16, *r.end() as u16));
-                    }
-                }
-            };
-            // Along x, y and z: each row against itself shifted, the next
-            // row and the row above, passing over runs of one label fast.
-            for y in 0..ny {
-                let row = plane * z + nx * y;
-                let changes = |i: usize, j: usize, n: usize| {
-                    lab[i..i + n].iter().zip(&lab[j..j + n]).enumerate().filter(|(_, (a, b))| a != b).map(|(k, _)| k)
-                };
-                for k in changes(row, row + 1, nx - 1) {
-                    face(row + k, row + k + 1);
-                }
-                if y + 1 < ny {
-                    for k in changes(row, row + nx, nx) {
-                        face(row + k, row + k + nx);
-                    }
-                }
-                if z + 1 < nz {
-                    for k in changes(row, row + plane, nx) {
-                        face(row + k, row + k + plane);
-                    }
-                }
-            }
-            tallies
-        })
-        .reduce(HashMap::new, |mut a, b| {
-            for (pair, t) in b {
-                match a.get_mut(&pair) {
-                    Some(mine) => mine.merge(t),
-                    None => {
-                        a.insert(pair, t);
-                    }
-                }
-            }
-            a
-        }));
+        let tallies = tally_faces(lv, intensity, steps);
         let mut pairs: Vec<Boundary> =
             tallies.into_iter().map(|(labels, tally)| Self::boundary(labels, &tally, steps)).collect();
         pairs.sort_by_key(|b| b.labels);
@@ -226,25 +166,23 @@ impl Boundaries {
                 separated: 0,
             };
         }
-        {
-            // The widest run of candidates that separate the most.
-            let (mut best, mut run_start) = ((0, 0), None);
-            for (j, &c) in straddling.iter().enumerate().chain([(STEPS + 1, &-1)]) {
-                match (c == most, run_start) {
-                    (true, None) => run_start = Some(j),
-                    (false, Some(s)) => {
-                        if j - s > best.1 - best.0 {
-                            best = (s, j);
-                        }
-                        run_start = None;
+        // The widest run of candidates that separate the most.
+        let (mut best, mut run_start) = ((0, 0), None);
+        for (j, &c) in straddling.iter().enumerate().chain([(STEPS + 1, &-1)]) {
+            match (c == most, run_start) {
+                (true, None) => run_start = Some(j),
+                (false, Some(s)) => {
+                    if j - s > best.1 - best.0 {
+                        best = (s, j);
                     }
-                    _ => {}
+                    run_start = None;
                 }
+                _ => {}
             }
-            let threshold = steps.at((best.0 + best.1 - 1) / 2) as f32;
-            let separating = (steps.at(best.0) as f32, steps.at(best.1 - 1) as f32);
-            Boundary { labels, threshold, separating, faces: tally.faces, separated: most as u64 }
         }
+        let threshold = steps.at((best.0 + best.1 - 1) / 2) as f32;
+        let separating = (steps.at(best.0) as f32, steps.at(best.1 - 1) as f32);
+        Boundary { labels, threshold, separating, faces: tally.faces, separated: most as u64 }
     }
 
     /// The faces the thresholds separate, of all faces between labels.
@@ -283,6 +221,72 @@ pub fn significant(v: f32) -> f32 {
     }
     let scale = 10f64.powi(4 - (v.abs() as f64).log10().floor() as i32);
     ((v as f64 * scale).round() / scale) as f32
+}
+
+/// Each pair of labels' faces, tallied against the candidate thresholds
+/// `steps`, in parallel over slices.
+fn tally_faces(lv: &LabelVolume, intensity: &[f32], steps: Steps) -> HashMap<(u16, u16), Tally> {
+    let [nx, ny, nz] = lv.dims.as_array();
+    let plane = nx * ny;
+    with_labels!(&lv.labels, lab => (0..nz)
+    .into_par_iter()
+    .fold(HashMap::new, |mut tallies: HashMap<(u16, u16), Tally>, z| {
+        let mut face = |i: usize, j: usize| {
+            let (a, b) = (lab[i].value(), lab[j].value());
+            if a == b {
+                return;
+            }
+            let (la, lb) = (lv.codebook.label(a), lv.codebook.label(b));
+            let (va, vb) = (intensity[i] as f64, intensity[j] as f64);
+            let tally = tallies.entry((la.min(lb), la.max(lb))).or_default();
+            tally.faces += 1;
+            if !(va.is_finite() && vb.is_finite()) {
+                return;
+            }
+            tally.finite += 1;
+            tally.middles += 0.5 * (va + vb);
+            let (low, high) = (va.min(vb), va.max(vb));
+            if low < high {
+                let r = steps.straddled(low, high);
+                if r.start() <= r.end() {
+                    tally.straddled.push((*r.start() as u16, *r.end() as u16));
+                }
+            }
+        };
+        // Along x, y and z: each row against itself shifted, the next
+        // row and the row above, passing over runs of one label fast.
+        for y in 0..ny {
+            let row = plane * z + nx * y;
+            let changes = |i: usize, j: usize, n: usize| {
+                lab[i..i + n].iter().zip(&lab[j..j + n]).enumerate().filter(|(_, (a, b))| a != b).map(|(k, _)| k)
+            };
+            for k in changes(row, row + 1, nx.saturating_sub(1)) {
+                face(row + k, row + k + 1);
+            }
+            if y + 1 < ny {
+                for k in changes(row, row + nx, nx) {
+                    face(row + k, row + k + nx);
+                }
+            }
+            if z + 1 < nz {
+                for k in changes(row, row + plane, nx) {
+                    face(row + k, row + k + plane);
+                }
+            }
+        }
+        tallies
+    })
+    .reduce(HashMap::new, |mut a, b| {
+        for (pair, t) in b {
+            match a.get_mut(&pair) {
+                Some(mine) => mine.merge(t),
+                None => {
+                    a.insert(pair, t);
+                }
+            }
+        }
+        a
+    }))
 }
 
 /// The field of the labels `members` (per label; never the background) of
