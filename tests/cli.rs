@@ -1,5 +1,7 @@
 //! The command line end to end: the binary on small files the tests write.
 
+mod common;
+use common::ball_scan_value;
 use std::path::Path;
 use std::process::Command;
 use surfcast::io::scn;
@@ -800,24 +802,9 @@ fn turntable_counts_its_frames_on_a_terminal_only() {
     assert!(shown.contains("frames [") && shown.contains("6/6"), "no frame count on a terminal: {shown:?}");
 }
 
-/// The distance of voxel `v`'s centre from the centre of a 32^3 volume.
-fn ball_r(v: [usize; 3]) -> f32 {
-    let p = v.map(|c| c as f32 + 0.5 - 16.0);
-    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
-}
-
-/// A scan whose intensity falls with the distance from the centre of a
-/// 32^3 volume (16 bits, as a CT's), and the labels thresholding it at 1000
-/// makes (8 bits, as a mask tool writes them): their paths.
+/// [`common::write_scan_and_its_mask`], its paths as strings.
 fn write_scan_and_its_mask(dir: &Path, mask: impl Fn(usize, u16) -> u8) -> (String, String) {
-    let d = Dims::new(32, 32, 32);
-    let intensity: Vec<u16> = (0..d.len())
-        .map(|i| (1000.0 + 90.0 * (9.3 - ball_r([i % 32, (i / 32) % 32, i / 1024]))).round().max(0.0) as u16)
-        .collect();
-    let labels: Vec<u8> = intensity.iter().enumerate().map(|(i, &v)| mask(i, v)).collect();
-    let (lp, ip) = (dir.join("mask.scn"), dir.join("scan.scn"));
-    scn::write(std::fs::File::create(&lp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(labels))).unwrap();
-    scn::write(std::fs::File::create(&ip).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(intensity))).unwrap();
+    let (lp, ip) = common::write_scan_and_its_mask(dir, mask);
     (lp.display().to_string(), ip.display().to_string())
 }
 
@@ -847,7 +834,7 @@ fn place_scene_draws_a_mask_where_thresholding_its_scan_draws_it() {
     let t: f32 = found.rsplit("0|1 at ").next().unwrap().trim().parse().unwrap_or_else(|_| panic!("{found}"));
     let (mut above, mut below) = (f32::MIN, f32::MAX);
     let d = 32usize;
-    let value = |x: usize, y: usize, z: usize| 1000.0 + 90.0 * (9.3 - ball_r([x, y, z]));
+    let value = |x: usize, y: usize, z: usize| ball_scan_value([x, y, z]);
     for z in 0..d {
         for y in 0..d {
             for x in 0..d - 1 {
@@ -926,7 +913,7 @@ fn info_with_a_scene_lists_the_intensities_that_separate_the_labels() {
     let dir = tempfile::tempdir().unwrap();
     let (mask, scan) = write_scan_and_its_mask(dir.path(), |_, v| (v >= 1000) as u8);
     // The mask's faces by hand: voxel pairs one in, one out.
-    let inside = |v: [usize; 3]| (1000.0 + 90.0 * (9.3 - ball_r(v))).round() >= 1000.0;
+    let inside = |v: [usize; 3]| ball_scan_value(v).round() >= 1000.0;
     let mut faces = 0;
     for z in 0..32 {
         for y in 0..32 {

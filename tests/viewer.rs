@@ -351,27 +351,10 @@ fn save_png_writes_what_the_equivalent_render_command_writes() {
     assert!(a == b, "the viewer's PNG and the command line's PNG differ");
 }
 
-/// A scan whose intensity falls with the distance from the centre of a
-/// 32^3 volume, and the mask thresholding it at 1000 makes: their paths.
-fn scan_and_its_mask(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
-    let d = Dims::new(32, 32, 32);
-    let intensity: Vec<u16> = (0..d.len())
-        .map(|i| {
-            let p = [i % 32, (i / 32) % 32, i / 1024].map(|c| c as f32 + 0.5 - 16.0);
-            (1000.0 + 90.0 * (9.3 - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())).round().max(0.0) as u16
-        })
-        .collect();
-    let mask: Vec<u8> = intensity.iter().map(|&v| (v >= 1000) as u8).collect();
-    let (mp, sp) = (dir.join("mask.scn"), dir.join("scan.scn"));
-    scn::write(std::fs::File::create(&mp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(mask))).unwrap();
-    scn::write(std::fs::File::create(&sp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(intensity))).unwrap();
-    (mp, sp)
-}
-
 #[test]
 fn placing_by_the_scan_redraws_and_save_png_writes_what_its_command_writes() {
     let dir = tempfile::tempdir().unwrap();
-    let (mask, scan) = scan_and_its_mask(dir.path());
+    let (mask, scan) = common::write_scan_and_its_mask(dir.path(), |_, v| (v >= 1000) as u8);
     let input = InputOptions { input: mask, scene: Some(scan), ..Default::default() };
     let Some(mut h) = ready_harness_with(input) else { return };
     let before = h.state_mut().read_frame().unwrap();

@@ -415,9 +415,27 @@ pub fn views_of(params: &RenderParams, opts: &PictureOptions) -> Vec<RenderParam
 /// The largest side of a supersampled render, in pixels.
 pub const MAX_SUPERSAMPLED_SIDE: u32 = 16384;
 
+/// The view `params` with `k` times the pixels along each side (itself for
+/// `k` = 1): the shorter side spans the same sphere, so each pixel's `k` x
+/// `k` rays fill it. An error past [`MAX_SUPERSAMPLED_SIDE`].
+pub fn supersampled(scene: &Scene, params: &RenderParams, k: u32) -> Result<RenderParams> {
+    if k <= 1 {
+        return Ok(*params);
+    }
+    let g = scene.geometry(params);
+    let (width, height) = (g.width * k, g.height * k);
+    if width.max(height) > MAX_SUPERSAMPLED_SIDE {
+        anyhow::bail!(
+            "--supersample {k}: the {} x {} image would be rendered at {width} x {height} pixels, over {MAX_SUPERSAMPLED_SIDE}; take a smaller K or size",
+            g.width,
+            g.height
+        );
+    }
+    Ok(RenderParams { size: Some(width), height: Some(height), ..*params })
+}
+
 /// One view, with `k` x `k` rays a pixel averaged into each (`--supersample`
-/// K): the view rendered `k` times as wide and high, then
-/// [`Frame::downsampled`].
+/// K): the view [`supersampled`], then [`Frame::downsampled`].
 #[cfg(feature = "gpu")]
 pub fn render_view(
     session: &mut session::Session,
@@ -429,18 +447,7 @@ pub fn render_view(
     if k <= 1 {
         return session.render(scene, params, report);
     }
-    let g = scene.geometry(params);
-    let (width, height) = (g.width * k, g.height * k);
-    if width.max(height) > MAX_SUPERSAMPLED_SIDE {
-        anyhow::bail!(
-            "--supersample {k}: the {} x {} image would be rendered at {width} x {height} pixels, over {MAX_SUPERSAMPLED_SIDE}; take a smaller K or size",
-            g.width,
-            g.height
-        );
-    }
-    // The same view at k times the pixels: the shorter side spans the same
-    // sphere, so each pixel's k x k rays fill it.
-    let big = RenderParams { size: Some(width), height: Some(height), ..*params };
+    let big = supersampled(scene, params, k)?;
     let frame = session.render(scene, &big, &mut report)?;
     let start = std::time::Instant::now();
     let small = frame.downsampled(k);

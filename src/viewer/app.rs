@@ -190,31 +190,24 @@ impl ViewerApp {
     /// frame 4 to 8 %), so this one is drawn again with it: the same
     /// colours, as `render` with and without `--ids` draws.
     pub fn read_frame(&mut self) -> anyhow::Result<Frame> {
-        let Phase::Ready(r) = &mut self.phase else { anyhow::bail!("the scene is not loaded yet") };
-        let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
-        let shown_with_ids = r.renderer.ids();
-        r.renderer.set_ids(true);
-        let mut frame = Frame::new(0, 0);
-        let read =
-            r.renderer.render(&r.gpu, &r.scene, &params, true).and_then(|_| r.renderer.read_back(&r.gpu, &mut frame));
-        r.renderer.set_ids(shown_with_ids);
-        read.map(|_| frame)
+        self.read_supersampled(1)
     }
 
-    /// The frame shown, rendered `k` x `k` rays a pixel and averaged (as
+    /// [`ViewerApp::read_frame`] with `k` x `k` rays a pixel averaged (as
     /// `render --supersample`, which the command line then carries).
     fn read_supersampled(&mut self, k: u32) -> anyhow::Result<Frame> {
         let Phase::Ready(r) = &mut self.phase else { anyhow::bail!("the scene is not loaded yet") };
         let Some(params) = r.shown else { anyhow::bail!("nothing has been rendered yet") };
-        let g = r.scene.geometry(&params);
-        let big = RenderParams { size: Some(g.width * k), height: Some(g.height * k), ..params };
+        let big = crate::figures::supersampled(&r.scene, &params, k)?;
         let shown_with_ids = r.renderer.ids();
         r.renderer.set_ids(true);
         let frame = r.renderer.render_frame(&r.gpu, &r.scene, &big, true);
         r.renderer.set_ids(shown_with_ids);
-        // The next frame shown renders at its own size again.
-        self.state.dirty = true;
-        frame.map(|f| f.downsampled(k))
+        if k > 1 {
+            // The next frame shown renders at its own size again.
+            self.state.dirty = true;
+        }
+        frame.map(|f| if k > 1 { f.downsampled(k) } else { f })
     }
 
     /// Renders when something changed: once a frame at most, never in a
@@ -298,9 +291,8 @@ impl ViewerApp {
 
     fn save_png(&mut self) {
         let path = std::path::PathBuf::from(&self.state.save_path);
-        let frame =
-            |app: &mut Self| if app.state.antialias { app.read_supersampled(ANTIALIAS) } else { app.read_frame() };
-        let result = crate::io::png::check_target(&path).and_then(|_| frame(self)).and_then(|mut f| {
+        let k = if self.state.antialias { ANTIALIAS } else { 1 };
+        let result = crate::io::png::check_target(&path).and_then(|_| self.read_supersampled(k)).and_then(|mut f| {
             if self.state.params.normalize {
                 f.normalize();
             }

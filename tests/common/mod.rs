@@ -174,3 +174,34 @@ pub fn patched(bytes: &[u8], from: &[u8], to: &[u8]) -> Vec<u8> {
     out[at..at + to.len()].copy_from_slice(to);
     out
 }
+
+/// The distance of voxel `v`'s centre from the centre of a 32^3 volume.
+pub fn ball_r(v: [usize; 3]) -> f32 {
+    let p = v.map(|c| c as f32 + 0.5 - 16.0);
+    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+}
+
+/// The intensity of [`write_scan_and_its_mask`]'s scan at voxel `v`.
+pub fn ball_scan_value(v: [usize; 3]) -> f32 {
+    1000.0 + 90.0 * (9.3 - ball_r(v))
+}
+
+/// A scan whose intensity falls with the distance from the centre of a
+/// 32^3 volume (16 bits, as a CT's; [`ball_scan_value`] rounded), and the
+/// labels `mask` makes of each voxel index and intensity (8 bits, as a mask
+/// tool writes them; thresholding at 1000, a ball): their paths.
+pub fn write_scan_and_its_mask(
+    dir: &std::path::Path,
+    mask: impl Fn(usize, u16) -> u8,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    use surfcast::io::scn;
+    use surfcast::volume::{Samples, Volume};
+    let d = Dims::new(32, 32, 32);
+    let intensity: Vec<u16> =
+        (0..d.len()).map(|i| ball_scan_value([i % 32, (i / 32) % 32, i / 1024]).round().max(0.0) as u16).collect();
+    let labels: Vec<u8> = intensity.iter().enumerate().map(|(i, &v)| mask(i, v)).collect();
+    let (lp, ip) = (dir.join("mask.scn"), dir.join("scan.scn"));
+    scn::write(std::fs::File::create(&lp).unwrap(), &Volume::new(d, [1.0; 3], Samples::U8(labels))).unwrap();
+    scn::write(std::fs::File::create(&ip).unwrap(), &Volume::new(d, [1.0; 3], Samples::U16(intensity))).unwrap();
+    (lp, ip)
+}
