@@ -1,10 +1,11 @@
 //! `surfcast batch`: the list, shards, failures that do not stop the batch,
 //! resuming, and the JSON report, on small volumes the tests write.
 
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use surfcast::cli::Shard;
-use surfcast::figures::batch::{default_output_name, parse_list, report_line, take_shard, Measured, Status};
+use surfcast::figures::batch::{default_output_name, parse_list, report_line, take_shard, Entry, Measured, Status};
 use surfcast::io::scn;
 use surfcast::volume::{Dims, Samples, Volume};
 
@@ -88,6 +89,96 @@ fn list_lines_and_output_names() {
     let err = parse_list("a/s.nii\nb/s.nii.gz\n").unwrap_err().to_string();
     assert!(err.contains("line 2") && err.contains("line 1"), "{err}");
     assert!(parse_list("a.nii ../escape.png\n").is_err(), "outputs stay in --out-dir");
+    // A third field after a tab: the line's scan; an empty output field
+    // keeps the default name.
+    let e = parse_list("masks/a.nii.gz\t\tscans/a ct.nii.gz\nb.nii\tb-out\tb_ct.nii\r\nc.nii\t\t\n").unwrap();
+    let got: Vec<(String, Option<String>)> =
+        e.iter().map(|e| (e.output.display().to_string(), e.scene.as_ref().map(|s| s.display().to_string()))).collect();
+    assert_eq!(
+        got,
+        [
+            ("a.png".into(), Some("scans/a ct.nii.gz".into())),
+            ("b-out.png".into(), Some("b_ct.nii".into())),
+            ("c.png".into(), None)
+        ]
+    );
+    let err = parse_list("a.nii\tout\tct.nii\textra\n").unwrap_err().to_string();
+    assert!(err.contains("line 1") && err.contains("4 tab-separated fields"), "{err}");
+    let err = parse_list("x.nii\n\tout\tct.nii\n").unwrap_err().to_string();
+    assert!(err.contains("line 2") && err.contains("no input"), "{err}");
+}
+
+/// Runs `surfcast` with these words, expecting success; its standard error.
+fn surfcast_ok(args: &[&str]) -> String {
+    let (code, err) = surfcast(args, None);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    err
+}
+
+#[test]
+fn batch_reads_each_lines_scan_as_render_reads_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A mask made by thresholding its scan, and one drawn by hand (every
+    // third voxel of the ball), which the scan does not separate.
+    let (mask, scan) = common::write_scan_and_its_mask(d, |_, v| (v >= 1000) as u8);
+    let hand = d.join("hand");
+    std::fs::create_dir(&hand).unwrap();
+    let (hand_mask, hand_scan) = common::write_scan_and_its_mask(&hand, |i, v| (v >= 1000 && i % 3 == 0) as u8);
+    let (mask, scan, hand_mask, hand_scan) =
+        (mask.display().to_string(), scan.display().to_string(), hand_mask.display(), hand_scan.display());
+    let list = d.join("list.txt");
+    let rep = d.join("report.jsonl").display().to_string();
+    std::fs::write(&list, format!("{mask}\t\t{scan}\n{hand_mask}\thand\t{hand_scan}\n")).unwrap();
+    let out = d.join("out");
+    let list = list.display().to_string();
+    let picture = ["--size", "48", "--tilt", "20", "--spin", "35", "--cpu", "-q"];
+    let batch = |extra: &[&str]| -> String {
+        let mut a = vec!["batch", &list, "--out-dir", out.to_str().unwrap(), "--force", "--report", &rep];
+        a.extend_from_slice(&picture);
+        a.extend_from_slice(extra);
+        surfcast_ok(&a)
+    };
+    let render = |name: &str, extra: &[&str]| -> image::RgbaImage {
+        let png = d.join(name).display().to_string();
+        let mut a = vec!["render", &mask, "-o", &png];
+        a.extend_from_slice(&picture);
+        a.extend_from_slice(extra);
+        surfcast_ok(&a);
+        image::open(&png).unwrap().to_rgba8()
+    };
+    let img = |p: PathBuf| image::open(p).unwrap().to_rgba8();
+    // Each line's scan places its surfaces, as render --scene does...
+    let err = batch(&["--place", "scene"]);
+    // ...and the hand-drawn mask, which it does not separate, is warned of.
+    assert!(err.contains("warning") && err.contains("hand"), "{err}");
+    let placed = render("placed.png", &["--scene", &scan, "--place", "scene"]);
+    assert_eq!(img(out.join("mask.png")), placed, "batch --place scene draws what render does");
+    assert_ne!(placed, render("filtered.png", &[]), "the scan moved the surface");
+    let r = report(Path::new(&rep));
+    assert_eq!(r.len(), 2);
+    assert_eq!((r[0]["scene"].as_str(), r[0]["status"].as_str()), (Some(scan.as_str()), Some("ok")));
+    assert_eq!(r[1]["scene"].as_str(), Some(hand_scan.to_string().as_str()));
+    // The scan's gradient for the normals.
+    batch(&["--normals", "scene"]);
+    assert_eq!(img(out.join("mask.png")), render("normals.png", &["--scene", &scan, "--normals", "scene"]));
+    // A line without its scan, when the options need one: an error before
+    // anything is rendered, naming the line.
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::write(&list, format!("{mask}\t\t{scan}\n{hand_mask}\thand\n")).unwrap();
+    for needs in [&["--place", "scene"][..], &["--normals", "scene"]] {
+        let mut a = vec!["batch", &list, "--out-dir", out.to_str().unwrap()];
+        a.extend_from_slice(&picture);
+        a.extend_from_slice(needs);
+        let (code, err) = surfcast(&a, None);
+        assert_ne!(code, 0);
+        assert!(err.contains("list line 2") && err.contains(needs.join(" ").as_str()) && err.contains("SCAN"), "{err}");
+        assert!(!out.join("mask.png").exists(), "nothing is rendered");
+    }
+    // One --scene for every volume is refused, pointing to the lines.
+    let (code, err) = surfcast(&["batch", &list, "--out-dir", out.to_str().unwrap(), "--scene", &scan], None);
+    assert_ne!(code, 0);
+    assert!(err.contains("second tab"), "{err}");
 }
 
 #[test]
@@ -112,8 +203,14 @@ fn shards_partition_the_list() {
 
 #[test]
 fn report_lines_are_json() {
+    let entry = |input: &str, scene: Option<&str>| Entry {
+        line: 1,
+        input: input.into(),
+        output: "a.png".into(),
+        scene: scene.map(PathBuf::from),
+    };
     let line = report_line(
-        Path::new("dir/a \"quoted\"\\name.nii"),
+        &entry("dir/a \"quoted\"\\name.nii", None),
         &[PathBuf::from("out/a.png")],
         &Status::Failed("bad\nheader\t\u{1}".into()),
         1.5,
@@ -121,14 +218,16 @@ fn report_lines_are_json() {
     );
     let v: serde_json::Value = serde_json::from_str(&line).unwrap();
     assert_eq!(v["input"], "dir/a \"quoted\"\\name.nii");
+    assert!(v["scene"].is_null(), "{line}");
     assert_eq!(v["outputs"][0], "out/a.png");
     assert_eq!(v["status"], "failed");
     assert_eq!(v["error"], "bad\nheader\t\u{1}");
     assert_eq!(v["seconds"], 1.5);
     assert!(v["labels"].is_null(), "a failed volume has no labels");
     let liver = Measured { label: 5, name: "liver \"L\"".into(), voxels: 1200, ml: 1.8 };
-    let line = report_line(Path::new("a"), &[], &Status::Ok, 0.0, Some(&[liver]));
+    let line = report_line(&entry("a", Some("ct \"1\".nii")), &[], &Status::Ok, 0.0, Some(&[liver]));
     let v: serde_json::Value = serde_json::from_str(&line).unwrap();
+    assert_eq!(v["scene"], "ct \"1\".nii");
     assert!(v["error"].is_null());
     assert_eq!(v["labels"], serde_json::json!([{"label": 5, "name": "liver \"L\"", "voxels": 1200, "volume_ml": 1.8}]));
 }

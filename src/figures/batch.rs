@@ -4,7 +4,9 @@
 //! exist are skipped (a rerun resumes) unless `--force`; `--shard K/N`
 //! takes every N-th entry from the K-th (K counting from 0); `--report`
 //! appends one JSON line per volume; `--index` writes a contact sheet
-//! (`contact_sheet`).
+//! (`contact_sheet`). A line may name its own scan (a third, tab-separated
+//! field), read as `render --scene` reads it, for `--normals scene` and
+//! `--place scene`.
 
 use super::contact_sheet::{self, SheetEntry};
 use super::session::Session;
@@ -25,6 +27,8 @@ pub struct Entry {
     pub input: PathBuf,
     /// The output's name, relative to the output directory.
     pub output: PathBuf,
+    /// The intensity scan of this volume (`--scene` of `render`).
+    pub scene: Option<PathBuf>,
 }
 
 /// The default output name: the input's file name without its volume
@@ -52,8 +56,9 @@ pub fn default_output_name(input: &Path) -> PathBuf {
 
 /// Parses a list: one input per line, optionally followed by an output name
 /// (after a tab, or else after the last run of spaces unless the whole line
-/// names an existing file). Blank lines and `#` comments are skipped. Two
-/// entries may not write the same output.
+/// names an existing file) and, after a second tab, the input's scan (an
+/// empty output field keeps the default name). Blank lines and `#`
+/// comments are skipped. Two entries may not write the same output.
 pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
     let mut entries: Vec<Entry> = Vec::new();
     let mut seen = std::collections::HashMap::new();
@@ -62,8 +67,23 @@ pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let (input, output) = if let Some((a, b)) = line.split_once('\t') {
-            (a.trim(), Some(b.trim()))
+        let mut scene = None;
+        let (input, output) = if line.contains('\t') {
+            // Split before trimming, which would take an empty first field.
+            let fields: Vec<&str> = raw.trim_end_matches('\r').split('\t').map(str::trim).collect();
+            match fields[..] {
+                [input, output] => (input, Some(output)),
+                [input, output, scan] => {
+                    // An empty field, as a spreadsheet's export leaves it: none.
+                    scene = Some(PathBuf::from(scan)).filter(|_| !scan.is_empty());
+                    (input, Some(output))
+                }
+                _ => bail!(
+                    "list line {}: {} tab-separated fields; a line has at most three: input, output name, scan",
+                    i + 1,
+                    fields.len()
+                ),
+            }
         } else if Path::new(line).exists() {
             (line, None)
         } else {
@@ -72,6 +92,9 @@ pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
                 None => (line, None),
             }
         };
+        if input.is_empty() {
+            bail!("list line {}: no input before the tab", i + 1);
+        }
         let input = PathBuf::from(input);
         let output = match output.filter(|o| !o.is_empty()) {
             Some(o) => {
@@ -96,7 +119,7 @@ pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
                 output.display()
             );
         }
-        entries.push(Entry { line: i + 1, input, output });
+        entries.push(Entry { line: i + 1, input, output, scene });
     }
     Ok(entries)
 }
@@ -140,11 +163,12 @@ pub fn measured(scene: &Scene) -> Vec<Measured> {
         .collect()
 }
 
-/// A report line: `{"input": ..., "outputs": [...], "status": "ok",
-/// "seconds": 0.41, "error": null, "labels": [...]}`, the labels those of
-/// a volume rendered (`null` where it was skipped or failed).
+/// A report line: `{"input": ..., "scene": null, "outputs": [...],
+/// "status": "ok", "seconds": 0.41, "error": null, "labels": [...]}`, the
+/// scene the line's scan (`null` if none), the labels those of a volume
+/// rendered (`null` where it was skipped or failed).
 pub fn report_line(
-    input: &Path,
+    entry: &Entry,
     outputs: &[PathBuf],
     status: &Status,
     seconds: f64,
@@ -163,9 +187,10 @@ pub fn report_line(
             .collect();
         format!("[{}]", rows.join(","))
     });
+    let scene = entry.scene.as_ref().map_or("null".to_string(), |s| json_string(&s.display().to_string()));
     format!(
-        "{{\"input\":{},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error},\"labels\":{labels}}}",
-        json_string(&input.display().to_string()),
+        "{{\"input\":{},\"scene\":{scene},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error},\"labels\":{labels}}}",
+        json_string(&entry.input.display().to_string()),
         outputs.join(",")
     )
 }
@@ -183,8 +208,28 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
+/// The options that read the scan, where every line must name one (up
+/// front: else each volume of the list would fail alike).
+fn check_scans(opts: &InputOptions, entries: &[Entry]) -> Result<()> {
+    let needs = if opts.surface.place == crate::surface::Placement::Scene {
+        "--place scene"
+    } else if opts.normals == crate::normals::NormalMethod::Scene && opts.threshold.is_none() {
+        "--normals scene"
+    } else {
+        return Ok(());
+    };
+    match entries.iter().find(|e| e.scene.is_none()) {
+        Some(e) => bail!(
+            "list line {}: {needs} needs each volume's scan, after a second tab: {}<TAB>[OUTPUT]<TAB>SCAN",
+            e.line,
+            e.input.display()
+        ),
+        None => Ok(()),
+    }
+}
+
 fn load_one(opts: &InputOptions, entry: &Entry) -> Result<Box<Scene>> {
-    let opts = InputOptions { input: entry.input.clone(), ..opts.clone() };
+    let opts = InputOptions { input: entry.input.clone(), scene: entry.scene.clone(), ..opts.clone() };
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| load_scene(&opts, |_, _| {}))) {
         Ok(r) => r.map(Box::new),
         Err(p) => Err(anyhow!("{}: the reader failed: {}", entry.input.display(), panic_message(p))),
@@ -195,7 +240,10 @@ fn load_one(opts: &InputOptions, entry: &Entry) -> Result<Box<Scene>> {
 pub fn run(args: &BatchArgs) -> Result<usize> {
     let opts = args.input.options();
     if opts.scene.is_some() {
-        bail!("batch: --scene names one file for every volume; render such volumes one by one with `render`");
+        bail!(
+            "batch: --scene would name one scan for every volume; give each line its own after a second tab: \
+             INPUT<TAB>[OUTPUT]<TAB>SCAN"
+        );
     }
     let list_path = &args.input.input;
     let text = if list_path.as_os_str() == "-" {
@@ -206,6 +254,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
         std::fs::read_to_string(list_path).with_context(|| format!("{}: cannot read the list", list_path.display()))?
     };
     let entries = take_shard(parse_list(&text)?, args.shard);
+    check_scans(&opts, &entries)?;
     if let Some(index) = &args.index {
         contact_sheet::check_target(index)?;
     }
@@ -305,7 +354,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
             }
             bar.inc(1);
             if let Some(f) = &mut report {
-                let line = report_line(&entry.input, &outputs, &status, seconds, labels.as_deref()) + "\n";
+                let line = report_line(&entry, &outputs, &status, seconds, labels.as_deref()) + "\n";
                 // One write per line, so shards appending to one file do not
                 // interleave within a line.
                 f.write_all(line.as_bytes()).context("cannot write the report")?;

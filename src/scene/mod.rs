@@ -123,6 +123,10 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
 
 /// [`load_input`], reporting the reading of each file to `progress`.
 pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) -> Result<LoadedInput> {
+    // Before reading anything: a whole-body volume takes seconds to read.
+    if opts.surface.place == surface::Placement::Scene && opts.scene.is_none() {
+        bail!("{}: --place scene needs the scan the labels came from: give --scene FILE", opts.input.display());
+    }
     let vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
     let mut vol = enlarged(vol, opts, &opts.input)?;
     let file_labels = std::mem::take(&mut vol.meta.label_table);
