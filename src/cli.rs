@@ -343,6 +343,18 @@ fn parse_views(s: &str) -> Result<List<NamedView>, String> {
     Ok(List(views))
 }
 
+impl PictureArgs {
+    /// Whether `--supersample` fits the largest render, before anything is
+    /// read, where the size is given (else the volume's diagonal sets it,
+    /// and the view checks it).
+    pub fn check_size(&self, params: &RenderParams) -> anyhow::Result<()> {
+        match params.size {
+            Some(width) => crate::figures::check_supersampled(width, params.height.unwrap_or(width), self.supersample),
+            None => Ok(()),
+        }
+    }
+}
+
 impl MontageArgs {
     pub fn views(&self) -> Vec<NamedView> {
         self.views.clone().map(|l| l.0).unwrap_or_default()
@@ -357,6 +369,7 @@ pub fn picture_options(
 ) -> anyhow::Result<crate::figures::PictureOptions> {
     let views = montage.views();
     let mut params = view.params()?;
+    picture.check_size(&params)?;
     if !views.is_empty() {
         // The named views bring their own angles; --tilt and --spin are offsets.
         params.tilt_deg = view.tilt;

@@ -1002,6 +1002,16 @@ fn supersample_averages_k_by_k_rays_a_pixel() {
     assert_ne!(code, 0);
     assert!(err.trim().lines().count() == 1, "{err}");
     assert!(err.contains("--supersample 4") && err.contains("20000 x 20000"), "{err}");
+    // Checked before the volume is read: a file that is not there is not
+    // looked for.
+    for command in ["render", "turntable"] {
+        let gif = dir.path().join("x.gif").display().to_string();
+        let output = if command == "render" { out } else { &gif };
+        let (code, _, err) =
+            surfcast(&[command, "no-such.nii.gz", "--size", "5000", "--supersample", "4", "-o", output]);
+        assert_ne!(code, 0);
+        assert!(err.contains("20000 x 20000") && !err.contains("no-such"), "{command}: {err}");
+    }
     let (code, _, _) = surfcast(&["render", &ball, "--supersample", "5", "-o", out]);
     assert_ne!(code, 0);
     assert!(!Path::new(out).exists());

@@ -423,15 +423,20 @@ pub fn supersampled(scene: &Scene, params: &RenderParams, k: u32) -> Result<Rend
         return Ok(*params);
     }
     let g = scene.geometry(params);
-    let (width, height) = (g.width * k, g.height * k);
-    if width.max(height) > MAX_SUPERSAMPLED_SIDE {
+    check_supersampled(g.width, g.height, k)?;
+    Ok(RenderParams { size: Some(g.width * k), height: Some(g.height * k), ..*params })
+}
+
+/// An error where a `width` x `height` image rendered `k` times as wide and
+/// high would pass [`MAX_SUPERSAMPLED_SIDE`].
+pub fn check_supersampled(width: u32, height: u32, k: u32) -> Result<()> {
+    let (w, h) = (u64::from(width) * u64::from(k), u64::from(height) * u64::from(k));
+    if w.max(h) > u64::from(MAX_SUPERSAMPLED_SIDE) {
         anyhow::bail!(
-            "--supersample {k}: the {} x {} image would be rendered at {width} x {height} pixels, over {MAX_SUPERSAMPLED_SIDE}; take a smaller K or size",
-            g.width,
-            g.height
+            "--supersample {k}: the {width} x {height} image would be rendered at {w} x {h} pixels, over {MAX_SUPERSAMPLED_SIDE}; take a smaller K or size"
         );
     }
-    Ok(RenderParams { size: Some(width), height: Some(height), ..*params })
+    Ok(())
 }
 
 /// One view, with `k` x `k` rays a pixel averaged into each (`--supersample`

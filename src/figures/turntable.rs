@@ -89,10 +89,11 @@ pub fn run(args: &TurntableArgs) -> Result<()> {
         }
     }
     let opts = args.input.options();
+    let mut base = args.view.params()?;
+    args.picture.check_size(&base)?;
     // Bars on a terminal, as render shows them: the reading and the
     // field's stages, then the frames.
     let scene = load_scene_with_progress(&opts, |_, _| {}, &Bars::new(!args.quiet))?;
-    let mut base = args.view.params()?;
     base.cuts.check(scene.dims(), scene.spacing).with_context(|| opts.input.display().to_string())?;
     apply_frame(&scene, &mut base, args.view.frame);
     let mut session = Session::new(args.device.cpu, args.device.gpu, !args.quiet)?;
