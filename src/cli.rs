@@ -564,7 +564,7 @@ pub struct BatchArgs {
     /// Render again volumes whose output exists (by default they are skipped, so a rerun resumes).
     #[arg(long)]
     pub force: bool,
-    /// Append one JSON line per volume to this file: input, outputs, status, seconds, error.
+    /// Append one JSON line per volume to this file: input, scene, outputs, status, seconds, error, labels (their voxels and mL), warnings.
     #[arg(long, value_name = "FILE.jsonl")]
     pub report: Option<PathBuf>,
     /// Write an HTML page of the pictures when done, to look down for quality control: each volume's picture with its input, each failure with its error.

@@ -5,7 +5,9 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use surfcast::cli::Shard;
-use surfcast::figures::batch::{default_output_name, parse_list, report_line, take_shard, Entry, Measured, Status};
+use surfcast::figures::batch::{
+    default_output_name, parse_list, report_line, take_shard, Entry, Measured, Rendered, Status,
+};
 use surfcast::io::scn;
 use surfcast::volume::{Dims, Samples, Volume};
 
@@ -133,8 +135,10 @@ fn batch_reads_each_lines_scan_as_render_reads_scene() {
     let out = d.join("out");
     let list = list.display().to_string();
     let picture = ["--size", "48", "--tilt", "20", "--spin", "35", "--cpu", "-q"];
+    let page = d.join("index.html").display().to_string();
     let batch = |extra: &[&str]| -> String {
-        let mut a = vec!["batch", &list, "--out-dir", out.to_str().unwrap(), "--force", "--report", &rep];
+        let mut a =
+            vec!["batch", &list, "--out-dir", out.to_str().unwrap(), "--force", "--report", &rep, "--index", &page];
         a.extend_from_slice(&picture);
         a.extend_from_slice(extra);
         surfcast_ok(&a)
@@ -159,6 +163,15 @@ fn batch_reads_each_lines_scan_as_render_reads_scene() {
     assert_eq!(r.len(), 2);
     assert_eq!((r[0]["scene"].as_str(), r[0]["status"].as_str()), (Some(scan.as_str()), Some("ok")));
     assert_eq!(r[1]["scene"].as_str(), Some(hand_scan.to_string().as_str()));
+    // The warning goes in the report and on the contact sheet, with its
+    // line; the mask that follows its scan has none.
+    assert_eq!(r[0]["warnings"], serde_json::json!([]), "{}", r[0]);
+    let warned = r[1]["warnings"].as_array().unwrap();
+    assert!(warned.len() == 1 && warned[0].as_str().unwrap().contains("--place scene: only"), "{}", r[1]);
+    let html = std::fs::read_to_string(&page).unwrap();
+    let hand_caption = html.split("<figure").find(|f| f.contains("(line 2)")).unwrap();
+    assert!(hand_caption.contains("warning: ") && hand_caption.contains("--place scene: only"), "{hand_caption}");
+    assert!(!html.split("<figure").find(|f| f.contains("(line 1)")).unwrap().contains("warning"));
     // The scan's gradient for the normals.
     batch(&["--normals", "scene"]);
     assert_eq!(img(out.join("mask.png")), render("normals.png", &["--scene", &scan, "--normals", "scene"]));
@@ -223,13 +236,15 @@ fn report_lines_are_json() {
     assert_eq!(v["status"], "failed");
     assert_eq!(v["error"], "bad\nheader\t\u{1}");
     assert_eq!(v["seconds"], 1.5);
-    assert!(v["labels"].is_null(), "a failed volume has no labels");
+    assert!(v["labels"].is_null() && v["warnings"].is_null(), "a failed volume has no labels: {line}");
     let liver = Measured { label: 5, name: "liver \"L\"".into(), voxels: 1200, ml: 1.8 };
-    let line = report_line(&entry("a", Some("ct \"1\".nii")), &[], &Status::Ok, 0.0, Some(&[liver]));
+    let rendered = Rendered { labels: vec![liver], warnings: vec!["a.nii: odd \"x\"".into()] };
+    let line = report_line(&entry("a", Some("ct \"1\".nii")), &[], &Status::Ok, 0.0, Some(&rendered));
     let v: serde_json::Value = serde_json::from_str(&line).unwrap();
     assert_eq!(v["scene"], "ct \"1\".nii");
     assert!(v["error"].is_null());
     assert_eq!(v["labels"], serde_json::json!([{"label": 5, "name": "liver \"L\"", "voxels": 1200, "volume_ml": 1.8}]));
+    assert_eq!(v["warnings"], serde_json::json!(["a.nii: odd \"x\""]));
 }
 
 #[test]

@@ -150,6 +150,14 @@ pub struct Measured {
     pub ml: f64,
 }
 
+/// What a volume rendered gives its report line: its objects, and the
+/// warnings of its files (each naming its file).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rendered {
+    pub labels: Vec<Measured>,
+    pub warnings: Vec<String>,
+}
+
 /// The objects present in `scene` (label order), with their volumes.
 pub fn measured(scene: &Scene) -> Vec<Measured> {
     let voxel_ml = crate::info::voxel_ml(scene.labels.spacing);
@@ -164,15 +172,16 @@ pub fn measured(scene: &Scene) -> Vec<Measured> {
 }
 
 /// A report line: `{"input": ..., "scene": null, "outputs": [...],
-/// "status": "ok", "seconds": 0.41, "error": null, "labels": [...]}`, the
-/// scene the line's scan (`null` if none), the labels those of a volume
-/// rendered (`null` where it was skipped or failed).
+/// "status": "ok", "seconds": 0.41, "error": null, "labels": [...],
+/// "warnings": [...]}`, the scene the line's scan (`null` if none), the
+/// labels and warnings those of a volume rendered (`null` where it was
+/// skipped or failed).
 pub fn report_line(
     entry: &Entry,
     outputs: &[PathBuf],
     status: &Status,
     seconds: f64,
-    labels: Option<&[Measured]>,
+    rendered: Option<&Rendered>,
 ) -> String {
     let (status, error) = match status {
         Status::Ok => ("ok", "null".to_string()),
@@ -180,16 +189,19 @@ pub fn report_line(
         Status::Failed(e) => ("failed", json_string(e)),
     };
     let outputs: Vec<String> = outputs.iter().map(|o| json_string(&o.display().to_string())).collect();
-    let labels = labels.map_or("null".to_string(), |ls| {
-        let rows: Vec<String> = ls
-            .iter()
-            .map(|m| format!("{{{}}}", volume_json(m.label as usize, Some(&m.name), m.voxels, m.ml)))
-            .collect();
-        format!("[{}]", rows.join(","))
+    let list = |rows: Vec<String>| format!("[{}]", rows.join(","));
+    let labels = rendered.map_or("null".to_string(), |r| {
+        list(
+            r.labels
+                .iter()
+                .map(|m| format!("{{{}}}", volume_json(m.label as usize, Some(&m.name), m.voxels, m.ml)))
+                .collect(),
+        )
     });
+    let warnings = rendered.map_or("null".to_string(), |r| list(r.warnings.iter().map(|w| json_string(w)).collect()));
     let scene = entry.scene.as_ref().map_or("null".to_string(), |s| json_string(&s.display().to_string()));
     format!(
-        "{{\"input\":{},\"scene\":{scene},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error},\"labels\":{labels}}}",
+        "{{\"input\":{},\"scene\":{scene},\"outputs\":[{}],\"status\":\"{status}\",\"seconds\":{seconds:.3},\"error\":{error},\"labels\":{labels},\"warnings\":{warnings}}}",
         json_string(&entry.input.display().to_string()),
         outputs.join(",")
     )
@@ -307,7 +319,7 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
             }
         });
         for (k, msg) in rx.into_iter().enumerate() {
-            let (entry, status, outputs, seconds, labels) = match msg {
+            let (entry, status, outputs, seconds, rendered) = match msg {
                 Loaded::Skip(e) => {
                     let out = out_dir.join(&e.output);
                     (e, Status::Skipped, vec![out], 0.0, None)
@@ -315,11 +327,13 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
                 Loaded::Scene(e, scene, load_s) => {
                     let start = Instant::now();
                     let out = out_dir.join(&e.output);
-                    let result = scene
-                        .and_then(|scene| render_one(&mut session, &scene, &picture, &out).map(|()| measured(&scene)));
+                    let result = scene.and_then(|scene| {
+                        render_one(&mut session, &scene, &picture, &out)?;
+                        Ok(Rendered { labels: measured(&scene), warnings: scene.warnings.clone() })
+                    });
                     let seconds = load_s + start.elapsed().as_secs_f64();
                     match result {
-                        Ok(labels) => (e, Status::Ok, vec![out], seconds, Some(labels)),
+                        Ok(rendered) => (e, Status::Ok, vec![out], seconds, Some(rendered)),
                         Err(err) => (e, Status::Failed(format!("{err:#}")), vec![], seconds, None),
                     }
                 }
@@ -354,14 +368,15 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
             }
             bar.inc(1);
             if let Some(f) = &mut report {
-                let line = report_line(&entry, &outputs, &status, seconds, labels.as_deref()) + "\n";
+                let line = report_line(&entry, &outputs, &status, seconds, rendered.as_ref()) + "\n";
                 // One write per line, so shards appending to one file do not
                 // interleave within a line.
                 f.write_all(line.as_bytes()).context("cannot write the report")?;
             }
             if args.index.is_some() {
                 let picture = outputs.first().cloned();
-                sheet.push(SheetEntry { input: entry.input, line: entry.line, picture, status });
+                let warnings = rendered.map(|r| r.warnings).unwrap_or_default();
+                sheet.push(SheetEntry { input: entry.input, line: entry.line, picture, status, warnings });
             }
         }
         Ok(())

@@ -17,6 +17,8 @@ pub struct SheetEntry {
     /// The picture (ok or skipped), as batch wrote or found it.
     pub picture: Option<PathBuf>,
     pub status: Status,
+    /// The warnings of a volume rendered now, each naming its file.
+    pub warnings: Vec<String>,
 }
 
 /// Checks, before the batch runs, that `path` can take the page: named
@@ -46,6 +48,7 @@ pub fn page(title: &str, command: &str, entries: &[SheetEntry], page_dir: &Path)
          figure img {{ max-width: 256px; max-height: 256px; display: block; }}\n\
          figcaption {{ font-size: 12px; overflow-wrap: anywhere; }}\n\
          .failed {{ color: #ff8080; }}\n\
+         .warning {{ color: #ffd080; }}\n\
          </style>\n</head>\n<body>\n<h1>{title}</h1>\n<p><code>{command}</code></p>\n\
          <p>{} volumes: {ok} rendered, {skipped} found rendered already, {failed} failed.</p>\n<div class=\"sheet\">\n",
         entries.len(),
@@ -53,7 +56,10 @@ pub fn page(title: &str, command: &str, entries: &[SheetEntry], page_dir: &Path)
         command = escape(command),
     );
     for e in entries {
-        let caption = format!("{} (line {})", escape(&e.input.display().to_string()), e.line);
+        let mut caption = format!("{} (line {})", escape(&e.input.display().to_string()), e.line);
+        for w in &e.warnings {
+            caption += &format!("<br><span class=\"warning\">warning: {}</span>", escape(w));
+        }
         match (&e.status, &e.picture) {
             (Status::Failed(err), _) => {
                 html += &format!(
