@@ -6,7 +6,7 @@ set -u
 cd "$(dirname "$0")"
 secs=${1:-620}
 mkdir -p logs corpus
-for t in ${TARGETS:-scn scn_gz nifti nifti_gz nifti_pair colors nrrd metaimage mgz label_xml dicom rtstruct dose}; do
+for t in ${TARGETS:-scn scn_gz nifti nifti_gz nifti_pair colors nrrd metaimage mgz label_xml dicom rtstruct dose batch_list}; do
   seeds=seeds/${t%_gz}
   mkdir -p corpus/$t
   cp -n $seeds/* corpus/$t/ 2>/dev/null

@@ -18,6 +18,12 @@ pub trait Progress: Sync {
     fn advance(&self, n: u64);
     /// The current stage is over.
     fn finish(&self);
+    /// A warning for the user, one line naming its file: on stderr, where
+    /// a front end drawing bars prints it above them (so that a redrawn
+    /// bar does not clear it).
+    fn warn(&self, line: &str) {
+        eprintln!("surfcast: warning: {line}");
+    }
 }
 
 /// Reports nothing.

@@ -152,6 +152,31 @@ impl Progress for Bars {
             b.finish_and_clear();
         }
     }
+
+    fn warn(&self, line: &str) {
+        warn_above(self.current.lock().unwrap_or_else(|e| e.into_inner()).bar.as_ref(), line);
+    }
+}
+
+/// A warning printed above `bar` where one is drawn (else on stderr).
+fn warn_above(bar: Option<&ProgressBar>, line: &str) {
+    match bar {
+        Some(b) if !b.is_hidden() => b.println(format!("surfcast: warning: {line}")),
+        _ => eprintln!("surfcast: warning: {line}"),
+    }
+}
+
+/// Loading under a [`bar`] of a front end's loop (batch's volumes): no
+/// bars of its own, its warnings printed above that bar.
+pub struct Under(pub ProgressBar);
+
+impl Progress for Under {
+    fn start(&self, _: &str, _: u64) {}
+    fn advance(&self, _: u64) {}
+    fn finish(&self) {}
+    fn warn(&self, line: &str) {
+        warn_above(Some(&self.0), line);
+    }
 }
 
 #[cfg(test)]

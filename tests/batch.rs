@@ -91,6 +91,10 @@ fn list_lines_and_output_names() {
     let err = parse_list("a/s.nii\nb/s.nii.gz\n").unwrap_err().to_string();
     assert!(err.contains("line 2") && err.contains("line 1"), "{err}");
     assert!(parse_list("a.nii ../escape.png\n").is_err(), "outputs stay in --out-dir");
+    let err = parse_list("a.nii\t./\n").unwrap_err().to_string();
+    assert!(err.contains("names no file"), "{err}");
+    let err = parse_list("a.nii\t./sub/x\nb.nii sub/x.png\n").unwrap_err().to_string();
+    assert!(err.contains("line 2") && err.contains("also the output of line 1"), "{err}");
     // A third field after a tab: the line's scan; an empty output field
     // keeps the default name.
     let e = parse_list("masks/a.nii.gz\t\tscans/a ct.nii.gz\nb.nii\tb-out\tb_ct.nii\r\nc.nii\t\t\n").unwrap();
@@ -188,6 +192,28 @@ fn batch_reads_each_lines_scan_as_render_reads_scene() {
         assert!(err.contains("list line 2") && err.contains(needs.join(" ").as_str()) && err.contains("SCAN"), "{err}");
         assert!(!out.join("mask.png").exists(), "nothing is rendered");
     }
+    // On a terminal, each warning goes above the bar of volumes, which is
+    // cleared first and drawn again below it (else a redrawn bar would
+    // clear the warning): a terminal from util-linux's `script`, where
+    // there is one.
+    std::fs::write(&list, format!("{hand_mask}\ta\t{hand_scan}\n{hand_mask}\tb\t{hand_scan}\n")).unwrap();
+    let words =
+        [env!("CARGO_BIN_EXE_surfcast"), "batch", &list, "--out-dir", out.to_str().unwrap(), "--place", "scene"];
+    let line: Vec<String> = words.iter().chain(&picture[..picture.len() - 1]).map(|a| format!("'{a}'")).collect();
+    match Command::new("script").args(["-q", "-e", "-c", &line.join(" "), "/dev/null"]).env("TERM", "xterm").output() {
+        Err(_) => eprintln!("skipping the terminal: util-linux's script is not installed"),
+        Ok(o) => {
+            let shown = String::from_utf8_lossy(&o.stdout);
+            assert!(o.status.success(), "{shown}");
+            assert!(shown.contains("rendering ["), "a bar: {shown:?}");
+            let at: Vec<usize> = shown.match_indices("surfcast: warning: ").map(|(i, _)| i).collect();
+            assert_eq!(at.len(), 2, "{shown:?}");
+            for i in at {
+                assert!(shown[..i].ends_with("\x1b[2K") || shown[..i].ends_with('\n'), "{:?}", &shown[..i + 20]);
+            }
+        }
+    }
+    std::fs::remove_dir_all(&out).unwrap();
     // One --scene for every volume is refused, pointing to the lines.
     let (code, err) = surfcast(&["batch", &list, "--out-dir", out.to_str().unwrap(), "--scene", &scan], None);
     assert_ne!(code, 0);

@@ -189,6 +189,7 @@ fn fuzz_regression_inputs_do_not_panic() {
         ("dicom", vec![Format::Dicom]),
         ("rtstruct", vec![]),
         ("dose", vec![Format::Dicom]),
+        ("batch_list", vec![]),
     ] {
         let Ok(entries) = std::fs::read_dir(root.join(dir)) else { continue };
         for e in entries {
@@ -222,6 +223,9 @@ fn fuzz_regression_inputs_do_not_panic() {
                 let _ = colors::lut_kind("table.txt", &text);
                 let _ = colors::parse_lut(&text, colors::LutKind::FreeSurfer);
                 let _ = colors::parse_lut(&text, colors::LutKind::Slicer);
+            }
+            if dir == "batch_list" {
+                let _ = surfcast::figures::batch_list::parse_list(&text);
             }
             if dir == "label_xml" {
                 let _ = surfcast::io::label_xml::parse(&text);

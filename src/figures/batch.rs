@@ -8,129 +8,18 @@
 //! field), read as `render --scene` reads it, for `--normals scene` and
 //! `--place scene`.
 
+pub use super::batch_list::{default_output_name, parse_list, take_shard, Entry};
 use super::contact_sheet::{self, SheetEntry};
 use super::session::Session;
 use super::{render_picture, PictureOptions};
-use crate::cli::{BatchArgs, Shard};
+use crate::cli::BatchArgs;
 use crate::info::{json_string, volume_json};
-use crate::scene::{load_scene, InputOptions, Scene};
+use crate::progress_bars::Under;
+use crate::scene::{load_scene_with_progress, InputOptions, Scene};
 use anyhow::{anyhow, bail, Context, Result};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// One volume of the list.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Entry {
-    /// 1-based line number in the list.
-    pub line: usize,
-    pub input: PathBuf,
-    /// The output's name, relative to the output directory.
-    pub output: PathBuf,
-    /// The intensity scan of this volume (`--scene` of `render`).
-    pub scene: Option<PathBuf>,
-}
-
-/// The default output name: the input's file name without its volume
-/// extensions (`.nii.gz`, `.seg.nrrd`, ...), with `.png`; for one file of a
-/// DICOM series (`.dcm`, or DICOM's magic code), its folder's name, as the
-/// folder is the volume (and its files are often named alike in every
-/// series: `IM0001`).
-pub fn default_output_name(input: &Path) -> PathBuf {
-    let dicom_file = input.extension().is_some_and(|e| e.eq_ignore_ascii_case("dcm"))
-        || (input.is_file() && crate::io::dicom::is_dicom_file(input));
-    let named = match input.parent().and_then(|p| p.file_name()) {
-        Some(folder) if dicom_file => folder,
-        _ => input.file_name().unwrap_or_default(),
-    };
-    let name = named.to_string_lossy().into_owned();
-    let mut stem = name.as_str();
-    for ext in [".gz", ".nii", ".hdr", ".img", ".scn", ".nrrd", ".nhdr", ".mgz", ".mgh", ".mha", ".mhd", ".seg", ".dcm"]
-    {
-        if stem.len() > ext.len() && stem.to_ascii_lowercase().ends_with(ext) {
-            stem = &stem[..stem.len() - ext.len()];
-        }
-    }
-    PathBuf::from(format!("{stem}.png"))
-}
-
-/// Parses a list: one input per line, optionally followed by an output name
-/// (after a tab, or else after the last run of spaces unless the whole line
-/// names an existing file) and, after a second tab, the input's scan (an
-/// empty output field keeps the default name). Blank lines and `#`
-/// comments are skipped. Two entries may not write the same output.
-pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
-    let mut entries: Vec<Entry> = Vec::new();
-    let mut seen = std::collections::HashMap::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let mut scene = None;
-        let (input, output) = if line.contains('\t') {
-            // Split before trimming, which would take an empty first field.
-            let fields: Vec<&str> = raw.trim_end_matches('\r').split('\t').map(str::trim).collect();
-            match fields[..] {
-                [input, output] => (input, Some(output)),
-                [input, output, scan] => {
-                    // An empty field, as a spreadsheet's export leaves it: none.
-                    scene = Some(PathBuf::from(scan)).filter(|_| !scan.is_empty());
-                    (input, Some(output))
-                }
-                _ => bail!(
-                    "list line {}: {} tab-separated fields; a line has at most three: input, output name, scan",
-                    i + 1,
-                    fields.len()
-                ),
-            }
-        } else if Path::new(line).exists() {
-            (line, None)
-        } else {
-            match line.rsplit_once(char::is_whitespace) {
-                Some((a, b)) => (a.trim(), Some(b.trim())),
-                None => (line, None),
-            }
-        };
-        if input.is_empty() {
-            bail!("list line {}: no input before the tab", i + 1);
-        }
-        let input = PathBuf::from(input);
-        let output = match output.filter(|o| !o.is_empty()) {
-            Some(o) => {
-                let mut p = PathBuf::from(o);
-                if p.is_absolute() || p.components().any(|c| matches!(c, std::path::Component::ParentDir)) {
-                    bail!("list line {}: the output name {o:?} must stay inside --out-dir", i + 1);
-                }
-                if crate::io::png::foreign_extension(&p).is_some() {
-                    bail!("list line {}: the output name {o:?} is not a .png: surfcast writes PNG images", i + 1)
-                }
-                if p.extension().is_none() {
-                    p.set_extension("png");
-                }
-                p
-            }
-            None => default_output_name(&input),
-        };
-        if let Some(first) = seen.insert(output.clone(), i + 1) {
-            bail!(
-                "list line {}: {} is also the output of line {first}; give one of them an output name after the input",
-                i + 1,
-                output.display()
-            );
-        }
-        entries.push(Entry { line: i + 1, input, output, scene });
-    }
-    Ok(entries)
-}
-
-/// The entries shard `K/N` takes: the K-th, (K+N)-th, ... (K from 0).
-pub fn take_shard(entries: Vec<Entry>, shard: Option<Shard>) -> Vec<Entry> {
-    match shard {
-        None => entries,
-        Some(s) => entries.into_iter().enumerate().filter(|(i, _)| i % s.count == s.index).map(|(_, e)| e).collect(),
-    }
-}
 
 /// What happened to one volume.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -240,9 +129,12 @@ fn check_scans(opts: &InputOptions, entries: &[Entry]) -> Result<()> {
     }
 }
 
-fn load_one(opts: &InputOptions, entry: &Entry) -> Result<Box<Scene>> {
+/// Reads and prepares one volume; its warnings go above the batch's bar.
+fn load_one(opts: &InputOptions, entry: &Entry, bar: &indicatif::ProgressBar) -> Result<Box<Scene>> {
     let opts = InputOptions { input: entry.input.clone(), scene: entry.scene.clone(), ..opts.clone() };
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| load_scene(&opts, |_, _| {}))) {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        load_scene_with_progress(&opts, |_, _| {}, &Under(bar.clone()))
+    })) {
         Ok(r) => r.map(Box::new),
         Err(p) => Err(anyhow!("{}: the reader failed: {}", entry.input.display(), panic_message(p))),
     }
@@ -304,13 +196,14 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Loaded>(0);
         let opts = &opts;
         let out_dir = &out_dir;
+        let loader_bar = bar.clone();
         scope.spawn(move || {
             for e in entries {
                 let msg = if !force && out_dir.join(&e.output).exists() {
                     Loaded::Skip(e)
                 } else {
                     let start = Instant::now();
-                    let scene = load_one(opts, &e);
+                    let scene = load_one(opts, &e, &loader_bar);
                     Loaded::Scene(e, scene, start.elapsed().as_secs_f64())
                 };
                 if tx.send(msg).is_err() {

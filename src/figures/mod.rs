@@ -6,6 +6,7 @@
 
 #[cfg(feature = "gpu")]
 pub mod batch;
+pub mod batch_list;
 #[cfg(feature = "gpu")]
 pub mod contact_sheet;
 #[cfg(feature = "gpu")]

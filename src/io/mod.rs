@@ -165,7 +165,7 @@ pub fn read_volume_with_progress(path: &Path, limits: &ReadLimits, progress: &dy
     progress.finish();
     let vol = vol.with_context(|| format!("{}", path.display()))?;
     for w in &vol.meta.warnings {
-        eprintln!("surfcast: warning: {}: {w}", path.display());
+        progress.warn(&format!("{}: {w}", path.display()));
     }
     Ok(vol)
 }

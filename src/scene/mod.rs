@@ -201,7 +201,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
         (surface::Placement::Scene, Some(scene), Some(intensity)) => {
             let found = stage(progress, "boundaries in the scan", || surface::Boundaries::estimate(&labels, intensity));
             if let Some(note) = placement_note(&found, &opts.input, scene) {
-                eprintln!("surfcast: warning: {note}");
+                progress.warn(&note);
                 warnings.push(note);
             }
             Some(found)
@@ -238,7 +238,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
     // (the viewer's objects may be shown again).
     let scan_like = objects.scan_like_note();
     for note in scan_like.iter().chain(&objects.nothing_drawn_note()) {
-        eprintln!("surfcast: warning: {}: {note}", opts.input.display());
+        progress.warn(&format!("{}: {note}", opts.input.display()));
     }
     warnings.extend(scan_like.map(|n| named(&opts.input, &n)));
     Ok(LoadedInput { labels, intensity, objects, stats, thresholds, boundaries, warnings })
@@ -287,7 +287,7 @@ fn with_isodoses(
     let (labels, names, notes) = isodose::add_isodoses(&labels, (origin, frame), &dose, &iso.levels)
         .map_err(|e| e.context(iso.dose.display().to_string()))?;
     for note in &notes {
-        eprintln!("surfcast: warning: {}: {note}", iso.dose.display());
+        progress.warn(&format!("{}: {note}", iso.dose.display()));
     }
     Ok((labels, names, notes))
 }
