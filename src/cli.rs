@@ -572,7 +572,7 @@ pub struct BatchArgs {
     pub index: Option<PathBuf>,
     #[command(flatten)]
     pub device: DeviceArgs,
-    /// Print only failures and the summary.
+    /// Print only failures, warnings and the summary (no line per volume, no bar).
     #[arg(short, long)]
     pub quiet: bool,
 }
