@@ -175,6 +175,7 @@ fn batch_reads_each_lines_scan_as_render_reads_scene() {
     let html = std::fs::read_to_string(&page).unwrap();
     let hand_caption = html.split("<figure").find(|f| f.contains("(line 2)")).unwrap();
     assert!(hand_caption.contains("warning: ") && hand_caption.contains("--place scene: only"), "{hand_caption}");
+    assert!(hand_caption.contains(&format!("scan: {hand_scan}")), "the scan is named: {hand_caption}");
     assert!(!html.split("<figure").find(|f| f.contains("(line 1)")).unwrap().contains("warning"));
     // The scan's gradient for the normals.
     batch(&["--normals", "scene"]);

@@ -269,7 +269,8 @@ pub fn run(args: &BatchArgs) -> Result<usize> {
             if args.index.is_some() {
                 let picture = outputs.first().cloned();
                 let warnings = rendered.map(|r| r.warnings).unwrap_or_default();
-                sheet.push(SheetEntry { input: entry.input, line: entry.line, picture, status, warnings });
+                let (input, scene, line) = (entry.input, entry.scene, entry.line);
+                sheet.push(SheetEntry { input, scene, line, picture, status, warnings });
             }
         }
         Ok(())

@@ -13,6 +13,8 @@ use std::path::{Component, Path, PathBuf};
 #[derive(Clone, Debug, PartialEq)]
 pub struct SheetEntry {
     pub input: PathBuf,
+    /// The scan its line names, if any.
+    pub scene: Option<PathBuf>,
     pub line: usize,
     /// The picture (ok or skipped), as batch wrote or found it.
     pub picture: Option<PathBuf>,
@@ -57,6 +59,9 @@ pub fn page(title: &str, command: &str, entries: &[SheetEntry], page_dir: &Path)
     );
     for e in entries {
         let mut caption = format!("{} (line {})", escape(&e.input.display().to_string()), e.line);
+        if let Some(scene) = &e.scene {
+            caption += &format!("<br>scan: {}", escape(&scene.display().to_string()));
+        }
         for w in &e.warnings {
             caption += &format!("<br><span class=\"warning\">warning: {}</span>", escape(w));
         }
