@@ -114,7 +114,7 @@ pub struct InputArgs {
     #[arg(long, value_name = "MM", default_value_t = DEFAULT_SMOOTH_MM, value_parser = parse_smooth)]
     pub smooth: f32,
     /// Where a label map's smooth surfaces lie: labels (its filtered masks) or scene (the --scene scan's iso-surfaces at the intensities found to separate the labels: for labels made by thresholding that scan).
-    #[arg(long, default_value = "labels", value_name = "labels|scene")]
+    #[arg(long, default_value = "labels", value_name = "labels|scene", requires = "scene")]
     pub place: Placement,
     /// An RT dose grid whose isodose surfaces (--isodose) are added to the labels, placed by where both lie in the patient.
     #[arg(long, value_name = "FILE", requires = "isodose")]
@@ -543,8 +543,9 @@ impl std::str::FromStr for Shard {
 
 #[derive(Args, Debug)]
 #[command(mut_arg("input", |a| a.value_name("LIST").help("Text file: one input volume per line, optionally followed by an output name (a tab or spaces between) and, after a second tab, its scan (for --place scene and --normals scene; INPUT<TAB><TAB>SCAN keeps the default name); `-` reads standard input. Blank lines and lines starting with # are skipped.")))]
-// Each line names its own scan; one --scene for all is refused with a note.
-#[command(mut_arg("scene", |a| a.hide(true)))]
+// Each line names its own scan; one --scene for all is refused with a note,
+// and --place scene needs the lines' scans instead.
+#[command(mut_arg("scene", |a| a.hide(true)), mut_arg("place", |a| a.requires(clap::builder::Resettable::Reset)))]
 pub struct BatchArgs {
     /// The list, and the input options every volume of it is read with.
     #[command(flatten)]

@@ -863,10 +863,13 @@ fn place_scene_draws_a_mask_where_thresholding_its_scan_draws_it() {
     let ids_differ = placed.iter().zip(&thresholded).filter(|(p, q)| p != q).count();
     eprintln!("unlike --threshold {t}'s: placed {near:.3}, filtered {far:.3} grey levels; {ids_differ} ids");
     assert!(near < 0.02 && far > 0.1 && ids_differ == 0, "placed {near}, filtered {far}, {ids_differ} ids");
-    // --place scene needs the scan.
-    let (code, _, err) = surfcast(&["render", &mask, "--place", "scene", "-o", "x.png"]);
-    assert_ne!(code, 0);
-    assert!(err.contains("--scene"), "{err}");
+    // --place scene needs the scan, on the command line (the viewer opens
+    // no window for it); batch's lines name theirs (tests/batch.rs).
+    for command in ["render", "view", "turntable"] {
+        let (code, _, err) = surfcast(&[command, &mask, "--place", "scene"]);
+        assert_ne!(code, 0);
+        assert!(err.contains("required arguments") && err.contains("--scene <FILE>"), "{command}: {err}");
+    }
 }
 
 #[test]
