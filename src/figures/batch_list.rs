@@ -56,17 +56,12 @@ pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
         if line.is_empty() || line.starts_with('#') {
             continue;
         }
-        let mut scene = None;
-        let (input, output) = if line.contains('\t') {
+        let (input, output, scan) = if line.contains('\t') {
             // Split before trimming, which would take an empty first field.
             let fields: Vec<&str> = raw.trim_end_matches('\r').split('\t').map(str::trim).collect();
             match fields[..] {
-                [input, output] => (input, Some(output)),
-                [input, output, scan] => {
-                    // An empty field, as a spreadsheet's export leaves it: none.
-                    scene = Some(PathBuf::from(scan)).filter(|_| !scan.is_empty());
-                    (input, Some(output))
-                }
+                [input, output] => (input, Some(output), None),
+                [input, output, scan] => (input, Some(output), Some(scan)),
                 _ => bail!(
                     "list line {}: {} tab-separated fields; a line has at most three: input, output name, scan",
                     i + 1,
@@ -74,13 +69,15 @@ pub fn parse_list(text: &str) -> Result<Vec<Entry>> {
                 ),
             }
         } else if Path::new(line).exists() {
-            (line, None)
+            (line, None, None)
         } else {
             match line.rsplit_once(char::is_whitespace) {
-                Some((a, b)) => (a.trim(), Some(b.trim())),
-                None => (line, None),
+                Some((a, b)) => (a.trim(), Some(b.trim()), None),
+                None => (line, None, None),
             }
         };
+        // An empty field, as a spreadsheet's export leaves it: none.
+        let scene = scan.filter(|s| !s.is_empty()).map(PathBuf::from);
         if input.is_empty() {
             bail!("list line {}: no input before the tab", i + 1);
         }

@@ -123,9 +123,15 @@ pub fn load_input(opts: &InputOptions) -> Result<LoadedInput> {
 
 /// [`load_input`], reporting the reading of each file to `progress`.
 pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) -> Result<LoadedInput> {
+    let needs_scan = || {
+        anyhow::anyhow!(
+            "{}: --place scene needs the scan the labels came from: give --scene FILE",
+            opts.input.display()
+        )
+    };
     // Before reading anything: a whole-body volume takes seconds to read.
     if opts.surface.place == surface::Placement::Scene && opts.scene.is_none() {
-        bail!("{}: --place scene needs the scan the labels came from: give --scene FILE", opts.input.display());
+        return Err(needs_scan());
     }
     let vol = read_volume_with_progress(&opts.input, &opts.limits, progress)?;
     let mut vol = enlarged(vol, opts, &opts.input)?;
@@ -206,7 +212,7 @@ pub fn load_input_with_progress(opts: &InputOptions, progress: &dyn Progress) ->
             }
             Some(found)
         }
-        _ => bail!("{}: --place scene needs the scan the labels came from: give --scene FILE", opts.input.display()),
+        _ => return Err(needs_scan()),
     };
     let stats = labels.stats();
     let mut objects = ObjectTable::new(&stats);
