@@ -11,7 +11,7 @@
 use crate::cli::BenchArgs;
 use crate::cpu_render;
 use crate::frame::Frame;
-use crate::gpu::{floor::FloorPass, renderer::GpuRenderer, GpuContext};
+use crate::gpu::{floor::FloorPass, renderer::GpuRenderer, shader::Shader, GpuContext};
 use crate::scene::{compute_normals, load_input, set_opacities, InputOptions, LoadedInput, Scene, Stopwatch};
 use crate::surface::{SurfaceMode, SurfaceOptions};
 use crate::view::RenderParams;
@@ -92,6 +92,20 @@ struct ModeTimes {
     see_inside: Option<SeeInside>,
     /// With `--also-size`: frames of both sides, timed in turn.
     bigger: Option<Bigger>,
+    /// With `--against-shader`: the built-in shader's frames and the
+    /// other's, timed in turn.
+    against: Option<Against>,
+}
+
+/// Frames of the built-in shader and of `--against-shader`'s, in turn,
+/// and how many pixels of one view's images differ.
+struct Against {
+    built_in: Summary,
+    other: Summary,
+    /// The median over views of the other's frame over the built-in's
+    /// (the blocks paired in the order they ran).
+    ratio: f64,
+    pixels_differ: usize,
 }
 
 /// Frames of `--size` and of `--also-size`, the same views in turn.
@@ -146,6 +160,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let mut opts = args.input.options();
     opts.upsample = args.upsample as usize;
     opts.tile_z = args.tile_z as usize;
+    // A shader to time against is read before anything else is done.
+    let against = match &args.against_shader {
+        Some(dir) => Some((dir.as_path(), Shader::read_folder(dir)?)),
+        None => None,
+    };
     let mut sw = Stopwatch::start();
     let input = load_input(&opts)?;
     let read_ms = sw.lap().as_secs_f64() * 1e3;
@@ -161,6 +180,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let ctx = GpuContext::new()?;
     let mut renderer = GpuRenderer::without_ids(&ctx, &scene)?;
     let mut floor = FloorPass::new(&ctx, renderer.ids())?;
+    if let Some((dir, source)) = &against {
+        Shader::of_folder_source(&ctx, source, dir)?;
+    }
     if let Some(side) = args.also_size {
         GpuRenderer::check_image_size(&ctx, side, side)?;
     }
@@ -212,6 +234,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             t.renderer.update_objects(&ctx, &t.scene)?;
         }
         let mut m = time_mode(args, &ctx, &mut renderer, &mut floor, &scene, mode, prepare_ms)?;
+        if let Some((dir, source)) = &against {
+            m.against =
+                Some(time_against(args, &ctx, &mut renderer, &scene, Shader::of_folder_source(&ctx, source, dir)?)?);
+        }
         m.see_inside = time_see_inside(args, &ctx, &mut renderer, &scene, translucent.as_mut())?;
         times.push(m);
     }
@@ -257,6 +283,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             line(&format!("{} {} px, in turn", t.mode, args.size), &b.base);
             line(&format!("{} {} px, in turn", t.mode, b.side), &b.big);
             eprintln!("{:>28}: {:8.2}", format!("{} / {}", b.side, args.size), b.big.median / b.base.median);
+        }
+        if let Some(a) = &t.against {
+            line(&format!("{} built-in shader, in turn", t.mode), &a.built_in);
+            line(&format!("{} --against-shader, in turn", t.mode), &a.other);
+            eprintln!("{:>28}: {:8.3}", "against / built-in", a.other.median / a.built_in.median);
+            eprintln!("{:>28}: {:8.3}", "against / built-in, by view", a.ratio);
+            eprintln!("{:>28}: {}", "pixels that differ", a.pixels_differ);
         }
     }
     let of = |m: SurfaceMode| times.iter().find(|t| t.mode == m);
@@ -316,6 +349,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             }
             if let Some(p) = &t.plain {
                 json += &format!(",\"{}_gpu_frame_no_skip_ms\":{:.3}", t.mode, p.median);
+            }
+            if let Some(a) = &t.against {
+                json += &format!(
+                    ",\"{m}_built_in_in_turn_ms\":{:.3},\"{m}_against_ms\":{:.3},\"{m}_against_over_built_in\":{:.3},\"{m}_against_over_built_in_by_view\":{:.3},\"{m}_against_pixels_differ\":{}",
+                    a.built_in.median,
+                    a.other.median,
+                    a.other.median / a.built_in.median,
+                    a.ratio,
+                    a.pixels_differ,
+                    m = t.mode
+                );
             }
             if let Some(s) = &t.see_inside {
                 let m = t.mode;
@@ -415,7 +459,19 @@ fn time_mode(
         Some(side) => Some(time_bigger(args, ctx, renderer, scene, side)?),
         None => None,
     };
-    Ok(ModeTimes { mode, prepare_ms, gpu, floor, floor_frames: floor_ms, gpu_rb, plain, cpu, see_inside: None, bigger })
+    Ok(ModeTimes {
+        mode,
+        prepare_ms,
+        gpu,
+        floor,
+        floor_frames: floor_ms,
+        gpu_rb,
+        plain,
+        cpu,
+        see_inside: None,
+        bigger,
+        against: None,
+    })
 }
 
 /// The floor frames of every mode.
@@ -441,6 +497,39 @@ fn time_bigger(
         big.push(timed(|| renderer.render(ctx, scene, &frame_params(side, i, args.frames), true))?);
     }
     Ok(Bigger { side, base: summarize(base), big: summarize(big) })
+}
+
+/// The built-in shader's frames and those of `shader`, in
+/// alternating blocks of a turn, 4 of each (as `time_modes_in_turn`), with
+/// a renderer of its own over the same scene; and the pixels where their
+/// images of the first view differ.
+fn time_against(
+    args: &BenchArgs,
+    ctx: &GpuContext,
+    renderer: &mut GpuRenderer,
+    scene: &Scene,
+    shader: Shader,
+) -> Result<Against> {
+    let mut other = GpuRenderer::with_shader(ctx, shader, scene, renderer.ids())?;
+    warm_up(&mut |i| other.render(ctx, scene, &frame_params(args.size, i, 36), true))?;
+    let (mut built_in, mut theirs) = (Vec::new(), Vec::new());
+    // A B B A A B B A: neither goes first more often.
+    for round in 0..8 {
+        if (round + round / 2) % 2 == 0 {
+            time_block(args, &mut built_in, &mut |p| renderer.render(ctx, scene, p, true))?;
+        } else {
+            time_block(args, &mut theirs, &mut |p| other.render(ctx, scene, p, true))?;
+        }
+    }
+    let (mut a, mut b) = (Frame::new(0, 0), Frame::new(0, 0));
+    let p = frame_params(args.size, 0, args.frames);
+    renderer.render(ctx, scene, &p, true)?;
+    renderer.read_back(ctx, &mut a)?;
+    other.render(ctx, scene, &p, true)?;
+    other.read_back(ctx, &mut b)?;
+    let pixels_differ = a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)).filter(|(x, y)| x != y).count();
+    let ratio = summarize(theirs.iter().zip(&built_in).map(|(b, a)| b / a).collect()).median;
+    Ok(Against { built_in: summarize(built_in), other: summarize(theirs), ratio, pixels_differ })
 }
 
 /// Runs `f` on views 0, 1, ... for 3 s: lavapipe runs a pipeline slowly for

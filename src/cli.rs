@@ -477,6 +477,9 @@ pub struct BenchArgs {
     /// Also time frames of this side (e.g. 1024), frame by frame beside the --size ones, with the same views.
     #[arg(long, value_name = "SIDE", value_parser = clap::value_parser!(u32).range(1..=16384))]
     pub also_size: Option<u32>,
+    /// Also time frames of the render shader read from this folder (its files as in shaders/render/), in turn with the built-in shader's, and say whether their images match: a shader change measured side by side.
+    #[arg(long, value_name = "DIR")]
+    pub against_shader: Option<std::path::PathBuf>,
     /// Print one JSON object on one line.
     #[arg(long)]
     pub json: bool,

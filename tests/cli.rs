@@ -1019,3 +1019,76 @@ fn supersample_averages_k_by_k_rays_a_pixel() {
     assert_ne!(code, 0);
     assert!(!Path::new(out).exists());
 }
+
+/// Copies the render shader's files into `dir`, `edit` applied to each
+/// (name, text).
+fn shader_copy(dir: &Path, edit: impl Fn(&str, String) -> String) {
+    std::fs::create_dir_all(dir).unwrap();
+    for part in surfcast::gpu::shader::SHADER_PARTS {
+        let from = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render").join(format!("{part}.wgsl"));
+        let text = std::fs::read_to_string(from).unwrap();
+        std::fs::write(dir.join(format!("{part}.wgsl")), edit(part, text)).unwrap();
+    }
+}
+
+#[test]
+fn bench_times_a_shader_folder_beside_the_built_in_one_and_compares_their_pictures() {
+    let dir = tempfile::tempdir().unwrap();
+    let (labels, _) = write_phantoms(dir.path());
+    let same = dir.path().join("same");
+    shader_copy(&same, |_, text| text);
+    // Every hit lit as if by ambient light alone.
+    let dim = dir.path().join("dim");
+    shader_copy(&dim, |part, text| {
+        if part != "shade" {
+            return text;
+        }
+        let lit = "let light = phong(cos_theta, hit.t * u.depth.x);";
+        assert!(text.contains(lit), "shade.wgsl computes its light in one line");
+        text.replace(lit, "let light = 0.1 + 0.0 * phong(cos_theta, hit.t * u.depth.x);")
+    });
+    let bench = |folder: &Path| {
+        let (code, json, err) = surfcast(&[
+            "bench",
+            &labels,
+            "--size",
+            "32",
+            "--frames",
+            "2",
+            "--cpu-frames",
+            "1",
+            "--against-shader",
+            folder.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+        for mode in ["voxel", "smooth"] {
+            assert!(v[format!("{mode}_against_ms")].as_f64().unwrap() > 0.0, "{json}");
+            assert!(v[format!("{mode}_against_over_built_in_by_view")].as_f64().unwrap() > 0.0, "{json}");
+            assert!(err.contains(&format!("{mode} --against-shader, in turn")), "{err}");
+        }
+        (v["voxel_against_pixels_differ"].as_u64().unwrap(), v["smooth_against_pixels_differ"].as_u64().unwrap())
+    };
+    assert_eq!(bench(&same), (0, 0), "the same shader draws the same pictures");
+    let (voxel, smooth) = bench(&dim);
+    // The two cubes cover a good part of the 32 x 32 picture.
+    assert!(voxel > 100 && smooth > 100, "the dimmed shader's pictures differ: {voxel}, {smooth}");
+
+    // A folder without the shader's files, or with a part that does not
+    // compile, is refused before anything is timed.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    assert_clean_error(
+        &["bench", &labels, "--against-shader", empty.to_str().unwrap()],
+        &["uniforms.wgsl", "cannot read this part of the shader"],
+    );
+    let broken = dir.path().join("broken");
+    shader_copy(&broken, |part, text| if part == "main" { text + "fn broken( {\n" } else { text });
+    let (code, _, err) = surfcast(&["bench", &labels, "--against-shader", broken.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(!err.contains("panicked"), "{err}");
+    let first = err.lines().next().unwrap_or_default();
+    assert!(first.contains("compiling the shader in") && first.contains("broken"), "{err}");
+    assert!(!err.contains("GPU frame"), "nothing was timed: {err}");
+}

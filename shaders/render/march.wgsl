@@ -135,15 +135,15 @@ fn start_march(m: ptr<function, March>) -> bool {
         }
         t_end = min(t_end, vb.t1);
         let k = select(u.box_hi[vb.axis], u.box_lo[vb.axis], s[vb.axis] > 0);
-        if vb.t0 > t && f32(k) != select(hi[vb.axis], lo[vb.axis], s[vb.axis] > 0) {
-            // Through a face of the shell, on no plane of the grid: into the
-            // cell the plain march is in there, at the time it entered it.
-            v = advance(v, vb.t0, 3u, 0);
-            t = max(t, entry_time(v));
-        } else if vb.t0 > t {
-            v = advance(v, vb.t0, vb.axis, k);
-            t = vb.t0;
-            axis = vb.axis;
+        if vb.t0 > t {
+            // Through a face of the shell on no plane of the grid, into the
+            // cell the plain march is in there, at the time it entered it;
+            // else onto the face's plane. One advance for both, as a
+            // software implementation runs the code of both branches.
+            let on_grid = f32(k) == select(hi[vb.axis], lo[vb.axis], s[vb.axis] > 0);
+            v = advance(v, vb.t0, select(3u, vb.axis, on_grid), k);
+            t = select(max(t, entry_time(v)), vb.t0, on_grid);
+            axis = select(axis, vb.axis, on_grid);
         }
     }
     // Through a cut face the ray may start inside an object, where blocks
@@ -213,10 +213,10 @@ fn march_ended(m: ptr<function, March>) -> bool {
 // probe (as trace::March::next_candidate): in voxel mode, where the ray
 // enters a visible object from anything else (the probe itself, one load;
 // its label in `found`); in smooth mode, a cell with `probe_layers` (those
-// layers in `found`). False
-// where the ray leaves the march first. Kept apart from the smooth probe so
-// that the SIMD lanes of a group run that costly probe together: a software
-// implementation runs a branch whenever any lane takes it.
+// layers in `found`). False where the ray leaves the march first. Kept
+// apart from the smooth probe so that the SIMD lanes of a group run that
+// costly probe together: a software implementation runs the code of every
+// branch in a loop at each of its rounds, taken by a lane or not.
 fn next_candidate(m: ptr<function, March>, found: ptr<function, u32>) -> bool {
     let skip = u.image.z != 0u;
     let shift = u.blocks.x;
@@ -227,7 +227,10 @@ fn next_candidate(m: ptr<function, March>, found: ptr<function, u32>) -> bool {
         }
         if skip && (!COMPOSITE || m.entered < 0) {
             let block = m.v >> vec3<u32>(shift);
-            if any(block != m.occupied) {
+            // `occupied` keeps a ray that came in through a cut face from
+            // jumping its first block; without cuts the test is left out,
+            // as a software implementation runs the code it guards anyway.
+            if !CUTS || any(block != m.occupied) {
                 let bi = u.blocks.w + u32(block.x) + u.blocks.y * (u32(block.y) + u.blocks.z * u32(block.z));
                 let d = (jump_cubes[bi >> 2u] >> ((bi & 3u) * 8u)) & 255u;
                 if d == 0u {

@@ -17,8 +17,10 @@
 // whose Cell, crossing_bracket, reentry_bracket and refine are mirrored
 // here). Costly work is kept out of the loops that lanes leave at
 // different steps, so that the SIMD lanes of a group do it together (a
-// software implementation runs a branch whenever any lane takes it): the
-// march stops at cells that the marks say may hold a surface, and probes
+// software implementation such as lavapipe runs the code of every branch,
+// masked, whether a lane takes it or not: a branch that no lane ever took,
+// added to the march's loop, made the voxel frame 1.5-1.8 times as long):
+// the march stops at cells that the marks say may hold a surface, and probes
 // them after its loop; the probe only detects, and the hit is completed
 // once, after the march. Where the ray enters through a cut face inside an
 // object, the hit is a cap.

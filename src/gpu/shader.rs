@@ -100,11 +100,46 @@ pub struct Shader {
 
 impl Shader {
     pub fn new(ctx: &GpuContext) -> Self {
+        Self::of_source(ctx, SHADER_SOURCE)
+    }
+
+    /// The source made of the files of [`SHADER_PARTS`] in `dir` rather
+    /// than the built-in ones (`bench --against-shader`: a changed shader
+    /// timed beside the built-in one in one process).
+    pub fn read_folder(dir: &std::path::Path) -> anyhow::Result<String> {
+        let mut source = String::new();
+        for part in SHADER_PARTS {
+            let path = dir.join(format!("{part}.wgsl"));
+            let text = std::fs::read_to_string(&path)
+                .map_err(|e| anyhow::anyhow!("{}: cannot read this part of the shader: {e}", path.display()))?;
+            source += &text;
+        }
+        Ok(source)
+    }
+
+    /// The shader of `source` (from [`Shader::read_folder`], found in
+    /// `dir`), compiled as the built-in one is, without naga's loop
+    /// counters: its loops must end.
+    pub fn of_folder_source(ctx: &GpuContext, source: &str, dir: &std::path::Path) -> anyhow::Result<Self> {
+        ctx.checked(&format!("compiling the shader in {}", dir.display()), || Self::of_source(ctx, source))
+    }
+
+    fn of_source(ctx: &GpuContext, source: &str) -> Self {
         let device = &ctx.device;
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        let descriptor = wgpu::ShaderModuleDescriptor {
             label: Some("shaders/render"),
-            source: wgpu::ShaderSource::Wgsl(SHADER_SOURCE.into()),
-        });
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        };
+        // Bounds checks stay; naga's counter in every loop goes, as each
+        // round of the march's loop paid for it (voxel frames 2-4 % on
+        // lavapipe).
+        let checks = wgpu::ShaderRuntimeChecks { force_loop_bounding: false, ..wgpu::ShaderRuntimeChecks::checked() };
+        // SAFETY: the shader has no unbounded loop. The march's loops take
+        // a step of the ray's budget (`steps_left`, the grid's size plus 8)
+        // every round and end when it is spent; the loop over a cell's
+        // layers ends when its bits are cleared, one a round; the others
+        // count to a constant or to a uniform's bound.
+        let module = unsafe { device.create_shader_module_trusted(descriptor, checks) };
         use wgpu::TextureSampleType as S;
         use wgpu::TextureViewDimension as D;
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {

@@ -96,16 +96,18 @@ impl<'a, 'g> March<'a, 'g> {
                 true => (lo[box_axis], lo_f[box_axis]),
                 false => (hi[box_axis], hi_f[box_axis]),
             };
-            if tb0 > t && k as f32 != face {
-                // Through a face of the shell, on no plane of the grid:
-                // into the cell the plain march is in there, at the time
-                // it entered it.
-                ray.advance(&mut v, tb0, 3, 0);
-                t = t.max(ray.entry_time(&v));
-            } else if tb0 > t {
-                ray.advance(&mut v, tb0, box_axis, k);
-                t = tb0;
-                axis = box_axis;
+            if tb0 > t {
+                // Through a face of the shell on no plane of the grid, into
+                // the cell the plain march is in there, at the time it
+                // entered it; else onto the face's plane (one advance for
+                // both, as the shader's).
+                let on_grid = k as f32 == face;
+                ray.advance(&mut v, tb0, if on_grid { box_axis } else { 3 }, k);
+                if on_grid {
+                    (t, axis) = (tb0, box_axis);
+                } else {
+                    t = t.max(ray.entry_time(&v));
+                }
             }
         }
         let tmax = std::array::from_fn(|a| ray.next_cross(a, v[a]));
