@@ -118,28 +118,17 @@ impl Shader {
     }
 
     /// The shader of `source` (from [`Shader::read_folder`], found in
-    /// `dir`), compiled as the built-in one is, without naga's loop
-    /// counters: its loops must end.
+    /// `dir`), compiled as the built-in one is.
     pub fn of_folder_source(ctx: &GpuContext, source: &str, dir: &std::path::Path) -> anyhow::Result<Self> {
         ctx.checked(&format!("compiling the shader in {}", dir.display()), || Self::of_source(ctx, source))
     }
 
     fn of_source(ctx: &GpuContext, source: &str) -> Self {
         let device = &ctx.device;
-        let descriptor = wgpu::ShaderModuleDescriptor {
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("shaders/render"),
             source: wgpu::ShaderSource::Wgsl(source.into()),
-        };
-        // Bounds checks stay; naga's counter in every loop goes, as each
-        // round of the march's loop paid for it (voxel frames 2-4 % on
-        // lavapipe).
-        let checks = wgpu::ShaderRuntimeChecks { force_loop_bounding: false, ..wgpu::ShaderRuntimeChecks::checked() };
-        // SAFETY: the shader has no unbounded loop. The march's loops take
-        // a step of the ray's budget (`steps_left`, the grid's size plus 8)
-        // every round and end when it is spent; the loop over a cell's
-        // layers ends when its bits are cleared, one a round; the others
-        // count to a constant or to a uniform's bound.
-        let module = unsafe { device.create_shader_module_trusted(descriptor, checks) };
+        });
         use wgpu::TextureSampleType as S;
         use wgpu::TextureViewDimension as D;
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
