@@ -180,14 +180,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let ctx = GpuContext::new()?;
     let mut renderer = GpuRenderer::without_ids(&ctx, &scene)?;
     let mut floor = FloorPass::new(&ctx, renderer.ids())?;
-    if let Some((dir, source)) = &against {
-        Shader::of_folder_source(&ctx, source, dir)?;
-    }
     if let Some(side) = args.also_size {
         GpuRenderer::check_image_size(&ctx, side, side)?;
     }
     ctx.wait()?;
     let upload_ms = sw.lap().as_secs_f64() * 1e3;
+    // Compiled once, before anything is timed; each mode's renderer gives
+    // it back with its pipelines.
+    let mut against = match against {
+        Some((dir, source)) => Some(Shader::of_folder_source(&ctx, &source, dir)?),
+        None => None,
+    };
     eprintln!(
         "volume {} x {} x {}, {} normals, image {s} x {s}, {} frames, GPU {}",
         dims.nx,
@@ -234,9 +237,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             t.renderer.update_objects(&ctx, &t.scene)?;
         }
         let mut m = time_mode(args, &ctx, &mut renderer, &mut floor, &scene, mode, prepare_ms)?;
-        if let Some((dir, source)) = &against {
-            m.against =
-                Some(time_against(args, &ctx, &mut renderer, &scene, Shader::of_folder_source(&ctx, source, dir)?)?);
+        if let Some(shader) = against.take() {
+            let (times, shader) = time_against(args, &ctx, &mut renderer, &scene, shader)?;
+            m.against = Some(times);
+            against = Some(shader);
         }
         m.see_inside = time_see_inside(args, &ctx, &mut renderer, &scene, translucent.as_mut())?;
         times.push(m);
@@ -502,14 +506,14 @@ fn time_bigger(
 /// The built-in shader's frames and those of `shader`, in
 /// alternating blocks of a turn, 4 of each (as `time_modes_in_turn`), with
 /// a renderer of its own over the same scene; and the pixels where their
-/// images of the first view differ.
+/// images of the first view differ. Gives `shader` back.
 fn time_against(
     args: &BenchArgs,
     ctx: &GpuContext,
     renderer: &mut GpuRenderer,
     scene: &Scene,
     shader: Shader,
-) -> Result<Against> {
+) -> Result<(Against, Shader)> {
     let mut other = GpuRenderer::with_shader(ctx, shader, scene, renderer.ids())?;
     warm_up(&mut |i| other.render(ctx, scene, &frame_params(args.size, i, 36), true))?;
     let (mut built_in, mut theirs) = (Vec::new(), Vec::new());
@@ -529,7 +533,7 @@ fn time_against(
     other.read_back(ctx, &mut b)?;
     let pixels_differ = a.rgba.chunks_exact(4).zip(b.rgba.chunks_exact(4)).filter(|(x, y)| x != y).count();
     let ratio = summarize(theirs.iter().zip(&built_in).map(|(b, a)| b / a).collect()).median;
-    Ok(Against { built_in: summarize(built_in), other: summarize(theirs), ratio, pixels_differ })
+    Ok((Against { built_in: summarize(built_in), other: summarize(theirs), ratio, pixels_differ }, other.into_shader()))
 }
 
 /// Runs `f` on views 0, 1, ... for 3 s: lavapipe runs a pipeline slowly for
