@@ -161,7 +161,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     opts.upsample = args.upsample as usize;
     opts.tile_z = args.tile_z as usize;
     // A shader to time against is read before anything else is done.
-    let against = match &args.against_shader {
+    let against_source = match &args.against_shader {
         Some(dir) => Some((dir.as_path(), Shader::read_folder(dir)?)),
         None => None,
     };
@@ -187,7 +187,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let upload_ms = sw.lap().as_secs_f64() * 1e3;
     // Compiled once, before anything is timed; each mode's renderer gives
     // it back with its pipelines.
-    let mut against = match against {
+    let mut against = match against_source {
         Some((dir, source)) => Some(Shader::of_folder_source(&ctx, &source, dir)?),
         None => None,
     };
@@ -503,10 +503,10 @@ fn time_bigger(
     Ok(Bigger { side, base: summarize(base), big: summarize(big) })
 }
 
-/// The built-in shader's frames and those of `shader`, in
-/// alternating blocks of a turn, 4 of each (as `time_modes_in_turn`), with
-/// a renderer of its own over the same scene; and the pixels where their
-/// images of the first view differ. Gives `shader` back.
+/// The built-in shader's frames and those of `shader` (with a renderer of
+/// its own over the same scene) in blocks of a turn, 4 of each, in the
+/// order A B B A A B B A; and the pixels where their images of the first
+/// view differ. Gives `shader` back.
 fn time_against(
     args: &BenchArgs,
     ctx: &GpuContext,
